@@ -1,0 +1,436 @@
+"""Scenario files (SPEC 3.2): typed, frozen, fully validated before anything runs.
+
+A small declarative schema (:data:`SCHEMA`: section -> key -> (converter, rule)) checks every
+value; the defaults live in the dataclasses below and equal SPEC 3.2.  Every problem is one
+:class:`~missionsim.errors.ConfigError` naming the file and the dotted key.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import difflib
+import importlib
+import math
+import numbers
+import operator
+import os
+import sys
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from missionsim.errors import ConfigError
+
+@dataclass(frozen=True)
+class MapConfig:
+    """A random map (size, seed, terrain distribution) or a CSV map file (``file``)."""
+    width: int = 20
+    height: int = 16
+    seed: int = 7
+    terrain_values: tuple[float, ...] = (0.1, 0.35, 0.55, 0.75, 1.0)
+    probabilities: tuple[float, ...] | None = None  # None: uniform
+    obstacle: float = 1.0
+    file: Path | None = None  # absolute once loaded
+
+
+@dataclass(frozen=True)
+class VehicleConfig:
+    """Start and goal nodes, the candidate speeds (in tie-break order) and the sensor range."""
+    start: tuple[int, int] = (3, 2)
+    goal: tuple[int, int] = (18, 15)
+    speeds: tuple[float, ...] = (0.2, 0.25, 0.4)
+    sensor_range: int = 4
+
+
+@dataclass(frozen=True)
+class FaultConfig:
+    """The fault model and its parameters (Paris law, SPEC 2.5)."""
+    model: str = "paris"
+    p1: float = 5e-5
+    p2: float = 0.5
+    p3: float = 3.0
+    initial_mean: float = 0.0
+    initial_var: float = 0.01
+    process_var: float = 0.01
+    critical: float = 500.0
+
+
+@dataclass(frozen=True)
+class HealthConfig:
+    """Health tick and measurement model."""
+    dt: float = 1.0
+    measurement: str = "gaussian"
+    measurement_var: float = 0.01
+
+
+@dataclass(frozen=True)
+class PrognosisConfig:
+    """The prognoser, the FVaR risk level and the particle count (``particle`` only)."""
+    method: str = "ekf"
+    risk: float = 0.95
+    particles: int = 1000
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """The terrain estimator for unobserved cells."""
+    method: str = "fixed"
+    guess: float = 0.55
+
+
+@dataclass(frozen=True)
+class CostConfig:
+    """The cost function and its weights (>= 0, summing to 1)."""
+    method: str = "weighted"
+    w_time: float = 1.0
+    w_terrain: float = 0.0
+    w_prognosis: float = 0.0
+
+
+@dataclass(frozen=True)
+class LimitsConfig:
+    """Hard limits of a mission."""
+    max_steps: int = 10000
+
+
+class _Bad(Exception):
+    """A value's problem; the caller adds file and key."""
+
+
+# ---- converters: raw value -> typed value, or _Bad -------------------------------------------
+
+def _scalar(what: str, accept: Callable[[Any], bool], cast: Callable[[Any], Any]) -> Callable:
+    def convert(v: Any) -> Any:
+        if isinstance(v, bool) or not accept(v):
+            raise _Bad(f"expected {what}, got {_show(v)}")
+        return cast(v)
+    return convert
+
+
+_int = _scalar("an integer", lambda v: isinstance(v, numbers.Integral), int)
+_str = _scalar("a string", lambda v: isinstance(v, str), str)
+_path = _scalar("a non-empty path string",
+                lambda v: isinstance(v, (str, os.PathLike)) and str(v) != "", Path)
+_number = _scalar("a number", lambda v: isinstance(v, numbers.Real), float)
+
+
+def _float(v: Any) -> float:
+    if not math.isfinite(x := _number(v)):
+        raise _Bad(f"must be finite, got {x}")
+    return x
+
+
+def _list_of(item: Callable[[Any], Any], length: int | None = None) -> Callable[[Any], tuple]:
+    def convert(v: Any) -> tuple:
+        if not isinstance(v, (list, tuple)):
+            raise _Bad(f"expected a list, got {_show(v)}")
+        if length is not None and len(v) != length:
+            raise _Bad(f"expected a list of {length} items, got {len(v)}")
+        if not v:
+            raise _Bad("must not be empty")
+        out = []
+        for i, x in enumerate(v):
+            try:
+                out.append(item(x))
+            except _Bad as e:
+                raise _Bad(f"item {i + 1}: {e}") from None
+        return tuple(out)
+    return convert
+
+
+def _optional(conv: Callable[[Any], Any]) -> Callable[[Any], Any]:
+    return lambda v: None if v is None else conv(v)
+
+
+def _show(v: Any) -> str:
+    return f"{type(v).__name__} {v!r}"
+
+
+# ---- rules: typed value -> error message or None ---------------------------------------------
+
+Rule = Callable[[Any], "str | None"]
+
+
+_OPS = {">": operator.gt, ">=": operator.ge, "<": operator.lt, "<=": operator.le}
+
+
+def _cmp(op: str, bound: float) -> Rule:
+    return lambda x: None if _OPS[op](x, bound) else f"must be {op} {bound:g}, got {x:g}"
+
+
+def _all(*rules: Rule) -> Rule:
+    return lambda x: next((m for m in (r(x) for r in rules) if m), None)
+
+
+def _each(rule: Rule) -> Rule:
+    return lambda xs: None if xs is None else next(
+        (f"item {i + 1} {m}" for i, m in enumerate(rule(x) for x in xs) if m), None)
+
+
+def _one_of(*choices: str) -> Rule:
+    return lambda x: None if x in choices else f"must be one of {', '.join(choices)}; got {x!r}"
+
+
+def _distinct(xs: tuple) -> str | None:
+    return None if len(set(xs)) == len(xs) else f"must not repeat a value, got {list(xs)}"
+
+
+def _dir_name(s: str) -> str | None:  # the name becomes reports/<name>/
+    if not s.strip():
+        return "must be a non-empty string"
+    if "/" in s or "\\" in s or s in (".", ".."):
+        return f"must not contain a path separator or be '.'/'..', got {s!r}"
+    return None
+
+
+_ok: Rule = lambda x: None  # noqa: E731
+_NODE = _list_of(_int, 2)
+
+#: section -> key -> (converter, rule); the empty section "" holds the top-level scalars.
+SCHEMA: dict[str, tuple[type | None, dict[str, tuple[Callable, Rule]]]] = {
+    "": (None, {"name": (_str, _dir_name), "seed": (_int, _cmp(">=", 0))}),
+    "map": (MapConfig, {
+        "width": (_int, _all(_cmp(">=", 1), _cmp("<=", 100000))),
+        "height": (_int, _all(_cmp(">=", 1), _cmp("<=", 100000))),
+        "seed": (_int, _cmp(">=", 0)),
+        "terrain_values": (_list_of(_float), _each(_cmp(">=", 0))),
+        "probabilities": (_optional(_list_of(_float)), _each(_cmp(">=", 0))),
+        "obstacle": (_float, _cmp(">", 0)),
+        "file": (_optional(_path), _ok),
+    }),
+    "vehicle": (VehicleConfig, {
+        "start": (_NODE, _each(_cmp(">=", 0))),
+        "goal": (_NODE, _each(_cmp(">=", 0))),
+        "speeds": (_list_of(_float), _all(_each(_cmp(">", 0)), _distinct)),
+        "sensor_range": (_int, _cmp(">=", 1)),
+    }),
+    "fault": (FaultConfig, {
+        "model": (_str, _ok),
+        "p1": (_float, _cmp(">", 0)),
+        "p2": (_float, _all(_cmp(">=", 0), _cmp("<", 1))),
+        "p3": (_float, _cmp(">", 0)),
+        "initial_mean": (_float, _ok),
+        "initial_var": (_float, _cmp(">=", 0)),
+        "process_var": (_float, _cmp(">=", 0)),
+        "critical": (_float, _cmp(">", 0)),
+    }),
+    "health": (HealthConfig, {
+        "dt": (_float, _cmp(">", 0)),
+        "measurement": (_str, _one_of("gaussian", "paper")),
+        "measurement_var": (_float, _cmp(">", 0)),
+    }),
+    "prognosis": (PrognosisConfig, {
+        "method": (_str, _ok),
+        "risk": (_float, _all(_cmp(">", 0), _cmp("<", 1))),
+        "particles": (_int, _cmp(">=", 10)),
+    }),
+    "estimator": (EstimatorConfig, {
+        "method": (_str, _ok),
+        "guess": (_float, _cmp(">=", 0)),
+    }),
+    "cost": (CostConfig, {
+        "method": (_str, _ok),
+        "w_time": (_float, _cmp(">=", 0)),
+        "w_terrain": (_float, _cmp(">=", 0)),
+        "w_prognosis": (_float, _cmp(">=", 0)),
+    }),
+    "limits": (LimitsConfig, {"max_steps": (_int, _cmp(">=", 1))}),
+}
+
+#: plugin-chosen keys: dotted key -> (plugin kind, words for the message)
+PLUGIN_KEYS: dict[str, tuple[str, str]] = {
+    "fault.model": ("fault_model", "fault model"),
+    "prognosis.method": ("prognoser", "prognoser"),
+    "estimator.method": ("terrain_estimator", "terrain estimator"),
+    "cost.method": ("cost_function", "cost function"),
+}
+
+for _sec, (_cls, _keys) in SCHEMA.items():  # the schema and the dataclasses must agree
+    assert _cls is None or [f.name for f in dataclasses.fields(_cls)] == list(_keys), _sec
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole, validated scenario; ``source`` is the file it came from (not compared)."""
+    name: str = "scenario"
+    seed: int = 1
+    map: MapConfig = field(default_factory=MapConfig)
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    fault: FaultConfig = field(default_factory=FaultConfig)
+    health: HealthConfig = field(default_factory=HealthConfig)
+    prognosis: PrognosisConfig = field(default_factory=PrognosisConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    cost: CostConfig = field(default_factory=CostConfig)
+    limits: LimitsConfig = field(default_factory=LimitsConfig)
+    source: Path | None = field(default=None, compare=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved scenario as plain JSON data (lists, str paths, None kept); no ``source``."""
+        def plain(v: Any) -> Any:
+            if isinstance(v, tuple):
+                return [plain(x) for x in v]
+            return str(v) if isinstance(v, Path) else v
+        out: dict[str, Any] = {"name": self.name, "seed": self.seed}
+        for section in SCHEMA:
+            if section:
+                cfg = getattr(self, section)
+                out[section] = {f.name: plain(getattr(cfg, f.name))
+                                for f in dataclasses.fields(cfg)}
+        return out
+
+    def replace(self, **dotted: Any) -> Scenario:
+        """A copy with dotted keys (``{"cost.w_time": 0.5}``) changed, validated like a file."""
+        data = apply_overrides(self.to_dict(), dotted, file=self.source)
+        return scenario_from_mapping(data, self.source)
+
+
+def load_scenario(source: str | os.PathLike | Mapping) -> Scenario:
+    """Read and validate a scenario from a TOML file or an already-parsed mapping."""
+    if isinstance(source, Mapping):
+        return scenario_from_mapping(source, None)
+    if not isinstance(source, (str, os.PathLike)):
+        raise TypeError(f"load_scenario expects a path or a mapping, got {type(source).__name__}")
+    try:
+        raw = Path(source).read_bytes()
+    except OSError as e:
+        raise ConfigError(source, None, f"cannot read scenario file: {e.strerror or e}") from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise ConfigError(source, None, f"malformed TOML: not UTF-8 ({e.reason})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(source, None, f"malformed TOML: {e}") from None
+    return scenario_from_mapping(data, source)
+
+
+def scenario_from_mapping(data: Mapping, file: str | os.PathLike | None = None) -> Scenario:
+    """Validate parsed scenario data; ``file`` names errors and anchors a relative ``map.file``."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(file, None, f"a scenario must be a table, got {type(data).__name__}")
+    top = SCHEMA[""][1]
+    _reject_unknown(data, [*top, *(s for s in SCHEMA if s)], "", file)
+    values: dict[str, Any] = {k: _value(file, k, data[k], *top[k]) for k in top if k in data}
+    values.setdefault("name", Path(file).stem if file is not None else "scenario")
+    for section, (cls, keys) in SCHEMA.items():
+        if not section or section not in data:
+            continue
+        raw = data[section]
+        if not isinstance(raw, Mapping):
+            raise ConfigError(file, section, f"must be a table, got {_show(raw)}")
+        _reject_unknown(raw, list(keys), f"{section}.", file)
+        values[section] = cls(**{k: _value(file, f"{section}.{k}", raw[k], *keys[k])
+                                 for k in keys if k in raw})
+    source = Path(file).absolute() if file is not None else None
+    scenario = Scenario(**values, source=source)
+    scenario = _resolve_map_file(scenario, file)
+    _check_cross(scenario, file)
+    return scenario
+
+
+def apply_overrides(data: Mapping, overrides: Mapping[str, Any],
+                    file: str | os.PathLike | None = None) -> dict:
+    """A deep copy of ``data`` with dotted keys (``"map.seed"``) set; validation comes later."""
+    out = _plain_dict(data)
+    for dotted, value in overrides.items():
+        parts = str(dotted).split(".")
+        if not all(parts):
+            raise ConfigError(file, str(dotted), "malformed dotted key")
+        node = out
+        for i, part in enumerate(parts[:-1]):
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(file, str(dotted),
+                                  f"unknown key ({'.'.join(parts[:i + 1])} is not a table)")
+        node[parts[-1]] = copy.deepcopy(value)
+    return out
+
+
+def check_endpoints(scenario: Scenario, width: int, height: int,
+                    file: str | os.PathLike | None = None) -> None:
+    """Raise ConfigError unless start and goal are nodes of a width x height map.
+
+    Called here for random maps; the engine calls it once it has read a ``map.file``.
+    """
+    file = file if file is not None else scenario.source
+    for key in ("start", "goal"):
+        x, y = getattr(scenario.vehicle, key)
+        if not (0 <= x <= width and 0 <= y <= height):
+            raise ConfigError(file, f"vehicle.{key}", f"[{x}, {y}] is off the {width}x{height} "
+                              f"map (nodes 0..{width}, 0..{height})")
+
+
+# ---- helpers ---------------------------------------------------------------------------------
+
+def _value(file: Any, key: str, raw: Any, conv: Callable, rule: Rule) -> Any:
+    try:
+        v = conv(raw)
+    except _Bad as e:
+        raise ConfigError(file, key, str(e)) from None
+    msg = rule(v)
+    if msg:
+        raise ConfigError(file, key, msg)
+    return v
+
+
+def _reject_unknown(table: Mapping, known: list[str], prefix: str, file: Any) -> None:
+    for k in table:
+        if k not in known:
+            what = "unknown section" if not prefix and isinstance(table[k], Mapping) \
+                else "unknown key"
+            close = difflib.get_close_matches(str(k), known, n=1)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            raise ConfigError(file, f"{prefix}{k}", f"{what} ({hint}known: {', '.join(known)})")
+
+
+def _plain_dict(data: Mapping) -> dict:
+    return {k: _plain_dict(v) if isinstance(v, Mapping) else copy.deepcopy(v)
+            for k, v in data.items()}
+
+
+def _resolve_map_file(sc: Scenario, file: Any) -> Scenario:
+    if sc.map.file is None:
+        return sc
+    base = Path(file).parent if file is not None else Path.cwd()
+    path = (base / sc.map.file).absolute()  # an absolute map.file stays as it is
+    if not path.is_file():
+        raise ConfigError(file, "map.file", f"map file not found: {path}")
+    return dataclasses.replace(sc, map=dataclasses.replace(sc.map, file=path))
+
+
+def _check_cross(sc: Scenario, file: Any) -> None:
+    m, v, c = sc.map, sc.vehicle, sc.cost
+    if m.file is None:
+        if m.probabilities is not None:
+            if len(m.probabilities) != len(m.terrain_values):
+                raise ConfigError(file, "map.probabilities",
+                                  f"has {len(m.probabilities)} values but terrain_values has "
+                                  f"{len(m.terrain_values)}")
+            if abs(math.fsum(m.probabilities) - 1.0) > 1e-9:
+                raise ConfigError(file, "map.probabilities",
+                                  f"must sum to 1, got {math.fsum(m.probabilities):.12g}")
+        probs = m.probabilities or (1.0,) * len(m.terrain_values)
+        if all(t >= m.obstacle for t, p in zip(m.terrain_values, probs) if p > 0):
+            raise ConfigError(file, "map.terrain_values", "every value that can be drawn is an "
+                              f"obstacle (>= map.obstacle = {m.obstacle:g})")
+        check_endpoints(sc, m.width, m.height, file)
+    if v.start == v.goal:
+        raise ConfigError(file, "vehicle.goal", f"equals vehicle.start {list(v.start)}")
+    total = c.w_time + c.w_terrain + c.w_prognosis
+    if abs(total - 1.0) > 1e-9:
+        raise ConfigError(file, "cost", f"w_time + w_terrain + w_prognosis must sum to 1, "
+                          f"got {total:.12g}")
+    plugins = importlib.import_module("missionsim.plugins")  # lazily: plugins import the engine
+    for dotted, (kind, words) in PLUGIN_KEYS.items():
+        section, key = dotted.split(".")
+        name = getattr(getattr(sc, section), key)
+        available = list(plugins.available_names(kind))
+        if name not in available:
+            raise ConfigError(file, dotted, f"unknown {words} {name!r} "
+                              f"(available: {', '.join(available) or 'none'})")

@@ -1,0 +1,101 @@
+"""Extended Kalman filter estimation and prognosis of a scalar fault (SPEC 2.5).
+
+Estimation runs filterpy's :class:`~filterpy.kalman.ExtendedKalmanFilter` with the fault model's
+guarded linearisation; prognosis runs the same prediction step along each candidate plan's
+per-tick drives without updates, vectorised over the plans.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+from scipy.stats import norm
+
+from missionsim.health.base import Prediction
+from missionsim.hookspecs import hookimpl
+
+
+def _h_jacobian(x: np.ndarray) -> np.ndarray:
+    return np.array([[1.0]])
+
+
+def _hx(x: np.ndarray) -> np.ndarray:
+    return x
+
+
+class _FaultEKF(ExtendedKalmanFilter):
+    """filterpy's EKF with the nonlinear state transition supplied per tick."""
+
+    def __init__(self) -> None:
+        super().__init__(dim_x=1, dim_z=1)
+        self._x_next = 0.0
+
+    def predict_x(self, u=0) -> None:  # filterpy calls this before P = F P F' + Q
+        self.x = np.array([[self._x_next]])
+
+
+class EKFPrognoser:
+    """EKF estimator and EKF prognosis (the paper's choice)."""
+
+    name = "ekf"
+
+    def __init__(self, fault_model, scenario) -> None:
+        self.model = fault_model
+        self.z_alpha = float(norm.ppf(scenario.prognosis.risk))
+        self.measurement_var = float(scenario.health.measurement_var)
+        self.filter = _FaultEKF()
+        self.filter.x = np.array([[fault_model.initial_mean]])
+        self.filter.P = np.array([[fault_model.initial_var]])
+        self.filter.Q = np.array([[fault_model.process_var]])
+        self.filter.R = np.array([[self.measurement_var]])
+
+    @property
+    def mean(self) -> float:
+        return float(self.filter.x[0, 0])
+
+    @property
+    def var(self) -> float:
+        return float(self.filter.P[0, 0])
+
+    def predict_tick(self, drive: float) -> None:
+        x_next, jac = self.model.linearize(self.mean, self.var, drive)
+        self.filter._x_next = float(x_next)
+        self.filter.F = np.array([[float(jac)]])
+        self.filter.predict()
+
+    def update(self, measurement: float) -> None:
+        self.filter.update(np.array([[measurement]]), _h_jacobian, _hx)
+
+    def predict(self, drives: np.ndarray, n_ticks: np.ndarray) -> Prediction:
+        return ekf_predict(self.model, self.mean, self.var, drives, n_ticks, self.z_alpha)
+
+
+def ekf_predict(model, mean0: float, var0: float, drives: np.ndarray, n_ticks: np.ndarray,
+                z_alpha: float) -> Prediction:
+    """Run the EKF prediction step along every plan at once (no updates).
+
+    ``drives`` is (n, T); plan k uses its first ``n_ticks[k]`` columns.  Returns the moments and
+    the Gaussian alpha-quantile mu + z_alpha sigma at each plan's end, and the first tick at which
+    that quantile reaches the critical fault.
+    """
+    drives = np.atleast_2d(np.asarray(drives, dtype=float))
+    n, horizon = drives.shape
+    n_ticks = np.asarray(n_ticks)
+    mean = np.full(n, float(mean0))
+    var = np.full(n, float(var0))
+    rul = np.full(n, -1, dtype=np.int64)
+    q = model.process_var
+    critical = model.critical
+    for t in range(horizon):
+        active = t < n_ticks
+        m_next, jac = model.linearize(mean, var, drives[:, t])
+        mean = np.where(active, m_next, mean)
+        var = np.where(active, jac * jac * var + q, var)
+        hit = active & (rul < 0) & (mean + z_alpha * np.sqrt(var) >= critical)
+        rul[hit] = t + 1
+    return Prediction(mean=mean, var=var, fvar=mean + z_alpha * np.sqrt(var), rul_ticks=rul)
+
+
+@hookimpl
+def missionsim_register_prognosers(register) -> None:
+    register("ekf", EKFPrognoser)

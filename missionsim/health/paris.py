@@ -1,0 +1,72 @@
+"""The Paris-law crack-growth fault model (AIAA 2011-6294 eq. 1; SPEC 2.5, 2.6).
+
+f[k+1] = f[k] + K[k] * max(f[k], 0)^p2 + w[k],   K[k] = p1 * sum_i L_i^p3 * dt_i,   w ~ N(0, q).
+
+For p2 < 1 the deterministic part is additive in u = f^(1-p2): du/dt = (1 - p2) * p1 * L^p3, so the
+drive K itself is an exact additive proxy of the end-of-mission fault (SPEC 2.6).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.special import ndtr
+
+from missionsim.hookspecs import hookimpl
+
+#: Smallest linearisation point and standard deviation of the EKF (keep the Jacobian finite).
+F_FLOOR = 1e-9
+SD_FLOOR = 1e-12
+SQRT_2PI = math.sqrt(2.0 * math.pi)
+
+
+class ParisLaw:
+    """Paris-law fault growth under a piecewise load."""
+
+    name = "paris"
+
+    def __init__(self, config) -> None:
+        self.p1 = float(config.p1)
+        self.p2 = float(config.p2)
+        self.p3 = float(config.p3)
+        self.process_var = float(config.process_var)
+        self.critical = float(config.critical)
+        self.initial_mean = float(config.initial_mean)
+        self.initial_var = float(config.initial_var)
+
+    def drive(self, load, duration):
+        return self.p1 * np.asarray(load, dtype=float) ** self.p3 * np.asarray(duration, dtype=float)
+
+    proxy = drive
+
+    def mean_step(self, fault, drive):
+        f = np.asarray(fault, dtype=float)
+        return f + drive * np.maximum(f, 0.0) ** self.p2
+
+    def truth_step(self, fault, drive, rng):
+        noise = rng.normal(0.0, np.sqrt(self.process_var), size=np.shape(fault))
+        return self.mean_step(fault, drive) + noise
+
+    def linearize(self, mean, var, drive):
+        """EKF prediction of one tick, linearised at the expected positive part of the fault.
+
+        f = 0 is a fixed point of the mean and the Jacobian 1 + K p2 f^(p2-1) is infinite there,
+        so a plain EKF started at f ~ N(0, s^2) never predicts growth.  The law's nonlinearity is
+        max(f, 0)^p2; it is evaluated at fbar = E[max(f, 0)] = mu Phi(mu/s) + s phi(mu/s) of the
+        current Gaussian, and the Jacobian is d/dmu of that drift, 1 + K p2 fbar^(p2-1) Phi(mu/s).
+        Both are finite for s > 0 and tend to the plain EKF once mu >> s.
+        """
+        mean = np.asarray(mean, dtype=float)
+        sd = np.sqrt(np.maximum(var, SD_FLOOR ** 2))
+        z = mean / sd
+        cdf = ndtr(z)
+        fbar = np.maximum(mean * cdf + sd * np.exp(-0.5 * z * z) / SQRT_2PI, F_FLOOR)
+        growth = drive * fbar ** self.p2
+        jac = 1.0 + drive * self.p2 * fbar ** (self.p2 - 1.0) * cdf
+        return mean + growth, jac
+
+
+@hookimpl
+def missionsim_register_fault_models(register) -> None:
+    register("paris", ParisLaw)

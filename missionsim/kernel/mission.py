@@ -1,0 +1,89 @@
+"""Run one mission: build the components by name, wire the SimPy processes, collect results."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+import simpy
+
+from missionsim import plugins
+from missionsim.kernel.processes import HealthMonitor, Navigator, Sensor, Vehicle
+from missionsim.planning.step import Planner
+from missionsim.world.grid import Grid, grid_for
+from missionsim.world.sensing import Belief
+
+STEP_COLUMNS = ["t", "x", "y", "speed", "terrain", "load", "fault_true", "measurement",
+                "fault_mean", "fault_var"]
+PLAN_COLUMNS = ["t", "x", "y", "target_x", "target_y", "exec_x", "exec_y", "speed", "candidates",
+                "feasible", "cost", "plan_time", "plan_terrain", "plan_fvar", "plan_rul",
+                "plan_rul_censored"]
+
+
+@dataclass
+class MissionResult:
+    """What one mission gives: the summary (SPEC 3.4), per-tick steps and per-replan plans."""
+
+    summary: dict
+    steps: pd.DataFrame
+    plans: pd.DataFrame
+    grid: Grid
+    observed: np.ndarray
+
+
+def build_components(scenario):
+    """The fault model, prognoser, terrain estimator and cost function the scenario names."""
+    reg = plugins.registry()
+    fault_model = reg.get("fault_model", scenario.fault.model)(scenario.fault)
+    prognoser = reg.get("prognoser", scenario.prognosis.method)(fault_model, scenario)
+    estimator = reg.get("terrain_estimator", scenario.estimator.method)(scenario.estimator)
+    cost_fn = reg.get("cost_function", scenario.cost.method)(scenario.cost)
+    return fault_model, prognoser, estimator, cost_fn
+
+
+def run_mission(scenario, seed: int | None = None, grid: Grid | None = None) -> MissionResult:
+    """Simulate one mission of a validated scenario; ``seed`` overrides the scenario's noise seed."""
+    wall0 = time.perf_counter()
+    seed = scenario.seed if seed is None else int(seed)
+    grid = grid_for(scenario) if grid is None else grid
+    fault_model, prognoser, estimator, cost_fn = build_components(scenario)
+    rng_truth, rng_meas = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
+
+    env = simpy.Environment()
+    done = env.event()
+    belief = Belief(grid, estimator)
+    vehicle = Vehicle(env, grid, scenario.vehicle.start)
+    sensor = Sensor(env, belief, scenario.vehicle.sensor_range)
+    health = HealthMonitor(env, vehicle, fault_model, prognoser, scenario.health,
+                           scenario.limits.max_steps, rng_truth, rng_meas, done)
+    planner = Planner(grid, scenario, fault_model, prognoser, cost_fn)
+    navigator = Navigator(env, vehicle, sensor, health, planner, fault_model,
+                          scenario.vehicle.goal, done)
+    env.run(until=done)
+    outcome = done.value
+
+    steps = pd.DataFrame.from_records(health.rows, columns=STEP_COLUMNS)
+    plans = pd.DataFrame.from_records(navigator.plans, columns=PLAN_COLUMNS)
+    end_time = health.arrival if outcome == "goal_reached" else env.now
+    last = health.rows[-1]
+    summary = {
+        "name": scenario.name,
+        "seed": seed,
+        "outcome": outcome,
+        "path_length": vehicle.distance_driven(env.now),
+        "mission_time": float(end_time),
+        "travel_steps": health.ticks,
+        "terrain_cost": vehicle.terrain_cost,
+        "fault_eom_mean": last[8],
+        "fault_eom_var": last[9],
+        "fault_eom_true": last[6],
+        "replans": len(navigator.plans),
+        "infeasible_replans": navigator.infeasible,
+        "map_draws": grid.draws,
+        "wall_time_s": time.perf_counter() - wall0,
+        "config": scenario.to_dict(),
+    }
+    return MissionResult(summary=summary, steps=steps, plans=plans, grid=grid,
+                         observed=belief.observed.copy())

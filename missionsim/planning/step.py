@@ -1,0 +1,243 @@
+"""One receding-horizon step of the prognosis-enhanced planner (SPEC 2.4; paper sections III, V).
+
+At position s, with the belief already updated by the sensor sweep:
+
+1. candidates s': window nodes that s reaches by one straight segment entering no observed
+   obstacle;
+2. one cost-to-go field per speed from the goal over the belief map;
+3. every pair (s', v) scored exactly along the whole plan s -> s' -> goal driven at v: time T,
+   terrain D and, from the prognoser, FVaR_alpha P and the RUL at the end of the mission;
+4. feasible pairs (P < critical) compete (all of them when none is feasible); T, D, P are min-max
+   normalised, J is the cost function's weighted sum, ties go to the earlier speed, then to the
+   lower node index;
+5. the vehicle executes s -> s' only up to s'', where the segment leaves the implementation area.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from missionsim.planning.costs import Scales
+from missionsim.planning.costtogo import CornerGraph
+from missionsim.world.geometry import load, traverse
+from missionsim.world.grid import Grid
+
+#: Relative tolerance under which two costs J count as tied.
+TIE = 1e-9
+#: Coordinates within this of an integer are snapped onto the grid line.
+SNAP = 1e-9
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The outcome of one replan."""
+
+    target: tuple[float, float]       # s'
+    execute_to: tuple[float, float]   # s''
+    speed: float
+    speed_index: int
+    cost: float
+    plan_time: float
+    plan_terrain: float
+    plan_fvar: float
+    plan_rul: float                   # seconds from now; the plan's horizon when censored
+    plan_rul_censored: bool
+    candidates: int                   # (node, speed) pairs scored
+    feasible: int                     # of which feasible
+
+
+def implementation_box(s: tuple[float, float]) -> tuple[float, float, float, float]:
+    """Bounds of the cells whose closure contains s: 2x2 cells at a node, 2 on an edge."""
+    x, y = s
+    if x == math.floor(x):
+        x0, x1 = x - 1.0, x + 1.0
+    else:
+        x0 = float(math.floor(x)); x1 = x0 + 1.0
+    if y == math.floor(y):
+        y0, y1 = y - 1.0, y + 1.0
+    else:
+        y0 = float(math.floor(y)); y1 = y0 + 1.0
+    return x0, x1, y0, y1
+
+
+def _snap(c: float) -> float:
+    r = round(c)
+    return float(r) if abs(c - r) < SNAP else c
+
+
+def exit_point(s: tuple[float, float], target: tuple[float, float]) -> tuple[float, float]:
+    """s'': where the segment s -> target leaves the implementation area (target if it does not)."""
+    x0, x1, y0, y1 = implementation_box(s)
+    dx, dy = target[0] - s[0], target[1] - s[1]
+    t_exit, axis, bound = 1.0, -1, 0.0
+    if dx != 0:
+        b = x1 if dx > 0 else x0
+        t = (b - s[0]) / dx
+        if t < t_exit:
+            t_exit, axis, bound = t, 0, b
+    if dy != 0:
+        b = y1 if dy > 0 else y0
+        t = (b - s[1]) / dy
+        if t < t_exit - 1e-15:
+            t_exit, axis, bound = t, 1, b
+        elif axis == 0 and abs(t - t_exit) <= 1e-15:
+            axis = 2  # leaves through a corner node
+    if axis < 0:
+        return (float(target[0]), float(target[1]))
+    px, py = s[0] + t_exit * dx, s[1] + t_exit * dy
+    if axis == 0:
+        return (bound, _snap(py))
+    if axis == 1:
+        return (_snap(px), bound)
+    return (float(round(px)), float(round(py)))
+
+
+class Planner:
+    """The receding-horizon planner of one mission."""
+
+    def __init__(self, grid: Grid, scenario, fault_model, prognoser, cost_fn) -> None:
+        self.grid = grid
+        self.fault_model = fault_model
+        self.prognoser = prognoser
+        self.cost_fn = cost_fn
+        self.speeds = np.asarray(scenario.vehicle.speeds, dtype=float)
+        self.sensor_range = float(scenario.vehicle.sensor_range)
+        self.dt = float(scenario.health.dt)
+        self.goal = (int(scenario.vehicle.goal[0]), int(scenario.vehicle.goal[1]))
+        self.start = (int(scenario.vehicle.start[0]), int(scenario.vehicle.start[1]))
+        self.graph = CornerGraph(grid.width, grid.height)
+        self.goal_index = grid.node_index(*self.goal)
+        self.scales: Scales | None = None
+        self.last_fields = None
+
+    # -- scales ---------------------------------------------------------------------------
+    def _scales(self, belief_terrain: np.ndarray) -> Scales:
+        dist = math.dist(self.start, self.goal)
+        free = belief_terrain[belief_terrain < self.grid.obstacle]
+        te_min = float(free.min()) if free.size else 1.0
+        time = dist / float(self.speeds.max())
+        terrain = dist * te_min if dist * te_min > 0 else max(dist, 1.0)
+        damage = float(np.min(self.fault_model.proxy(load(te_min, self.speeds), dist / self.speeds)))
+        if not (damage > 0 and np.isfinite(damage)):
+            damage = 1.0
+        return Scales(time=max(time, 1e-12), terrain=terrain, damage=damage)
+
+    # -- candidates -----------------------------------------------------------------------
+    def candidates(self, s: tuple[float, float], belief) -> tuple[np.ndarray, object]:
+        """Window nodes reachable from s by one straight segment entering no observed obstacle.
+
+        Returns the node coordinates (n, 2), sorted by node index, and their traversals.
+        """
+        x, y, r = s[0], s[1], self.sensor_range
+        xs = np.arange(max(0, math.ceil(x - r - 1e-12)), min(self.grid.width, math.floor(x + r + 1e-12)) + 1)
+        ys = np.arange(max(0, math.ceil(y - r - 1e-12)), min(self.grid.height, math.floor(y + r + 1e-12)) + 1)
+        gx, gy = np.meshgrid(xs, ys)  # row-major in y: sorted by node index y * (W + 1) + x
+        nodes = np.stack([gx.ravel(), gy.ravel()], axis=1).astype(float)
+        nodes = nodes[(nodes[:, 0] != x) | (nodes[:, 1] != y)]
+        if nodes.size == 0:
+            return nodes, None
+        tr = traverse(np.asarray(s, dtype=float), nodes, self.grid.width, self.grid.height)
+        ok = ~tr.enters_obstacle(belief.observed_blocked.ravel())
+        tr = type(tr)(length=tr.length[ok], cell_a=tr.cell_a[ok], cell_b=tr.cell_b[ok])
+        return nodes[ok], tr
+
+    # -- the step -------------------------------------------------------------------------
+    def step(self, s: tuple[float, float], belief, phase: float, partial_drive: float) -> Decision | None:
+        """Plan from s; ``phase`` is the time since the last health tick, ``partial_drive`` the
+        drive already applied in the current tick.  None when there is no route."""
+        if self.scales is None:
+            self.scales = self._scales(belief.terrain)
+        nodes, tr = self.candidates(s, belief)
+        if nodes.shape[0] == 0:
+            return None
+        fields = self.graph.fields(belief.terrain, self.grid.obstacle, self.goal_index, self.speeds,
+                                   self.cost_fn, self.fault_model, self.scales)
+        self.last_fields = fields
+        terrain_flat = belief.terrain.ravel()
+        first_te = tr.terrain(terrain_flat)                       # (n, m1)
+        first_len = tr.length
+        node_idx = (nodes[:, 1] * (self.grid.width + 1) + nodes[:, 0]).astype(np.int64)
+        edge_te_all = None
+
+        times, terrains, drives_rows, n_ticks_rows, pair_speed, pair_node = [], [], [], [], [], []
+        for k, (speed, field) in enumerate(zip(self.speeds, fields)):
+            reach = np.isfinite(field.cost[node_idx])
+            if not reach.any():
+                continue
+            paths = self.graph.paths(field, node_idx[reach])       # (r, p)
+            a, b = paths[:, :-1], paths[:, 1:]
+            valid = b >= 0
+            a_safe = np.maximum(a, 0)
+            eid = np.where(valid, self.graph.edges_between(a_safe, np.where(valid, b, a_safe)), 0)
+            if edge_te_all is None:
+                from missionsim.world.grid import edge_terrain
+                edge_te_all = edge_terrain(terrain_flat, self.graph.cell_a, self.graph.cell_b)
+            e_len = np.where(valid, self.graph.length[eid], 0.0)
+            e_te = np.where(valid, edge_te_all[eid], 0.0)
+            length = np.concatenate([first_len[reach], e_len], axis=1)
+            te = np.concatenate([np.where(first_len[reach] > 0, first_te[reach], 0.0), e_te], axis=1)
+            duration = length / speed
+            drive = self.fault_model.drive(load(te, speed), duration)
+            drive = np.where(length > 0, drive, 0.0)
+            times.append(duration.sum(axis=1))
+            terrains.append((te * length).sum(axis=1))
+            drives_rows.append((duration, drive))
+            pair_speed.append(np.full(int(reach.sum()), k))
+            pair_node.append(np.flatnonzero(reach))
+        if not times:
+            return None
+        T = np.concatenate(times)
+        D = np.concatenate(terrains)
+        speed_of = np.concatenate(pair_speed)
+        node_of = np.concatenate(pair_node)
+        tick_drives, n_ticks = self._tick_drives(drives_rows, phase, partial_drive)
+        pred = self.prognoser.predict(tick_drives, n_ticks)
+        P = pred.fvar
+        feasible = self.cost_fn.feasible(pred, self.fault_model.critical)
+        competing = feasible if feasible.any() else np.ones_like(feasible)
+        idx = np.flatnonzero(competing)
+        J = self.cost_fn.score(T[idx], D[idx], P[idx])
+        j_min = float(J.min())
+        win = idx[int(np.flatnonzero(J <= j_min + TIE * max(1.0, abs(j_min)))[0])]
+        target = (float(nodes[node_of[win], 0]), float(nodes[node_of[win], 1]))
+        censored = bool(pred.censored[win])
+        rul = T[win] if censored else float(pred.rul_ticks[win] * self.dt - phase)
+        return Decision(
+            target=target,
+            execute_to=exit_point(s, target),
+            speed=float(self.speeds[speed_of[win]]),
+            speed_index=int(speed_of[win]),
+            cost=float(J[np.searchsorted(idx, win)]),
+            plan_time=float(T[win]),
+            plan_terrain=float(D[win]),
+            plan_fvar=float(P[win]),
+            plan_rul=float(rul),
+            plan_rul_censored=censored,
+            candidates=int(T.size),
+            feasible=int(feasible.sum()),
+        )
+
+    def _tick_drives(self, rows, phase: float, partial: float) -> tuple[np.ndarray, np.ndarray]:
+        """Bin each plan's drive into health ticks starting at the last tick boundary.
+
+        The first tick holds the drive already applied since that boundary plus the plan's drive
+        until the next boundary.  Returns (n, T) drives and each plan's tick count.
+        """
+        dur = np.concatenate([np.pad(d, ((0, 0), (0, 0))) for d, _ in rows], axis=0) if len(rows) == 1 else None
+        width = max(d.shape[1] for d, _ in rows)
+        dur = np.concatenate([np.pad(d, ((0, 0), (0, width - d.shape[1]))) for d, _ in rows], axis=0)
+        drv = np.concatenate([np.pad(k, ((0, 0), (0, width - k.shape[1]))) for _, k in rows], axis=0)
+        n = dur.shape[0]
+        xp = np.concatenate([np.zeros((n, 1)), np.full((n, 1), phase), phase + np.cumsum(dur, axis=1)], axis=1)
+        fp = np.concatenate([np.zeros((n, 1)), np.full((n, 1), partial), partial + np.cumsum(drv, axis=1)], axis=1)
+        end = xp[:, -1]
+        n_ticks = np.maximum(1, np.ceil(end / self.dt - 1e-9)).astype(np.int64)
+        horizon = int(n_ticks.max())
+        big = float(end.max()) + 2.0 * self.dt * (horizon + 1)
+        offset = (np.arange(n) * big)[:, None]
+        q = np.arange(horizon + 1)[None, :] * self.dt
+        cum = np.interp((q + offset).ravel(), (xp + offset).ravel(), fp.ravel()).reshape(n, horizon + 1)
+        return np.diff(cum, axis=1), n_ticks

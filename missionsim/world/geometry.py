@@ -1,0 +1,148 @@
+"""Exact traversal of straight segments through the grid, and the costs of a polyline (SPEC 2.2).
+
+A segment is split at every cell boundary it crosses.  A piece inside a cell takes that cell's
+terrain; a piece lying on the shared edge of two cells takes the smaller terrain of the two, so a
+path may run along an obstacle's edge when the cell on the other side is free.  A piece of length
+l and terrain te driven at speed v costs time l/v, terrain te*l, and applies the load L(te, v)
+for l/v seconds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Pieces shorter than this are dropped: a segment through a cell corner would otherwise yield a
+#: zero-length sliver assigned to one of the two cells that merely touch the corner.
+MIN_PIECE = 1e-9
+#: How close to an integer a coordinate must be to count as lying on a grid line.
+ON_LINE = 1e-9
+
+
+def load(terrain: np.ndarray | float, speed: np.ndarray | float) -> np.ndarray:
+    """The paper's load L(te, v) = 50 (v te^0.2 + te v^0.5) (AIAA 2011-6294 eq. 14)."""
+    te = np.asarray(terrain, dtype=float)
+    v = np.asarray(speed, dtype=float)
+    return 50.0 * (v * te ** 0.2 + te * np.sqrt(v))
+
+
+@dataclass(frozen=True)
+class Traversal:
+    """Pieces of a batch of segments, padded to a common count (padding has length 0).
+
+    ``length[k, m]`` is the length of piece m of segment k; ``cell_a``/``cell_b`` the flat cell
+    indices (``j * W + i``) the piece lies in (``cell_b`` = -1) or between (an edge piece).
+    """
+
+    length: np.ndarray
+    cell_a: np.ndarray
+    cell_b: np.ndarray
+
+    def terrain(self, terrain_flat: np.ndarray) -> np.ndarray:
+        """Terrain of each piece under a flat terrain array (shared-edge rule: the smaller)."""
+        ta = terrain_flat[self.cell_a]
+        tb = np.where(self.cell_b >= 0, terrain_flat[np.maximum(self.cell_b, 0)], np.inf)
+        return np.minimum(ta, tb)
+
+    def enters_obstacle(self, blocked_flat: np.ndarray) -> np.ndarray:
+        """Per segment: whether any piece of positive length lies in, or only beside, obstacles."""
+        a = blocked_flat[self.cell_a]
+        b = np.where(self.cell_b >= 0, blocked_flat[np.maximum(self.cell_b, 0)], True)
+        inside = self.cell_b < 0
+        bad = np.where(inside, a, a & b) & (self.length > 0)
+        return bad.any(axis=1)
+
+
+def traverse(p0: np.ndarray, p1: np.ndarray, width: int, height: int) -> Traversal:
+    """Split segments ``p0[k] -> p1[k]`` exactly at the cell boundaries (vectorised).
+
+    ``p0`` and ``p1`` are (n, 2) arrays (``p0`` may be a single (2,) point shared by all).  Points
+    must lie inside the map, [0, W] x [0, H].
+    """
+    p1 = np.atleast_2d(np.asarray(p1, dtype=float))
+    p0 = np.broadcast_to(np.asarray(p0, dtype=float), p1.shape)
+    n = p1.shape[0]
+    d = p1 - p0
+    ts = [np.zeros((n, 1)), np.ones((n, 1))]
+    for axis in (0, 1):
+        lo = np.minimum(p0[:, axis], p1[:, axis])
+        hi = np.maximum(p0[:, axis], p1[:, axis])
+        first = np.floor(lo) + 1.0
+        count = int(np.max(np.ceil(hi) - first, initial=0.0)) if n else 0
+        if count <= 0:
+            continue
+        k = first[:, None] + np.arange(count)[None, :]
+        valid = (k < hi[:, None]) & (d[:, axis, None] != 0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (k - p0[:, axis, None]) / d[:, axis, None]
+        ts.append(np.where(valid, t, 1.0))
+    t = np.sort(np.concatenate(ts, axis=1), axis=1)
+    seg_len = np.hypot(d[:, 0], d[:, 1])
+    length = (t[:, 1:] - t[:, :-1]) * seg_len[:, None]
+    tm = 0.5 * (t[:, 1:] + t[:, :-1])
+    mx = p0[:, 0, None] + tm * d[:, 0, None]
+    my = p0[:, 1, None] + tm * d[:, 1, None]
+    on_v = (d[:, 0] == 0) & (np.abs(p0[:, 0] - np.round(p0[:, 0])) < ON_LINE)
+    on_h = (d[:, 1] == 0) & (np.abs(p0[:, 1] - np.round(p0[:, 1])) < ON_LINE)
+    ci = np.clip(np.floor(mx), 0, width - 1).astype(np.int64)
+    cj = np.clip(np.floor(my), 0, height - 1).astype(np.int64)
+    cell_a = cj * width + ci
+    cell_b = np.full_like(cell_a, -1)
+    # pieces on a vertical grid line x = X: between cells (X-1, j) and (X, j)
+    if on_v.any():
+        X = np.round(p0[on_v, 0]).astype(np.int64)[:, None]
+        j = cj[on_v]
+        left = np.where(X - 1 >= 0, j * width + X - 1, -1)
+        right = np.where(X < width, j * width + X, -1)
+        cell_a[on_v] = np.where(left >= 0, left, right)
+        cell_b[on_v] = np.where(left >= 0, right, -1)
+    if on_h.any():
+        Y = np.round(p0[on_h, 1]).astype(np.int64)[:, None]
+        i = ci[on_h]
+        below = np.where(Y - 1 >= 0, (Y - 1) * width + i, -1)
+        above = np.where(Y < height, Y * width + i, -1)
+        cell_a[on_h] = np.where(below >= 0, below, above)
+        cell_b[on_h] = np.where(below >= 0, above, -1)
+    length = np.where(length > MIN_PIECE, length, 0.0)
+    return Traversal(length=length, cell_a=cell_a, cell_b=cell_b)
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Pieces of a polyline in driving order: length, terrain, and the speed on each."""
+
+    length: np.ndarray
+    terrain: np.ndarray
+    speed: np.ndarray
+
+    @property
+    def duration(self) -> np.ndarray:
+        return self.length / self.speed
+
+    @property
+    def load(self) -> np.ndarray:
+        return load(self.terrain, self.speed)
+
+    @property
+    def time(self) -> float:
+        return float(self.duration.sum())
+
+    @property
+    def terrain_cost(self) -> float:
+        return float((self.terrain * self.length).sum())
+
+    @property
+    def path_length(self) -> float:
+        return float(self.length.sum())
+
+
+def polyline_profile(points: np.ndarray, terrain: np.ndarray, speed: float | np.ndarray) -> Profile:
+    """Exact pieces of a polyline over a (H, W) terrain, driven at ``speed`` (one per segment)."""
+    pts = np.asarray(points, dtype=float)
+    h, w = terrain.shape
+    tr = traverse(pts[:-1], pts[1:], w, h)
+    te = tr.terrain(terrain.ravel())
+    v = np.broadcast_to(np.asarray(speed, dtype=float).reshape(-1, 1), tr.length.shape)
+    keep = tr.length > 0
+    return Profile(length=tr.length[keep], terrain=te[keep], speed=v[keep])

@@ -1,0 +1,188 @@
+"""The terrain grid: seeded random maps with a connectivity guarantee, and CSV map files.
+
+Cell (i, j) covers x in [i, i+1], y in [j, j+1]; its terrain is ``terrain[j, i]``.  Nodes sit on
+cell corners, integer (x, y) with 0 <= x <= W, 0 <= y <= H, and are numbered ``y * (W + 1) + x``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from missionsim.errors import ConfigError
+
+#: How many derived-seed draws a random map may take before the map settings are judged hopeless.
+MAX_MAP_DRAWS = 1000
+
+
+@dataclass(frozen=True)
+class Grid:
+    """A W x H terrain raster with its obstacle threshold."""
+
+    terrain: np.ndarray  # (H, W) float
+    obstacle: float = 1.0
+    draws: int = 1  # how many random draws it took to connect start and goal (1 for a file)
+
+    @property
+    def width(self) -> int:
+        return int(self.terrain.shape[1])
+
+    @property
+    def height(self) -> int:
+        return int(self.terrain.shape[0])
+
+    @property
+    def blocked(self) -> np.ndarray:
+        """(H, W) bool: the obstacle cells."""
+        return self.terrain >= self.obstacle
+
+    def node_index(self, x: int, y: int) -> int:
+        return y * (self.width + 1) + x
+
+    def contains_node(self, node: tuple[float, float]) -> bool:
+        x, y = node
+        return 0 <= x <= self.width and 0 <= y <= self.height
+
+
+def corner_edges(width: int, height: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The 8-connected corner graph of a W x H grid, each undirected edge once.
+
+    Returns ``(u, v, length, cell_a, cell_b)``: node indices of the two ends, the edge length, and
+    the flat indices (``j * W + i``) of the cells the edge runs through (a diagonal) or between
+    (an axis edge).  ``cell_b`` is -1 for diagonals and for axis edges on the map border, which
+    touch only one cell.
+    """
+    n1 = width + 1
+    us, vs, lens, cas, cbs = [], [], [], [], []
+
+    def cell(i: np.ndarray, j: np.ndarray) -> np.ndarray:
+        ok = (i >= 0) & (i < width) & (j >= 0) & (j < height)
+        return np.where(ok, j * width + i, -1)
+
+    # horizontal edges (x, y)-(x+1, y): between cells (x, y-1) and (x, y)
+    x, y = np.meshgrid(np.arange(width), np.arange(height + 1))
+    x, y = x.ravel(), y.ravel()
+    a, b = cell(x, y - 1), cell(x, y)
+    us.append(y * n1 + x); vs.append(y * n1 + x + 1); lens.append(np.ones(x.size))
+    cas.append(np.where(a >= 0, a, b)); cbs.append(np.where(a >= 0, b, -1))
+    # vertical edges (x, y)-(x, y+1): between cells (x-1, y) and (x, y)
+    x, y = np.meshgrid(np.arange(width + 1), np.arange(height))
+    x, y = x.ravel(), y.ravel()
+    a, b = cell(x - 1, y), cell(x, y)
+    us.append(y * n1 + x); vs.append((y + 1) * n1 + x); lens.append(np.ones(x.size))
+    cas.append(np.where(a >= 0, a, b)); cbs.append(np.where(a >= 0, b, -1))
+    # diagonals through cell (x, y): (x, y)-(x+1, y+1) and (x+1, y)-(x, y+1)
+    x, y = np.meshgrid(np.arange(width), np.arange(height))
+    x, y = x.ravel(), y.ravel()
+    c = y * width + x
+    diag = np.full(x.size, np.sqrt(2.0))
+    us.append(y * n1 + x); vs.append((y + 1) * n1 + x + 1); lens.append(diag)
+    cas.append(c); cbs.append(np.full(x.size, -1))
+    us.append(y * n1 + x + 1); vs.append((y + 1) * n1 + x); lens.append(diag)
+    cas.append(c); cbs.append(np.full(x.size, -1))
+    return (np.concatenate(us), np.concatenate(vs), np.concatenate(lens),
+            np.concatenate(cas).astype(np.int64), np.concatenate(cbs).astype(np.int64))
+
+
+def edge_terrain(terrain_flat: np.ndarray, cell_a: np.ndarray, cell_b: np.ndarray) -> np.ndarray:
+    """Terrain of each corner-graph edge: its cell, or the smaller of the two it runs between."""
+    ta = terrain_flat[cell_a]
+    tb = np.where(cell_b >= 0, terrain_flat[np.maximum(cell_b, 0)], np.inf)
+    return np.minimum(ta, tb)
+
+
+def nodes_connected(terrain: np.ndarray, obstacle: float, start: tuple[int, int], goal: tuple[int, int]) -> bool:
+    """Whether start and goal are joined on the corner graph of the true terrain."""
+    h, w = terrain.shape
+    u, v, _, ca, cb = corner_edges(w, h)
+    free = edge_terrain(terrain.ravel(), ca, cb) < obstacle
+    n = (w + 1) * (h + 1)
+    graph = coo_matrix((np.ones(int(free.sum())), (u[free], v[free])), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    return bool(labels[start[1] * (w + 1) + start[0]] == labels[goal[1] * (w + 1) + goal[0]])
+
+
+def random_grid(width: int, height: int, seed: int, values: tuple[float, ...],
+                probabilities: tuple[float, ...] | None, obstacle: float,
+                start: tuple[int, int], goal: tuple[int, int]) -> Grid:
+    """Draw each cell i.i.d. from ``values``; re-draw from a derived seed until start meets goal.
+
+    Draw k (k = 0, 1, ...) uses ``SeedSequence([seed, k])``, so a map is a pure function of its
+    seed and settings.
+    """
+    p = None if probabilities is None else np.asarray(probabilities, dtype=float)
+    vals = np.asarray(values, dtype=float)
+    for draw in range(MAX_MAP_DRAWS):
+        rng = np.random.default_rng(np.random.SeedSequence([int(seed), draw]))
+        terrain = rng.choice(vals, size=(height, width), p=p)
+        if nodes_connected(terrain, obstacle, start, goal):
+            return Grid(terrain=terrain, obstacle=obstacle, draws=draw + 1)
+    raise ConfigError(None, "map.probabilities",
+                      f"no connected {width}x{height} map in {MAX_MAP_DRAWS} draws: too many obstacles")
+
+
+def read_csv_grid(path: Path, obstacle: float, scenario_file: str | Path | None = None) -> Grid:
+    """Read a CSV map: H lines of W numbers, the first line is row j = 0 (y in [0, 1])."""
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise ConfigError(scenario_file, "map.file", f"cannot read map file {path}: {exc.strerror}") from None
+    rows = []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            rows.append([float(tok) for tok in line.split(",")])
+        except ValueError:
+            raise ConfigError(scenario_file, "map.file",
+                              f"{path} line {lineno}: not a comma-separated list of numbers") from None
+    if not rows:
+        raise ConfigError(scenario_file, "map.file", f"{path} is empty")
+    widths = {len(r) for r in rows}
+    if len(widths) != 1:
+        bad = next(i for i, r in enumerate(rows, 1) if len(r) != len(rows[0]))
+        raise ConfigError(scenario_file, "map.file",
+                          f"{path} is ragged: row {bad} has {len(rows[bad - 1])} values, row 1 has {len(rows[0])}")
+    terrain = np.asarray(rows, dtype=float)
+    if not np.all(np.isfinite(terrain)) or np.any(terrain < 0):
+        raise ConfigError(scenario_file, "map.file", f"{path}: terrain values must be finite and >= 0")
+    return Grid(terrain=terrain, obstacle=obstacle, draws=1)
+
+
+def write_csv_grid(grid: Grid, path: Path) -> None:
+    """Write a grid as a CSV map file (row j = 0 first)."""
+    lines = [",".join(f"{v:g}" for v in row) for row in grid.terrain]
+    Path(path).write_text("\n".join(lines) + "\n")
+
+
+def node_is_locked(grid: Grid, node: tuple[int, int]) -> bool:
+    """True when every cell around a node is an obstacle (or outside the map)."""
+    x, y = node
+    for i, j in ((x - 1, y - 1), (x, y - 1), (x - 1, y), (x, y)):
+        if 0 <= i < grid.width and 0 <= j < grid.height and not grid.blocked[j, i]:
+            return False
+    return True
+
+
+def grid_for(scenario) -> Grid:
+    """The true map of a scenario: its CSV file, or its seeded random draw.
+
+    Raises ConfigError for a bad map file, an off-map start or goal, or one walled in by obstacles.
+    """
+    from missionsim.config import check_endpoints
+
+    m, v = scenario.map, scenario.vehicle
+    file = scenario.source
+    if m.file is not None:
+        grid = read_csv_grid(m.file, m.obstacle, file)
+        check_endpoints(scenario, grid.width, grid.height, file)
+        for key in ("start", "goal"):
+            if node_is_locked(grid, getattr(v, key)):
+                raise ConfigError(file, f"vehicle.{key}", f"{list(getattr(v, key))} is walled in by obstacles on {m.file}")
+        return grid
+    return random_grid(m.width, m.height, m.seed, m.terrain_values, m.probabilities, m.obstacle,
+                       tuple(v.start), tuple(v.goal))
