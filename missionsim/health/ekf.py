@@ -79,6 +79,21 @@ def ekf_predict(model, mean0: float, var0: float, drives: np.ndarray, n_ticks: n
     that quantile reaches the critical fault.
     """
     drives = np.atleast_2d(np.asarray(drives, dtype=float))
+    n_ticks = np.asarray(n_ticks)
+    compiled = getattr(model, "ekf_predict", None)
+    if compiled is not None:
+        mean, var, rul = compiled(mean0, var0, drives, n_ticks, z_alpha)
+        return Prediction(mean=mean, var=var, fvar=mean + z_alpha * np.sqrt(var), rul_ticks=rul)
+    return ekf_predict_reference(model, mean0, var0, drives, n_ticks, z_alpha)
+
+
+def ekf_predict_reference(model, mean0: float, var0: float, drives: np.ndarray,
+                          n_ticks: np.ndarray, z_alpha: float) -> Prediction:
+    """The plain version of :func:`ekf_predict` for any fault model: one numpy step per tick.
+
+    Fault models may bring a compiled ``ekf_predict`` with the same results (tests compare them).
+    """
+    drives = np.atleast_2d(np.asarray(drives, dtype=float))
     n, horizon = drives.shape
     n_ticks = np.asarray(n_ticks)
     mean = np.full(n, float(mean0))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from scipy.special import ndtr
 
@@ -65,6 +66,43 @@ class ParisLaw:
         growth = drive * fbar ** self.p2
         jac = 1.0 + drive * self.p2 * fbar ** (self.p2 - 1.0) * cdf
         return mean + growth, jac
+
+
+    def ekf_predict(self, mean0: float, var0: float, drives: np.ndarray, n_ticks: np.ndarray,
+                    z_alpha: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Compiled EKF prediction along many plans; same numbers as the generic numpy loop."""
+        return _paris_ekf_predict(float(mean0), float(var0), np.ascontiguousarray(drives, dtype=np.float64),
+                                  np.ascontiguousarray(n_ticks, dtype=np.int64), self.p2,
+                                  self.process_var, self.critical, float(z_alpha))
+
+
+@numba.njit(cache=True)
+def _paris_ekf_predict(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha):  # pragma: no cover
+    n, horizon = drives.shape
+    mean = np.empty(n)
+    var = np.empty(n)
+    rul = np.full(n, -1, dtype=np.int64)
+    for k in range(n):
+        m = mean0
+        v = var0
+        for t in range(min(n_ticks[k], horizon)):
+            sd = math.sqrt(max(v, SD_FLOOR * SD_FLOOR))
+            z = m / sd
+            if z > 9.0:  # Phi(z) = 1 and phi(z) = 0 to double precision: the plain EKF
+                cdf = 1.0
+                fbar = m
+            else:
+                cdf = 0.5 * math.erfc(-z / math.sqrt(2.0))
+                fbar = max(m * cdf + sd * math.exp(-0.5 * z * z) / SQRT_2PI, F_FLOOR)
+            K = drives[k, t]
+            jac = 1.0 + K * p2 * fbar ** (p2 - 1.0) * cdf
+            m = m + K * fbar ** p2
+            v = jac * jac * v + q
+            if rul[k] < 0 and m + z_alpha * math.sqrt(v) >= critical:
+                rul[k] = t + 1
+        mean[k] = m
+        var[k] = v
+    return mean, var, rul
 
 
 @hookimpl

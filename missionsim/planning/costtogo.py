@@ -45,6 +45,16 @@ class CornerGraph:
         ids = np.arange(self.u.size)
         self.edge_id[self.u, (vy - uy + 1) * 3 + (vx - ux + 1)] = ids
         self.edge_id[self.v, (uy - vy + 1) * 3 + (ux - vx + 1)] = ids
+        # one directed CSR matrix holding both directions of every edge; only its data changes
+        rows = np.concatenate([self.u, self.v])
+        cols = np.concatenate([self.v, self.u])
+        self._csr_edge = np.concatenate([ids, ids])
+        order = np.lexsort((cols, rows))
+        self._csr_edge = self._csr_edge[order]
+        self._csr = csr_matrix((np.ones(rows.size), (rows[order], cols[order])),
+                               shape=(self.n_nodes, self.n_nodes))
+        self._csr.sort_indices()
+        assert self._csr.nnz == rows.size
 
     def edges_between(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Edge ids joining neighbouring nodes a[k] and b[k]."""
@@ -56,15 +66,17 @@ class CornerGraph:
                fault_model, scales) -> list[Field]:
         """Dijkstra from the goal, one field per speed, over a (H, W) belief terrain."""
         te = edge_terrain(terrain.ravel(), self.cell_a, self.cell_b)
-        free = te < obstacle
-        u, v, length, te = self.u[free], self.v[free], self.length[free], te[free]
+        blocked = te >= obstacle
+        te_free = np.where(blocked, 0.0, te)
+        length = self.length
         out = []
         for speed in speeds:
             duration = length / speed
-            damage = fault_model.proxy(load(te, speed), duration)
-            w = np.maximum(cost_fn.edge_weight(length, te, duration, damage, scales), MIN_WEIGHT)
-            graph = csr_matrix((w, (u, v)), shape=(self.n_nodes, self.n_nodes))
-            cost, pred = dijkstra(graph, directed=False, indices=goal, return_predecessors=True)
+            damage = fault_model.proxy(load(te_free, speed), duration)
+            w = np.maximum(cost_fn.edge_weight(length, te_free, duration, damage, scales), MIN_WEIGHT)
+            w[blocked] = np.inf
+            self._csr.data[:] = w[self._csr_edge]
+            cost, pred = dijkstra(self._csr, directed=True, indices=goal, return_predecessors=True)
             next_hop = np.where(pred < 0, -1, pred).astype(np.int64)
             out.append(Field(cost=cost, next_hop=next_hop))
         return out

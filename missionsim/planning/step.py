@@ -226,10 +226,15 @@ class Planner:
         The first tick holds the drive already applied since that boundary plus the plan's drive
         until the next boundary.  Returns (n, T) drives and each plan's tick count.
         """
-        dur = np.concatenate([np.pad(d, ((0, 0), (0, 0))) for d, _ in rows], axis=0) if len(rows) == 1 else None
         width = max(d.shape[1] for d, _ in rows)
-        dur = np.concatenate([np.pad(d, ((0, 0), (0, width - d.shape[1]))) for d, _ in rows], axis=0)
-        drv = np.concatenate([np.pad(k, ((0, 0), (0, width - k.shape[1]))) for _, k in rows], axis=0)
+        n = sum(d.shape[0] for d, _ in rows)
+        dur = np.zeros((n, width))
+        drv = np.zeros((n, width))
+        r = 0
+        for d, k in rows:
+            dur[r:r + d.shape[0], :d.shape[1]] = d
+            drv[r:r + d.shape[0], :d.shape[1]] = k
+            r += d.shape[0]
         n = dur.shape[0]
         xp = np.concatenate([np.zeros((n, 1)), np.full((n, 1), phase), phase + np.cumsum(dur, axis=1)], axis=1)
         fp = np.concatenate([np.zeros((n, 1)), np.full((n, 1), partial), partial + np.cumsum(drv, axis=1)], axis=1)

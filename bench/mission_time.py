@@ -1,0 +1,47 @@
+"""Median in-process wall time of one paper-size mission (20x16 map), after warm-up.
+
+    python bench/mission_time.py [SCENARIO] [--repeat N]
+
+Prints the median and quartiles over N missions (default 30) of the scenario (default
+scenarios/paper/s4_weighted.toml), each with its own noise seed, after two warm-up missions
+(numba compilation and imports are not counted).
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import missionsim
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenario", nargs="?", default=str(ROOT / "scenarios/paper/s4_weighted.toml"))
+    ap.add_argument("--repeat", type=int, default=30)
+    args = ap.parse_args()
+    scenario = missionsim.load_scenario(args.scenario)
+    for seed in (1, 2):  # warm-up
+        missionsim.run_mission(scenario, seed=seed)
+    times = []
+    replans = []
+    for seed in range(args.repeat):
+        t0 = time.perf_counter()
+        result = missionsim.run_mission(scenario, seed=100 + seed)
+        times.append(time.perf_counter() - t0)
+        replans.append(result.summary["replans"])
+    q1, med, q3 = statistics.quantiles(times, n=4)
+    print(f"scenario        {scenario.name}")
+    print(f"missions        {args.repeat} (seeds 100..{99 + args.repeat})")
+    print(f"median          {1000 * statistics.median(times):.1f} ms")
+    print(f"quartiles       {1000 * q1:.1f} .. {1000 * q3:.1f} ms")
+    print(f"median replans  {statistics.median(replans):.0f}")
+    print(f"per replan      {1000 * statistics.median(times) / statistics.median(replans):.2f} ms")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,5 @@
+import sys
+
+from missionsim.cli import main
+
+sys.exit(main())
