@@ -16,7 +16,8 @@ from scipy.special import ndtr
 
 from missionsim.hookspecs import hookimpl
 
-#: Smallest linearisation point and standard deviation of the EKF (keep the Jacobian finite).
+#: Below this expected positive part the fault is taken to sit at its fixed point f <= 0; the
+#: standard deviation is floored to keep mu / sd finite.
 F_FLOOR = 1e-9
 SD_FLOOR = 1e-12
 SQRT_2PI = math.sqrt(2.0 * math.pi)
@@ -62,9 +63,11 @@ class ParisLaw:
         sd = np.sqrt(np.maximum(var, SD_FLOOR ** 2))
         z = mean / sd
         cdf = ndtr(z)
-        fbar = np.maximum(mean * cdf + sd * np.exp(-0.5 * z * z) / SQRT_2PI, F_FLOOR)
-        growth = drive * fbar ** self.p2
-        jac = 1.0 + drive * self.p2 * fbar ** (self.p2 - 1.0) * cdf
+        fbar = mean * cdf + sd * np.exp(-0.5 * z * z) / SQRT_2PI
+        alive = fbar > F_FLOOR  # else the fault is surely at or below zero: a fixed point
+        safe = np.where(alive, fbar, 1.0)
+        growth = np.where(alive, drive * safe ** self.p2, 0.0)
+        jac = np.where(alive, 1.0 + drive * self.p2 * safe ** (self.p2 - 1.0) * cdf, 1.0)
         return mean + growth, jac
 
 
@@ -93,10 +96,13 @@ def _paris_ekf_predict(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha): 
                 fbar = m
             else:
                 cdf = 0.5 * math.erfc(-z / math.sqrt(2.0))
-                fbar = max(m * cdf + sd * math.exp(-0.5 * z * z) / SQRT_2PI, F_FLOOR)
+                fbar = m * cdf + sd * math.exp(-0.5 * z * z) / SQRT_2PI
             K = drives[k, t]
-            jac = 1.0 + K * p2 * fbar ** (p2 - 1.0) * cdf
-            m = m + K * fbar ** p2
+            if fbar > F_FLOOR:
+                jac = 1.0 + K * p2 * fbar ** (p2 - 1.0) * cdf
+                m = m + K * fbar ** p2
+            else:
+                jac = 1.0
             v = jac * jac * v + q
             if rul[k] < 0 and m + z_alpha * math.sqrt(v) >= critical:
                 rul[k] = t + 1
