@@ -76,6 +76,7 @@ def run_mission(scenario, seed: int | None = None, grid: Grid | None = None) -> 
         "mission_time": float(end_time),
         "travel_steps": health.ticks,
         "terrain_cost": vehicle.terrain_cost,
+        "damage": float(sum(leg[9] for leg in vehicle.legs)),
         "fault_eom_mean": last[8],
         "fault_eom_var": last[9],
         "fault_eom_true": last[6],

@@ -14,11 +14,24 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from missionsim.planning.kernels import dijkstra_many
 from missionsim.world.geometry import load
 from missionsim.world.grid import corner_edges, edge_terrain
 
 #: Edge weights are floored here: scipy's sparse graphs cannot hold an edge of weight zero.
 MIN_WEIGHT = 1e-300
+
+
+@dataclass(frozen=True)
+class EdgeCosts:
+    """Edge quantities of the corner graph at each speed: ``terrain`` (E,) (0 where blocked),
+    ``blocked`` (E,), and per speed (S, E) the fault model's ``drive`` and the cost ``weight``
+    (+inf where blocked)."""
+
+    terrain: np.ndarray
+    blocked: np.ndarray
+    drive: np.ndarray
+    weight: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -62,24 +75,37 @@ class CornerGraph:
         d = (b // n1 - a // n1 + 1) * 3 + (b % n1 - a % n1 + 1)
         return self.edge_id[a, d]
 
-    def fields(self, terrain: np.ndarray, obstacle: float, goal: int, speeds, cost_fn,
-               fault_model, scales) -> list[Field]:
-        """Dijkstra from the goal, one field per speed, over a (H, W) belief terrain."""
+    def edge_weights(self, terrain: np.ndarray, obstacle: float, speeds, cost_fn, fault_model,
+                     scales) -> EdgeCosts:
+        """Per-speed edge quantities over a (H, W) belief terrain (SPEC 2.6)."""
         te = edge_terrain(terrain.ravel(), self.cell_a, self.cell_b)
         blocked = te >= obstacle
-        te_free = np.where(blocked, 0.0, te)
-        length = self.length
+        te = np.where(blocked, 0.0, te)
+        v = np.asarray(speeds, dtype=float)[:, None]
+        duration = self.length[None, :] / v
+        loads = load(te[None, :], v)
+        drive = fault_model.drive(loads, duration)
+        damage = fault_model.proxy(loads, duration)
+        w = np.maximum(cost_fn.edge_weight(self.length[None, :], te[None, :], duration, damage,
+                                           scales), MIN_WEIGHT)
+        w[:, blocked] = np.inf
+        return EdgeCosts(terrain=te, blocked=blocked, drive=drive, weight=w)
+
+    def fields(self, terrain: np.ndarray, obstacle: float, goal: int, speeds, cost_fn,
+               fault_model, scales) -> list[Field]:
+        """Dijkstra from the goal, one field per speed (scipy; the reference of :meth:`solve`)."""
+        costs = self.edge_weights(terrain, obstacle, speeds, cost_fn, fault_model, scales)
         out = []
-        for speed in speeds:
-            duration = length / speed
-            damage = fault_model.proxy(load(te_free, speed), duration)
-            w = np.maximum(cost_fn.edge_weight(length, te_free, duration, damage, scales), MIN_WEIGHT)
-            w[blocked] = np.inf
+        for w in costs.weight:
             self._csr.data[:] = w[self._csr_edge]
             cost, pred = dijkstra(self._csr, directed=True, indices=goal, return_predecessors=True)
-            next_hop = np.where(pred < 0, -1, pred).astype(np.int64)
-            out.append(Field(cost=cost, next_hop=next_hop))
+            out.append(Field(cost=cost, next_hop=np.where(pred < 0, -1, pred).astype(np.int64)))
         return out
+
+    def solve(self, weight: np.ndarray, goal: int) -> tuple[np.ndarray, np.ndarray]:
+        """Compiled Dijkstra from the goal under each row of ``weight`` (S, E): (cost, next_hop)."""
+        return dijkstra_many(self._csr.indptr, self._csr.indices,
+                             np.ascontiguousarray(weight[:, self._csr_edge]), goal)
 
     def paths(self, field: Field, starts: np.ndarray) -> np.ndarray:
         """Node sequences from each start to the goal, padded with -1: shape (n, longest + 1)."""

@@ -23,7 +23,8 @@ import numpy as np
 from missionsim.planning.costs import Scales
 from missionsim.planning.costtogo import CornerGraph
 from missionsim.world.geometry import load, traverse
-from missionsim.world.grid import Grid
+from missionsim.planning.kernels import plan_profiles
+from missionsim.world.grid import Grid, edge_terrain
 
 #: Relative tolerance under which two costs J count as tied.
 TIE = 1e-9
@@ -153,55 +154,21 @@ class Planner:
         nodes, tr = self.candidates(s, belief)
         if nodes.shape[0] == 0:
             return None
-        fields = self.graph.fields(belief.terrain, self.grid.obstacle, self.goal_index, self.speeds,
-                                   self.cost_fn, self.fault_model, self.scales)
-        self.last_fields = fields
-        terrain_flat = belief.terrain.ravel()
-        first_te = tr.terrain(terrain_flat)                       # (n, m1)
-        first_len = tr.length
-        node_idx = (nodes[:, 1] * (self.grid.width + 1) + nodes[:, 0]).astype(np.int64)
-        edge_te_all = None
-
-        times, terrains, drives_rows, n_ticks_rows, pair_speed, pair_node = [], [], [], [], [], []
-        for k, (speed, field) in enumerate(zip(self.speeds, fields)):
-            reach = np.isfinite(field.cost[node_idx])
-            if not reach.any():
-                continue
-            paths = self.graph.paths(field, node_idx[reach])       # (r, p)
-            a, b = paths[:, :-1], paths[:, 1:]
-            valid = b >= 0
-            a_safe = np.maximum(a, 0)
-            eid = np.where(valid, self.graph.edges_between(a_safe, np.where(valid, b, a_safe)), 0)
-            if edge_te_all is None:
-                from missionsim.world.grid import edge_terrain
-                edge_te_all = edge_terrain(terrain_flat, self.graph.cell_a, self.graph.cell_b)
-            e_len = np.where(valid, self.graph.length[eid], 0.0)
-            e_te = np.where(valid, edge_te_all[eid], 0.0)
-            length = np.concatenate([first_len[reach], e_len], axis=1)
-            te = np.concatenate([np.where(first_len[reach] > 0, first_te[reach], 0.0), e_te], axis=1)
-            duration = length / speed
-            drive = self.fault_model.drive(load(te, speed), duration)
-            drive = np.where(length > 0, drive, 0.0)
-            times.append(duration.sum(axis=1))
-            terrains.append((te * length).sum(axis=1))
-            drives_rows.append((duration, drive))
-            pair_speed.append(np.full(int(reach.sum()), k))
-            pair_node.append(np.flatnonzero(reach))
-        if not times:
+        T, D, n_ticks, drives = self.profiles(nodes, tr, belief.terrain, phase, partial_drive)
+        scored = np.flatnonzero(np.isfinite(T))
+        if scored.size == 0:
             return None
-        T = np.concatenate(times)
-        D = np.concatenate(terrains)
-        speed_of = np.concatenate(pair_speed)
-        node_of = np.concatenate(pair_node)
-        tick_drives, n_ticks = self._tick_drives(drives_rows, phase, partial_drive)
-        pred = self.prognoser.predict(tick_drives, n_ticks)
+        T, D, n_ticks, drives = T[scored], D[scored], n_ticks[scored], drives[scored]
+        n = nodes.shape[0]
+        speed_of, node_of = scored // n, scored % n
+        pred = self.prognoser.predict(drives[:, : int(n_ticks.max())], n_ticks)
         P = pred.fvar
         feasible = self.cost_fn.feasible(pred, self.fault_model.critical)
-        competing = feasible if feasible.any() else np.ones_like(feasible)
-        idx = np.flatnonzero(competing)
-        J = self.cost_fn.score(T[idx], D[idx], P[idx])
+        competing = np.flatnonzero(feasible) if feasible.any() else np.arange(T.size)
+        J = self.cost_fn.score(T[competing], D[competing], P[competing])
         j_min = float(J.min())
-        win = idx[int(np.flatnonzero(J <= j_min + TIE * max(1.0, abs(j_min)))[0])]
+        first = int(np.flatnonzero(J <= j_min + TIE * max(1.0, abs(j_min)))[0])
+        win = competing[first]
         target = (float(nodes[node_of[win], 0]), float(nodes[node_of[win], 1]))
         censored = bool(pred.censored[win])
         rul = T[win] if censored else float(pred.rul_ticks[win] * self.dt - phase)
@@ -210,7 +177,7 @@ class Planner:
             execute_to=exit_point(s, target),
             speed=float(self.speeds[speed_of[win]]),
             speed_index=int(speed_of[win]),
-            cost=float(J[np.searchsorted(idx, win)]),
+            cost=float(J[first]),
             plan_time=float(T[win]),
             plan_terrain=float(D[win]),
             plan_fvar=float(P[win]),
@@ -219,6 +186,74 @@ class Planner:
             candidates=int(T.size),
             feasible=int(feasible.sum()),
         )
+
+    def profiles(self, nodes: np.ndarray, tr, terrain: np.ndarray, phase: float,
+                 partial: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Every plan s -> s' -> goal, speed-major (pair = speed * n + node): time T, terrain D,
+        tick count and per-tick drives (compiled; :meth:`profiles_reference` is the plain one)."""
+        costs = self.graph.edge_weights(terrain, self.grid.obstacle, self.speeds, self.cost_fn,
+                                        self.fault_model, self.scales)
+        dist, next_hop = self.graph.solve(costs.weight, self.goal_index)
+        self.last_fields = (dist, next_hop)
+        first_len, first_te, first_drive = self._first_pieces(tr, terrain)
+        return plan_profiles(dist, next_hop, self.graph.edge_id, self.grid.width + 1,
+                             self.graph.length, costs.terrain, costs.drive, self.speeds,
+                             self._node_index(nodes), first_len, first_te, first_drive,
+                             float(phase), float(partial), self.dt)
+
+    def _node_index(self, nodes: np.ndarray) -> np.ndarray:
+        return (nodes[:, 1] * (self.grid.width + 1) + nodes[:, 0]).astype(np.int64)
+
+    def _first_pieces(self, tr, terrain: np.ndarray):
+        """Pieces of the segments s -> s': lengths, terrains and per-speed drives (S, n, m)."""
+        first_len = tr.length
+        first_te = np.where(first_len > 0, tr.terrain(terrain.ravel()), 0.0)
+        v = self.speeds[:, None, None]
+        first_drive = np.where(first_len > 0,
+                               self.fault_model.drive(load(first_te, v), first_len / v), 0.0)
+        return first_len, first_te, np.ascontiguousarray(first_drive)
+
+    def profiles_reference(self, nodes: np.ndarray, tr, terrain: np.ndarray, phase: float,
+                           partial: float):
+        """Plain numpy/scipy version of :meth:`profiles`: same layout, same numbers."""
+        fields = self.graph.fields(terrain, self.grid.obstacle, self.goal_index, self.speeds,
+                                   self.cost_fn, self.fault_model, self.scales)
+        first_len, first_te, first_drive = self._first_pieces(tr, terrain)
+        edge_te = edge_terrain(terrain.ravel(), self.graph.cell_a, self.graph.cell_b)
+        node_idx = self._node_index(nodes)
+        n = node_idx.size
+        S = self.speeds.size
+        T = np.full(S * n, np.inf)
+        D = np.full(S * n, np.inf)
+        rows = []
+        for k, (speed, field) in enumerate(zip(self.speeds, fields)):
+            reach = np.isfinite(field.cost[node_idx])
+            if not reach.any():
+                continue
+            paths = self.graph.paths(field, node_idx[reach])
+            a, b = paths[:, :-1], paths[:, 1:]
+            valid = b >= 0
+            a_safe = np.maximum(a, 0)
+            eid = np.where(valid, self.graph.edges_between(a_safe, np.where(valid, b, a_safe)), 0)
+            e_len = np.where(valid, self.graph.length[eid], 0.0)
+            e_te = np.where(valid, edge_te[eid], 0.0)
+            length = np.concatenate([first_len[reach], e_len], axis=1)
+            te = np.concatenate([first_te[reach], e_te], axis=1)
+            duration = length / speed
+            drive = np.where(length > 0, self.fault_model.drive(load(te, speed), duration), 0.0)
+            pairs = k * n + np.flatnonzero(reach)
+            T[pairs] = duration.sum(axis=1)
+            D[pairs] = (te * length).sum(axis=1)
+            rows.append((pairs, duration, drive))
+        n_ticks = np.zeros(S * n, dtype=np.int64)
+        drives = np.zeros((S * n, 1))
+        if rows:
+            tick, counts = self._tick_drives([(d, k) for _, d, k in rows], phase, partial)
+            pairs = np.concatenate([p for p, _, _ in rows])
+            drives = np.zeros((S * n, tick.shape[1]))
+            drives[pairs] = tick
+            n_ticks[pairs] = counts
+        return T, D, n_ticks, drives
 
     def _tick_drives(self, rows, phase: float, partial: float) -> tuple[np.ndarray, np.ndarray]:
         """Bin each plan's drive into health ticks starting at the last tick boundary.
@@ -242,6 +277,9 @@ class Planner:
         n_ticks = np.maximum(1, np.ceil(end / self.dt - 1e-9)).astype(np.int64)
         horizon = int(n_ticks.max())
         big = float(end.max()) + 2.0 * self.dt * (horizon + 1)
+        # hold each row's last value past its end, so rows stay apart under one np.interp
+        xp = np.concatenate([xp, np.full((n, 1), 0.5 * big)], axis=1)
+        fp = np.concatenate([fp, fp[:, -1:]], axis=1)
         offset = (np.arange(n) * big)[:, None]
         q = np.arange(horizon + 1)[None, :] * self.dt
         cum = np.interp((q + offset).ravel(), (xp + offset).ravel(), fp.ravel()).reshape(n, horizon + 1)
