@@ -83,8 +83,15 @@ def registry() -> Registry:
     return _REGISTRY
 
 
+def use(pm: pluggy.PluginManager) -> Registry:
+    """Make this process use the components of ``pm`` (e.g. with extra plugins registered)."""
+    global _REGISTRY
+    _REGISTRY = collect(pm)
+    return _REGISTRY
+
+
 def reset() -> None:
-    """Forget the cached registry (tests that register plugins call this)."""
+    """Forget the cached registry; the next use rebuilds it from the installed plugins."""
     global _REGISTRY
     _REGISTRY = None
 
