@@ -155,7 +155,7 @@ def read_csv_grid(path: Path, obstacle: float, scenario_file: str | Path | None 
 
 def write_csv_grid(grid: Grid, path: Path) -> None:
     """Write a grid as a CSV map file (row j = 0 first)."""
-    lines = [",".join(f"{v:g}" for v in row) for row in grid.terrain]
+    lines = [",".join(repr(float(v)) for v in row) for row in grid.terrain]
     Path(path).write_text("\n".join(lines) + "\n")
 
 
