@@ -28,6 +28,7 @@ else:  # pragma: no cover
 
 from missionsim.errors import ConfigError
 
+
 @dataclass(frozen=True)
 class MapConfig:
     """A random map (size, seed, terrain distribution) or a CSV map file (``file``)."""
@@ -319,7 +320,7 @@ def scenario_from_mapping(data: Mapping, file: str | os.PathLike | None = None) 
     values: dict[str, Any] = {k: _value(file, k, data[k], *top[k]) for k in top if k in data}
     values.setdefault("name", Path(file).stem if file is not None else "scenario")
     for section, (cls, keys) in SCHEMA.items():
-        if not section or section not in data:
+        if cls is None or section not in data:
             continue
         raw = data[section]
         if not isinstance(raw, Mapping):

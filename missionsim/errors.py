@@ -6,7 +6,7 @@ line maps it to exit code 2 and prints its one-line message, never a traceback.
 
 from __future__ import annotations
 
-from pathlib import Path
+import os
 
 
 class MissionsimError(Exception):
@@ -16,8 +16,8 @@ class MissionsimError(Exception):
 class ConfigError(MissionsimError):
     """Invalid input: names the file and the (dotted) key at fault."""
 
-    def __init__(self, file: str | Path | None, key: str | None, message: str) -> None:
-        self.file = str(file) if file is not None else "<scenario>"
+    def __init__(self, file: str | os.PathLike | None, key: str | None, message: str) -> None:
+        self.file = os.fspath(file) if file is not None else "<scenario>"
         self.key = key
         self.message = message
         where = f"{self.file}: {key}" if key else self.file

@@ -8,7 +8,8 @@ never depends on install order.  Built-ins register through these same hooks.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import pluggy
 

@@ -60,16 +60,17 @@ def collect(pm: pluggy.PluginManager) -> Registry:
     for kind, (hook_name, _key) in KINDS.items():
         table: dict[str, Any] = {}
         registry.components[kind] = table
-        hook = getattr(pm.hook, hook_name)
-        for impl in hook.get_hookimpls():
+        for impl in getattr(pm.hook, hook_name).get_hookimpls():
             owner = pm.get_name(impl.plugin) or repr(impl.plugin)
-
-            def register(name: str, factory: Any, _owner: str = owner, _kind: str = kind) -> None:
-                table[name] = factory
-                registry.owners[(_kind, name)] = _owner
-
-            impl.function(register=register)
+            impl.function(register=_registrar(registry, table, kind, owner))
     return registry
+
+
+def _registrar(registry: Registry, table: dict[str, Any], kind: str, owner: str):
+    def register(name: str, factory: Any) -> None:
+        table[name] = factory
+        registry.owners[(kind, name)] = owner
+    return register
 
 
 _REGISTRY: Registry | None = None

@@ -9,7 +9,12 @@ import pytest
 
 import missionsim.plugins
 from missionsim.config import (
-    CostConfig, MapConfig, Scenario, VehicleConfig, apply_overrides, load_scenario,
+    CostConfig,
+    MapConfig,
+    Scenario,
+    VehicleConfig,
+    apply_overrides,
+    load_scenario,
     scenario_from_mapping,
 )
 from missionsim.errors import ConfigError

@@ -13,7 +13,14 @@ import pytest
 
 import missionsim
 from missionsim.errors import ConfigError
-from missionsim.world.grid import Grid, grid_for, node_is_locked, random_grid, read_csv_grid, write_csv_grid
+from missionsim.world.grid import (
+    Grid,
+    grid_for,
+    node_is_locked,
+    random_grid,
+    read_csv_grid,
+    write_csv_grid,
+)
 
 VALUES = (0.1, 0.35, 0.55, 0.75, 1.0)
 DENSE = (0.1375, 0.1375, 0.1375, 0.1375, 0.45)   # p(obstacle) = 0.45

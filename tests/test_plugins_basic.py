@@ -62,8 +62,9 @@ def test_unknown_component_lists_available_names():
 
 
 def test_running_average_estimator_uses_observed_mean():
-    from missionsim.world.estimators import RunningAverage
     import types
+
+    from missionsim.world.estimators import RunningAverage
     est = RunningAverage(types.SimpleNamespace(guess=0.55))
     terrain = np.array([[0.1, 0.35], [1.0, 0.55]])
     observed = np.array([[True, True], [False, False]])

@@ -3,7 +3,6 @@ s'', and the candidate set, checked against hand computation and dense sampling.
 
 from __future__ import annotations
 
-import math
 import types
 
 import numpy as np

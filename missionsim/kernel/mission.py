@@ -66,7 +66,7 @@ def run_mission(scenario, seed: int | None = None, grid: Grid | None = None) -> 
 
     steps = pd.DataFrame.from_records(health.rows, columns=STEP_COLUMNS)
     plans = pd.DataFrame.from_records(navigator.plans, columns=PLAN_COLUMNS)
-    end_time = health.arrival if outcome == "goal_reached" else env.now
+    end_time = health.arrival if outcome == "goal_reached" and health.arrival is not None else env.now
     last = health.rows[-1]
     summary = {
         "name": scenario.name,

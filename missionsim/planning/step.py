@@ -22,8 +22,8 @@ import numpy as np
 
 from missionsim.planning.costs import Scales
 from missionsim.planning.costtogo import CornerGraph
-from missionsim.world.geometry import load, traverse
 from missionsim.planning.kernels import plan_profiles
+from missionsim.world.geometry import load, traverse
 from missionsim.world.grid import Grid, edge_terrain
 
 #: Relative tolerance under which two costs J count as tied.
@@ -112,7 +112,7 @@ class Planner:
         self.graph = CornerGraph(grid.width, grid.height)
         self.goal_index = grid.node_index(*self.goal)
         self.scales: Scales | None = None
-        self.last_fields = None
+        self.last_fields: tuple[np.ndarray, np.ndarray] | None = None  # (cost, next_hop)
 
     # -- scales ---------------------------------------------------------------------------
     def _scales(self, belief_terrain: np.ndarray) -> Scales:
