@@ -69,7 +69,7 @@ def gaussian_runs(request):
     c = request.param
     sc = scenario(fault={"process_var": c["process_var"]},
                   health={"measurement": "gaussian", "measurement_var": c["measurement_var"]})
-    runs = [missionsim.run_mission(sc, seed=s) for s in range(1, 17)]
+    runs = [missionsim.run_mission(sc, seed=s) for s in range(1, 21)]
     return c, sc, runs
 
 

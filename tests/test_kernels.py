@@ -10,6 +10,7 @@ from missionsim.config import FaultConfig
 from missionsim.health.ekf import ekf_predict, ekf_predict_reference
 from missionsim.health.paris import ParisLaw
 from missionsim.kernel.mission import build_components
+from missionsim.planning.costtogo import Q_INF
 from missionsim.planning.step import Planner
 from missionsim.world.grid import grid_for
 from missionsim.world.sensing import Belief
@@ -41,19 +42,23 @@ def test_compiled_fields_equal_scipy(map_seed, weights):
         g = planner.graph
         costs = g.edge_weights(belief.terrain, planner.grid.obstacle, planner.speeds,
                                planner.cost_fn, planner.fault_model, planner.scales)
-        dist, next_hop = g.solve(costs.weight, planner.goal_index)
-        ref = g.fields(belief.terrain, planner.grid.obstacle, planner.goal_index, planner.speeds,
-                       planner.cost_fn, planner.fault_model, planner.scales)
-        for k, field in enumerate(ref):
-            np.testing.assert_array_equal(np.isfinite(dist[k]), np.isfinite(field.cost))
-            fin = np.isfinite(field.cost)
-            np.testing.assert_allclose(dist[k][fin], field.cost[fin], rtol=1e-12, atol=1e-12)
-            # the compiled next hops form a tree whose costs add up to the field
-            nodes = np.flatnonzero(fin & (next_hop[k] >= 0))
-            hop = next_hop[k][nodes]
-            eids = g.edges_between(nodes, hop)
-            np.testing.assert_allclose(dist[k][nodes], dist[k][hop] + costs.weight[k, eids],
-                                       rtol=1e-12)
+        dist = g.solve(costs.qweight, planner.goal_index)
+        for k, q in enumerate(costs.qweight):
+            # exact integers: the compiled Dijkstra and scipy's agree to the last unit
+            np.testing.assert_array_equal(dist[k], g.reference_distances(q, planner.goal_index))
+            # and the quantised field is the float field to within the quantum
+            ref = g.fields(belief.terrain, planner.grid.obstacle, planner.goal_index,
+                           planner.speeds, planner.cost_fn, planner.fault_model, planner.scales)[k]
+            fin = dist[k] < Q_INF
+            np.testing.assert_array_equal(fin, np.isfinite(ref.cost))
+            np.testing.assert_array_equal(dist[k][fin] / g.quantum, ref.cost[fin])
+            # canonical next hops: every reachable node but the goal steps to a neighbour whose
+            # distance plus the edge's weight is its own
+            hop = g.canonical_next_hop(dist[k], q)
+            nodes = np.flatnonzero(fin & (dist[k] > 0))
+            assert (hop[nodes] >= 0).all()
+            eids = g.edges_between(nodes, hop[nodes])
+            np.testing.assert_array_equal(dist[k][nodes], dist[k][hop[nodes]] + q[eids])
 
 
 @pytest.mark.parametrize("weights", WEIGHTS)

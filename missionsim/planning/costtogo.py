@@ -1,13 +1,21 @@
 """Cost-to-go fields from the goal over the belief map (SPEC 2.4 step 3, 2.6).
 
-One field per speed: Dijkstra from the goal on the 8-connected corner graph, whose edges run
-through a cell (diagonals) or along the shared edge of two cells (taking the smaller terrain),
-weighted by the cost function's edge weights.  Edges through or beside believed obstacles are
-absent.
+One field per speed: shortest distances from the goal on the 8-connected corner graph, whose
+edges run through a cell (diagonals) or along the shared edge of two cells (taking the smaller
+terrain), weighted by the cost function's edge weights.  Edges through or beside believed
+obstacles are absent.
+
+The field is *canonical*: edge weights are quantised to integers (units of 1/q, q a power of two
+fixed per mission, :func:`quantum_for`), so distances are exact whatever order an algorithm
+relaxes edges in, and the path from a node to the goal
+always steps to the neighbour m minimising w(n, m) + g(m), ties going to the lowest node index.
+Any correct shortest-path algorithm - Dijkstra from scratch, an incremental repair - therefore
+yields the same paths.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,18 +28,31 @@ from missionsim.world.grid import corner_edges, edge_terrain
 
 #: Edge weights are floored here: scipy's sparse graphs cannot hold an edge of weight zero.
 MIN_WEIGHT = 1e-300
+#: Path sums of quantised weights stay below this, so float64 holds them exactly too.
+EXACT = 2.0 ** 52
+#: Quantised weight of a blocked edge (and distance of an unreachable node).
+Q_INF = np.int64(2 ** 62)
+
+
+def quantum_for(max_weight: float, n_nodes: int) -> float:
+    """The largest power of two q such that a path through every node, each edge weighing
+    ``max_weight``, still sums below 2^52 once quantised to integer units of 1/q."""
+    bound = max(float(max_weight), 1e-300) * max(n_nodes, 2)
+    return float(2.0 ** math.floor(math.log2(EXACT / bound)))
 
 
 @dataclass(frozen=True)
 class EdgeCosts:
     """Edge quantities of the corner graph at each speed: ``terrain`` (E,) (0 where blocked),
-    ``blocked`` (E,), and per speed (S, E) the fault model's ``drive`` and the cost ``weight``
-    (+inf where blocked)."""
+    ``blocked`` (E,), and per speed (S, E) the fault model's ``drive``, the cost ``weight``
+    (+inf where blocked) and its quantised integer form ``qweight`` (:data:`Q_INF` where
+    blocked)."""
 
     terrain: np.ndarray
     blocked: np.ndarray
     drive: np.ndarray
     weight: np.ndarray
+    qweight: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -68,6 +89,8 @@ class CornerGraph:
                                shape=(self.n_nodes, self.n_nodes))
         self._csr.sort_indices()
         assert self._csr.nnz == rows.size
+        #: integer units per unit of weight; None: chosen from the first weights quantised
+        self.quantum: float | None = None
 
     def edges_between(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Edge ids joining neighbouring nodes a[k] and b[k]."""
@@ -89,23 +112,63 @@ class CornerGraph:
         w = np.maximum(cost_fn.edge_weight(self.length[None, :], te[None, :], duration, damage,
                                            scales), MIN_WEIGHT)
         w[:, blocked] = np.inf
-        return EdgeCosts(terrain=te, blocked=blocked, drive=drive, weight=w)
+        finite = w[:, ~blocked]
+        if self.quantum is None:
+            self.quantum = quantum_for(float(finite.max()) if finite.size else 1.0, self.n_nodes)
+        if finite.size and float(finite.max()) * self.quantum * self.n_nodes > EXACT:
+            raise ValueError("edge weight beyond the range fixed for this mission's field")
+        q = np.maximum(np.rint(np.where(blocked, 0.0, w) * self.quantum), 1.0).astype(np.int64)
+        q[:, blocked] = Q_INF
+        return EdgeCosts(terrain=te, blocked=blocked, drive=drive, weight=w, qweight=q)
 
     def fields(self, terrain: np.ndarray, obstacle: float, goal: int, speeds, cost_fn,
                fault_model, scales) -> list[Field]:
-        """Dijkstra from the goal, one field per speed (scipy; the reference of :meth:`solve`)."""
+        """The canonical fields, one per speed, by scipy's Dijkstra (the reference of
+        :meth:`solve`); ``cost`` in weight units, ``next_hop`` by the canonical rule."""
         costs = self.edge_weights(terrain, obstacle, speeds, cost_fn, fault_model, scales)
         out = []
-        for w in costs.weight:
-            self._csr.data[:] = w[self._csr_edge]
-            cost, pred = dijkstra(self._csr, directed=True, indices=goal, return_predecessors=True)
-            out.append(Field(cost=cost, next_hop=np.where(pred < 0, -1, pred).astype(np.int64)))
+        for q in costs.qweight:
+            dist = self.reference_distances(q, goal)
+            cost = np.where(dist < Q_INF, dist.astype(float) / self.quantum, np.inf)
+            out.append(Field(cost=cost, next_hop=self.canonical_next_hop(dist, q)))
         return out
 
-    def solve(self, weight: np.ndarray, goal: int) -> tuple[np.ndarray, np.ndarray]:
-        """Compiled Dijkstra from the goal under each row of ``weight`` (S, E): (cost, next_hop)."""
-        return dijkstra_many(self._csr.indptr, self._csr.indices,
-                             np.ascontiguousarray(weight[:, self._csr_edge]), goal)
+    def reference_distances(self, qweight: np.ndarray, goal: int) -> np.ndarray:
+        """Exact integer distances to the goal by scipy's Dijkstra (integers below 2^53 are
+        exact in float64)."""
+        data = qweight[self._csr_edge].astype(float)
+        data[data >= float(Q_INF)] = np.inf
+        self._csr.data[:] = data
+        dist = dijkstra(self._csr, directed=True, indices=goal)
+        assert not np.any(np.isfinite(dist) & (dist >= 2.0 ** 53))
+        return np.where(np.isfinite(dist), dist, float(Q_INF)).astype(np.int64)
+
+    def canonical_next_hop(self, dist: np.ndarray, qweight: np.ndarray) -> np.ndarray:
+        """next_hop[n] = argmin_m w(n, m) + g(m), ties to the lowest m; -1 at the goal and at
+        unreachable nodes."""
+        indptr, indices = self._csr.indptr, self._csr.indices
+        w = qweight[self._csr_edge]
+        reach = (w < Q_INF) & (dist[indices] < Q_INF)
+        vals = np.where(reach, w + np.where(reach, dist[indices], 0), Q_INF)
+        best = np.minimum.reduceat(vals, indptr[:-1])
+        row = np.repeat(np.arange(self.n_nodes), np.diff(indptr))
+        hit = np.flatnonzero(vals == best[row])
+        rows, first = np.unique(row[hit], return_index=True)  # CSR columns ascend: lowest m
+        nxt = np.full(self.n_nodes, -1, dtype=np.int64)
+        nxt[rows] = indices[hit[first]]
+        nxt[(dist >= Q_INF) | (dist == 0) | (best >= Q_INF)] = -1
+        return nxt
+
+    def solve(self, qweight: np.ndarray, goal: int) -> np.ndarray:
+        """Compiled Dijkstra from the goal under each row of ``qweight`` (S, E): exact integer
+        distances (S, N), :data:`Q_INF` where unreachable."""
+        return dijkstra_many(self._csr.indptr, self._csr.indices, self._csr_edge,
+                             np.ascontiguousarray(qweight), goal, Q_INF)
+
+    @property
+    def csr(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(indptr, indices, edge id of each entry) of the symmetric adjacency."""
+        return self._csr.indptr, self._csr.indices, self._csr_edge
 
     def paths(self, field: Field, starts: np.ndarray) -> np.ndarray:
         """Node sequences from each start to the goal, padded with -1: shape (n, longest + 1)."""

@@ -1,10 +1,11 @@
 """Compiled inner loops of the planner (numba, cached), each with a plain reference beside it.
 
-- :func:`dijkstra_many`: goal-rooted Dijkstra on one CSR graph under several weight vectors
-  (one per speed) in a single call; reference: ``scipy.sparse.csgraph.dijkstra``.
-- :func:`plan_profiles`: walk every (candidate, speed) plan s -> s' -> goal along the fields,
-  summing time and terrain and binning the damage drive into health ticks; reference:
-  :meth:`missionsim.planning.step.Planner._profiles_reference`.
+- :func:`dijkstra_many`: goal-rooted Dijkstra on one CSR graph under several integer weight
+  vectors (one per speed) in a single call; reference: ``scipy.sparse.csgraph.dijkstra``
+  (:meth:`missionsim.planning.costtogo.CornerGraph.reference_distances`).
+- :func:`plan_profiles`: walk every (candidate, speed) plan s -> s' -> goal along the canonical
+  next hops, summing time and terrain and binning the damage drive into health ticks; reference:
+  :meth:`missionsim.planning.step.Planner.profiles_reference`.
 """
 
 from __future__ import annotations
@@ -52,60 +53,63 @@ def _heap_pop(keys, vals, size):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def dijkstra_many(indptr, indices, weights, source):  # pragma: no cover - compiled
-    """Shortest distances to ``source`` and the next hop toward it, for each weight row.
+def dijkstra_many(indptr, indices, csr_edge, qweight, source, inf):  # pragma: no cover - compiled
+    """Exact integer distances to ``source`` under each row of ``qweight`` (S, E).
 
-    ``weights[s, k]`` is the weight of CSR entry k under weight set s (+inf: no edge).  The graph
-    must be symmetric (both directions stored).  Returns (dist (S, N), next_hop (S, N)) with
-    next_hop = -1 at the source and at unreachable nodes.
+    ``csr_edge[k]`` is the edge id of CSR entry k; a weight >= ``inf`` is no edge.  The graph is
+    symmetric (both directions stored).  Returns dist (S, N), ``inf`` where unreachable.
     """
-    n_sets = weights.shape[0]
+    n_sets = qweight.shape[0]
     n = indptr.size - 1
-    dist = np.full((n_sets, n), np.inf)
-    nxt = np.full((n_sets, n), -1, dtype=np.int64)
+    dist = np.full((n_sets, n), inf, dtype=np.int64)
     cap = indices.size + n + 1
-    keys = np.empty(cap)
+    keys = np.empty(cap, dtype=np.int64)
     vals = np.empty(cap, dtype=np.int64)
     done = np.zeros(n, dtype=np.bool_)
     for s in range(n_sets):
         done[:] = False
         d = dist[s]
-        h = nxt[s]
-        d[source] = 0.0
-        size = _heap_push(keys, vals, 0, 0.0, source)
+        w = qweight[s]
+        d[source] = 0
+        size = _heap_push(keys, vals, 0, 0, source)
         while size > 0:
             key, u, size = _heap_pop(keys, vals, size)
             if done[u]:
                 continue
             done[u] = True
             for k in range(indptr[u], indptr[u + 1]):
-                w = weights[s, k]
-                if not (w < np.inf):
+                wk = w[csr_edge[k]]
+                if wk >= inf:
                     continue
                 v = indices[k]
-                alt = key + w
+                alt = key + wk
                 if alt < d[v]:
                     d[v] = alt
-                    h[v] = u
                     size = _heap_push(keys, vals, size, alt, v)
-    return dist, nxt
+    return dist
 
 
 @numba.njit(cache=True)
-def _walk(node, next_hop_s, edge_id, width1, edge_len, edge_te, edge_drive_s, speed):  # pragma: no cover
-    """Time, terrain and drive of the field path from ``node`` to the goal at one speed."""
-    time = 0.0
-    terrain = 0.0
-    drive = 0.0
-    u = node
-    while next_hop_s[u] >= 0:
-        v = next_hop_s[u]
-        e = edge_id[u, (v // width1 - u // width1 + 1) * 3 + (v % width1 - u % width1 + 1)]
-        time += edge_len[e] / speed
-        terrain += edge_te[e] * edge_len[e]
-        drive += edge_drive_s[e]
-        u = v
-    return time, terrain, drive
+def next_hop(u, dist_s, indptr, indices, csr_edge, qweight_s, inf):  # pragma: no cover - compiled
+    """The canonical next hop from u: argmin_m w(u, m) + g(m), ties to the lowest m (CSR columns
+    ascend).  Returns (m, edge id), or (-1, -1) at the goal or when u is unreachable."""
+    if dist_s[u] == 0 or dist_s[u] >= inf:
+        return -1, -1
+    best = inf
+    bm = -1
+    be = -1
+    for k in range(indptr[u], indptr[u + 1]):
+        e = csr_edge[k]
+        w = qweight_s[e]
+        m = indices[k]
+        if w >= inf or dist_s[m] >= inf:
+            continue
+        c = w + dist_s[m]
+        if c < best:
+            best = c
+            bm = m
+            be = e
+    return bm, be
 
 
 @numba.njit(cache=True)
@@ -129,14 +133,17 @@ def _bin(out, row, tick, tau, acc, dur, drv, dt):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def plan_profiles(dist, next_hop, edge_id, width1, edge_len, edge_te, edge_drive, speeds,
-                  cand_nodes, first_len, first_te, first_drive, phase, partial, dt):  # pragma: no cover
+def plan_profiles(dist, indptr, indices, csr_edge, qweight, inf, edge_len, edge_te, edge_drive,
+                  speeds, cand_nodes, first_len, first_te, first_drive, phase, partial,
+                  dt):  # pragma: no cover - compiled
     """Time T, terrain D and per-tick drives of every plan s -> s' -> goal.
 
-    Pairs are laid out speed-major: pair p = s * n + c.  Pairs whose field ``dist`` is infinite
-    (the goal unreachable on the belief) get T = +inf.  ``first_drive[s, c, m]`` is the drive of piece m of the segment s -> s'.  Returns
-    (T (S*n,), D (S*n,), n_ticks (S*n,), drives (S*n, H)) where drives[p, t] is the drive of tick
-    t counted from the last tick boundary, whose first entry includes ``partial``.
+    Pairs are laid out speed-major: pair p = s * n + c.  Pairs whose field ``dist`` is
+    ``inf`` (the goal unreachable on the belief) get T = +inf.  The path from s' follows the
+    canonical next hops.  ``first_drive[s, c, m]`` is the drive of piece m of the segment
+    s -> s'.  Returns (T (S*n,), D (S*n,), n_ticks (S*n,), drives (S*n, H)) where drives[p, t]
+    is the drive of tick t counted from the last tick boundary, whose first entry includes
+    ``partial``.
     """
     n_sets = speeds.size
     n = cand_nodes.size
@@ -148,18 +155,25 @@ def plan_profiles(dist, next_hop, edge_id, width1, edge_len, edge_te, edge_drive
     for s in range(n_sets):
         for c in range(n):
             node = cand_nodes[c]
-            if not (dist[s, node] < np.inf):
+            if dist[s, node] >= inf:
                 continue
-            t1 = 0.0
-            d1 = 0.0
+            time = 0.0
+            terrain = 0.0
             for m in range(m1):
-                t1 += first_len[c, m] / speeds[s]
-                d1 += first_te[c, m] * first_len[c, m]
-            t2, d2, _ = _walk(node, next_hop[s], edge_id, width1, edge_len, edge_te, edge_drive[s], speeds[s])
+                time += first_len[c, m] / speeds[s]
+                terrain += first_te[c, m] * first_len[c, m]
+            u = node
+            while True:
+                v, e = next_hop(u, dist[s], indptr, indices, csr_edge, qweight[s], inf)
+                if v < 0:
+                    break
+                time += edge_len[e] / speeds[s]
+                terrain += edge_te[e] * edge_len[e]
+                u = v
             p = s * n + c
-            T[p] = t1 + t2
-            D[p] = d1 + d2
-            k = int(np.ceil((phase + T[p]) / dt - 1e-9))
+            T[p] = time
+            D[p] = terrain
+            k = int(np.ceil((phase + time) / dt - 1e-9))
             n_ticks[p] = max(k, 1)
             horizon = max(horizon, n_ticks[p])
     drives = np.zeros((n_sets * n, horizon + 1))  # one spare column takes rounding slivers
@@ -176,9 +190,10 @@ def plan_profiles(dist, next_hop, edge_id, width1, edge_len, edge_te, edge_drive
                     tick, tau, acc = _bin(drives, p, tick, tau, acc, first_len[c, m] / speeds[s],
                                           first_drive[s, c, m], dt)
             u = cand_nodes[c]
-            while next_hop[s, u] >= 0:
-                v = next_hop[s, u]
-                e = edge_id[u, (v // width1 - u // width1 + 1) * 3 + (v % width1 - u % width1 + 1)]
+            while True:
+                v, e = next_hop(u, dist[s], indptr, indices, csr_edge, qweight[s], inf)
+                if v < 0:
+                    break
                 tick, tau, acc = _bin(drives, p, tick, tau, acc, edge_len[e] / speeds[s],
                                       edge_drive[s, e], dt)
                 u = v

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from missionsim.planning.costs import Scales
-from missionsim.planning.costtogo import CornerGraph
+from missionsim.planning.costtogo import Q_INF, CornerGraph, quantum_for
 from missionsim.planning.kernels import plan_profiles
 from missionsim.world.geometry import load, traverse
 from missionsim.world.grid import Grid, edge_terrain
@@ -112,7 +112,7 @@ class Planner:
         self.graph = CornerGraph(grid.width, grid.height)
         self.goal_index = grid.node_index(*self.goal)
         self.scales: Scales | None = None
-        self.last_fields: tuple[np.ndarray, np.ndarray] | None = None  # (cost, next_hop)
+        self.last_fields: tuple[np.ndarray, np.ndarray] | None = None  # (dist, qweight)
 
     # -- scales ---------------------------------------------------------------------------
     def _scales(self, belief_terrain: np.ndarray) -> Scales:
@@ -125,6 +125,16 @@ class Planner:
         if not (damage > 0 and np.isfinite(damage)):
             damage = 1.0
         return Scales(time=max(time, 1e-12), terrain=terrain, damage=damage)
+
+    def _max_edge_weight(self) -> float:
+        """An upper bound of any edge weight this mission can meet: the longest edge on terrain
+        at the obstacle threshold (unknown cells are believed below it) at the worst speed."""
+        te = np.full(self.speeds.size, self.grid.obstacle)
+        length = np.full(self.speeds.size, math.sqrt(2.0))
+        dur = length / self.speeds
+        damage = self.fault_model.proxy(load(te, self.speeds), dur)
+        w = self.cost_fn.edge_weight(length, te, dur, damage, self.scales)
+        return float(np.max(w))
 
     # -- candidates -----------------------------------------------------------------------
     def candidates(self, s: tuple[float, float], belief) -> tuple[np.ndarray, object]:
@@ -151,6 +161,7 @@ class Planner:
         drive already applied in the current tick.  None when there is no route."""
         if self.scales is None:
             self.scales = self._scales(belief.terrain)
+            self.graph.quantum = quantum_for(self._max_edge_weight(), self.graph.n_nodes)
         nodes, tr = self.candidates(s, belief)
         if nodes.shape[0] == 0:
             return None
@@ -193,10 +204,11 @@ class Planner:
         tick count and per-tick drives (compiled; :meth:`profiles_reference` is the plain one)."""
         costs = self.graph.edge_weights(terrain, self.grid.obstacle, self.speeds, self.cost_fn,
                                         self.fault_model, self.scales)
-        dist, next_hop = self.graph.solve(costs.weight, self.goal_index)
-        self.last_fields = (dist, next_hop)
+        dist = self.graph.solve(costs.qweight, self.goal_index)
+        self.last_fields = (dist, costs.qweight)
         first_len, first_te, first_drive = self._first_pieces(tr, terrain)
-        return plan_profiles(dist, next_hop, self.graph.edge_id, self.grid.width + 1,
+        indptr, indices, csr_edge = self.graph.csr
+        return plan_profiles(dist, indptr, indices, csr_edge, costs.qweight, Q_INF,
                              self.graph.length, costs.terrain, costs.drive, self.speeds,
                              self._node_index(nodes), first_len, first_te, first_drive,
                              float(phase), float(partial), self.dt)
