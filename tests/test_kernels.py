@@ -10,6 +10,7 @@ from missionsim.config import FaultConfig
 from missionsim.health.ekf import ekf_predict, ekf_predict_reference
 from missionsim.health.paris import ParisLaw
 from missionsim.kernel.mission import build_components
+from missionsim.planning import gridfield
 from missionsim.planning.costtogo import Q_INF
 from missionsim.planning.step import Planner
 from missionsim.world.grid import grid_for
@@ -38,11 +39,15 @@ def test_compiled_fields_equal_scipy(map_seed, weights):
     rng = np.random.default_rng(map_seed)
     for _ in range(4):
         belief.sweep((float(rng.integers(0, 17)), float(rng.integers(0, 13))), 4)
-        planner.scales = planner._scales(belief.terrain)
+        planner.prepare(belief.terrain)
         g = planner.graph
         costs = g.edge_weights(belief.terrain, planner.grid.obstacle, planner.speeds,
                                planner.cost_fn, planner.fault_model, planner.scales)
-        dist = g.solve(costs.qweight, planner.goal_index)
+        te = belief.terrain.ravel()
+        rate, _ = planner.rates.rates(te)
+        dist = gridfield.dijkstra(planner.grid.width, planner.grid.height, te,
+                                  planner.grid.obstacle, rate, planner.quantum,
+                                  planner.goal_index, Q_INF)
         for k, q in enumerate(costs.qweight):
             # exact integers: the compiled Dijkstra and scipy's agree to the last unit
             np.testing.assert_array_equal(dist[k], g.reference_distances(q, planner.goal_index))
@@ -69,7 +74,7 @@ def test_compiled_profiles_equal_reference(weights, state):
     position, phase, partial = state
     belief.sweep((1.0, 1.0), 4)
     belief.sweep(position, 4)
-    planner.scales = planner._scales(belief.terrain)
+    planner.prepare(belief.terrain)
     nodes, tr = planner.candidates(position, belief)
     T, D, n, drives = planner.profiles(nodes, tr, belief.terrain, phase, partial)
     T0, D0, n0, drives0 = planner.profiles_reference(nodes, tr, belief.terrain, phase, partial)

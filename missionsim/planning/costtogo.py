@@ -22,7 +22,6 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from missionsim.planning.kernels import dijkstra_many
 from missionsim.world.geometry import load
 from missionsim.world.grid import corner_edges, edge_terrain
 
@@ -64,6 +63,34 @@ class Field:
     next_hop: np.ndarray
 
 
+class CellRates:
+    """Weight and drive per unit length of driving on a terrain value, at each speed.
+
+    An edge of length l on terrain te weighs l * rate(te) and applies the drive
+    l * drive_rate(te): time, terrain cost and damage are all proportional to length at a fixed
+    speed.  Evaluated elementwise, so a cell's rates are the same numbers whichever array it is
+    computed in.
+    """
+
+    def __init__(self, speeds, cost_fn, fault_model, scales) -> None:
+        self.speeds = np.asarray(speeds, dtype=float)
+        self.cost_fn = cost_fn
+        self.fault_model = fault_model
+        self.scales = scales
+
+    def rates(self, terrain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(rate, drive_rate), each (S, n), for a flat array of n terrain values."""
+        te = np.asarray(terrain, dtype=float)[None, :]
+        v = self.speeds[:, None]
+        duration = 1.0 / v
+        loads = load(te, v)
+        drive = self.fault_model.drive(loads, duration)
+        damage = self.fault_model.proxy(loads, duration)
+        rate = self.cost_fn.edge_weight(1.0, te, duration, damage, self.scales)
+        rate = np.maximum(np.broadcast_to(rate, (v.size, te.size)), MIN_WEIGHT)
+        return np.ascontiguousarray(rate), np.ascontiguousarray(np.broadcast_to(drive, rate.shape))
+
+
 class CornerGraph:
     """The 8-connected corner graph of a W x H grid, with an edge lookup by direction."""
 
@@ -100,17 +127,14 @@ class CornerGraph:
 
     def edge_weights(self, terrain: np.ndarray, obstacle: float, speeds, cost_fn, fault_model,
                      scales) -> EdgeCosts:
-        """Per-speed edge quantities over a (H, W) belief terrain (SPEC 2.6)."""
+        """Per-speed edge quantities over a (H, W) belief terrain (SPEC 2.6): each edge's
+        weight and drive are its length times the rates of its terrain (:class:`CellRates`)."""
         te = edge_terrain(terrain.ravel(), self.cell_a, self.cell_b)
         blocked = te >= obstacle
         te = np.where(blocked, 0.0, te)
-        v = np.asarray(speeds, dtype=float)[:, None]
-        duration = self.length[None, :] / v
-        loads = load(te[None, :], v)
-        drive = fault_model.drive(loads, duration)
-        damage = fault_model.proxy(loads, duration)
-        w = np.maximum(cost_fn.edge_weight(self.length[None, :], te[None, :], duration, damage,
-                                           scales), MIN_WEIGHT)
+        rate, drive_rate = CellRates(speeds, cost_fn, fault_model, scales).rates(te)
+        w = self.length[None, :] * rate
+        drive = self.length[None, :] * drive_rate
         w[:, blocked] = np.inf
         finite = w[:, ~blocked]
         if self.quantum is None:
@@ -158,17 +182,6 @@ class CornerGraph:
         nxt[rows] = indices[hit[first]]
         nxt[(dist >= Q_INF) | (dist == 0) | (best >= Q_INF)] = -1
         return nxt
-
-    def solve(self, qweight: np.ndarray, goal: int) -> np.ndarray:
-        """Compiled Dijkstra from the goal under each row of ``qweight`` (S, E): exact integer
-        distances (S, N), :data:`Q_INF` where unreachable."""
-        return dijkstra_many(self._csr.indptr, self._csr.indices, self._csr_edge,
-                             np.ascontiguousarray(qweight), goal, Q_INF)
-
-    @property
-    def csr(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(indptr, indices, edge id of each entry) of the symmetric adjacency."""
-        return self._csr.indptr, self._csr.indices, self._csr_edge
 
     def paths(self, field: Field, starts: np.ndarray) -> np.ndarray:
         """Node sequences from each start to the goal, padded with -1: shape (n, longest + 1)."""

@@ -20,9 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from missionsim.planning import gridfield
 from missionsim.planning.costs import Scales
-from missionsim.planning.costtogo import Q_INF, CornerGraph, quantum_for
-from missionsim.planning.kernels import plan_profiles
+from missionsim.planning.costtogo import Q_INF, CellRates, CornerGraph, quantum_for
 from missionsim.world.geometry import load, traverse
 from missionsim.world.grid import Grid, edge_terrain
 
@@ -109,10 +109,12 @@ class Planner:
         self.dt = float(scenario.health.dt)
         self.goal = (int(scenario.vehicle.goal[0]), int(scenario.vehicle.goal[1]))
         self.start = (int(scenario.vehicle.start[0]), int(scenario.vehicle.start[1]))
-        self.graph = CornerGraph(grid.width, grid.height)
+        self._graph: CornerGraph | None = None  # explicit graph, for the reference path only
+        self.quantum: float | None = None
+        self.rates: CellRates | None = None
         self.goal_index = grid.node_index(*self.goal)
         self.scales: Scales | None = None
-        self.last_fields: tuple[np.ndarray, np.ndarray] | None = None  # (dist, qweight)
+        self.last_fields: tuple[np.ndarray, np.ndarray] | None = None  # (dist, rate)
 
     # -- scales ---------------------------------------------------------------------------
     def _scales(self, belief_terrain: np.ndarray) -> Scales:
@@ -125,6 +127,13 @@ class Planner:
         if not (damage > 0 and np.isfinite(damage)):
             damage = 1.0
         return Scales(time=max(time, 1e-12), terrain=terrain, damage=damage)
+
+    def prepare(self, belief_terrain: np.ndarray) -> None:
+        """Fix the mission's field scales, rates and weight quantum (at the first replan)."""
+        self.scales = self._scales(belief_terrain)
+        self.rates = CellRates(self.speeds, self.cost_fn, self.fault_model, self.scales)
+        n_nodes = (self.grid.width + 1) * (self.grid.height + 1)
+        self.quantum = quantum_for(self._max_edge_weight(), n_nodes)
 
     def _max_edge_weight(self) -> float:
         """An upper bound of any edge weight this mission can meet: the longest edge on terrain
@@ -160,8 +169,7 @@ class Planner:
         """Plan from s; ``phase`` is the time since the last health tick, ``partial_drive`` the
         drive already applied in the current tick.  None when there is no route."""
         if self.scales is None:
-            self.scales = self._scales(belief.terrain)
-            self.graph.quantum = quantum_for(self._max_edge_weight(), self.graph.n_nodes)
+            self.prepare(belief.terrain)
         nodes, tr = self.candidates(s, belief)
         if nodes.shape[0] == 0:
             return None
@@ -202,16 +210,23 @@ class Planner:
                  partial: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Every plan s -> s' -> goal, speed-major (pair = speed * n + node): time T, terrain D,
         tick count and per-tick drives (compiled; :meth:`profiles_reference` is the plain one)."""
-        costs = self.graph.edge_weights(terrain, self.grid.obstacle, self.speeds, self.cost_fn,
-                                        self.fault_model, self.scales)
-        dist = self.graph.solve(costs.qweight, self.goal_index)
-        self.last_fields = (dist, costs.qweight)
+        te = np.ascontiguousarray(terrain.ravel())
+        rate, drive_rate = self.rates.rates(te)
+        w, h, obstacle = self.grid.width, self.grid.height, self.grid.obstacle
+        dist = gridfield.dijkstra(w, h, te, obstacle, rate, self.quantum, self.goal_index, Q_INF)
+        self.last_fields = (dist, rate)
         first_len, first_te, first_drive = self._first_pieces(tr, terrain)
-        indptr, indices, csr_edge = self.graph.csr
-        return plan_profiles(dist, indptr, indices, csr_edge, costs.qweight, Q_INF,
-                             self.graph.length, costs.terrain, costs.drive, self.speeds,
-                             self._node_index(nodes), first_len, first_te, first_drive,
-                             float(phase), float(partial), self.dt)
+        return gridfield.plan_profiles(dist, w, h, te, obstacle, rate, drive_rate, self.quantum,
+                                       Q_INF, self.speeds, self._node_index(nodes), first_len,
+                                       first_te, first_drive, float(phase), float(partial), self.dt)
+
+    @property
+    def graph(self) -> CornerGraph:
+        """The explicit corner graph (built on first use; only the reference path needs it)."""
+        if self._graph is None:
+            self._graph = CornerGraph(self.grid.width, self.grid.height)
+        self._graph.quantum = self.quantum
+        return self._graph
 
     def _node_index(self, nodes: np.ndarray) -> np.ndarray:
         return (nodes[:, 1] * (self.grid.width + 1) + nodes[:, 0]).astype(np.int64)

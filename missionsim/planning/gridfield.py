@@ -1,0 +1,264 @@
+"""Cost-to-go fields on the implicit 8-connected corner graph (compiled, numba ``cache=True``).
+
+No edge list is stored: an edge's cell, length and weight are derived from the node and one of
+eight directions, and a cell's weight and drive *rates* (per unit length) come from per-cell
+arrays.  This keeps a 1024 x 1024 map within a few arrays of the map's size.
+
+Conventions shared by every kernel here and by the explicit reference in
+:mod:`missionsim.planning.costtogo`:
+
+- directions k = 0..7 are (dx, dy) = (-1,-1), (0,-1), (1,-1), (-1,0), (1,0), (-1,1), (0,1),
+  (1,1): neighbour node indices ascend with k, so "first minimum" = "lowest node index";
+- a diagonal runs through its cell; an axis edge takes the smaller-terrain cell beside it (the
+  first one on a tie), and is blocked when that terrain is at or above the obstacle threshold;
+- the quantised weight of an edge is max(1, rint(length * rate[cell] * quantum)).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+DX = np.array([-1, 0, 1, -1, 1, -1, 0, 1], dtype=np.int64)
+DY = np.array([-1, -1, -1, 0, 0, 1, 1, 1], dtype=np.int64)
+SQRT2 = math.sqrt(2.0)
+
+
+@numba.njit(cache=True, inline="always")
+def edge(n, k, width, height, terrain, obstacle):  # pragma: no cover - compiled
+    """(neighbour, cell, length) of the edge from node n in direction k; neighbour -1 when it
+    leaves the map, cell -1 when the edge is blocked."""
+    w1 = width + 1
+    x = n % w1
+    y = n // w1
+    dx = DX[k]
+    dy = DY[k]
+    mx = x + dx
+    my = y + dy
+    if mx < 0 or mx > width or my < 0 or my > height:
+        return -1, -1, 0.0
+    m = my * w1 + mx
+    if dx != 0 and dy != 0:
+        c = min(y, my) * width + min(x, mx)
+        if terrain[c] >= obstacle:
+            return m, -1, SQRT2
+        return m, c, SQRT2
+    c = -1
+    best = np.inf
+    if dy == 0:
+        i = min(x, mx)
+        if y - 1 >= 0:
+            a = (y - 1) * width + i
+            if terrain[a] < best:
+                best = terrain[a]
+                c = a
+        if y < height:
+            b = y * width + i
+            if terrain[b] < best:
+                best = terrain[b]
+                c = b
+    else:
+        j = min(y, my)
+        if x - 1 >= 0:
+            a = j * width + x - 1
+            if terrain[a] < best:
+                best = terrain[a]
+                c = a
+        if x < width:
+            b = j * width + x
+            if terrain[b] < best:
+                best = terrain[b]
+                c = b
+    if best >= obstacle:
+        return m, -1, 1.0
+    return m, c, 1.0
+
+
+@numba.njit(cache=True, inline="always")
+def qweight(length, rate, quantum):  # pragma: no cover - compiled
+    q = np.rint(length * rate * quantum)
+    return max(np.int64(q), np.int64(1))
+
+
+@numba.njit(cache=True)
+def heap_push(keys, vals, size, key, val):  # pragma: no cover - compiled
+    i = size
+    keys[i] = key
+    vals[i] = val
+    while i > 0:
+        parent = (i - 1) // 2
+        if keys[parent] <= keys[i]:
+            break
+        keys[parent], keys[i] = keys[i], keys[parent]
+        vals[parent], vals[i] = vals[i], vals[parent]
+        i = parent
+    return size + 1
+
+
+@numba.njit(cache=True)
+def heap_pop(keys, vals, size):  # pragma: no cover - compiled
+    key = keys[0]
+    val = vals[0]
+    size -= 1
+    keys[0] = keys[size]
+    vals[0] = vals[size]
+    i = 0
+    while True:
+        left = 2 * i + 1
+        if left >= size:
+            break
+        child = left
+        if left + 1 < size and keys[left + 1] < keys[left]:
+            child = left + 1
+        if keys[i] <= keys[child]:
+            break
+        keys[child], keys[i] = keys[i], keys[child]
+        vals[child], vals[i] = vals[i], vals[child]
+        i = child
+    return key, val, size
+
+
+@numba.njit(cache=True)
+def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf):  # pragma: no cover
+    """Exact integer distances to ``source`` for each rate row (one per speed): (S, N)."""
+    n_sets = rate.shape[0]
+    n = (width + 1) * (height + 1)
+    dist = np.full((n_sets, n), inf, dtype=np.int64)
+    keys = np.empty(8 * n + 1, dtype=np.int64)
+    vals = np.empty(8 * n + 1, dtype=np.int64)
+    done = np.zeros(n, dtype=np.bool_)
+    for s in range(n_sets):
+        done[:] = False
+        d = dist[s]
+        r = rate[s]
+        d[source] = 0
+        size = heap_push(keys, vals, 0, 0, source)
+        while size > 0:
+            key, u, size = heap_pop(keys, vals, size)
+            if done[u]:
+                continue
+            done[u] = True
+            for k in range(8):
+                m, c, length = edge(u, k, width, height, terrain, obstacle)
+                if m < 0 or c < 0 or done[m]:
+                    continue
+                alt = key + qweight(length, r[c], quantum)
+                if alt < d[m]:
+                    d[m] = alt
+                    size = heap_push(keys, vals, size, alt, m)
+    return dist
+
+
+@numba.njit(cache=True)
+def next_hop(u, dist_s, width, height, terrain, obstacle, rate_s, quantum, inf):  # pragma: no cover
+    """The canonical next hop from u: argmin_m w(u, m) + g(m), ties to the lowest m.
+    Returns (m, cell, length); m = -1 at the goal or when u is unreachable."""
+    if dist_s[u] == 0 or dist_s[u] >= inf:
+        return -1, -1, 0.0
+    best = inf
+    bm = -1
+    bc = -1
+    bl = 0.0
+    for k in range(8):
+        m, c, length = edge(u, k, width, height, terrain, obstacle)
+        if m < 0 or c < 0 or dist_s[m] >= inf:
+            continue
+        v = qweight(length, rate_s[c], quantum) + dist_s[m]
+        if v < best:
+            best = v
+            bm = m
+            bc = c
+            bl = length
+    return bm, bc, bl
+
+
+@numba.njit(cache=True)
+def _bin(out, row, tick, tau, acc, dur, drv, dt):  # pragma: no cover - compiled
+    """Add a piece (duration, drive) that starts at ``tau`` in tick ``tick`` to the tick bins."""
+    while dur > 0.0:
+        room = (tick + 1) * dt - tau
+        if dur <= room:
+            acc += drv
+            tau += dur
+            break
+        frac = room / dur
+        part = drv * frac
+        out[row, tick] = acc + part
+        drv -= part
+        dur -= room
+        tick += 1
+        tau = tick * dt
+        acc = 0.0
+    return tick, tau, acc
+
+
+@numba.njit(cache=True)
+def plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf,
+                  speeds, cand_nodes, first_len, first_te, first_drive, phase, partial,
+                  dt):  # pragma: no cover - compiled
+    """Time T, terrain D and per-tick drives of every plan s -> s' -> goal.
+
+    Pairs are speed-major: pair p = s * n + c.  A pair whose s' has an infinite field gets
+    T = +inf.  The path from s' follows the canonical next hops; an edge of length l on cell c
+    takes l / v seconds, terrain terrain[c] * l and drive l * drive_rate[s, c].
+    ``first_drive[s, c, m]`` is the drive of piece m of the segment s -> s'.  Returns
+    (T, D, n_ticks, drives (S*n, H)); drives[p, t] is plan p's drive in tick t counted from the
+    last tick boundary, the first entry including ``partial``.
+    """
+    n_sets = speeds.size
+    n = cand_nodes.size
+    m1 = first_len.shape[1]
+    T = np.full(n_sets * n, np.inf)
+    D = np.full(n_sets * n, np.inf)
+    n_ticks = np.zeros(n_sets * n, dtype=np.int64)
+    horizon = 1
+    for s in range(n_sets):
+        for c in range(n):
+            u = cand_nodes[c]
+            if dist[s, u] >= inf:
+                continue
+            time = 0.0
+            ter = 0.0
+            for m in range(m1):
+                time += first_len[c, m] / speeds[s]
+                ter += first_te[c, m] * first_len[c, m]
+            while True:
+                v, cell, length = next_hop(u, dist[s], width, height, terrain, obstacle,
+                                           rate[s], quantum, inf)
+                if v < 0:
+                    break
+                time += length / speeds[s]
+                ter += terrain[cell] * length
+                u = v
+            p = s * n + c
+            T[p] = time
+            D[p] = ter
+            k = int(np.ceil((phase + time) / dt - 1e-9))
+            n_ticks[p] = max(k, 1)
+            horizon = max(horizon, n_ticks[p])
+    drives = np.zeros((n_sets * n, horizon + 1))  # one spare column takes rounding slivers
+    for s in range(n_sets):
+        for c in range(n):
+            p = s * n + c
+            if not (T[p] < np.inf):
+                continue
+            tick = 0
+            tau = phase
+            acc = partial
+            for m in range(m1):
+                if first_len[c, m] > 0.0:
+                    tick, tau, acc = _bin(drives, p, tick, tau, acc, first_len[c, m] / speeds[s],
+                                          first_drive[s, c, m], dt)
+            u = cand_nodes[c]
+            while True:
+                v, cell, length = next_hop(u, dist[s], width, height, terrain, obstacle,
+                                           rate[s], quantum, inf)
+                if v < 0:
+                    break
+                tick, tau, acc = _bin(drives, p, tick, tau, acc, length / speeds[s],
+                                      length * drive_rate[s, cell], dt)
+                u = v
+            drives[p, min(tick, horizon)] += acc
+    return T, D, n_ticks, drives[:, :horizon]
