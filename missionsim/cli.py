@@ -28,6 +28,24 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, default=None, help="noise seed (default: the scenario's)")
     run.add_argument("--out", type=Path, default=None, help="output folder (default reports/<name>/)")
     sub.add_parser("plugins", help="list the installed plugins and what each registers")
+    camp = sub.add_parser("campaign", help="run a Monte-Carlo campaign")
+    camp.add_argument("campaign", type=Path)
+    camp.add_argument("--workers", type=int, default=None,
+                      help="worker processes (default: the CPUs available)")
+    camp.add_argument("--out", type=Path, default=None,
+                      help="output folder (default reports/<name>/)")
+    camp.add_argument("--resume", action="store_true",
+                      help="continue the campaign in --out (and retry its failed runs)")
+    camp.add_argument("--force", action="store_true",
+                      help="clear the campaign files in an existing --out and start over")
+    camp.add_argument("--executor", choices=["process", "dask"], default="process")
+    camp.add_argument("--scheduler", default=None,
+                      help="Dask scheduler address (default: a LocalCluster on this machine)")
+    camp.add_argument("--steps", action="store_true",
+                      help="also keep every run's per-tick steps (DIR/steps/, a parquet dataset)")
+    camp.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    report = sub.add_parser("report", help="figures of a mission or campaign folder")
+    report.add_argument("dir", type=Path)
     return p
 
 
@@ -68,19 +86,70 @@ def summary_table(summary: dict) -> Table:
 def _cmd_plugins(args: argparse.Namespace, console: Console) -> ExitCode:
     from missionsim import plugins
 
-    reg = plugins.registry()
     table = Table(title="missionsim plugins")
-    table.add_column("plugin")
-    table.add_column("kind")
-    table.add_column("name")
-    table.add_column("chosen by")
-    for (kind, name), owner in sorted(reg.owners.items(), key=lambda kv: (kv[1], kv[0])):
-        table.add_row(owner, kind, name, f"{plugins.KINDS[kind][1]} = \"{name}\"")
+    for column in ("plugin", "from", "kind", "name", "chosen by", "own keys", "observes"):
+        table.add_column(column)
+    for info in plugins.describe():
+        source = " ".join(x for x in (info.distribution, info.version) if x) or info.origin
+        if info.distribution and info.origin != "built-in":
+            source = f"{source} ({info.origin})"
+        observes = ", ".join(h.removeprefix("missionsim_") for h in info.observers)
+        rows = info.components or (("observer", "", "", ()),)
+        for i, (kind, name, key, own) in enumerate(rows):
+            first = i == 0
+            table.add_row(info.name if first else "", source if first else "", kind, name, key,
+                          ", ".join(own), observes if first else "")
     console.print(table)
+    blocked = plugins.blocked_names()
+    if blocked:
+        console.print(f"blocked by {plugins.BLOCK_ENV}: {', '.join(blocked)}", soft_wrap=True)
     return ExitCode.OK
 
 
-COMMANDS = {"run": _cmd_run, "plugins": _cmd_plugins}
+def _cmd_campaign(args: argparse.Namespace, console: Console) -> ExitCode:
+    from missionsim.campaign import execute_campaign
+    from missionsim.campaign.summary import summary_table
+
+    err = Console(stderr=True)
+
+    def log(text: str) -> None:
+        if not args.quiet:
+            err.print(text, markup=False, highlight=False, soft_wrap=True)
+
+    try:
+        done = execute_campaign(args.campaign, workers=args.workers, out=args.out,
+                                resume=args.resume, force=args.force, executor=args.executor,
+                                scheduler=args.scheduler, steps=args.steps,
+                                progress="quiet" if args.quiet else "auto", log=log)
+    except KeyboardInterrupt:
+        where = f" --out {args.out}" if args.out else ""
+        err.print(f"missionsim: interrupted; the finished runs are kept: continue with "
+                  f"missionsim campaign {args.campaign}{where} --resume",
+                  markup=False, highlight=False, soft_wrap=True)
+        return ExitCode.INTERRUPTED
+    title = f"campaign {done.campaign.name}: {len(done.runs)} runs"
+    out = console if console.is_terminal else Console(width=160)  # a file: no wrapping
+    out.print(summary_table(done.summary, done.campaign.group_keys, title, width=out.width))
+    console.print(f"wrote {done.out}/runs.parquet, summary.csv ({done.ran} runs run now); "
+                  f"figures: missionsim report {done.out}", soft_wrap=True)
+    if done.failed:
+        err.print(f"missionsim: {done.failed} of {len(done.runs)} runs failed (status and "
+                  f"error in {done.out}/runs.parquet)", markup=False, soft_wrap=True)
+        return ExitCode.RUNS_FAILED
+    return ExitCode.OK
+
+
+def _cmd_report(args: argparse.Namespace, console: Console) -> ExitCode:
+    from missionsim.report import make_report
+
+    report = make_report(args.dir)
+    console.print(f"wrote {report.index} and {len(report.figures)} figures in "
+                  f"{report.figures[0].parent}", soft_wrap=True)
+    return ExitCode.OK
+
+
+COMMANDS = {"run": _cmd_run, "plugins": _cmd_plugins, "campaign": _cmd_campaign,
+            "report": _cmd_report}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -2,7 +2,9 @@
 
 A small declarative schema (:data:`SCHEMA`: section -> key -> (converter, rule)) checks every
 value; the defaults live in the dataclasses below and equal SPEC 3.2.  Every problem is one
-:class:`~missionsim.errors.ConfigError` naming the file and the dotted key.
+:class:`~missionsim.errors.ConfigError` naming the file and the dotted key.  A plugin section
+(``fault``, ``prognosis``, ``estimator``, ``cost``) also accepts exactly the keys that its chosen
+component declares (:class:`Param`), kept in the section's ``params``.
 """
 
 from __future__ import annotations
@@ -61,6 +63,7 @@ class FaultConfig:
     initial_var: float = 0.01
     process_var: float = 0.01
     critical: float = 500.0
+    params: tuple[tuple[str, Any], ...] = ()  # the chosen model's own keys (see Param)
 
 
 @dataclass(frozen=True)
@@ -77,6 +80,7 @@ class PrognosisConfig:
     method: str = "ekf"
     risk: float = 0.95
     particles: int = 1000
+    params: tuple[tuple[str, Any], ...] = ()  # the chosen prognoser's own keys (see Param)
 
 
 @dataclass(frozen=True)
@@ -84,6 +88,7 @@ class EstimatorConfig:
     """The terrain estimator for unobserved cells."""
     method: str = "fixed"
     guess: float = 0.55
+    params: tuple[tuple[str, Any], ...] = ()  # the chosen estimator's own keys (see Param)
 
 
 @dataclass(frozen=True)
@@ -93,6 +98,7 @@ class CostConfig:
     w_time: float = 1.0
     w_terrain: float = 0.0
     w_prognosis: float = 0.0
+    params: tuple[tuple[str, Any], ...] = ()  # the chosen cost function's own keys (see Param)
 
 
 @dataclass(frozen=True)
@@ -120,6 +126,12 @@ _str = _scalar("a string", lambda v: isinstance(v, str), str)
 _path = _scalar("a non-empty path string",
                 lambda v: isinstance(v, (str, os.PathLike)) and str(v) != "", Path)
 _number = _scalar("a number", lambda v: isinstance(v, numbers.Real), float)
+
+
+def _bool(v: Any) -> bool:
+    if not isinstance(v, bool):
+        raise _Bad(f"expected true or false, got {_show(v)}")
+    return v
 
 
 def _float(v: Any) -> float:
@@ -254,7 +266,71 @@ PLUGIN_KEYS: dict[str, tuple[str, str]] = {
 }
 
 for _sec, (_cls, _keys) in SCHEMA.items():  # the schema and the dataclasses must agree
-    assert _cls is None or [f.name for f in dataclasses.fields(_cls)] == list(_keys), _sec
+    assert _cls is None or [f.name for f in dataclasses.fields(_cls)
+                            if f.name != "params"] == list(_keys), _sec
+
+#: section -> (the key naming its component, plugin kind, words) for the plugin-chosen sections
+_PLUGIN_SECTIONS = {d.split(".")[0]: (d.split(".")[1], kind, words)
+                    for d, (kind, words) in PLUGIN_KEYS.items()}
+
+
+@dataclass(frozen=True)
+class Param:
+    """A component's own scenario key: its default, what it means, and its bounds.
+
+    A component factory declares its keys in a ``params`` attribute, e.g.
+    ``params = {"rate": Param(0.05, "growth per unit drive", gt=0)}``; the scenario then accepts
+    exactly these keys (besides the built-in ones) in the component's section, validated like
+    any other key.  The type follows the default: bool, int, float, str, or a list of numbers.
+    """
+
+    default: Any
+    doc: str = ""
+    gt: float | None = None
+    ge: float | None = None
+    lt: float | None = None
+    le: float | None = None
+    choices: tuple[Any, ...] | None = None
+
+    def convert(self, value: Any) -> Any:
+        """The typed, checked value; raises ValueError with a one-line reason."""
+        try:
+            return self._convert(value)
+        except _Bad as e:
+            raise ValueError(str(e)) from None
+
+    def _convert(self, value: Any) -> Any:
+        d = self.default
+        conv: Callable[[Any], Any]
+        if isinstance(d, bool):
+            conv = _bool
+        elif isinstance(d, numbers.Integral):
+            conv = _int
+        elif isinstance(d, numbers.Real):
+            conv = _float
+        elif isinstance(d, str):
+            conv = _str
+        elif isinstance(d, (list, tuple)):
+            conv = _list_of(_float)
+        else:
+            raise _Bad(f"unsupported parameter type {type(d).__name__}")
+        v = conv(value)
+        rules = [_cmp(op, b) for op, b in ((">", self.gt), (">=", self.ge), ("<", self.lt),
+                                             ("<=", self.le)) if b is not None]
+        if self.choices is not None:
+            rules.append(_one_of(*self.choices))
+        rule = _all(*rules)
+        msg = (_each(rule) if isinstance(v, tuple) else rule)(v)
+        if msg:
+            raise _Bad(msg)
+        return v
+
+
+def param_values(config: Any, params: Mapping[str, Param]) -> dict[str, Any]:
+    """A component's own keys: the declared defaults, overridden by ``config.params``."""
+    values = {k: p.default for k, p in params.items()}
+    values.update(getattr(config, "params", ()) or ())
+    return values
 
 
 @dataclass(frozen=True)
@@ -283,12 +359,19 @@ class Scenario:
             if section:
                 cfg = getattr(self, section)
                 out[section] = {f.name: plain(getattr(cfg, f.name))
-                                for f in dataclasses.fields(cfg)}
+                                for f in dataclasses.fields(cfg) if f.name != "params"}
+                out[section].update((k, plain(v)) for k, v in getattr(cfg, "params", ()))
         return out
 
     def replace(self, **dotted: Any) -> Scenario:
         """A copy with dotted keys (``{"cost.w_time": 0.5}``) changed, validated like a file."""
-        data = apply_overrides(self.to_dict(), dotted, file=self.source)
+        base = self.to_dict()
+        for section, (key, _kind, _words) in _PLUGIN_SECTIONS.items():
+            new = dotted.get(f"{section}.{key}")
+            if new is not None and new != getattr(getattr(self, section), key):
+                for k, _ in getattr(self, section).params:  # the old component's own keys
+                    base[section].pop(k, None)
+        data = apply_overrides(base, dotted, file=self.source)
         return scenario_from_mapping(data, self.source)
 
 
@@ -325,9 +408,14 @@ def scenario_from_mapping(data: Mapping, file: str | os.PathLike | None = None) 
         raw = data[section]
         if not isinstance(raw, Mapping):
             raise ConfigError(file, section, f"must be a table, got {_show(raw)}")
-        _reject_unknown(raw, list(keys), f"{section}.", file)
-        values[section] = cls(**{k: _value(file, f"{section}.{k}", raw[k], *keys[k])
-                                 for k in keys if k in raw})
+        declared = _declared_params(section, raw, keys, file)
+        _reject_unknown(raw, [*keys, *declared], f"{section}.", file)
+        kwargs = {k: _value(file, f"{section}.{k}", raw[k], *keys[k]) for k in keys if k in raw}
+        if declared:
+            kwargs["params"] = tuple(
+                (k, _param_value(file, f"{section}.{k}", raw[k], p) if k in raw else p.default)
+                for k, p in declared.items())
+        values[section] = cls(**kwargs)
     source = Path(file).absolute() if file is not None else None
     scenario = Scenario(**values, source=source)
     scenario = _resolve_map_file(scenario, file)
@@ -378,6 +466,38 @@ def _value(file: Any, key: str, raw: Any, conv: Callable, rule: Rule) -> Any:
     if msg:
         raise ConfigError(file, key, msg)
     return v
+
+
+def _param_value(file: Any, key: str, raw: Any, param: Param) -> Any:
+    try:
+        return param.convert(raw)
+    except ValueError as e:
+        raise ConfigError(file, key, str(e)) from None
+
+
+def _unknown_component(file: Any, dotted: str, kind: str, words: str, name: str) -> None:
+    """Raise ConfigError unless a plugin provides component ``name`` of ``kind``."""
+    plugins = importlib.import_module("missionsim.plugins")  # lazily: plugins import the engine
+    available = list(plugins.available_names(kind))
+    if name not in available:
+        raise ConfigError(file, dotted, f"unknown {words} {name!r} "
+                          f"(available: {', '.join(available) or 'none'})")
+
+
+def _declared_params(section: str, raw: Mapping, keys: Mapping, file: Any) -> dict[str, Param]:
+    """The keys that the component chosen in a plugin section declares (``params``)."""
+    if section not in _PLUGIN_SECTIONS:
+        return {}
+    key, kind, words = _PLUGIN_SECTIONS[section]
+    if key in raw:
+        name = _value(file, f"{section}.{key}", raw[key], *keys[key])
+    else:
+        cls = SCHEMA[section][0]
+        assert cls is not None
+        name = getattr(cls(), key)
+    _unknown_component(file, f"{section}.{key}", kind, words, name)
+    plugins = importlib.import_module("missionsim.plugins")
+    return dict(plugins.component_params(kind, name))
 
 
 def _reject_unknown(table: Mapping, known: list[str], prefix: str, file: Any) -> None:
@@ -431,7 +551,8 @@ def _check_cross(sc: Scenario, file: Any) -> None:
     for dotted, (kind, words) in PLUGIN_KEYS.items():
         section, key = dotted.split(".")
         name = getattr(getattr(sc, section), key)
-        available = list(plugins.available_names(kind))
-        if name not in available:
-            raise ConfigError(file, dotted, f"unknown {words} {name!r} "
-                              f"(available: {', '.join(available) or 'none'})")
+        _unknown_component(file, dotted, kind, words, name)
+        check = getattr(plugins.component(kind, name), "check_config", None)
+        problem = check(getattr(sc, section)) if check is not None else None
+        if problem:  # a component's own cross-key rule: (key, message)
+            raise ConfigError(file, f"{section}.{problem[0]}", problem[1])

@@ -22,3 +22,7 @@ class ConfigError(MissionsimError):
         self.message = message
         where = f"{self.file}: {key}" if key else self.file
         super().__init__(f"{where}: {message}")
+
+
+class PluginError(MissionsimError):
+    """A plugin broke the contract (a key clash, a bad observer column); names the plugin."""

@@ -1,9 +1,16 @@
 """pluggy hook specifications of missionsim (specs only).
 
 Swappable components are *registration* hooks: each receives a ``register(name, factory)``
-callable and calls it once per component it provides.  The scenario then picks a component by
-name (``fault.model``, ``prognosis.method``, ``estimator.method``, ``cost.method``), so the winner
-never depends on install order.  Built-ins register through these same hooks.
+callable and calls it once per component it provides (a name registered twice is an error).  The
+scenario then picks a component by name (``fault.model``, ``prognosis.method``,
+``estimator.method``, ``cost.method``), so the winner never depends on install order.  Built-ins
+register through these same hooks.  A factory may declare its own scenario keys in a ``params``
+attribute (name -> :class:`missionsim.config.Param`); the scenario then accepts exactly those
+keys in the component's section.  How to write a plugin: docs/plugins.md.
+
+Observers are *list* hooks: every implementation is called, in pluggy's order, during each
+mission (``missionsim_mission_started``, ``missionsim_tick``, ``missionsim_replanned``,
+``missionsim_mission_finished``); the last may add scalar columns to the mission summary.
 """
 
 from __future__ import annotations
@@ -59,4 +66,51 @@ def missionsim_register_cost_functions(register: Register) -> None:
     ``factory(config: CostConfig) -> CostFunction`` (see :mod:`missionsim.planning.costs`).  A cost
     function gives the cost-to-go edge weights (SPEC 2.6), decides which scored (node, speed) pairs
     are feasible, and combines travel time, terrain and prognosis into the cost J (SPEC 2.4).
+    """
+
+
+# ---- observers (list hooks) -------------------------------------------------------------------
+
+@hookspec
+def missionsim_mission_started(mission: Any) -> None:
+    """A mission is about to run.
+
+    ``mission`` (:class:`missionsim.kernel.mission.MissionContext`) holds the scenario, the noise
+    seed, the grid, the belief and the components (``fault_model``, ``prognoser``, ``estimator``,
+    ``cost_fn``); ``mission.store`` is a dict for an observer's own per-mission state.  Called
+    once, after the components are built and before the first health tick.  Returns nothing.
+    """
+
+
+@hookspec
+def missionsim_tick(mission: Any, tick: Any) -> None:
+    """A health tick was recorded (also the measurement at t = 0, before the first replan).
+
+    ``tick`` (:class:`missionsim.kernel.mission.Tick`) holds the row of ``steps.parquet``
+    (``t, x, y, speed, terrain, load, fault_true, measurement, fault_mean, fault_var``) plus
+    ``number`` (ticks since the start) and ``drive`` (the fault model's drive of the tick).  Called
+    once per tick, after the estimator's update.  Returns nothing.  Only missions with at least one
+    implementation pay for building ``tick``.
+    """
+
+
+@hookspec
+def missionsim_replanned(mission: Any, plan: Any) -> None:
+    """The planner decided, at a replanning point.
+
+    ``plan`` (:class:`missionsim.kernel.mission.Replan`) holds ``number`` (the row of
+    ``plans.parquet``), ``t``, ``position`` and ``decision`` (a
+    :class:`missionsim.planning.step.Decision`: target, speed, plan_fvar, plan_rul, ...).  Called
+    after each successful replan, before the vehicle drives.  Returns nothing.
+    """
+
+
+@hookspec
+def missionsim_mission_finished(mission: Any, summary: dict) -> dict | None:
+    """The mission ended; ``summary`` is its summary (SPEC 3.4) so far, to read, not to change.
+
+    Return a dict of extra scalar columns (str, int, float, bool or None values) or None.  Every
+    implementation's columns are merged into the summary, and so into ``summary.json`` and a
+    campaign's rows; a column that repeats a built-in summary key or another observer's column
+    is a :class:`missionsim.errors.PluginError`.
     """

@@ -3,19 +3,36 @@
 from __future__ import annotations
 
 import importlib
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
 import pluggy
 
 from missionsim import hookspecs
+from missionsim.errors import MissionsimError, PluginError
 
 #: Modules holding the built-in components; they register through the same hooks as any plugin.
 DEFAULT_PLUGINS: tuple[str, ...] = (
     "missionsim.health.paris",
+    "missionsim.health.exponential",
+    "missionsim.health.battery",
     "missionsim.health.ekf",
+    "missionsim.health.particle",
     "missionsim.world.estimators",
     "missionsim.planning.costs",
+    "missionsim.planning.risk",
+)
+
+#: Plugin names (as registered: module or entry-point names) to leave out, comma-separated.
+BLOCK_ENV = "MISSIONSIM_BLOCK_PLUGINS"
+
+#: Observer (list) hooks, called by the kernel during a mission.
+OBSERVER_HOOKS: tuple[str, ...] = (
+    "missionsim_mission_started",
+    "missionsim_tick",
+    "missionsim_replanned",
+    "missionsim_mission_finished",
 )
 
 #: Component kinds, the hook that registers each, and the scenario key that picks one.
@@ -33,6 +50,7 @@ class Registry:
 
     components: dict[str, dict[str, Any]] = field(default_factory=dict)
     owners: dict[tuple[str, str], str] = field(default_factory=dict)
+    pm: pluggy.PluginManager | None = None
 
     def names(self, kind: str) -> list[str]:
         return sorted(self.components.get(kind, {}))
@@ -40,23 +58,65 @@ class Registry:
     def get(self, kind: str, name: str) -> Any:
         return self.components[kind][name]
 
+    def observers(self) -> dict[str, Any]:
+        """The observer hooks that some plugin implements: hook name -> hook caller.
+
+        Looked up once per mission, so a mission without observers pays nothing per tick.
+        """
+        if self.pm is None:
+            return {}
+        return {name: getattr(self.pm.hook, name) for name in OBSERVER_HOOKS
+                if getattr(self.pm.hook, name).get_hookimpls()}
+
+
+def blocked_names() -> list[str]:
+    """The plugin names that ``MISSIONSIM_BLOCK_PLUGINS`` blocks (comma-separated)."""
+    return [n.strip() for n in os.environ.get(BLOCK_ENV, "").split(",") if n.strip()]
+
 
 def get_plugin_manager(load_entry_points: bool = True) -> pluggy.PluginManager:
-    """Build a fresh plugin manager: the built-ins, then the ``missionsim`` entry points."""
+    """Build a fresh plugin manager: the built-ins, the ``missionsim`` entry points, then the
+    modules named in ``MISSIONSIM_PLUGINS``."""
     pm = pluggy.PluginManager(hookspecs.PROJECT)
     pm.add_hookspecs(hookspecs)
+    for name in blocked_names():  # MISSIONSIM_BLOCK_PLUGINS: never registered, built-ins included
+        pm.set_blocked(name)
     for module_name in DEFAULT_PLUGINS:
+        if pm.is_blocked(module_name):
+            continue
         module = importlib.import_module(module_name)
         if pm.get_plugin(module_name) is None:
             pm.register(module, name=module_name)
     if load_entry_points:
         pm.load_setuptools_entrypoints(hookspecs.PROJECT)
+    for module_name in extra_plugin_modules():  # MISSIONSIM_PLUGINS
+        module = _import_extra(module_name)
+        if not pm.is_registered(module) and pm.get_plugin(module_name) is None:
+            pm.register(module, name=module_name)
     return pm
+
+
+#: Environment variable naming extra plugin modules (``pkg.mod,other.mod``) to register in every
+#: process, campaign workers included: a way to use a plugin that is not an installed package.
+PLUGINS_ENV = "MISSIONSIM_PLUGINS"
+
+
+def extra_plugin_modules() -> list[str]:
+    """The module names listed in ``MISSIONSIM_PLUGINS`` (comma-separated, blanks ignored)."""
+    return [m.strip() for m in os.environ.get(PLUGINS_ENV, "").split(",") if m.strip()]
+
+
+def _import_extra(module_name: str):
+    try:
+        return importlib.import_module(module_name)
+    except ImportError as e:
+        raise MissionsimError(f"{PLUGINS_ENV}: cannot import plugin module {module_name!r}: "
+                              f"{e}") from None
 
 
 def collect(pm: pluggy.PluginManager) -> Registry:
     """Call every registration hook and gather the components."""
-    registry = Registry()
+    registry = Registry(pm=pm)
     for kind, (hook_name, _key) in KINDS.items():
         table: dict[str, Any] = {}
         registry.components[kind] = table
@@ -68,9 +128,28 @@ def collect(pm: pluggy.PluginManager) -> Registry:
 
 def _registrar(registry: Registry, table: dict[str, Any], kind: str, owner: str):
     def register(name: str, factory: Any) -> None:
+        if name in table:  # the winner would depend on the order of registration
+            raise PluginError(f"plugin {owner}: {kind} {name!r} is already registered by "
+                              f"plugin {registry.owners[(kind, name)]}")
+        _check_params(kind, name, factory, owner)
         table[name] = factory
         registry.owners[(kind, name)] = owner
     return register
+
+
+def _check_params(kind: str, name: str, factory: Any, owner: str) -> None:
+    """A component's own keys (``params``) must be Params and not shadow built-in keys."""
+    from missionsim.config import PLUGIN_KEYS, SCHEMA, Param
+
+    section = next(d.split(".")[0] for d, (k, _) in PLUGIN_KEYS.items() if k == kind)
+    builtin = set(SCHEMA[section][1]) | {"params"}
+    for key, param in dict(getattr(factory, "params", None) or {}).items():
+        if key in builtin:
+            raise PluginError(f"plugin {owner}: {kind} {name!r} declares key {section}.{key}, "
+                              "which is a built-in key")
+        if not isinstance(param, Param):
+            raise PluginError(f"plugin {owner}: {kind} {name!r} key {section}.{key} must be a "
+                              f"missionsim.config.Param, got {type(param).__name__}")
 
 
 _REGISTRY: Registry | None = None
@@ -97,6 +176,109 @@ def reset() -> None:
     _REGISTRY = None
 
 
+def observer_columns(reg: Registry, mission: Any, summary: dict) -> dict[str, Any]:
+    """Call ``missionsim_mission_finished`` on every observer; their merged scalar columns.
+
+    A column must not repeat a key of ``summary`` or another observer's column, and its value
+    must be a scalar (str, int, float, bool or None); otherwise :class:`PluginError`.
+    """
+    if reg.pm is None:
+        return {}
+    columns: dict[str, Any] = {}
+    owners: dict[str, str] = {}
+    view = dict(summary)
+    for impl in reversed(reg.pm.hook.missionsim_mission_finished.get_hookimpls()):  # pluggy's order
+        owner = reg.pm.get_name(impl.plugin) or repr(impl.plugin)
+        kwargs = {"mission": mission, "summary": view}
+        out = impl.function(*[kwargs[a] for a in impl.argnames])
+        if out is None:
+            continue
+        if not isinstance(out, dict):
+            raise PluginError(f"plugin {owner}: missionsim_mission_finished must return a dict "
+                              f"or None, got {type(out).__name__}")
+        for key, value in out.items():
+            if not isinstance(key, str) or not key:
+                raise PluginError(f"plugin {owner}: summary column names must be strings, "
+                                  f"got {key!r}")
+            if key in summary:
+                raise PluginError(f"plugin {owner}: summary column {key!r} clashes with a "
+                                  "built-in summary key")
+            if key in owners:
+                raise PluginError(f"plugin {owner}: summary column {key!r} clashes with the "
+                                  f"column of plugin {owners[key]}")
+            columns[key] = _scalar(owner, key, value)
+            owners[key] = owner
+    return columns
+
+
+def _scalar(owner: str, key: str, value: Any) -> Any:
+    if hasattr(value, "item") and getattr(value, "shape", None) == ():  # numpy scalars
+        value = value.item()
+    if value is None or isinstance(value, (str, bool, int, float)):
+        return value
+    raise PluginError(f"plugin {owner}: summary column {key!r} must be a scalar "
+                      f"(str, int, float, bool or None), got {type(value).__name__}")
+
+
+@dataclass(frozen=True)
+class PluginInfo:
+    """What ``missionsim plugins`` shows of one registered plugin."""
+
+    name: str                 # as registered with pluggy (module or entry-point name)
+    origin: str               # built-in, entry point, MISSIONSIM_PLUGINS, or registered
+    distribution: str | None  # the installed distribution that provides it, where known
+    version: str | None
+    components: tuple[tuple[str, str, str, tuple[str, ...]], ...]  # kind, name, key, own keys
+    observers: tuple[str, ...]  # observer hooks it implements
+
+
+def describe(reg: Registry | None = None) -> list[PluginInfo]:
+    """Every registered plugin with its distribution, its components and its observer hooks."""
+    import importlib.metadata as md
+
+    reg = registry() if reg is None else reg
+    pm = reg.pm
+    if pm is None:
+        return []
+    dists = {id(plugin): dist for plugin, dist in pm.list_plugin_distinfo()}
+    try:
+        own_version: str | None = md.version("missionsim")
+    except md.PackageNotFoundError:  # pragma: no cover - running from a source tree
+        own_version = None
+    extra = set(extra_plugin_modules())
+    out = []
+    for name, plugin in sorted(pm.list_name_plugin(), key=lambda np_: str(np_[0])):
+        if plugin is None:
+            continue
+        dist = dists.get(id(plugin))
+        if name in DEFAULT_PLUGINS:
+            origin, dist_name, version = "built-in", "missionsim", own_version
+        elif dist is not None:
+            origin, dist_name, version = "entry point", dist.project_name, dist.version
+        else:
+            origin = "MISSIONSIM_PLUGINS" if name in extra else "registered"
+            dist_name, version = None, None
+        comps = tuple(
+            (kind, comp, f"{KINDS[kind][1]} = \"{comp}\"",
+             tuple(dict(getattr(reg.get(kind, comp), "params", None) or {})))
+            for (kind, comp), owner in sorted(reg.owners.items()) if owner == name)
+        observers = tuple(h for h in OBSERVER_HOOKS
+                          if any(impl.plugin is plugin
+                                 for impl in getattr(pm.hook, h).get_hookimpls()))
+        out.append(PluginInfo(name, origin, dist_name, version, comps, observers))
+    return out
+
+
 def available_names(kind: str) -> list[str]:
     """Names registered for a component kind (``fault_model``, ``prognoser``, ...)."""
     return registry().names(kind)
+
+
+def component(kind: str, name: str) -> Any:
+    """The factory registered as ``name`` for ``kind``; None when there is none."""
+    return registry().components.get(kind, {}).get(name)
+
+
+def component_params(kind: str, name: str) -> dict[str, Any]:
+    """The scenario keys a component declares (``params``: key -> Param); {} when none."""
+    return dict(getattr(component(kind, name), "params", None) or {})

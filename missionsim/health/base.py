@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+from scipy.special import ndtr, ndtri
 
 
 class FaultModel(Protocol):
@@ -36,33 +37,79 @@ class FaultModel(Protocol):
         """Noise-free transition of one tick under ``drive``."""
 
     def truth_step(self, fault: np.ndarray, drive: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Ground-truth transition of one tick: ``mean_step`` plus process noise."""
+        """Ground-truth transition of one tick: ``mean_step`` plus N(0, ``process_var``) noise.
+
+        Prognosers rely on this form (the particle prognoser draws the noise itself, shared by
+        all candidate plans)."""
 
     def linearize(self, mean: np.ndarray, var: np.ndarray, drive: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """EKF prediction of one tick: the predicted mean and the (guarded) Jacobian dF/df."""
+
+
+# Optional members of a fault model, used when present:
+#   params: dict[str, missionsim.config.Param]   its own scenario keys in [fault]
+#   ekf_predict(mean0, var0, drives, n_ticks, z_alpha) -> (mean, var, rul)    compiled EKF
+#   particle_predict(particles, drives, n_ticks, noise, critical) -> (f_end, first_pass)
+#       compiled particle prediction along every plan; noise[t] is the process noise of tick t of
+#       every particle, shared by all plans; same numbers as particle_predict_reference
 
 
 @dataclass(frozen=True)
 class Prediction:
     """Prognosis of a batch of plans at the end of each plan.
 
-    ``rul_ticks[k]`` is the number of ticks from the current tick boundary until the predicted
-    alpha-quantile of plan k first reaches the critical fault; -1 when it never does within the
-    plan (censored at the plan's horizon).
+    ``mean``, ``var`` and ``fvar`` (the alpha-quantile, alpha = ``prognosis.risk``) of the fault at
+    the end of each plan.  ``rul_ticks[k]`` is the number of ticks from the current tick boundary
+    until the predicted alpha-quantile of plan k first reaches the critical fault; -1 when it never
+    does within the plan (censored at the plan's horizon).
+
+    Optional extras (None when a prognoser does not provide them; risk-averse cost functions say
+    which they need):
+
+    - ``cvar``: CVaR_alpha of the end-of-plan fault, the mean of its worst (1 - alpha) tail;
+    - ``exceed``: P(fault at the end of the plan >= critical);
+    - ``censored_fraction``: the mass of the RUL distribution censored at the plan's horizon
+      (particles that never reach the critical fault within the plan; for a Gaussian prognoser
+      P(fault at the end < critical));
+    - ``rul_samples``: (n, particles) first tick at which each particle reaches the critical
+      fault, -1 when it does not within the plan (censored, not dropped).
     """
 
     mean: np.ndarray
     var: np.ndarray
     fvar: np.ndarray
     rul_ticks: np.ndarray
+    cvar: np.ndarray | None = None
+    exceed: np.ndarray | None = None
+    censored_fraction: np.ndarray | None = None
+    rul_samples: np.ndarray | None = None
 
     @property
     def censored(self) -> np.ndarray:
         return self.rul_ticks < 0
 
 
+def gaussian_extras(mean: np.ndarray, var: np.ndarray, risk: float, critical: float) -> dict:
+    """``cvar``, ``exceed`` and ``censored_fraction`` of Gaussian end-of-plan faults N(mean, var).
+
+    CVaR_a = mu + sigma phi(z_a) / (1 - a); P(f >= critical) = 1 - Phi((critical - mu) / sigma).
+    """
+    z = float(ndtri(risk))
+    sd = np.sqrt(np.maximum(var, 0.0))
+    cvar = mean + sd * (np.exp(-0.5 * z * z) / np.sqrt(2.0 * np.pi)) / (1.0 - risk)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        below = np.where(sd > 0, ndtr((critical - mean) / np.where(sd > 0, sd, 1.0)),
+                         (mean < critical).astype(float))
+    return {"cvar": cvar, "exceed": 1.0 - below, "censored_fraction": below}
+
+
 class Prognoser(Protocol):
-    """What the engine asks of a prognoser."""
+    """What the engine asks of a prognoser.
+
+    A prognoser that draws random numbers (a particle filter) may also implement
+    ``seed(rng: numpy.random.Generator)``; the kernel calls it once, before the first update, with
+    a generator spawned from the mission's noise seed, so that a mission is reproducible.
+    """
 
     name: str
 

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
+from scipy.special import ndtr
 from scipy.stats import norm
 
-from missionsim.health.base import Prediction
+from missionsim.health.base import Prediction, gaussian_extras
 from missionsim.hookspecs import hookimpl
 
 
@@ -83,8 +84,17 @@ def ekf_predict(model, mean0: float, var0: float, drives: np.ndarray, n_ticks: n
     compiled = getattr(model, "ekf_predict", None)
     if compiled is not None:
         mean, var, rul = compiled(mean0, var0, drives, n_ticks, z_alpha)
-        return Prediction(mean=mean, var=var, fvar=mean + z_alpha * np.sqrt(var), rul_ticks=rul)
+        return gaussian_prediction(mean, var, rul, z_alpha, model.critical)
     return ekf_predict_reference(model, mean0, var0, drives, n_ticks, z_alpha)
+
+
+def gaussian_prediction(mean: np.ndarray, var: np.ndarray, rul: np.ndarray, z_alpha: float,
+                        critical: float) -> Prediction:
+    """A :class:`Prediction` of Gaussian end-of-plan faults, FVaR = mu + z_alpha sigma, with the
+    Gaussian ``cvar``, ``exceed`` and ``censored_fraction``."""
+    extras = gaussian_extras(mean, var, float(ndtr(z_alpha)), critical)
+    return Prediction(mean=mean, var=var, fvar=mean + z_alpha * np.sqrt(var), rul_ticks=rul,
+                      **extras)
 
 
 def ekf_predict_reference(model, mean0: float, var0: float, drives: np.ndarray,
@@ -108,7 +118,7 @@ def ekf_predict_reference(model, mean0: float, var0: float, drives: np.ndarray,
         var = np.where(active, jac * jac * var + q, var)
         hit = active & (rul < 0) & (mean + z_alpha * np.sqrt(var) >= critical)
         rul[hit] = t + 1
-    return Prediction(mean=mean, var=var, fvar=mean + z_alpha * np.sqrt(var), rul_ticks=rul)
+    return gaussian_prediction(mean, var, rul, z_alpha, critical)
 
 
 @hookimpl

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -19,7 +20,52 @@ STEP_COLUMNS = ["t", "x", "y", "speed", "terrain", "load", "fault_true", "measur
                 "fault_mean", "fault_var"]
 PLAN_COLUMNS = ["t", "x", "y", "target_x", "target_y", "exec_x", "exec_y", "speed", "candidates",
                 "feasible", "cost", "plan_time", "plan_terrain", "plan_fvar", "plan_rul",
-                "plan_rul_censored"]
+                "plan_rul_censored", "plan_rul_censored_fraction"]
+
+
+class Tick(NamedTuple):
+    """One health tick, as an observer sees it: the steps.parquet row plus number and drive."""
+
+    number: int  # ticks since the start (0: the measurement at t = 0)
+    t: float
+    x: float
+    y: float
+    speed: float
+    terrain: float
+    load: float
+    drive: float
+    fault_true: float
+    measurement: float
+    fault_mean: float
+    fault_var: float
+
+
+class Replan(NamedTuple):
+    """One replan, as an observer sees it: its plans.parquet row number, time, position, decision."""
+
+    number: int  # its row in plans.parquet
+    t: float
+    position: tuple[float, float]
+    decision: Any
+
+
+@dataclass
+class MissionContext:
+    """What observers see of a running mission; ``store`` is theirs for per-mission state."""
+
+    scenario: Any
+    seed: int
+    grid: Grid
+    belief: Belief
+    fault_model: Any
+    prognoser: Any
+    estimator: Any
+    cost_fn: Any
+    env: simpy.Environment
+    vehicle: Vehicle
+    health: HealthMonitor
+    navigator: Navigator
+    store: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -43,13 +89,23 @@ def build_components(scenario):
     return fault_model, prognoser, estimator, cost_fn
 
 
-def run_mission(scenario, seed: int | None = None, grid: Grid | None = None) -> MissionResult:
-    """Simulate one mission of a validated scenario; ``seed`` overrides the scenario's noise seed."""
+def run_mission(scenario, seed: int | None = None, grid: Grid | None = None,
+                field: str = "auto") -> MissionResult:
+    """Simulate one mission of a validated scenario; ``seed`` overrides the scenario's noise seed.
+
+    ``field`` picks how the cost-to-go is computed: "incremental" (D* Lite repair), "dijkstra"
+    (from scratch at every replan) or "auto" (by map size); all give identical missions.
+    """
     wall0 = time.perf_counter()
     seed = scenario.seed if seed is None else int(seed)
     grid = grid_for(scenario) if grid is None else grid
     fault_model, prognoser, estimator, cost_fn = build_components(scenario)
-    rng_truth, rng_meas = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
+    # children 0 and 1 drive the truth and the measurements; 2 any prognoser that samples
+    rng_truth, rng_meas, rng_prog = (np.random.default_rng(s)
+                                     for s in np.random.SeedSequence(seed).spawn(3))
+    if callable(getattr(prognoser, "seed", None)):
+        prognoser.seed(rng_prog)
+    observers = plugins.registry().observers()
 
     env = simpy.Environment()
     done = env.event()
@@ -58,9 +114,14 @@ def run_mission(scenario, seed: int | None = None, grid: Grid | None = None) -> 
     sensor = Sensor(env, belief, scenario.vehicle.sensor_range)
     health = HealthMonitor(env, vehicle, fault_model, prognoser, scenario.health,
                            scenario.limits.max_steps, rng_truth, rng_meas, done)
-    planner = Planner(grid, scenario, fault_model, prognoser, cost_fn)
+    planner = Planner(grid, scenario, fault_model, prognoser, cost_fn, field=field)
     navigator = Navigator(env, vehicle, sensor, health, planner, fault_model,
                           scenario.vehicle.goal, done)
+    mission = None
+    if observers:
+        mission = MissionContext(scenario, seed, grid, belief, fault_model, prognoser, estimator,
+                                 cost_fn, env, vehicle, health, navigator)
+        _attach(observers, mission, health, navigator)
     env.run(until=done)
     outcome = done.value
 
@@ -86,5 +147,24 @@ def run_mission(scenario, seed: int | None = None, grid: Grid | None = None) -> 
         "wall_time_s": time.perf_counter() - wall0,
         "config": scenario.to_dict(),
     }
+    if "missionsim_mission_finished" in observers:
+        columns = plugins.observer_columns(plugins.registry(), mission, summary)
+        config = summary.pop("config")  # the resolved scenario stays the last entry
+        summary.update(columns)
+        summary["config"] = config
     return MissionResult(summary=summary, steps=steps, plans=plans, grid=grid,
                          observed=belief.observed.copy())
+
+
+def _attach(observers: dict, mission: MissionContext, health: HealthMonitor,
+            navigator: Navigator) -> None:
+    """Wire the observer hooks that some plugin implements; the others cost nothing."""
+    if "missionsim_mission_started" in observers:
+        observers["missionsim_mission_started"](mission=mission)
+    if "missionsim_tick" in observers:
+        hook = observers["missionsim_tick"]
+        health.on_tick = lambda row: hook(mission=mission, tick=Tick(*row))
+    if "missionsim_replanned" in observers:
+        hook_r = observers["missionsim_replanned"]
+        navigator.on_replan = lambda i, t, pos, d: hook_r(mission=mission,
+                                                           plan=Replan(i, t, pos, d))

@@ -8,6 +8,7 @@ outcome (SPEC 2.7).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 import simpy
@@ -141,6 +142,8 @@ class HealthMonitor:
         self.truth = float(fault_model.initial_mean
                            + math.sqrt(fault_model.initial_var) * rng_truth.standard_normal())
         self.rows: list[tuple[float, ...]] = []
+        # set when an observer watches the ticks: called with (number, *row[:6], drive, *row[6:])
+        self.on_tick: Callable[[tuple], None] | None = None
         self.ready = env.event()
         env.process(self._run())
 
@@ -150,11 +153,14 @@ class HealthMonitor:
             return float(self.rng_meas.uniform(self.prognoser.mean - 2 * sd, self.prognoser.mean + 2 * sd))
         return float(self.truth + self.meas_sd * self.rng_meas.standard_normal())
 
-    def _record(self, z: float, load_time: float) -> None:
+    def _record(self, z: float, load_time: float, drive: float) -> None:
         t = self.env.now
         x, y, speed, terrain = self.vehicle.state_at(t)
-        self.rows.append((t, x, y, speed, terrain, load_time / self.dt, self.truth, z,
-                          self.prognoser.mean, self.prognoser.var))
+        row = (t, x, y, speed, terrain, load_time / self.dt, self.truth, z, self.prognoser.mean,
+               self.prognoser.var)
+        self.rows.append(row)
+        if self.on_tick is not None:
+            self.on_tick((self.ticks, *row[:6], drive, *row[6:]))
 
     def phase_and_partial(self) -> tuple[float, float]:
         """Time since the last tick and the drive applied since then."""
@@ -165,7 +171,7 @@ class HealthMonitor:
     def _run(self):
         z = self._measure()
         self.prognoser.update(z)
-        self._record(z, 0.0)
+        self._record(z, 0.0, 0.0)
         self.ready.succeed()
         while True:
             yield self.env.timeout(self.dt)
@@ -176,7 +182,7 @@ class HealthMonitor:
             self.prognoser.predict_tick(drive)
             z = self._measure()
             self.prognoser.update(z)
-            self._record(z, load_time)
+            self._record(z, load_time, drive)
             if self.done.triggered:
                 return
             if self.truth >= self.model.critical:
@@ -203,6 +209,8 @@ class Navigator:
         self.done = done
         self.plans: list[tuple] = []
         self.infeasible = 0
+        # set when an observer watches replans: called with (number, t, position, decision)
+        self.on_replan: Callable[[int, float, tuple, object], None] | None = None
         env.process(self._run())
 
     def _run(self):
@@ -222,7 +230,9 @@ class Navigator:
             self.plans.append((self.env.now, position[0], position[1], d.target[0], d.target[1],
                                d.execute_to[0], d.execute_to[1], d.speed, d.candidates, d.feasible,
                                d.cost, d.plan_time, d.plan_terrain, d.plan_fvar, d.plan_rul,
-                               d.plan_rul_censored))
+                               d.plan_rul_censored, d.plan_rul_censored_fraction))
+            if self.on_replan is not None:
+                self.on_replan(len(self.plans) - 1, self.env.now, position, d)
             if d.execute_to == self.goal:
                 leg = math.dist(position, self.goal) / d.speed
                 self.health.arrival = self.env.now + leg

@@ -1,0 +1,68 @@
+"""Missions per second of a campaign of paper-size missions, start-up included.
+
+    python bench/campaign_rate.py [--missions 200] [--workers 2] [--executor process]
+
+Writes a campaign of the four Table-1 weight sets on paper-size random maps (20x16, one map per
+replication, scenarios/table1_base.toml) into a temporary folder and times the whole command
+``missionsim campaign FILE --workers N --quiet`` as a fresh process, from its start (Python
+start-up, imports, validation, worker start-up) to its exit (runs.parquet and summary.csv
+written).  Prints missions per second; the target of issue 4 is at least 20 with 2 workers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pandas as pd
+
+ROOT = Path(__file__).resolve().parents[1]
+CASES = {"s1-time": (1.0, 0.0, 0.0), "s2-terrain": (0.0, 1.0, 0.0),
+         "s3-prognosis": (0.0, 0.0, 1.0), "s4-weighted": (0.2, 0.3, 0.5)}
+
+
+def campaign_text(missions: int) -> str:
+    reps = max(1, missions // len(CASES))
+    lines = ['name = "bench"', f'scenario = "{(ROOT / "scenarios/table1_base.toml").as_posix()}"',
+             "seed = 4", f"replications = {reps}", f"maps = {reps}"]
+    for name, (wt, wd, wp) in CASES.items():
+        lines += ["[[case]]", f'name = "{name}"', f'"cost.w_time" = {wt}',
+                  f'"cost.w_terrain" = {wd}', f'"cost.w_prognosis" = {wp}']
+    return "\n".join(lines) + "\n"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--missions", type=int, default=200)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--executor", default="process", choices=["process", "dask"])
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "bench.toml"
+        path.write_text(campaign_text(args.missions))
+        cmd = [sys.executable, "-m", "missionsim", "campaign", str(path), "--workers",
+               str(args.workers), "--executor", args.executor, "--quiet", "--out",
+               str(Path(tmp) / "out")]
+        t0 = time.perf_counter()
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        wall = time.perf_counter() - t0
+        if proc.returncode != 0:
+            sys.exit(f"campaign failed ({proc.returncode}):\n{proc.stderr}")
+        runs = pd.read_parquet(Path(tmp) / "out" / "runs.parquet")
+    n = len(runs)
+    busy = runs.wall_time_s.sum()
+    print(f"command         missionsim campaign <{n} paper-size missions> --workers "
+          f"{args.workers} --executor {args.executor} --quiet")
+    print(f"missions        {n} ({(runs.status == 'ok').sum()} ok)")
+    print(f"wall time       {wall:.2f} s (start-up included)")
+    print(f"mission time    {1000 * runs.wall_time_s.median():.1f} ms median in the workers, "
+          f"{busy:.1f} s in all")
+    print(f"missions/s      {n / wall:.1f}")
+
+
+if __name__ == "__main__":
+    main()

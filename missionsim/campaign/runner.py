@@ -1,0 +1,92 @@
+"""Run a campaign: validate it, open its directory, run what is missing, assemble the tables."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from missionsim.campaign.executors import make_executor
+from missionsim.campaign.progress import CampaignProgress
+from missionsim.campaign.spec import Campaign, load_campaign
+from missionsim.campaign.store import SUMMARY_CSV, RunStore, atomic_write_text
+from missionsim.campaign.summary import summarize
+from missionsim.campaign.worker import Job
+
+
+@dataclass
+class CampaignOutcome:
+    """What a finished campaign gives: its runs and summary tables, and where they are."""
+
+    campaign: Campaign
+    out: Path
+    runs: pd.DataFrame
+    summary: pd.DataFrame
+    ran: int  # runs executed by this call (the rest were on disk)
+
+    @property
+    def failed(self) -> int:
+        return int((self.runs.status == "failed").sum())
+
+
+def default_workers() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover
+        return max(1, os.cpu_count() or 1)
+
+
+def execute_campaign(path: str | os.PathLike, *, workers: int | None = None,
+                     out: str | os.PathLike | None = None, resume: bool = False,
+                     force: bool = False, executor: str = "process",
+                     scheduler: str | None = None, steps: bool | None = None,
+                     progress: str = "auto",
+                     log: Callable[[str], None] | None = None) -> CampaignOutcome:
+    """Run the campaign file ``path``; see :func:`run_campaign` for the options.
+
+    Everything that can be wrong with the input is raised (as a ConfigError or another
+    MissionsimError) before the first run starts.  Ctrl-C raises KeyboardInterrupt after the
+    workers are stopped; the runs finished so far stay on disk for ``resume``.
+    """
+    campaign = load_campaign(path)
+    out_dir = Path(out) if out is not None else Path("reports") / campaign.name
+    workers = default_workers() if workers is None else int(workers)
+    keep_steps = RunStore.check(out_dir, campaign, resume=resume, force=force, steps=steps)
+    # the executor starts before the directory is touched: a scheduler that cannot be reached
+    # leaves nothing behind
+    pool = make_executor(executor, workers, Job.here(campaign.base, keep_steps), scheduler)
+    try:
+        store = RunStore.open(out_dir, campaign, resume=resume, force=force, steps=steps)
+        pending, done = store.pending()
+        say = log or (lambda text: None)
+        say(f"campaign {campaign.name}: {campaign.describe()} -> {out_dir}")
+        if done:
+            say(f"resuming: {done} runs on disk, {len(pending)} to run")
+        if pending:
+            with CampaignProgress(campaign.name, len(campaign.runs), done, progress) as bar:
+                for record in pool.run(pending):
+                    store.write(record)
+                    bar.advance(failed=record.status != "ok")
+    finally:
+        pool.close()
+    runs = store.assemble()
+    summary = summarize(runs, campaign.group_keys, campaign.override_keys)
+    atomic_write_text(out_dir / SUMMARY_CSV, summary.to_csv(index=False))
+    return CampaignOutcome(campaign, out_dir, runs, summary, len(pending))
+
+
+def run_campaign(path: str | os.PathLike, workers: int | None = None,
+                 out: str | os.PathLike | None = None, **options) -> pd.DataFrame:
+    """Run a Monte-Carlo campaign (SPEC 3.3) and return its runs table (``runs.parquet``).
+
+    ``workers``: worker processes (default: the CPUs this process may use).  ``out``: the
+    campaign directory (default ``reports/<name>/``); an existing one is continued with
+    ``resume=True`` or cleared with ``force=True``, never silently overwritten.  Further
+    options: ``executor`` (``"process"`` or ``"dask"``), ``scheduler`` (a Dask scheduler
+    address; default a LocalCluster), ``steps`` (keep every run's per-tick steps), ``progress``
+    (``"auto"``, ``"rich"``, ``"plain"`` or ``"quiet"``).
+    """
+    return execute_campaign(path, workers=workers, out=out, **options).runs

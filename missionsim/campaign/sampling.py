@@ -1,0 +1,81 @@
+"""``[sample]`` distributions: scipy.stats distributions by name, frozen with their parameters."""
+
+from __future__ import annotations
+
+import difflib
+import math
+import numbers
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, cast
+
+import numpy as np
+
+from missionsim.errors import ConfigError
+
+
+def _stats():
+    import scipy.stats  # deferred: a second of import that only [sample] needs
+
+    return scipy.stats
+
+
+def distribution_names() -> list[str]:
+    """Every scipy.stats distribution a ``[sample]`` entry may name."""
+    st = _stats()
+    return sorted(n for n in dir(st) if isinstance(getattr(st, n), (st.rv_continuous, st.rv_discrete)))
+
+
+@dataclass(frozen=True)
+class Distribution:
+    """A named scipy.stats distribution with its parameters (``loc``, ``scale``, shapes)."""
+
+    name: str
+    params: tuple[tuple[str, float], ...]
+
+    def frozen(self):
+        return getattr(_stats(), self.name)(**dict(self.params))
+
+    @property
+    def discrete(self) -> bool:
+        st = _stats()
+        return isinstance(getattr(st, self.name), st.rv_discrete)
+
+    def draw(self, rng: np.random.Generator) -> int | float:
+        """One value from ``rng``: an int for a discrete distribution, else a float."""
+        value = self.frozen().rvs(random_state=rng)
+        return int(value) if self.discrete else float(value)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"dist": self.name, **dict(self.params)}
+
+
+def parse_distribution(spec: Any, file: str | os.PathLike, key: str) -> Distribution:
+    """Check a ``{dist = "norm", loc = 0, scale = 1}`` table; ConfigError names ``key``."""
+    if not isinstance(spec, Mapping) or "dist" not in spec:
+        raise ConfigError(file, key, 'must be a table such as { dist = "norm", loc = 0.0, '
+                          f'scale = 1.0 }}, got {type(spec).__name__} {spec!r}')
+    name = spec["dist"]
+    st = _stats()
+    if not isinstance(name, str) or not isinstance(getattr(st, name, None),
+                                                   (st.rv_continuous, st.rv_discrete)):
+        close = difflib.get_close_matches(str(name), distribution_names(), n=3)
+        hint = f" (did you mean {', '.join(close)}?)" if close else ""
+        raise ConfigError(file, f"{key}.dist", f"unknown distribution {name!r}: expected the name "
+                          f"of a scipy.stats distribution{hint}")
+    params = []
+    for p, v in spec.items():
+        if p == "dist":
+            continue
+        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+            raise ConfigError(file, f"{key}.{p}", f"expected a finite number, got {v!r}")
+        params.append((str(p), cast(float, v)))  # an int or a float, as TOML gave it
+    dist = Distribution(name, tuple(params))
+    try:
+        probe = dist.frozen().rvs(random_state=np.random.default_rng(0))
+    except (TypeError, ValueError) as e:
+        raise ConfigError(file, key, f"bad parameters for {name}: {e}".splitlines()[0]) from None
+    if not np.isfinite(probe):
+        raise ConfigError(file, key, f"{name} with these parameters draws non-finite values")
+    return dist

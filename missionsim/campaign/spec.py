@@ -1,0 +1,333 @@
+"""Campaign files (SPEC 3.3): parse, validate every run, and expand into run specs.
+
+A campaign names a base scenario and varies it: ``[[case]]`` tables of named overrides, a
+``[sweep]`` (the Cartesian product of dotted keys' lists), a ``[sample]`` (scipy.stats
+distributions drawn per run), ``replications`` of every (case, sweep point), and ``maps``
+distinct random maps.  :func:`load_campaign` checks everything, every run's scenario included,
+before anything runs; each problem is one :class:`~missionsim.errors.ConfigError` naming the
+campaign file and the key.
+"""
+
+from __future__ import annotations
+
+import difflib
+import itertools
+import numbers
+import os
+import sys
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from missionsim.campaign import seeds
+from missionsim.campaign.sampling import Distribution, parse_distribution
+from missionsim.config import Scenario, load_scenario
+from missionsim.errors import ConfigError
+
+TOP_KEYS = ("name", "scenario", "replications", "seed", "maps", "common_random_numbers",
+            "case", "sweep", "sample")
+
+
+@dataclass(frozen=True)
+class Case:
+    """A named set of dotted-key overrides of the base scenario."""
+
+    name: str
+    overrides: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run: its identity (case, sweep point, replication), its overrides and noise seed."""
+
+    index: int
+    case: str
+    point: int
+    replication: int
+    seed: int
+    overrides: dict[str, Any]
+
+    @property
+    def run_id(self) -> str:
+        return f"{self.case}/p{self.point}/r{self.replication}"
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"index": self.index, "case": self.case, "point": self.point,
+                "replication": self.replication, "seed": self.seed, "overrides": self.overrides}
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A validated campaign and the runs it expands to, in a fixed order."""
+
+    name: str
+    file: Path
+    scenario_file: Path
+    base: Scenario
+    replications: int
+    seed: int
+    maps: int | None
+    common_random_numbers: bool
+    cases: tuple[Case, ...]
+    sweep: dict[str, list]
+    sample: dict[str, Distribution]
+    runs: tuple[RunSpec, ...]
+
+    @property
+    def override_keys(self) -> list[str]:
+        """Every dotted key some run overrides (one runs.parquet column each), in file order."""
+        keys: dict[str, None] = {}
+        for case in self.cases:
+            keys.update(dict.fromkeys(case.overrides))
+        keys.update(dict.fromkeys(self.sweep))
+        keys.update(dict.fromkeys(self.sample))
+        if self.maps:
+            keys["map.seed"] = None
+        keys.pop("seed", None)  # the run's seed has its own column
+        return list(keys)
+
+    @property
+    def group_keys(self) -> list[str]:
+        """The columns that tell the summary's groups apart: the case and the swept keys."""
+        return ["case", *(k for k in self.sweep if k != "seed")]
+
+    def describe(self) -> str:
+        parts = [f"{len(self.cases)} case{'s' * (len(self.cases) != 1)}"]
+        points = len(self.runs) // max(1, len(self.cases) * self.replications)
+        if self.sweep:
+            parts.append(f"{points} sweep points")
+        parts.append(f"{self.replications} replications")
+        text = " x ".join(parts)
+        if self.maps:
+            text += f", {self.maps} random maps"
+        return f"{len(self.runs)} runs ({text})"
+
+
+def load_campaign(path: str | os.PathLike) -> Campaign:
+    """Read a campaign file, validate it and every run's scenario, and expand it into runs."""
+    file = Path(path)
+    try:
+        data = tomllib.loads(file.read_bytes().decode("utf-8"))
+    except OSError as e:
+        raise ConfigError(file, None, f"cannot read campaign file: {e.strerror or e}") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(file, None, f"malformed TOML: not UTF-8 ({e.reason})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(file, None, f"malformed TOML: {e}") from None
+    return campaign_from_mapping(data, file)
+
+
+def campaign_from_mapping(data: Mapping, file: str | os.PathLike) -> Campaign:
+    """Validate parsed campaign data; ``file`` names errors and anchors ``scenario``."""
+    file = Path(file)
+    for k in data:
+        if k not in TOP_KEYS:
+            close = difflib.get_close_matches(str(k), TOP_KEYS, n=1)
+            hint = f"did you mean '{close[0]}'? " if close else ""
+            raise ConfigError(file, str(k), f"unknown key ({hint}known: {', '.join(TOP_KEYS)})")
+    name = _get(data, file, "name", str, file.stem)
+    if not name.strip() or "/" in name or "\\" in name or name in (".", ".."):
+        raise ConfigError(file, "name", f"must be a plain non-empty name (it becomes "
+                          f"reports/<name>/), got {name!r}")
+    replications = _get(data, file, "replications", int, 1)
+    if replications < 1:
+        raise ConfigError(file, "replications", f"must be >= 1, got {replications}")
+    master = _get(data, file, "seed", int, 0)
+    if master < 0:
+        raise ConfigError(file, "seed", f"must be >= 0, got {master}")
+    maps = _get(data, file, "maps", int, None)
+    if maps is not None and not 1 <= maps <= replications:
+        raise ConfigError(file, "maps", f"must be between 1 and replications ({replications}), "
+                          f"got {maps}")
+    crn = _get(data, file, "common_random_numbers", bool, True)
+    scenario_file, base = _base_scenario(data, file)
+    cases = _cases(data.get("case"), file)
+    sweep = _sweep(data.get("sweep"), file)
+    sample = _sample(data.get("sample"), file)
+    _check_conflicts(cases, sweep, sample, maps, file)
+    runs = _expand(cases, sweep, sample, replications, master, maps, crn)
+    _validate_runs(runs, base, cases, sweep, sample, maps, file)
+    return Campaign(name=name, file=file.absolute(), scenario_file=scenario_file, base=base,
+                    replications=replications, seed=master, maps=maps,
+                    common_random_numbers=crn, cases=cases, sweep=sweep, sample=sample,
+                    runs=tuple(runs))
+
+
+# ---- sections ---------------------------------------------------------------------------------
+
+def _get(data: Mapping, file: Path, key: str, kind: type, default: Any) -> Any:
+    if key not in data:
+        return default
+    v = data[key]
+    ok = isinstance(v, bool) if kind is bool else (
+        isinstance(v, numbers.Integral) and not isinstance(v, bool) if kind is int
+        else isinstance(v, kind))
+    if not ok:
+        raise ConfigError(file, key, f"expected {'an integer' if kind is int else kind.__name__}, "
+                          f"got {type(v).__name__} {v!r}")
+    return int(v) if kind is int else v
+
+
+def _base_scenario(data: Mapping, file: Path) -> tuple[Path, Scenario]:
+    if "scenario" not in data:
+        raise ConfigError(file, "scenario", "missing: the base scenario file (relative to the "
+                          "campaign file)")
+    raw = data["scenario"]
+    if not isinstance(raw, str) or not raw:
+        raise ConfigError(file, "scenario", f"expected a path string, got {raw!r}")
+    path = (file.parent / raw).absolute()
+    if not path.is_file():
+        raise ConfigError(file, "scenario", f"base scenario not found: {path}")
+    return path, load_scenario(path)  # an invalid base scenario names its own file and key
+
+
+def _flatten(table: Mapping, prefix: str = "", leaf=lambda v: False) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, Mapping) and not leaf(v):
+            out.update(_flatten(v, f"{key}.", leaf))
+        else:
+            out[key] = v
+    return out
+
+
+def _cases(raw: Any, file: Path) -> tuple[Case, ...]:
+    if raw is None:
+        return (Case("base", {}),)
+    if not isinstance(raw, list) or not all(isinstance(c, Mapping) for c in raw):
+        raise ConfigError(file, "case", "must be an array of tables: write [[case]], not [case]")
+    if not raw:
+        raise ConfigError(file, "case", "must not be empty")
+    cases: list[Case] = []
+    for i, table in enumerate(raw, 1):
+        name = table.get("name", f"case{i}")
+        if not isinstance(name, str) or not name.strip():
+            raise ConfigError(file, f"case[{i}].name", f"expected a non-empty string, got {name!r}")
+        if any(c.name == name for c in cases):
+            raise ConfigError(file, f"case[{name}].name", f"two cases are named {name!r}")
+        overrides = _flatten({k: v for k, v in table.items() if k != "name"})
+        cases.append(Case(name, overrides))
+    return tuple(cases)
+
+
+def _sweep(raw: Any, file: Path) -> dict[str, list]:
+    if raw is None:
+        return {}
+    if not isinstance(raw, Mapping):
+        raise ConfigError(file, "sweep", "must be a table of dotted keys and lists")
+    sweep = _flatten(raw)
+    if not sweep:
+        raise ConfigError(file, "sweep", "is empty: give at least one dotted key and its list of "
+                          "values, or remove [sweep]")
+    for key, values in sweep.items():
+        if not isinstance(values, list):
+            raise ConfigError(file, f"sweep.{key}", f"expected a list of values, got "
+                              f"{type(values).__name__} {values!r}")
+        if not values:
+            raise ConfigError(file, f"sweep.{key}", "is an empty list: a sweep needs at least one "
+                              "value")
+    return sweep
+
+
+def _sample(raw: Any, file: Path) -> dict[str, Distribution]:
+    if raw is None:
+        return {}
+    if not isinstance(raw, Mapping):
+        raise ConfigError(file, "sample", "must be a table of dotted keys and distributions")
+    flat = _flatten(raw, leaf=lambda v: "dist" in v)
+    if not flat:
+        raise ConfigError(file, "sample", "is empty: give at least one dotted key and its "
+                          "distribution, or remove [sample]")
+    return {k: parse_distribution(v, file, f"sample.{k}") for k, v in flat.items()}
+
+
+def _check_conflicts(cases, sweep, sample, maps, file: Path) -> None:
+    for key in sample:
+        if key in sweep:
+            raise ConfigError(file, f"sample.{key}", "is also swept in [sweep]; vary a key in one "
+                              "place only")
+    for case in cases:
+        for key in case.overrides:
+            for table, keys in (("sweep", sweep), ("sample", sample)):
+                if key in keys:
+                    raise ConfigError(file, f"{table}.{key}", f"is also set by case "
+                                      f"{case.name!r}; vary a key in one place only")
+    if maps:
+        for table, keys in [("sweep", sweep), ("sample", sample),
+                            *((f"case[{c.name}]", c.overrides) for c in cases)]:
+            if "map.seed" in keys:
+                raise ConfigError(file, f"{table}.map.seed", "conflicts with maps (which derives "
+                                  "map.seed per replication); set one of them")
+
+
+# ---- expansion and validation -----------------------------------------------------------------
+
+def _expand(cases, sweep, sample, replications, master, maps, crn) -> list[RunSpec]:
+    points = [dict(zip(sweep, values)) for values in itertools.product(*sweep.values())]
+    runs: list[RunSpec] = []
+    for case in cases:
+        for p, point in enumerate(points):
+            for r in range(replications):
+                identity = (r,) if crn else (seeds.stable_key(case.name), seeds.stable_key(point), r)
+                overrides = {**case.overrides, **point}
+                for key, dist in sample.items():
+                    overrides[key] = dist.draw(seeds.sample_rng(master, key, identity))
+                if maps:
+                    overrides["map.seed"] = seeds.map_seed(master, r % maps)
+                seed = overrides.pop("seed") if "seed" in overrides else \
+                    seeds.noise_seed(master, identity)
+                runs.append(RunSpec(len(runs), case.name, p, r, seed, overrides))
+    return runs
+
+
+def build_scenario(base: Scenario, spec: RunSpec) -> Scenario:
+    """The scenario of one run: the base with the run's overrides (and seed) applied."""
+    return base.replace(**{**spec.overrides, "seed": spec.seed})
+
+
+def _validate_runs(runs, base, cases, sweep, sample, maps, file: Path) -> None:
+    """Build every run's scenario once (runs that differ only by derived seeds share a check)."""
+    checked: set[str] = set()
+    derived = {"map.seed"} if maps else set()
+    for spec in runs:
+        key = repr(sorted((k, repr(v)) for k, v in spec.overrides.items() if k not in derived))
+        if key in checked:
+            continue
+        checked.add(key)
+        try:
+            scenario = build_scenario(base, spec)
+        except ConfigError as err:
+            raise _blame(err, spec, cases, sweep, sample, file) from None
+        if maps and scenario.map.file is not None:
+            raise ConfigError(file, "maps", f"needs random maps, but case {spec.case!r} reads "
+                              f"map.file = {scenario.map.file}")
+
+
+def _blame(err: ConfigError, spec: RunSpec, cases, sweep, sample, file: Path) -> ConfigError:
+    """Re-raise a scenario error of one run against the campaign table that set the key."""
+    case = next(c for c in cases if c.name == spec.case)
+    sources = [("sample", list(sample)), ("sweep", list(sweep)),
+               (f"case[{case.name}]", list(case.overrides))]
+    bad = err.key or ""
+    for table, keys in sources:
+        for k in keys:
+            if bad == k or k.startswith(f"{bad}.") or bad.startswith(f"{k}."):
+                where = []
+                if table == "sample":
+                    where.append(f"drawn value {spec.overrides.get(k)!r}")
+                if table != "case" and len(cases) > 1:
+                    where.append(f"case {spec.case!r}")
+                if table != "sweep" and sweep:
+                    where.append("sweep point " + ", ".join(
+                        f"{sk} = {spec.overrides.get(sk)!r}" for sk in sweep))
+                where_text = f" ({'; '.join(where)})" if where else ""
+                return ConfigError(file, f"{table}.{k}", f"{err.message}{where_text}")
+    return ConfigError(file, f"case[{case.name}]", f"{err.key}: {err.message}" if err.key
+                       else err.message)

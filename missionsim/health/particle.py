@@ -1,0 +1,171 @@
+"""Particle-filter estimation and prognosis of a scalar fault (``prognosis.method = "particle"``).
+
+Estimation: a bootstrap particle filter.  Each health tick moves every particle through the fault
+model's truth transition; each measurement z reweights them by N(z; f, R) (R =
+``health.measurement_var``) and, when the effective sample size falls below
+``resample_threshold`` x N, resamples them systematically.
+
+Prognosis: every particle is run along every candidate plan at once, vectorised over plans x
+particles, with *common random numbers*: the process noise of tick t of particle i is the same
+for all plans, so plans are compared on the same futures and only N x T normals are drawn per
+replan.  The end-of-plan fault of each plan is then an empirical distribution of N values:
+FVaR_alpha is its empirical alpha-quantile, CVaR_alpha its upper-tail mean, and the RUL is a
+distribution over particles of the first tick at which each reaches the critical fault; particles
+that never do within the plan are *censored* (kept, with tick -1), not dropped.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from missionsim.config import Param, param_values
+from missionsim.health.base import Prediction
+from missionsim.hookspecs import hookimpl
+
+
+def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Systematic resampling: N positions (u + i) / N with one uniform offset u from ``rng``.
+
+    The same indexes as ``filterpy.monte_carlo.systematic_resample`` for the same offset (tests
+    compare them); filterpy draws u from numpy's global generator, so missionsim draws it from
+    the mission's own generator and finds the positions by binary search.
+    """
+    n = weights.size
+    positions = (rng.random() + np.arange(n)) / n
+    cumulative = np.cumsum(weights)
+    cumulative[-1] = max(cumulative[-1], 1.0)  # guard the last position against rounding
+    return np.searchsorted(cumulative, positions, side="right").astype(np.intp)
+
+
+def particle_predict_reference(model, particles: np.ndarray, drives: np.ndarray,
+                               n_ticks: np.ndarray, noise: np.ndarray,
+                               critical: float) -> tuple[np.ndarray, np.ndarray]:
+    """Run every particle along every plan: plain numpy, one step per tick, for any fault model.
+
+    ``drives`` (n, T) and ``n_ticks`` (n,) as in :meth:`Prognoser.predict`; ``noise`` (T, N) is the
+    process noise of each tick and particle, common to all plans.  Returns the end-of-plan faults
+    (n, N) and the first tick (1-based) at which each particle reaches ``critical``, -1 if never.
+    """
+    drives = np.atleast_2d(np.asarray(drives, dtype=float))
+    n_ticks = np.asarray(n_ticks, dtype=np.int64)
+    n, horizon = drives.shape
+    order = np.argsort(-n_ticks, kind="stable")  # the plans still running form a prefix
+    counts = n_ticks[order]
+    f = np.repeat(np.asarray(particles, dtype=float)[None, :], n, axis=0)
+    first = np.full(f.shape, -1, dtype=np.int64)
+    d = drives[order]
+    for t in range(min(horizon, int(counts.max(initial=0)))):
+        m = int(np.searchsorted(-counts, -t, side="left"))  # plans with n_ticks > t
+        f[:m] = model.mean_step(f[:m], d[:m, t:t + 1]) + noise[t][None, :]
+        hit = (first[:m] < 0) & (f[:m] >= critical)
+        first[:m][hit] = t + 1
+    out_f = np.empty_like(f)
+    out_first = np.empty_like(first)
+    out_f[order] = f
+    out_first[order] = first
+    return out_f, out_first
+
+
+def particle_statistics(f_end: np.ndarray, first: np.ndarray, risk: float,
+                        critical: float) -> Prediction:
+    """The :class:`Prediction` of equally weighted end-of-plan particles (n, N).
+
+    FVaR: the empirical risk-quantile (the ceil(risk N)-th smallest value); CVaR: FVaR + E[(f -
+    FVaR)+] / (1 - risk) (Rockafellar-Uryasev, exact for the empirical distribution); RUL: the
+    tick by which a fraction 1 - risk of the particles has reached ``critical`` (so that the
+    risk-quantile has reached it), -1 when fewer did within the plan.
+    """
+    n_particles = f_end.shape[1]
+    k = min(max(math.ceil(risk * n_particles - 1e-9), 1), n_particles) - 1
+    fvar = np.partition(f_end, k, axis=1)[:, k]
+    cvar = fvar + np.maximum(f_end - fvar[:, None], 0.0).mean(axis=1) / (1.0 - risk)
+    censored = first < 0
+    j = n_particles - (k + 1)  # index of the (N - ceil(risk N) + 1)-th earliest failure
+    never = np.iinfo(np.int64).max
+    passage = np.where(censored, never, first)
+    rul = np.partition(passage, j, axis=1)[:, j]
+    rul = np.where(rul == never, -1, rul).astype(np.int64)
+    return Prediction(mean=f_end.mean(axis=1), var=f_end.var(axis=1), fvar=fvar, rul_ticks=rul,
+                      cvar=cvar, exceed=(f_end >= critical).mean(axis=1),
+                      censored_fraction=censored.mean(axis=1), rul_samples=first)
+
+
+class ParticlePrognoser:
+    """Bootstrap particle filter with vectorised particle prognosis (``particles`` particles)."""
+
+    name = "particle"
+    params = {
+        "resample_threshold": Param(0.5, "resample when the effective sample size falls below "
+                                    "this fraction of the particles", gt=0.0, le=1.0),
+    }
+
+    def __init__(self, fault_model, scenario) -> None:
+        self.model = fault_model
+        self.n = int(scenario.prognosis.particles)
+        self.risk = float(scenario.prognosis.risk)
+        self.measurement_var = float(scenario.health.measurement_var)
+        self.threshold = float(param_values(scenario.prognosis, self.params)["resample_threshold"])
+        self.resamples = 0
+        # a standalone default; a mission reseeds it from its own noise seed (see seed())
+        self.seed(np.random.default_rng(np.random.SeedSequence([int(scenario.seed), 2])))
+
+    def seed(self, rng: np.random.Generator) -> None:
+        """Take ``rng`` for every draw and start from the fault model's initial distribution."""
+        self.rng = rng
+        m = self.model
+        self.particles = m.initial_mean + math.sqrt(m.initial_var) * rng.standard_normal(self.n)
+        self.weights = np.full(self.n, 1.0 / self.n)
+        self._uniform = True
+
+    @property
+    def mean(self) -> float:
+        return float(self.weights @ self.particles)
+
+    @property
+    def var(self) -> float:
+        d = self.particles - self.mean
+        return float(self.weights @ (d * d))
+
+    def predict_tick(self, drive: float) -> None:
+        self.particles = np.asarray(self.model.truth_step(self.particles, drive, self.rng),
+                                    dtype=float)
+
+    def update(self, measurement: float) -> None:
+        r = self.particles - measurement
+        logw = np.log(np.maximum(self.weights, 1e-300)) - 0.5 * r * r / self.measurement_var
+        w = np.exp(logw - logw.max())
+        w /= w.sum()
+        if 1.0 / float(w @ w) < self.threshold * self.n:
+            self.particles = self.particles[systematic_resample(w, self.rng)]
+            w = np.full(self.n, 1.0 / self.n)
+            self.resamples += 1
+            self._uniform = True
+        else:
+            self._uniform = False
+        self.weights = w
+
+    def equal_weight_particles(self) -> np.ndarray:
+        """The current particles as an equally weighted sample (resampled if weighted)."""
+        if self._uniform:
+            return self.particles
+        return self.particles[systematic_resample(self.weights, self.rng)]
+
+    def predict(self, drives: np.ndarray, n_ticks: np.ndarray) -> Prediction:
+        drives = np.ascontiguousarray(np.atleast_2d(drives), dtype=np.float64)
+        n_ticks = np.ascontiguousarray(n_ticks, dtype=np.int64)
+        start = np.ascontiguousarray(self.equal_weight_particles(), dtype=np.float64)
+        horizon = max(int(n_ticks.max(initial=0)), 1)
+        noise = math.sqrt(self.model.process_var) * self.rng.standard_normal((horizon, self.n))
+        critical = float(self.model.critical)
+        compiled = getattr(self.model, "particle_predict", None)
+        run = compiled if compiled is not None else (
+            lambda *a: particle_predict_reference(self.model, *a))
+        f_end, first = run(start, drives, n_ticks, noise, critical)
+        return particle_statistics(f_end, first, self.risk, critical)
+
+
+@hookimpl
+def missionsim_register_prognosers(register) -> None:
+    register("particle", ParticlePrognoser)

@@ -1,0 +1,274 @@
+"""Figures (matplotlib, Agg): the paper's four panels of a mission, distributions of a campaign.
+
+Every function takes plain tables (DataFrames) and writes one PNG; none reads files itself
+except through :func:`grid_of`, which rebuilds a mission's terrain map from its resolved config.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
+from matplotlib.patches import Rectangle  # noqa: E402
+
+from missionsim.campaign.summary import Z95, wilson  # noqa: E402
+
+DPI = 110
+WINDOW = (0.1, 0.3, 0.95, 0.55)  # observation window outline
+
+
+def grid_of(config: dict):
+    """The true terrain grid of a mission, rebuilt from its resolved scenario (summary config)."""
+    from missionsim.config import load_scenario
+    from missionsim.world.grid import grid_for
+
+    return grid_for(load_scenario(config))
+
+
+def _terrain_cmap(values: Sequence[float] | np.ndarray, obstacle: float):
+    """A light-to-dark brown map for the terrain values, black for obstacles."""
+    levels = sorted(set(float(v) for v in values))
+    free = [v for v in levels if v < obstacle]
+    browns = plt.get_cmap("YlOrBr")(np.linspace(0.08, 0.75, max(1, len(free))))
+    colours = [*browns[: len(free)], *([(0.12, 0.12, 0.12, 1.0)] * (len(levels) - len(free)))]
+    edges = [levels[0] - 0.5] + [(a + b) / 2 for a, b in zip(levels, levels[1:])] + \
+        [levels[-1] + 0.5]
+    return ListedColormap(colours), BoundaryNorm(edges, len(levels)), levels
+
+
+def mission_figure(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid,
+                   path: Path) -> Path:
+    """Draw :func:`draw_mission` into the PNG file ``path``."""
+    fig = draw_mission(summary, steps, plans, grid)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def draw_mission(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid):
+    """The paper's four panels: path on the map with the observation windows, fault estimate
+    with its 95% band and the truth, load profile, speed profile.  Returns the Figure."""
+    cfg = summary["config"]
+    start, goal = cfg["vehicle"]["start"], cfg["vehicle"]["goal"]
+    reach = cfg["vehicle"]["sensor_range"]
+    terrain = grid.terrain
+    h, w = terrain.shape
+    fig = plt.figure(figsize=(12.5, 7.4), dpi=DPI, layout="constrained")
+    gs = fig.add_gridspec(3, 2, width_ratios=[1.25, 1.0])
+    ax_map = fig.add_subplot(gs[:, 0])
+    ax_fault = fig.add_subplot(gs[0, 1])
+    ax_load = fig.add_subplot(gs[1, 1], sharex=ax_fault)
+    ax_speed = fig.add_subplot(gs[2, 1], sharex=ax_fault)
+
+    cmap, norm, levels = _terrain_cmap(np.unique(terrain), grid.obstacle)
+    image = ax_map.imshow(terrain, origin="lower", extent=(0, w, 0, h), cmap=cmap, norm=norm,
+                          interpolation="nearest")
+    bar = fig.colorbar(image, ax=ax_map, ticks=levels, shrink=0.7, pad=0.02)
+    bar.set_label(f"terrain (≥ {grid.obstacle:g}: obstacle)")
+    for x, y in zip(plans.x, plans.y):
+        x0, x1 = max(0.0, x - reach), min(float(w), x + reach)
+        y0, y1 = max(0.0, y - reach), min(float(h), y + reach)
+        ax_map.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, lw=1.0, ls="--",
+                                   ec=WINDOW))
+    px = np.r_[plans.x.to_numpy(), plans.exec_x.to_numpy()[-1:]] if len(plans) else steps.x
+    py = np.r_[plans.y.to_numpy(), plans.exec_y.to_numpy()[-1:]] if len(plans) else steps.y
+    ax_map.plot(px, py, "-", color="#0b3d91", lw=2.2, label="path")
+    ax_map.plot(px, py, "o", color="#0b3d91", ms=2.5)
+    ax_map.plot(*start, "o", ms=11, mfc="#2ca02c", mec="white", mew=1.5, label="start")
+    ax_map.plot(*goal, "*", ms=17, mfc="#d62728", mec="white", mew=1.2, label="goal")
+    ax_map.plot([], [], "s", ms=9, mfc="none", mec=WINDOW, mew=1.2,
+                label=f"observation window at each replan (R = {reach})")
+    ax_map.set_xlim(0, w)
+    ax_map.set_ylim(0, h)
+    ax_map.set_aspect("equal")
+    ax_map.set_xticks(range(0, w + 1, 2))
+    ax_map.set_yticks(range(0, h + 1, 2))
+    ax_map.set_xlabel("x")
+    ax_map.set_ylabel("y")
+    ax_map.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, fontsize=8,
+                  frameon=False)
+    ax_map.set_title(f"{summary['name']} (seed {summary['seed']}): {summary['outcome']}, "
+                     f"path {summary['path_length']:.2f}, {summary['travel_steps']} steps",
+                     fontsize=10)
+
+    t = steps.t.to_numpy()
+    mean = steps.fault_mean.to_numpy()
+    sd = np.sqrt(np.maximum(steps.fault_var.to_numpy(), 0.0))
+    ax_fault.fill_between(t, mean - Z95 * sd, mean + Z95 * sd, color="#1f77b4", alpha=0.25,
+                          lw=0, label="estimate 95% band")
+    ax_fault.plot(t, mean, color="#1f77b4", lw=1.5, label="estimate (mean)")
+    ax_fault.plot(t, steps.fault_true, color="#d62728", lw=1.0, ls="--", label="truth")
+    ax_fault.set_ylabel("fault")
+    ax_fault.set_title(f"fault at end: estimate N({summary['fault_eom_mean']:.2f}, "
+                       f"{summary['fault_eom_var']:.3f}), truth {summary['fault_eom_true']:.2f}",
+                       fontsize=10)
+    ax_fault.legend(loc="upper left", fontsize=8)
+    ax_load.step(t, steps.load, where="pre", color="#8c564b", lw=1.2)
+    ax_load.set_ylabel("load")
+    ax_load.set_title("load profile (per health tick)", fontsize=10)
+    if len(plans):  # the speed of every leg, from replan to replan (exact, not per tick)
+        end = max(float(summary["mission_time"]), float(plans.t.iloc[-1]))
+        ax_speed.step(np.r_[plans.t.to_numpy(), end], np.r_[plans.speed.to_numpy(),
+                      plans.speed.to_numpy()[-1:]], where="post", color="#2ca02c", lw=1.4)
+    else:
+        ax_speed.step(t, steps.speed, where="pre", color="#2ca02c", lw=1.4)
+    ax_speed.set_ylabel("speed")
+    ax_speed.set_xlabel("time [s]")
+    ax_speed.set_title("speed profile (speed of each leg)", fontsize=10)
+    speeds = cfg["vehicle"]["speeds"]
+    ax_speed.set_yticks(sorted(set([0.0, *speeds])))
+    ax_speed.set_ylim(-0.02, max(speeds) * 1.15)
+    for ax in (ax_fault, ax_load, ax_speed):
+        ax.grid(alpha=0.3)
+    for ax in (ax_fault, ax_load):
+        ax.tick_params(labelbottom=False)
+    return fig
+
+
+# ---- campaigns --------------------------------------------------------------------------------
+
+#: The campaign metrics that get a distribution figure: (column, axis label).
+METRICS = [("fault_eom_true", "true fault at end of mission"),
+           ("path_length", "path length"), ("mission_time", "mission time [s]")]
+
+
+def group_labels(runs: pd.DataFrame, group_keys: list[str]) -> tuple[pd.Series, list[str]]:
+    """A label per run (its case and sweep point) and the labels in run order."""
+    def label(row) -> str:
+        extra = [f"{k}={row[k]}" for k in group_keys if k != "case"]
+        return "\n".join([str(row["case"]), *extra])
+    labels = runs.apply(label, axis=1) if len(runs) else pd.Series([], dtype=str)
+    return labels, list(dict.fromkeys(labels))
+
+
+def _distribution(ax, values: list[np.ndarray], names: list[str], ylabel: str,
+                  rng: np.random.Generator) -> None:
+    colours = plt.get_cmap("tab10")(np.arange(len(names)) % 10)
+    kept = [v[np.isfinite(v)] for v in values]
+    medians = [abs(float(np.median(v))) for v in kept if v.size]
+    if medians and max(medians) > 8 * max(min(medians), 1.0):  # cases orders of magnitude apart
+        if all(v.min() > 0 for v in kept if v.size):
+            ax.set_yscale("log")
+            ax.set_ylabel(f"{ylabel} (log scale)")
+        else:  # values at or below zero too (a fault that noise kept near zero)
+            ax.set_yscale("symlog", linthresh=1.0)  # linear within ±1
+            ax.set_ylabel(f"{ylabel} (symmetric log scale)")
+    else:
+        ax.set_ylabel(ylabel)
+    parts = ax.boxplot([v if v.size else [np.nan] for v in kept], positions=range(len(names)),
+                       widths=0.55, showfliers=False, patch_artist=True,
+                       medianprops={"color": "black", "lw": 1.5})
+    for patch, c in zip(parts["boxes"], colours):
+        patch.set_facecolor((*c[:3], 0.25))
+        patch.set_edgecolor(c)
+    for i, (v, c) in enumerate(zip(kept, colours)):
+        jitter = rng.uniform(-0.18, 0.18, v.size)
+        ax.scatter(i + jitter, v, s=7, color=c, alpha=0.55, lw=0)
+        if v.size:
+            ax.plot(i, v.mean(), "D", color="white", mec="black", ms=6, zorder=5)
+        else:
+            ax.text(i, 0.5, "no ok runs", transform=ax.get_xaxis_transform(), ha="center",
+                    va="center", fontsize=8, color="0.4")
+    ax.set_xticks(range(len(names)), names, fontsize=8)
+    ax.grid(axis="y", alpha=0.3)
+
+
+def _success(ax, runs: pd.DataFrame, labels: pd.Series, names: list[str]) -> None:
+    colours = plt.get_cmap("tab10")(np.arange(len(names)) % 10)
+    for i, name in enumerate(names):
+        group = runs[labels == name]
+        n = len(group)
+        goal = int((group.outcome == "goal_reached").sum()) if "outcome" in group else 0
+        failed = int((group.status == "failed").sum())
+        rate = goal / n if n else math.nan
+        lo, hi = wilson(goal, n)
+        ax.bar(i, rate, width=0.6, color=(*colours[i][:3], 0.6), ec=colours[i])
+        if n:
+            ax.errorbar(i, rate, yerr=[[max(0.0, rate - lo)], [max(0.0, hi - rate)]],
+                        color="black", capsize=5, lw=1.2)
+        text = f"{goal}/{n}" + (f"\n{failed} failed" if failed else "")
+        ax.text(i, min(rate, 1.0) / 2 if rate > 0.25 else rate + 0.08, text, ha="center",
+                va="center", fontsize=8)
+    ax.set_ylim(0, 1.08)
+    ax.set_xticks(range(len(names)), names, fontsize=8)
+    ax.set_ylabel("success rate (goal reached)")
+    ax.grid(axis="y", alpha=0.3)
+
+
+def campaign_figures(runs: pd.DataFrame, group_keys: list[str], title: str,
+                     out: Path) -> list[tuple[Path, str]]:
+    """The overview (four panels) and one figure per metric and for the success rate."""
+    labels, names = group_labels(runs, group_keys)
+    ok = runs.status == "ok"
+    made: list[tuple[Path, str]] = []
+    metrics = [(m, label) for m, label in METRICS if m in runs]
+    n_rep = len(runs) // max(1, len(names))
+
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8.4), dpi=DPI, layout="constrained")
+    for ax, (m, label) in zip(axes.flat, metrics):
+        values = [runs.loc[ok & (labels == n), m].to_numpy(dtype=float) for n in names]
+        _distribution(ax, values, names, label, np.random.default_rng(0))
+        ax.set_title(label, fontsize=10)
+    _success(axes.flat[3], runs, labels, names)
+    axes.flat[3].set_title("success rate, Wilson 95% interval", fontsize=10)
+    fig.suptitle(f"{title}: {len(runs)} runs, {n_rep} per case (boxes: quartiles, "
+                 "whiskers: 1.5 IQR, diamonds: means)", fontsize=11)
+    made.append((out / "campaign.png", "Overview: distributions per case and success rate"))
+    fig.savefig(made[-1][0])
+    plt.close(fig)
+
+    for m, label in metrics:
+        fig, ax = plt.subplots(figsize=(7.5, 4.8), dpi=DPI, layout="constrained")
+        values = [runs.loc[ok & (labels == n), m].to_numpy(dtype=float) for n in names]
+        _distribution(ax, values, names, label, np.random.default_rng(0))
+        ax.set_title(f"{title}: {label} per case", fontsize=10)
+        made.append((out / f"{m}.png", f"Distribution of {label} per case"))
+        fig.savefig(made[-1][0])
+        plt.close(fig)
+    fig, ax = plt.subplots(figsize=(7.5, 4.8), dpi=DPI, layout="constrained")
+    _success(ax, runs, labels, names)
+    ax.set_title(f"{title}: success rate per case (Wilson 95% interval)", fontsize=10)
+    made.append((out / "success_rate.png", "Success rate per case"))
+    fig.savefig(made[-1][0])
+    plt.close(fig)
+    return made
+
+
+def fault_trajectories(steps: pd.DataFrame, runs: pd.DataFrame, group_keys: list[str],
+                       title: str, path: Path) -> Path:
+    """True fault against time per case: median and 5-95% band over the runs (with --steps)."""
+    labels, names = group_labels(runs, group_keys)
+    by_run = dict(zip(runs.run, labels))
+    colours = plt.get_cmap("tab10")(np.arange(len(names)) % 10)
+    fig, ax = plt.subplots(figsize=(8, 5), dpi=DPI, layout="constrained")
+    steps = steps.assign(group=steps.run.map(by_run))
+    peaks = steps.groupby("group").fault_true.max().abs()
+    if len(peaks) > 1 and peaks.max() > 8 * max(peaks.min(), 1.0):  # orders of magnitude apart
+        ax.set_yscale("symlog", linthresh=1.0)
+    for name, c in zip(names, colours):
+        s = steps[steps.group == name]
+        if s.empty:
+            continue
+        q = s.groupby("t").fault_true.quantile([0.05, 0.5, 0.95]).unstack()
+        count = s.groupby("t").run.nunique()
+        q = q[count >= max(3, 0.2 * s.run.nunique())]  # where enough runs are still driving
+        ax.fill_between(q.index, q[0.05], q[0.95], color=c, alpha=0.18, lw=0)
+        ax.plot(q.index, q[0.5], color=c, lw=1.8, label=name.replace("\n", " "))
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("true fault" + (" (symmetric log scale)" if ax.get_yscale() == "symlog"
+                                  else ""))
+    ax.set_title(f"{title}: true fault over time (median, 5-95% band over runs)", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.savefig(path)
+    plt.close(fig)
+    return path

@@ -1,0 +1,40 @@
+"""``index.html``: the figures of a report folder on one page, with the summary table."""
+
+from __future__ import annotations
+
+import html
+from collections.abc import Sequence
+from pathlib import Path
+
+import pandas as pd
+
+_STYLE = """
+body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1400px; color: #222; }
+h1 { font-size: 1.5em; } h2 { font-size: 1.1em; margin-top: 2em; }
+img { max-width: 100%; border: 1px solid #ddd; }
+table { border-collapse: collapse; font-size: 0.85em; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }
+th { background: #f3f3f3; }
+"""
+
+
+def write_index(out: Path, title: str, figures: Sequence[tuple[Path, str]],
+                table: pd.DataFrame | None = None, note: str = "") -> Path:
+    """Write ``out/index.html`` showing ``figures`` (paths under ``out``) with captions."""
+    parts = [f"<!doctype html>\n<html><head><meta charset='utf-8'><title>{html.escape(title)}"
+             f"</title><style>{_STYLE}</style></head><body>",
+             f"<h1>{html.escape(title)}</h1>"]
+    if note:
+        parts.append(f"<p>{html.escape(note)}</p>")
+    for path, caption in figures:
+        rel = Path(path).relative_to(out).as_posix()
+        parts.append(f"<h2>{html.escape(caption)}</h2>\n<a href='{html.escape(rel)}'>"
+                     f"<img src='{html.escape(rel)}' alt='{html.escape(caption)}'></a>")
+    if table is not None and not table.empty:
+        parts.append("<h2>Summary</h2>")
+        parts.append(table.to_html(index=False, float_format=lambda v: f"{v:.4g}",
+                                   border=0, na_rep="–"))
+    parts.append("</body></html>\n")
+    path = out / "index.html"
+    path.write_text("\n".join(parts), encoding="utf-8")
+    return path

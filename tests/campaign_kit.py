@@ -1,0 +1,73 @@
+"""Helpers of the campaign tests: a tiny base scenario, campaign files, and row comparison."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+TESTS = Path(__file__).resolve().parent
+ROOT = TESTS.parent
+
+#: A small, fast mission (10x8 random map): about 20 ms.
+TINY_SCENARIO = """\
+name = "tiny"
+seed = 1
+[map]
+width = 10
+height = 8
+seed = 3
+[vehicle]
+start = [0, 0]
+goal = [9, 7]
+sensor_range = 3
+[fault]
+critical = 10000.0
+"""
+
+TWO_CASES = """\
+[[case]]
+name = "time"
+"cost.w_time" = 1.0
+[[case]]
+name = "prognosis"
+cost.w_time = 0.0
+cost.w_prognosis = 1.0
+"""
+
+
+def write_campaign(folder: Path, body: str, name: str = "camp", replications: int = 3,
+                   maps: int | None = 3, seed: int = 11, scenario: str = TINY_SCENARIO) -> Path:
+    """Write ``base.toml`` and ``<name>.toml`` (with the given top-level keys and ``body``)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "base.toml").write_text(scenario)
+    head = [f'name = "{name}"', 'scenario = "base.toml"', f"seed = {seed}",
+            f"replications = {replications}"]
+    if maps:
+        head.append(f"maps = {maps}")
+    path = folder / f"{name}.toml"
+    path.write_text("\n".join(head) + "\n" + body)
+    return path
+
+
+def comparable(runs: pd.DataFrame) -> pd.DataFrame:
+    """The rows without the one column that may differ between identical runs."""
+    return runs.drop(columns=["wall_time_s"]).reset_index(drop=True)
+
+
+def assert_same_rows(a: pd.DataFrame, b: pd.DataFrame, check_dtype: bool = True) -> None:
+    """Equal values, exactly (``check_dtype=False``: an int column may be float beside NaN)."""
+    pd.testing.assert_frame_equal(comparable(a), comparable(b), check_exact=True,
+                                  check_dtype=check_dtype)
+
+
+def documented_noise_seed(master: int, replication: int) -> int:
+    """The noise seed rule of docs/design.md (common random numbers), written out again."""
+    state = np.random.SeedSequence(master, spawn_key=(0, replication)).generate_state(1, np.uint64)
+    return int(state[0] >> np.uint64(1))
+
+
+def documented_map_seed(master: int, map_index: int) -> int:
+    state = np.random.SeedSequence(master, spawn_key=(1, map_index)).generate_state(1, np.uint64)
+    return int(state[0] >> np.uint64(1))

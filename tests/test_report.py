@@ -1,0 +1,122 @@
+"""`missionsim report`: the four mission panels drawn from the mission's own files, campaign
+figures, an index.html that shows every PNG, and exit 2 for a folder that is neither."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import matplotlib.image as mpimg
+import numpy as np
+import pandas as pd
+import pytest
+from campaign_kit import TINY_SCENARIO, TWO_CASES, write_campaign
+from matplotlib.patches import Rectangle
+
+from missionsim.cli import main
+from missionsim.report.figures import draw_mission, grid_of
+
+
+@pytest.fixture(scope="module")
+def mission_dir(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("mission")
+    scenario = folder / "tiny.toml"
+    scenario.write_text(TINY_SCENARIO)
+    assert main(["run", str(scenario), "--out", str(folder / "out")]) == 0
+    return folder / "out"
+
+
+def _looks_drawn(png) -> None:
+    image = mpimg.imread(png)
+    assert image.shape[0] > 300 and image.shape[1] > 400
+    assert image[..., :3].std() > 0.05  # not a blank canvas
+
+
+def _index_images(index) -> list[str]:
+    return re.findall(r"<img src='([^']+)'", index.read_text())
+
+
+def test_mission_report(mission_dir, capsys):
+    assert main(["report", str(mission_dir)]) == 0
+    png = mission_dir / "figures" / "mission.png"
+    _looks_drawn(png)
+    assert _index_images(mission_dir / "index.html") == ["figures/mission.png"]
+    assert "index.html" in capsys.readouterr().out
+
+
+def test_mission_panels_show_the_mission_files(mission_dir):
+    summary = json.loads((mission_dir / "summary.json").read_text())
+    steps = pd.read_parquet(mission_dir / "steps.parquet")
+    plans = pd.read_parquet(mission_dir / "plans.parquet")
+    grid = grid_of(summary["config"])
+    fig = draw_mission(summary, steps, plans, grid)
+    axes = {ax.get_ylabel(): ax for ax in fig.axes}
+    assert {"y", "fault", "load", "speed"} <= set(axes)
+    terrain_map = axes["y"]
+    image = terrain_map.get_images()[0].get_array()
+    assert np.array_equal(np.asarray(image), grid.terrain)  # the true map, row j=0 at the bottom
+    windows = [p for p in terrain_map.patches if isinstance(p, Rectangle)]
+    assert len(windows) == len(plans)  # one observation window per replan
+    reach = summary["config"]["vehicle"]["sensor_range"]
+    first = windows[0]
+    assert first.get_x() == max(0, plans.x[0] - reach) and first.get_y() == max(0, plans.y[0] - reach)
+    path = next(line for line in terrain_map.get_lines() if line.get_label() == "path")
+    assert list(path.get_xdata()[:-1]) == list(plans.x) and path.get_xdata()[-1] == plans.exec_x.iloc[-1]
+    start = next(line for line in terrain_map.get_lines() if line.get_label() == "start")
+    assert list(start.get_xydata()[0]) == summary["config"]["vehicle"]["start"]
+    fault = axes["fault"]
+    truth = next(line for line in fault.get_lines() if line.get_label() == "truth")
+    assert np.array_equal(truth.get_ydata(), steps.fault_true.to_numpy())
+    band = fault.collections[0].get_paths()[0].vertices[:, 1]
+    half = 1.959963984540054 * np.sqrt(steps.fault_var.to_numpy())
+    assert band.max() == pytest.approx((steps.fault_mean + half).max())
+    assert np.array_equal(axes["load"].get_lines()[0].get_ydata(), steps.load.to_numpy())
+    speeds = axes["speed"].get_lines()[0].get_ydata()
+    assert list(speeds[:-1]) == list(plans.speed)
+
+
+@pytest.fixture(scope="module")
+def campaign_dir(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("campaign")
+    path = write_campaign(folder, TWO_CASES, replications=4, maps=2)
+    out = folder / "out"
+    assert main(["campaign", str(path), "--out", str(out), "--workers", "2", "--steps",
+                 "--quiet"]) == 0
+    return out
+
+
+def test_campaign_report_and_steps_dataset(campaign_dir, capsys):
+    assert main(["report", str(campaign_dir)]) == 0
+    names = {"campaign.png", "fault_eom_true.png", "path_length.png", "mission_time.png",
+             "success_rate.png", "fault_trajectories.png"}
+    assert {p.name for p in (campaign_dir / "figures").glob("*.png")} == names
+    for png in (campaign_dir / "figures").glob("*.png"):
+        _looks_drawn(png)
+    shown = _index_images(campaign_dir / "index.html")
+    assert sorted(shown) == sorted(f"figures/{n}" for n in names)
+    html = (campaign_dir / "index.html").read_text()
+    assert "prognosis" in html and "fault at end (true)" in html  # the summary table
+    steps = pd.read_parquet(campaign_dir / "steps")  # one parquet dataset
+    runs = pd.read_parquet(campaign_dir / "runs.parquet")
+    assert list(steps.columns[:3]) == ["run", "case", "replication"]
+    assert len(steps) == int((runs.travel_steps + 1).sum())
+    per_run = steps.groupby("run").fault_true.last()
+    assert np.array_equal(per_run.loc[runs.run].to_numpy(), runs.fault_eom_true.to_numpy())
+
+
+def test_report_of_an_unfinished_campaign(campaign_dir, tmp_path):
+    import shutil
+
+    partial = tmp_path / "partial"
+    shutil.copytree(campaign_dir, partial)
+    (partial / "runs.parquet").unlink()
+    for p in sorted((partial / "runs").iterdir())[3:]:
+        p.unlink()
+    assert main(["report", str(partial)]) == 0
+    assert "3 runs of 8" in (partial / "index.html").read_text()
+
+
+def test_report_of_another_folder_is_exit_2(tmp_path, capsys):
+    assert main(["report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert str(tmp_path) in err and len(err.strip().splitlines()) == 1
