@@ -76,7 +76,7 @@ def test_compiled_profiles_equal_reference(weights, state):
     belief.sweep(position, 4)
     planner.prepare(belief.terrain)
     nodes, tr = planner.candidates(position, belief)
-    T, D, n, drives = planner.profiles(nodes, tr, belief.terrain, phase, partial)
+    T, D, n, drives = planner.profiles(position, nodes, tr, belief.terrain, phase, partial)
     T0, D0, n0, drives0 = planner.profiles_reference(nodes, tr, belief.terrain, phase, partial)
     np.testing.assert_array_equal(np.isfinite(T), np.isfinite(T0))
     ok = np.isfinite(T0)

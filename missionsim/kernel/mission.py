@@ -43,8 +43,13 @@ def build_components(scenario):
     return fault_model, prognoser, estimator, cost_fn
 
 
-def run_mission(scenario, seed: int | None = None, grid: Grid | None = None) -> MissionResult:
-    """Simulate one mission of a validated scenario; ``seed`` overrides the scenario's noise seed."""
+def run_mission(scenario, seed: int | None = None, grid: Grid | None = None,
+                field: str = "incremental") -> MissionResult:
+    """Simulate one mission of a validated scenario; ``seed`` overrides the scenario's noise seed.
+
+    ``field`` picks how the cost-to-go is computed, "incremental" (D* Lite repair) or "dijkstra"
+    (from scratch at every replan); both give identical missions.
+    """
     wall0 = time.perf_counter()
     seed = scenario.seed if seed is None else int(seed)
     grid = grid_for(scenario) if grid is None else grid
@@ -58,7 +63,7 @@ def run_mission(scenario, seed: int | None = None, grid: Grid | None = None) -> 
     sensor = Sensor(env, belief, scenario.vehicle.sensor_range)
     health = HealthMonitor(env, vehicle, fault_model, prognoser, scenario.health,
                            scenario.limits.max_steps, rng_truth, rng_meas, done)
-    planner = Planner(grid, scenario, fault_model, prognoser, cost_fn)
+    planner = Planner(grid, scenario, fault_model, prognoser, cost_fn, field=field)
     navigator = Navigator(env, vehicle, sensor, health, planner, fault_model,
                           scenario.vehicle.goal, done)
     env.run(until=done)

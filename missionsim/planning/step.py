@@ -23,9 +23,12 @@ import numpy as np
 from missionsim.planning import gridfield
 from missionsim.planning.costs import Scales
 from missionsim.planning.costtogo import Q_INF, CellRates, CornerGraph, quantum_for
+from missionsim.planning.dstar import IncrementalField
 from missionsim.world.geometry import load, traverse
 from missionsim.world.grid import Grid, edge_terrain
 
+#: How the cost-to-go field is computed: repaired incrementally (D* Lite) or from scratch.
+FIELDS = ("incremental", "dijkstra")
 #: Relative tolerance under which two costs J count as tied.
 TIE = 1e-9
 #: Coordinates within this of an integer are snapped onto the grid line.
@@ -99,7 +102,11 @@ def exit_point(s: tuple[float, float], target: tuple[float, float]) -> tuple[flo
 class Planner:
     """The receding-horizon planner of one mission."""
 
-    def __init__(self, grid: Grid, scenario, fault_model, prognoser, cost_fn) -> None:
+    def __init__(self, grid: Grid, scenario, fault_model, prognoser, cost_fn,
+                 field: str = "incremental") -> None:
+        if field not in FIELDS:
+            raise ValueError(f"field must be one of {FIELDS}, got {field!r}")
+        self.field = field
         self.grid = grid
         self.fault_model = fault_model
         self.prognoser = prognoser
@@ -115,6 +122,7 @@ class Planner:
         self.goal_index = grid.node_index(*self.goal)
         self.scales: Scales | None = None
         self.last_fields: tuple[np.ndarray, np.ndarray] | None = None  # (dist, rate)
+        self._incremental: IncrementalField | None = None
 
     # -- scales ---------------------------------------------------------------------------
     def _scales(self, belief_terrain: np.ndarray) -> Scales:
@@ -134,6 +142,27 @@ class Planner:
         self.rates = CellRates(self.speeds, self.cost_fn, self.fault_model, self.scales)
         n_nodes = (self.grid.width + 1) * (self.grid.height + 1)
         self.quantum = quantum_for(self._max_edge_weight(), n_nodes)
+        n_cells = self.grid.width * self.grid.height
+        self._te = np.full(n_cells, np.nan)  # the terrain the rates below were computed for
+        self._rate = np.zeros((self.speeds.size, n_cells))
+        self._drive_rate = np.zeros((self.speeds.size, n_cells))
+        if self.field == "incremental":
+            lower = self.rates.rates(np.linspace(0.0, self.grid.obstacle, 65))[0].min(axis=1)
+            rho = math.sqrt(2.0) * self.sensor_range + 1e-9  # octile radius of the window
+            self._incremental = IncrementalField(self.grid.width, self.grid.height,
+                                                 self.goal_index, self.grid.obstacle,
+                                                 self.quantum, lower, rho, int(Q_INF))
+
+    def _refresh_rates(self, terrain: np.ndarray) -> np.ndarray:
+        """Recompute the rates of the cells whose belief changed; returns those cells."""
+        te = terrain.ravel()
+        changed = np.flatnonzero(te != self._te)  # every cell the first time (NaN)
+        if changed.size:
+            rate, drive_rate = self.rates.rates(te[changed])
+            self._rate[:, changed] = rate
+            self._drive_rate[:, changed] = drive_rate
+            self._te[changed] = te[changed]
+        return changed
 
     def _max_edge_weight(self) -> float:
         """An upper bound of any edge weight this mission can meet: the longest edge on terrain
@@ -173,7 +202,7 @@ class Planner:
         nodes, tr = self.candidates(s, belief)
         if nodes.shape[0] == 0:
             return None
-        T, D, n_ticks, drives = self.profiles(nodes, tr, belief.terrain, phase, partial_drive)
+        T, D, n_ticks, drives = self.profiles(s, nodes, tr, belief.terrain, phase, partial_drive)
         scored = np.flatnonzero(np.isfinite(T))
         if scored.size == 0:
             return None
@@ -206,19 +235,24 @@ class Planner:
             feasible=int(feasible.sum()),
         )
 
-    def profiles(self, nodes: np.ndarray, tr, terrain: np.ndarray, phase: float,
-                 partial: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def profiles(self, s: tuple[float, float], nodes: np.ndarray, tr, terrain: np.ndarray,
+                 phase: float, partial: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Every plan s -> s' -> goal, speed-major (pair = speed * n + node): time T, terrain D,
         tick count and per-tick drives (compiled; :meth:`profiles_reference` is the plain one)."""
-        te = np.ascontiguousarray(terrain.ravel())
-        rate, drive_rate = self.rates.rates(te)
+        changed = self._refresh_rates(terrain)
+        te, rate, drive_rate = self._te, self._rate, self._drive_rate
         w, h, obstacle = self.grid.width, self.grid.height, self.grid.obstacle
-        dist = gridfield.dijkstra(w, h, te, obstacle, rate, self.quantum, self.goal_index, Q_INF)
+        targets = self._node_index(nodes)
+        if self._incremental is not None:
+            dist = self._incremental.update(te, rate, changed, s, targets)
+        else:
+            dist = gridfield.dijkstra(w, h, te, obstacle, rate, self.quantum, self.goal_index,
+                                      Q_INF)
         self.last_fields = (dist, rate)
         first_len, first_te, first_drive = self._first_pieces(tr, terrain)
         return gridfield.plan_profiles(dist, w, h, te, obstacle, rate, drive_rate, self.quantum,
-                                       Q_INF, self.speeds, self._node_index(nodes), first_len,
-                                       first_te, first_drive, float(phase), float(partial), self.dt)
+                                       Q_INF, self.speeds, targets, first_len, first_te,
+                                       first_drive, float(phase), float(partial), self.dt)
 
     @property
     def graph(self) -> CornerGraph:

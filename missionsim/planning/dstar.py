@@ -1,0 +1,284 @@
+"""Incremental cost-to-go: a goal-rooted D* Lite on the implicit corner graph (compiled).
+
+After each sensor sweep only the vertices around cells whose belief changed are updated, and
+the search repairs just what the targets need: it stops once every vertex whose key is at most
+the largest key of the *targets* (the candidate nodes s' of the replan) is locally consistent.
+Keys and weights are exact integers (see :mod:`missionsim.planning.costtogo`), and the stop
+condition includes ties, so every vertex on a shortest path from a target is exact and the
+canonical next hops read off it are the ones a from-scratch Dijkstra gives: the two fields give
+identical plans (tests/test_dstar.py).
+
+The heuristic is h(u) = floor(c * max(0, octile(u, vehicle) - rho)), with c a lower bound of
+the quantised weight per unit length and rho the octile radius of the candidate window: a lower
+bound of the cost from any target to u, and consistent.  When the vehicle moves, k_m grows by a
+bound of how much h can shrink (D* Lite's key modifier).  Reference: S. Koenig, M. Likhachev,
+"D* Lite", AAAI 2002; and "Fast replanning for navigation in unknown terrain", IEEE T-RO 2005.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from missionsim.planning.gridfield import edge, qweight
+
+SQRT2M1 = math.sqrt(2.0) - 1.0
+
+
+# ---- an indexed binary min-heap on (k1, k2) keys ------------------------------------------------
+
+@numba.njit(cache=True, inline="always")
+def _less(hk1, hk2, i, j):  # pragma: no cover - compiled
+    return hk1[i] < hk1[j] or (hk1[i] == hk1[j] and hk2[i] < hk2[j])
+
+
+@numba.njit(cache=True)
+def _swap(hk1, hk2, hn, pos, i, j):  # pragma: no cover - compiled
+    hk1[i], hk1[j] = hk1[j], hk1[i]
+    hk2[i], hk2[j] = hk2[j], hk2[i]
+    hn[i], hn[j] = hn[j], hn[i]
+    pos[hn[i]] = i
+    pos[hn[j]] = j
+
+
+@numba.njit(cache=True)
+def _sift_up(hk1, hk2, hn, pos, i):  # pragma: no cover - compiled
+    while i > 0:
+        p = (i - 1) // 2
+        if not _less(hk1, hk2, i, p):
+            break
+        _swap(hk1, hk2, hn, pos, i, p)
+        i = p
+
+
+@numba.njit(cache=True)
+def _sift_down(hk1, hk2, hn, pos, size, i):  # pragma: no cover - compiled
+    while True:
+        left = 2 * i + 1
+        if left >= size:
+            break
+        c = left
+        if left + 1 < size and _less(hk1, hk2, left + 1, left):
+            c = left + 1
+        if not _less(hk1, hk2, c, i):
+            break
+        _swap(hk1, hk2, hn, pos, i, c)
+        i = c
+
+
+@numba.njit(cache=True)
+def _heap_set(hk1, hk2, hn, pos, size, u, k1, k2):  # pragma: no cover - compiled
+    """Insert u or change its key; returns the new size."""
+    i = pos[u]
+    if i < 0:
+        i = size
+        hn[i] = u
+        pos[u] = i
+        hk1[i] = k1
+        hk2[i] = k2
+        _sift_up(hk1, hk2, hn, pos, i)
+        return size + 1
+    hk1[i] = k1
+    hk2[i] = k2
+    _sift_up(hk1, hk2, hn, pos, i)
+    _sift_down(hk1, hk2, hn, pos, size, pos[u])
+    return size
+
+
+@numba.njit(cache=True)
+def _heap_remove(hk1, hk2, hn, pos, size, u):  # pragma: no cover - compiled
+    i = pos[u]
+    if i < 0:
+        return size
+    last = size - 1
+    if i != last:
+        _swap(hk1, hk2, hn, pos, i, last)
+    pos[u] = -1
+    size = last
+    if i < size:
+        moved = hn[i]
+        _sift_up(hk1, hk2, hn, pos, i)
+        _sift_down(hk1, hk2, hn, pos, size, pos[moved])
+    return size
+
+
+# ---- D* Lite --------------------------------------------------------------------------------------
+
+@numba.njit(cache=True, inline="always")
+def _h(u, width, vx, vy, c, rho):  # pragma: no cover - compiled
+    w1 = width + 1
+    dx = abs(u % w1 - vx)
+    dy = abs(u // w1 - vy)
+    octile = max(dx, dy) + SQRT2M1 * min(dx, dy)
+    return np.int64(math.floor(c * max(0.0, octile - rho)))
+
+
+@numba.njit(cache=True)
+def _rhs_of(u, g, width, height, terrain, obstacle, rate, quantum, inf):  # pragma: no cover
+    best = inf
+    for k in range(8):
+        m, cell, length = edge(u, k, width, height, terrain, obstacle)
+        if m < 0 or cell < 0 or g[m] >= inf:
+            continue
+        v = qweight(length, rate[cell], quantum) + g[m]
+        if v < best:
+            best = v
+    return best
+
+
+@numba.njit(cache=True)
+def _update_vertex(u, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain, obstacle,
+                   rate, quantum, inf, vx, vy, c, rho, km):  # pragma: no cover - compiled
+    if u != goal:
+        rhs[u] = _rhs_of(u, g, width, height, terrain, obstacle, rate, quantum, inf)
+    if g[u] != rhs[u]:
+        m = min(g[u], rhs[u])
+        return _heap_set(hk1, hk2, hn, pos, size, u, m + _h(u, width, vx, vy, c, rho) + km, m)
+    return _heap_remove(hk1, hk2, hn, pos, size, u)
+
+
+@numba.njit(cache=True)
+def update_nodes(nodes, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain, obstacle,
+                 rate, quantum, inf, vx, vy, c, rho, km):  # pragma: no cover - compiled
+    """UpdateVertex for each node (those around cells whose weight changed); returns the size."""
+    for u in nodes:
+        size = _update_vertex(u, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain,
+                              obstacle, rate, quantum, inf, vx, vy, c, rho, km)
+    return size
+
+
+@numba.njit(cache=True)
+def compute(targets, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain, obstacle,
+            rate, quantum, inf, vx, vy, c, rho, km):  # pragma: no cover - compiled
+    """ComputeShortestPath until the top key exceeds every target's key (ties included).
+
+    Returns (size, expansions)."""
+    expansions = 0
+    while size > 0:
+        # the largest target key
+        t1 = np.int64(-1)
+        t2 = np.int64(-1)
+        for t in targets:
+            m = min(g[t], rhs[t])
+            k1 = m + km if m < inf else inf
+            if k1 > t1 or (k1 == t1 and m > t2):
+                t1 = k1
+                t2 = m
+        top1 = hk1[0]
+        top2 = hk2[0]
+        if top1 > t1 or (top1 == t1 and top2 > t2):
+            break
+        u = hn[0]
+        m = min(g[u], rhs[u])
+        n1 = m + _h(u, width, vx, vy, c, rho) + km
+        expansions += 1
+        if top1 < n1 or (top1 == n1 and top2 < m):
+            size = _heap_set(hk1, hk2, hn, pos, size, u, n1, m)
+        elif g[u] > rhs[u]:
+            g[u] = rhs[u]
+            size = _heap_remove(hk1, hk2, hn, pos, size, u)
+            for k in range(8):
+                nb, cell, length = edge(u, k, width, height, terrain, obstacle)
+                if nb >= 0 and cell >= 0:
+                    size = _update_vertex(nb, goal, g, rhs, hk1, hk2, hn, pos, size, width,
+                                          height, terrain, obstacle, rate, quantum, inf, vx, vy,
+                                          c, rho, km)
+        else:
+            g[u] = inf
+            size = _update_vertex(u, goal, g, rhs, hk1, hk2, hn, pos, size, width, height,
+                                  terrain, obstacle, rate, quantum, inf, vx, vy, c, rho, km)
+            for k in range(8):
+                nb, cell, length = edge(u, k, width, height, terrain, obstacle)
+                if nb >= 0 and cell >= 0:
+                    size = _update_vertex(nb, goal, g, rhs, hk1, hk2, hn, pos, size, width,
+                                          height, terrain, obstacle, rate, quantum, inf, vx, vy,
+                                          c, rho, km)
+    return size, expansions
+
+
+# ---- the field object -----------------------------------------------------------------------------
+
+class IncrementalField:
+    """Per-speed D* Lite state over a W x H grid; :meth:`update` returns the distances g (S, N).
+
+    ``rate`` rows are the per-cell weight rates of each speed (see
+    :class:`missionsim.planning.costtogo.CellRates`); ``lower`` bounds each row from below for
+    every terrain the mission can meet (the heuristic's slope).  A rate below its bound restarts
+    that speed's search, so the heuristic stays admissible whatever a cost function does.
+    """
+
+    def __init__(self, width: int, height: int, goal: int, obstacle: float, quantum: float,
+                 lower: np.ndarray, rho: float, inf: int) -> None:
+        self.width, self.height, self.goal = width, height, goal
+        self.obstacle, self.quantum, self.rho, self.inf = obstacle, quantum, rho, np.int64(inf)
+        self.lower = np.asarray(lower, dtype=float).copy()
+        n_sets = self.lower.size
+        n = (width + 1) * (height + 1)
+        self.g = np.full((n_sets, n), self.inf, dtype=np.int64)
+        self.rhs = np.full((n_sets, n), self.inf, dtype=np.int64)
+        self.hk1 = np.zeros((n_sets, n), dtype=np.int64)
+        self.hk2 = np.zeros((n_sets, n), dtype=np.int64)
+        self.hn = np.zeros((n_sets, n), dtype=np.int64)
+        self.pos = np.full((n_sets, n), -1, dtype=np.int64)
+        self.size = np.zeros(n_sets, dtype=np.int64)
+        self.km = np.zeros(n_sets, dtype=np.int64)
+        self.vehicle: tuple[float, float] | None = None
+        self.expansions = 0
+        for s in range(n_sets):
+            self._reset(s)
+
+    def _slope(self, s: int) -> float:
+        return max(0.0, self.lower[s] * self.quantum - 0.5)
+
+    def _reset(self, s: int) -> None:
+        self.g[s] = self.inf
+        self.rhs[s] = self.inf
+        self.pos[s] = -1
+        self.size[s] = 0
+        self.km[s] = 0
+        self.rhs[s, self.goal] = 0
+
+    def update(self, terrain: np.ndarray, rate: np.ndarray, changed_cells: np.ndarray,
+               vehicle: tuple[float, float], targets: np.ndarray) -> np.ndarray:
+        """Repair after the cells in ``changed_cells`` took new terrain and rates; the vehicle
+        is at ``vehicle`` and the field must be exact for ``targets``."""
+        vx, vy = float(vehicle[0]), float(vehicle[1])
+        changed_cells = np.asarray(changed_cells, dtype=np.int64)
+        corners = _corners(changed_cells, self.width)
+        for s in range(self.lower.size):
+            row = rate[s]
+            if changed_cells.size and float(row[changed_cells].min()) < self.lower[s]:
+                self.lower[s] = float(row[changed_cells].min())
+                self._reset(s)
+            c = self._slope(s)
+            if self.vehicle is not None:
+                ox, oy = self.vehicle
+                dx, dy = abs(vx - ox), abs(vy - oy)
+                self.km[s] += np.int64(math.ceil(c * (max(dx, dy) + SQRT2M1 * min(dx, dy)))) + 1
+            args = (self.g[s], self.rhs[s], self.hk1[s], self.hk2[s], self.hn[s], self.pos[s])
+            if self.size[s] == 0 and self.g[s, self.goal] != 0:  # fresh: seed the goal
+                nodes = np.array([self.goal], dtype=np.int64)
+            else:
+                nodes = corners
+            size = update_nodes(nodes, self.goal, *args, self.size[s], self.width, self.height,
+                                terrain, self.obstacle, row, self.quantum, self.inf, vx, vy, c,
+                                self.rho, self.km[s])
+            size, expanded = compute(np.asarray(targets, dtype=np.int64), self.goal, *args, size,
+                                     self.width, self.height, terrain, self.obstacle, row,
+                                     self.quantum, self.inf, vx, vy, c, self.rho, self.km[s])
+            self.size[s] = size
+            self.expansions += int(expanded)
+        self.vehicle = (vx, vy)
+        return self.g
+
+
+def _corners(cells: np.ndarray, width: int) -> np.ndarray:
+    """The distinct corner nodes of cells (flat indices j * W + i)."""
+    if cells.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    i, j = cells % width, cells // width
+    w1 = width + 1
+    base = j * w1 + i
+    return np.unique(np.concatenate([base, base + 1, base + w1, base + w1 + 1]))

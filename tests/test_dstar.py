@@ -1,0 +1,83 @@
+"""The incremental field (D* Lite) equals the from-scratch field exactly where plans read it."""
+
+from __future__ import annotations
+
+import math
+import types
+
+import numpy as np
+import pytest
+
+from missionsim.config import FaultConfig
+from missionsim.health.paris import ParisLaw
+from missionsim.planning import gridfield
+from missionsim.planning.costs import Scales, WeightedCost
+from missionsim.planning.costtogo import Q_INF, CellRates, quantum_for
+from missionsim.planning.dstar import IncrementalField
+from missionsim.world.grid import Grid
+from missionsim.world.sensing import Belief
+from missionsim.world.estimators import FixedGuess
+
+SPEEDS = np.array([0.2, 0.25, 0.4])
+VALUES = np.array([0.1, 0.35, 0.55, 0.75, 1.0])
+
+
+def _window_nodes(pos, r, w, h):
+    x, y = pos
+    xs = np.arange(max(0, math.ceil(x - r)), min(w, math.floor(x + r)) + 1)
+    ys = np.arange(max(0, math.ceil(y - r)), min(h, math.floor(y + r)) + 1)
+    gx, gy = np.meshgrid(xs, ys)
+    return (gy.ravel() * (w + 1) + gx.ravel()).astype(np.int64)
+
+
+def _canonical_path(u, dist, w, h, te, obstacle, rate, quantum):
+    path = [u]
+    while True:
+        v, _, _ = gridfield.next_hop(u, dist, w, h, te, obstacle, rate, quantum, Q_INF)
+        if v < 0:
+            return path
+        path.append(v)
+        u = v
+
+
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("weights", [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0),
+                                     (0.2, 0.3, 0.5)])
+def test_incremental_equals_from_scratch(seed, weights):
+    rng = np.random.default_rng(seed)
+    w, h = int(rng.integers(8, 24)), int(rng.integers(8, 20))
+    terrain = rng.choice(VALUES, size=(h, w), p=[0.25, 0.2, 0.2, 0.15, 0.2])
+    grid = Grid(terrain=terrain, obstacle=1.0)
+    belief = Belief(grid, FixedGuess(types.SimpleNamespace(guess=0.55)))
+    goal = int(rng.integers(0, (w + 1) * (h + 1)))
+    cost = WeightedCost(types.SimpleNamespace(w_time=weights[0], w_terrain=weights[1],
+                                              w_prognosis=weights[2]))
+    rates = CellRates(SPEEDS, cost, ParisLaw(FaultConfig()), Scales(30.0, 2.0, 5.0))
+    lower = rates.rates(np.linspace(0.0, 1.0, 65))[0].min(axis=1)
+    quantum = quantum_for(float(rates.rates(np.array([1.0]))[0].max()) * math.sqrt(2),
+                          (w + 1) * (h + 1))
+    r = int(rng.integers(1, 5))
+    field = IncrementalField(w, h, goal, 1.0, quantum, lower, math.sqrt(2) * r, Q_INF)
+    te_prev = belief.terrain.ravel().copy()
+    pos = (float(rng.integers(0, w + 1)), float(rng.integers(0, h + 1)))
+    for _ in range(12):
+        belief.sweep(pos, r)
+        te = np.ascontiguousarray(belief.terrain.ravel())
+        changed = np.flatnonzero(te != te_prev)
+        te_prev = te.copy()
+        rate, _ = rates.rates(te)
+        targets = _window_nodes(pos, r, w, h)
+        g = field.update(te, rate, changed, pos, targets)
+        full = gridfield.dijkstra(w, h, te, 1.0, rate, quantum, goal, Q_INF)
+        for s in range(SPEEDS.size):
+            np.testing.assert_array_equal(g[s, targets], full[s, targets])
+            for t in targets:
+                p_inc = _canonical_path(int(t), g[s], w, h, te, 1.0, rate[s], quantum)
+                p_ref = _canonical_path(int(t), full[s], w, h, te, 1.0, rate[s], quantum)
+                assert p_inc == p_ref
+                np.testing.assert_array_equal(g[s, p_inc], full[s, p_inc])
+        # a random move, to an edge point now and then
+        pos = (float(np.clip(pos[0] + rng.integers(-2, 3), 0, w)),
+               float(np.clip(pos[1] + rng.integers(-2, 3), 0, h)))
+        if rng.random() < 0.3 and pos[1] < h:
+            pos = (pos[0], pos[1] + float(rng.uniform(0.1, 0.9)))
