@@ -44,11 +44,11 @@ def build_components(scenario):
 
 
 def run_mission(scenario, seed: int | None = None, grid: Grid | None = None,
-                field: str = "incremental") -> MissionResult:
+                field: str = "auto") -> MissionResult:
     """Simulate one mission of a validated scenario; ``seed`` overrides the scenario's noise seed.
 
-    ``field`` picks how the cost-to-go is computed, "incremental" (D* Lite repair) or "dijkstra"
-    (from scratch at every replan); both give identical missions.
+    ``field`` picks how the cost-to-go is computed: "incremental" (D* Lite repair), "dijkstra"
+    (from scratch at every replan) or "auto" (by map size); all give identical missions.
     """
     wall0 = time.perf_counter()
     seed = scenario.seed if seed is None else int(seed)

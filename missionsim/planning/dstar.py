@@ -129,14 +129,21 @@ def _rhs_of(u, g, width, height, terrain, obstacle, rate, quantum, inf):  # prag
 
 
 @numba.njit(cache=True)
-def _update_vertex(u, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain, obstacle,
-                   rate, quantum, inf, vx, vy, c, rho, km):  # pragma: no cover - compiled
-    if u != goal:
-        rhs[u] = _rhs_of(u, g, width, height, terrain, obstacle, rate, quantum, inf)
+def _requeue(u, g, rhs, hk1, hk2, hn, pos, size, width, vx, vy, c, rho, km):  # pragma: no cover
+    """Put u in the queue with its key when inconsistent, take it out otherwise."""
     if g[u] != rhs[u]:
         m = min(g[u], rhs[u])
         return _heap_set(hk1, hk2, hn, pos, size, u, m + _h(u, width, vx, vy, c, rho) + km, m)
     return _heap_remove(hk1, hk2, hn, pos, size, u)
+
+
+@numba.njit(cache=True)
+def _update_vertex(u, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain, obstacle,
+                   rate, quantum, inf, vx, vy, c, rho, km):  # pragma: no cover - compiled
+    """Recompute rhs(u) from all neighbours, then requeue u."""
+    if u != goal:
+        rhs[u] = _rhs_of(u, g, width, height, terrain, obstacle, rate, quantum, inf)
+    return _requeue(u, g, rhs, hk1, hk2, hn, pos, size, width, vx, vy, c, rho, km)
 
 
 @numba.njit(cache=True)
@@ -176,22 +183,28 @@ def compute(targets, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terra
         expansions += 1
         if top1 < n1 or (top1 == n1 and top2 < m):
             size = _heap_set(hk1, hk2, hn, pos, size, u, n1, m)
-        elif g[u] > rhs[u]:
+        elif g[u] > rhs[u]:  # overconsistent: settle u, and offer it to its neighbours
             g[u] = rhs[u]
             size = _heap_remove(hk1, hk2, hn, pos, size, u)
             for k in range(8):
                 nb, cell, length = edge(u, k, width, height, terrain, obstacle)
-                if nb >= 0 and cell >= 0:
-                    size = _update_vertex(nb, goal, g, rhs, hk1, hk2, hn, pos, size, width,
-                                          height, terrain, obstacle, rate, quantum, inf, vx, vy,
-                                          c, rho, km)
-        else:
+                if nb < 0 or cell < 0 or nb == goal:
+                    continue
+                alt = qweight(length, rate[cell], quantum) + g[u]
+                if alt < rhs[nb]:
+                    rhs[nb] = alt
+                    size = _requeue(nb, g, rhs, hk1, hk2, hn, pos, size, width, vx, vy, c, rho,
+                                    km)
+        else:  # underconsistent: raise u, and recompute the neighbours that relied on it
+            old = g[u]
             g[u] = inf
             size = _update_vertex(u, goal, g, rhs, hk1, hk2, hn, pos, size, width, height,
                                   terrain, obstacle, rate, quantum, inf, vx, vy, c, rho, km)
             for k in range(8):
                 nb, cell, length = edge(u, k, width, height, terrain, obstacle)
-                if nb >= 0 and cell >= 0:
+                if nb < 0 or cell < 0 or nb == goal:
+                    continue
+                if rhs[nb] == qweight(length, rate[cell], quantum) + old:
                     size = _update_vertex(nb, goal, g, rhs, hk1, hk2, hn, pos, size, width,
                                           height, terrain, obstacle, rate, quantum, inf, vx, vy,
                                           c, rho, km)

@@ -27,8 +27,10 @@ from missionsim.planning.dstar import IncrementalField
 from missionsim.world.geometry import load, traverse
 from missionsim.world.grid import Grid, edge_terrain
 
-#: How the cost-to-go field is computed: repaired incrementally (D* Lite) or from scratch.
-FIELDS = ("incremental", "dijkstra")
+#: How the cost-to-go field is computed: repaired incrementally (D* Lite), from scratch, or
+#: "auto" (incremental on maps of more than AUTO_INCREMENTAL nodes).  All give identical plans.
+FIELDS = ("auto", "incremental", "dijkstra")
+AUTO_INCREMENTAL = 4096
 #: Relative tolerance under which two costs J count as tied.
 TIE = 1e-9
 #: Coordinates within this of an integer are snapped onto the grid line.
@@ -103,9 +105,12 @@ class Planner:
     """The receding-horizon planner of one mission."""
 
     def __init__(self, grid: Grid, scenario, fault_model, prognoser, cost_fn,
-                 field: str = "incremental") -> None:
+                 field: str = "auto") -> None:
         if field not in FIELDS:
             raise ValueError(f"field must be one of {FIELDS}, got {field!r}")
+        if field == "auto":
+            big = (grid.width + 1) * (grid.height + 1) > AUTO_INCREMENTAL
+            field = "incremental" if big else "dijkstra"
         self.field = field
         self.grid = grid
         self.fault_model = fault_model
