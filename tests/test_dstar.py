@@ -14,9 +14,9 @@ from missionsim.planning import gridfield
 from missionsim.planning.costs import Scales, WeightedCost
 from missionsim.planning.costtogo import Q_INF, CellRates, quantum_for
 from missionsim.planning.dstar import IncrementalField
+from missionsim.world.estimators import FixedGuess
 from missionsim.world.grid import Grid
 from missionsim.world.sensing import Belief
-from missionsim.world.estimators import FixedGuess
 
 SPEEDS = np.array([0.2, 0.25, 0.4])
 VALUES = np.array([0.1, 0.35, 0.55, 0.75, 1.0])

@@ -149,6 +149,7 @@ class Planner:
         self.quantum = quantum_for(self._max_edge_weight(), n_nodes)
         n_cells = self.grid.width * self.grid.height
         self._te = np.full(n_cells, np.nan)  # the terrain the rates below were computed for
+        self._fresh = True
         self._rate = np.zeros((self.speeds.size, n_cells))
         self._drive_rate = np.zeros((self.speeds.size, n_cells))
         if self.field == "incremental":
@@ -158,10 +159,12 @@ class Planner:
                                                  self.goal_index, self.grid.obstacle,
                                                  self.quantum, lower, rho, int(Q_INF))
 
-    def _refresh_rates(self, terrain: np.ndarray) -> np.ndarray:
+    def _refresh_rates(self, terrain: np.ndarray, changed: np.ndarray | None) -> np.ndarray:
         """Recompute the rates of the cells whose belief changed; returns those cells."""
         te = terrain.ravel()
-        changed = np.flatnonzero(te != self._te)  # every cell the first time (NaN)
+        if changed is None or self._fresh:
+            changed = np.flatnonzero(te != self._te)  # every cell the first time (NaN)
+            self._fresh = False
         if changed.size:
             rate, drive_rate = self.rates.rates(te[changed])
             self._rate[:, changed] = rate
@@ -194,7 +197,7 @@ class Planner:
         if nodes.size == 0:
             return nodes, None
         tr = traverse(np.asarray(s, dtype=float), nodes, self.grid.width, self.grid.height)
-        ok = ~tr.enters_obstacle(belief.observed_blocked.ravel())
+        ok = ~tr.enters_obstacle(belief.observed_obstacle)
         tr = type(tr)(length=tr.length[ok], cell_a=tr.cell_a[ok], cell_b=tr.cell_b[ok])
         return nodes[ok], tr
 
@@ -207,7 +210,8 @@ class Planner:
         nodes, tr = self.candidates(s, belief)
         if nodes.shape[0] == 0:
             return None
-        T, D, n_ticks, drives = self.profiles(s, nodes, tr, belief.terrain, phase, partial_drive)
+        T, D, n_ticks, drives = self.profiles(s, nodes, tr, belief.terrain, phase, partial_drive,
+                                              changed=belief.changed)
         scored = np.flatnonzero(np.isfinite(T))
         if scored.size == 0:
             return None
@@ -241,10 +245,14 @@ class Planner:
         )
 
     def profiles(self, s: tuple[float, float], nodes: np.ndarray, tr, terrain: np.ndarray,
-                 phase: float, partial: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                 phase: float, partial: float, changed: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Every plan s -> s' -> goal, speed-major (pair = speed * n + node): time T, terrain D,
-        tick count and per-tick drives (compiled; :meth:`profiles_reference` is the plain one)."""
-        changed = self._refresh_rates(terrain)
+        tick count and per-tick drives (compiled; :meth:`profiles_reference` is the plain one).
+
+        ``changed`` lists the cells whose belief changed since the last call (found by
+        comparing the whole map when not given)."""
+        changed = self._refresh_rates(terrain, changed)
         te, rate, drive_rate = self._te, self._rate, self._drive_rate
         w, h, obstacle = self.grid.width, self.grid.height, self.grid.obstacle
         targets = self._node_index(nodes)

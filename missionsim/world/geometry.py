@@ -45,10 +45,14 @@ class Traversal:
         tb = np.where(self.cell_b >= 0, terrain_flat[np.maximum(self.cell_b, 0)], np.inf)
         return np.minimum(ta, tb)
 
-    def enters_obstacle(self, blocked_flat: np.ndarray) -> np.ndarray:
-        """Per segment: whether any piece of positive length lies in, or only beside, obstacles."""
-        a = blocked_flat[self.cell_a]
-        b = np.where(self.cell_b >= 0, blocked_flat[np.maximum(self.cell_b, 0)], True)
+    def enters_obstacle(self, blocked) -> np.ndarray:
+        """Per segment: whether any piece of positive length lies in, or only beside, obstacles.
+
+        ``blocked`` is a flat bool array over the cells, or a function of flat cell indices.
+        """
+        lookup = blocked if callable(blocked) else (lambda cells: blocked[cells])
+        a = lookup(self.cell_a)
+        b = np.where(self.cell_b >= 0, lookup(np.maximum(self.cell_b, 0)), True)
         inside = self.cell_b < 0
         bad = np.where(inside, a, a & b) & (self.length > 0)
         return bad.any(axis=1)

@@ -7,11 +7,11 @@ cell corners, integer (x, y) with 0 <= x <= W, 0 <= y <= H, and are numbered ``y
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+from scipy import ndimage
 
 from missionsim.errors import ConfigError
 
@@ -35,7 +35,7 @@ class Grid:
     def height(self) -> int:
         return int(self.terrain.shape[0])
 
-    @property
+    @cached_property
     def blocked(self) -> np.ndarray:
         """(H, W) bool: the obstacle cells."""
         return self.terrain >= self.obstacle
@@ -93,14 +93,23 @@ def edge_terrain(terrain_flat: np.ndarray, cell_a: np.ndarray, cell_b: np.ndarra
 
 
 def nodes_connected(terrain: np.ndarray, obstacle: float, start: tuple[int, int], goal: tuple[int, int]) -> bool:
-    """Whether start and goal are joined on the corner graph of the true terrain."""
-    h, w = terrain.shape
-    u, v, _, ca, cb = corner_edges(w, h)
-    free = edge_terrain(terrain.ravel(), ca, cb) < obstacle
-    n = (w + 1) * (h + 1)
-    graph = coo_matrix((np.ones(int(free.sum())), (u[free], v[free])), shape=(n, n))
-    _, labels = connected_components(graph, directed=False)
-    return bool(labels[start[1] * (w + 1) + start[0]] == labels[goal[1] * (w + 1) + goal[0]])
+    """Whether start and goal are joined on the corner graph of the true terrain.
+
+    Every passable edge lies along or through a free cell, and the four corners of a free cell
+    are joined by its sides and diagonals, so two nodes are connected exactly when they touch
+    free cells of one 8-connected component of free cells.
+    """
+    labels, _ = ndimage.label(terrain < obstacle, structure=np.ones((3, 3), dtype=bool))
+
+    def touching(node: tuple[int, int]) -> set[int]:
+        x, y = node
+        found = set()
+        for i, j in ((x - 1, y - 1), (x, y - 1), (x - 1, y), (x, y)):
+            if 0 <= i < terrain.shape[1] and 0 <= j < terrain.shape[0] and labels[j, i] > 0:
+                found.add(int(labels[j, i]))
+        return found
+
+    return bool(touching(start) & touching(goal))
 
 
 def random_grid(width: int, height: int, seed: int, values: tuple[float, ...],

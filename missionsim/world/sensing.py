@@ -27,22 +27,41 @@ class Belief:
         self.grid = grid
         self.estimator = estimator
         self.observed = np.zeros(grid.terrain.shape, dtype=bool)
-        self.terrain = np.empty_like(grid.terrain)
-        self._refresh()
+        self._guess = self._estimate()
+        self.terrain = np.where(self.observed, grid.terrain, self._guess)
+        #: flat indices of the cells whose belief the last sweep changed
+        self.changed = np.zeros(0, dtype=np.int64)
 
     def sweep(self, position: tuple[float, float], sensor_range: float) -> int:
-        """Observe the window around ``position``; returns how many cells were new."""
-        rows, cols = window_cells(position, sensor_range, self.grid.width, self.grid.height)
-        before = int(self.observed[rows, cols].sum())
-        self.observed[rows, cols] = True
-        new = self.observed[rows, cols].size - before
-        if new:
-            self._refresh()
-        return new
+        """Observe the window around ``position``; returns how many cells were new.
 
-    def _refresh(self) -> None:
-        guess = self.estimator.estimate(self.grid.terrain, self.observed, self.grid.obstacle)
-        self.terrain = np.where(self.observed, self.grid.terrain, guess)
+        Afterwards :attr:`changed` lists the cells whose believed terrain changed: the new cells
+        alone while the estimate of the unknown cells stays the same, else every cell whose
+        value moved."""
+        rows, cols = window_cells(position, sensor_range, self.grid.width, self.grid.height)
+        fresh = ~self.observed[rows, cols]
+        if not fresh.any():
+            self.changed = np.zeros(0, dtype=np.int64)
+            return 0
+        self.observed[rows, cols] = True
+        guess = self._estimate()
+        if np.ndim(guess) == 0 and np.ndim(self._guess) == 0 and guess == self._guess:
+            jj, ii = np.nonzero(fresh)
+            jj, ii = jj + rows.start, ii + cols.start
+            flat = jj * self.grid.width + ii
+            values = self.grid.terrain[jj, ii]
+            moved = values != self.terrain[jj, ii]
+            self.terrain[jj, ii] = values
+            self.changed = flat[moved]
+        else:
+            terrain = np.where(self.observed, self.grid.terrain, guess)
+            self.changed = np.flatnonzero(terrain != self.terrain)
+            self.terrain = terrain
+        self._guess = guess
+        return int(fresh.sum())
+
+    def _estimate(self):
+        return self.estimator.estimate(self.grid.terrain, self.observed, self.grid.obstacle)
 
     @property
     def blocked(self) -> np.ndarray:
@@ -53,3 +72,7 @@ class Belief:
     def observed_blocked(self) -> np.ndarray:
         """Obstacles judged on observed terrain only."""
         return self.observed & self.grid.blocked
+
+    def observed_obstacle(self, cells: np.ndarray) -> np.ndarray:
+        """Whether each flat cell index is an observed obstacle (without a full-map array)."""
+        return self.observed.ravel()[cells] & self.grid.blocked.ravel()[cells]
