@@ -66,8 +66,9 @@ class ParisLaw:
         fbar = mean * cdf + sd * np.exp(-0.5 * z * z) / SQRT_2PI
         alive = fbar > F_FLOOR  # else the fault is surely at or below zero: a fixed point
         safe = np.where(alive, fbar, 1.0)
-        growth = np.where(alive, drive * safe ** self.p2, 0.0)
-        jac = np.where(alive, 1.0 + drive * self.p2 * safe ** (self.p2 - 1.0) * cdf, 1.0)
+        pw = safe ** self.p2
+        growth = np.where(alive, drive * pw, 0.0)
+        jac = np.where(alive, 1.0 + drive * self.p2 * (pw / safe) * cdf, 1.0)
         return mean + growth, jac
 
 
@@ -76,39 +77,67 @@ class ParisLaw:
         """Compiled EKF prediction along many plans; same numbers as the generic numpy loop."""
         return _paris_ekf_predict(float(mean0), float(var0), np.ascontiguousarray(drives, dtype=np.float64),
                                   np.ascontiguousarray(n_ticks, dtype=np.int64), self.p2,
-                                  self.process_var, self.critical, float(z_alpha))
+                                  self.process_var, self.critical, float(z_alpha),
+                                  numba.get_num_threads())
+
+
+@numba.njit(cache=True, parallel=True)
+def _paris_ekf_predict(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha,
+                       threads):  # pragma: no cover
+    """The rectified-Gaussian EKF prediction of :meth:`ParisLaw.linearize`, tick by tick for all
+    plans at once (the plans are independent, so the inner loop over them pipelines)."""
+    n, horizon = drives.shape
+    mean = np.full(n, mean0)
+    var = np.full(n, var0)
+    rul = np.full(n, -1, dtype=np.int64)
+    last = 0
+    for k in range(n):
+        last = max(last, min(n_ticks[k], horizon))
+    root = p2 == 0.5
+    za2 = z_alpha * z_alpha
+    chunks = max(1, min(threads, n // 16))
+    for ch in numba.prange(chunks):
+        _ekf_chunk(mean, var, rul, drives, n_ticks, ch * n // chunks, (ch + 1) * n // chunks,
+                   last, p2, q, critical, z_alpha, za2, root)
+    return mean, var, rul
 
 
 @numba.njit(cache=True)
-def _paris_ekf_predict(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha):  # pragma: no cover
-    n, horizon = drives.shape
-    mean = np.empty(n)
-    var = np.empty(n)
-    rul = np.full(n, -1, dtype=np.int64)
-    for k in range(n):
-        m = mean0
-        v = var0
-        for t in range(min(n_ticks[k], horizon)):
-            sd = math.sqrt(max(v, SD_FLOOR * SD_FLOOR))
-            z = m / sd
-            if z > 9.0:  # Phi(z) = 1 and phi(z) = 0 to double precision: the plain EKF
+def _ekf_chunk(mean, var, rul, drives, n_ticks, lo, hi, last, p2, q, critical, z_alpha, za2,
+               root):  # pragma: no cover - compiled
+    for t in range(last):
+        for k in range(lo, hi):
+            if t >= n_ticks[k]:
+                continue
+            m = mean[k]
+            v = var[k]
+            v2 = max(v, SD_FLOOR * SD_FLOOR)
+            if m > 0.0 and m * m > 81.0 * v2:  # z > 9: Phi = 1, phi = 0 to double precision
                 cdf = 1.0
                 fbar = m
             else:
+                sd = math.sqrt(v2)
+                z = m / sd
                 cdf = 0.5 * math.erfc(-z / math.sqrt(2.0))
                 fbar = m * cdf + sd * math.exp(-0.5 * z * z) / SQRT_2PI
             K = drives[k, t]
             if fbar > F_FLOOR:
-                jac = 1.0 + K * p2 * fbar ** (p2 - 1.0) * cdf
-                m = m + K * fbar ** p2
+                pw = math.sqrt(fbar) if root else fbar ** p2
+                jac = 1.0 + K * p2 * (pw / fbar) * cdf
+                m = m + K * pw
             else:
                 jac = 1.0
             v = jac * jac * v + q
-            if rul[k] < 0 and m + z_alpha * math.sqrt(v) >= critical:
-                rul[k] = t + 1
-        mean[k] = m
-        var[k] = v
-    return mean, var, rul
+            mean[k] = m
+            var[k] = v
+            if rul[k] < 0:  # m + z_alpha sqrt(v) >= critical, without the square root
+                gap = critical - m
+                if z_alpha >= 0.0:
+                    hit = gap <= 0.0 or gap * gap <= za2 * v
+                else:
+                    hit = gap <= 0.0 and gap * gap >= za2 * v
+                if hit:
+                    rul[k] = t + 1
 
 
 @hookimpl

@@ -174,9 +174,24 @@ def next_hop(u, dist_s, width, height, terrain, obstacle, rate_s, quantum, inf):
     return bm, bc, bl
 
 
+@numba.njit(cache=True, inline="always")
+def _hop(s, u, dist, width, height, terrain, obstacle, rate, quantum, inf, memo, stamp):  # pragma: no cover
+    """next_hop memoised for this call: memo[s, u] = (neighbour, cell, is_diagonal, stamp)."""
+    if memo[s, u, 3] == stamp:
+        return memo[s, u, 0], memo[s, u, 1], (SQRT2 if memo[s, u, 2] else 1.0)
+    v, cell, length = next_hop(u, dist[s], width, height, terrain, obstacle, rate[s], quantum,
+                               inf)
+    memo[s, u, 0] = v
+    memo[s, u, 1] = cell
+    memo[s, u, 2] = 1 if length > 1.0 else 0
+    memo[s, u, 3] = stamp
+    return v, cell, length
+
+
 @numba.njit(cache=True)
-def _bin(out, row, tick, tau, acc, dur, drv, dt):  # pragma: no cover - compiled
-    """Add a piece (duration, drive) that starts at ``tau`` in tick ``tick`` to the tick bins."""
+def _bin(row, tick, tau, acc, dur, drv, dt):  # pragma: no cover - compiled
+    """Add a piece (duration, drive) that starts at ``tau`` in tick ``tick`` to a plan's tick
+    bins ``row``; drive past the row's end is dropped."""
     while dur > 0.0:
         room = (tick + 1) * dt - tau
         if dur <= room:
@@ -185,7 +200,8 @@ def _bin(out, row, tick, tau, acc, dur, drv, dt):  # pragma: no cover - compiled
             break
         frac = room / dur
         part = drv * frac
-        out[row, tick] = acc + part
+        if tick < row.size:
+            row[tick] = acc + part
         drv -= part
         dur -= room
         tick += 1
@@ -197,7 +213,7 @@ def _bin(out, row, tick, tau, acc, dur, drv, dt):  # pragma: no cover - compiled
 @numba.njit(cache=True)
 def plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf,
                   speeds, cand_nodes, first_len, first_te, first_drive, phase, partial,
-                  dt):  # pragma: no cover - compiled
+                  dt, memo, stamp):  # pragma: no cover - compiled
     """Time T, terrain D and per-tick drives of every plan s -> s' -> goal.
 
     Pairs are speed-major: pair p = s * n + c.  A pair whose s' has an infinite field gets
@@ -205,7 +221,8 @@ def plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quan
     takes l / v seconds, terrain terrain[c] * l and drive l * drive_rate[s, c].
     ``first_drive[s, c, m]`` is the drive of piece m of the segment s -> s'.  Returns
     (T, D, n_ticks, drives (S*n, H)); drives[p, t] is plan p's drive in tick t counted from the
-    last tick boundary, the first entry including ``partial``.
+    last tick boundary, the first entry including ``partial``.  ``memo`` (int32, (S, N, 4)) caches
+    next hops across the pairs of this call, which is told apart by ``stamp`` (unique per call).
     """
     n_sets = speeds.size
     n = cand_nodes.size
@@ -225,8 +242,8 @@ def plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quan
                 time += first_len[c, m] / speeds[s]
                 ter += first_te[c, m] * first_len[c, m]
             while True:
-                v, cell, length = next_hop(u, dist[s], width, height, terrain, obstacle,
-                                           rate[s], quantum, inf)
+                v, cell, length = _hop(s, u, dist, width, height, terrain, obstacle, rate,
+                                       quantum, inf, memo, stamp)
                 if v < 0:
                     break
                 time += length / speeds[s]
@@ -238,27 +255,38 @@ def plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quan
             k = int(np.ceil((phase + time) / dt - 1e-9))
             n_ticks[p] = max(k, 1)
             horizon = max(horizon, n_ticks[p])
-    drives = np.zeros((n_sets * n, horizon + 1))  # one spare column takes rounding slivers
-    for s in range(n_sets):
-        for c in range(n):
-            p = s * n + c
-            if not (T[p] < np.inf):
-                continue
-            tick = 0
-            tau = phase
-            acc = partial
-            for m in range(m1):
-                if first_len[c, m] > 0.0:
-                    tick, tau, acc = _bin(drives, p, tick, tau, acc, first_len[c, m] / speeds[s],
-                                          first_drive[s, c, m], dt)
-            u = cand_nodes[c]
-            while True:
-                v, cell, length = next_hop(u, dist[s], width, height, terrain, obstacle,
-                                           rate[s], quantum, inf)
-                if v < 0:
-                    break
-                tick, tau, acc = _bin(drives, p, tick, tau, acc, length / speeds[s],
-                                      length * drive_rate[s, cell], dt)
-                u = v
-            drives[p, min(tick, horizon)] += acc
-    return T, D, n_ticks, drives[:, :horizon]
+    drives = np.zeros((n_sets * n, horizon))
+    _bin_pairs(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate, memo,
+               phase, partial, dt)
+    return T, D, n_ticks, drives
+
+
+@numba.njit(cache=True, parallel=True)
+def _bin_pairs(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate,
+               memo, phase, partial, dt):  # pragma: no cover - compiled
+    """Bin every scored plan's drive into ticks, pairs in parallel; the next hops are all in
+    ``memo`` already.  A rounding sliver past a plan's last tick is dropped."""
+    m1 = first_len.shape[1]
+    for p in numba.prange(T.size):
+        if not (T[p] < np.inf):
+            continue
+        s = p // n
+        c = p % n
+        row = drives[p, : n_ticks[p]]
+        tick = 0
+        tau = phase
+        acc = partial
+        for m in range(m1):
+            if first_len[c, m] > 0.0:
+                tick, tau, acc = _bin(row, tick, tau, acc, first_len[c, m] / speeds[s],
+                                      first_drive[s, c, m], dt)
+        u = cand_nodes[c]
+        while memo[s, u, 0] >= 0:
+            v = memo[s, u, 0]
+            cell = memo[s, u, 1]
+            length = SQRT2 if memo[s, u, 2] else 1.0
+            tick, tau, acc = _bin(row, tick, tau, acc, length / speeds[s],
+                                  length * drive_rate[s, cell], dt)
+            u = v
+        if tick < row.size:
+            row[tick] += acc

@@ -152,6 +152,8 @@ class Planner:
         self._fresh = True
         self._rate = np.zeros((self.speeds.size, n_cells))
         self._drive_rate = np.zeros((self.speeds.size, n_cells))
+        self._memo = np.zeros((self.speeds.size, n_nodes, 4), dtype=np.int32)
+        self._stamp = 0
         if self.field == "incremental":
             lower = self.rates.rates(np.linspace(0.0, self.grid.obstacle, 65))[0].min(axis=1)
             rho = math.sqrt(2.0) * self.sensor_range + 1e-9  # octile radius of the window
@@ -215,10 +217,11 @@ class Planner:
         scored = np.flatnonzero(np.isfinite(T))
         if scored.size == 0:
             return None
-        T, D, n_ticks, drives = T[scored], D[scored], n_ticks[scored], drives[scored]
+        if scored.size < T.size:  # some s' cannot reach the goal on the belief
+            T, D, n_ticks, drives = T[scored], D[scored], n_ticks[scored], drives[scored]
         n = nodes.shape[0]
         speed_of, node_of = scored // n, scored % n
-        pred = self.prognoser.predict(drives[:, : int(n_ticks.max())], n_ticks)
+        pred = self.prognoser.predict(drives, n_ticks)
         P = pred.fvar
         feasible = self.cost_fn.feasible(pred, self.fault_model.critical)
         competing = np.flatnonzero(feasible) if feasible.any() else np.arange(T.size)
@@ -263,9 +266,11 @@ class Planner:
                                       Q_INF)
         self.last_fields = (dist, rate)
         first_len, first_te, first_drive = self._first_pieces(tr, terrain)
+        self._stamp += 1
         return gridfield.plan_profiles(dist, w, h, te, obstacle, rate, drive_rate, self.quantum,
                                        Q_INF, self.speeds, targets, first_len, first_te,
-                                       first_drive, float(phase), float(partial), self.dt)
+                                       first_drive, float(phase), float(partial), self.dt,
+                                       self._memo, np.int32(self._stamp))
 
     @property
     def graph(self) -> CornerGraph:
