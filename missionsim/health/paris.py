@@ -77,13 +77,11 @@ class ParisLaw:
         """Compiled EKF prediction along many plans; same numbers as the generic numpy loop."""
         return _paris_ekf_predict(float(mean0), float(var0), np.ascontiguousarray(drives, dtype=np.float64),
                                   np.ascontiguousarray(n_ticks, dtype=np.int64), self.p2,
-                                  self.process_var, self.critical, float(z_alpha),
-                                  numba.get_num_threads())
+                                  self.process_var, self.critical, float(z_alpha))
 
 
-@numba.njit(cache=True, parallel=True)
-def _paris_ekf_predict(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha,
-                       threads):  # pragma: no cover
+@numba.njit(cache=True)
+def _paris_ekf_predict(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha):  # pragma: no cover
     """The rectified-Gaussian EKF prediction of :meth:`ParisLaw.linearize`, tick by tick for all
     plans at once (the plans are independent, so the inner loop over them pipelines)."""
     n, horizon = drives.shape
@@ -95,10 +93,7 @@ def _paris_ekf_predict(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha,
         last = max(last, min(n_ticks[k], horizon))
     root = p2 == 0.5
     za2 = z_alpha * z_alpha
-    chunks = max(1, min(threads, n // 16))
-    for ch in numba.prange(chunks):
-        _ekf_chunk(mean, var, rul, drives, n_ticks, ch * n // chunks, (ch + 1) * n // chunks,
-                   last, p2, q, critical, z_alpha, za2, root)
+    _ekf_chunk(mean, var, rul, drives, n_ticks, 0, n, last, p2, q, critical, z_alpha, za2, root)
     return mean, var, rul
 
 

@@ -259,7 +259,7 @@ class IncrementalField:
         is at ``vehicle`` and the field must be exact for ``targets``."""
         vx, vy = float(vehicle[0]), float(vehicle[1])
         changed_cells = np.asarray(changed_cells, dtype=np.int64)
-        corners = _corners(changed_cells, self.width)
+        corners: np.ndarray | None = None
         for s in range(self.lower.size):
             row = rate[s]
             if changed_cells.size and float(row[changed_cells].min()) < self.lower[s]:
@@ -274,6 +274,8 @@ class IncrementalField:
             if self.size[s] == 0 and self.g[s, self.goal] != 0:  # fresh: seed the goal
                 nodes = np.array([self.goal], dtype=np.int64)
             else:
+                if corners is None:
+                    corners = _corners(changed_cells, self.width)
                 nodes = corners
             size = update_nodes(nodes, self.goal, *args, self.size[s], self.width, self.height,
                                 terrain, self.obstacle, row, self.quantum, self.inf, vx, vy, c,

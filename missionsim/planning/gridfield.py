@@ -261,13 +261,13 @@ def plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quan
     return T, D, n_ticks, drives
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True)
 def _bin_pairs(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate,
                memo, phase, partial, dt):  # pragma: no cover - compiled
-    """Bin every scored plan's drive into ticks, pairs in parallel; the next hops are all in
+    """Bin every scored plan's drive into ticks; the next hops are all in
     ``memo`` already.  A rounding sliver past a plan's last tick is dropped."""
     m1 = first_len.shape[1]
-    for p in numba.prange(T.size):
+    for p in range(T.size):
         if not (T[p] < np.inf):
             continue
         s = p // n
