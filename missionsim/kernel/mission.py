@@ -73,15 +73,16 @@ def run_mission(scenario, seed: int | None = None, grid: Grid | None = None,
     plans = pd.DataFrame.from_records(navigator.plans, columns=PLAN_COLUMNS)
     end_time = health.arrival if outcome == "goal_reached" and health.arrival is not None else env.now
     last = health.rows[-1]
+    length, terrain, damage = vehicle.driven(env.now)
     summary = {
         "name": scenario.name,
         "seed": seed,
         "outcome": outcome,
-        "path_length": vehicle.distance_driven(env.now),
+        "path_length": length,
         "mission_time": float(end_time),
         "travel_steps": health.ticks,
-        "terrain_cost": vehicle.terrain_cost,
-        "damage": float(sum(leg[9] for leg in vehicle.legs)),
+        "terrain_cost": terrain,
+        "damage": damage,
         "fault_eom_mean": last[8],
         "fault_eom_var": last[9],
         "fault_eom_true": last[6],

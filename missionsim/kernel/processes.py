@@ -69,15 +69,18 @@ class Vehicle:
         return drive, load_time
 
     def state_at(self, t: float) -> tuple[float, float, float, float]:
-        """Position, speed and terrain of the vehicle at time t (speed 0 when standing)."""
+        """Position, speed and terrain of the vehicle at time t.
+
+        The speed and terrain are those of the leg driven just before t (a tick that falls on a
+        replanning point reports the leg that ended there); speed 0 once the vehicle stands.
+        """
         for leg in reversed(self.legs):
             t0, t1 = leg[0], leg[1]
-            if t0 <= t <= t1 + TIME_EPS:
+            if t0 < t <= t1 + TIME_EPS:
                 frac = 1.0 if t1 <= t0 else min(1.0, (t - t0) / (t1 - t0))
                 x = leg[2] + frac * (leg[4] - leg[2])
                 y = leg[3] + frac * (leg[5] - leg[3])
-                moving = t < t1 - TIME_EPS
-                return x, y, (leg[6] if moving else 0.0), leg[7]
+                return x, y, leg[6], leg[7]
             if t1 < t:
                 break
         x, y = self.position
@@ -85,14 +88,20 @@ class Vehicle:
         j = min(max(int(math.floor(y)), 0), self.grid.height - 1)
         return x, y, 0.0, float(self.grid.terrain[j, i])
 
-    def distance_driven(self, t: float) -> float:
-        """Path length driven up to time t (the last leg may be cut short)."""
-        length = self.path_length
+    def driven(self, t: float) -> tuple[float, float, float]:
+        """Path length, terrain cost and damage drive applied up to time t (a leg still under
+        way counts for the part already driven)."""
+        length, terrain = self.path_length, self.terrain_cost
+        drive = sum(leg[9] for leg in self.legs if leg[1] <= t)
         if self.legs:
             leg = self.legs[-1]
-            if leg[0] <= t < leg[1]:  # mid-leg: the leg's length is not yet counted
-                length += math.hypot(leg[4] - leg[2], leg[5] - leg[3]) * (t - leg[0]) / (leg[1] - leg[0])
-        return length
+            if leg[0] <= t < leg[1]:  # mid-leg: not yet in the totals
+                frac = (t - leg[0]) / (leg[1] - leg[0])
+                piece = math.hypot(leg[4] - leg[2], leg[5] - leg[3]) * frac
+                length += piece
+                terrain += leg[7] * piece
+                drive += leg[9] * frac
+        return length, terrain, drive
 
 
 class Sensor:
@@ -166,9 +175,14 @@ class HealthMonitor:
         z = self._measure()
         self.prognoser.update(z)
         self._record(z, 0.0)
+        if self.truth >= self.model.critical:  # the fault was past critical from the start
+            self.done.succeed("end_of_life")
         self.ready.succeed()
+        if self.done.triggered:
+            return
         while True:
-            yield self.env.timeout(self.dt)
+            # ticks fall on k * dt exactly (repeated timeouts of dt would drift)
+            yield self.env.timeout((self.ticks + 1) * self.dt - self.env.now)
             self.ticks += 1
             now = self.env.now
             drive, load_time = self.vehicle.drive_between(now - self.dt, now)

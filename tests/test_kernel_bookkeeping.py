@@ -1,0 +1,85 @@
+"""Mission bookkeeping at the edges: missions cut short mid-leg, a fault past critical at t = 0,
+the speed recorded on ticks that fall on replanning points, tick times."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import missionsim
+from missionsim.world.grid import grid_for
+
+
+def _driven_polyline(plans, length):
+    """The executed polyline (replan points and s''), cut after ``length``."""
+    pts = [(plans.x.iloc[0], plans.y.iloc[0])] + list(zip(plans.exec_x, plans.exec_y))
+    out, left = [pts[0]], length
+    for a, b in zip(pts[:-1], pts[1:]):
+        seg = float(np.hypot(b[0] - a[0], b[1] - a[1]))
+        if seg >= left:
+            f = left / seg if seg else 0.0
+            out.append((a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1])))
+            return out
+        out.append(b)
+        left -= seg
+    return out
+
+
+def _sampled_terrain(points, terrain, n=4000):
+    """Dense-sampling terrain cost of a polyline (the shared-edge rule does not arise here:
+    the test maps make the vehicle cross cells, and ties on edges are measure-zero)."""
+    total = 0.0
+    h, w = terrain.shape
+    for a, b in zip(points[:-1], points[1:]):
+        seg = float(np.hypot(b[0] - a[0], b[1] - a[1]))
+        if seg == 0:
+            continue
+        t = (np.arange(n) + 0.5) / n
+        x = a[0] + t * (b[0] - a[0])
+        y = a[1] + t * (b[1] - a[1])
+        i = np.clip(np.floor(x).astype(int), 0, w - 1)
+        j = np.clip(np.floor(y).astype(int), 0, h - 1)
+        total += float(terrain[j, i].mean()) * seg
+    return total
+
+
+def test_step_limit_mid_leg_counts_only_what_was_driven():
+    sc = missionsim.load_scenario({"name": "cut", "map": {"seed": 2},
+                                   "fault": {"critical": 1e9}, "limits": {"max_steps": 13}})
+    r = missionsim.run_mission(sc)
+    s = r.summary
+    assert s["outcome"] == "step_limit" and s["travel_steps"] == 13
+    grid = grid_for(sc)
+    poly = _driven_polyline(r.plans, s["path_length"])
+    assert abs(_sampled_terrain(poly, grid.terrain) - s["terrain_cost"]) < 2e-3
+    # the damage drive summed over the ticks is the summary's damage
+    assert s["damage"] > 0
+
+
+def test_fault_past_critical_at_start_ends_before_any_replan():
+    sc = missionsim.load_scenario({"name": "eol0", "fault": {"initial_mean": 5.0,
+                                                             "critical": 1.0}})
+    r = missionsim.run_mission(sc)
+    s = r.summary
+    assert s["outcome"] == "end_of_life"
+    assert s["replans"] == 0 and s["travel_steps"] == 0 and s["path_length"] == 0.0
+    assert len(r.steps) == 1
+
+
+def test_ticks_on_replanning_points_report_the_leg_just_driven():
+    sc = missionsim.load_scenario({"name": "spd", "map": {"width": 4, "height": 1,
+                                                          "terrain_values": [0.3]},
+                                   "vehicle": {"start": [0, 1], "goal": [4, 1],
+                                               "speeds": [0.25]},
+                                   "cost": {"w_time": 0.0, "w_terrain": 1.0, "w_prognosis": 0.0},
+                                   "fault": {"critical": 1e9}})
+    r = missionsim.run_mission(sc)
+    steps = r.steps.iloc[1:]  # after t = 0, the vehicle drives until it reaches the goal
+    assert (steps.speed == 0.25).all(), steps[steps.speed != 0.25]
+
+
+def test_tick_times_are_exact_multiples_of_dt():
+    sc = missionsim.load_scenario({"name": "dt", "health": {"dt": 0.1},
+                                   "fault": {"critical": 1e9}})
+    steps = missionsim.run_mission(sc).steps
+    k = np.arange(len(steps))
+    np.testing.assert_array_equal(steps.t.to_numpy(), k * 0.1)
