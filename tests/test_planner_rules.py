@@ -41,10 +41,10 @@ def test_constraint_binds_then_only_feasible_plans_win():
 
 
 def test_all_infeasible_falls_back_to_least_cost():
-    sc = _scenario(**{"fault.critical": 1e-3, "cost.w_time": 1.0})
+    sc = _scenario(**{"fault.critical": 1e-3, "fault.initial_var": 0.0, "cost.w_time": 1.0})
     result = missionsim.run_mission(sc)
     plans = result.plans
-    # the true fault starts near 0 but a 1e-3 critical is below every predicted quantile
+    # the true fault starts at 0, but a 1e-3 critical is below every predicted quantile
     assert result.summary["infeasible_replans"] == (plans.feasible == 0).sum() > 0
     infeasible = plans[plans.feasible == 0]
     # with time weight 1 the least-cost plan of all is the fastest
