@@ -31,6 +31,8 @@ class MissionResult:
     plans: pd.DataFrame
     grid: Grid
     observed: np.ndarray
+    #: (wall seconds of each replan, of which the cost-to-go field); not written to disk
+    replan_timing: np.ndarray | None = None
 
 
 def build_components(scenario):
@@ -93,4 +95,5 @@ def run_mission(scenario, seed: int | None = None, grid: Grid | None = None,
         "config": scenario.to_dict(),
     }
     return MissionResult(summary=summary, steps=steps, plans=plans, grid=grid,
-                         observed=belief.observed.copy())
+                         observed=belief.observed.copy(),
+                         replan_timing=np.asarray(planner.timing, dtype=float).reshape(-1, 2))

@@ -16,6 +16,7 @@ At position s, with the belief already updated by the sensor sweep:
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -128,6 +129,9 @@ class Planner:
         self.scales: Scales | None = None
         self.last_fields: tuple[np.ndarray, np.ndarray] | None = None  # (dist, rate)
         self._incremental: IncrementalField | None = None
+        #: (wall seconds of each replan, of which the cost-to-go field), in replan order
+        self.timing: list[tuple[float, float]] = []
+        self._field_s = 0.0
 
     # -- scales ---------------------------------------------------------------------------
     def _scales(self, belief_terrain: np.ndarray) -> Scales:
@@ -206,7 +210,17 @@ class Planner:
     # -- the step -------------------------------------------------------------------------
     def step(self, s: tuple[float, float], belief, phase: float, partial_drive: float) -> Decision | None:
         """Plan from s; ``phase`` is the time since the last health tick, ``partial_drive`` the
-        drive already applied in the current tick.  None when there is no route."""
+        drive already applied in the current tick.  None when there is no route.
+
+        Appends (wall seconds of the step, of which the cost-to-go field) to :attr:`timing`."""
+        t0 = time.perf_counter()
+        self._field_s = 0.0
+        try:
+            return self._step(s, belief, phase, partial_drive)
+        finally:
+            self.timing.append((time.perf_counter() - t0, self._field_s))
+
+    def _step(self, s, belief, phase: float, partial_drive: float) -> Decision | None:
         if self.scales is None:
             self.prepare(belief.terrain)
         nodes, tr = self.candidates(s, belief)
@@ -259,11 +273,13 @@ class Planner:
         te, rate, drive_rate = self._te, self._rate, self._drive_rate
         w, h, obstacle = self.grid.width, self.grid.height, self.grid.obstacle
         targets = self._node_index(nodes)
+        t0 = time.perf_counter()
         if self._incremental is not None:
             dist = self._incremental.update(te, rate, changed, s, targets)
         else:
             dist = gridfield.dijkstra(w, h, te, obstacle, rate, self.quantum, self.goal_index,
                                       Q_INF)
+        self._field_s = time.perf_counter() - t0
         self.last_fields = (dist, rate)
         first_len, first_te, first_drive = self._first_pieces(tr, terrain)
         self._stamp += 1
