@@ -176,7 +176,7 @@ def next_hop(u, dist_s, width, height, terrain, obstacle, rate_s, quantum, inf):
 
 @numba.njit(cache=True, inline="always")
 def _hop(s, u, dist, width, height, terrain, obstacle, rate, quantum, inf, memo, stamp):  # pragma: no cover
-    """next_hop memoised for this call: memo[s, u] = (neighbour, cell, is_diagonal, stamp)."""
+    """next_hop memoised for this call: memo[s, u, :4] = (neighbour, cell, is_diagonal, stamp)."""
     if memo[s, u, 3] == stamp:
         return memo[s, u, 0], memo[s, u, 1], (SQRT2 if memo[s, u, 2] else 1.0)
     v, cell, length = next_hop(u, dist[s], width, height, terrain, obstacle, rate[s], quantum,
@@ -186,6 +186,35 @@ def _hop(s, u, dist, width, height, terrain, obstacle, rate, quantum, inf, memo,
     memo[s, u, 2] = 1 if length > 1.0 else 0
     memo[s, u, 3] = stamp
     return v, cell, length
+
+
+@numba.njit(cache=True)
+def _tails(s, start, dist, width, height, terrain, obstacle, rate, quantum, inf, memo, tails,
+           stack, stamp):  # pragma: no cover - compiled
+    """Length and terrain cost of the canonical path from ``start`` to the goal, memoised for
+    this call in tails[s, node] (valid where memo[s, node, 4] == stamp)."""
+    depth = 0
+    u = start
+    while memo[s, u, 4] != stamp:
+        v, cell, length = _hop(s, u, dist, width, height, terrain, obstacle, rate, quantum, inf,
+                               memo, stamp)
+        if v < 0:  # the goal
+            tails[s, u, 0] = 0.0
+            tails[s, u, 1] = 0.0
+            memo[s, u, 4] = stamp
+            break
+        stack[depth] = u
+        depth += 1
+        u = v
+    while depth > 0:
+        depth -= 1
+        w = stack[depth]
+        nxt = memo[s, w, 0]
+        length = SQRT2 if memo[s, w, 2] else 1.0
+        tails[s, w, 0] = length + tails[s, nxt, 0]
+        tails[s, w, 1] = terrain[memo[s, w, 1]] * length + tails[s, nxt, 1]
+        memo[s, w, 4] = stamp
+    return tails[s, start, 0], tails[s, start, 1]
 
 
 @numba.njit(cache=True)
@@ -213,7 +242,7 @@ def _bin(row, tick, tau, acc, dur, drv, dt):  # pragma: no cover - compiled
 @numba.njit(cache=True)
 def plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf,
                   speeds, cand_nodes, first_len, first_te, first_drive, phase, partial,
-                  dt, memo, stamp):  # pragma: no cover - compiled
+                  dt, memo, tails, stack, stamp):  # pragma: no cover - compiled
     """Time T, terrain D and per-tick drives of every plan s -> s' -> goal.
 
     Pairs are speed-major: pair p = s * n + c.  A pair whose s' has an infinite field gets
@@ -221,8 +250,10 @@ def plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quan
     takes l / v seconds, terrain terrain[c] * l and drive l * drive_rate[s, c].
     ``first_drive[s, c, m]`` is the drive of piece m of the segment s -> s'.  Returns
     (T, D, n_ticks, drives (S*n, H)); drives[p, t] is plan p's drive in tick t counted from the
-    last tick boundary, the first entry including ``partial``.  ``memo`` (int32, (S, N, 4)) caches
-    next hops across the pairs of this call, which is told apart by ``stamp`` (unique per call).
+    last tick boundary, the first entry including ``partial``.  ``memo`` (int32, (S, N, 5)) caches
+    next hops and ``tails`` (float, (S, N, 2)) each node's remaining path length and terrain
+    cost across the pairs of this call, which is told apart by ``stamp`` (unique per call);
+    ``stack`` (int64, (N,)) is scratch space.
     """
     n_sets = speeds.size
     n = cand_nodes.size
@@ -241,14 +272,10 @@ def plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quan
             for m in range(m1):
                 time += first_len[c, m] / speeds[s]
                 ter += first_te[c, m] * first_len[c, m]
-            while True:
-                v, cell, length = _hop(s, u, dist, width, height, terrain, obstacle, rate,
-                                       quantum, inf, memo, stamp)
-                if v < 0:
-                    break
-                time += length / speeds[s]
-                ter += terrain[cell] * length
-                u = v
+            tail_len, tail_ter = _tails(s, u, dist, width, height, terrain, obstacle, rate,
+                                        quantum, inf, memo, tails, stack, stamp)
+            time += tail_len / speeds[s]
+            ter += tail_ter
             p = s * n + c
             T[p] = time
             D[p] = ter

@@ -156,7 +156,9 @@ class Planner:
         self._fresh = True
         self._rate = np.zeros((self.speeds.size, n_cells))
         self._drive_rate = np.zeros((self.speeds.size, n_cells))
-        self._memo = np.zeros((self.speeds.size, n_nodes, 4), dtype=np.int32)
+        self._memo = np.zeros((self.speeds.size, n_nodes, 5), dtype=np.int32)
+        self._tails = np.zeros((self.speeds.size, n_nodes, 2))
+        self._stack = np.zeros(n_nodes, dtype=np.int64)
         self._stamp = 0
         if self.field == "incremental":
             lower = self.rates.rates(np.linspace(0.0, self.grid.obstacle, 65))[0].min(axis=1)
@@ -286,7 +288,8 @@ class Planner:
         return gridfield.plan_profiles(dist, w, h, te, obstacle, rate, drive_rate, self.quantum,
                                        Q_INF, self.speeds, targets, first_len, first_te,
                                        first_drive, float(phase), float(partial), self.dt,
-                                       self._memo, np.int32(self._stamp))
+                                       self._memo, self._tails, self._stack,
+                                       np.int32(self._stamp))
 
     @property
     def graph(self) -> CornerGraph:
