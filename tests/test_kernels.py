@@ -99,3 +99,24 @@ def test_compiled_ekf_prediction_equals_reference(state):
     np.testing.assert_allclose(a.mean, b.mean, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(a.var, b.var, rtol=1e-12, atol=1e-15)
     np.testing.assert_array_equal(a.rul_ticks, b.rul_ticks)
+
+
+def test_compiled_traversal_equals_numpy_traversal():
+    from missionsim.world.geometry import traverse, traverse_reference
+
+    rng = np.random.default_rng(11)
+    w, h = 20, 16
+    for _ in range(400):
+        n = int(rng.integers(1, 60))
+        p0 = rng.integers(0, [w + 1, h + 1], size=2).astype(float)
+        if rng.random() < 0.5:  # a point on a cell edge
+            axis = int(rng.integers(2))
+            p0[axis] = min(p0[axis] + rng.uniform(0.01, 0.99), (w, h)[axis])
+        p1 = rng.integers(0, [w + 1, h + 1], size=(n, 2)).astype(float)
+        if rng.random() < 0.3:  # segments along a grid line
+            p1[:, int(rng.integers(2))] = p0[0]
+        a, b = traverse(p0, p1, w, h), traverse_reference(p0, p1, w, h)
+        np.testing.assert_array_equal(a.length, b.length)
+        pos = b.length > 0
+        np.testing.assert_array_equal(a.cell_a[pos], b.cell_a[pos])
+        np.testing.assert_array_equal(a.cell_b[pos], b.cell_b[pos])

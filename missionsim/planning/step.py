@@ -25,12 +25,14 @@ from missionsim.planning import gridfield
 from missionsim.planning.costs import Scales
 from missionsim.planning.costtogo import Q_INF, CellRates, CornerGraph, quantum_for
 from missionsim.planning.dstar import IncrementalField
-from missionsim.world.geometry import load, traverse
+from missionsim.world.geometry import load, traverse, traverse_reference
 from missionsim.world.grid import Grid, edge_terrain
 
 #: How the cost-to-go field is computed: repaired incrementally (D* Lite), from scratch, or
 #: "auto" (incremental on maps of more than AUTO_INCREMENTAL nodes).  All give identical plans.
-FIELDS = ("auto", "incremental", "dijkstra")
+#: "reference" runs the plain numpy/scipy versions of every planning kernel instead (slow; the
+#: oracle that the compiled path is tested against).
+FIELDS = ("auto", "incremental", "dijkstra", "reference")
 AUTO_INCREMENTAL = 4096
 #: Relative tolerance under which two costs J count as tied.
 TIE = 1e-9
@@ -204,7 +206,8 @@ class Planner:
         nodes = nodes[(nodes[:, 0] != x) | (nodes[:, 1] != y)]
         if nodes.size == 0:
             return nodes, None
-        tr = traverse(np.asarray(s, dtype=float), nodes, self.grid.width, self.grid.height)
+        split = traverse_reference if self.field == "reference" else traverse
+        tr = split(np.asarray(s, dtype=float), nodes, self.grid.width, self.grid.height)
         ok = ~tr.enters_obstacle(belief.observed_obstacle)
         tr = type(tr)(length=tr.length[ok], cell_a=tr.cell_a[ok], cell_b=tr.cell_b[ok])
         return nodes[ok], tr
@@ -228,8 +231,12 @@ class Planner:
         nodes, tr = self.candidates(s, belief)
         if nodes.shape[0] == 0:
             return None
-        T, D, n_ticks, drives = self.profiles(s, nodes, tr, belief.terrain, phase, partial_drive,
-                                              changed=belief.changed)
+        if self.field == "reference":
+            T, D, n_ticks, drives = self.profiles_reference(nodes, tr, belief.terrain, phase,
+                                                            partial_drive)
+        else:
+            T, D, n_ticks, drives = self.profiles(s, nodes, tr, belief.terrain, phase,
+                                                  partial_drive, changed=belief.changed)
         scored = np.flatnonzero(np.isfinite(T))
         if scored.size == 0:
             return None

@@ -9,8 +9,10 @@ for l/v seconds.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 #: Pieces shorter than this are dropped: a segment through a cell corner would otherwise yield a
@@ -59,11 +61,78 @@ class Traversal:
 
 
 def traverse(p0: np.ndarray, p1: np.ndarray, width: int, height: int) -> Traversal:
-    """Split segments ``p0[k] -> p1[k]`` exactly at the cell boundaries (vectorised).
+    """Split segments ``p0[k] -> p1[k]`` exactly at the cell boundaries (compiled, batched).
 
     ``p0`` and ``p1`` are (n, 2) arrays (``p0`` may be a single (2,) point shared by all).  Points
-    must lie inside the map, [0, W] x [0, H].
+    must lie inside the map, [0, W] x [0, H].  Same numbers as :func:`traverse_reference`.
     """
+    p1 = np.ascontiguousarray(np.atleast_2d(np.asarray(p1, dtype=float)))
+    p0 = np.ascontiguousarray(np.broadcast_to(np.asarray(p0, dtype=float), p1.shape))
+    length, cell_a, cell_b = _traverse_kernel(p0, p1, width, height, MIN_PIECE, ON_LINE)
+    return Traversal(length=length, cell_a=cell_a, cell_b=cell_b)
+
+
+@numba.njit(cache=True)
+def _traverse_kernel(p0, p1, width, height, min_piece, on_line):  # pragma: no cover - compiled
+    n = p1.shape[0]
+    counts = np.zeros(2, dtype=np.int64)
+    for axis in range(2):
+        best = 0.0
+        for r in range(n):
+            lo = min(p0[r, axis], p1[r, axis])
+            hi = max(p0[r, axis], p1[r, axis])
+            best = max(best, math.ceil(hi) - (math.floor(lo) + 1.0))
+        counts[axis] = int(best)
+    m = 1 + counts[0] + counts[1]
+    length = np.zeros((n, m))
+    cell_a = np.zeros((n, m), dtype=np.int64)
+    cell_b = np.full((n, m), -1, dtype=np.int64)
+    ts = np.empty(m + 1)
+    for r in range(n):
+        x0, y0 = p0[r, 0], p0[r, 1]
+        dx, dy = p1[r, 0] - x0, p1[r, 1] - y0
+        ts[0] = 0.0
+        ts[1] = 1.0
+        w = 2
+        for axis in range(2):
+            a0 = p0[r, axis]
+            d = p1[r, axis] - a0
+            lo = min(a0, p1[r, axis])
+            hi = max(a0, p1[r, axis])
+            first = math.floor(lo) + 1.0
+            for j in range(counts[axis]):
+                k = first + j
+                ts[w] = (k - a0) / d if (k < hi and d != 0.0) else 1.0
+                w += 1
+        t = np.sort(ts[:w])
+        seg = math.hypot(dx, dy)
+        on_v = dx == 0.0 and abs(x0 - np.rint(x0)) < on_line
+        on_h = dy == 0.0 and abs(y0 - np.rint(y0)) < on_line
+        for q in range(m):
+            piece = (t[q + 1] - t[q]) * seg
+            length[r, q] = piece if piece > min_piece else 0.0
+            tm = 0.5 * (t[q + 1] + t[q])
+            ci = int(min(max(math.floor(x0 + tm * dx), 0.0), width - 1.0))
+            cj = int(min(max(math.floor(y0 + tm * dy), 0.0), height - 1.0))
+            if on_v:
+                X = int(np.rint(x0))
+                left = cj * width + X - 1 if X - 1 >= 0 else -1
+                right = cj * width + X if X < width else -1
+                cell_a[r, q] = left if left >= 0 else right
+                cell_b[r, q] = right if left >= 0 else -1
+            elif on_h:
+                Y = int(np.rint(y0))
+                below = (Y - 1) * width + ci if Y - 1 >= 0 else -1
+                above = Y * width + ci if Y < height else -1
+                cell_a[r, q] = below if below >= 0 else above
+                cell_b[r, q] = above if below >= 0 else -1
+            else:
+                cell_a[r, q] = cj * width + ci
+    return length, cell_a, cell_b
+
+
+def traverse_reference(p0: np.ndarray, p1: np.ndarray, width: int, height: int) -> Traversal:
+    """The plain numpy version of :func:`traverse`."""
     p1 = np.atleast_2d(np.asarray(p1, dtype=float))
     p0 = np.broadcast_to(np.asarray(p0, dtype=float), p1.shape)
     n = p1.shape[0]
