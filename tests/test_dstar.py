@@ -68,7 +68,7 @@ def test_incremental_equals_from_scratch(seed, weights):
         rate, _ = rates.rates(te)
         targets = _window_nodes(pos, r, w, h)
         g = field.update(te, rate, changed, pos, targets)
-        full = gridfield.dijkstra(w, h, te, 1.0, rate, quantum, goal, Q_INF)
+        full = gridfield.dijkstra(w, h, te, 1.0, rate, quantum, goal, Q_INF, np.zeros(0, np.int64))
         for s in range(SPEEDS.size):
             np.testing.assert_array_equal(g[s, targets], full[s, targets])
             for t in targets:

@@ -47,7 +47,7 @@ def test_compiled_fields_equal_scipy(map_seed, weights):
         rate, _ = planner.rates.rates(te)
         dist = gridfield.dijkstra(planner.grid.width, planner.grid.height, te,
                                   planner.grid.obstacle, rate, planner.quantum,
-                                  planner.goal_index, Q_INF)
+                                  planner.goal_index, Q_INF, np.zeros(0, np.int64))
         for k, q in enumerate(costs.qweight):
             # exact integers: the compiled Dijkstra and scipy's agree to the last unit
             np.testing.assert_array_equal(dist[k], g.reference_distances(q, planner.goal_index))
@@ -120,3 +120,34 @@ def test_compiled_traversal_equals_numpy_traversal():
         pos = b.length > 0
         np.testing.assert_array_equal(a.cell_a[pos], b.cell_a[pos])
         np.testing.assert_array_equal(a.cell_b[pos], b.cell_b[pos])
+
+
+@pytest.mark.parametrize("map_seed", [0, 1, 2, 3])
+def test_dijkstra_stopped_at_targets_reads_the_same_paths(map_seed):
+    planner, belief = _planner(map_seed, (0.2, 0.3, 0.5))
+    rng = np.random.default_rng(map_seed)
+    belief.sweep((5.0, 4.0), 4)
+    planner.prepare(belief.terrain)
+    te = belief.terrain.ravel()
+    rate, _ = planner.rates.rates(te)
+    w, h, obstacle = planner.grid.width, planner.grid.height, planner.grid.obstacle
+    full = gridfield.dijkstra(w, h, te, obstacle, rate, planner.quantum, planner.goal_index,
+                              Q_INF, np.zeros(0, np.int64))
+    targets = rng.choice(full.shape[1], size=12, replace=False).astype(np.int64)
+    part = gridfield.dijkstra(w, h, te, obstacle, rate, planner.quantum, planner.goal_index,
+                              Q_INF, targets)
+    for s in range(rate.shape[0]):
+        np.testing.assert_array_equal(part[s, targets], full[s, targets])
+        for t in targets:
+            paths = []
+            for dist in (part[s], full[s]):
+                u, path = int(t), [int(t)]
+                while True:
+                    v, _, _ = gridfield.next_hop(u, dist, w, h, te, obstacle, rate[s],
+                                                 planner.quantum, Q_INF)
+                    if v < 0:
+                        break
+                    path.append(v)
+                    u = v
+                paths.append(path)
+            assert paths[0] == paths[1]

@@ -121,25 +121,46 @@ def heap_pop(keys, vals, size):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf):  # pragma: no cover
-    """Exact integer distances to ``source`` for each rate row (one per speed): (S, N)."""
+def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targets):  # pragma: no cover
+    """Exact integer distances to ``source`` for each rate row (one per speed): (S, N).
+
+    With ``targets`` (node indices; empty: every node) the search stops once all targets are
+    settled and every node at most as far as the farthest target is: the distances are then
+    exact on every shortest path from a target and the canonical next hops along them are the
+    full field's (an unsettled neighbour is farther than any node of those paths).
+    """
     n_sets = rate.shape[0]
     n = (width + 1) * (height + 1)
     dist = np.full((n_sets, n), inf, dtype=np.int64)
     keys = np.empty(8 * n + 1, dtype=np.int64)
     vals = np.empty(8 * n + 1, dtype=np.int64)
     done = np.zeros(n, dtype=np.bool_)
+    is_target = np.zeros(n, dtype=np.bool_)
+    for t in targets:
+        is_target[t] = True
+    n_targets = 0
+    for t in range(n):
+        if is_target[t]:
+            n_targets += 1
     for s in range(n_sets):
         done[:] = False
         d = dist[s]
         r = rate[s]
         d[source] = 0
         size = heap_push(keys, vals, 0, 0, source)
+        left = n_targets
+        bound = inf
         while size > 0:
+            if keys[0] > bound:
+                break
             key, u, size = heap_pop(keys, vals, size)
             if done[u]:
                 continue
             done[u] = True
+            if is_target[u]:
+                left -= 1
+                if left == 0:
+                    bound = key  # settle the ties of the farthest target too
             for k in range(8):
                 m, c, length = edge(u, k, width, height, terrain, obstacle)
                 if m < 0 or c < 0 or done[m]:

@@ -287,7 +287,7 @@ class Planner:
             dist = self._incremental.update(te, rate, changed, s, targets)
         else:
             dist = gridfield.dijkstra(w, h, te, obstacle, rate, self.quantum, self.goal_index,
-                                      Q_INF)
+                                      Q_INF, targets)
         self._field_s = time.perf_counter() - t0
         self.last_fields = (dist, rate)
         first_len, first_te, first_drive = self._first_pieces(tr, terrain)
