@@ -47,7 +47,7 @@ def test_compiled_fields_equal_scipy(map_seed, weights):
         rate, _ = planner.rates.rates(te)
         dist = gridfield.dijkstra(planner.grid.width, planner.grid.height, te,
                                   planner.grid.obstacle, rate, planner.quantum,
-                                  planner.goal_index, Q_INF)
+                                  planner.goal_index, Q_INF, np.zeros(0, np.int64))
         for k, q in enumerate(costs.qweight):
             # exact integers: the compiled Dijkstra and scipy's agree to the last unit
             np.testing.assert_array_equal(dist[k], g.reference_distances(q, planner.goal_index))
@@ -99,3 +99,55 @@ def test_compiled_ekf_prediction_equals_reference(state):
     np.testing.assert_allclose(a.mean, b.mean, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(a.var, b.var, rtol=1e-12, atol=1e-15)
     np.testing.assert_array_equal(a.rul_ticks, b.rul_ticks)
+
+
+def test_compiled_traversal_equals_numpy_traversal():
+    from missionsim.world.geometry import traverse, traverse_reference
+
+    rng = np.random.default_rng(11)
+    w, h = 20, 16
+    for _ in range(400):
+        n = int(rng.integers(1, 60))
+        p0 = rng.integers(0, [w + 1, h + 1], size=2).astype(float)
+        if rng.random() < 0.5:  # a point on a cell edge
+            axis = int(rng.integers(2))
+            p0[axis] = min(p0[axis] + rng.uniform(0.01, 0.99), (w, h)[axis])
+        p1 = rng.integers(0, [w + 1, h + 1], size=(n, 2)).astype(float)
+        if rng.random() < 0.3:  # segments along a grid line
+            p1[:, int(rng.integers(2))] = p0[0]
+        a, b = traverse(p0, p1, w, h), traverse_reference(p0, p1, w, h)
+        np.testing.assert_array_equal(a.length, b.length)
+        pos = b.length > 0
+        np.testing.assert_array_equal(a.cell_a[pos], b.cell_a[pos])
+        np.testing.assert_array_equal(a.cell_b[pos], b.cell_b[pos])
+
+
+@pytest.mark.parametrize("map_seed", [0, 1, 2, 3])
+def test_dijkstra_stopped_at_targets_reads_the_same_paths(map_seed):
+    planner, belief = _planner(map_seed, (0.2, 0.3, 0.5))
+    rng = np.random.default_rng(map_seed)
+    belief.sweep((5.0, 4.0), 4)
+    planner.prepare(belief.terrain)
+    te = belief.terrain.ravel()
+    rate, _ = planner.rates.rates(te)
+    w, h, obstacle = planner.grid.width, planner.grid.height, planner.grid.obstacle
+    full = gridfield.dijkstra(w, h, te, obstacle, rate, planner.quantum, planner.goal_index,
+                              Q_INF, np.zeros(0, np.int64))
+    targets = rng.choice(full.shape[1], size=12, replace=False).astype(np.int64)
+    part = gridfield.dijkstra(w, h, te, obstacle, rate, planner.quantum, planner.goal_index,
+                              Q_INF, targets)
+    for s in range(rate.shape[0]):
+        np.testing.assert_array_equal(part[s, targets], full[s, targets])
+        for t in targets:
+            paths = []
+            for dist in (part[s], full[s]):
+                u, path = int(t), [int(t)]
+                while True:
+                    v, _, _ = gridfield.next_hop(u, dist, w, h, te, obstacle, rate[s],
+                                                 planner.quantum, Q_INF)
+                    if v < 0:
+                        break
+                    path.append(v)
+                    u = v
+                paths.append(path)
+            assert paths[0] == paths[1]

@@ -121,25 +121,46 @@ def heap_pop(keys, vals, size):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf):  # pragma: no cover
-    """Exact integer distances to ``source`` for each rate row (one per speed): (S, N)."""
+def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targets):  # pragma: no cover
+    """Exact integer distances to ``source`` for each rate row (one per speed): (S, N).
+
+    With ``targets`` (node indices; empty: every node) the search stops once all targets are
+    settled and every node at most as far as the farthest target is: the distances are then
+    exact on every shortest path from a target and the canonical next hops along them are the
+    full field's (an unsettled neighbour is farther than any node of those paths).
+    """
     n_sets = rate.shape[0]
     n = (width + 1) * (height + 1)
     dist = np.full((n_sets, n), inf, dtype=np.int64)
     keys = np.empty(8 * n + 1, dtype=np.int64)
     vals = np.empty(8 * n + 1, dtype=np.int64)
     done = np.zeros(n, dtype=np.bool_)
+    is_target = np.zeros(n, dtype=np.bool_)
+    for t in targets:
+        is_target[t] = True
+    n_targets = 0
+    for t in range(n):
+        if is_target[t]:
+            n_targets += 1
     for s in range(n_sets):
         done[:] = False
         d = dist[s]
         r = rate[s]
         d[source] = 0
         size = heap_push(keys, vals, 0, 0, source)
+        left = n_targets
+        bound = inf
         while size > 0:
+            if keys[0] > bound:
+                break
             key, u, size = heap_pop(keys, vals, size)
             if done[u]:
                 continue
             done[u] = True
+            if is_target[u]:
+                left -= 1
+                if left == 0:
+                    bound = key  # settle the ties of the farthest target too
             for k in range(8):
                 m, c, length = edge(u, k, width, height, terrain, obstacle)
                 if m < 0 or c < 0 or done[m]:
@@ -174,9 +195,53 @@ def next_hop(u, dist_s, width, height, terrain, obstacle, rate_s, quantum, inf):
     return bm, bc, bl
 
 
+@numba.njit(cache=True, inline="always")
+def _hop(s, u, dist, width, height, terrain, obstacle, rate, quantum, inf, memo, stamp):  # pragma: no cover
+    """next_hop memoised for this call: memo[s, u, :4] = (neighbour, cell, is_diagonal, stamp)."""
+    if memo[s, u, 3] == stamp:
+        return memo[s, u, 0], memo[s, u, 1], (SQRT2 if memo[s, u, 2] else 1.0)
+    v, cell, length = next_hop(u, dist[s], width, height, terrain, obstacle, rate[s], quantum,
+                               inf)
+    memo[s, u, 0] = v
+    memo[s, u, 1] = cell
+    memo[s, u, 2] = 1 if length > 1.0 else 0
+    memo[s, u, 3] = stamp
+    return v, cell, length
+
+
 @numba.njit(cache=True)
-def _bin(out, row, tick, tau, acc, dur, drv, dt):  # pragma: no cover - compiled
-    """Add a piece (duration, drive) that starts at ``tau`` in tick ``tick`` to the tick bins."""
+def _tails(s, start, dist, width, height, terrain, obstacle, rate, quantum, inf, memo, tails,
+           stack, stamp):  # pragma: no cover - compiled
+    """Length and terrain cost of the canonical path from ``start`` to the goal, memoised for
+    this call in tails[s, node] (valid where memo[s, node, 4] == stamp)."""
+    depth = 0
+    u = start
+    while memo[s, u, 4] != stamp:
+        v, cell, length = _hop(s, u, dist, width, height, terrain, obstacle, rate, quantum, inf,
+                               memo, stamp)
+        if v < 0:  # the goal
+            tails[s, u, 0] = 0.0
+            tails[s, u, 1] = 0.0
+            memo[s, u, 4] = stamp
+            break
+        stack[depth] = u
+        depth += 1
+        u = v
+    while depth > 0:
+        depth -= 1
+        w = stack[depth]
+        nxt = memo[s, w, 0]
+        length = SQRT2 if memo[s, w, 2] else 1.0
+        tails[s, w, 0] = length + tails[s, nxt, 0]
+        tails[s, w, 1] = terrain[memo[s, w, 1]] * length + tails[s, nxt, 1]
+        memo[s, w, 4] = stamp
+    return tails[s, start, 0], tails[s, start, 1]
+
+
+@numba.njit(cache=True)
+def _bin(row, tick, tau, acc, dur, drv, dt):  # pragma: no cover - compiled
+    """Add a piece (duration, drive) that starts at ``tau`` in tick ``tick`` to a plan's tick
+    bins ``row``; drive past the row's end is dropped."""
     while dur > 0.0:
         room = (tick + 1) * dt - tau
         if dur <= room:
@@ -185,7 +250,8 @@ def _bin(out, row, tick, tau, acc, dur, drv, dt):  # pragma: no cover - compiled
             break
         frac = room / dur
         part = drv * frac
-        out[row, tick] = acc + part
+        if tick < row.size:
+            row[tick] = acc + part
         drv -= part
         dur -= room
         tick += 1
@@ -197,7 +263,7 @@ def _bin(out, row, tick, tau, acc, dur, drv, dt):  # pragma: no cover - compiled
 @numba.njit(cache=True)
 def plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf,
                   speeds, cand_nodes, first_len, first_te, first_drive, phase, partial,
-                  dt):  # pragma: no cover - compiled
+                  dt, memo, tails, stack, stamp):  # pragma: no cover - compiled
     """Time T, terrain D and per-tick drives of every plan s -> s' -> goal.
 
     Pairs are speed-major: pair p = s * n + c.  A pair whose s' has an infinite field gets
@@ -205,7 +271,10 @@ def plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quan
     takes l / v seconds, terrain terrain[c] * l and drive l * drive_rate[s, c].
     ``first_drive[s, c, m]`` is the drive of piece m of the segment s -> s'.  Returns
     (T, D, n_ticks, drives (S*n, H)); drives[p, t] is plan p's drive in tick t counted from the
-    last tick boundary, the first entry including ``partial``.
+    last tick boundary, the first entry including ``partial``.  ``memo`` (int32, (S, N, 5)) caches
+    next hops and ``tails`` (float, (S, N, 2)) each node's remaining path length and terrain
+    cost across the pairs of this call, which is told apart by ``stamp`` (unique per call);
+    ``stack`` (int64, (N,)) is scratch space.
     """
     n_sets = speeds.size
     n = cand_nodes.size
@@ -224,41 +293,48 @@ def plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quan
             for m in range(m1):
                 time += first_len[c, m] / speeds[s]
                 ter += first_te[c, m] * first_len[c, m]
-            while True:
-                v, cell, length = next_hop(u, dist[s], width, height, terrain, obstacle,
-                                           rate[s], quantum, inf)
-                if v < 0:
-                    break
-                time += length / speeds[s]
-                ter += terrain[cell] * length
-                u = v
+            tail_len, tail_ter = _tails(s, u, dist, width, height, terrain, obstacle, rate,
+                                        quantum, inf, memo, tails, stack, stamp)
+            time += tail_len / speeds[s]
+            ter += tail_ter
             p = s * n + c
             T[p] = time
             D[p] = ter
             k = int(np.ceil((phase + time) / dt - 1e-9))
             n_ticks[p] = max(k, 1)
             horizon = max(horizon, n_ticks[p])
-    drives = np.zeros((n_sets * n, horizon + 1))  # one spare column takes rounding slivers
-    for s in range(n_sets):
-        for c in range(n):
-            p = s * n + c
-            if not (T[p] < np.inf):
-                continue
-            tick = 0
-            tau = phase
-            acc = partial
-            for m in range(m1):
-                if first_len[c, m] > 0.0:
-                    tick, tau, acc = _bin(drives, p, tick, tau, acc, first_len[c, m] / speeds[s],
-                                          first_drive[s, c, m], dt)
-            u = cand_nodes[c]
-            while True:
-                v, cell, length = next_hop(u, dist[s], width, height, terrain, obstacle,
-                                           rate[s], quantum, inf)
-                if v < 0:
-                    break
-                tick, tau, acc = _bin(drives, p, tick, tau, acc, length / speeds[s],
-                                      length * drive_rate[s, cell], dt)
-                u = v
-            drives[p, min(tick, horizon)] += acc
-    return T, D, n_ticks, drives[:, :horizon]
+    drives = np.zeros((n_sets * n, horizon))
+    _bin_pairs(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate, memo,
+               phase, partial, dt)
+    return T, D, n_ticks, drives
+
+
+@numba.njit(cache=True)
+def _bin_pairs(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate,
+               memo, phase, partial, dt):  # pragma: no cover - compiled
+    """Bin every scored plan's drive into ticks; the next hops are all in
+    ``memo`` already.  A rounding sliver past a plan's last tick is dropped."""
+    m1 = first_len.shape[1]
+    for p in range(T.size):
+        if not (T[p] < np.inf):
+            continue
+        s = p // n
+        c = p % n
+        row = drives[p, : n_ticks[p]]
+        tick = 0
+        tau = phase
+        acc = partial
+        for m in range(m1):
+            if first_len[c, m] > 0.0:
+                tick, tau, acc = _bin(row, tick, tau, acc, first_len[c, m] / speeds[s],
+                                      first_drive[s, c, m], dt)
+        u = cand_nodes[c]
+        while memo[s, u, 0] >= 0:
+            v = memo[s, u, 0]
+            cell = memo[s, u, 1]
+            length = SQRT2 if memo[s, u, 2] else 1.0
+            tick, tau, acc = _bin(row, tick, tau, acc, length / speeds[s],
+                                  length * drive_rate[s, cell], dt)
+            u = v
+        if tick < row.size:
+            row[tick] += acc

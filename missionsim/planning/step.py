@@ -16,6 +16,7 @@ At position s, with the belief already updated by the sensor sweep:
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -24,12 +25,14 @@ from missionsim.planning import gridfield
 from missionsim.planning.costs import Scales
 from missionsim.planning.costtogo import Q_INF, CellRates, CornerGraph, quantum_for
 from missionsim.planning.dstar import IncrementalField
-from missionsim.world.geometry import load, traverse
+from missionsim.world.geometry import load, traverse, traverse_reference
 from missionsim.world.grid import Grid, edge_terrain
 
 #: How the cost-to-go field is computed: repaired incrementally (D* Lite), from scratch, or
 #: "auto" (incremental on maps of more than AUTO_INCREMENTAL nodes).  All give identical plans.
-FIELDS = ("auto", "incremental", "dijkstra")
+#: "reference" runs the plain numpy/scipy versions of every planning kernel instead (slow; the
+#: oracle that the compiled path is tested against).
+FIELDS = ("auto", "incremental", "dijkstra", "reference")
 AUTO_INCREMENTAL = 4096
 #: Relative tolerance under which two costs J count as tied.
 TIE = 1e-9
@@ -130,6 +133,9 @@ class Planner:
         self.last_prediction = None  # the prognoser's Prediction of every pair at the last replan
         self.last_fields: tuple[np.ndarray, np.ndarray] | None = None  # (dist, rate)
         self._incremental: IncrementalField | None = None
+        #: (wall seconds of each replan, of which the cost-to-go field), in replan order
+        self.timing: list[tuple[float, float]] = []
+        self._field_s = 0.0
 
     # -- scales ---------------------------------------------------------------------------
     def _scales(self, belief_terrain: np.ndarray) -> Scales:
@@ -151,8 +157,13 @@ class Planner:
         self.quantum = quantum_for(self._max_edge_weight(), n_nodes)
         n_cells = self.grid.width * self.grid.height
         self._te = np.full(n_cells, np.nan)  # the terrain the rates below were computed for
+        self._fresh = True
         self._rate = np.zeros((self.speeds.size, n_cells))
         self._drive_rate = np.zeros((self.speeds.size, n_cells))
+        self._memo = np.zeros((self.speeds.size, n_nodes, 5), dtype=np.int32)
+        self._tails = np.zeros((self.speeds.size, n_nodes, 2))
+        self._stack = np.zeros(n_nodes, dtype=np.int64)
+        self._stamp = 0
         if self.field == "incremental":
             lower = self.rates.rates(np.linspace(0.0, self.grid.obstacle, 65))[0].min(axis=1)
             rho = math.sqrt(2.0) * self.sensor_range + 1e-9  # octile radius of the window
@@ -160,10 +171,12 @@ class Planner:
                                                  self.goal_index, self.grid.obstacle,
                                                  self.quantum, lower, rho, int(Q_INF))
 
-    def _refresh_rates(self, terrain: np.ndarray) -> np.ndarray:
+    def _refresh_rates(self, terrain: np.ndarray, changed: np.ndarray | None) -> np.ndarray:
         """Recompute the rates of the cells whose belief changed; returns those cells."""
         te = terrain.ravel()
-        changed = np.flatnonzero(te != self._te)  # every cell the first time (NaN)
+        if changed is None or self._fresh:
+            changed = np.flatnonzero(te != self._te)  # every cell the first time (NaN)
+            self._fresh = False
         if changed.size:
             rate, drive_rate = self.rates.rates(te[changed])
             self._rate[:, changed] = rate
@@ -195,28 +208,45 @@ class Planner:
         nodes = nodes[(nodes[:, 0] != x) | (nodes[:, 1] != y)]
         if nodes.size == 0:
             return nodes, None
-        tr = traverse(np.asarray(s, dtype=float), nodes, self.grid.width, self.grid.height)
-        ok = ~tr.enters_obstacle(belief.observed_blocked.ravel())
+        split = traverse_reference if self.field == "reference" else traverse
+        tr = split(np.asarray(s, dtype=float), nodes, self.grid.width, self.grid.height)
+        ok = ~tr.enters_obstacle(belief.observed_obstacle)
         tr = type(tr)(length=tr.length[ok], cell_a=tr.cell_a[ok], cell_b=tr.cell_b[ok])
         return nodes[ok], tr
 
     # -- the step -------------------------------------------------------------------------
     def step(self, s: tuple[float, float], belief, phase: float, partial_drive: float) -> Decision | None:
         """Plan from s; ``phase`` is the time since the last health tick, ``partial_drive`` the
-        drive already applied in the current tick.  None when there is no route."""
+        drive already applied in the current tick.  None when there is no route.
+
+        Appends (wall seconds of the step, of which the cost-to-go field) to :attr:`timing`."""
+        t0 = time.perf_counter()
+        self._field_s = 0.0
+        try:
+            return self._step(s, belief, phase, partial_drive)
+        finally:
+            self.timing.append((time.perf_counter() - t0, self._field_s))
+
+    def _step(self, s, belief, phase: float, partial_drive: float) -> Decision | None:
         if self.scales is None:
             self.prepare(belief.terrain)
         nodes, tr = self.candidates(s, belief)
         if nodes.shape[0] == 0:
             return None
-        T, D, n_ticks, drives = self.profiles(s, nodes, tr, belief.terrain, phase, partial_drive)
+        if self.field == "reference":
+            T, D, n_ticks, drives = self.profiles_reference(nodes, tr, belief.terrain, phase,
+                                                            partial_drive)
+        else:
+            T, D, n_ticks, drives = self.profiles(s, nodes, tr, belief.terrain, phase,
+                                                  partial_drive, changed=belief.changed)
         scored = np.flatnonzero(np.isfinite(T))
         if scored.size == 0:
             return None
-        T, D, n_ticks, drives = T[scored], D[scored], n_ticks[scored], drives[scored]
+        if scored.size < T.size:  # some s' cannot reach the goal on the belief
+            T, D, n_ticks, drives = T[scored], D[scored], n_ticks[scored], drives[scored]
         n = nodes.shape[0]
         speed_of, node_of = scored // n, scored % n
-        pred = self.prognoser.predict(drives[:, : int(n_ticks.max())], n_ticks)
+        pred = self.prognoser.predict(drives, n_ticks)
         self.last_prediction = pred
         term = getattr(self.cost_fn, "prognosis_term", None)  # e.g. CVaR in place of FVaR
         P = pred.fvar if term is None else term(pred)
@@ -248,23 +278,32 @@ class Planner:
         )
 
     def profiles(self, s: tuple[float, float], nodes: np.ndarray, tr, terrain: np.ndarray,
-                 phase: float, partial: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                 phase: float, partial: float, changed: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Every plan s -> s' -> goal, speed-major (pair = speed * n + node): time T, terrain D,
-        tick count and per-tick drives (compiled; :meth:`profiles_reference` is the plain one)."""
-        changed = self._refresh_rates(terrain)
+        tick count and per-tick drives (compiled; :meth:`profiles_reference` is the plain one).
+
+        ``changed`` lists the cells whose belief changed since the last call (found by
+        comparing the whole map when not given)."""
+        changed = self._refresh_rates(terrain, changed)
         te, rate, drive_rate = self._te, self._rate, self._drive_rate
         w, h, obstacle = self.grid.width, self.grid.height, self.grid.obstacle
         targets = self._node_index(nodes)
+        t0 = time.perf_counter()
         if self._incremental is not None:
             dist = self._incremental.update(te, rate, changed, s, targets)
         else:
             dist = gridfield.dijkstra(w, h, te, obstacle, rate, self.quantum, self.goal_index,
-                                      Q_INF)
+                                      Q_INF, targets)
+        self._field_s = time.perf_counter() - t0
         self.last_fields = (dist, rate)
         first_len, first_te, first_drive = self._first_pieces(tr, terrain)
+        self._stamp += 1
         return gridfield.plan_profiles(dist, w, h, te, obstacle, rate, drive_rate, self.quantum,
                                        Q_INF, self.speeds, targets, first_len, first_te,
-                                       first_drive, float(phase), float(partial), self.dt)
+                                       first_drive, float(phase), float(partial), self.dt,
+                                       self._memo, self._tails, self._stack,
+                                       np.int32(self._stamp))
 
     @property
     def graph(self) -> CornerGraph:
