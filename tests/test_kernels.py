@@ -151,3 +151,29 @@ def test_dijkstra_stopped_at_targets_reads_the_same_paths(map_seed):
                     u = v
                 paths.append(path)
             assert paths[0] == paths[1]
+
+
+def test_threaded_kernels_give_the_serial_numbers():
+    from missionsim.health import paris
+
+    model = ParisLaw(FaultConfig(critical=300.0))
+    rng = np.random.default_rng(3)
+    drives = rng.uniform(0.0, 2.5, size=(101, 400))
+    n_ticks = rng.integers(0, 401, size=101)
+    args = (0.0, 0.01, drives, n_ticks, model.p2, model.process_var, model.critical, 1.645)
+    serial = paris._paris_ekf_predict(*args)
+    threaded = paris._paris_ekf_predict_threads(*args, 2)
+    for a, b in zip(serial, threaded):
+        np.testing.assert_array_equal(a, b)
+    # binning: the same plans split over two threads
+    planner, belief = _planner(3, (0.2, 0.3, 0.5))
+    belief.sweep((6.0, 5.0), 4)
+    planner.prepare(belief.terrain)
+    nodes, tr = planner.candidates((6.0, 5.0), belief)
+    T, D, n, drives = planner.profiles((6.0, 5.0), nodes, tr, belief.terrain, 0.4, 0.1)
+    first_len, _, first_drive = planner._first_pieces(tr, belief.terrain)
+    again = np.zeros_like(drives)
+    gridfield._bin_pairs_threads(again, T, n, nodes.shape[0], planner._node_index(nodes),
+                                 first_len, first_drive, planner.speeds, planner._drive_rate,
+                                 planner._memo, 0.4, 0.1, planner.dt, 2)
+    np.testing.assert_array_equal(again, drives)

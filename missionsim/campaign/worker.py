@@ -77,6 +77,8 @@ def prepare(job: Job) -> None:
     for k in [k for k in os.environ if k.startswith(ENV_PREFIX)]:
         del os.environ[k]
     os.environ.update(dict(job.env))
+    # the workers already use the cores: their kernels run on one thread unless told otherwise
+    os.environ.setdefault("MISSIONSIM_THREADS", "1")
     sys.path.extend(p for p in job.sys_path if p not in sys.path)
     plugins.reset()
     plugins.registry()

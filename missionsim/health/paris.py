@@ -15,6 +15,7 @@ import numpy as np
 from scipy.special import ndtr
 
 from missionsim.hookspecs import hookimpl
+from missionsim.threads import work_threads
 
 #: Below this expected positive part the fault is taken to sit at its fixed point f <= 0; the
 #: standard deviation is floored to keep mu / sd finite.
@@ -75,9 +76,13 @@ class ParisLaw:
     def ekf_predict(self, mean0: float, var0: float, drives: np.ndarray, n_ticks: np.ndarray,
                     z_alpha: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Compiled EKF prediction along many plans; same numbers as the generic numpy loop."""
-        return _paris_ekf_predict(float(mean0), float(var0), np.ascontiguousarray(drives, dtype=np.float64),
-                                  np.ascontiguousarray(n_ticks, dtype=np.int64), self.p2,
-                                  self.process_var, self.critical, float(z_alpha))
+        args = (float(mean0), float(var0), np.ascontiguousarray(drives, dtype=np.float64),
+                np.ascontiguousarray(n_ticks, dtype=np.int64), self.p2, self.process_var,
+                self.critical, float(z_alpha))
+        threads = work_threads(drives.size)
+        if threads > 1:
+            return _paris_ekf_predict_threads(*args, threads)
+        return _paris_ekf_predict(*args)
 
 
     def particle_predict(self, particles: np.ndarray, drives: np.ndarray, n_ticks: np.ndarray,
@@ -154,6 +159,25 @@ def _paris_ekf_predict(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha): 
     root = p2 == 0.5
     za2 = z_alpha * z_alpha
     _ekf_chunk(mean, var, rul, drives, n_ticks, 0, n, last, p2, q, critical, z_alpha, za2, root)
+    return mean, var, rul
+
+
+@numba.njit(cache=True, parallel=True)
+def _paris_ekf_predict_threads(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha,
+                               threads):  # pragma: no cover
+    """:func:`_paris_ekf_predict` with the plans split over ``threads`` threads (same numbers)."""
+    n, horizon = drives.shape
+    mean = np.full(n, mean0)
+    var = np.full(n, var0)
+    rul = np.full(n, -1, dtype=np.int64)
+    last = 0
+    for k in range(n):
+        last = max(last, min(n_ticks[k], horizon))
+    root = p2 == 0.5
+    za2 = z_alpha * z_alpha
+    for ch in numba.prange(threads):
+        _ekf_chunk(mean, var, rul, drives, n_ticks, ch * n // threads, (ch + 1) * n // threads,
+                   last, p2, q, critical, z_alpha, za2, root)
     return mean, var, rul
 
 

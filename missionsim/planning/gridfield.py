@@ -21,6 +21,8 @@ import math
 import numba
 import numpy as np
 
+from missionsim.threads import work_threads
+
 DX = np.array([-1, 0, 1, -1, 1, -1, 0, 1], dtype=np.int64)
 DY = np.array([-1, -1, -1, 0, 0, 1, 1, 1], dtype=np.int64)
 SQRT2 = math.sqrt(2.0)
@@ -260,10 +262,9 @@ def _bin(row, tick, tau, acc, dur, drv, dt):  # pragma: no cover - compiled
     return tick, tau, acc
 
 
-@numba.njit(cache=True)
 def plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf,
                   speeds, cand_nodes, first_len, first_te, first_drive, phase, partial,
-                  dt, memo, tails, stack, stamp):  # pragma: no cover - compiled
+                  dt, memo, tails, stack, stamp):
     """Time T, terrain D and per-tick drives of every plan s -> s' -> goal.
 
     Pairs are speed-major: pair p = s * n + c.  A pair whose s' has an infinite field gets
@@ -274,8 +275,27 @@ def plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quan
     last tick boundary, the first entry including ``partial``.  ``memo`` (int32, (S, N, 5)) caches
     next hops and ``tails`` (float, (S, N, 2)) each node's remaining path length and terrain
     cost across the pairs of this call, which is told apart by ``stamp`` (unique per call);
-    ``stack`` (int64, (N,)) is scratch space.
+    ``stack`` (int64, (N,)) is scratch space.  Large batches bin their plans on several threads
+    (:func:`missionsim.threads.work_threads`); the numbers do not depend on it.
     """
+    T, D, n_ticks, drives = _plan_times(dist, width, height, terrain, obstacle, rate, quantum,
+                                        inf, speeds, cand_nodes, first_len, first_te, phase, dt,
+                                        memo, tails, stack, stamp)
+    n = cand_nodes.size
+    args = (drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate, memo,
+            phase, partial, dt)
+    threads = work_threads(drives.size)
+    if threads > 1:
+        _bin_pairs_threads(*args, threads)
+    else:
+        _bin_pairs(*args)
+    return T, D, n_ticks, drives
+
+
+@numba.njit(cache=True)
+def _plan_times(dist, width, height, terrain, obstacle, rate, quantum, inf, speeds, cand_nodes,
+                first_len, first_te, phase, dt, memo, tails, stack, stamp):  # pragma: no cover
+    """T, D and tick counts of every pair, and a zeroed drive matrix of the longest horizon."""
     n_sets = speeds.size
     n = cand_nodes.size
     m1 = first_len.shape[1]
@@ -304,18 +324,33 @@ def plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quan
             n_ticks[p] = max(k, 1)
             horizon = max(horizon, n_ticks[p])
     drives = np.zeros((n_sets * n, horizon))
-    _bin_pairs(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate, memo,
-               phase, partial, dt)
     return T, D, n_ticks, drives
+
+
+@numba.njit(cache=True, parallel=True)
+def _bin_pairs_threads(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds,
+                       drive_rate, memo, phase, partial, dt, threads):  # pragma: no cover
+    """:func:`_bin_pairs` with the plans split over ``threads`` threads (same numbers)."""
+    total = T.size
+    for ch in numba.prange(threads):
+        _bin_range(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate,
+                   memo, phase, partial, dt, ch * total // threads, (ch + 1) * total // threads)
 
 
 @numba.njit(cache=True)
 def _bin_pairs(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate,
                memo, phase, partial, dt):  # pragma: no cover - compiled
-    """Bin every scored plan's drive into ticks; the next hops are all in
-    ``memo`` already.  A rounding sliver past a plan's last tick is dropped."""
+    _bin_range(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate,
+               memo, phase, partial, dt, 0, T.size)
+
+
+@numba.njit(cache=True)
+def _bin_range(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate,
+               memo, phase, partial, dt, lo, hi):  # pragma: no cover - compiled
+    """Bin the drive of scored plans lo..hi-1 into ticks; the next hops are all in ``memo``
+    already.  A rounding sliver past a plan's last tick is dropped."""
     m1 = first_len.shape[1]
-    for p in range(T.size):
+    for p in range(lo, hi):
         if not (T[p] < np.inf):
             continue
         s = p // n
