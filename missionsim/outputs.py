@@ -10,20 +10,21 @@ from pathlib import Path
 import pandas as pd
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write a file so that a reader (or a resumed campaign) sees all of it or nothing."""
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
 
 
-def write_parquet(frame: pd.DataFrame, path: Path) -> None:
+def atomic_write_parquet(frame: pd.DataFrame, path: Path) -> None:
     """Write a DataFrame to parquet atomically (a reader never sees half a file)."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     os.close(fd)
     try:
         frame.to_parquet(tmp, index=False)
@@ -37,8 +38,8 @@ def write_mission(result, out_dir: str | Path) -> Path:
     """Write summary.json, steps.parquet and plans.parquet of a mission into ``out_dir``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    _atomic_write_bytes(out / "summary.json",
-                        (json.dumps(result.summary, indent=2, default=float) + "\n").encode())
-    write_parquet(result.steps, out / "steps.parquet")
-    write_parquet(result.plans, out / "plans.parquet")
+    atomic_write_text(out / "summary.json",
+                      json.dumps(result.summary, indent=2, default=float) + "\n")
+    atomic_write_parquet(result.steps, out / "steps.parquet")
+    atomic_write_parquet(result.plans, out / "plans.parquet")
     return out

@@ -12,9 +12,10 @@ import pandas as pd
 from missionsim.campaign.executors import make_executor
 from missionsim.campaign.progress import CampaignProgress
 from missionsim.campaign.spec import Campaign, load_campaign
-from missionsim.campaign.store import SUMMARY_CSV, RunStore, atomic_write_text
+from missionsim.campaign.store import SUMMARY_CSV, RunStore
 from missionsim.campaign.summary import summarize
 from missionsim.campaign.worker import Job
+from missionsim.outputs import atomic_write_text
 
 
 @dataclass

@@ -1,8 +1,10 @@
-"""The compiled planning pipeline against the plain one: the same missions.
+"""The speed work changes no mission.
 
-``field="reference"`` plans with the plain numpy/scipy kernels (numpy segment traversal, the
-explicit corner graph with scipy's Dijkstra, numpy tick binning).  Every decision - targets, the
-points driven to, speeds - must be identical, and every number equal to rounding.
+- The incremental field (D* Lite) and Dijkstra from scratch give identical missions, to the bit.
+- ``field="reference"`` plans with the plain numpy/scipy kernels (numpy segment traversal, the
+  explicit corner graph with scipy's Dijkstra, numpy tick binning): every decision - targets, the
+  points driven to, speeds - is identical to the compiled pipeline's, every number equal to
+  rounding.
 """
 
 from __future__ import annotations
@@ -25,6 +27,18 @@ CASES = [
 ]
 DECISIONS = ["x", "y", "target_x", "target_y", "exec_x", "exec_y", "speed", "candidates",
              "feasible"]
+
+
+@pytest.mark.parametrize("case", range(len(CASES)))
+def test_incremental_and_dijkstra_missions_are_identical(case):
+    sc = missionsim.load_scenario({"name": "modes", **CASES[case]})
+    a = missionsim.run_mission(sc, field="incremental")
+    b = missionsim.run_mission(sc, field="dijkstra")
+    sa, sb = dict(a.summary), dict(b.summary)
+    sa.pop("wall_time_s"), sb.pop("wall_time_s")
+    assert sa == sb
+    pd.testing.assert_frame_equal(a.steps, b.steps, check_exact=True)
+    pd.testing.assert_frame_equal(a.plans, b.plans, check_exact=True)
 
 
 @pytest.mark.parametrize("case", range(len(CASES)))
