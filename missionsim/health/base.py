@@ -54,6 +54,25 @@ class FaultModel(Protocol):
 #       every particle, shared by all plans; same numbers as particle_predict_reference
 
 
+class FaultModelBase:
+    """The settings of the ``[fault]`` section every fault model shares; models may extend it.
+
+    Subclasses call ``super().__init__(config)`` and add their own parameters.
+    """
+
+    def __init__(self, config) -> None:
+        self.process_var = float(config.process_var)
+        self.critical = float(config.critical)
+        self.initial_mean = float(config.initial_mean)
+        self.initial_var = float(config.initial_var)
+
+
+def power_load_drive(rate: float, load, reference_load: float, exponent: float, duration):
+    """rate * (L / L_ref)^m * dt: a stress-weighted time, additive over pieces."""
+    load = np.asarray(load, dtype=float)
+    return rate * (load / reference_load) ** exponent * np.asarray(duration, dtype=float)
+
+
 @dataclass(frozen=True)
 class Prediction:
     """Prognosis of a batch of plans at the end of each plan.

@@ -31,6 +31,7 @@ import numpy as np
 from scipy.special import ndtr
 
 from missionsim.config import Param, param_values
+from missionsim.health.base import FaultModelBase, power_load_drive
 from missionsim.hookspecs import hookimpl
 
 SD_FLOOR = 1e-12
@@ -38,7 +39,7 @@ F_FLOOR = 1e-12
 SQRT_2PI = math.sqrt(2.0 * math.pi)
 
 
-class CapacityFade:
+class CapacityFade(FaultModelBase):
     """Power-law capacity fade driven by stress-weighted charge throughput."""
 
     name = "battery"
@@ -52,21 +53,17 @@ class CapacityFade:
     }
 
     def __init__(self, config) -> None:
+        super().__init__(config)
         p = param_values(config, self.params)
         self.coefficient = float(p["fade_coefficient"])
         self.exponent = float(p["fade_exponent"])
         self.rate = float(p["rate"])
         self.reference_load = float(p["reference_load"])
         self.load_exponent = float(p["load_exponent"])
-        self.process_var = float(config.process_var)
-        self.critical = float(config.critical)
-        self.initial_mean = float(config.initial_mean)
-        self.initial_var = float(config.initial_var)
 
     def drive(self, load, duration):
-        load = np.asarray(load, dtype=float)
-        return (self.rate * (load / self.reference_load) ** self.load_exponent
-                * np.asarray(duration, dtype=float))
+        return power_load_drive(self.rate, load, self.reference_load, self.load_exponent,
+                                duration)
 
     proxy = drive  # the throughput Q = (f / B)^(1/z) grows by exactly the drive
 

@@ -29,13 +29,14 @@ import numpy as np
 from scipy.special import ndtr
 
 from missionsim.config import Param, param_values
+from missionsim.health.base import FaultModelBase, power_load_drive
 from missionsim.hookspecs import hookimpl
 
 SD_FLOOR = 1e-12
 SQRT_2PI = math.sqrt(2.0 * math.pi)
 
 
-class ExponentialDegradation:
+class ExponentialDegradation(FaultModelBase):
     """Load-driven exponential growth of f + c."""
 
     name = "exponential"
@@ -47,20 +48,16 @@ class ExponentialDegradation:
     }
 
     def __init__(self, config) -> None:
+        super().__init__(config)
         p = param_values(config, self.params)
         self.rate = float(p["rate"])
         self.load_exponent = float(p["load_exponent"])
         self.reference_load = float(p["reference_load"])
         self.offset = float(p["offset"])
-        self.process_var = float(config.process_var)
-        self.critical = float(config.critical)
-        self.initial_mean = float(config.initial_mean)
-        self.initial_var = float(config.initial_var)
 
     def drive(self, load, duration):
-        load = np.asarray(load, dtype=float)
-        return (self.rate * (load / self.reference_load) ** self.load_exponent
-                * np.asarray(duration, dtype=float))
+        return power_load_drive(self.rate, load, self.reference_load, self.load_exponent,
+                                duration)
 
     proxy = drive  # log(f + c) grows by exactly the drive: an exact additive proxy
 

@@ -14,6 +14,7 @@ import numba
 import numpy as np
 from scipy.special import ndtr
 
+from missionsim.health.base import FaultModelBase
 from missionsim.hookspecs import hookimpl
 from missionsim.threads import work_threads
 
@@ -24,19 +25,16 @@ SD_FLOOR = 1e-12
 SQRT_2PI = math.sqrt(2.0 * math.pi)
 
 
-class ParisLaw:
+class ParisLaw(FaultModelBase):
     """Paris-law fault growth under a piecewise load."""
 
     name = "paris"
 
     def __init__(self, config) -> None:
+        super().__init__(config)
         self.p1 = float(config.p1)
         self.p2 = float(config.p2)
         self.p3 = float(config.p3)
-        self.process_var = float(config.process_var)
-        self.critical = float(config.critical)
-        self.initial_mean = float(config.initial_mean)
-        self.initial_var = float(config.initial_var)
 
     def drive(self, load, duration):
         return self.p1 * np.asarray(load, dtype=float) ** self.p3 * np.asarray(duration, dtype=float)
