@@ -20,6 +20,7 @@ def work_threads(work: int) -> int:
     """Threads for a batch of ``work`` plan-ticks (1 unless the batch is large)."""
     if work < MIN_PARALLEL_WORK:
         return 1
+    available = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
     cap = os.environ.get("MISSIONSIM_THREADS")
-    threads = numba.config.NUMBA_NUM_THREADS if cap is None else max(1, int(cap))
-    return max(1, min(threads, numba.config.NUMBA_NUM_THREADS))
+    threads = available if cap is None else max(1, int(cap))
+    return max(1, min(threads, available))

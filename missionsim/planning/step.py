@@ -173,6 +173,7 @@ class Planner:
 
     def _refresh_rates(self, terrain: np.ndarray, changed: np.ndarray | None) -> np.ndarray:
         """Recompute the rates of the cells whose belief changed; returns those cells."""
+        assert self.rates is not None, "prepare() comes first"
         te = terrain.ravel()
         if changed is None or self._fresh:
             changed = np.flatnonzero(te != self._te)  # every cell the first time (NaN)
