@@ -88,7 +88,11 @@ def get_plugin_manager(load_entry_points: bool = True) -> pluggy.PluginManager:
         if pm.get_plugin(module_name) is None:
             pm.register(module, name=module_name)
     if load_entry_points:
-        pm.load_setuptools_entrypoints(hookspecs.PROJECT)
+        try:
+            pm.load_setuptools_entrypoints(hookspecs.PROJECT)
+        except Exception as exc:  # a broken third-party package: one line, exit 2
+            raise PluginError(f"cannot load the '{hookspecs.PROJECT}' entry point "
+                              f"{_broken_entry_point(pm)}: {type(exc).__name__}: {exc}") from None
     for module_name in extra_plugin_modules():  # MISSIONSIM_PLUGINS
         module = _import_extra(module_name)
         if not pm.is_registered(module) and pm.get_plugin(module_name) is None:
@@ -109,9 +113,25 @@ def extra_plugin_modules() -> list[str]:
 def _import_extra(module_name: str):
     try:
         return importlib.import_module(module_name)
-    except ImportError as e:
+    except Exception as e:  # not found, or raising on import: one line, exit 2
         raise MissionsimError(f"{PLUGINS_ENV}: cannot import plugin module {module_name!r}: "
-                              f"{e}") from None
+                              f"{type(e).__name__}: {e}") from None
+
+
+def _broken_entry_point(pm: pluggy.PluginManager) -> str:
+    """The first entry point of the group that is neither loaded, blocked nor loadable."""
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=hookspecs.PROJECT):
+        if pm.get_plugin(ep.name) is not None or pm.is_blocked(ep.name):
+            continue
+        try:
+            ep.load()
+        except Exception:
+            dist = getattr(ep, "dist", None)
+            where = f" of {dist.name} {dist.version}" if dist is not None else ""
+            return f"{ep.name!r} = {ep.value!r}{where}"
+    return "(unknown)"
 
 
 def collect(pm: pluggy.PluginManager) -> Registry:

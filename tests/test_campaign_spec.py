@@ -125,6 +125,10 @@ BAD = {
                               '[sweep]\n"estimator.guess" = [0.4]\n', "sweep.estimator.guess"),
     "map.seed with maps": ('[sweep]\n"map.seed" = [1, 2]\n', "sweep.map.seed"),
     "unknown top-level key": ("replicatons = 3\n", "replicatons"),
+    "bad seed in a sweep": ('[sweep]\nseed = [1, -1]\n', "sweep.seed"),
+    "seed of the wrong type": ('[sweep]\nseed = [1, "a"]\n', "sweep.seed"),
+    "bad seed in a case": ('[[case]]\nname = "x"\nseed = 1\n[[case]]\nname = "y"\nseed = -1\n',
+                           "case[y].seed"),
 }
 
 

@@ -160,3 +160,63 @@ def test_a_mission_runs_with_the_package_in_a_fresh_process(tmp_path):
     listing = subprocess.run([sys.executable, "-m", "missionsim", "plugins"], capture_output=True,
                              text=True, env=env, cwd=tmp_path, timeout=120)
     assert listing.returncode == 0 and "throwaway-plugin 0.3" in listing.stdout
+
+
+def test_a_plugin_module_that_raises_on_import_is_one_line_exit_2(tmp_path, monkeypatch, capsys):
+    from missionsim import plugins
+    from missionsim.cli import main
+
+    (tmp_path / "boom_plugin.py").write_text('raise RuntimeError("boom")\n')
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setenv("MISSIONSIM_PLUGINS", "boom_plugin")
+    plugins.reset()
+    try:
+        assert main(["plugins"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1, err
+        assert "MISSIONSIM_PLUGINS" in err and "boom_plugin" in err and "RuntimeError" in err
+    finally:
+        plugins.reset()
+
+
+def test_a_failed_runs_error_names_the_original_frame():
+    import simpy
+
+    from missionsim.campaign.worker import describe
+
+    def process(env):
+        yield env.timeout(1)
+        raise ValueError("inside the plugin")
+
+    env = simpy.Environment()
+    env.process(process(env))
+    try:
+        env.run()
+    except ValueError as exc:
+        text = describe(exc)
+    assert text.startswith("ValueError: inside the plugin")
+    assert "test_plugin_discovery.py" in text  # not simpy's core.py
+
+
+def test_a_broken_entry_point_is_one_line_exit_2(tmp_path, monkeypatch, capsys):
+    from missionsim.cli import main
+
+    site = tmp_path / "site"
+    info = site / "broken_pkg-1.0.dist-info"
+    info.mkdir(parents=True)
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: broken-pkg\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text("[missionsim]\nbroken = no_such_module_xyz\n")
+    (info / "RECORD").write_text(f"{info.name}/METADATA,,\n")
+    monkeypatch.syspath_prepend(str(site))
+    plugins.reset()
+    try:
+        assert main(["plugins"]) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1, err
+        assert "broken" in err and "no_such_module_xyz" in err and "broken-pkg" in err
+        # blocking it by name makes missionsim usable again
+        monkeypatch.setenv("MISSIONSIM_BLOCK_PLUGINS", "broken")
+        plugins.reset()
+        assert main(["plugins"]) == 0
+    finally:
+        plugins.reset()

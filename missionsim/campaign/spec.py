@@ -296,8 +296,13 @@ def _validate_runs(runs, base, cases, sweep, sample, maps, file: Path) -> None:
     """Build every run's scenario once (runs that differ only by derived seeds share a check)."""
     checked: set[str] = set()
     derived = {"map.seed"} if maps else set()
+    # a seed the campaign sets (case, sweep or sample) is checked like any value; derived ones
+    # are valid by construction
+    explicit_seed = "seed" in sweep or "seed" in sample or any("seed" in c.overrides
+                                                                for c in cases)
     for spec in runs:
-        key = repr(sorted((k, repr(v)) for k, v in spec.overrides.items() if k not in derived))
+        key = repr((sorted((k, repr(v)) for k, v in spec.overrides.items() if k not in derived),
+                    spec.seed if explicit_seed else None))
         if key in checked:
             continue
         checked.add(key)
@@ -321,8 +326,9 @@ def _blame(err: ConfigError, spec: RunSpec, cases, sweep, sample, file: Path) ->
             if bad == k or k.startswith(f"{bad}.") or bad.startswith(f"{k}."):
                 where = []
                 if table == "sample":
-                    where.append(f"drawn value {spec.overrides.get(k)!r}")
-                if table != "case" and len(cases) > 1:
+                    drawn = spec.seed if k == "seed" else spec.overrides.get(k)
+                    where.append(f"drawn value {drawn!r}")
+                if not table.startswith("case[") and len(cases) > 1:
                     where.append(f"case {spec.case!r}")
                 if table != "sweep" and sweep:
                     where.append("sweep point " + ", ".join(

@@ -31,6 +31,7 @@ import pandas as pd
 from missionsim.campaign.spec import Campaign, RunSpec
 from missionsim.campaign.worker import RunRecord
 from missionsim.errors import MissionsimError
+from missionsim.kernel.mission import SUMMARY_SCALARS as MISSION_SUMMARY_SCALARS
 from missionsim.outputs import atomic_write_parquet, atomic_write_text
 
 MANIFEST = "campaign.json"
@@ -211,9 +212,8 @@ def read_records(out: str | os.PathLike) -> dict[int, dict[str, Any]]:
 
 
 #: The scalars of a mission summary (SPEC 3.4), for the columns of a campaign with no ``ok`` run.
-SUMMARY_SCALARS = ["name", "outcome", "path_length", "mission_time", "travel_steps",
-                   "terrain_cost", "fault_eom_mean", "fault_eom_var", "fault_eom_true",
-                   "replans", "infeasible_replans", "wall_time_s"]
+#: The summary columns of a runs table whose runs all failed (the seed has its own column)
+SUMMARY_SCALARS = [k for k in MISSION_SUMMARY_SCALARS if k != "seed"]
 
 
 def runs_frame(records: dict[int, dict[str, Any]], override_keys: list[str],

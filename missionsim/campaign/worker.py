@@ -119,7 +119,10 @@ def run_chunk(specs: list[RunSpec], job: Job) -> list[RunRecord]:
 
 
 def describe(exc: BaseException) -> str:
-    """``Type: message`` and where it was raised (the innermost frame)."""
+    """``Type: message`` and where it was raised (the innermost frame of the original error:
+    SimPy re-raises a process's exception from its own frame, with the original as cause)."""
+    while exc.__cause__ is not None:
+        exc = exc.__cause__
     text = f"{type(exc).__name__}: {exc}"
     tb = traceback.extract_tb(exc.__traceback__)
     if tb:

@@ -16,6 +16,10 @@ from missionsim.planning.step import Planner
 from missionsim.world.grid import Grid, grid_for
 from missionsim.world.sensing import Belief
 
+#: The scalar entries of a mission's summary.json, in order (``config`` follows them).
+SUMMARY_SCALARS = ["name", "seed", "outcome", "path_length", "mission_time", "travel_steps",
+                   "terrain_cost", "damage", "fault_eom_mean", "fault_eom_var", "fault_eom_true",
+                   "replans", "infeasible_replans", "map_draws", "wall_time_s"]
 STEP_COLUMNS = ["t", "x", "y", "speed", "terrain", "load", "fault_true", "measurement",
                 "fault_mean", "fault_var"]
 PLAN_COLUMNS = ["t", "x", "y", "target_x", "target_y", "exec_x", "exec_y", "speed", "candidates",
