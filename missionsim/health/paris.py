@@ -91,39 +91,16 @@ class ParisLaw(FaultModelBase):
                 np.ascontiguousarray(drives, dtype=np.float64),
                 np.ascontiguousarray(n_ticks, dtype=np.int64),
                 np.ascontiguousarray(noise, dtype=np.float64), float(critical))
-        if self.p2 == 0.5:
-            return _paris_particles_sqrt(*args)
         return _paris_particles(*args, self.p2)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _paris_particles_sqrt(particles, drives, n_ticks, noise, critical):  # pragma: no cover
-    """p2 = 0.5 (the paper's): f <- f + K sqrt(max(f, 0)) + w, vectorised over the particles."""
-    n = drives.shape[0]
-    m = particles.size
-    f_end = np.empty((n, m))
-    first = np.full((n, m), -1, dtype=np.int64)
-    for k in range(n):
-        f = f_end[k]
-        hit = first[k]
-        f[:] = particles
-        for t in range(min(n_ticks[k], drives.shape[1])):
-            K = drives[k, t]
-            w = noise[t]
-            tick = t + 1
-            for i in range(m):
-                x = f[i]
-                x = x + K * math.sqrt(max(x, 0.0)) + w[i]
-                f[i] = x
-                hit[i] = tick if (x >= critical and hit[i] < 0) else hit[i]
-    return f_end, first
-
-
-@numba.njit(cache=True, error_model="numpy")
 def _paris_particles(particles, drives, n_ticks, noise, critical, p2):  # pragma: no cover
-    """Any p2: f <- f + K max(f, 0)^p2 + w."""
+    """f <- f + K max(f, 0)^p2 + w for every plan and particle; for p2 = 0.5 (the paper's) the
+    particle loop takes a square root, which vectorises."""
     n = drives.shape[0]
     m = particles.size
+    root = p2 == 0.5
     f_end = np.empty((n, m))
     first = np.full((n, m), -1, dtype=np.int64)
     for k in range(n):
@@ -134,12 +111,19 @@ def _paris_particles(particles, drives, n_ticks, noise, critical, p2):  # pragma
             K = drives[k, t]
             w = noise[t]
             tick = t + 1
-            for i in range(m):
-                x = f[i]
-                g = x ** p2 if x > 0.0 else 0.0
-                x = x + K * g + w[i]
-                f[i] = x
-                hit[i] = tick if (x >= critical and hit[i] < 0) else hit[i]
+            if root:
+                for i in range(m):
+                    x = f[i]
+                    x = x + K * math.sqrt(max(x, 0.0)) + w[i]
+                    f[i] = x
+                    hit[i] = tick if (x >= critical and hit[i] < 0) else hit[i]
+            else:
+                for i in range(m):
+                    x = f[i]
+                    g = x ** p2 if x > 0.0 else 0.0
+                    x = x + K * g + w[i]
+                    f[i] = x
+                    hit[i] = tick if (x >= critical and hit[i] < 0) else hit[i]
     return f_end, first
 
 

@@ -68,11 +68,6 @@ class Belief:
         """Obstacles on the belief map (observed ones, and any an estimator guesses)."""
         return self.terrain >= self.grid.obstacle
 
-    @property
-    def observed_blocked(self) -> np.ndarray:
-        """Obstacles judged on observed terrain only."""
-        return self.observed & self.grid.blocked
-
     def observed_obstacle(self, cells: np.ndarray) -> np.ndarray:
         """Whether each flat cell index is an observed obstacle (without a full-map array)."""
         return self.observed.ravel()[cells] & self.grid.blocked.ravel()[cells]
