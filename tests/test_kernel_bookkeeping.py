@@ -83,3 +83,19 @@ def test_tick_times_are_exact_multiples_of_dt():
     steps = missionsim.run_mission(sc).steps
     k = np.arange(len(steps))
     np.testing.assert_array_equal(steps.t.to_numpy(), k * 0.1)
+
+
+def test_result_frames_are_built_on_access_with_the_record_dtypes():
+    import pandas as pd
+
+    from missionsim.kernel.mission import PLAN_COLUMNS, STEP_COLUMNS
+
+    sc = missionsim.load_scenario({"name": "frames"})
+    result = missionsim.run_mission(sc)
+    assert "steps" not in vars(result) and "plans" not in vars(result)
+    rows_steps, rows_plans = result._rows["steps"][0], result._rows["plans"][0]
+    pd.testing.assert_frame_equal(result.steps,
+                                  pd.DataFrame.from_records(rows_steps, columns=STEP_COLUMNS))
+    pd.testing.assert_frame_equal(result.plans,
+                                  pd.DataFrame.from_records(rows_plans, columns=PLAN_COLUMNS))
+    assert result.steps is result.steps  # built once

@@ -177,3 +177,61 @@ def test_threaded_kernels_give_the_serial_numbers():
                                  first_len, first_drive, planner.speeds, planner._drive_rate,
                                  planner._memo, 0.4, 0.1, planner.dt, 2)
     np.testing.assert_array_equal(again, drives)
+
+
+@pytest.mark.parametrize("map_seed", [0, 1, 2, 3])
+def test_compiled_window_equals_reference(map_seed):
+    """The compiled candidates and first pieces equal the numpy ones, at nodes, on cell edges
+    and inside cells, near the border and next to observed obstacles."""
+    planner, belief = _planner(map_seed, (0.2, 0.3, 0.5))
+    reference, _ = _planner(map_seed, (0.2, 0.3, 0.5))
+    reference.field = "reference"
+    rng = np.random.default_rng(map_seed)
+    points = [(0.0, 0.0), (16.0, 12.0), (3.5, 7.0), (8.0, 0.25)]
+    points += [(float(x), float(y)) for x, y in rng.uniform(0, [16, 12], size=(8, 2))]
+    for k, s in enumerate(points):
+        belief.sweep(s, 4)
+        if k == 0:
+            planner.prepare(belief.terrain)
+        planner._refresh_rates(belief.terrain, None)
+        nodes, tr = planner.candidates(s, belief)
+        nodes0, tr0 = reference.candidates(s, belief)
+        np.testing.assert_array_equal(nodes, nodes0)
+        np.testing.assert_array_equal(tr.length, tr0.length)
+        np.testing.assert_array_equal(tr.cell_a, tr0.cell_a)
+        np.testing.assert_array_equal(tr.cell_b, tr0.cell_b)
+        length, te, drive = planner._first_pieces(tr, belief.terrain)
+        length0, te0, drive0 = planner._first_pieces_reference(tr, belief.terrain)
+        np.testing.assert_array_equal(te, te0)
+        np.testing.assert_allclose(drive, drive0, rtol=1e-13, atol=0.0)
+
+
+def test_memoised_rates_equal_direct_rates():
+    planner, belief = _planner(4, (0.2, 0.3, 0.5))
+    belief.sweep((5.0, 5.0), 4)
+    planner.prepare(belief.terrain)
+    values = np.concatenate([belief.terrain.ravel()[:40], [0.1, 0.55, 0.1, 0.999]])
+    for _ in range(2):  # computed, then served from the memo
+        rate, drive_rate = planner._rates_of(values)
+        rate0, drive_rate0 = planner.rates.rates(values)
+        np.testing.assert_array_equal(rate, rate0)
+        np.testing.assert_array_equal(drive_rate, drive_rate0)
+
+
+@pytest.mark.parametrize("p2", [0.5, 0.3])
+def test_scalar_tick_paths_equal_array_paths(p2):
+    model = ParisLaw(FaultConfig(p2=p2, critical=300.0))
+    rng = np.random.default_rng(11)
+    for mean, var, drive in zip(rng.normal(0.0, 2.0, 200), rng.uniform(1e-6, 1.0, 200),
+                                rng.uniform(0.0, 3.0, 200)):
+        m, j = model.linearize_tick(mean, var, drive)
+        m0, j0 = model.linearize(np.array([mean]), np.array([var]), np.array([drive]))
+        assert m == pytest.approx(float(m0[0]), rel=1e-13, abs=1e-15)
+        assert j == pytest.approx(float(j0[0]), rel=1e-13)
+    # the scalar truth step draws the same noise and gives the same numbers as the array one
+    a, b = np.random.default_rng(5), np.random.default_rng(5)
+    f, g = 0.3, np.array(0.3)
+    for drive in rng.uniform(0.0, 3.0, 100):
+        f = model.truth_step(f, float(drive), a)
+        g = model.truth_step(g, float(drive), b)
+        assert isinstance(f, float) and f == float(g)

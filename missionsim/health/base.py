@@ -11,11 +11,13 @@ tick at which the alpha-quantile first reaches the critical fault (the RUL).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
+import numba
 import numpy as np
-from scipy.special import ndtr, ndtri
+from scipy.special import ndtri
 
 
 class FaultModel(Protocol):
@@ -114,12 +116,28 @@ def gaussian_extras(mean: np.ndarray, var: np.ndarray, risk: float, critical: fl
     CVaR_a = mu + sigma phi(z_a) / (1 - a); P(f >= critical) = 1 - Phi((critical - mu) / sigma).
     """
     z = float(ndtri(risk))
-    sd = np.sqrt(np.maximum(var, 0.0))
-    cvar = mean + sd * (np.exp(-0.5 * z * z) / np.sqrt(2.0 * np.pi)) / (1.0 - risk)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        below = np.where(sd > 0, ndtr((critical - mean) / np.where(sd > 0, sd, 1.0)),
-                         (mean < critical).astype(float))
+    tail = math.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi) / (1.0 - risk)
+    mean, var = np.broadcast_arrays(np.asarray(mean, dtype=np.float64),
+                                    np.asarray(var, dtype=np.float64))
+    cvar, below = _gaussian_tails(np.ascontiguousarray(mean).reshape(-1),
+                                  np.ascontiguousarray(var).reshape(-1), tail, float(critical))
+    cvar, below = cvar.reshape(mean.shape), below.reshape(mean.shape)
     return {"cvar": cvar, "exceed": 1.0 - below, "censored_fraction": below}
+
+
+@numba.njit(cache=True)
+def _gaussian_tails(mean, var, tail, critical):  # pragma: no cover - compiled
+    """mu + sigma * tail and Phi((critical - mu) / sigma) (a step at sigma = 0), elementwise."""
+    cvar = np.empty(mean.size)
+    below = np.empty(mean.size)
+    for k in range(mean.size):
+        sd = math.sqrt(max(var[k], 0.0))
+        cvar[k] = mean[k] + sd * tail
+        if sd > 0.0:
+            below[k] = 0.5 * math.erfc(-((critical - mean[k]) / sd) / math.sqrt(2.0))
+        else:
+            below[k] = 1.0 if mean[k] < critical else 0.0
+    return cvar, below
 
 
 class Prognoser(Protocol):

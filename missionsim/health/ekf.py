@@ -59,7 +59,9 @@ class EKFPrognoser:
         return float(self.filter.P[0, 0])
 
     def predict_tick(self, drive: float) -> None:
-        x_next, jac = self.model.linearize(self.mean, self.var, drive)
+        tick = getattr(self.model, "linearize_tick", None)  # a compiled scalar linearisation
+        linearize = self.model.linearize if tick is None else tick
+        x_next, jac = linearize(self.mean, self.var, drive)
         self.filter._x_next = float(x_next)
         self.filter.F = np.array([[float(jac)]])
         self.filter.predict()

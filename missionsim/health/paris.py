@@ -46,6 +46,9 @@ class ParisLaw(FaultModelBase):
         return f + drive * np.maximum(f, 0.0) ** self.p2
 
     def truth_step(self, fault, drive, rng):
+        if isinstance(fault, float):  # one mission's truth: the same draw and numbers, no arrays
+            noise = float(rng.normal(0.0, math.sqrt(self.process_var)))
+            return fault + drive * max(fault, 0.0) ** self.p2 + noise
         noise = rng.normal(0.0, np.sqrt(self.process_var), size=np.shape(fault))
         return self.mean_step(fault, drive) + noise
 
@@ -70,6 +73,10 @@ class ParisLaw(FaultModelBase):
         jac = np.where(alive, 1.0 + drive * self.p2 * (pw / safe) * cdf, 1.0)
         return mean + growth, jac
 
+
+    def linearize_tick(self, mean: float, var: float, drive: float) -> tuple[float, float]:
+        """:meth:`linearize` of one scalar state, compiled (the numbers of :meth:`ekf_predict`)."""
+        return _linearize1(float(mean), float(var), float(drive), self.p2)
 
     def ekf_predict(self, mean0: float, var0: float, drives: np.ndarray, n_ticks: np.ndarray,
                     z_alpha: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -163,6 +170,29 @@ def _paris_ekf_predict_threads(mean0, var0, drives, n_ticks, p2, q, critical, z_
     return mean, var, rul
 
 
+@numba.njit(cache=True, inline="always")
+def _rectified(m, v, K, p2, root):  # pragma: no cover - compiled
+    """One tick of the rectified-Gaussian EKF prediction: (next mean, Jacobian)."""
+    v2 = max(v, SD_FLOOR * SD_FLOOR)
+    if m > 0.0 and m * m > 81.0 * v2:  # z > 9: Phi = 1, phi = 0 to double precision
+        cdf = 1.0
+        fbar = m
+    else:
+        sd = math.sqrt(v2)
+        z = m / sd
+        cdf = 0.5 * math.erfc(-z / math.sqrt(2.0))
+        fbar = m * cdf + sd * math.exp(-0.5 * z * z) / SQRT_2PI
+    if fbar > F_FLOOR:
+        pw = math.sqrt(fbar) if root else fbar ** p2
+        return m + K * pw, 1.0 + K * p2 * (pw / fbar) * cdf
+    return m, 1.0
+
+
+@numba.njit(cache=True)
+def _linearize1(mean, var, drive, p2):  # pragma: no cover - compiled
+    return _rectified(mean, var, drive, p2, p2 == 0.5)
+
+
 @numba.njit(cache=True)
 def _ekf_chunk(mean, var, rul, drives, n_ticks, lo, hi, last, p2, q, critical, z_alpha, za2,
                root):  # pragma: no cover - compiled
@@ -172,22 +202,7 @@ def _ekf_chunk(mean, var, rul, drives, n_ticks, lo, hi, last, p2, q, critical, z
                 continue
             m = mean[k]
             v = var[k]
-            v2 = max(v, SD_FLOOR * SD_FLOOR)
-            if m > 0.0 and m * m > 81.0 * v2:  # z > 9: Phi = 1, phi = 0 to double precision
-                cdf = 1.0
-                fbar = m
-            else:
-                sd = math.sqrt(v2)
-                z = m / sd
-                cdf = 0.5 * math.erfc(-z / math.sqrt(2.0))
-                fbar = m * cdf + sd * math.exp(-0.5 * z * z) / SQRT_2PI
-            K = drives[k, t]
-            if fbar > F_FLOOR:
-                pw = math.sqrt(fbar) if root else fbar ** p2
-                jac = 1.0 + K * p2 * (pw / fbar) * cdf
-                m = m + K * pw
-            else:
-                jac = 1.0
+            m, jac = _rectified(m, v, drives[k, t], p2, root)
             v = jac * jac * v + q
             mean[k] = m
             var[k] = v

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -72,17 +73,30 @@ class MissionContext:
     store: dict = field(default_factory=dict)
 
 
-@dataclass
 class MissionResult:
-    """What one mission gives: the summary (SPEC 3.4), per-tick steps and per-replan plans."""
+    """What one mission gives: the summary (SPEC 3.4), per-tick steps and per-replan plans.
 
-    summary: dict
-    steps: pd.DataFrame
-    plans: pd.DataFrame
-    grid: Grid
-    observed: np.ndarray
-    #: (wall seconds of each replan, of which the cost-to-go field); not written to disk
-    replan_timing: np.ndarray | None = None
+    ``steps`` and ``plans`` are DataFrames built on first access (a campaign that keeps only the
+    summaries never pays for them)."""
+
+    def __init__(self, summary: dict, steps: list[tuple], plans: list[tuple], grid: Grid,
+                 observed: np.ndarray, replan_timing: np.ndarray | None = None) -> None:
+        self.summary = summary
+        self._rows = {"steps": (steps, STEP_COLUMNS), "plans": (plans, PLAN_COLUMNS)}
+        self.grid = grid
+        self.observed = observed
+        #: (wall seconds of each replan, of which the cost-to-go field); not written to disk
+        self.replan_timing = replan_timing
+
+    @cached_property
+    def steps(self) -> pd.DataFrame:
+        """One row per health tick (SPEC 3.4 steps.parquet)."""
+        return _frame(*self._rows["steps"])
+
+    @cached_property
+    def plans(self) -> pd.DataFrame:
+        """One row per replan (SPEC 3.4 plans.parquet)."""
+        return _frame(*self._rows["plans"])
 
 
 def build_components(scenario):
@@ -131,8 +145,6 @@ def run_mission(scenario, seed: int | None = None, grid: Grid | None = None,
     env.run(until=done)
     outcome = done.value
 
-    steps = pd.DataFrame.from_records(health.rows, columns=STEP_COLUMNS)
-    plans = pd.DataFrame.from_records(navigator.plans, columns=PLAN_COLUMNS)
     end_time = health.arrival if outcome == "goal_reached" and health.arrival is not None else env.now
     last = health.rows[-1]
     length, terrain, damage = vehicle.driven(env.now)
@@ -159,9 +171,18 @@ def run_mission(scenario, seed: int | None = None, grid: Grid | None = None,
         config = summary.pop("config")  # the resolved scenario stays the last entry
         summary.update(columns)
         summary["config"] = config
-    return MissionResult(summary=summary, steps=steps, plans=plans, grid=grid,
+    return MissionResult(summary=summary, steps=health.rows, plans=navigator.plans, grid=grid,
                          observed=belief.observed.copy(),
                          replan_timing=np.asarray(planner.timing, dtype=float).reshape(-1, 2))
+
+
+def _frame(rows: list[tuple], columns: list[str]) -> pd.DataFrame:
+    """The DataFrame of a list of row tuples, built column by column (the dtypes of
+    ``DataFrame.from_records``, at a fraction of its cost)."""
+    if not rows:
+        return pd.DataFrame.from_records(rows, columns=columns)
+    return pd.DataFrame({name: np.array(col) for name, col in zip(columns, zip(*rows))},
+                        columns=columns)
 
 
 def _attach(observers: dict, mission: MissionContext, health: HealthMonitor,

@@ -13,7 +13,7 @@ from collections.abc import Callable
 import numpy as np
 import simpy
 
-from missionsim.world.geometry import polyline_profile
+from missionsim.world.geometry import load, traverse
 
 #: Arrival within this of a tick boundary counts as arrival at that boundary.
 TIME_EPS = 1e-9
@@ -31,24 +31,35 @@ class Vehicle:
         self.path_length = 0.0
         self.terrain_cost = 0.0
         self._cursor = 0
+        self._terrain_flat = grid.terrain.reshape(-1)
 
     def drive(self, target: tuple[float, float], speed: float, fault_model):
         """Process: drive the straight segment to ``target`` at ``speed``."""
-        profile = polyline_profile(np.array([self.position, target]), self.grid.terrain, speed)
-        start = np.asarray(self.position)
-        direction = np.asarray(target) - start
-        total = float(np.hypot(*direction))
+        x0, y0 = self.position
+        tx, ty = float(target[0]), float(target[1])
+        tr = traverse(np.array([x0, y0]), np.array([[tx, ty]]), self.grid.width, self.grid.height)
+        keep = tr.length[0] > 0
+        lengths = tr.length[0, keep]
+        terrains = tr.terrain(self._terrain_flat)[0, keep]
+        durations = lengths / speed
+        loads = load(terrains, speed)
+        drives = fault_model.drive(loads, durations)
+        dx, dy = tx - x0, ty - y0
+        total = math.hypot(dx, dy)
         done = 0.0
-        loads = profile.load
-        drives = fault_model.drive(loads, profile.duration)
-        for length, te, dur, ld, dv in zip(profile.length, profile.terrain, profile.duration, loads, drives):
+        for length, te, dur, ld, dv in zip(lengths.tolist(), terrains.tolist(),
+                                           durations.tolist(), loads.tolist(),
+                                           np.broadcast_to(drives, lengths.shape).tolist()):
             t0 = self.env.now
             p0 = self.position
             done += length
-            p1 = tuple(start + direction * (done / total)) if done < total - 1e-12 else tuple(map(float, target))
+            if done < total - 1e-12:
+                p1 = (x0 + dx * (done / total), y0 + dy * (done / total))
+            else:
+                p1 = (tx, ty)
             self.legs.append((t0, t0 + dur, p0[0], p0[1], p1[0], p1[1], speed, te, ld, dv))
             yield self.env.timeout(dur)
-            self.position = (float(p1[0]), float(p1[1]))
+            self.position = p1
             self.path_length += length
             self.terrain_cost += te * length
 

@@ -130,13 +130,20 @@ def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targe
     settled and every node at most as far as the farthest target is: the distances are then
     exact on every shortest path from a target and the canonical next hops along them are the
     full field's (an unsettled neighbour is farther than any node of those paths).
+
+    The edges are those of :func:`edge` with the weights of :func:`qweight`; the quantised
+    weights of a cell's axis and diagonal edges are computed once per speed, not per relaxation.
     """
     n_sets = rate.shape[0]
-    n = (width + 1) * (height + 1)
+    w1 = width + 1
+    n = w1 * (height + 1)
+    n_cells = width * height
     dist = np.full((n_sets, n), inf, dtype=np.int64)
     keys = np.empty(8 * n + 1, dtype=np.int64)
     vals = np.empty(8 * n + 1, dtype=np.int64)
     done = np.zeros(n, dtype=np.bool_)
+    q_axis = np.empty(n_cells, dtype=np.int64)
+    q_diag = np.empty(n_cells, dtype=np.int64)
     is_target = np.zeros(n, dtype=np.bool_)
     for t in targets:
         is_target[t] = True
@@ -148,6 +155,9 @@ def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targe
         done[:] = False
         d = dist[s]
         r = rate[s]
+        for c in range(n_cells):
+            q_axis[c] = qweight(1.0, r[c], quantum)
+            q_diag[c] = qweight(SQRT2, r[c], quantum)
         d[source] = 0
         size = heap_push(keys, vals, 0, 0, source)
         left = n_targets
@@ -163,15 +173,62 @@ def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targe
                 left -= 1
                 if left == 0:
                     bound = key  # settle the ties of the farthest target too
+            x = u % w1
+            y = u // w1
             for k in range(8):
-                m, c, length = edge(u, k, width, height, terrain, obstacle)
-                if m < 0 or c < 0 or done[m]:
+                dx = DX[k]
+                dy = DY[k]
+                mx = x + dx
+                my = y + dy
+                if mx < 0 or mx > width or my < 0 or my > height:
                     continue
-                alt = key + qweight(length, r[c], quantum)
+                m = my * w1 + mx
+                if done[m]:
+                    continue
+                c = _edge_cell(x, y, dx, dy, width, height, terrain, obstacle)
+                if c < 0:
+                    continue
+                alt = key + (q_diag[c] if dx != 0 and dy != 0 else q_axis[c])
                 if alt < d[m]:
                     d[m] = alt
                     size = heap_push(keys, vals, size, alt, m)
     return dist
+
+
+@numba.njit(cache=True, inline="always")
+def _edge_cell(x, y, dx, dy, width, height, terrain, obstacle):  # pragma: no cover - compiled
+    """The cell of the in-map edge from node (x, y) in direction (dx, dy), -1 when blocked
+    (the rule of :func:`edge`)."""
+    if dx != 0 and dy != 0:
+        c = min(y, y + dy) * width + min(x, x + dx)
+        return c if terrain[c] < obstacle else -1
+    c = -1
+    best = np.inf
+    if dy == 0:
+        i = min(x, x + dx)
+        if y - 1 >= 0:
+            a = (y - 1) * width + i
+            if terrain[a] < best:
+                best = terrain[a]
+                c = a
+        if y < height:
+            b = y * width + i
+            if terrain[b] < best:
+                best = terrain[b]
+                c = b
+    else:
+        j = min(y, y + dy)
+        if x - 1 >= 0:
+            a = j * width + x - 1
+            if terrain[a] < best:
+                best = terrain[a]
+                c = a
+        if x < width:
+            b = j * width + x
+            if terrain[b] < best:
+                best = terrain[b]
+                c = b
+    return c if best < obstacle else -1
 
 
 @numba.njit(cache=True)

@@ -25,7 +25,8 @@ from missionsim.planning import gridfield
 from missionsim.planning.costs import Scales
 from missionsim.planning.costtogo import Q_INF, CellRates, CornerGraph, quantum_for
 from missionsim.planning.dstar import IncrementalField
-from missionsim.world.geometry import load, traverse, traverse_reference
+from missionsim.planning.window import first_pieces, window_candidates
+from missionsim.world.geometry import load, traverse_reference
 from missionsim.world.grid import Grid, edge_terrain
 
 #: How the cost-to-go field is computed: repaired incrementally (D* Lite), from scratch, or
@@ -34,6 +35,10 @@ from missionsim.world.grid import Grid, edge_terrain
 #: oracle that the compiled path is tested against).
 FIELDS = ("auto", "incremental", "dijkstra", "reference")
 AUTO_INCREMENTAL = 4096
+#: Rates are memoised per terrain value for batches of at most this many cells, up to this many
+#: distinct values (a raster of continuous terrain skips the memo).
+RATE_MEMO_BATCH = 512
+RATE_MEMO_SIZE = 4096
 #: Relative tolerance under which two costs J count as tied.
 TIE = 1e-9
 #: Coordinates within this of an integer are snapped onto the grid line.
@@ -158,6 +163,7 @@ class Planner:
         n_cells = self.grid.width * self.grid.height
         self._te = np.full(n_cells, np.nan)  # the terrain the rates below were computed for
         self._fresh = True
+        self._rate_memo: dict[float, tuple[np.ndarray, np.ndarray]] = {}
         self._rate = np.zeros((self.speeds.size, n_cells))
         self._drive_rate = np.zeros((self.speeds.size, n_cells))
         self._memo = np.zeros((self.speeds.size, n_nodes, 5), dtype=np.int32)
@@ -179,11 +185,27 @@ class Planner:
             changed = np.flatnonzero(te != self._te)  # every cell the first time (NaN)
             self._fresh = False
         if changed.size:
-            rate, drive_rate = self.rates.rates(te[changed])
+            rate, drive_rate = self._rates_of(te[changed])
             self._rate[:, changed] = rate
             self._drive_rate[:, changed] = drive_rate
             self._te[changed] = te[changed]
         return changed
+
+    def _rates_of(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`CellRates.rates` of a few terrain values, memoised by value (a cell's rates
+        depend on its terrain alone, and a map holds few distinct values)."""
+        assert self.rates is not None
+        memo = self._rate_memo
+        if values.size > RATE_MEMO_BATCH or len(memo) > RATE_MEMO_SIZE:
+            return self.rates.rates(values)
+        keys = values.tolist()
+        missing = [v for v in dict.fromkeys(keys) if v not in memo]
+        if missing:
+            rate, drive_rate = self.rates.rates(np.array(missing))
+            for k, v in enumerate(missing):
+                memo[v] = (rate[:, k], drive_rate[:, k])
+        pairs = [memo[v] for v in keys]
+        return (np.stack([p[0] for p in pairs], axis=1), np.stack([p[1] for p in pairs], axis=1))
 
     def _max_edge_weight(self) -> float:
         """An upper bound of any edge weight this mission can meet: the longest edge on terrain
@@ -199,8 +221,15 @@ class Planner:
     def candidates(self, s: tuple[float, float], belief) -> tuple[np.ndarray, object]:
         """Window nodes reachable from s by one straight segment entering no observed obstacle.
 
-        Returns the node coordinates (n, 2), sorted by node index, and their traversals.
+        Returns the node coordinates (n, 2), sorted by node index, and their traversals
+        (compiled, :func:`missionsim.planning.window.window_candidates`; the plain numpy version
+        with ``field="reference"``).
         """
+        if self.field != "reference":
+            nodes, tr = window_candidates(s, self.sensor_range, self.grid.width, self.grid.height,
+                                          belief.observed.reshape(-1),
+                                          self.grid.blocked.reshape(-1))
+            return nodes, tr
         x, y, r = s[0], s[1], self.sensor_range
         xs = np.arange(max(0, math.ceil(x - r - 1e-12)), min(self.grid.width, math.floor(x + r + 1e-12)) + 1)
         ys = np.arange(max(0, math.ceil(y - r - 1e-12)), min(self.grid.height, math.floor(y + r + 1e-12)) + 1)
@@ -209,8 +238,8 @@ class Planner:
         nodes = nodes[(nodes[:, 0] != x) | (nodes[:, 1] != y)]
         if nodes.size == 0:
             return nodes, None
-        split = traverse_reference if self.field == "reference" else traverse
-        tr = split(np.asarray(s, dtype=float), nodes, self.grid.width, self.grid.height)
+        tr = traverse_reference(np.asarray(s, dtype=float), nodes, self.grid.width,
+                                self.grid.height)
         ok = ~tr.enters_obstacle(belief.observed_obstacle)
         tr = type(tr)(length=tr.length[ok], cell_a=tr.cell_a[ok], cell_b=tr.cell_b[ok])
         return nodes[ok], tr
@@ -318,7 +347,17 @@ class Planner:
         return (nodes[:, 1] * (self.grid.width + 1) + nodes[:, 0]).astype(np.int64)
 
     def _first_pieces(self, tr, terrain: np.ndarray):
-        """Pieces of the segments s -> s': lengths, terrains and per-speed drives (S, n, m)."""
+        """Pieces of the segments s -> s': lengths, terrains and per-speed drives (S, n, m).
+
+        Compiled from the cells' drive rates (the rates must be fresh); with ``field="reference"``
+        the plain numpy version from the fault model's ``drive``."""
+        if self.field == "reference":
+            return self._first_pieces_reference(tr, terrain)
+        te, drive = first_pieces(tr.length, tr.cell_a, tr.cell_b, terrain.reshape(-1),
+                                 self._drive_rate)
+        return tr.length, te, drive
+
+    def _first_pieces_reference(self, tr, terrain: np.ndarray):
         first_len = tr.length
         first_te = np.where(first_len > 0, tr.terrain(terrain.ravel()), 0.0)
         v = self.speeds[:, None, None]
@@ -331,7 +370,7 @@ class Planner:
         """Plain numpy/scipy version of :meth:`profiles`: same layout, same numbers."""
         fields = self.graph.fields(terrain, self.grid.obstacle, self.goal_index, self.speeds,
                                    self.cost_fn, self.fault_model, self.scales)
-        first_len, first_te, first_drive = self._first_pieces(tr, terrain)
+        first_len, first_te, first_drive = self._first_pieces_reference(tr, terrain)
         edge_te = edge_terrain(terrain.ravel(), self.graph.cell_a, self.graph.cell_b)
         node_idx = self._node_index(nodes)
         n = node_idx.size

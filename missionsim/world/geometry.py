@@ -68,12 +68,23 @@ def traverse(p0: np.ndarray, p1: np.ndarray, width: int, height: int) -> Travers
     """
     p1 = np.ascontiguousarray(np.atleast_2d(np.asarray(p1, dtype=float)))
     p0 = np.ascontiguousarray(np.broadcast_to(np.asarray(p0, dtype=float), p1.shape))
-    length, cell_a, cell_b = _traverse_kernel(p0, p1, width, height, MIN_PIECE, ON_LINE)
+    length, cell_a, cell_b = traverse_kernel(p0, p1, width, height, MIN_PIECE, ON_LINE)
     return Traversal(length=length, cell_a=cell_a, cell_b=cell_b)
 
 
+@numba.njit(cache=True, inline="always")
+def _insertion_sort(a, n):  # pragma: no cover - compiled
+    for i in range(1, n):
+        v = a[i]
+        j = i - 1
+        while j >= 0 and a[j] > v:
+            a[j + 1] = a[j]
+            j -= 1
+        a[j + 1] = v
+
+
 @numba.njit(cache=True)
-def _traverse_kernel(p0, p1, width, height, min_piece, on_line):  # pragma: no cover - compiled
+def traverse_kernel(p0, p1, width, height, min_piece, on_line):  # pragma: no cover - compiled
     n = p1.shape[0]
     counts = np.zeros(2, dtype=np.int64)
     for axis in range(2):
@@ -104,7 +115,8 @@ def _traverse_kernel(p0, p1, width, height, min_piece, on_line):  # pragma: no c
                 k = first + j
                 ts[w] = (k - a0) / d if (k < hi and d != 0.0) else 1.0
                 w += 1
-        t = np.sort(ts[:w])
+        t = ts
+        _insertion_sort(t, w)  # a dozen nearly sorted values: no allocation
         seg = math.hypot(dx, dy)
         on_v = dx == 0.0 and abs(x0 - np.rint(x0)) < on_line
         on_h = dy == 0.0 and abs(y0 - np.rint(y0)) < on_line

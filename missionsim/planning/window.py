@@ -1,0 +1,100 @@
+"""The candidates of one step and the pieces of their first segments, compiled (SPEC 2.4 step 2).
+
+The plain numpy versions live in :class:`missionsim.planning.step.Planner` (``field="reference"``);
+tests compare the two.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from missionsim.world.geometry import MIN_PIECE, ON_LINE, Traversal, traverse_kernel
+
+#: Window bounds within this of an integer count as that integer.
+EDGE_EPS = 1e-12
+
+
+def window_candidates(s: tuple[float, float], sensor_range: float, width: int, height: int,
+                      observed: np.ndarray, blocked: np.ndarray) -> tuple[np.ndarray, Traversal]:
+    """Window nodes that s reaches by one straight segment entering no observed obstacle.
+
+    ``observed`` and ``blocked`` are flat bool arrays over the cells (seen; terrain at or above
+    the obstacle threshold).  Returns the nodes (n, 2) sorted by node index and the traversals
+    of the segments s -> node, as :meth:`Planner.candidates` does.
+    """
+    nodes, length, cell_a, cell_b = _window_kernel(float(s[0]), float(s[1]), float(sensor_range),
+                                                   width, height, observed, blocked,
+                                                   MIN_PIECE, ON_LINE)
+    return nodes, Traversal(length=length, cell_a=cell_a, cell_b=cell_b)
+
+
+@numba.njit(cache=True)
+def _window_kernel(x, y, r, width, height, observed, blocked, min_piece, on_line):  # pragma: no cover
+    x0 = max(0, math.ceil(x - r - EDGE_EPS))
+    x1 = min(width, math.floor(x + r + EDGE_EPS))
+    y0 = max(0, math.ceil(y - r - EDGE_EPS))
+    y1 = min(height, math.floor(y + r + EDGE_EPS))
+    count = max(0, x1 - x0 + 1) * max(0, y1 - y0 + 1)
+    p1 = np.empty((count, 2))
+    n = 0
+    for j in range(y0, y1 + 1):  # row-major in y: ascending node index
+        for i in range(x0, x1 + 1):
+            if i == x and j == y:
+                continue
+            p1[n, 0] = i
+            p1[n, 1] = j
+            n += 1
+    p1 = p1[:n]
+    p0 = np.empty((n, 2))
+    p0[:, 0] = x
+    p0[:, 1] = y
+    length, cell_a, cell_b = traverse_kernel(p0, p1, width, height, min_piece, on_line)
+    keep = np.zeros(n, dtype=np.bool_)
+    kept = 0
+    for k in range(n):
+        bad = False
+        for q in range(length.shape[1]):
+            if length[k, q] <= 0.0:
+                continue
+            a = cell_a[k, q]
+            b = cell_b[k, q]
+            in_a = observed[a] and blocked[a]
+            if b < 0:
+                bad = bad or in_a
+            else:
+                bad = bad or (in_a and observed[b] and blocked[b])
+        if not bad:
+            keep[k] = True
+            kept += 1
+    rows = np.flatnonzero(keep)
+    return p1[rows], length[rows], cell_a[rows], cell_b[rows]
+
+
+@numba.njit(cache=True)
+def first_pieces(length, cell_a, cell_b, terrain, drive_rate):  # pragma: no cover - compiled
+    """Terrain (n, m) and per-speed drive (S, n, m) of the pieces of the first segments.
+
+    A piece takes the smaller terrain of its cells (the first on a tie, SPEC 2.2) and, driven at
+    speed s, the drive ``length * drive_rate[s, cell]`` of that cell: the edge rule of the
+    cost-to-go tails.  Padding pieces (length 0) get 0.
+    """
+    n, m = length.shape
+    n_sets = drive_rate.shape[0]
+    te = np.zeros((n, m))
+    drive = np.zeros((n_sets, n, m))
+    for k in range(n):
+        for q in range(m):
+            piece = length[k, q]
+            if piece <= 0.0:
+                continue
+            c = cell_a[k, q]
+            b = cell_b[k, q]
+            if b >= 0 and terrain[b] < terrain[c]:
+                c = b
+            te[k, q] = terrain[c]
+            for s in range(n_sets):
+                drive[s, k, q] = piece * drive_rate[s, c]
+    return te, drive
