@@ -117,11 +117,14 @@ def gaussian_extras(mean: np.ndarray, var: np.ndarray, risk: float, critical: fl
     """
     z = float(ndtri(risk))
     tail = math.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi) / (1.0 - risk)
-    mean, var = np.broadcast_arrays(np.asarray(mean, dtype=np.float64),
-                                    np.asarray(var, dtype=np.float64))
+    mean = np.asarray(mean, dtype=np.float64)
+    var = np.asarray(var, dtype=np.float64)
+    if mean.shape != var.shape or mean.ndim != 1:
+        mean, var = np.broadcast_arrays(mean, var)
+    shape = mean.shape
     cvar, below = _gaussian_tails(np.ascontiguousarray(mean).reshape(-1),
                                   np.ascontiguousarray(var).reshape(-1), tail, float(critical))
-    cvar, below = cvar.reshape(mean.shape), below.reshape(mean.shape)
+    cvar, below = cvar.reshape(shape), below.reshape(shape)
     return {"cvar": cvar, "exceed": 1.0 - below, "censored_fraction": below}
 
 

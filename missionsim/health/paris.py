@@ -23,6 +23,8 @@ from missionsim.threads import work_threads
 F_FLOOR = 1e-9
 SD_FLOOR = 1e-12
 SQRT_2PI = math.sqrt(2.0 * math.pi)
+INV_SQRT_2PI = 1.0 / SQRT_2PI
+INV_SQRT2 = 1.0 / math.sqrt(2.0)
 
 
 class ParisLaw(FaultModelBase):
@@ -180,10 +182,13 @@ def _rectified(m, v, K, p2, root):  # pragma: no cover - compiled
     else:
         sd = math.sqrt(v2)
         z = m / sd
-        cdf = 0.5 * math.erfc(-z / math.sqrt(2.0))
-        fbar = m * cdf + sd * math.exp(-0.5 * z * z) / SQRT_2PI
+        cdf = 0.5 * math.erfc(z * -INV_SQRT2)
+        fbar = m * cdf + sd * math.exp(-0.5 * z * z) * INV_SQRT_2PI
     if fbar > F_FLOOR:
-        pw = math.sqrt(fbar) if root else fbar ** p2
+        if root:  # pw / fbar = 1 / sqrt(fbar): one division fewer
+            pw = math.sqrt(fbar)
+            return m + K * pw, 1.0 + K * p2 * cdf / pw
+        pw = fbar ** p2
         return m + K * pw, 1.0 + K * p2 * (pw / fbar) * cdf
     return m, 1.0
 

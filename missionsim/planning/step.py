@@ -163,7 +163,8 @@ class Planner:
         n_cells = self.grid.width * self.grid.height
         self._te = np.full(n_cells, np.nan)  # the terrain the rates below were computed for
         self._fresh = True
-        self._rate_memo: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._rate_memo: dict[float, int] = {}  # terrain value -> its column in _memo_rates
+        self._memo_rates = (np.zeros((self.speeds.size, 0)), np.zeros((self.speeds.size, 0)))
         self._rate = np.zeros((self.speeds.size, n_cells))
         self._drive_rate = np.zeros((self.speeds.size, n_cells))
         self._memo = np.zeros((self.speeds.size, n_nodes, 5), dtype=np.int32)
@@ -202,10 +203,12 @@ class Planner:
         missing = [v for v in dict.fromkeys(keys) if v not in memo]
         if missing:
             rate, drive_rate = self.rates.rates(np.array(missing))
-            for k, v in enumerate(missing):
-                memo[v] = (rate[:, k], drive_rate[:, k])
-        pairs = [memo[v] for v in keys]
-        return (np.stack([p[0] for p in pairs], axis=1), np.stack([p[1] for p in pairs], axis=1))
+            base = len(memo)
+            memo.update((v, base + k) for k, v in enumerate(missing))
+            self._memo_rates = (np.concatenate([self._memo_rates[0], rate], axis=1),
+                                np.concatenate([self._memo_rates[1], drive_rate], axis=1))
+        cols = np.array([memo[v] for v in keys], dtype=np.int64)
+        return self._memo_rates[0][:, cols], self._memo_rates[1][:, cols]
 
     def _max_edge_weight(self) -> float:
         """An upper bound of any edge weight this mission can meet: the longest edge on terrain
@@ -274,19 +277,23 @@ class Planner:
             return None
         if scored.size < T.size:  # some s' cannot reach the goal on the belief
             T, D, n_ticks, drives = T[scored], D[scored], n_ticks[scored], drives[scored]
-        n = nodes.shape[0]
-        speed_of, node_of = scored // n, scored % n
         pred = self.prognoser.predict(drives, n_ticks)
         self.last_prediction = pred
         term = getattr(self.cost_fn, "prognosis_term", None)  # e.g. CVaR in place of FVaR
         P = pred.fvar if term is None else term(pred)
         feasible = self.cost_fn.feasible(pred, self.fault_model.critical)
-        competing = np.flatnonzero(feasible) if feasible.any() else np.arange(T.size)
-        J = self.cost_fn.score(T[competing], D[competing], P[competing])
+        n_feasible = int(np.count_nonzero(feasible))
+        if 0 < n_feasible < T.size:
+            competing = np.flatnonzero(feasible)
+            J = self.cost_fn.score(T[competing], D[competing], P[competing])
+        else:  # all compete: every pair is feasible, or none is
+            competing = None
+            J = self.cost_fn.score(T, D, P)
         j_min = float(J.min())
-        first = int(np.flatnonzero(J <= j_min + TIE * max(1.0, abs(j_min)))[0])
-        win = competing[first]
-        target = (float(nodes[node_of[win], 0]), float(nodes[node_of[win], 1]))
+        first = int(np.argmax(J <= j_min + TIE * max(1.0, abs(j_min))))  # the first such pair
+        win = first if competing is None else int(competing[first])
+        speed_index, node = divmod(int(scored[win]), nodes.shape[0])
+        target = (float(nodes[node, 0]), float(nodes[node, 1]))
         censored = bool(pred.censored[win])
         rul = T[win] if censored else float(pred.rul_ticks[win] * self.dt - phase)
         cens_frac = (float(pred.censored_fraction[win]) if pred.censored_fraction is not None
@@ -294,8 +301,8 @@ class Planner:
         return Decision(
             target=target,
             execute_to=exit_point(s, target),
-            speed=float(self.speeds[speed_of[win]]),
-            speed_index=int(speed_of[win]),
+            speed=float(self.speeds[speed_index]),
+            speed_index=speed_index,
             cost=float(J[first]),
             plan_time=float(T[win]),
             plan_terrain=float(D[win]),
@@ -303,7 +310,7 @@ class Planner:
             plan_rul=float(rul),
             plan_rul_censored=censored,
             candidates=int(T.size),
-            feasible=int(feasible.sum()),
+            feasible=n_feasible,
             plan_rul_censored_fraction=cens_frac,
         )
 

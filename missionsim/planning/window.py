@@ -54,9 +54,10 @@ def _window_kernel(x, y, r, width, height, observed, blocked, min_piece, on_line
     length, cell_a, cell_b = traverse_kernel(p0, p1, width, height, min_piece, on_line)
     keep = np.zeros(n, dtype=np.bool_)
     kept = 0
+    m = length.shape[1]
     for k in range(n):
         bad = False
-        for q in range(length.shape[1]):
+        for q in range(m):
             if length[k, q] <= 0.0:
                 continue
             a = cell_a[k, q]
@@ -69,8 +70,21 @@ def _window_kernel(x, y, r, width, height, observed, blocked, min_piece, on_line
         if not bad:
             keep[k] = True
             kept += 1
-    rows = np.flatnonzero(keep)
-    return p1[rows], length[rows], cell_a[rows], cell_b[rows]
+    nodes = np.empty((kept, 2))
+    out_len = np.empty((kept, m))
+    out_a = np.empty((kept, m), dtype=np.int64)
+    out_b = np.empty((kept, m), dtype=np.int64)
+    r = 0
+    for k in range(n):
+        if keep[k]:
+            nodes[r, 0] = p1[k, 0]
+            nodes[r, 1] = p1[k, 1]
+            for q in range(m):
+                out_len[r, q] = length[k, q]
+                out_a[r, q] = cell_a[k, q]
+                out_b[r, q] = cell_b[k, q]
+            r += 1
+    return nodes, out_len, out_a, out_b
 
 
 @numba.njit(cache=True)

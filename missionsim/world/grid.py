@@ -7,7 +7,7 @@ cell corners, integer (x, y) with 0 <= x <= W, 0 <= y <= H, and are numbered ``y
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -190,5 +190,15 @@ def grid_for(scenario) -> Grid:
             if node_is_locked(grid, getattr(v, key)):
                 raise ConfigError(file, f"vehicle.{key}", f"{list(getattr(v, key))} is walled in by obstacles on {m.file}")
         return grid
-    return random_grid(m.width, m.height, m.seed, m.terrain_values, m.probabilities, m.obstacle,
-                       tuple(v.start), tuple(v.goal))
+    return _random_grid_memo(m.width, m.height, m.seed, tuple(m.terrain_values),
+                             None if m.probabilities is None else tuple(m.probabilities),
+                             m.obstacle, tuple(v.start), tuple(v.goal))
+
+
+@lru_cache(maxsize=16)
+def _random_grid_memo(*args) -> Grid:
+    """:func:`random_grid`, remembered for the last few settings (the replications of a campaign
+    share their maps); the terrain is read-only, so no caller can change a shared map."""
+    grid = random_grid(*args)
+    grid.terrain.setflags(write=False)
+    return grid
