@@ -241,10 +241,23 @@ def next_hop(u, dist_s, width, height, terrain, obstacle, rate_s, quantum, inf):
     bm = -1
     bc = -1
     bl = 0.0
-    for k in range(8):
-        m, c, length = edge(u, k, width, height, terrain, obstacle)
-        if m < 0 or c < 0 or dist_s[m] >= inf:
+    w1 = width + 1
+    x = u % w1
+    y = u // w1
+    for k in range(8):  # the edges of :func:`edge`, with the node's coordinates computed once
+        dx = DX[k]
+        dy = DY[k]
+        mx = x + dx
+        my = y + dy
+        if mx < 0 or mx > width or my < 0 or my > height:
             continue
+        m = my * w1 + mx
+        if dist_s[m] >= inf:
+            continue
+        c = _edge_cell(x, y, dx, dy, width, height, terrain, obstacle)
+        if c < 0:
+            continue
+        length = SQRT2 if dx != 0 and dy != 0 else 1.0
         v = qweight(length, rate_s[c], quantum) + dist_s[m]
         if v < best:
             best = v

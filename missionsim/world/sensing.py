@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from missionsim.world.grid import Grid
@@ -39,26 +40,23 @@ class Belief:
         alone while the estimate of the unknown cells stays the same, else every cell whose
         value moved."""
         rows, cols = window_cells(position, sensor_range, self.grid.width, self.grid.height)
-        fresh = ~self.observed[rows, cols]
-        if not fresh.any():
-            self.changed = np.zeros(0, dtype=np.int64)
+        fresh = _observe(self.observed, rows.start, rows.stop, cols.start, cols.stop)
+        if fresh.size == 0:
+            self.changed = fresh
             return 0
-        self.observed[rows, cols] = True
         guess = self._estimate()
         if np.ndim(guess) == 0 and np.ndim(self._guess) == 0 and guess == self._guess:
-            jj, ii = np.nonzero(fresh)
-            jj, ii = jj + rows.start, ii + cols.start
-            flat = jj * self.grid.width + ii
-            values = self.grid.terrain[jj, ii]
-            moved = values != self.terrain[jj, ii]
-            self.terrain[jj, ii] = values
-            self.changed = flat[moved]
+            belief = self.terrain.reshape(-1)
+            values = self.grid.terrain.reshape(-1)[fresh]
+            moved = values != belief[fresh]
+            belief[fresh] = values
+            self.changed = fresh[moved]
         else:
             terrain = np.where(self.observed, self.grid.terrain, guess)
             self.changed = np.flatnonzero(terrain != self.terrain)
             self.terrain = terrain
         self._guess = guess
-        return int(fresh.sum())
+        return int(fresh.size)
 
     def _estimate(self):
         return self.estimator.estimate(self.grid.terrain, self.observed, self.grid.obstacle)
@@ -71,3 +69,19 @@ class Belief:
     def observed_obstacle(self, cells: np.ndarray) -> np.ndarray:
         """Whether each flat cell index is an observed obstacle (without a full-map array)."""
         return self.observed.ravel()[cells] & self.grid.blocked.ravel()[cells]
+
+
+@numba.njit(cache=True)
+def _observe(observed, j0, j1, i0, i1):  # pragma: no cover - compiled
+    """Mark the cells [j0, j1) x [i0, i1) observed; the flat indices of those that were not,
+    in row-major order."""
+    width = observed.shape[1]
+    fresh = np.empty(max(j1 - j0, 0) * max(i1 - i0, 0), dtype=np.int64)
+    n = 0
+    for j in range(j0, j1):
+        for i in range(i0, i1):
+            if not observed[j, i]:
+                observed[j, i] = True
+                fresh[n] = j * width + i
+                n += 1
+    return fresh[:n].copy()
