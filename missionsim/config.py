@@ -102,6 +102,14 @@ class CostConfig:
 
 
 @dataclass(frozen=True)
+class PlannerConfig:
+    """How the cost-to-go field is built: on the 8-connected corner graph (``corner``, exact
+    integer distances, repaired incrementally on large maps) or with the Field D* interpolation
+    (``field_dstar``: any-angle paths across cells, recomputed at every replan)."""
+    cost_to_go: str = "corner"
+
+
+@dataclass(frozen=True)
 class LimitsConfig:
     """Hard limits of a mission."""
     max_steps: int = 10000
@@ -254,6 +262,7 @@ SCHEMA: dict[str, tuple[type | None, dict[str, tuple[Callable, Rule]]]] = {
         "w_terrain": (_float, _cmp(">=", 0)),
         "w_prognosis": (_float, _cmp(">=", 0)),
     }),
+    "planner": (PlannerConfig, {"cost_to_go": (_str, _one_of("corner", "field_dstar"))}),
     "limits": (LimitsConfig, {"max_steps": (_int, _cmp(">=", 1))}),
 }
 
@@ -345,6 +354,7 @@ class Scenario:
     prognosis: PrognosisConfig = field(default_factory=PrognosisConfig)
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     cost: CostConfig = field(default_factory=CostConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
     source: Path | None = field(default=None, compare=False)
 

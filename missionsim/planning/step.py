@@ -25,6 +25,8 @@ from missionsim.planning import gridfield
 from missionsim.planning.costs import Scales
 from missionsim.planning.costtogo import Q_INF, CellRates, CornerGraph, quantum_for
 from missionsim.planning.dstar import IncrementalField
+from missionsim.planning.fieldplans import fieldstar_profiles
+from missionsim.planning.fieldstar import field_dstar, field_dstar_reference
 from missionsim.planning.window import first_pieces, window_candidates
 from missionsim.world.geometry import load, traverse_reference
 from missionsim.world.grid import Grid, edge_terrain
@@ -121,6 +123,8 @@ class Planner:
             big = (grid.width + 1) * (grid.height + 1) > AUTO_INCREMENTAL
             field = "incremental" if big else "dijkstra"
         self.field = field
+        #: the Field D* interpolation (SPEC 2.4 step 3) in place of the corner graph
+        self.interpolated = scenario.planner.cost_to_go == "field_dstar"
         self.grid = grid
         self.fault_model = fault_model
         self.prognoser = prognoser
@@ -171,7 +175,7 @@ class Planner:
         self._tails = np.zeros((self.speeds.size, n_nodes, 2))
         self._stack = np.zeros(n_nodes, dtype=np.int64)
         self._stamp = 0
-        if self.field == "incremental":
+        if self.field == "incremental" and not self.interpolated:
             lower = self.rates.rates(np.linspace(0.0, self.grid.obstacle, 65))[0].min(axis=1)
             rho = math.sqrt(2.0) * self.sensor_range + 1e-9  # octile radius of the window
             self._incremental = IncrementalField(self.grid.width, self.grid.height,
@@ -266,7 +270,10 @@ class Planner:
         nodes, tr = self.candidates(s, belief)
         if nodes.shape[0] == 0:
             return None
-        if self.field == "reference":
+        if self.interpolated:
+            T, D, n_ticks, drives = self.profiles_field_dstar(nodes, tr, belief.terrain, phase,
+                                                              partial_drive, belief.changed)
+        elif self.field == "reference":
             T, D, n_ticks, drives = self.profiles_reference(nodes, tr, belief.terrain, phase,
                                                             partial_drive)
         else:
@@ -341,6 +348,32 @@ class Planner:
                                        first_drive, float(phase), float(partial), self.dt,
                                        self._memo, self._tails, self._stack,
                                        np.int32(self._stamp))
+
+    def profiles_field_dstar(self, nodes: np.ndarray, tr, terrain: np.ndarray, phase: float,
+                             partial: float, changed: np.ndarray | None = None):
+        """:meth:`profiles` with the Field D* field and its any-angle paths from each s' (the
+        ``planner.cost_to_go = "field_dstar"`` option; the plain field with ``field="reference"``).
+        The field is computed from scratch at every replan."""
+        assert self.rates is not None, "prepare() comes first"
+        if self.field == "reference":
+            te = terrain.ravel()
+            rate, drive_rate = self.rates.rates(te)
+        else:
+            self._refresh_rates(terrain, changed)
+            te, rate, drive_rate = self._te, self._rate, self._drive_rate
+        w, h, obstacle = self.grid.width, self.grid.height, self.grid.obstacle
+        t0 = time.perf_counter()
+        build = field_dstar_reference if self.field == "reference" else field_dstar
+        g = build(w, h, te, obstacle, rate, self.goal_index)
+        self._field_s = time.perf_counter() - t0
+        self.last_fields = (g, rate)
+        if self.field == "reference":
+            first_len, first_te, first_drive = self._first_pieces_reference(tr, terrain)
+        else:
+            first_len, first_te, first_drive = self._first_pieces(tr, terrain)
+        return fieldstar_profiles(g, w, h, te, obstacle, rate, drive_rate, self.speeds,
+                                  self._node_index(nodes), first_len, first_te, first_drive,
+                                  float(phase), float(partial), self.dt, goal=self.goal_index)
 
     @property
     def graph(self) -> CornerGraph:

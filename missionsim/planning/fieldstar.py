@@ -1,0 +1,440 @@
+"""Field D* cost-to-go fields and any-angle paths (SPEC 2.4 step 3, the interpolation option).
+
+Field D* (D. Ferguson, A. Stentz, "Using interpolation to improve path planning: the Field D*
+algorithm", J. Field Robotics 23(2), 2006) lets a path cross a cell to any point of a side, the
+cost-to-go there interpolated linearly between the side's two nodes.  Numbering follows
+:mod:`missionsim.planning.gridfield`; ``rate[s, c]`` is the cost per unit length through cell c
+at speed s, a blocked cell costs +inf, a piece along a shared edge the smaller of its cells'.
+
+Triangle (s, s1, s2) of node s: s1 = s + a (a an axis step), s2 = s1 + p (p perpendicular to
+a), in cell c; the edge s-s1 also borders cell b (none on the map border).  In the frame
+s = (0, 0), s1 = (1, 0), s2 = (1, 1) the cost from s is the least of
+
+- ``m + g1``: along s-s1 at m = min(c, b);
+- ``min_y c sqrt(1 + y^2) + (1 - y) g1 + y g2``: for f = g1 - g2 in (0, c / sqrt 2) at
+  y = f / sqrt(c^2 - f^2), worth ``g1 + sqrt(c^2 - f^2)``; ``c + g1`` for f <= 0 and the
+  diagonal ``c sqrt 2 + g2`` for larger f;
+- ``min_x m x + c sqrt((1 - x)^2 + 1) + g2`` (along s-s1 to (x, 0), then to s2), for
+  m < c / sqrt 2 at 1 - x = m / sqrt(c^2 - m^2), worth ``g2 + m + sqrt(c^2 - m^2)``.
+
+These are the paper's closed forms, all three kept (the paper picks one per case).  The field is
+their least value over the 8 triangles.  A value exceeds the g it interpolates from wherever that
+g has weight, so it is settled like Dijkstra's, in increasing g.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numba
+import numpy as np
+
+from missionsim.planning.gridfield import DX, DY, heap_pop, heap_push
+
+SQRT2 = math.sqrt(2.0)
+#: The 8 triangles of a node: the axis step (ax, ay) to s1, then (px, py) on to s2.
+TRI = np.array([[1, 0, 0, 1], [1, 0, 0, -1], [-1, 0, 0, 1], [-1, 0, 0, -1],
+                [0, 1, 1, 0], [0, 1, -1, 0], [0, -1, 1, 0], [0, -1, -1, 0]], dtype=np.int64)
+#: Interpolation parameters within this of 0 or 1 land on the node.
+SNAP = 1e-9
+INF = np.inf
+
+
+def cell_costs(terrain: np.ndarray, obstacle: float, rate: np.ndarray) -> np.ndarray:
+    """(S, W*H) cost per unit length of each cell, +inf where it is blocked."""
+    blocked = np.asarray(terrain, dtype=float).ravel()[None, :] >= obstacle
+    return np.ascontiguousarray(np.where(blocked, INF, np.atleast_2d(rate).astype(float)))
+
+
+# ---- the field ----------------------------------------------------------------------------------
+
+@numba.njit(cache=True, inline="always")
+def _tri(g1, g2, c, b):  # pragma: no cover - compiled
+    """(value, kind, t) across one triangle: kind 1 along s-s1; 2 to (1, t); 3 along s-s1 to
+    (t, 0), then to s2."""
+    m = min(c, b)
+    best, kind, t = INF, 0, 0.0
+    if m < INF and g1 < INF:
+        best, kind = m + g1, 1
+    if c < INF:
+        v, y = c * SQRT2 + g2, 1.0
+        if g1 < INF:
+            f = g1 - g2  # -inf when g2 is not known (yet)
+            if not f > 0.0:
+                v, y = c + g1, 0.0
+            elif 2.0 * f * f < c * c:
+                r = math.sqrt(c * c - f * f)
+                v, y = g1 + r, f / r
+        if v < best:
+            best, kind, t = v, 2, y
+        if g2 < INF and 2.0 * m * m < c * c:
+            r = math.sqrt(c * c - m * m)
+            if g2 + m + r < best:
+                best, kind, t = g2 + m + r, 3, 1.0 - m / r
+    return best, kind, t
+
+
+@numba.njit(cache=True, inline="always")
+def _cost(cc, width, height, i, j):  # pragma: no cover - compiled
+    if i < 0 or i >= width or j < 0 or j >= height:
+        return INF
+    return cc[j * width + i]
+
+
+@numba.njit(cache=True, inline="always")
+def _tri_at(x, y, ax, ay, px, py, g, cc, width, height):  # pragma: no cover - compiled
+    """_tri of the triangle (a, p) of node (x, y); +inf off the map."""
+    x2, y2 = x + ax + px, y + ay + py
+    if x2 < 0 or x2 > width or y2 < 0 or y2 > height:
+        return INF, 0, 0.0
+    c = cc[(y + min(0, ay + py)) * width + x + min(0, ax + px)]
+    b = _cost(cc, width, height, x + min(0, ax - px), y + min(0, ay - py))
+    w1 = width + 1
+    return _tri(g[(y + ay) * w1 + x + ax], g[y2 * w1 + x2], c, b)
+
+
+@numba.njit(cache=True)
+def _field_kernel(width, height, cc, goal):  # pragma: no cover - compiled
+    """On settling u, only the neighbours' triangles through u can change (and only drop)."""
+    w1 = width + 1
+    n = w1 * (height + 1)
+    out = np.full((cc.shape[0], n), INF)
+    rhs = np.empty(n)
+    done = np.zeros(n, dtype=np.bool_)
+    keys = np.empty(8 * n + 1)
+    vals = np.empty(8 * n + 1, dtype=np.int64)
+    for s in range(cc.shape[0]):
+        g, c_s = out[s], cc[s]
+        rhs[:] = INF
+        done[:] = False
+        rhs[goal] = 0.0
+        size = heap_push(keys, vals, 0, 0.0, goal)
+        while size > 0:
+            key, u, size = heap_pop(keys, vals, size)
+            if done[u] or key > rhs[u]:
+                continue
+            done[u] = True
+            g[u] = key
+            ux, uy = u % w1, u // w1
+            for k in range(8):
+                ex, ey = DX[k], DY[k]
+                x, y = ux - ex, uy - ey  # the neighbour; u = it + e
+                if x < 0 or x > width or y < 0 or y > height or done[y * w1 + x]:
+                    continue
+                if ex == 0 or ey == 0:  # u is s1 of the triangles (e, +-perp)
+                    v1 = _tri_at(x, y, ex, ey, ey, ex, g, c_s, width, height)[0]
+                    v2 = _tri_at(x, y, ex, ey, -ey, -ex, g, c_s, width, height)[0]
+                else:  # u is s2 of ((ex, 0), (0, ey)) and ((0, ey), (ex, 0))
+                    v1 = _tri_at(x, y, ex, 0, 0, ey, g, c_s, width, height)[0]
+                    v2 = _tri_at(x, y, 0, ey, ex, 0, g, c_s, width, height)[0]
+                v = min(v1, v2)
+                m = y * w1 + x
+                if v < rhs[m]:
+                    rhs[m] = v
+                    size = heap_push(keys, vals, size, v, m)
+    return out
+
+
+def field_dstar(width: int, height: int, terrain: np.ndarray, obstacle: float, rate: np.ndarray,
+                goal: int) -> np.ndarray:
+    """Field D* cost-to-go to ``goal`` of every node, one row per rate row: (S, N), +inf where
+    unreachable (compiled; :func:`field_dstar_reference` is the plain version)."""
+    return _field_kernel(int(width), int(height), cell_costs(terrain, obstacle, rate), int(goal))
+
+
+def _tri_values(g1, g2, c, b):
+    """The reference's own, vectorised, triangle values."""
+    with np.errstate(invalid="ignore"):
+        m = np.minimum(c, b)
+        f = g1 - g2
+        inner = g1 + np.sqrt(np.maximum(c * c - f * f, 0.0))
+        across = np.where(f > 0.0, np.where(2.0 * f * f >= c * c, c * SQRT2 + g2, inner), c + g1)
+        cut = np.where(2.0 * m * m < c * c, g2 + m + np.sqrt(np.maximum(c * c - m * m, 0.0)), INF)
+        return np.minimum(np.minimum(m + g1, across), cut)
+
+
+def field_dstar_reference(width: int, height: int, terrain: np.ndarray, obstacle: float,
+                          rate: np.ndarray, goal: int) -> np.ndarray:
+    """Plain Python version of :func:`field_dstar` (heapq; a neighbour of a settled node is
+    re-evaluated over all 8 of its triangles)."""
+    w1 = width + 1
+
+    def at(arr, i, j, ni, nj):
+        return arr[j * ni + i] if 0 <= i < ni and 0 <= j < nj else INF
+
+    out = np.full((np.atleast_2d(rate).shape[0], w1 * (height + 1)), INF)
+    for g, cost in zip(out, cell_costs(terrain, obstacle, rate)):
+        rhs, heap, done = {goal: 0.0}, [(0.0, goal)], set()
+        while heap:
+            key, u = heapq.heappop(heap)
+            if u in done or key > rhs[u]:
+                continue
+            done.add(u)
+            g[u] = key
+            for dx, dy in zip(DX.tolist(), DY.tolist()):
+                x, y = u % w1 + dx, u // w1 + dy
+                m = y * w1 + x
+                if not (0 <= x <= width and 0 <= y <= height) or m in done:
+                    continue
+                cols = np.array([(at(g, x + ax, y + ay, w1, height + 1),
+                                  at(g, x + ax + px, y + ay + py, w1, height + 1),
+                                  at(cost, x + min(0, ax + px), y + min(0, ay + py), width, height),
+                                  at(cost, x + min(0, ax - px), y + min(0, ay - py), width, height))
+                                 for ax, ay, px, py in TRI.tolist()]).T
+                v = float(_tri_values(*cols).min())
+                if v < rhs.get(m, INF):
+                    rhs[m] = v
+                    heapq.heappush(heap, (v, m))
+    return out
+
+
+# ---- path extraction ----------------------------------------------------------------------------
+
+@numba.njit(cache=True)
+def _node_step(x, y, g, cc, width, height):  # pragma: no cover - compiled
+    """Best step from node (x, y): (value, qx, qy, g at q, has_mid, mx, my); a kind-3 step
+    runs along an axis edge to (mx, my) first."""
+    w1 = width + 1
+    best, qx, qy, gq, mid, mx, my = INF, 0.0, 0.0, INF, False, 0.0, 0.0
+    for k in range(8):
+        ax, ay, px, py = TRI[k, 0], TRI[k, 1], TRI[k, 2], TRI[k, 3]
+        v, kind, t = _tri_at(x, y, ax, ay, px, py, g, cc, width, height)
+        if kind == 2 and SNAP < t < 1.0 - SNAP and v < best:  # an edge landing: look ahead
+            g1, g2 = g[(y + ay) * w1 + x + ax], g[(y + ay + py) * w1 + x + ax + px]
+            v += _edge_value(x + ax + px * t, y + ay + py * t, g, cc, width, height) - (
+                g1 + t * (g2 - g1))
+        if not v < best:
+            continue
+        best, mid = v, False
+        g1, g2 = g[(y + ay) * w1 + x + ax], g[(y + ay + py) * w1 + x + ax + px]
+        if kind == 3 or (kind == 2 and t >= 1.0 - SNAP):
+            qx, qy, gq = x + ax + px, y + ay + py, g2
+            if kind == 3 and t > SNAP:
+                t = 1.0 if t >= 1.0 - SNAP else t
+                mid, mx, my = True, x + ax * t, y + ay * t
+        elif kind == 1 or t <= SNAP:
+            qx, qy, gq = x + ax, y + ay, g1
+        else:
+            qx, qy, gq = x + ax + px * t, y + ay + py * t, g1 + t * (g2 - g1)
+    return best, qx, qy, gq, mid, mx, my
+
+
+@numba.njit(cache=True, inline="always")
+def _gf(g, w1, u, v, sw):  # pragma: no cover - compiled
+    """g at frame node (u, v), which is (x, y) = (v, u) when ``sw``."""
+    return g[u * w1 + v] if sw else g[v * w1 + u]
+
+
+@numba.njit(cache=True, inline="always")
+def _cf(cc, width, height, i, j, sw):  # pragma: no cover - compiled
+    return _cost(cc, width, height, j, i) if sw else _cost(cc, width, height, i, j)
+
+
+@numba.njit(cache=True)
+def _side(pu, pv, au, av, eu, ev, c, ga, gb):  # pragma: no cover - compiled
+    """Best step from (pu, pv) across a cell of cost c to its side A + t e, t in [0, 1], g
+    interpolated along it: (value, t, g at the landing point)."""
+    ru, rv = pu - au, pv - av
+    t0, h = ru * eu + rv * ev, abs(ru * ev - rv * eu)
+    if not (ga < INF or gb < INF):
+        return INF, 0.0, INF
+    d = gb - ga
+    if not ga < INF or d <= -c:
+        t = 1.0
+    elif not gb < INF or d >= c:
+        t = 0.0
+    else:
+        t = min(max(t0 - d * h / math.sqrt(c * c - d * d), 0.0), 1.0)
+    if t <= SNAP:
+        t, gq = 0.0, ga
+    elif t >= 1.0 - SNAP:
+        t, gq = 1.0, gb
+    else:
+        gq = ga + t * d
+    return c * math.sqrt(h * h + (t - t0) * (t - t0)) + gq, t, gq
+
+
+@numba.njit(cache=True, inline="always")
+def _edge_frame(px, py, cc, width, height):  # pragma: no cover - compiled
+    """A point inside a cell edge in a frame where the edge is vertical, u = u0, v in
+    (v0, v0 + 1) (``sw``: (u, v) = (y, x)): (sw, pu, pv, u0, v0, cost left, cost right)."""
+    sw = py == math.floor(py)
+    pu, pv = (py, px) if sw else (px, py)
+    u0, v0 = int(pu), int(math.floor(pv))
+    return (sw, pu, pv, u0, v0, _cf(cc, width, height, u0 - 1, v0, sw),
+            _cf(cc, width, height, u0, v0, sw))
+
+
+@numba.njit(cache=True)
+def _edge_move(k, fr, g, w1):  # pragma: no cover - compiled
+    """Move k from an edge point (frame ``fr``): 0, 1 along the edge to an end; 2 + 3 * side + i
+    across the cell on that side to its far side, bottom or top (i = 0, 1, 2).
+    (value, qx, qy, g at q)."""
+    sw, pu, pv, u0, v0, cl, cr = fr
+    if k < 2:
+        gl = _gf(g, w1, u0, v0 + k, sw)
+        val, qu, qv = min(cl, cr) * abs(pv - v0 - k) + gl, float(u0), float(v0 + k)
+    else:
+        side, i = (k - 2) // 3, (k - 2) % 3
+        c = cl if side == 0 else cr
+        au, av, eu, ev = (u0 - 1 + 2 * side, v0, 0, 1) if i == 0 else (u0 - 1 + side,
+                                                                       v0 + i - 1, 1, 0)
+        val, t, gl = INF, 0.0, INF
+        if c < INF:
+            val, t, gl = _side(pu, pv, au, av, eu, ev, c, _gf(g, w1, au, av, sw),
+                               _gf(g, w1, au + eu, av + ev, sw))
+        qu, qv = au + eu * t, av + ev * t
+    return (val, qv, qu, gl) if sw else (val, qu, qv, gl)
+
+
+@numba.njit(cache=True)
+def _edge_value(px, py, g, cc, width, height):  # pragma: no cover - compiled
+    """The value of the best move from an edge point (interpolated g where it lands)."""
+    fr = _edge_frame(px, py, cc, width, height)
+    best = INF
+    for k in range(8):
+        best = min(best, _edge_move(k, fr, g, width + 1)[0])
+    return best
+
+
+@numba.njit(cache=True)
+def _edge_step(px, py, g, cc, width, height):  # pragma: no cover - compiled
+    """Best move from an edge point, a landing inside an edge valued one move ahead:
+    (value, qx, qy, g at q)."""
+    fr = _edge_frame(px, py, cc, width, height)
+    best, qx, qy, gq = INF, 0.0, 0.0, INF
+    for k in range(8):
+        val, a, b, gl = _edge_move(k, fr, g, width + 1)
+        if val < best and (a != math.floor(a) or b != math.floor(b)):
+            val += _edge_value(a, b, g, cc, width, height) - gl
+        if val < best:
+            best, qx, qy, gq = val, a, b, gl
+    return best, qx, qy, gq
+
+
+@numba.njit(cache=True)
+def _step(x, y, g, cc, width, height, goal):  # pragma: no cover - compiled
+    """Best step from point (x, y): (value, qx, qy, g at q, has_mid, mx, my); value 0 at the
+    goal."""
+    if x == math.floor(x) and y == math.floor(y):
+        if int(y) * (width + 1) + int(x) == goal:
+            return 0.0, x, y, 0.0, False, 0.0, 0.0
+        return _node_step(int(x), int(y), g, cc, width, height)
+    v, qx, qy, gq = _edge_step(x, y, g, cc, width, height)
+    return v, qx, qy, gq, False, 0.0, 0.0
+
+
+@numba.njit(cache=True)
+def _fallback(px, py, gp, g, cc, width, height):  # pragma: no cover - compiled
+    """Corner-graph step, lowering g: from a node to the neighbour m with g(m) < g(node) least
+    w + g(m); from an edge point along it to the better end with g <= gp.  (ok, qx, qy, g)."""
+    best, qx, qy, gq = INF, 0.0, 0.0, INF
+    if px != math.floor(px) or py != math.floor(py):
+        fr = _edge_frame(px, py, cc, width, height)
+        for k in range(2):
+            v, a, b, ge = _edge_move(k, fr, g, width + 1)
+            if ge <= gp and v < best:
+                best, qx, qy, gq = v, a, b, ge
+        return best < INF, qx, qy, gq
+    x, y, w1 = int(px), int(py), width + 1
+    for k in range(8):
+        mx, my = x + DX[k], y + DY[k]
+        if mx < 0 or mx > width or my < 0 or my > height or not g[my * w1 + mx] < gp:
+            continue
+        i, j = min(x, mx), min(y, my)
+        w = SQRT2 * cc[j * width + i] if DX[k] != 0 and DY[k] != 0 else min(
+            _cost(cc, width, height, i - int(DX[k] == 0), j - int(DY[k] == 0)),
+            _cost(cc, width, height, i, j))  # an axis edge: the two cells beside it
+        if w + g[my * w1 + mx] < best:
+            best, qx, qy, gq = w + g[my * w1 + mx], float(mx), float(my), g[my * w1 + mx]
+    return best < INF, qx, qy, gq
+
+
+@numba.njit(cache=True)
+def _extract(g, width, height, cc, start, goal, max_points, out):  # pragma: no cover - compiled
+    """Fill ``out`` with the path from ``start``: its point count, 0 when the start is
+    unreachable, -1 when stuck or out of room."""
+    x, y = float(start % (width + 1)), float(start // (width + 1))
+    gcur = g[start]
+    if not gcur < INF:
+        return 0
+    out[0, 0], out[0, 1] = x, y
+    k = 1
+    v, qx, qy, gq, mid, mx, my = _step(x, y, g, cc, width, height, goal)
+    while v > 0.0:
+        if k + 2 > out.shape[0]:
+            return -1
+        if k <= max_points:
+            nxt = _step(qx, qy, g, cc, width, height, goal)
+            if nxt[0] < v - 1e-12 * (1.0 + v):  # the step value drops: take it
+                if mid:
+                    out[k, 0], out[k, 1] = mx, my
+                    k += 1
+                out[k, 0], out[k, 1] = qx, qy
+                k += 1
+                x, y, gcur = qx, qy, gq
+                v, qx, qy, gq, mid, mx, my = nxt
+                continue
+        ok, x, y, gcur = _fallback(x, y, gcur, g, cc, width, height)
+        if not ok:
+            return -1
+        out[k, 0], out[k, 1] = x, y
+        k += 1
+        v, qx, qy, gq, mid, mx, my = _step(x, y, g, cc, width, height, goal)
+    return k
+
+
+@numba.njit(cache=True)
+def _extract_many(g, width, height, cc, speed, start, goal, max_points):  # pragma: no cover
+    """Paths of every (speed[i], start[i]): all points (K, 2), offsets (n + 1,), and the first
+    failing i (-1 if none)."""
+    scratch = np.empty((2 * max_points + g.shape[1] + 4, 2))
+    out = np.empty((16 * start.size + 16, 2))
+    offs = np.zeros(start.size + 1, dtype=np.int64)
+    used = 0
+    for i in range(start.size):
+        k = _extract(g[speed[i]], width, height, cc[speed[i]], start[i], goal, max_points,
+                     scratch)
+        if k <= 0:
+            return out[:used], offs, i
+        if used + k > out.shape[0]:
+            grown = np.empty((2 * (used + k), 2))
+            grown[:used] = out[:used]
+            out = grown
+        out[used:used + k] = scratch[:k]
+        used += k
+        offs[i + 1] = used
+    return out[:used], offs, -1
+
+
+def extract_paths(g, width, height, cc, speed, start, goal, max_points):
+    """The paths of many starts at once: ``speed[i]`` picks the field row ``g[speed[i]]`` for
+    ``start[i]``; ``cc`` is :func:`cell_costs`.  Returns the points of all paths, one after the
+    other, and their offsets (path i is ``points[offs[i]:offs[i + 1]]``)."""
+    pts, offs, bad = _extract_many(g, int(width), int(height), cc, speed, start, int(goal),
+                                   int(max_points))
+    if bad >= 0:
+        raise RuntimeError(f"Field D* path extraction from node {start[bad]} got stuck")
+    return pts, offs
+
+
+def extract_path(g_s: np.ndarray, width: int, height: int, terrain: np.ndarray, obstacle: float,
+                 rate_s: np.ndarray, start_node: int, goal_node: int,
+                 max_points: int) -> np.ndarray:
+    """The Field D* path from ``start_node`` to ``goal_node`` over the field ``g_s`` (N,): (K, 2)
+    points, nodes or points on cell edges (compiled).
+
+    From each point it takes the least step: the module's closed forms at a node; from an
+    edge point along the edge, or across an adjacent cell to a point of another side.  A
+    landing inside an edge is valued one step ahead rather than by its interpolated g, which is
+    optimistic next to blocked or dear cells.  A step is taken when that value drops,
+    v(q) < v(p) (v = g at a node); otherwise, and once the path has ``max_points`` points, a
+    corner-graph step, which lowers g strictly.  ValueError if the start cannot reach the goal.
+    """
+    g = np.ascontiguousarray(np.reshape(g_s, (1, -1)), dtype=float)
+    if not g[0, start_node] < INF:
+        raise ValueError(f"node {start_node} cannot reach the goal on this field")
+    return extract_paths(g, width, height, cell_costs(terrain, obstacle, rate_s),
+                         np.zeros(1, np.int64), np.array([start_node], np.int64), goal_node,
+                         max_points)[0]

@@ -1,0 +1,93 @@
+"""The Field D* option of the planner (``[planner] cost_to_go = "field_dstar"``).
+
+- Missions reach the goal on the paper's scenarios, and the compiled and plain pipelines
+  (``field="reference"``: the pure-Python field, the numpy first pieces) make the same decisions.
+- Every scored plan's time and terrain cost equal an independent recomputation along its
+  polyline s -> s' -> the extracted Field D* path (geometry.polyline_profile).
+- A bad value is one ConfigError naming the key.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import missionsim
+from missionsim.errors import ConfigError
+from missionsim.kernel.mission import build_components
+from missionsim.planning import fieldstar
+from missionsim.planning.step import Planner
+from missionsim.world.geometry import polyline_profile
+from missionsim.world.grid import grid_for
+from missionsim.world.sensing import Belief
+
+PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper"
+DECISIONS = ["x", "y", "target_x", "target_y", "exec_x", "exec_y", "speed", "candidates",
+             "feasible"]
+
+
+@pytest.mark.parametrize("name", ["s1_time", "s2_terrain", "s4_weighted"])
+def test_field_dstar_missions_reach_the_goal_and_match_the_plain_pipeline(name):
+    sc = missionsim.load_scenario(PAPER / f"{name}.toml").replace(
+        **{"planner.cost_to_go": "field_dstar"})
+    fast = missionsim.run_mission(sc)
+    plain = missionsim.run_mission(sc, field="reference")
+    assert fast.summary["outcome"] == "goal_reached"
+    pd.testing.assert_frame_equal(fast.plans[DECISIONS], plain.plans[DECISIONS], check_exact=True)
+    pd.testing.assert_frame_equal(fast.plans, plain.plans, rtol=1e-9, atol=1e-12)
+    assert fast.summary["config"]["planner"] == {"cost_to_go": "field_dstar"}
+
+
+def test_any_angle_headings_leave_the_corner_graph():
+    """With time-only weights on uniform terrain the tails are straight lines, so targets off
+    the 8 lattice directions win and the vehicle drives a shorter path than 8-connected."""
+    sc = missionsim.load_scenario({
+        "name": "open", "map": {"terrain_values": [0.35], "width": 20, "height": 16},
+        "vehicle": {"start": [1, 1], "goal": [19, 8]}})
+    corner = missionsim.run_mission(sc)
+    field = missionsim.run_mission(sc.replace(**{"planner.cost_to_go": "field_dstar"}))
+    straight = float(np.hypot(18, 7))
+    assert field.summary["path_length"] < corner.summary["path_length"]
+    assert field.summary["path_length"] <= straight * 1.02
+
+
+def test_scored_plans_follow_the_extracted_paths_exactly():
+    sc = missionsim.load_scenario({
+        "name": "fd", "map": {"seed": 3, "width": 16, "height": 12},
+        "vehicle": {"start": [1, 1], "goal": [14, 10]},
+        "cost": {"w_time": 0.2, "w_terrain": 0.3, "w_prognosis": 0.5},
+        "planner": {"cost_to_go": "field_dstar"}})
+    grid = grid_for(sc)
+    fm, prog, est, cost = build_components(sc)
+    planner = Planner(grid, sc, fm, prog, cost)
+    belief = Belief(grid, est)
+    s = (5.0, 4.0)
+    belief.sweep(s, sc.vehicle.sensor_range)
+    planner.prepare(belief.terrain)
+    nodes, tr = planner.candidates(s, belief)
+    T, D, n_ticks, drives = planner.profiles_field_dstar(nodes, tr, belief.terrain, 0.3, 0.01,
+                                                         belief.changed)
+    g, rate = planner.last_fields
+    n = nodes.shape[0]
+    rng = np.random.default_rng(0)
+    for p in rng.choice(np.flatnonzero(np.isfinite(T)), size=12, replace=False):
+        k, c = divmod(int(p), n)
+        start = int(nodes[c, 1] * (grid.width + 1) + nodes[c, 0])
+        tail = fieldstar.extract_path(g[k], grid.width, grid.height, belief.terrain.ravel(),
+                                      grid.obstacle, rate[k], start, planner.goal_index,
+                                      4 * (grid.width + grid.height))
+        points = np.vstack([np.asarray(s)[None, :], tail])
+        profile = polyline_profile(points, belief.terrain, planner.speeds[k])
+        assert T[p] == pytest.approx(profile.time, rel=1e-12)
+        assert D[p] == pytest.approx(profile.terrain_cost, rel=1e-12)
+        # the ticks hold the plan's whole drive, the partial tick included
+        drive = fm.drive(profile.load, profile.duration).sum()
+        assert drives[p, :n_ticks[p]].sum() == pytest.approx(drive + 0.01, rel=1e-9)
+
+
+def test_an_unknown_cost_to_go_is_a_config_error():
+    with pytest.raises(ConfigError, match="planner.cost_to_go"):
+        missionsim.load_scenario({"name": "x", "planner": {"cost_to_go": "theta_star"}})
