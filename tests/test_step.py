@@ -10,7 +10,8 @@ import pytest
 
 import missionsim
 from missionsim.kernel.mission import build_components
-from missionsim.planning.step import Planner, exit_point, implementation_box
+from missionsim.planning.execution import exit_point, implementation_box
+from missionsim.planning.step import Planner
 from missionsim.world.estimators import FixedGuess
 from missionsim.world.grid import Grid
 from missionsim.world.sensing import Belief

@@ -15,9 +15,12 @@ from scipy.stats import norm
 from missionsim.health.base import Prediction, gaussian_extras
 from missionsim.hookspecs import hookimpl
 
+_H = np.array([[1.0]])
+_H.setflags(write=False)
+
 
 def _h_jacobian(x: np.ndarray) -> np.ndarray:
-    return np.array([[1.0]])
+    return _H  # the fault is measured directly: H = [[1]] (read-only, shared)
 
 
 def _hx(x: np.ndarray) -> np.ndarray:

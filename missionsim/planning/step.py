@@ -21,15 +21,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from missionsim.planning import gridfield
+from missionsim.planning import gridfield, plain
 from missionsim.planning.costs import Scales
 from missionsim.planning.costtogo import Q_INF, CellRates, CornerGraph, quantum_for
 from missionsim.planning.dstar import IncrementalField
+from missionsim.planning.execution import exit_point
 from missionsim.planning.fieldplans import fieldstar_profiles
 from missionsim.planning.fieldstar import field_dstar, field_dstar_reference
-from missionsim.planning.window import first_pieces, window_candidates
-from missionsim.world.geometry import load, traverse_reference
-from missionsim.world.grid import Grid, edge_terrain
+from missionsim.planning.window import first_pieces, scatter_columns, window_candidates
+from missionsim.world.geometry import load
+from missionsim.world.grid import Grid
 
 #: How the cost-to-go field is computed: repaired incrementally (D* Lite), from scratch, or
 #: "auto" (incremental on maps of more than AUTO_INCREMENTAL nodes).  All give identical plans.
@@ -43,8 +44,6 @@ RATE_MEMO_BATCH = 512
 RATE_MEMO_SIZE = 4096
 #: Relative tolerance under which two costs J count as tied.
 TIE = 1e-9
-#: Coordinates within this of an integer are snapped onto the grid line.
-SNAP = 1e-9
 
 
 @dataclass(frozen=True)
@@ -64,52 +63,6 @@ class Decision:
     candidates: int                   # (node, speed) pairs scored
     feasible: int                     # of which feasible
     plan_rul_censored_fraction: float = float("nan")  # RUL mass censored at the horizon
-
-
-def implementation_box(s: tuple[float, float]) -> tuple[float, float, float, float]:
-    """Bounds of the cells whose closure contains s: 2x2 cells at a node, 2 on an edge."""
-    x, y = s
-    if x == math.floor(x):
-        x0, x1 = x - 1.0, x + 1.0
-    else:
-        x0 = float(math.floor(x)); x1 = x0 + 1.0
-    if y == math.floor(y):
-        y0, y1 = y - 1.0, y + 1.0
-    else:
-        y0 = float(math.floor(y)); y1 = y0 + 1.0
-    return x0, x1, y0, y1
-
-
-def _snap(c: float) -> float:
-    r = round(c)
-    return float(r) if abs(c - r) < SNAP else c
-
-
-def exit_point(s: tuple[float, float], target: tuple[float, float]) -> tuple[float, float]:
-    """s'': where the segment s -> target leaves the implementation area (target if it does not)."""
-    x0, x1, y0, y1 = implementation_box(s)
-    dx, dy = target[0] - s[0], target[1] - s[1]
-    t_exit, axis, bound = 1.0, -1, 0.0
-    if dx != 0:
-        b = x1 if dx > 0 else x0
-        t = (b - s[0]) / dx
-        if t < t_exit:
-            t_exit, axis, bound = t, 0, b
-    if dy != 0:
-        b = y1 if dy > 0 else y0
-        t = (b - s[1]) / dy
-        if t < t_exit - 1e-15:
-            t_exit, axis, bound = t, 1, b
-        elif axis == 0 and abs(t - t_exit) <= 1e-15:
-            axis = 2  # leaves through a corner node
-    if axis < 0:
-        return (float(target[0]), float(target[1]))
-    px, py = s[0] + t_exit * dx, s[1] + t_exit * dy
-    if axis == 0:
-        return (bound, _snap(py))
-    if axis == 1:
-        return (_snap(px), bound)
-    return (float(round(px)), float(round(py)))
 
 
 class Planner:
@@ -190,19 +143,34 @@ class Planner:
             changed = np.flatnonzero(te != self._te)  # every cell the first time (NaN)
             self._fresh = False
         if changed.size:
-            rate, drive_rate = self._rates_of(te[changed])
-            self._rate[:, changed] = rate
-            self._drive_rate[:, changed] = drive_rate
-            self._te[changed] = te[changed]
+            values = te[changed]
+            cols = self._memo_columns(values)
+            if cols is None:
+                rate, drive_rate = self.rates.rates(values)
+                self._rate[:, changed] = rate
+                self._drive_rate[:, changed] = drive_rate
+            else:
+                scatter_columns(self._rate, self._memo_rates[0], cols, changed)
+                scatter_columns(self._drive_rate, self._memo_rates[1], cols, changed)
+            self._te[changed] = values
         return changed
 
     def _rates_of(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`CellRates.rates` of a few terrain values, memoised by value (a cell's rates
-        depend on its terrain alone, and a map holds few distinct values)."""
+        """:meth:`CellRates.rates` of terrain values, memoised by value for small batches."""
+        assert self.rates is not None
+        cols = self._memo_columns(values)
+        if cols is None:
+            return self.rates.rates(values)
+        return self._memo_rates[0][:, cols], self._memo_rates[1][:, cols]
+
+    def _memo_columns(self, values: np.ndarray) -> np.ndarray | None:
+        """The columns of ``values`` in the memo of rates by terrain value (a cell's rates depend
+        on its terrain alone, and a map holds few distinct values); None for a batch too large
+        for the memo, or once the map has shown too many distinct values."""
         assert self.rates is not None
         memo = self._rate_memo
         if values.size > RATE_MEMO_BATCH or len(memo) > RATE_MEMO_SIZE:
-            return self.rates.rates(values)
+            return None
         keys = values.tolist()
         missing = [v for v in dict.fromkeys(keys) if v not in memo]
         if missing:
@@ -211,8 +179,7 @@ class Planner:
             memo.update((v, base + k) for k, v in enumerate(missing))
             self._memo_rates = (np.concatenate([self._memo_rates[0], rate], axis=1),
                                 np.concatenate([self._memo_rates[1], drive_rate], axis=1))
-        cols = np.array([memo[v] for v in keys], dtype=np.int64)
-        return self._memo_rates[0][:, cols], self._memo_rates[1][:, cols]
+        return np.array([memo[v] for v in keys], dtype=np.int64)
 
     def _max_edge_weight(self) -> float:
         """An upper bound of any edge weight this mission can meet: the longest edge on terrain
@@ -237,19 +204,7 @@ class Planner:
                                           belief.observed.reshape(-1),
                                           self.grid.blocked.reshape(-1))
             return nodes, tr
-        x, y, r = s[0], s[1], self.sensor_range
-        xs = np.arange(max(0, math.ceil(x - r - 1e-12)), min(self.grid.width, math.floor(x + r + 1e-12)) + 1)
-        ys = np.arange(max(0, math.ceil(y - r - 1e-12)), min(self.grid.height, math.floor(y + r + 1e-12)) + 1)
-        gx, gy = np.meshgrid(xs, ys)  # row-major in y: sorted by node index y * (W + 1) + x
-        nodes = np.stack([gx.ravel(), gy.ravel()], axis=1).astype(float)
-        nodes = nodes[(nodes[:, 0] != x) | (nodes[:, 1] != y)]
-        if nodes.size == 0:
-            return nodes, None
-        tr = traverse_reference(np.asarray(s, dtype=float), nodes, self.grid.width,
-                                self.grid.height)
-        ok = ~tr.enters_obstacle(belief.observed_obstacle)
-        tr = type(tr)(length=tr.length[ok], cell_a=tr.cell_a[ok], cell_b=tr.cell_b[ok])
-        return nodes[ok], tr
+        return plain.candidates(self, s, belief)
 
     # -- the step -------------------------------------------------------------------------
     def step(self, s: tuple[float, float], belief, phase: float, partial_drive: float) -> Decision | None:
@@ -398,81 +353,9 @@ class Planner:
         return tr.length, te, drive
 
     def _first_pieces_reference(self, tr, terrain: np.ndarray):
-        first_len = tr.length
-        first_te = np.where(first_len > 0, tr.terrain(terrain.ravel()), 0.0)
-        v = self.speeds[:, None, None]
-        first_drive = np.where(first_len > 0,
-                               self.fault_model.drive(load(first_te, v), first_len / v), 0.0)
-        return first_len, first_te, np.ascontiguousarray(first_drive)
+        return plain.first_pieces(self, tr, terrain)
 
     def profiles_reference(self, nodes: np.ndarray, tr, terrain: np.ndarray, phase: float,
                            partial: float):
         """Plain numpy/scipy version of :meth:`profiles`: same layout, same numbers."""
-        fields = self.graph.fields(terrain, self.grid.obstacle, self.goal_index, self.speeds,
-                                   self.cost_fn, self.fault_model, self.scales)
-        first_len, first_te, first_drive = self._first_pieces_reference(tr, terrain)
-        edge_te = edge_terrain(terrain.ravel(), self.graph.cell_a, self.graph.cell_b)
-        node_idx = self._node_index(nodes)
-        n = node_idx.size
-        S = self.speeds.size
-        T = np.full(S * n, np.inf)
-        D = np.full(S * n, np.inf)
-        rows = []
-        for k, (speed, field) in enumerate(zip(self.speeds, fields)):
-            reach = np.isfinite(field.cost[node_idx])
-            if not reach.any():
-                continue
-            paths = self.graph.paths(field, node_idx[reach])
-            a, b = paths[:, :-1], paths[:, 1:]
-            valid = b >= 0
-            a_safe = np.maximum(a, 0)
-            eid = np.where(valid, self.graph.edges_between(a_safe, np.where(valid, b, a_safe)), 0)
-            e_len = np.where(valid, self.graph.length[eid], 0.0)
-            e_te = np.where(valid, edge_te[eid], 0.0)
-            length = np.concatenate([first_len[reach], e_len], axis=1)
-            te = np.concatenate([first_te[reach], e_te], axis=1)
-            duration = length / speed
-            drive = np.where(length > 0, self.fault_model.drive(load(te, speed), duration), 0.0)
-            pairs = k * n + np.flatnonzero(reach)
-            T[pairs] = duration.sum(axis=1)
-            D[pairs] = (te * length).sum(axis=1)
-            rows.append((pairs, duration, drive))
-        n_ticks = np.zeros(S * n, dtype=np.int64)
-        drives = np.zeros((S * n, 1))
-        if rows:
-            tick, counts = self._tick_drives([(d, k) for _, d, k in rows], phase, partial)
-            pairs = np.concatenate([p for p, _, _ in rows])
-            drives = np.zeros((S * n, tick.shape[1]))
-            drives[pairs] = tick
-            n_ticks[pairs] = counts
-        return T, D, n_ticks, drives
-
-    def _tick_drives(self, rows, phase: float, partial: float) -> tuple[np.ndarray, np.ndarray]:
-        """Bin each plan's drive into health ticks starting at the last tick boundary.
-
-        The first tick holds the drive already applied since that boundary plus the plan's drive
-        until the next boundary.  Returns (n, T) drives and each plan's tick count.
-        """
-        width = max(d.shape[1] for d, _ in rows)
-        n = sum(d.shape[0] for d, _ in rows)
-        dur = np.zeros((n, width))
-        drv = np.zeros((n, width))
-        r = 0
-        for d, k in rows:
-            dur[r:r + d.shape[0], :d.shape[1]] = d
-            drv[r:r + d.shape[0], :d.shape[1]] = k
-            r += d.shape[0]
-        n = dur.shape[0]
-        xp = np.concatenate([np.zeros((n, 1)), np.full((n, 1), phase), phase + np.cumsum(dur, axis=1)], axis=1)
-        fp = np.concatenate([np.zeros((n, 1)), np.full((n, 1), partial), partial + np.cumsum(drv, axis=1)], axis=1)
-        end = xp[:, -1]
-        n_ticks = np.maximum(1, np.ceil(end / self.dt - 1e-9)).astype(np.int64)
-        horizon = int(n_ticks.max())
-        big = float(end.max()) + 2.0 * self.dt * (horizon + 1)
-        # hold each row's last value past its end, so rows stay apart under one np.interp
-        xp = np.concatenate([xp, np.full((n, 1), 0.5 * big)], axis=1)
-        fp = np.concatenate([fp, fp[:, -1:]], axis=1)
-        offset = (np.arange(n) * big)[:, None]
-        q = np.arange(horizon + 1)[None, :] * self.dt
-        cum = np.interp((q + offset).ravel(), (xp + offset).ravel(), fp.ravel()).reshape(n, horizon + 1)
-        return np.diff(cum, axis=1), n_ticks
+        return plain.profiles(self, nodes, tr, terrain, phase, partial)

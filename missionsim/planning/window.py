@@ -1,4 +1,5 @@
-"""The candidates of one step and the pieces of their first segments, compiled (SPEC 2.4 step 2).
+"""Compiled helpers of one planner step: the candidates (SPEC 2.4 step 2), the pieces of their
+first segments, and the scatter of memoised cell rates.
 
 The plain numpy versions live in :class:`missionsim.planning.step.Planner` (``field="reference"``);
 tests compare the two.
@@ -112,3 +113,11 @@ def first_pieces(length, cell_a, cell_b, terrain, drive_rate):  # pragma: no cov
             for s in range(n_sets):
                 drive[s, k, q] = piece * drive_rate[s, c]
     return te, drive
+
+
+@numba.njit(cache=True)
+def scatter_columns(dst, src, cols, cells):  # pragma: no cover - compiled
+    """dst[:, cells[k]] = src[:, cols[k]] for every k (the memoised rates of changed cells)."""
+    for s in range(dst.shape[0]):
+        for k in range(cells.size):
+            dst[s, cells[k]] = src[s, cols[k]]
