@@ -122,6 +122,51 @@ def heap_pop(keys, vals, size):  # pragma: no cover - compiled
     return key, val, size
 
 
+@numba.njit(cache=True, inline="always")
+def heap4_push(keys, vals, size, key, val):  # pragma: no cover - compiled
+    """Push onto a 4-ary min-heap (the hole moves up; no swaps)."""
+    i = size
+    while i > 0:
+        parent = (i - 1) >> 2
+        if keys[parent] <= key:
+            break
+        keys[i] = keys[parent]
+        vals[i] = vals[parent]
+        i = parent
+    keys[i] = key
+    vals[i] = val
+    return size + 1
+
+
+@numba.njit(cache=True, inline="always")
+def heap4_pop(keys, vals, size):  # pragma: no cover - compiled
+    """Pop the least key of a 4-ary min-heap: (key, value, new size)."""
+    top_key = keys[0]
+    top_val = vals[0]
+    size -= 1
+    key = keys[size]
+    val = vals[size]
+    i = 0
+    while True:
+        child = 4 * i + 1
+        if child >= size:
+            break
+        best = child
+        best_key = keys[child]
+        for j in range(child + 1, min(child + 4, size)):
+            if keys[j] < best_key:
+                best_key = keys[j]
+                best = j
+        if key <= best_key:
+            break
+        keys[i] = best_key
+        vals[i] = vals[best]
+        i = best
+    keys[i] = key
+    vals[i] = val
+    return top_key, top_val, size
+
+
 @numba.njit(cache=True)
 def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targets):  # pragma: no cover
     """Exact integer distances to ``source`` for each rate row (one per speed): (S, N).
@@ -132,7 +177,8 @@ def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targe
     full field's (an unsettled neighbour is farther than any node of those paths).
 
     The edges are those of :func:`edge` with the weights of :func:`qweight`; the quantised
-    weights of a cell's axis and diagonal edges are computed once per speed, not per relaxation.
+    weights of a cell's axis and diagonal edges are computed once per speed, not per relaxation;
+    the queue is a 4-ary heap.
     """
     n_sets = rate.shape[0]
     w1 = width + 1
@@ -159,13 +205,13 @@ def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targe
             q_axis[c] = qweight(1.0, r[c], quantum)
             q_diag[c] = qweight(SQRT2, r[c], quantum)
         d[source] = 0
-        size = heap_push(keys, vals, 0, 0, source)
+        size = heap4_push(keys, vals, 0, 0, source)
         left = n_targets
         bound = inf
         while size > 0:
             if keys[0] > bound:
                 break
-            key, u, size = heap_pop(keys, vals, size)
+            key, u, size = heap4_pop(keys, vals, size)
             if done[u]:
                 continue
             done[u] = True
@@ -191,7 +237,7 @@ def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targe
                 alt = key + (q_diag[c] if dx != 0 and dy != 0 else q_axis[c])
                 if alt < d[m]:
                     d[m] = alt
-                    size = heap_push(keys, vals, size, alt, m)
+                    size = heap4_push(keys, vals, size, alt, m)
     return dist
 
 
