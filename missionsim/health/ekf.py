@@ -9,8 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
-from scipy.special import ndtr
-from scipy.stats import norm
+from scipy.special import ndtr, ndtri
 
 from missionsim.health.base import Prediction, gaussian_extras
 from missionsim.hookspecs import hookimpl
@@ -45,7 +44,7 @@ class EKFPrognoser:
 
     def __init__(self, fault_model, scenario) -> None:
         self.model = fault_model
-        self.z_alpha = float(norm.ppf(scenario.prognosis.risk))
+        self.z_alpha = float(ndtri(scenario.prognosis.risk))  # the Gaussian alpha-quantile
         self.measurement_var = float(scenario.health.measurement_var)
         self.filter = _FaultEKF()
         self.filter.x = np.array([[fault_model.initial_mean]])
