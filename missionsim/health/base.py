@@ -51,6 +51,7 @@ class FaultModel(Protocol):
 # Optional members of a fault model, used when present:
 #   params: dict[str, missionsim.config.Param]   its own scenario keys in [fault]
 #   ekf_predict(mean0, var0, drives, n_ticks, z_alpha) -> (mean, var, rul)    compiled EKF
+#   linearize_tick(mean, var, drive) -> (float, float)   linearize of one scalar state (ticks)
 #   particle_predict(particles, drives, n_ticks, noise, critical) -> (f_end, first_pass)
 #       compiled particle prediction along every plan; noise[t] is the process noise of tick t of
 #       every particle, shared by all plans; same numbers as particle_predict_reference
