@@ -164,6 +164,7 @@ def check_fault_model(factory: Callable[[Any], Any], config: Any = None, *,
     _check_proxy_ranks_plans(model, seed)
     _check_steps(model, clear_of_zero, static_without_load, seed)
     _check_linearize(model, clear_of_zero)
+    _check_scalar_paths(model, clear_of_zero, seed)
     _check_compiled(model, clear_of_zero, seed)
     return model
 
@@ -225,6 +226,32 @@ def _check_linearize(model: Any, clear: float) -> None:
     numeric = (model.mean_step(f + h, k) - model.mean_step(f - h, k)) / (2 * h)
     np.testing.assert_allclose(jac, numeric, rtol=1e-4,
                                err_msg="clear of zero, linearize's Jacobian must be d mean_step/df")
+
+
+def _check_scalar_paths(model: Any, clear: float, seed: int) -> None:
+    """A mission moves one scalar fault: ``truth_step`` of a float (and ``linearize_tick``,
+    when the model has one) must give the numbers of the array versions."""
+    k = _drives(model, [paper_load(0.55, 0.25)])[0]
+    for f in (0.0, 0.5 * clear, clear):
+        a = model.truth_step(float(f), float(k), np.random.default_rng(seed))
+        b = model.truth_step(np.array(f), float(k), np.random.default_rng(seed))
+        assert float(a) == _approx(float(b)), \
+            f"truth_step of a float ({float(a)}) != of an array ({float(b)})"
+    tick = getattr(model, "linearize_tick", None)
+    if callable(tick):
+        for mean, var in ((0.0, 0.01), (-0.5, 0.01), (0.5 * clear, 0.1), (clear, 1e-8)):
+            m, jac = tick(mean, var, float(k))
+            m0, jac0 = model.linearize(np.array([mean]), np.array([var]), np.array([k]))
+            np.testing.assert_allclose([m, jac], [float(np.ravel(m0)[0]), float(np.ravel(jac0)[0])],
+                                       rtol=1e-12, atol=1e-15,
+                                       err_msg="linearize_tick != linearize")
+
+
+def _approx(value: float) -> Any:
+    """Equality to 1e-12 (relative) in an assert."""
+    import pytest
+
+    return pytest.approx(value, rel=1e-12, abs=1e-15)
 
 
 def _check_compiled(model: Any, clear: float, seed: int) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pandas as pd
 import pytest
 
 import missionsim
@@ -235,3 +236,28 @@ def test_scalar_tick_paths_equal_array_paths(p2):
         f = model.truth_step(f, float(drive), a)
         g = model.truth_step(g, float(drive), b)
         assert isinstance(f, float) and f == float(g)
+
+
+def test_hoisted_edge_cells_follow_the_edge_rule():
+    """The cell lookup inside Dijkstra and next_hop is the rule of ``edge``, NaN terrain (which
+    only a plugin estimator could produce) included."""
+    rng = np.random.default_rng(8)
+    w, h = 7, 5
+    terrain = rng.choice([0.1, 0.55, 1.0, np.nan], size=w * h)
+    for n in range((w + 1) * (h + 1)):
+        x, y = n % (w + 1), n // (w + 1)
+        for k in range(8):
+            m, c, _ = gridfield.edge(n, k, w, h, terrain, 1.0)
+            if m < 0:
+                continue
+            got = gridfield._edge_cell(x, y, gridfield.DX[k], gridfield.DY[k], w, h, terrain, 1.0)
+            assert got == c, (n, k)
+
+
+def test_a_mission_result_takes_frames_or_rows():
+    from missionsim.kernel.mission import MissionResult
+
+    steps = pd.DataFrame({"t": [0.0]})
+    result = MissionResult({"name": "x", "outcome": "goal_reached"}, steps, [], None, None)
+    assert result.steps is steps and result.plans.empty
+    assert "goal_reached" in repr(result)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import missionsim
 from missionsim import testing
 from missionsim.health.ekf import EKFPrognoser
 from missionsim.health.paris import ParisLaw
@@ -55,7 +56,44 @@ class GrowsStandingStill(ParisLaw):
         return super().mean_step(fault, drive) + 0.01
 
 
+class OffTick(ParisLaw):
+    def linearize_tick(self, mean, var, drive):
+        m, jac = super().linearize_tick(mean, var, drive)
+        return m * (1.0 + 1e-6), jac
+
+
+class TwiceTheGrowth(ParisLaw):
+    """A consistent subclass: its own mean_step and linearize, no kernels of its own."""
+
+    def mean_step(self, fault, drive):
+        return super().mean_step(fault, 2.0 * np.asarray(drive))
+
+    def linearize(self, mean, var, drive):
+        return super().linearize(mean, var, 2.0 * np.asarray(drive))
+
+
+def test_a_subclass_gets_the_generic_paths_for_the_methods_it_replaces():
+    from missionsim.health.ekf import EKFPrognoser
+
+    model = testing.check_fault_model(TwiceTheGrowth)
+    assert model.linearize_tick is None and model.ekf_predict is None
+    assert model.particle_predict is None
+    # a mission's scalar truth follows the subclass's mean_step: twice the Paris growth
+    plain = ParisLaw(testing.fault_config(ParisLaw))
+    a = model.truth_step(4.0, 1.0, np.random.default_rng(3))
+    b = plain.truth_step(4.0, 2.0, np.random.default_rng(3))
+    assert a == pytest.approx(b, rel=1e-12)
+    # the EKF estimator predicts with the subclass's linearize
+    sc = missionsim.load_scenario({"name": "sub"})
+    prog = EKFPrognoser(model, sc)
+    prog.predict_tick(1.0)
+    m0, _ = model.linearize(np.array([sc.fault.initial_mean]), np.array([sc.fault.initial_var]),
+                            np.array([1.0]))
+    assert prog.mean == pytest.approx(float(m0[0]), rel=1e-12)
+
+
 @pytest.mark.parametrize("broken,message", [
+    (OffTick, "linearize_tick != linearize"),
     (SqrtTime, "drive must be additive over pieces"),
     (FallingProxy, "proxy must not decrease with the load"),
     (TimeProxy, "must rank plans like the noise-free end fault"),

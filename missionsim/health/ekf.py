@@ -61,7 +61,7 @@ class EKFPrognoser:
         return float(self.filter.P[0, 0])
 
     def predict_tick(self, drive: float) -> None:
-        tick = getattr(self.model, "linearize_tick", None)  # a compiled scalar linearisation
+        tick = getattr(self.model, "linearize_tick", None)  # a compiled scalar linearize
         linearize = self.model.linearize if tick is None else tick
         x_next, jac = linearize(self.mean, self.var, drive)
         self.filter._x_next = float(x_next)

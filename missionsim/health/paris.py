@@ -37,6 +37,15 @@ class ParisLaw(FaultModelBase):
         self.p1 = float(config.p1)
         self.p2 = float(config.p2)
         self.p3 = float(config.p3)
+        # the compiled and scalar paths below implement this class's mean_step and linearize; a
+        # subclass that changes either gets the generic paths that call its own methods
+        cls = type(self)
+        self._own_step = cls.mean_step is ParisLaw.mean_step
+        own_linearize = cls.linearize is ParisLaw.linearize
+        for name, own in (("linearize_tick", own_linearize), ("ekf_predict", own_linearize),
+                          ("particle_predict", self._own_step)):
+            if not own and getattr(cls, name) is getattr(ParisLaw, name):
+                setattr(self, name, None)  # inherited, but for methods the subclass replaced
 
     def drive(self, load, duration):
         return self.p1 * np.asarray(load, dtype=float) ** self.p3 * np.asarray(duration, dtype=float)
@@ -48,7 +57,7 @@ class ParisLaw(FaultModelBase):
         return f + drive * np.maximum(f, 0.0) ** self.p2
 
     def truth_step(self, fault, drive, rng):
-        if isinstance(fault, float):  # one mission's truth: the same draw and numbers, no arrays
+        if self._own_step and isinstance(fault, float):  # a mission's truth: no arrays, same numbers
             noise = float(rng.normal(0.0, math.sqrt(self.process_var)))
             return fault + drive * max(fault, 0.0) ** self.p2 + noise
         noise = rng.normal(0.0, np.sqrt(self.process_var), size=np.shape(fault))

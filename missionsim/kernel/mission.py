@@ -76,11 +76,13 @@ class MissionContext:
 class MissionResult:
     """What one mission gives: the summary (SPEC 3.4), per-tick steps and per-replan plans.
 
-    ``steps`` and ``plans`` are DataFrames built on first access (a campaign that keeps only the
-    summaries never pays for them)."""
+    ``steps`` and ``plans`` are DataFrames, or the mission's lists of row tuples, which become
+    DataFrames on first access (a campaign that keeps only the summaries never pays for them).
+    """
 
-    def __init__(self, summary: dict, steps: list[tuple], plans: list[tuple], grid: Grid,
-                 observed: np.ndarray, replan_timing: np.ndarray | None = None) -> None:
+    def __init__(self, summary: dict, steps: pd.DataFrame | list[tuple],
+                 plans: pd.DataFrame | list[tuple], grid: Grid, observed: np.ndarray,
+                 replan_timing: np.ndarray | None = None) -> None:
         self.summary = summary
         self._rows = {"steps": (steps, STEP_COLUMNS), "plans": (plans, PLAN_COLUMNS)}
         self.grid = grid
@@ -97,6 +99,11 @@ class MissionResult:
     def plans(self) -> pd.DataFrame:
         """One row per replan (SPEC 3.4 plans.parquet)."""
         return _frame(*self._rows["plans"])
+
+    def __repr__(self) -> str:
+        s = self.summary
+        return (f"MissionResult(name={s.get('name')!r}, seed={s.get('seed')}, "
+                f"outcome={s.get('outcome')!r}, replans={s.get('replans')})")
 
 
 def build_components(scenario):
@@ -176,9 +183,11 @@ def run_mission(scenario, seed: int | None = None, grid: Grid | None = None,
                          replan_timing=np.asarray(planner.timing, dtype=float).reshape(-1, 2))
 
 
-def _frame(rows: list[tuple], columns: list[str]) -> pd.DataFrame:
+def _frame(rows: pd.DataFrame | list[tuple], columns: list[str]) -> pd.DataFrame:
     """The DataFrame of a list of row tuples, built column by column (the dtypes of
-    ``DataFrame.from_records``, at a fraction of its cost)."""
+    ``DataFrame.from_records``, at a fraction of its cost); a DataFrame as it is."""
+    if isinstance(rows, pd.DataFrame):
+        return rows
     if not rows:
         return pd.DataFrame.from_records(rows, columns=columns)
     return pd.DataFrame({name: np.array(col) for name, col in zip(columns, zip(*rows))},

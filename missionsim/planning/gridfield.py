@@ -247,7 +247,7 @@ def _edge_cell(x, y, dx, dy, width, height, terrain, obstacle):  # pragma: no co
     (the rule of :func:`edge`)."""
     if dx != 0 and dy != 0:
         c = min(y, y + dy) * width + min(x, x + dx)
-        return c if terrain[c] < obstacle else -1
+        return -1 if terrain[c] >= obstacle else c
     c = -1
     best = np.inf
     if dy == 0:
@@ -274,7 +274,7 @@ def _edge_cell(x, y, dx, dy, width, height, terrain, obstacle):  # pragma: no co
             if terrain[b] < best:
                 best = terrain[b]
                 c = b
-    return c if best < obstacle else -1
+    return -1 if best >= obstacle else c
 
 
 @numba.njit(cache=True)

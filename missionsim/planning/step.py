@@ -252,6 +252,10 @@ class Planner:
             competing = None
             J = self.cost_fn.score(T, D, P)
         j_min = float(J.min())
+        if not np.isfinite(j_min):
+            name = getattr(self.cost_fn, "name", type(self.cost_fn).__name__)
+            raise ValueError(f"cost function {name!r} gave a non-finite cost J "
+                             f"({j_min}) to the pairs of a replan")
         first = int(np.argmax(J <= j_min + TIE * max(1.0, abs(j_min))))  # the first such pair
         win = first if competing is None else int(competing[first])
         speed_index, node = divmod(int(scored[win]), nodes.shape[0])

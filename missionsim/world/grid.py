@@ -190,15 +190,23 @@ def grid_for(scenario) -> Grid:
             if node_is_locked(grid, getattr(v, key)):
                 raise ConfigError(file, f"vehicle.{key}", f"{list(getattr(v, key))} is walled in by obstacles on {m.file}")
         return grid
-    return _random_grid_memo(m.width, m.height, m.seed, tuple(m.terrain_values),
-                             None if m.probabilities is None else tuple(m.probabilities),
-                             m.obstacle, tuple(v.start), tuple(v.goal))
+    args = (m.width, m.height, m.seed, tuple(m.terrain_values),
+            None if m.probabilities is None else tuple(m.probabilities), m.obstacle,
+            tuple(v.start), tuple(v.goal))
+    if m.width * m.height > MEMO_CELLS:
+        return random_grid(*args)
+    return _random_grid_memo(*args)
+
+
+#: Random maps of at most this many cells are remembered (the last 16 settings: at most ~40 MB).
+MEMO_CELLS = 1 << 18
 
 
 @lru_cache(maxsize=16)
 def _random_grid_memo(*args) -> Grid:
     """:func:`random_grid`, remembered for the last few settings (the replications of a campaign
-    share their maps); the terrain is read-only, so no caller can change a shared map."""
+    share their maps); its arrays are read-only, so no caller can change a shared map."""
     grid = random_grid(*args)
     grid.terrain.setflags(write=False)
+    grid.blocked.setflags(write=False)
     return grid
