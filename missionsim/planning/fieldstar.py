@@ -30,7 +30,7 @@ import math
 import numba
 import numpy as np
 
-from missionsim.planning.gridfield import DX, DY, heap_pop, heap_push
+from missionsim.planning.gridfield import DX, DY, heap4_pop, heap4_push
 
 SQRT2 = math.sqrt(2.0)
 #: The 8 triangles of a node: the axis step (ax, ay) to s1, then (px, py) on to s2.
@@ -109,9 +109,9 @@ def _field_kernel(width, height, cc, goal):  # pragma: no cover - compiled
         rhs[:] = INF
         done[:] = False
         rhs[goal] = 0.0
-        size = heap_push(keys, vals, 0, 0.0, goal)
+        size = heap4_push(keys, vals, 0, 0.0, goal)
         while size > 0:
-            key, u, size = heap_pop(keys, vals, size)
+            key, u, size = heap4_pop(keys, vals, size)
             if done[u] or key > rhs[u]:
                 continue
             done[u] = True
@@ -132,7 +132,7 @@ def _field_kernel(width, height, cc, goal):  # pragma: no cover - compiled
                 m = y * w1 + x
                 if v < rhs[m]:
                     rhs[m] = v
-                    size = heap_push(keys, vals, size, v, m)
+                    size = heap4_push(keys, vals, size, v, m)
     return out
 
 
