@@ -91,3 +91,36 @@ def test_scored_plans_follow_the_extracted_paths_exactly():
 def test_an_unknown_cost_to_go_is_a_config_error():
     with pytest.raises(ConfigError, match="planner.cost_to_go"):
         missionsim.load_scenario({"name": "x", "planner": {"cost_to_go": "theta_star"}})
+
+
+def test_the_repaired_field_equals_the_field_from_scratch():
+    """After random sequences of observations (costs rising and falling, obstacles appearing)
+    the LPA* repair gives exactly the from-scratch Field D* field."""
+    from missionsim.planning.fieldrepair import IncrementalFieldDStar
+    from missionsim.planning.fieldstar import cell_costs, field_dstar
+
+    rng = np.random.default_rng(0)
+    for _ in range(12):
+        w, h = int(rng.integers(3, 20)), int(rng.integers(3, 16))
+        truth = rng.choice([0.1, 0.35, 0.55, 0.75, 1.0], size=w * h)
+        belief = np.full(w * h, 0.55)
+        goal = int(rng.integers(0, (w + 1) * (h + 1)))
+        repair = IncrementalFieldDStar(w, h, goal, 2)
+        changed = np.arange(w * h)
+        for _ in range(6):
+            rate = np.stack([0.2 + belief, 0.1 + belief ** 2])
+            got = repair.update(cell_costs(belief, 1.0, rate), changed)
+            want = field_dstar(w, h, belief, 1.0, rate, goal)
+            np.testing.assert_array_equal(got, want)
+            changed = rng.choice(w * h, size=int(rng.integers(1, 12)), replace=False)
+            belief = belief.copy()
+            belief[changed] = truth[changed]
+
+
+def test_field_dstar_missions_are_the_same_repaired_or_from_scratch():
+    sc = missionsim.load_scenario(PAPER / "s4_weighted.toml").replace(
+        **{"planner.cost_to_go": "field_dstar"})
+    a = missionsim.run_mission(sc, field="incremental")
+    b = missionsim.run_mission(sc, field="dijkstra")
+    pd.testing.assert_frame_equal(a.plans, b.plans, check_exact=True)
+    pd.testing.assert_frame_equal(a.steps, b.steps, check_exact=True)

@@ -27,6 +27,7 @@ from missionsim.planning.costtogo import Q_INF, CellRates, CornerGraph, quantum_
 from missionsim.planning.dstar import IncrementalField
 from missionsim.planning.execution import exit_point
 from missionsim.planning.fieldplans import fieldstar_profiles
+from missionsim.planning.fieldrepair import IncrementalFieldDStar
 from missionsim.planning.fieldstar import field_dstar, field_dstar_reference
 from missionsim.planning.window import first_pieces, scatter_columns, window_candidates
 from missionsim.world.geometry import load
@@ -72,12 +73,12 @@ class Planner:
                  field: str = "auto") -> None:
         if field not in FIELDS:
             raise ValueError(f"field must be one of {FIELDS}, got {field!r}")
-        if field == "auto":
-            big = (grid.width + 1) * (grid.height + 1) > AUTO_INCREMENTAL
-            field = "incremental" if big else "dijkstra"
-        self.field = field
         #: the Field D* interpolation (SPEC 2.4 step 3) in place of the corner graph
         self.interpolated = scenario.planner.cost_to_go == "field_dstar"
+        if field == "auto":  # the Field D* repair never beat recomputing (docs/design.md)
+            big = (grid.width + 1) * (grid.height + 1) > AUTO_INCREMENTAL
+            field = "incremental" if big and not self.interpolated else "dijkstra"
+        self.field = field
         self.grid = grid
         self.fault_model = fault_model
         self.prognoser = prognoser
@@ -95,6 +96,7 @@ class Planner:
         self.last_prediction = None  # the prognoser's Prediction of every pair at the last replan
         self.last_fields: tuple[np.ndarray, np.ndarray] | None = None  # (dist, rate)
         self._incremental: IncrementalField | None = None
+        self._field_repair: IncrementalFieldDStar | None = None
         #: (wall seconds of each replan, of which the cost-to-go field), in replan order
         self.timing: list[tuple[float, float]] = []
         self._field_s = 0.0
@@ -128,6 +130,10 @@ class Planner:
         self._tails = np.zeros((self.speeds.size, n_nodes, 2))
         self._stack = np.zeros(n_nodes, dtype=np.int64)
         self._stamp = 0
+        if self.field == "incremental" and self.interpolated:
+            self._field_repair = IncrementalFieldDStar(self.grid.width, self.grid.height,
+                                                       self.goal_index, self.speeds.size)
+            self._cc = np.full((self.speeds.size, n_cells), np.inf)
         if self.field == "incremental" and not self.interpolated:
             lower = self.rates.rates(np.linspace(0.0, self.grid.obstacle, 65))[0].min(axis=1)
             rho = math.sqrt(2.0) * self.sensor_range + 1e-9  # octile radius of the window
@@ -312,18 +318,23 @@ class Planner:
                              partial: float, changed: np.ndarray | None = None):
         """:meth:`profiles` with the Field D* field and its any-angle paths from each s' (the
         ``planner.cost_to_go = "field_dstar"`` option; the plain field with ``field="reference"``).
-        The field is computed from scratch at every replan."""
+        With ``field="incremental"`` (the default on large maps) the field is repaired where the
+        sweep changed the belief (LPA*), else computed from scratch."""
         assert self.rates is not None, "prepare() comes first"
         if self.field == "reference":
             te = terrain.ravel()
             rate, drive_rate = self.rates.rates(te)
         else:
-            self._refresh_rates(terrain, changed)
+            cells = self._refresh_rates(terrain, changed)
             te, rate, drive_rate = self._te, self._rate, self._drive_rate
         w, h, obstacle = self.grid.width, self.grid.height, self.grid.obstacle
         t0 = time.perf_counter()
-        build = field_dstar_reference if self.field == "reference" else field_dstar
-        g = build(w, h, te, obstacle, rate, self.goal_index)
+        if self._field_repair is not None:  # repaired where the sweep changed the belief
+            self._cc[:, cells] = np.where(te[cells] >= obstacle, np.inf, rate[:, cells])
+            g = self._field_repair.update(self._cc, cells)
+        else:
+            build = field_dstar_reference if self.field == "reference" else field_dstar
+            g = build(w, h, te, obstacle, rate, self.goal_index)
         self._field_s = time.perf_counter() - t0
         self.last_fields = (g, rate)
         if self.field == "reference":
