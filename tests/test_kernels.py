@@ -261,3 +261,17 @@ def test_a_mission_result_takes_frames_or_rows():
     result = MissionResult({"name": "x", "outcome": "goal_reached"}, steps, [], None, None)
     assert result.steps is steps and result.plans.empty
     assert "goal_reached" in repr(result)
+
+
+def test_compiled_weighted_score_equals_the_numpy_expression():
+    from missionsim.planning.costs import minmax, weighted_score
+
+    rng = np.random.default_rng(4)
+    for _ in range(300):
+        n = int(rng.integers(1, 300))
+        T, D, P = rng.uniform(0, 100, n), rng.uniform(0, 10, n), rng.uniform(0, 1e3, n)
+        if rng.random() < 0.3:
+            D[:] = 3.0  # a term equal for all pairs becomes 0
+        w = rng.dirichlet([1.0, 1.0, 1.0])
+        want = w[0] * minmax(T) + w[1] * minmax(D) + w[2] * minmax(P)
+        np.testing.assert_array_equal(weighted_score(T, D, P, *w), want)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from missionsim.hookspecs import hookimpl
@@ -32,6 +33,36 @@ def minmax(values: np.ndarray) -> np.ndarray:
     return (values - lo) / span
 
 
+@numba.njit(cache=True)
+def _span(values):  # pragma: no cover - compiled
+    """(lo, span) of :func:`minmax`; span 0 for a term equal for all entries."""
+    lo = values[0]
+    hi = values[0]
+    for v in values:
+        lo = min(lo, v)
+        hi = max(hi, v)
+    span = hi - lo
+    if not np.isfinite(span) or span <= 1e-12 * max(1.0, abs(hi)):
+        return lo, 0.0
+    return lo, span
+
+
+@numba.njit(cache=True)
+def weighted_score(time, terrain, prognosis, w_time, w_terrain, w_prognosis):  # pragma: no cover
+    """w_time T^ + w_terrain D^ + w_prognosis P^ with each term min-max normalised, in one pass
+    (the same operations, in the same order, as the numpy expression)."""
+    t0, ts = _span(time)
+    d0, ds = _span(terrain)
+    p0, ps = _span(prognosis)
+    out = np.empty(time.size)
+    for k in range(time.size):
+        a = (time[k] - t0) / ts if ts > 0.0 else 0.0
+        b = (terrain[k] - d0) / ds if ds > 0.0 else 0.0
+        c = (prognosis[k] - p0) / ps if ps > 0.0 else 0.0
+        out[k] = w_time * a + w_terrain * b + w_prognosis * c
+    return out
+
+
 class WeightedCost:
     """The paper's weighted sum J = w_time T^ + w_terrain D^ + w_prognosis P^ (eq. 12)."""
 
@@ -54,9 +85,12 @@ class WeightedCost:
         return prediction.fvar < critical
 
     def score(self, time: np.ndarray, terrain: np.ndarray, prognosis: np.ndarray) -> np.ndarray:
-        """J of each competing pair, each term min-max normalised over the pairs."""
-        return (self.w_time * minmax(time) + self.w_terrain * minmax(terrain)
-                + self.w_prognosis * minmax(prognosis))
+        """J of each competing pair, each term min-max normalised over the pairs (compiled: the
+        numbers of ``w_time * minmax(time) + w_terrain * minmax(terrain) + ...``)."""
+        return weighted_score(np.ascontiguousarray(time, dtype=np.float64),
+                              np.ascontiguousarray(terrain, dtype=np.float64),
+                              np.ascontiguousarray(prognosis, dtype=np.float64),
+                              self.w_time, self.w_terrain, self.w_prognosis)
 
 
 @hookimpl
