@@ -238,20 +238,31 @@ def test_scalar_tick_paths_equal_array_paths(p2):
         assert isinstance(f, float) and f == float(g)
 
 
-def test_hoisted_edge_cells_follow_the_edge_rule():
-    """The cell lookup inside Dijkstra and next_hop is the rule of ``edge``, NaN terrain (which
-    only a plugin estimator could produce) included."""
+def test_edge_cells_follow_the_explicit_graph():
+    """The cell an edge of the implicit graph takes is the explicit corner graph's: a diagonal
+    its own cell, an axis edge the smaller terrain beside it, blocked at the obstacle threshold.
+    NaN terrain (only a plugin estimator could produce it) never wins an axis edge and does not
+    block a diagonal (the comparisons of the original rule)."""
+    from missionsim.world.grid import corner_edges
+
     rng = np.random.default_rng(8)
     w, h = 7, 5
-    terrain = rng.choice([0.1, 0.55, 1.0, np.nan], size=w * h)
-    for n in range((w + 1) * (h + 1)):
-        x, y = n % (w + 1), n // (w + 1)
-        for k in range(8):
-            m, c, _ = gridfield.edge(n, k, w, h, terrain, 1.0)
-            if m < 0:
-                continue
-            got = gridfield._edge_cell(x, y, gridfield.DX[k], gridfield.DY[k], w, h, terrain, 1.0)
-            assert got == c, (n, k)
+    for with_nan in (False, True):
+        values = [0.1, 0.55, 1.0, np.nan] if with_nan else [0.1, 0.55, 0.75, 1.0]
+        terrain = rng.choice(values, size=w * h)
+        u, v, _, cell_a, cell_b = corner_edges(w, h)
+        for e in range(u.size):
+            x, y = u[e] % (w + 1), u[e] // (w + 1)
+            dx, dy = v[e] % (w + 1) - x, v[e] // (w + 1) - y
+            got = gridfield._edge_cell(x, y, dx, dy, w, h, terrain, 1.0)
+            cells = [c for c in (cell_a[e], cell_b[e]) if c >= 0]
+            if dx != 0 and dy != 0:
+                want = -1 if terrain[cells[0]] >= 1.0 else cells[0]
+            else:
+                finite = [c for c in cells if not np.isnan(terrain[c])]
+                best = min(finite, key=lambda c: (terrain[c], cells.index(c)), default=-1)
+                want = best if best >= 0 and terrain[best] < 1.0 else -1
+            assert got == want, (e, x, y, dx, dy)
 
 
 def test_a_mission_result_takes_frames_or_rows():

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from missionsim.planning.fieldstar import INF, TRI, _tri_at
+from missionsim.planning.fieldstar import INF, TRI, _tri_at, through
 from missionsim.planning.gridfield import DX, DY, heap4_pop, heap4_push
 
 
@@ -78,13 +78,7 @@ def _repair(g, rhs, cc, width, height, goal, nodes, keys, vals):  # pragma: no c
                 m = y * w1 + x
                 if m == goal:
                     continue
-                if ex == 0 or ey == 0:  # u is s1 of the triangles (e, +-perp)
-                    v1 = _tri_at(x, y, ex, ey, ey, ex, g, cc, width, height)[0]
-                    v2 = _tri_at(x, y, ex, ey, -ey, -ex, g, cc, width, height)[0]
-                else:  # u is s2 of ((ex, 0), (0, ey)) and ((0, ey), (ex, 0))
-                    v1 = _tri_at(x, y, ex, 0, 0, ey, g, cc, width, height)[0]
-                    v2 = _tri_at(x, y, 0, ey, ex, 0, g, cc, width, height)[0]
-                v = min(v1, v2)
+                v = through(x, y, ex, ey, g, cc, width, height)
                 if v < rhs[m]:
                     rhs[m] = v
                     size = _queue(m, g, rhs, keys, vals, size)

@@ -94,6 +94,18 @@ def _tri_at(x, y, ax, ay, px, py, g, cc, width, height):  # pragma: no cover - c
     return _tri(g[(y + ay) * w1 + x + ax], g[y2 * w1 + x2], c, b)
 
 
+@numba.njit(cache=True, inline="always")
+def through(x, y, ex, ey, g, cc, width, height):  # pragma: no cover - compiled
+    """The least value at node (x, y) of its two triangles through its neighbour (x, y) + e."""
+    if ex == 0 or ey == 0:  # the neighbour is s1 of the triangles (e, +-perp)
+        v1 = _tri_at(x, y, ex, ey, ey, ex, g, cc, width, height)[0]
+        v2 = _tri_at(x, y, ex, ey, -ey, -ex, g, cc, width, height)[0]
+    else:  # the neighbour is s2 of ((ex, 0), (0, ey)) and ((0, ey), (ex, 0))
+        v1 = _tri_at(x, y, ex, 0, 0, ey, g, cc, width, height)[0]
+        v2 = _tri_at(x, y, 0, ey, ex, 0, g, cc, width, height)[0]
+    return min(v1, v2)
+
+
 @numba.njit(cache=True)
 def _field_kernel(width, height, cc, goal):  # pragma: no cover - compiled
     """On settling u, only the neighbours' triangles through u can change (and only drop)."""
@@ -122,13 +134,7 @@ def _field_kernel(width, height, cc, goal):  # pragma: no cover - compiled
                 x, y = ux - ex, uy - ey  # the neighbour; u = it + e
                 if x < 0 or x > width or y < 0 or y > height or done[y * w1 + x]:
                     continue
-                if ex == 0 or ey == 0:  # u is s1 of the triangles (e, +-perp)
-                    v1 = _tri_at(x, y, ex, ey, ey, ex, g, c_s, width, height)[0]
-                    v2 = _tri_at(x, y, ex, ey, -ey, -ex, g, c_s, width, height)[0]
-                else:  # u is s2 of ((ex, 0), (0, ey)) and ((0, ey), (ex, 0))
-                    v1 = _tri_at(x, y, ex, 0, 0, ey, g, c_s, width, height)[0]
-                    v2 = _tri_at(x, y, 0, ey, ex, 0, g, c_s, width, height)[0]
-                v = min(v1, v2)
+                v = through(x, y, ex, ey, g, c_s, width, height)
                 m = y * w1 + x
                 if v < rhs[m]:
                     rhs[m] = v

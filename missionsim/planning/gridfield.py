@@ -41,41 +41,8 @@ def edge(n, k, width, height, terrain, obstacle):  # pragma: no cover - compiled
     my = y + dy
     if mx < 0 or mx > width or my < 0 or my > height:
         return -1, -1, 0.0
-    m = my * w1 + mx
-    if dx != 0 and dy != 0:
-        c = min(y, my) * width + min(x, mx)
-        if terrain[c] >= obstacle:
-            return m, -1, SQRT2
-        return m, c, SQRT2
-    c = -1
-    best = np.inf
-    if dy == 0:
-        i = min(x, mx)
-        if y - 1 >= 0:
-            a = (y - 1) * width + i
-            if terrain[a] < best:
-                best = terrain[a]
-                c = a
-        if y < height:
-            b = y * width + i
-            if terrain[b] < best:
-                best = terrain[b]
-                c = b
-    else:
-        j = min(y, my)
-        if x - 1 >= 0:
-            a = j * width + x - 1
-            if terrain[a] < best:
-                best = terrain[a]
-                c = a
-        if x < width:
-            b = j * width + x
-            if terrain[b] < best:
-                best = terrain[b]
-                c = b
-    if best >= obstacle:
-        return m, -1, 1.0
-    return m, c, 1.0
+    c = _edge_cell(x, y, dx, dy, width, height, terrain, obstacle)
+    return my * w1 + mx, c, (SQRT2 if dx != 0 and dy != 0 else 1.0)
 
 
 @numba.njit(cache=True, inline="always")
@@ -248,32 +215,20 @@ def _edge_cell(x, y, dx, dy, width, height, terrain, obstacle):  # pragma: no co
     if dx != 0 and dy != 0:
         c = min(y, y + dy) * width + min(x, x + dx)
         return -1 if terrain[c] >= obstacle else c
+    if dy == 0:  # along a horizontal grid line: the cells below and above it
+        i = min(x, x + dx)
+        a = (y - 1) * width + i if y >= 1 else -1
+        b = y * width + i if y < height else -1
+    else:  # along a vertical grid line: the cells left and right of it
+        j = min(y, y + dy)
+        a = j * width + x - 1 if x >= 1 else -1
+        b = j * width + x if x < width else -1
     c = -1
     best = np.inf
-    if dy == 0:
-        i = min(x, x + dx)
-        if y - 1 >= 0:
-            a = (y - 1) * width + i
-            if terrain[a] < best:
-                best = terrain[a]
-                c = a
-        if y < height:
-            b = y * width + i
-            if terrain[b] < best:
-                best = terrain[b]
-                c = b
-    else:
-        j = min(y, y + dy)
-        if x - 1 >= 0:
-            a = j * width + x - 1
-            if terrain[a] < best:
-                best = terrain[a]
-                c = a
-        if x < width:
-            b = j * width + x
-            if terrain[b] < best:
-                best = terrain[b]
-                c = b
+    for cell in (a, b):  # the smaller terrain, the first on a tie (NaN never wins)
+        if cell >= 0 and terrain[cell] < best:
+            best = terrain[cell]
+            c = cell
     return -1 if best >= obstacle else c
 
 
