@@ -314,15 +314,16 @@ def _tails(s, start, dist, width, height, terrain, obstacle, rate, quantum, inf,
 @numba.njit(cache=True)
 def _bin(row, tick, tau, acc, dur, drv, dt):  # pragma: no cover - compiled
     """Add a piece (duration, drive) that starts at ``tau`` in tick ``tick`` to a plan's tick
-    bins ``row``; drive past the row's end is dropped."""
-    while dur > 0.0:
-        room = (tick + 1) * dt - tau
-        if dur <= room:
-            acc += drv
-            tau += dur
-            break
-        frac = room / dur
-        part = drv * frac
+    bins ``row``; drive past the row's end is dropped.  The drive is spread at the piece's
+    constant rate; what is left after the last boundary carries on in ``acc``."""
+    if not dur > 0.0:
+        return tick, tau, acc
+    room = (tick + 1) * dt - tau
+    if dur <= room:
+        return tick, tau + dur, acc + drv
+    rate = drv / dur
+    while dur > room:
+        part = rate * room
         if tick < row.size:
             row[tick] = acc + part
         drv -= part
@@ -330,7 +331,8 @@ def _bin(row, tick, tau, acc, dur, drv, dt):  # pragma: no cover - compiled
         tick += 1
         tau = tick * dt
         acc = 0.0
-    return tick, tau, acc
+        room = (tick + 1) * dt - tau
+    return tick, tau + dur, acc + drv
 
 
 def plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf,
