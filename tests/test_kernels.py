@@ -286,3 +286,31 @@ def test_compiled_weighted_score_equals_the_numpy_expression():
         w = rng.dirichlet([1.0, 1.0, 1.0])
         want = w[0] * minmax(T) + w[1] * minmax(D) + w[2] * minmax(P)
         np.testing.assert_array_equal(weighted_score(T, D, P, *w), want)
+
+
+@pytest.mark.parametrize("map_seed", [0, 1, 2])
+def test_dijkstra_leaves_the_canonical_next_hops(map_seed):
+    """The hops the search records for the nodes it settles are next_hop's on the final field."""
+    planner, belief = _planner(map_seed, (0.2, 0.3, 0.5))
+    rng = np.random.default_rng(map_seed)
+    belief.sweep((5.0, 4.0), 4)
+    planner.prepare(belief.terrain)
+    te = belief.terrain.ravel()
+    rate, _ = planner.rates.rates(te)
+    w, h, obstacle = planner.grid.width, planner.grid.height, planner.grid.obstacle
+    n = (w + 1) * (h + 1)
+    for targets in (np.zeros(0, np.int64), rng.choice(n, size=10, replace=False)):
+        memo = np.zeros((rate.shape[0], n, 5), dtype=np.int32)
+        dist = gridfield.dijkstra_hops(w, h, te, obstacle, rate, planner.quantum,
+                                       planner.goal_index, Q_INF, targets.astype(np.int64),
+                                       memo, np.int32(7))
+        np.testing.assert_array_equal(
+            dist, gridfield.dijkstra(w, h, te, obstacle, rate, planner.quantum,
+                                     planner.goal_index, Q_INF, targets.astype(np.int64)))
+        for s in range(rate.shape[0]):
+            settled = np.flatnonzero(memo[s, :, 3] == 7)
+            assert targets.size or settled.size == np.count_nonzero(dist[s] < Q_INF)
+            for u in settled:
+                v, cell, length = gridfield.next_hop(u, dist[s], w, h, te, obstacle, rate[s],
+                                                     planner.quantum, Q_INF)
+                assert (memo[s, u, 0], memo[s, u, 1], memo[s, u, 2]) == (v, cell, int(length > 1))

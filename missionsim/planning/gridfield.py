@@ -136,6 +136,15 @@ def heap4_pop(keys, vals, size):  # pragma: no cover - compiled
 
 @numba.njit(cache=True)
 def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targets):  # pragma: no cover
+    """:func:`dijkstra_hops` without the next hops: exact integer distances to ``source`` for
+    each rate row (one per speed), (S, N)."""
+    return dijkstra_hops(width, height, terrain, obstacle, rate, quantum, source, inf, targets,
+                         np.zeros((0, 0, 5), dtype=np.int32), np.int32(0))
+
+
+@numba.njit(cache=True)
+def dijkstra_hops(width, height, terrain, obstacle, rate, quantum, source, inf, targets, memo,
+                 stamp):  # pragma: no cover
     """Exact integer distances to ``source`` for each rate row (one per speed): (S, N).
 
     With ``targets`` (node indices; empty: every node) the search stops once all targets are
@@ -146,6 +155,11 @@ def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targe
     The edges are those of :func:`edge` with the weights of :func:`qweight`; the quantised
     weights of a cell's axis and diagonal edges are computed once per speed, not per relaxation;
     the queue is a 4-ary heap.
+
+    Every node it settles also gets its canonical next hop in ``memo`` (the cache of
+    :func:`plan_profiles`, stamped ``stamp``): the lowest-index settled neighbour m with
+    g(m) + w = g(u), tracked as the neighbours relax it (a neighbour that ties or wins is nearer
+    the source, so it was settled first).  An empty ``memo`` (shape (0, 0, 5)) skips this.
     """
     n_sets = rate.shape[0]
     w1 = width + 1
@@ -157,6 +171,10 @@ def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targe
     done = np.zeros(n, dtype=np.bool_)
     q_axis = np.empty(n_cells, dtype=np.int64)
     q_diag = np.empty(n_cells, dtype=np.int64)
+    hop = np.empty(n, dtype=np.int64)  # (best neighbour, its edge's cell, diagonal?) so far
+    hop_cell = np.empty(n, dtype=np.int64)
+    hop_diag = np.empty(n, dtype=np.int32)
+    keep = memo.shape[0] > 0
     is_target = np.zeros(n, dtype=np.bool_)
     for t in targets:
         is_target[t] = True
@@ -172,6 +190,9 @@ def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targe
             q_axis[c] = qweight(1.0, r[c], quantum)
             q_diag[c] = qweight(SQRT2, r[c], quantum)
         d[source] = 0
+        hop[source] = -1
+        hop_cell[source] = -1
+        hop_diag[source] = 0
         size = heap4_push(keys, vals, 0, 0, source)
         left = n_targets
         bound = inf
@@ -182,6 +203,11 @@ def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targe
             if done[u]:
                 continue
             done[u] = True
+            if keep:
+                memo[s, u, 0] = hop[u]
+                memo[s, u, 1] = hop_cell[u]
+                memo[s, u, 2] = hop_diag[u]
+                memo[s, u, 3] = stamp
             if is_target[u]:
                 left -= 1
                 if left == 0:
@@ -201,10 +227,18 @@ def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targe
                 c = _edge_cell(x, y, dx, dy, width, height, terrain, obstacle)
                 if c < 0:
                     continue
-                alt = key + (q_diag[c] if dx != 0 and dy != 0 else q_axis[c])
+                diag = dx != 0 and dy != 0
+                alt = key + (q_diag[c] if diag else q_axis[c])
                 if alt < d[m]:
                     d[m] = alt
                     size = heap4_push(keys, vals, size, alt, m)
+                    hop[m] = u
+                    hop_cell[m] = c
+                    hop_diag[m] = 1 if diag else 0
+                elif alt == d[m] and u < hop[m]:
+                    hop[m] = u
+                    hop_cell[m] = c
+                    hop_diag[m] = 1 if diag else 0
     return dist
 
 

@@ -298,16 +298,17 @@ class Planner:
         te, rate, drive_rate = self._te, self._rate, self._drive_rate
         w, h, obstacle = self.grid.width, self.grid.height, self.grid.obstacle
         targets = self._node_index(nodes)
+        self._stamp += 1  # this replan's entries of the next-hop memo
         t0 = time.perf_counter()
         if self._incremental is not None:
             dist = self._incremental.update(te, rate, changed, s, targets)
-        else:
-            dist = gridfield.dijkstra(w, h, te, obstacle, rate, self.quantum, self.goal_index,
-                                      Q_INF, targets)
+        else:  # the search leaves the next hops of the nodes it settles in the memo
+            dist = gridfield.dijkstra_hops(w, h, te, obstacle, rate, self.quantum,
+                                           self.goal_index, Q_INF, targets, self._memo,
+                                           np.int32(self._stamp))
         self._field_s = time.perf_counter() - t0
         self.last_fields = (dist, rate)
         first_len, first_te, first_drive = self._first_pieces(tr, terrain)
-        self._stamp += 1
         return gridfield.plan_profiles(dist, w, h, te, obstacle, rate, drive_rate, self.quantum,
                                        Q_INF, self.speeds, targets, first_len, first_te,
                                        first_drive, float(phase), float(partial), self.dt,
