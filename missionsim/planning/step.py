@@ -29,7 +29,7 @@ from missionsim.planning.execution import exit_point
 from missionsim.planning.fieldplans import fieldstar_profiles
 from missionsim.planning.fieldrepair import IncrementalFieldDStar
 from missionsim.planning.fieldstar import field_dstar, field_dstar_reference
-from missionsim.planning.window import first_pieces, scatter_columns, window_candidates
+from missionsim.planning.window import first_pieces, scatter_memoised, window_candidates
 from missionsim.world.geometry import load
 from missionsim.world.grid import Grid
 
@@ -122,7 +122,8 @@ class Planner:
         n_cells = self.grid.width * self.grid.height
         self._te = np.full(n_cells, np.nan)  # the terrain the rates below were computed for
         self._fresh = True
-        self._rate_memo: dict[float, int] = {}  # terrain value -> its column in _memo_rates
+        # the memo of rates by terrain value: sorted values, and their rates column by column
+        self._memo_values = np.zeros(0)
         self._memo_rates = (np.zeros((self.speeds.size, 0)), np.zeros((self.speeds.size, 0)))
         self._rate = np.zeros((self.speeds.size, n_cells))
         self._drive_rate = np.zeros((self.speeds.size, n_cells))
@@ -150,42 +151,49 @@ class Planner:
             self._fresh = False
         if changed.size:
             values = te[changed]
-            cols = self._memo_columns(values)
-            if cols is None:
+            if not self._scatter_memoised(values, changed):
                 rate, drive_rate = self.rates.rates(values)
                 self._rate[:, changed] = rate
                 self._drive_rate[:, changed] = drive_rate
-            else:
-                scatter_columns(self._rate, self._memo_rates[0], cols, changed)
-                scatter_columns(self._drive_rate, self._memo_rates[1], cols, changed)
             self._te[changed] = values
         return changed
 
-    def _rates_of(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`CellRates.rates` of terrain values, memoised by value for small batches."""
+    def _scatter_memoised(self, values: np.ndarray, cells: np.ndarray) -> bool:
+        """Write the rates of ``cells`` (terrain ``values``) from the memo of rates by terrain
+        value (a cell's rates depend on its terrain alone, and a map holds few distinct values),
+        adding the values it lacks; False (nothing written) for a batch too large for the memo,
+        or once the map has shown too many distinct values."""
         assert self.rates is not None
-        cols = self._memo_columns(values)
-        if cols is None:
-            return self.rates.rates(values)
-        return self._memo_rates[0][:, cols], self._memo_rates[1][:, cols]
+        if values.size > RATE_MEMO_BATCH or self._memo_values.size > RATE_MEMO_SIZE:
+            return False
+        known, known_rate, known_drive = self._memo_values, *self._memo_rates
+        if not scatter_memoised(self._rate, self._drive_rate, known, known_rate, known_drive,
+                                values, cells):
+            new = np.setdiff1d(values, known)  # sorted, distinct
+            rate, drive_rate = self.rates.rates(new)
+            merged = np.concatenate([known, new])
+            order = np.argsort(merged, kind="stable")
+            self._memo_values = merged[order]
+            self._memo_rates = (np.ascontiguousarray(np.concatenate([known_rate, rate], 1)[:, order]),
+                                np.ascontiguousarray(np.concatenate([known_drive, drive_rate], 1)[:, order]))
+            if not scatter_memoised(self._rate, self._drive_rate, self._memo_values,
+                                    *self._memo_rates, values, cells):
+                return False  # values the memo cannot hold (NaN)
+        return True
 
-    def _memo_columns(self, values: np.ndarray) -> np.ndarray | None:
-        """The columns of ``values`` in the memo of rates by terrain value (a cell's rates depend
-        on its terrain alone, and a map holds few distinct values); None for a batch too large
-        for the memo, or once the map has shown too many distinct values."""
+    def _rates_of(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`CellRates.rates` of terrain values through the memo (tests compare them)."""
         assert self.rates is not None
-        memo = self._rate_memo
-        if values.size > RATE_MEMO_BATCH or len(memo) > RATE_MEMO_SIZE:
-            return None
-        keys = values.tolist()
-        missing = [v for v in dict.fromkeys(keys) if v not in memo]
-        if missing:
-            rate, drive_rate = self.rates.rates(np.array(missing))
-            base = len(memo)
-            memo.update((v, base + k) for k, v in enumerate(missing))
-            self._memo_rates = (np.concatenate([self._memo_rates[0], rate], axis=1),
-                                np.concatenate([self._memo_rates[1], drive_rate], axis=1))
-        return np.array([memo[v] for v in keys], dtype=np.int64)
+        out_rate = np.zeros((self.speeds.size, values.size))
+        out_drive = np.zeros_like(out_rate)
+        saved = self._rate, self._drive_rate
+        self._rate, self._drive_rate = out_rate, out_drive
+        try:
+            if not self._scatter_memoised(values, np.arange(values.size)):
+                return self.rates.rates(values)
+        finally:
+            self._rate, self._drive_rate = saved
+        return out_rate, out_drive
 
     def _max_edge_weight(self) -> float:
         """An upper bound of any edge weight this mission can meet: the longest edge on terrain

@@ -116,8 +116,18 @@ def first_pieces(length, cell_a, cell_b, terrain, drive_rate):  # pragma: no cov
 
 
 @numba.njit(cache=True)
-def scatter_columns(dst, src, cols, cells):  # pragma: no cover - compiled
-    """dst[:, cells[k]] = src[:, cols[k]] for every k (the memoised rates of changed cells)."""
-    for s in range(dst.shape[0]):
+def scatter_memoised(rate, drive_rate, known, known_rate, known_drive, values,
+                     cells):  # pragma: no cover - compiled
+    """rate[:, cells[k]] = known_rate[:, j] (and the drive rates) where known[j] == values[k],
+    ``known`` sorted.  False, writing nothing, when some value is not known."""
+    cols = np.empty(values.size, dtype=np.int64)
+    for k in range(values.size):
+        j = np.searchsorted(known, values[k])
+        if j >= known.size or known[j] != values[k]:
+            return False
+        cols[k] = j
+    for s in range(rate.shape[0]):
         for k in range(cells.size):
-            dst[s, cells[k]] = src[s, cols[k]]
+            rate[s, cells[k]] = known_rate[s, cols[k]]
+            drive_rate[s, cells[k]] = known_drive[s, cols[k]]
+    return True
