@@ -51,44 +51,6 @@ def qweight(length, rate, quantum):  # pragma: no cover - compiled
     return max(np.int64(q), np.int64(1))
 
 
-@numba.njit(cache=True)
-def heap_push(keys, vals, size, key, val):  # pragma: no cover - compiled
-    i = size
-    keys[i] = key
-    vals[i] = val
-    while i > 0:
-        parent = (i - 1) // 2
-        if keys[parent] <= keys[i]:
-            break
-        keys[parent], keys[i] = keys[i], keys[parent]
-        vals[parent], vals[i] = vals[i], vals[parent]
-        i = parent
-    return size + 1
-
-
-@numba.njit(cache=True)
-def heap_pop(keys, vals, size):  # pragma: no cover - compiled
-    key = keys[0]
-    val = vals[0]
-    size -= 1
-    keys[0] = keys[size]
-    vals[0] = vals[size]
-    i = 0
-    while True:
-        left = 2 * i + 1
-        if left >= size:
-            break
-        child = left
-        if left + 1 < size and keys[left + 1] < keys[left]:
-            child = left + 1
-        if keys[i] <= keys[child]:
-            break
-        keys[child], keys[i] = keys[i], keys[child]
-        vals[child], vals[i] = vals[i], vals[child]
-        i = child
-    return key, val, size
-
-
 @numba.njit(cache=True, inline="always")
 def heap4_push(keys, vals, size, key, val):  # pragma: no cover - compiled
     """Push onto a 4-ary min-heap (the hole moves up; no swaps)."""
