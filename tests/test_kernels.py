@@ -208,15 +208,20 @@ def test_compiled_window_equals_reference(map_seed):
 
 
 def test_memoised_rates_equal_direct_rates():
+    """The rates the planner writes for changed cells, computed and then served from the memo
+    by terrain value, are CellRates.rates of those cells' terrain."""
     planner, belief = _planner(4, (0.2, 0.3, 0.5))
     belief.sweep((5.0, 5.0), 4)
     planner.prepare(belief.terrain)
-    values = np.concatenate([belief.terrain.ravel()[:40], [0.1, 0.55, 0.1, 0.999]])
-    for _ in range(2):  # computed, then served from the memo
-        rate, drive_rate = planner._rates_of(values)
-        rate0, drive_rate0 = planner.rates.rates(values)
-        np.testing.assert_array_equal(rate, rate0)
-        np.testing.assert_array_equal(drive_rate, drive_rate0)
+    planner._refresh_rates(belief.terrain, None)
+    terrain = belief.terrain.copy()
+    cells = np.arange(44, dtype=np.int64)
+    for values in ([0.1, 0.55, 0.1, 0.999], [0.999, 0.35, 0.1, 0.55]):  # new values, then memo
+        terrain.ravel()[cells[-4:]] = values
+        planner._refresh_rates(terrain, cells)
+        rate0, drive_rate0 = planner.rates.rates(terrain.ravel()[cells])
+        np.testing.assert_array_equal(planner._rate[:, cells], rate0)
+        np.testing.assert_array_equal(planner._drive_rate[:, cells], drive_rate0)
 
 
 @pytest.mark.parametrize("p2", [0.5, 0.3])

@@ -181,20 +181,6 @@ class Planner:
                 return False  # values the memo cannot hold (NaN)
         return True
 
-    def _rates_of(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`CellRates.rates` of terrain values through the memo (tests compare them)."""
-        assert self.rates is not None
-        out_rate = np.zeros((self.speeds.size, values.size))
-        out_drive = np.zeros_like(out_rate)
-        saved = self._rate, self._drive_rate
-        self._rate, self._drive_rate = out_rate, out_drive
-        try:
-            if not self._scatter_memoised(values, np.arange(values.size)):
-                return self.rates.rates(values)
-        finally:
-            self._rate, self._drive_rate = saved
-        return out_rate, out_drive
-
     def _max_edge_weight(self) -> float:
         """An upper bound of any edge weight this mission can meet: the longest edge on terrain
         at the obstacle threshold (unknown cells are believed below it) at the worst speed."""
