@@ -145,10 +145,9 @@ def _paris_particles(particles, drives, n_ticks, noise, critical, p2):  # pragma
     return f_end, first
 
 
-@numba.njit(cache=True)
-def _paris_ekf_predict(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha):  # pragma: no cover
-    """The rectified-Gaussian EKF prediction of :meth:`ParisLaw.linearize`, tick by tick for all
-    plans at once (the plans are independent, so the inner loop over them pipelines)."""
+@numba.njit(cache=True, inline="always")
+def _ekf_start(mean0, var0, drives, n_ticks):  # pragma: no cover - compiled
+    """Every plan's state at the current tick, and the longest horizon any plan runs."""
     n, horizon = drives.shape
     mean = np.full(n, mean0)
     var = np.full(n, var0)
@@ -156,9 +155,16 @@ def _paris_ekf_predict(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha): 
     last = 0
     for k in range(n):
         last = max(last, min(n_ticks[k], horizon))
-    root = p2 == 0.5
-    za2 = z_alpha * z_alpha
-    _ekf_chunk(mean, var, rul, drives, n_ticks, 0, n, last, p2, q, critical, z_alpha, za2, root)
+    return mean, var, rul, last
+
+
+@numba.njit(cache=True)
+def _paris_ekf_predict(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha):  # pragma: no cover
+    """The rectified-Gaussian EKF prediction of :meth:`ParisLaw.linearize`, tick by tick for all
+    plans at once (the plans are independent, so the inner loop over them pipelines)."""
+    mean, var, rul, last = _ekf_start(mean0, var0, drives, n_ticks)
+    _ekf_chunk(mean, var, rul, drives, n_ticks, 0, mean.size, last, p2, q, critical, z_alpha,
+               z_alpha * z_alpha, p2 == 0.5)
     return mean, var, rul
 
 
@@ -166,18 +172,11 @@ def _paris_ekf_predict(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha): 
 def _paris_ekf_predict_threads(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha,
                                threads):  # pragma: no cover
     """:func:`_paris_ekf_predict` with the plans split over ``threads`` threads (same numbers)."""
-    n, horizon = drives.shape
-    mean = np.full(n, mean0)
-    var = np.full(n, var0)
-    rul = np.full(n, -1, dtype=np.int64)
-    last = 0
-    for k in range(n):
-        last = max(last, min(n_ticks[k], horizon))
-    root = p2 == 0.5
-    za2 = z_alpha * z_alpha
+    mean, var, rul, last = _ekf_start(mean0, var0, drives, n_ticks)
+    n = mean.size
     for ch in numba.prange(threads):
         _ekf_chunk(mean, var, rul, drives, n_ticks, ch * n // threads, (ch + 1) * n // threads,
-                   last, p2, q, critical, z_alpha, za2, root)
+                   last, p2, q, critical, z_alpha, z_alpha * z_alpha, p2 == 0.5)
     return mean, var, rul
 
 
