@@ -35,14 +35,21 @@ def edge(n, k, width, height, terrain, obstacle):  # pragma: no cover - compiled
     w1 = width + 1
     x = n % w1
     y = n // w1
-    dx = DX[k]
-    dy = DY[k]
-    mx = x + dx
-    my = y + dy
-    if mx < 0 or mx > width or my < 0 or my > height:
+    m = neighbour(x, y, k, width, height)
+    if m < 0:
         return -1, -1, 0.0
-    c = _edge_cell(x, y, dx, dy, width, height, terrain, obstacle)
-    return my * w1 + mx, c, (SQRT2 if dx != 0 and dy != 0 else 1.0)
+    c = _edge_cell(x, y, DX[k], DY[k], width, height, terrain, obstacle)
+    return m, c, (SQRT2 if DX[k] != 0 and DY[k] != 0 else 1.0)
+
+
+@numba.njit(cache=True, inline="always")
+def neighbour(x, y, k, width, height):  # pragma: no cover - compiled
+    """The node one step in direction k from node (x, y); -1 off the map."""
+    mx = x + DX[k]
+    my = y + DY[k]
+    if mx < 0 or mx > width or my < 0 or my > height:
+        return -1
+    return my * (width + 1) + mx
 
 
 @numba.njit(cache=True, inline="always")
@@ -177,15 +184,11 @@ def dijkstra_hops(width, height, terrain, obstacle, rate, quantum, source, inf, 
             x = u % w1
             y = u // w1
             for k in range(8):
+                m = neighbour(x, y, k, width, height)
+                if m < 0 or done[m]:
+                    continue
                 dx = DX[k]
                 dy = DY[k]
-                mx = x + dx
-                my = y + dy
-                if mx < 0 or mx > width or my < 0 or my > height:
-                    continue
-                m = my * w1 + mx
-                if done[m]:
-                    continue
                 c = _edge_cell(x, y, dx, dy, width, height, terrain, obstacle)
                 if c < 0:
                     continue
@@ -242,15 +245,11 @@ def next_hop(u, dist_s, width, height, terrain, obstacle, rate_s, quantum, inf):
     x = u % w1
     y = u // w1
     for k in range(8):  # the edges of :func:`edge`, with the node's coordinates computed once
+        m = neighbour(x, y, k, width, height)
+        if m < 0 or dist_s[m] >= inf:
+            continue
         dx = DX[k]
         dy = DY[k]
-        mx = x + dx
-        my = y + dy
-        if mx < 0 or mx > width or my < 0 or my > height:
-            continue
-        m = my * w1 + mx
-        if dist_s[m] >= inf:
-            continue
         c = _edge_cell(x, y, dx, dy, width, height, terrain, obstacle)
         if c < 0:
             continue
