@@ -52,10 +52,7 @@ def _repair(g, rhs, cc, width, height, goal, nodes, keys, vals):  # pragma: no c
     """Recompute the rhs of ``nodes``, then pop until every node is consistent.  Returns the
     number of nodes popped."""
     w1 = width + 1
-    size = 0
-    for u in range(g.size):  # entries left over from the last repair are all stale
-        if g[u] != rhs[u]:
-            size = heap4_push(keys, vals, size, min(g[u], rhs[u]), u)
+    size = 0  # every node is consistent when a repair ends, so the queue starts empty
     for u in nodes:
         rhs[u] = _rhs(u, goal, g, cc, width, height)
         size = _queue(u, g, rhs, keys, vals, size)
