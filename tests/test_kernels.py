@@ -33,6 +33,17 @@ def _planner(map_seed, weights, estimator="fixed"):
     return planner, Belief(grid, est)
 
 
+def _swept(map_seed):
+    """A weighted planner after one sweep at (5, 4): the planner, the flat belief terrain and
+    its rates."""
+    planner, belief = _planner(map_seed, (0.2, 0.3, 0.5))
+    belief.sweep((5.0, 4.0), 4)
+    planner.prepare(belief.terrain)
+    te = belief.terrain.ravel()
+    rate, _ = planner.rates.rates(te)
+    return planner, te, rate
+
+
 @pytest.mark.parametrize("weights", WEIGHTS)
 @pytest.mark.parametrize("map_seed", [0, 1, 2])
 def test_compiled_fields_equal_scipy(map_seed, weights):
@@ -125,12 +136,8 @@ def test_compiled_traversal_equals_numpy_traversal():
 
 @pytest.mark.parametrize("map_seed", [0, 1, 2, 3])
 def test_dijkstra_stopped_at_targets_reads_the_same_paths(map_seed):
-    planner, belief = _planner(map_seed, (0.2, 0.3, 0.5))
+    planner, te, rate = _swept(map_seed)
     rng = np.random.default_rng(map_seed)
-    belief.sweep((5.0, 4.0), 4)
-    planner.prepare(belief.terrain)
-    te = belief.terrain.ravel()
-    rate, _ = planner.rates.rates(te)
     w, h, obstacle = planner.grid.width, planner.grid.height, planner.grid.obstacle
     full = gridfield.dijkstra(w, h, te, obstacle, rate, planner.quantum, planner.goal_index,
                               Q_INF, np.zeros(0, np.int64))
@@ -296,12 +303,8 @@ def test_compiled_weighted_score_equals_the_numpy_expression():
 @pytest.mark.parametrize("map_seed", [0, 1, 2])
 def test_dijkstra_leaves_the_canonical_next_hops(map_seed):
     """The hops the search records for the nodes it settles are next_hop's on the final field."""
-    planner, belief = _planner(map_seed, (0.2, 0.3, 0.5))
+    planner, te, rate = _swept(map_seed)
     rng = np.random.default_rng(map_seed)
-    belief.sweep((5.0, 4.0), 4)
-    planner.prepare(belief.terrain)
-    te = belief.terrain.ravel()
-    rate, _ = planner.rates.rates(te)
     w, h, obstacle = planner.grid.width, planner.grid.height, planner.grid.obstacle
     n = (w + 1) * (h + 1)
     for targets in (np.zeros(0, np.int64), rng.choice(n, size=10, replace=False)):
