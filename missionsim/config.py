@@ -63,6 +63,9 @@ class FaultConfig:
     initial_var: float = 0.01
     process_var: float = 0.01
     critical: float = 500.0
+    #: hold the fault at the model's physical floor (0 for a crack); false runs the paper's
+    #: literal equation, which lets the fault go negative (for reproduction only)
+    bounded: bool = True
     params: tuple[tuple[str, Any], ...] = ()  # the chosen model's own keys (see Param)
 
 
@@ -105,8 +108,11 @@ class CostConfig:
 class PlannerConfig:
     """How the cost-to-go field is built: on the 8-connected corner graph (``corner``, exact
     integer distances, repaired incrementally on large maps) or with the Field D* interpolation
-    (``field_dstar``: any-angle paths across cells, recomputed at every replan)."""
+    (``field_dstar``: any-angle paths across cells, recomputed at every replan); and what a replan
+    does when no pair is feasible: ``accomplish`` (the pair with the least predicted remaining
+    plan length at failure, the paper's degraded mode) or ``least_cost`` (every pair on J)."""
     cost_to_go: str = "corner"
+    when_infeasible: str = "accomplish"
 
 
 @dataclass(frozen=True)
@@ -241,6 +247,7 @@ SCHEMA: dict[str, tuple[type | None, dict[str, tuple[Callable, Rule]]]] = {
         "initial_var": (_float, _cmp(">=", 0)),
         "process_var": (_float, _cmp(">=", 0)),
         "critical": (_float, _cmp(">", 0)),
+        "bounded": (_bool, _ok),
     }),
     "health": (HealthConfig, {
         "dt": (_float, _cmp(">", 0)),
@@ -262,7 +269,10 @@ SCHEMA: dict[str, tuple[type | None, dict[str, tuple[Callable, Rule]]]] = {
         "w_terrain": (_float, _cmp(">=", 0)),
         "w_prognosis": (_float, _cmp(">=", 0)),
     }),
-    "planner": (PlannerConfig, {"cost_to_go": (_str, _one_of("corner", "field_dstar"))}),
+    "planner": (PlannerConfig, {
+        "cost_to_go": (_str, _one_of("corner", "field_dstar")),
+        "when_infeasible": (_str, _one_of("accomplish", "least_cost")),
+    }),
     "limits": (LimitsConfig, {"max_steps": (_int, _cmp(">=", 1))}),
 }
 

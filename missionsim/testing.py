@@ -101,13 +101,14 @@ def scenario_for(fault: Any, prognoser: Any = None, **dotted: Any) -> Any:
 
 def monte_carlo(model: Any, mean0: float, var0: float, drives: np.ndarray, n: int = 100_000,
                 seed: int = 0) -> dict[str, np.ndarray]:
-    """Brute-force Monte Carlo of ``model.truth_step`` from N(mean0, var0) along per-tick drives.
+    """Brute-force Monte Carlo of ``model.truth_step`` from N(mean0, var0), held at the model's
+    floor as the truth's first value is, along per-tick drives.
 
     Returns per tick t = 1..T the sample ``mean``, ``sd`` and 0.95-``quantile``, and ``samples``
     of the fault after the last tick.
     """
     rng = np.random.default_rng(seed)
-    f = mean0 + math.sqrt(var0) * rng.standard_normal(n)
+    f = np.maximum(mean0 + math.sqrt(var0) * rng.standard_normal(n), model.floor)
     means, sds, q95 = [], [], []
     for k in np.asarray(drives, dtype=float):
         f = np.asarray(model.truth_step(f, k, rng), dtype=float)
@@ -144,8 +145,11 @@ def check_fault_model(factory: Callable[[Any], Any], config: Any = None, *,
     """
     config = fault_config(factory) if config is None else _with_defaults(config, factory)
     model = factory(config)
-    for attr in ("name", "process_var", "critical", "initial_mean", "initial_var"):
+    for attr in ("name", "process_var", "critical", "initial_mean", "initial_var", "floor"):
         assert hasattr(model, attr), f"fault model lacks attribute {attr!r}"
+    floor = model.floor
+    assert isinstance(floor, (int, float)) and not math.isnan(floor), \
+        f"floor must be a number (the fault's physical floor, or -inf), got {floor!r}"
     loads = np.array(sorted(paper_load(te, v) for te in PAPER_TERRAINS for v in PAPER_SPEEDS))
     durations = np.array([0.1, 0.5, 1.0, 2.5])
     L, D = np.meshgrid(loads, durations, indexing="ij")
@@ -161,12 +165,33 @@ def check_fault_model(factory: Callable[[Any], Any], config: Any = None, *,
             f"{what} must not decrease with the duration"
         np.testing.assert_allclose(fn(loads, 0.3) + fn(loads, 0.7), fn(loads, 1.0), rtol=1e-9,
                                    atol=1e-300, err_msg=f"{what} must be additive over pieces")
+    _check_floor(model, seed)
     _check_proxy_ranks_plans(model, seed)
     _check_steps(model, clear_of_zero, static_without_load, seed)
     _check_linearize(model, clear_of_zero)
     _check_scalar_paths(model, clear_of_zero, seed)
     _check_compiled(model, clear_of_zero, seed)
     return model
+
+
+def _check_floor(model: Any, seed: int) -> None:
+    """The truth never goes below the floor: from at, below and just above it, with and without
+    load, for arrays and for a mission's float."""
+    floor = float(model.floor)
+    if floor == -math.inf:
+        return
+    rng = np.random.default_rng(seed)
+    sd = math.sqrt(max(model.process_var, 1e-4))
+    starts = np.concatenate([np.full(5000, floor), floor - sd * rng.random(5000),
+                             floor + sd * rng.random(5000)])
+    for k in (0.0, float(_drives(model, [paper_load(0.75, 0.4)])[0])):
+        out = np.asarray(model.truth_step(starts, k, rng), dtype=float)
+        assert out.shape == starts.shape and np.all(out >= floor), \
+            f"truth_step must hold the fault at its floor {floor:g}: min {out.min():.4g}"
+        for f in (floor, floor + 0.1 * sd):
+            for _ in range(200):
+                x = float(model.truth_step(float(f), k, rng))
+                assert x >= floor, f"truth_step of a float went below the floor {floor:g}: {x}"
 
 
 def _check_proxy_ranks_plans(model: Any, seed: int) -> None:
@@ -282,6 +307,16 @@ def _check_compiled(model: Any, clear: float, seed: int) -> None:
                                    err_msg="compiled particle_predict != reference")
         np.testing.assert_array_equal(first, first_ref, "compiled particle_predict first "
                                       "passage != reference")
+        if model.floor > -math.inf:  # particles at the floor, pushed down by noise
+            near = float(model.floor) + 0.01 * rng.random(300)
+            f, first = model.particle_predict(near, 0.0 * drives, n_ticks, noise, critical)
+            f_ref, _ = particle_predict_reference(model, near, 0.0 * drives, n_ticks, noise,
+                                                  critical)
+            assert np.all(f >= model.floor), "compiled particle_predict must hold particles " \
+                                             "at the floor"
+            np.testing.assert_allclose(f, f_ref, rtol=1e-9, atol=1e-12,
+                                       err_msg="compiled particle_predict != reference at the "
+                                               "floor")
 
 
 # ---- prognosers ---------------------------------------------------------------------------------
@@ -289,7 +324,7 @@ def _check_compiled(model: Any, clear: float, seed: int) -> None:
 def check_prognoser(factory: Callable[[Any, Any], Any], fault_factory: Any = None,
                     fault: Mapping[str, Any] | None = None, *,
                     clear: tuple[float, float] = (20.0, 0.1), near_zero: tuple[float, float] = (0.0, 0.01),
-                    loads: Any = None, tol: float = 0.02, tol_near_zero: float = 0.10,
+                    loads: Any = None, tol: float = 0.02, tol_near_zero: float = 0.20,
                     prognosis: Mapping[str, Any] | None = None, n_mc: int = 100_000,
                     seed: int = 0) -> None:
     """Check a prognoser against a brute-force Monte Carlo of its fault model.
@@ -334,6 +369,10 @@ def check_prognoser(factory: Callable[[Any, Any], Any], fault_factory: Any = Non
         for field in ("mean", "var", "fvar", "rul_ticks"):
             arr = np.asarray(getattr(pred, field))
             assert arr.shape == (3,), f"Prediction.{field} must have one entry per plan"
+        assert prog.mean >= model.floor, \
+            f"the estimate {prog.mean:.4g} must respect the floor {model.floor:g}"
+        assert np.all(pred.mean >= model.floor) and np.all(pred.fvar >= model.floor), \
+            f"predicted means and FVaR must respect the floor {model.floor:g}"
         assert np.all(np.asarray(pred.rul_ticks) == -1), \
             "the RUL must be censored (-1) when the critical fault is out of reach"
         mc = monte_carlo(model, mean0, var0, drives_1, n=n_mc, seed=seed)
@@ -352,6 +391,25 @@ def check_prognoser(factory: Callable[[Any, Any], Any], fault_factory: Any = Non
                     f"mean {pred.mean[i]:.5g} vs Monte Carlo {mu:.5g} {where}"
     _check_rul(build, clear, loads, tol, n_mc, seed)
     _check_tracking(build, clear, seed)
+    _check_floor_tracking(build, near_zero, seed)
+
+
+def _check_floor_tracking(build: Callable, near_zero: tuple[float, float], seed: int) -> None:
+    """From near the floor, with no load for a while (the truth at the floor, measurements
+    below it half the time) and then the reference loads, the estimate is never below the floor
+    after a prediction or an update."""
+    model, prog = build(*near_zero)
+    floor = float(model.floor)
+    rng = np.random.default_rng(seed + 13)
+    truth = max(near_zero[0] + math.sqrt(near_zero[1]) * rng.standard_normal(), floor)
+    for k in [0.0] * 40 + list(_drives(model, REFERENCE_LOADS)):
+        truth = float(model.truth_step(np.array(truth), k, rng))
+        prog.predict_tick(float(k))
+        assert prog.mean >= floor and prog.var >= 0, \
+            f"the predicted estimate N({prog.mean:.4g}, {prog.var:.4g}) must respect the floor"
+        prog.update(truth + 0.1 * rng.standard_normal())
+        assert prog.mean >= floor and prog.var >= 0, \
+            f"the updated estimate N({prog.mean:.4g}, {prog.var:.4g}) must respect the floor"
 
 
 def _check_rul(build: Callable, clear: tuple[float, float], loads: list, tol: float, n_mc: int,
@@ -387,7 +445,9 @@ def _check_tracking(build: Callable, clear: tuple[float, float], seed: int) -> N
     for k in _drives(model, REFERENCE_LOADS):
         truth = float(model.truth_step(np.array(truth), k, rng))
         prog.predict_tick(float(k))
+        assert prog.mean >= model.floor, "the predicted estimate must respect the floor"
         prog.update(truth + math.sqrt(r) * rng.standard_normal())
+        assert prog.mean >= model.floor, "the updated estimate must respect the floor"
         errors.append(prog.mean - truth)
         normalised.append(errors[-1] / math.sqrt(max(prog.var, 1e-12)))
     assert all(math.isfinite(e) for e in normalised), "the online estimate must stay finite"

@@ -1,9 +1,11 @@
 """EKF prognosis and estimation of the Paris-law fault (SPEC 2.5, 2.4 step 4).
 
 Every expectation comes from an oracle written here: a brute-force Monte Carlo of the truth model
-f <- f + K max(f, 0)^p2 + N(0, q) in plain numpy, exact closed forms where they exist (a random walk
-under zero drive, the deterministic recursion when there is no noise), and the statistics of a
-filter tracking a simulated truth.  Nothing re-derives the engine's own linearisation.
+f <- max(0, f + K max(f, 0)^p2 + N(0, q)) in plain numpy (without the outer max for the unbounded
+model, ``fault.bounded = false``), exact closed forms where they exist (a random walk under zero
+drive when unbounded, the deterministic recursion when there is no noise, one censoring step by
+numerical integration), and the statistics of a filter tracking a simulated truth.  Nothing
+re-derives the engine's own linearisation.
 
 ``ekf_predict`` dispatches to the Paris model's compiled kernel; ``ekf_predict_reference`` is the
 generic numpy loop over ``ParisLaw.linearize`` (the step the online filter uses).  Both are held to
@@ -58,14 +60,15 @@ def paris(**kw) -> ParisLaw:
     return ParisLaw(FaultConfig(**cfg))
 
 
-def mc_quantities(mean0, var0, drives, q=Q, p2=P2, n=100_000, seed=0):
-    """Brute-force truth model; per tick t = 1..T the sample mean, sd and 0.95-quantile."""
+def mc_quantities(mean0, var0, drives, q=Q, p2=P2, n=100_000, seed=0, floor=0.0):
+    """Brute-force truth model held at ``floor`` (-inf: unbounded) from f0 ~ N(mean0, var0), the
+    Gaussian a prediction starts from; per tick t = 1..T the sample mean, sd and 0.95-quantile."""
     rng = np.random.default_rng(seed)
     f = mean0 + math.sqrt(var0) * rng.standard_normal(n)
     sq = math.sqrt(q)
     means, sds, q95 = [], [], []
     for k in drives:
-        f = f + k * np.maximum(f, 0.0) ** p2 + sq * rng.standard_normal(n)
+        f = np.maximum(f + k * np.maximum(f, 0.0) ** p2 + sq * rng.standard_normal(n), floor)
         means.append(f.mean())
         sds.append(f.std())
         q95.append(np.quantile(f, 0.95))
@@ -125,12 +128,45 @@ def test_end_of_plan_batch_matches_monte_carlo(predict):
         assert pred.fvar[i] == pytest.approx(mc_q[-1], rel=0.02)
 
 
-def test_zero_drive_is_an_exact_random_walk(predict):
-    """No load: f is a random walk, mean constant and variance var0 + t q, exactly."""
+def test_zero_drive_is_an_exact_random_walk_when_unbounded(predict):
+    """No load, no floor: f is a random walk, mean constant and variance var0 + t q, exactly."""
     for mean0, var0 in [(0.0, 0.01), (3.0, 0.05), (-0.2, 0.0)]:
-        pred = trajectory(paris(), mean0, var0, np.zeros(25), predict=predict)
+        pred = trajectory(paris(bounded=False), mean0, var0, np.zeros(25), predict=predict)
         np.testing.assert_allclose(pred.mean, mean0, atol=1e-12)
         np.testing.assert_allclose(pred.var, var0 + Q * np.arange(1, 26), rtol=1e-12)
+
+
+def _censored_by_quadrature(mean, var, floor=0.0):
+    """Mean and variance of max(floor, Y), Y ~ N(mean, var), by numerical integration."""
+    from scipy import integrate, stats
+
+    y = stats.norm(mean, math.sqrt(var))
+    lo = y.cdf(floor)
+    m1 = floor * lo + integrate.quad(lambda x: x * y.pdf(x), floor, np.inf)[0]
+    m2 = floor ** 2 * lo + integrate.quad(lambda x: x * x * y.pdf(x), floor, np.inf)[0]
+    return m1, m2 - m1 * m1
+
+
+@pytest.mark.parametrize("mean0,var0", [(0.0, 0.01), (0.1, 0.02), (-0.2, 0.05), (0.3, 0.0)])
+def test_one_tick_without_drive_is_the_censored_gaussian(mean0, var0, predict):
+    """One tick of zero drive from N(mean0, var0): the truth is max(0, f + w), and the prediction
+    is exactly the moments of max(0, N(mean0, var0 + q)) (the first tick's input is the Gaussian
+    itself, so the closure is exact there)."""
+    pred = predict(paris(), mean0, var0, np.zeros((1, 1)), np.array([1]), Z95)
+    m, v = _censored_by_quadrature(mean0, var0 + Q)
+    assert pred.mean[0] == pytest.approx(m, rel=1e-7)
+    assert pred.var[0] == pytest.approx(v, rel=1e-6)
+
+
+def test_zero_drive_at_the_floor_is_a_censored_random_walk(predict):
+    """No load, held at 0: the truth is the walk f <- max(0, f + w).  The estimate is never below
+    the floor, its mean rises like the walk's, and its FVaR is within 25% of the walk's 0.95
+    quantile (a Gaussian through the moments under-states the half-normal's tail: docs/design.md)."""
+    pred = trajectory(paris(), 0.0, 0.01, np.zeros(25), predict=predict)
+    mc_mean, mc_sd, mc_q = mc_quantities(0.0, 0.01, np.zeros(25), n=200_000, seed=5)
+    assert np.all(pred.mean >= 0.0) and np.all(np.diff(pred.mean) > 0)
+    np.testing.assert_allclose(pred.mean, mc_mean, rtol=0.10)
+    np.testing.assert_allclose(pred.fvar, mc_q, rtol=0.25)
 
 
 @pytest.mark.parametrize("mean0", [0.5, 5.0, 40.0])
@@ -146,15 +182,19 @@ def test_noise_free_prediction_is_the_deterministic_recursion_positive(mean0, pr
     np.testing.assert_allclose(pred.var, 0.0, atol=1e-12)
 
 
+@pytest.mark.parametrize("bounded", [True, False])
 @pytest.mark.parametrize("mean0", [0.0, -0.5])
-def test_noise_free_prediction_is_the_deterministic_recursion_at_or_below_zero(mean0, predict):
-    """f <= 0 with no noise never grows: f + K max(f, 0)^p2 = f.  The truth stays at mean0.
+def test_noise_free_prediction_is_the_deterministic_recursion_at_or_below_zero(mean0, bounded,
+                                                                              predict):
+    """f <= 0 with no noise never grows: f + K max(f, 0)^p2 = f.  Held at the floor, a negative
+    start is lifted to 0 at the first tick; unbounded it stays at mean0.
 
     (Regression: an F_FLOOR=1e-9 floor on E[max(f, 0)] once made this grow to ~1e4 in 100 ticks.)
     """
     drives = [K_MID * 4] * 100  # terrain 0.55 at speed 0.4 (K ~ 2.2) for 100 ticks
-    pred = trajectory(paris(process_var=0.0), mean0, 0.0, drives, predict=predict)
-    np.testing.assert_allclose(pred.mean, mean0, atol=1e-9)
+    pred = trajectory(paris(process_var=0.0, bounded=bounded), mean0, 0.0, drives,
+                      predict=predict)
+    np.testing.assert_allclose(pred.mean, max(mean0, 0.0) if bounded else mean0, atol=1e-9)
     np.testing.assert_allclose(pred.var, 0.0, atol=1e-12)
 
 
@@ -164,16 +204,26 @@ def test_noise_free_prediction_is_the_deterministic_recursion_at_or_below_zero(m
                                  (K_HIGH, 3), (K_MAX, 20)],
                          ids=["low-100", "semi-10", "mid-5", "mid-50", "high-3", "max-20"])
 @pytest.mark.parametrize("var0", [0.01, 0.0])
-def test_fvar_near_zero_matches_monte_carlo(k, T, var0):
+@pytest.mark.parametrize("bounded", [True, False], ids=["floor", "unbounded"])
+def test_fvar_near_zero_matches_monte_carlo(k, T, var0, bounded):
+    """From f0 ~ N(0, var0): held at the floor, the FVaR is within 20% of the Monte Carlo on
+    every tick (the censored walk's half-normal tail in the first ticks, docs/design.md) and
+    within 5% at the end, once growth has taken over; unbounded within 10% on every tick."""
     drives = [k] * T
-    _, mc_sd, mc_q = mc_quantities(0.0, var0, drives, n=200_000, seed=T)
+    _, mc_sd, mc_q = mc_quantities(0.0, var0, drives, n=200_000, seed=T,
+                                   floor=0.0 if bounded else -np.inf)
     for name, predict in PREDICTORS.items():
-        pred = trajectory(paris(), 0.0, var0, drives, predict=predict)
+        pred = trajectory(paris(bounded=bounded), 0.0, var0, drives, predict=predict)
         assert np.all(np.isfinite(pred.mean)) and np.all(np.isfinite(pred.var)), name
         assert np.all(np.isfinite(pred.fvar)), name
         # the predicted variance does not explode (the plain-EKF failure near f = 0)
         assert np.all(np.sqrt(pred.var) < 2.0 * mc_sd), name
-        np.testing.assert_allclose(pred.fvar, mc_q, rtol=0.10, err_msg=name)
+        if bounded:
+            assert np.all(pred.mean >= 0.0), name
+            np.testing.assert_allclose(pred.fvar, mc_q, rtol=0.20, err_msg=name)
+            assert pred.fvar[-1] == pytest.approx(mc_q[-1], rel=0.05), name
+        else:
+            np.testing.assert_allclose(pred.fvar, mc_q, rtol=0.10, err_msg=name)
 
 
 @pytest.mark.parametrize("k", [K_LOW, K_MID, K_MAX], ids=["low", "mid", "max"])
@@ -339,13 +389,13 @@ def _track(seed, n_ticks=1500, measurement_var=0.04, process_var=Q):
     rng = np.random.default_rng(seed)
     pattern = [K_LOW] * 40 + [0.0] * 10 + [K_SEMI * 0.2] * 30 + [K_MID * 0.1] * 20
     drives = np.resize(pattern, n_ticks)
-    f = sc.fault.initial_mean + math.sqrt(sc.fault.initial_var) * rng.standard_normal()
+    f = max(sc.fault.initial_mean + math.sqrt(sc.fault.initial_var) * rng.standard_normal(), 0.0)
     rows = []  # truth, prior mean, prior var, z, posterior mean, posterior var
     z = f + math.sqrt(measurement_var) * rng.standard_normal()
     ekf.update(z)
     rows.append((f, sc.fault.initial_mean, sc.fault.initial_var, z, ekf.mean, ekf.var))
     for k in drives:
-        f = f + k * max(f, 0.0) ** P2 + math.sqrt(process_var) * rng.standard_normal()
+        f = max(f + k * max(f, 0.0) ** P2 + math.sqrt(process_var) * rng.standard_normal(), 0.0)
         ekf.predict_tick(k)
         pm, pv = ekf.mean, ekf.var
         z = f + math.sqrt(measurement_var) * rng.standard_normal()
@@ -376,17 +426,21 @@ def test_filter_is_consistent_on_a_long_growing_truth():
 @pytest.mark.parametrize("k", [K_MID, K_HIGH], ids=["mid", "high"])
 def test_filter_is_consistent_through_the_take_off_from_zero(k):
     """Ensemble of short tracks from f0 ~ N(0, 0.01) under a heavy load: where the guarded
-    Jacobian matters most (f small, K large), NEES and NIS still average about 1 per tick."""
+    Jacobian matters most (f small, K large), NEES and NIS still average about 1 per tick.
+
+    Held at the floor, half the starts sit at exactly 0 and the first two priors under the heavy
+    load are over-confident (NIS about 3: the linearised growth K sqrt(f) of a fault that near
+    zero under-states its spread); from the third tick on, and for the posterior, about 1."""
     sc = _scenario(measurement_var=0.04)
     R, S, T = 0.04, 300, 30
     nees, nis = np.zeros(T), np.zeros(T)
     for seed in range(S):
         ekf = EKFPrognoser(ParisLaw(sc.fault), sc)
         rng = np.random.default_rng(10_000 + seed)
-        f = 0.1 * rng.standard_normal()
+        f = max(0.1 * rng.standard_normal(), 0.0)
         ekf.update(f + 0.2 * rng.standard_normal())
         for t in range(T):
-            f = f + k * max(f, 0.0) ** P2 + 0.1 * rng.standard_normal()
+            f = max(f + k * max(f, 0.0) ** P2 + 0.1 * rng.standard_normal(), 0.0)
             ekf.predict_tick(k)
             pm, pv = ekf.mean, ekf.var
             z = f + 0.2 * rng.standard_normal()
@@ -394,16 +448,26 @@ def test_filter_is_consistent_through_the_take_off_from_zero(k):
             nees[t] += (f - ekf.mean) ** 2 / ekf.var / S
             nis[t] += (z - pm) ** 2 / (pv + R) / S
     assert 0.8 < nees.mean() < 1.25 and nees.max() < 2.5, nees
-    assert 0.8 < nis.mean() < 1.25 and nis.max() < 2.5, nis
+    assert 0.8 < nis.mean() < 1.25 and nis[2:].max() < 2.5 and nis.max() < 4.0, nis
 
 
 def test_filter_variance_is_the_kalman_recursion():
-    """Posterior variance and gain obey the scalar Kalman update with H = 1."""
+    """Posterior variance and gain obey the scalar Kalman update with H = 1 wherever the estimate
+    is clear of the floor (nearer, it is held at it: see the next test)."""
     rows = _track(7, n_ticks=300)
     truth, pm, pv, z, m, v = rows.T
     R = 0.04
-    np.testing.assert_allclose(v, pv * R / (pv + R), rtol=1e-9)
-    np.testing.assert_allclose(m, pm + pv / (pv + R) * (z - pm), rtol=1e-9, atol=1e-12)
+    kalman_m, kalman_v = pm + pv / (pv + R) * (z - pm), pv * R / (pv + R)
+    clear = kalman_m > 9.0 * np.sqrt(kalman_v)
+    assert clear.sum() > 200
+    np.testing.assert_allclose(v[clear], kalman_v[clear], rtol=1e-9)
+    np.testing.assert_allclose(m[clear], kalman_m[clear], rtol=1e-9, atol=1e-12)
+    held = ~clear
+    held[0] = False  # row 0's prior is the raw initial Gaussian, held only afterwards
+    mh, vh = zip(*(_censored_by_quadrature(a, b) for a, b in zip(kalman_m[held], kalman_v[held])))
+    np.testing.assert_allclose(m[held], mh, rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(v[held], vh, rtol=1e-5, atol=1e-12)
+    assert np.all(m >= 0.0) and np.all(pm >= 0.0)
     # and the steady state sits near the random-walk Riccati fixed point for these small drives
     p = Q / 2 * (1 + math.sqrt(1 + 4 * R / Q))  # prior P- of f[k+1] = f[k] + w
     assert v[-50:].mean() == pytest.approx(p * R / (p + R), rel=0.1)
@@ -412,15 +476,18 @@ def test_filter_variance_is_the_kalman_recursion():
 def test_filter_initial_state_and_prognoser_properties():
     sc = _scenario(initial_mean=2.5, initial_var=0.3, risk=0.9)
     ekf = EKFPrognoser(ParisLaw(sc.fault), sc)
-    assert ekf.mean == 2.5 and ekf.var == 0.3
+    m0, v0 = _censored_by_quadrature(2.5, 0.3)  # 4.6 sd above the floor: held, but barely
+    assert ekf.mean == pytest.approx(m0, rel=1e-9) and ekf.var == pytest.approx(v0, rel=1e-7)
+    assert ekf.mean == pytest.approx(2.5, rel=1e-5) and ekf.var == pytest.approx(0.3, rel=1e-4)
     ekf.predict_tick(0.0)
-    assert ekf.mean == pytest.approx(2.5) and ekf.var == pytest.approx(0.3 + Q)
+    assert ekf.mean == pytest.approx(2.5, rel=1e-4) and ekf.var == pytest.approx(0.3 + Q, rel=1e-3)
+    m1, v1 = ekf.mean, ekf.var
     pred = ekf.predict(np.array([[K_MID] * 10]), np.array([10]))
-    direct = ekf_predict(ParisLaw(sc.fault), 2.5, 0.3 + Q, np.array([[K_MID] * 10]),
+    direct = ekf_predict(ParisLaw(sc.fault), m1, v1, np.array([[K_MID] * 10]),
                          np.array([10]), 1.2815515655446004)
     assert pred.mean[0] == pytest.approx(direct.mean[0]) and pred.fvar[0] == pytest.approx(direct.fvar[0])
     # predicting does not move the estimate
-    assert ekf.mean == pytest.approx(2.5) and ekf.var == pytest.approx(0.3 + Q)
+    assert ekf.mean == m1 and ekf.var == v1
 
 
 def test_filter_noise_free_fault_at_zero_stays_at_zero():

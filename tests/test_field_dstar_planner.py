@@ -38,7 +38,8 @@ def test_field_dstar_missions_reach_the_goal_and_match_the_plain_pipeline(name):
     assert fast.summary["outcome"] == "goal_reached"
     pd.testing.assert_frame_equal(fast.plans[DECISIONS], plain.plans[DECISIONS], check_exact=True)
     pd.testing.assert_frame_equal(fast.plans, plain.plans, rtol=1e-9, atol=1e-12)
-    assert fast.summary["config"]["planner"] == {"cost_to_go": "field_dstar"}
+    assert fast.summary["config"]["planner"] == {"cost_to_go": "field_dstar",
+                                                 "when_infeasible": "accomplish"}
 
 
 def test_any_angle_headings_leave_the_corner_graph():
@@ -68,8 +69,8 @@ def test_scored_plans_follow_the_extracted_paths_exactly():
     belief.sweep(s, sc.vehicle.sensor_range)
     planner.prepare(belief.terrain)
     nodes, tr = planner.candidates(s, belief)
-    T, D, n_ticks, drives = planner.profiles_field_dstar(nodes, tr, belief.terrain, 0.3, 0.01,
-                                                         belief.changed)
+    T, D, W, n_ticks, drives = planner.profiles_field_dstar(nodes, tr, belief.terrain, 0.3, 0.01,
+                                                            belief.changed)
     g, rate = planner.last_fields
     n = nodes.shape[0]
     rng = np.random.default_rng(0)

@@ -4,6 +4,11 @@ Oracles: the truth model's own definition applied to the recorded columns (a tic
 column equals one pure load L(te, v) applied one load for the whole tick, so its drive is
 p1 L^p3 dt exactly), chi-square bounds on sample variances, and the scalar Kalman update inverted
 to recover each tick's prior from the recorded posterior.
+
+The truth and the estimate are held at the floor 0 (SPEC 2.5).  Residual and Kalman checks use
+the ticks that follow a state well clear of it (chosen on the past only, so no selection on the
+noise under test), where the hold cannot act; the initial fault is checked against the censored
+normal max(0, N(mean0, var0)).
 """
 
 from __future__ import annotations
@@ -47,15 +52,19 @@ def pure_loads(sc) -> np.ndarray:
 
 
 def truth_residuals(sc, steps: pd.DataFrame) -> np.ndarray:
-    """w[k] = f[k] - (f[k-1] + K[k] max(f[k-1], 0)^p2) on ticks that applied a single load."""
+    """w[k] = f[k] - (f[k-1] + K[k] max(f[k-1], 0)^p2) on ticks that applied a single load and
+    whose noise-free next value is more than 8 noise sd above the floor 0 (there the hold acts
+    with probability < 1e-15; the choice depends on the past only)."""
     fc, dt = sc.fault, sc.health.dt
     f = steps["fault_true"].to_numpy()
     load = steps["load"].to_numpy()[1:]  # the load averaged over tick (k-1, k]
     pure = np.any(np.isclose(load[:, None], pure_loads(sc)[None, :], rtol=1e-12, atol=1e-12),
                   axis=1)
     drive = fc.p1 * load ** fc.p3 * dt
-    w = f[1:] - (f[:-1] + drive * np.maximum(f[:-1], 0.0) ** fc.p2)
-    return w[pure]
+    expect = f[:-1] + drive * np.maximum(f[:-1], 0.0) ** fc.p2
+    w = f[1:] - expect
+    clear = expect > 8.0 * math.sqrt(fc.process_var)
+    return w[pure & clear]
 
 
 NOISE_CASES = [
@@ -93,7 +102,7 @@ def test_truth_residuals_have_the_process_variance(gaussian_runs):
     w = np.concatenate([truth_residuals(sc, r.steps) for r in runs])
     ticks = sum(len(r.steps) - 1 for r in runs)
     q = c["process_var"]
-    assert w.size >= 1000 and w.size > 0.7 * ticks  # most ticks apply one load
+    assert w.size >= 1000 and w.size > 0.6 * ticks  # most ticks apply one load, clear of 0
     assert abs(w.mean()) < mean_bound(w.size, q)
     lo, hi = var_bounds(w.size, q)
     assert lo < np.mean(w ** 2) < hi, (np.mean(w ** 2), q)
@@ -149,6 +158,16 @@ def priors_from_posteriors(steps: pd.DataFrame, r_var: float):
     return pm, pv, z
 
 
+def clear_rows(steps: pd.DataFrame, margin: float = 5.0) -> np.ndarray:
+    """Ticks k >= 1 whose previous posterior mean is above ``margin``: the prior and posterior of
+    tick k are then far from the floor, unheld, and the Kalman inversion is exact (chosen on the
+    past only)."""
+    m = steps["fault_mean"].to_numpy()
+    rows = np.zeros(m.size, dtype=bool)
+    rows[1:] = m[:-1] > margin
+    return rows
+
+
 @pytest.fixture(scope="module")
 def paper_runs():
     sc = scenario(health={"measurement": "paper", "measurement_var": 0.01})
@@ -161,13 +180,11 @@ def test_paper_measurements_are_uniform_over_two_sigma_of_the_prior(paper_runs):
     for r in runs:
         assert r.summary["outcome"] in {"goal_reached", "end_of_life", "no_route", "step_limit"}
         pm, pv, z = priors_from_posteriors(r.steps, sc.health.measurement_var)
-        # t = 0: the prior is the configured initial estimate
-        assert pm[0] == pytest.approx(sc.fault.initial_mean, abs=1e-9)
-        assert pv[0] == pytest.approx(sc.fault.initial_var, rel=1e-6)
-        assert np.all(pv > 0)
-        u.append((z - pm) / (2.0 * np.sqrt(pv)))
+        rows = clear_rows(r.steps)
+        assert np.all(pv[rows] > 0)
+        u.append(((z - pm) / (2.0 * np.sqrt(pv)))[rows])
     u = np.concatenate(u)
-    assert u.size >= 1000
+    assert u.size >= 800
     assert np.all(np.abs(u) <= 1.0 + 1e-6)  # inside [mu - 2 sigma, mu + 2 sigma]
     assert stats.kstest(u, stats.uniform(loc=-1, scale=2).cdf).pvalue > P_BOUND
     assert abs(u.mean()) < mean_bound(u.size, 1 / 3)
@@ -179,8 +196,9 @@ def test_paper_measurements_carry_no_information_about_the_truth(paper_runs, gau
         a, b = [], []
         for r in runs:
             pm, pv, z = priors_from_posteriors(r.steps, sc.health.measurement_var)
-            a.append(z - pm)
-            b.append(r.steps["fault_true"].to_numpy() - pm)
+            rows = clear_rows(r.steps)
+            a.append((z - pm)[rows])
+            b.append((r.steps["fault_true"].to_numpy() - pm)[rows])
         a, b = np.concatenate(a), np.concatenate(b)
         return np.corrcoef(a, b)[0, 1], a.size
 
@@ -201,11 +219,14 @@ def test_gaussian_filter_posterior_is_the_kalman_update(gaussian_runs):
     c, sc, runs = gaussian_runs
     for r in runs[:4]:
         pm, pv, z = priors_from_posteriors(r.steps, c["measurement_var"])
-        assert pm[0] == pytest.approx(sc.fault.initial_mean, abs=1e-9)
-        assert pv[0] == pytest.approx(sc.fault.initial_var, rel=1e-6)
-        assert np.all(pv > 0) and np.all(r.steps["fault_var"] < c["measurement_var"])
+        rows = clear_rows(r.steps)
+        assert rows.sum() > 0.5 * len(rows)
+        assert np.all(pv[rows] > 0) and np.all(r.steps["fault_var"] < c["measurement_var"])
         # the prior of tick k is at least the posterior of tick k-1 plus the process noise
-        assert np.all(pv[1:] >= r.steps["fault_var"].to_numpy()[:-1] + c["process_var"] - 1e-12)
+        post = r.steps["fault_var"].to_numpy()
+        assert np.all(pv[rows] >= np.r_[np.nan, post[:-1]][rows] + c["process_var"] - 1e-12)
+        # near the floor the estimate is held: never below it
+        assert np.all(r.steps["fault_mean"] >= 0.0) and np.all(r.steps["fault_true"] >= 0.0)
 
 
 # ---- seeds -------------------------------------------------------------------------------------
@@ -256,6 +277,8 @@ SHORT = {"vehicle": {"start": [3, 2], "goal": [4, 2]}}  # adjacent nodes: a miss
 
 @pytest.mark.parametrize("mean0,var0", [(2.0, 0.25), (0.0, 0.01)])
 def test_initial_fault_distribution(mean0, var0):
+    """The true initial fault is max(0, N(mean0, var0)): its mass at 0 is Phi(-mean0 / sd) and its
+    positive part the normal truncated at 0."""
     sc = scenario(fault={"initial_mean": mean0, "initial_var": var0}, **SHORT)
     n = 400
     f0 = np.empty(n)
@@ -263,14 +286,26 @@ def test_initial_fault_distribution(mean0, var0):
         r = missionsim.run_mission(sc, seed=1000 + i)
         assert r.steps["t"].iloc[0] == 0.0
         f0[i] = r.steps["fault_true"].iloc[0]
-    assert abs(f0.mean() - mean0) < mean_bound(n, var0)
-    lo, hi = var_bounds(n, var0, dof=n - 1)
-    assert lo < f0.var(ddof=1) < hi, (f0.var(ddof=1), var0)
-    assert stats.kstest((f0 - mean0) / math.sqrt(var0), "norm").pvalue > P_BOUND
-    # the estimator starts from the configured prior (one update with the t = 0 measurement)
+    sd = math.sqrt(var0)
+    assert np.all(f0 >= 0.0)
+    p_zero = stats.norm.cdf(-mean0 / sd)
+    zeros = int(np.sum(f0 == 0.0))
+    assert stats.binomtest(zeros, n, p_zero).pvalue > P_BOUND, (zeros, n, p_zero)
+    positive = f0[f0 > 0.0]
+    truncated = stats.truncnorm((0.0 - mean0) / sd, np.inf, loc=mean0, scale=sd)
+    assert stats.kstest(positive, truncated.cdf).pvalue > P_BOUND
+    # the estimator starts from the configured prior held at the floor, then one Kalman update
+    # with the t = 0 measurement (held again only if that posterior comes near the floor)
+    from missionsim.health.base import censored_moments
+
     r = missionsim.run_mission(sc, seed=1)
     R = sc.health.measurement_var
-    assert r.steps["fault_var"].iloc[0] == pytest.approx(var0 * R / (var0 + R), rel=1e-9)
+    m_prior, v_prior = censored_moments(mean0, var0, 0.0)
+    z = r.steps["measurement"].iloc[0]
+    m_post = m_prior + v_prior / (v_prior + R) * (z - m_prior)
+    m_held, v_held = censored_moments(m_post, v_prior * R / (v_prior + R), 0.0)
+    assert r.steps["fault_mean"].iloc[0] == pytest.approx(float(m_held), rel=1e-9)
+    assert r.steps["fault_var"].iloc[0] == pytest.approx(float(v_held), rel=1e-9)
 
 
 def test_initial_fault_without_variance_is_the_initial_mean():

@@ -101,9 +101,10 @@ def test_battery_fade_is_the_power_law_of_throughput():
 # ---- a third-party fault model -----------------------------------------------------------------
 
 class LinearWear:
-    """f grows by the drive: f[k+1] = f[k] + K + w."""
+    """f grows by the drive: f[k+1] = f[k] + K + w, a signed signal with no physical floor."""
 
     name = "linear"
+    floor = -math.inf
 
     def __init__(self, config):
         self.process_var = config.process_var
@@ -152,3 +153,26 @@ def test_third_party_model_is_chosen_by_name_and_drives_the_truth(missionsim_use
     assert s["fault_eom_true"] == pytest.approx(1.0 + s["damage"], rel=1e-9)
     # and the prognosis of the first plan is that of its own drives
     assert result.plans.plan_fvar.iloc[0] > 1.0
+
+
+class NoFloor(LinearWear):
+    """A model written before fault models declared their floor."""
+
+    name = "nofloor"
+
+    def __getattribute__(self, name):
+        if name == "floor":
+            raise AttributeError(name)
+        return super().__getattribute__(name)
+
+
+def test_a_model_without_a_floor_is_one_clear_error(missionsim_use, missionsim_small_scenario):
+    class Plugin:
+        @hookimpl
+        def missionsim_register_fault_models(self, register):
+            register("nofloor", NoFloor)
+
+    missionsim_use(Plugin())
+    sc = missionsim_small_scenario(**{"fault.model": "nofloor"})
+    with pytest.raises(missionsim.errors.PluginError, match="fault model 'nofloor'.*floor"):
+        missionsim.run_mission(sc)

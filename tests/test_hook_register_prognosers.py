@@ -67,7 +67,7 @@ def test_compiled_particle_kernel_equals_the_numpy_reference(model, keys):
 
 
 def test_reference_is_the_plain_recursion_plan_by_plan():
-    """The batched reference equals a per-particle Python loop of f + K max(f, 0)^p2 + w."""
+    """The batched reference equals a per-particle Python loop of max(0, f + K max(f, 0)^p2 + w)."""
     m = ParisLaw(testing.fault_config(ParisLaw))
     rng = np.random.default_rng(3)
     drives = rng.uniform(0.0, 1.0, (3, 12))
@@ -79,7 +79,7 @@ def test_reference_is_the_plain_recursion_plan_by_plan():
         for i in range(20):
             x, hit = start[i], -1
             for t in range(n_ticks[k]):
-                x = x + drives[k, t] * max(x, 0.0) ** 0.5 + noise[t, i]
+                x = max(x + drives[k, t] * max(x, 0.0) ** 0.5 + noise[t, i], 0.0)
                 if hit < 0 and x >= 3.0:
                     hit = t + 1
             assert f[k, i] == pytest.approx(x, rel=1e-12, abs=1e-12)
@@ -121,7 +121,7 @@ def test_rul_is_where_the_particle_quantile_reaches_critical():
     x = start.copy()
     expect = -1
     for t in range(40):
-        x = x + drives[t] * np.sqrt(np.maximum(x, 0)) + noise[t]
+        x = np.maximum(x + drives[t] * np.sqrt(np.maximum(x, 0)) + noise[t], 0.0)
         if np.quantile(x, 0.95, method="inverted_cdf") >= 60.0:
             expect = t + 1
             break
@@ -157,11 +157,31 @@ def particle(n=1000, mean0=0.0, var0=0.01, **prognosis):
 
 
 def test_one_update_gives_the_conjugate_gaussian_posterior():
-    """Prior N(0, 0.01), z = f + N(0, 0.01), z = 0.15: the posterior is N(0.075, 0.005)."""
-    prog = particle(n=40_000)
-    prog.update(0.15)
-    assert prog.mean == pytest.approx(0.075, abs=4 * math.sqrt(0.005 / 40_000) * 2)
+    """Prior N(1, 0.01) (clear of the floor), z = f + N(0, 0.01), z = 1.15: the posterior is
+    N(1.075, 0.005)."""
+    prog = particle(n=40_000, mean0=1.0)
+    prog.update(1.15)
+    assert prog.mean == pytest.approx(1.075, abs=4 * math.sqrt(0.005 / 40_000) * 2)
     assert prog.var == pytest.approx(0.005, rel=0.05)
+
+
+def test_one_update_at_the_floor_gives_the_posterior_by_quadrature():
+    """Prior max(0, N(0, 0.01)): half its mass sits on 0.  With z = 0.15 the posterior's mean
+    and variance are those of p(f | z) ∝ N(z; f, 0.01) p(f), integrated numerically."""
+    from scipy import integrate, stats
+
+    prog = particle(n=40_000)
+    assert np.all(prog.particles >= 0.0) and np.mean(prog.particles == 0.0) == pytest.approx(
+        0.5, abs=0.02)
+    prog.update(0.15)
+    like = stats.norm(0.15, 0.1).pdf
+    prior = stats.norm(0.0, 0.1).pdf
+    atom = 0.5 * like(0.0)  # the mass at f = 0
+    mass = atom + integrate.quad(lambda f: like(f) * prior(f), 0.0, np.inf)[0]
+    m1 = integrate.quad(lambda f: f * like(f) * prior(f), 0.0, np.inf)[0] / mass
+    m2 = integrate.quad(lambda f: f * f * like(f) * prior(f), 0.0, np.inf)[0] / mass
+    assert prog.mean == pytest.approx(m1, abs=4 * math.sqrt((m2 - m1 * m1) / 40_000) * 2)
+    assert prog.var == pytest.approx(m2 - m1 * m1, rel=0.05)
 
 
 def test_resampling_follows_the_effective_sample_size():

@@ -88,12 +88,15 @@ def test_compiled_profiles_equal_reference(weights, state):
     belief.sweep(position, 4)
     planner.prepare(belief.terrain)
     nodes, tr = planner.candidates(position, belief)
-    T, D, n, drives = planner.profiles(position, nodes, tr, belief.terrain, phase, partial)
-    T0, D0, n0, drives0 = planner.profiles_reference(nodes, tr, belief.terrain, phase, partial)
+    T, D, W, n, drives = planner.profiles(position, nodes, tr, belief.terrain, phase, partial)
+    T0, D0, W0, n0, drives0 = planner.profiles_reference(nodes, tr, belief.terrain, phase,
+                                                         partial)
     np.testing.assert_array_equal(np.isfinite(T), np.isfinite(T0))
     ok = np.isfinite(T0)
+    np.testing.assert_array_equal(np.isfinite(W), ok)
     np.testing.assert_allclose(T[ok], T0[ok], rtol=1e-12)
     np.testing.assert_allclose(D[ok], D0[ok], rtol=1e-12)
+    np.testing.assert_allclose(W[ok], W0[ok], rtol=1e-12)
     np.testing.assert_array_equal(n[ok], n0[ok])
     np.testing.assert_allclose(drives[ok], drives0[ok], rtol=1e-9, atol=1e-10)
     # every plan's tick drives add up to its whole drive, the partial tick included
@@ -168,7 +171,8 @@ def test_threaded_kernels_give_the_serial_numbers():
     rng = np.random.default_rng(3)
     drives = rng.uniform(0.0, 2.5, size=(101, 400))
     n_ticks = rng.integers(0, 401, size=101)
-    args = (0.0, 0.01, drives, n_ticks, model.p2, model.process_var, model.critical, 1.645)
+    args = (0.0, 0.01, drives, n_ticks, model.p2, model.process_var, model.critical, 1.645,
+            model.floor)
     serial = paris._paris_ekf_predict(*args)
     threaded = paris._paris_ekf_predict_threads(*args, 2)
     for a, b in zip(serial, threaded):
@@ -178,8 +182,8 @@ def test_threaded_kernels_give_the_serial_numbers():
     belief.sweep((6.0, 5.0), 4)
     planner.prepare(belief.terrain)
     nodes, tr = planner.candidates((6.0, 5.0), belief)
-    T, D, n, drives = planner.profiles((6.0, 5.0), nodes, tr, belief.terrain, 0.4, 0.1)
-    first_len, _, first_drive = planner._first_pieces(tr, belief.terrain)
+    T, D, _, n, drives = planner.profiles((6.0, 5.0), nodes, tr, belief.terrain, 0.4, 0.1)
+    first_len, _, first_drive, _ = planner._first_pieces(tr, belief.terrain)
     again = np.zeros_like(drives)
     gridfield._bin_pairs_threads(again, T, n, nodes.shape[0], planner._node_index(nodes),
                                  first_len, first_drive, planner.speeds, planner._drive_rate,
@@ -208,10 +212,11 @@ def test_compiled_window_equals_reference(map_seed):
         np.testing.assert_array_equal(tr.length, tr0.length)
         np.testing.assert_array_equal(tr.cell_a, tr0.cell_a)
         np.testing.assert_array_equal(tr.cell_b, tr0.cell_b)
-        length, te, drive = planner._first_pieces(tr, belief.terrain)
-        length0, te0, drive0 = planner._first_pieces_reference(tr, belief.terrain)
+        length, te, drive, weight = planner._first_pieces(tr, belief.terrain)
+        length0, te0, drive0, weight0 = planner._first_pieces_reference(tr, belief.terrain)
         np.testing.assert_array_equal(te, te0)
         np.testing.assert_allclose(drive, drive0, rtol=1e-13, atol=0.0)
+        np.testing.assert_allclose(weight, weight0, rtol=1e-12, atol=0.0)
 
 
 def test_memoised_rates_equal_direct_rates():

@@ -2,8 +2,8 @@
 or below it in 95 % of missions (issue 3).  The full figure over 400+ paper-size missions is
 ``bench/calibration.py``; these are the modest versions.
 
-The truth is simulated independently of the prognoser: f0 ~ N(0, 0.01), one measurement z0 =
-f0 + N(0, 0.01) before the first replan (as in a mission), then the truth model along the load
+The truth is simulated independently of the prognoser: f0 = max(0, N(0, 0.01)) (held at the floor,
+as every tick of the truth model is), one measurement z0 = f0 + N(0, 0.01) before the first replan (as in a mission), then the truth model along the load
 profile.  The prognoser sees only z0 and the profile.
 """
 
@@ -26,7 +26,7 @@ def coverage(prognoser, n_trials: int, speed: float, ticks: int, seed: int = 11)
     rng = np.random.default_rng(seed)
     terrain = rng.choice(testing.PAPER_TERRAINS, size=(n_trials, ticks))
     drives = model.drive(50 * (speed * terrain ** 0.2 + terrain * speed ** 0.5), 1.0)
-    truth = rng.normal(0.0, 0.1, n_trials)
+    truth = np.maximum(rng.normal(0.0, 0.1, n_trials), 0.0)
     z0 = truth + rng.normal(0.0, 0.1, n_trials)
     for t in range(ticks):
         truth = model.truth_step(truth, drives[:, t], rng)
@@ -48,14 +48,16 @@ def test_particle_fvar95_is_calibrated_from_the_first_replan():
     assert 0.93 <= frac <= 0.97
 
 
-def test_ekf_fvar95_over_covers_from_near_zero():
+def test_ekf_fvar95_slightly_over_covers_from_near_zero():
     """The EKF's Gaussian cannot take the shape of the fault that starts at f ~ 0: the take-off
     time is random, so the end-of-mission fault is wide and left-skewed, and mu + 1.645 sigma of
-    a Gaussian fitted through the guarded linearisation sits above its 95 % quantile.  (Recorded
-    here so that a change to it is seen; see docs/design.md.)"""
+    a Gaussian fitted through the guarded linearisation sits a little above its 95 % quantile.
+    With the truth and the estimate held at the floor 0 the take-off is quicker and less random:
+    the coverage measured 0.964 (0.984 with the unbounded truth, `fault.bounded = false`, where a
+    negative fault never grew).  Recorded here so that a change to it is seen; docs/design.md."""
     frac = coverage(EKFPrognoser, 2000, 0.4, 53)
     print(f"ekf coverage {frac:.4f}")
-    assert frac > 0.97
+    assert 0.95 <= frac <= 0.98
 
 
 def test_calibrated_in_fully_observed_missions(missionsim_use, missionsim_small_scenario):

@@ -1,14 +1,18 @@
 """The decision rules of a replan (SPEC 2.4 steps 5-6): feasibility, its fallback, min-max
-normalisation and the deterministic tie-break."""
+normalisation and the deterministic tie-break (J, then the plan's weighted edge cost, then the
+earlier speed, then the lower node index)."""
 
 from __future__ import annotations
 
+import math
 import types
 
 import numpy as np
+import pytest
 
 import missionsim
 from missionsim.planning.costs import WeightedCost, minmax
+from missionsim.planning.step import TIE, first_least
 
 
 def _scenario(**over):
@@ -41,7 +45,8 @@ def test_constraint_binds_then_only_feasible_plans_win():
 
 
 def test_all_infeasible_falls_back_to_least_cost():
-    sc = _scenario(**{"fault.critical": 1e-3, "fault.initial_var": 0.0, "cost.w_time": 1.0})
+    sc = _scenario(**{"fault.critical": 1e-3, "fault.initial_var": 0.0, "cost.w_time": 1.0,
+                      "planner.when_infeasible": "least_cost"})
     result = missionsim.run_mission(sc)
     plans = result.plans
     # the true fault starts at 0, but a 1e-3 critical is below every predicted quantile
@@ -71,3 +76,55 @@ def test_tie_between_nodes_goes_to_lower_index():
     # candidates (3, 1) and (3, 2) tie on the straight line; (3, 1) has the lower index
     assert (first.target_x, first.target_y) == (3.0, 1.0)
     assert (plans.exec_x == 3.0).all()
+
+
+def test_first_least_by_hand():
+    J = np.array([0.3, 0.1, 0.1 + 0.5 * TIE, 0.1, 0.7])
+    W = np.array([1.0, 5.0, 2.0, 2.0, 0.0])
+    assert first_least([(J, True)]) == 1                   # the first within the tolerance
+    assert first_least([(J, True), (W, False)]) == 2       # J ties: the least weight, first
+    W2 = np.array([1.0, 2.0 * (1 + 0.5 * TIE), 2.0, 2.0, 0.0])
+    assert first_least([(J, True), (W2, False)]) == 1      # weights within TIE tie too
+    # a relative key keeps tiny weights apart (a zero-cost map weighs in quantum units)
+    w_small = np.array([5e-13, 4e-13, 4e-13])
+    assert first_least([(np.zeros(3), True), (w_small, False)]) == 1
+
+
+def _flat_map(start, goal, **over):
+    """Zero-cost terrain and a zero guess: terrain-only J is 0 for every pair."""
+    return missionsim.load_scenario({
+        "name": "flat", "map": {"width": 16, "height": 11, "terrain_values": [0.0]},
+        "vehicle": {"start": list(start), "goal": list(goal)},
+        "cost": {"w_time": 0.0, "w_terrain": 1.0, "w_prognosis": 0.0},
+        "estimator": {"guess": 0.0}, "fault": {"critical": 1e9},
+        "limits": {"max_steps": 3000}, **over})
+
+
+@pytest.mark.parametrize("start,goal", [((1, 1), (14, 10)), ((0, 10), (15, 0)), ((3, 5), (12, 5))])
+def test_no_shuttle_on_zero_cost_terrain(start, goal):
+    """Every J ties at 0; the node index alone once sent the vehicle to the candidate behind it
+    and back until step_limit.  The plan's weighted edge cost (each quantised edge weighs at
+    least one unit) breaks the tie toward the goal: it arrives, never revisits a replanning
+    point and drives no more than the octile distance."""
+    result = missionsim.run_mission(_flat_map(start, goal))
+    assert result.summary["outcome"] == "goal_reached"
+    points = list(zip(result.plans.x, result.plans.y))
+    assert len(points) == len(set(points))
+    dx, dy = abs(goal[0] - start[0]), abs(goal[1] - start[1])
+    octile = max(dx, dy) + (math.sqrt(2) - 1) * min(dx, dy)
+    assert result.summary["path_length"] <= 1.15 * max(octile, math.dist(start, goal))
+    assert (result.plans.cost == 0.0).all()  # the ties were real
+
+
+def test_ties_on_j_go_to_the_least_weighted_edge_cost():
+    """Prognosis-only weights with a fault that cannot grow (no load drive): P is flat, J = 0 for
+    every pair.  The winner is the pair whose plan weighs least in the field, not the lowest
+    node index."""
+    sc = _scenario(**{"cost.w_time": 0.0, "cost.w_prognosis": 1.0, "fault.p1": 1e-300,
+                      "fault.process_var": 0.0, "fault.initial_var": 0.0,
+                      "health.measurement_var": 1e-6, "fault.critical": 1e9})
+    result = missionsim.run_mission(sc)
+    assert result.summary["outcome"] == "goal_reached"
+    assert (result.plans.cost == 0.0).all()
+    points = list(zip(result.plans.x, result.plans.y))
+    assert len(points) == len(set(points))

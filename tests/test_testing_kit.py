@@ -15,6 +15,7 @@ import pytest
 
 import missionsim
 from missionsim import testing
+from missionsim.health.base import censored_moments
 from missionsim.health.ekf import EKFPrognoser
 from missionsim.health.paris import ParisLaw
 from missionsim.planning.costs import WeightedCost
@@ -87,9 +88,10 @@ def test_a_subclass_gets_the_generic_paths_for_the_methods_it_replaces():
     sc = missionsim.load_scenario({"name": "sub"})
     prog = EKFPrognoser(model, sc)
     prog.predict_tick(1.0)
-    m0, _ = model.linearize(np.array([sc.fault.initial_mean]), np.array([sc.fault.initial_var]),
-                            np.array([1.0]))
-    assert prog.mean == pytest.approx(float(m0[0]), rel=1e-12)
+    m_init, v_init = censored_moments(sc.fault.initial_mean, sc.fault.initial_var, 0.0)
+    m0, jac = model.linearize(np.array([m_init]), np.array([v_init]), np.array([1.0]))
+    m1, _ = censored_moments(m0, jac * jac * v_init + sc.fault.process_var, 0.0)
+    assert prog.mean == pytest.approx(float(m1[0]), rel=1e-12)
 
 
 @pytest.mark.parametrize("broken,message", [
@@ -115,7 +117,13 @@ class WrongRisk(EKFPrognoser):
 
 
 class PlainEKF(EKFPrognoser):
-    """The unguarded EKF: linearised at the mean, so f = 0 is a fixed point of the prediction."""
+    """The unguarded EKF: linearised at the mean, so f = 0 is a fixed point of the prediction
+    (and it knows nothing of the floor: it starts at N(0, 0.01) as given)."""
+
+    def __init__(self, fault_model, scenario):
+        super().__init__(fault_model, scenario)
+        self.filter.x = np.array([[fault_model.initial_mean]])
+        self.filter.P = np.array([[fault_model.initial_var]])
 
     def predict(self, drives, n_ticks):
         from missionsim.health.ekf import gaussian_prediction

@@ -2,7 +2,10 @@
 
 A *fault model* turns the load history of a health tick into a scalar damage *drive* K, moves the
 fault one tick under that drive, and gives the linearisation an EKF needs.  It also brings the
-additive *damage proxy* that the cost-to-go field sums along graph edges (SPEC 2.6).
+additive *damage proxy* that the cost-to-go field sums along graph edges (SPEC 2.6), and declares
+its physical *floor* (0 for a crack length or a capacity fade): the truth, the particles and the
+estimates are held at or above it (``fault.bounded = false`` lowers it to -inf, the literal
+unbounded equation, for reproduction only).
 
 A *prognoser* estimates the fault online (one measurement per tick) and predicts, for a batch of
 candidate plans at once, the fault at the end of each plan: its mean, variance, FVaR_alpha, and the
@@ -17,7 +20,7 @@ from typing import Protocol
 
 import numba
 import numpy as np
-from scipy.special import ndtri
+from scipy.special import ndtr, ndtri
 
 
 class FaultModel(Protocol):
@@ -28,6 +31,8 @@ class FaultModel(Protocol):
     critical: float
     initial_mean: float
     initial_var: float
+    #: the least value the fault can take (0 for a crack or a fade; -inf when unbounded)
+    floor: float
 
     def drive(self, load: np.ndarray, duration: np.ndarray) -> np.ndarray:
         """Damage drive of applying ``load`` for ``duration`` seconds; additive over pieces."""
@@ -39,7 +44,8 @@ class FaultModel(Protocol):
         """Noise-free transition of one tick under ``drive``."""
 
     def truth_step(self, fault: np.ndarray, drive: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Ground-truth transition of one tick: ``mean_step`` plus N(0, ``process_var``) noise.
+        """Ground-truth transition of one tick: ``mean_step`` plus N(0, ``process_var``) noise,
+        held at ``floor``: max(floor, mean_step(f, K) + w).
 
         Prognosers rely on this form (the particle prognoser draws the noise itself, shared by
         all candidate plans)."""
@@ -60,14 +66,82 @@ class FaultModel(Protocol):
 class FaultModelBase:
     """The settings of the ``[fault]`` section every fault model shares; models may extend it.
 
-    Subclasses call ``super().__init__(config)`` and add their own parameters.
+    Subclasses call ``super().__init__(config)`` and add their own parameters.  A model whose
+    fault has another physical floor than 0 sets the class attribute ``physical_floor``.
     """
+
+    physical_floor = 0.0
 
     def __init__(self, config) -> None:
         self.process_var = float(config.process_var)
         self.critical = float(config.critical)
         self.initial_mean = float(config.initial_mean)
         self.initial_var = float(config.initial_var)
+        self.floor = model_floor(self.physical_floor, config)
+
+
+def model_floor(physical_floor: float, config) -> float:
+    """The floor a fault model holds its fault at: ``physical_floor``, or -inf when the scenario
+    asks for the literal unbounded equation (``fault.bounded = false``)."""
+    return float(physical_floor) if getattr(config, "bounded", True) else -math.inf
+
+
+def hold(fault, floor: float):
+    """max(floor, fault), elementwise (a float stays a float)."""
+    if isinstance(fault, float):
+        return fault if fault >= floor else float(floor)
+    return np.maximum(fault, floor)
+
+
+def censored_moments(mean, var, floor: float) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and variance of max(floor, Y) for Y ~ N(mean, var), elementwise.
+
+    The moment-matched Gaussian of a fault held at its floor: the estimators' and the Gaussian
+    prognosers' way of respecting the floor (the mass of N(mean, var) below it is moved onto
+    it, as the truth's transition does).  With d = mean - floor, s = sqrt(var), z = d / s:
+    E = floor + d Phi(z) + s phi(z),  E[(X - floor)^2] = (d^2 + var) Phi(z) + d s phi(z).
+    Identity where z > 9 (Phi = 1, phi = 0 to double precision) and for floor = -inf; the same
+    numbers as the compiled :func:`censor1`.
+    """
+    mean = np.asarray(mean, dtype=float)
+    var = np.maximum(np.asarray(var, dtype=float), 0.0)
+    if floor == -math.inf:
+        return mean, var
+    d = mean - floor
+    sd = np.sqrt(var)
+    clear = (d > 0.0) & (d * d > 81.0 * var)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = np.where(sd > 0.0, d / np.where(sd > 0.0, sd, 1.0), 0.0)
+    cdf = ndtr(z)
+    pdf = np.exp(-0.5 * z * z) * INV_SQRT_2PI
+    m1 = d * cdf + sd * pdf
+    m2 = (d * d + var) * cdf + d * sd * pdf
+    point = sd <= 0.0  # no spread: max(floor, mean) exactly
+    out_mean = np.where(clear, mean, np.where(point, np.maximum(mean, floor), floor + m1))
+    out_var = np.where(clear, var, np.where(point, 0.0, np.maximum(m2 - m1 * m1, 0.0)))
+    return out_mean, out_var
+
+
+INV_SQRT2 = 1.0 / math.sqrt(2.0)
+INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+
+
+@numba.njit(cache=True, inline="always")
+def censor1(m, v, floor):  # pragma: no cover - compiled
+    """:func:`censored_moments` of one state, compiled: (mean, var) of max(floor, N(m, v))."""
+    v = max(v, 0.0)
+    d = m - floor
+    if (d > 0.0 and d * d > 81.0 * v) or floor == -np.inf:
+        return m, v
+    if v <= 0.0:
+        return max(m, floor), 0.0
+    sd = math.sqrt(v)
+    z = d / sd
+    cdf = 0.5 * math.erfc(-z * INV_SQRT2)
+    pdf = math.exp(-0.5 * z * z) * INV_SQRT_2PI
+    m1 = d * cdf + sd * pdf
+    m2 = (d * d + v) * cdf + d * sd * pdf
+    return floor + m1, max(m2 - m1 * m1, 0.0)
 
 
 def power_load_drive(rate: float, load, reference_load: float, exponent: float, duration):

@@ -4,7 +4,7 @@ The fault is the capacity lost, in percent.  Cycling fade follows a power law in
 throughput Q (Wang et al., J. Power Sources 196, 2011: Q_loss = B Q^z with z ~ 0.55), and the
 load sets how fast charge flows and how much each unit of it hurts:
 
-    f[k+1] = B * ((max(f[k], 0) / B)^(1/z) + A[k])^z + w[k],        w ~ N(0, process_var)
+    f[k+1] = max(0, B * ((max(f[k], 0) / B)^(1/z) + A[k])^z + w[k]),   w ~ N(0, process_var)
     A[k]   = rate * sum_i (L_i / L_ref)^m * dt_i
 
 A is the stress-weighted throughput of the tick (m > 1: high current ages faster per unit of
@@ -31,7 +31,7 @@ import numpy as np
 from scipy.special import ndtr
 
 from missionsim.config import Param, param_values
-from missionsim.health.base import FaultModelBase, power_load_drive
+from missionsim.health.base import FaultModelBase, hold, power_load_drive
 from missionsim.hookspecs import hookimpl
 
 SD_FLOOR = 1e-12
@@ -79,7 +79,7 @@ class CapacityFade(FaultModelBase):
 
     def truth_step(self, fault, drive, rng):
         noise = rng.normal(0.0, math.sqrt(self.process_var), size=np.shape(fault))
-        return self.mean_step(fault, drive) + noise
+        return hold(self.mean_step(fault, drive) + noise, self.floor)
 
     def linearize(self, mean, var, drive):
         """EKF step at the expected positive part fbar of the Gaussian (the law is flat below

@@ -2,16 +2,20 @@
 
 Estimation runs filterpy's :class:`~filterpy.kalman.ExtendedKalmanFilter` with the fault model's
 guarded linearisation; prognosis runs the same prediction step along each candidate plan's
-per-tick drives without updates, vectorised over the plans.
+per-tick drives without updates, vectorised over the plans.  Both respect the fault model's
+floor: after every prediction and update the Gaussian is replaced by the moments of the fault
+held at the floor (:func:`~missionsim.health.base.censored_moments`), as the truth is.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 from scipy.special import ndtr, ndtri
 
-from missionsim.health.base import Prediction, gaussian_extras
+from missionsim.health.base import Prediction, censor1, censored_moments, gaussian_extras
 from missionsim.hookspecs import hookimpl
 
 _H = np.array([[1.0]])
@@ -46,9 +50,11 @@ class EKFPrognoser:
         self.model = fault_model
         self.z_alpha = float(ndtri(scenario.prognosis.risk))  # the Gaussian alpha-quantile
         self.measurement_var = float(scenario.health.measurement_var)
+        self.floor = float(fault_model.floor)
         self.filter = _FaultEKF()
-        self.filter.x = np.array([[fault_model.initial_mean]])
-        self.filter.P = np.array([[fault_model.initial_var]])
+        self.filter.x = np.array([[float(fault_model.initial_mean)]])
+        self.filter.P = np.array([[float(fault_model.initial_var)]])
+        self._hold()
         self.filter.Q = np.array([[fault_model.process_var]])
         self.filter.R = np.array([[self.measurement_var]])
 
@@ -67,9 +73,20 @@ class EKFPrognoser:
         self.filter._x_next = float(x_next)
         self.filter.F = np.array([[float(jac)]])
         self.filter.predict()
+        self._hold()
 
     def update(self, measurement: float) -> None:
         self.filter.update(np.array([[measurement]]), _h_jacobian, _hx)
+        self._hold()
+
+    def _hold(self) -> None:
+        """Replace the estimate by the moments of itself held at the fault model's floor
+        (nothing to do while it is more than 9 standard deviations above the floor)."""
+        mean, var = self.mean, max(self.var, 0.0)
+        if self.floor != -np.inf and not (mean - self.floor > 9.0 * math.sqrt(var)):
+            mean, var = censor1(mean, var, self.floor)
+            self.filter.x = np.array([[mean]])
+            self.filter.P = np.array([[var]])
 
     def predict(self, drives: np.ndarray, n_ticks: np.ndarray) -> Prediction:
         return ekf_predict(self.model, self.mean, self.var, drives, n_ticks, self.z_alpha)
@@ -103,7 +120,8 @@ def gaussian_prediction(mean: np.ndarray, var: np.ndarray, rul: np.ndarray, z_al
 
 def ekf_predict_reference(model, mean0: float, var0: float, drives: np.ndarray,
                           n_ticks: np.ndarray, z_alpha: float) -> Prediction:
-    """The plain version of :func:`ekf_predict` for any fault model: one numpy step per tick.
+    """The plain version of :func:`ekf_predict` for any fault model: one numpy step per tick,
+    each held at the model's floor.
 
     Fault models may bring a compiled ``ekf_predict`` with the same results (tests compare them).
     """
@@ -118,8 +136,9 @@ def ekf_predict_reference(model, mean0: float, var0: float, drives: np.ndarray,
     for t in range(horizon):
         active = t < n_ticks
         m_next, jac = model.linearize(mean, var, drives[:, t])
+        m_next, v_next = censored_moments(m_next, jac * jac * var + q, model.floor)
         mean = np.where(active, m_next, mean)
-        var = np.where(active, jac * jac * var + q, var)
+        var = np.where(active, v_next, var)
         hit = active & (rul < 0) & (mean + z_alpha * np.sqrt(var) >= critical)
         rul[hit] = t + 1
     return gaussian_prediction(mean, var, rul, z_alpha, critical)

@@ -1,6 +1,6 @@
 """Exponential degradation under load (``fault.model = "exponential"``).
 
-    f[k+1] = f[k] + (exp(K[k]) - 1) * max(f[k] + c, 0) + w[k],      w ~ N(0, process_var)
+    f[k+1] = max(0, f[k] + (exp(K[k]) - 1) * max(f[k] + c, 0) + w[k]),   w ~ N(0, process_var)
     K[k]   = rate * sum_i (L_i / L_ref)^m * dt_i
 
 The shifted fault f + c grows by the factor exp(K) in a tick: the classic exponential degradation
@@ -29,7 +29,7 @@ import numpy as np
 from scipy.special import ndtr
 
 from missionsim.config import Param, param_values
-from missionsim.health.base import FaultModelBase, power_load_drive
+from missionsim.health.base import FaultModelBase, hold, power_load_drive
 from missionsim.hookspecs import hookimpl
 
 SD_FLOOR = 1e-12
@@ -67,7 +67,7 @@ class ExponentialDegradation(FaultModelBase):
 
     def truth_step(self, fault, drive, rng):
         noise = rng.normal(0.0, np.sqrt(self.process_var), size=np.shape(fault))
-        return self.mean_step(fault, drive) + noise
+        return hold(self.mean_step(fault, drive) + noise, self.floor)
 
     def linearize(self, mean, var, drive):
         """EKF step at the expected positive part g = E[max(f + c, 0)] of the Gaussian.
@@ -90,11 +90,11 @@ class ExponentialDegradation(FaultModelBase):
                               np.ascontiguousarray(drives, dtype=np.float64),
                               np.ascontiguousarray(n_ticks, dtype=np.int64),
                               np.ascontiguousarray(noise, dtype=np.float64), float(critical),
-                              self.offset)
+                              self.offset, self.floor)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _exp_particles(particles, drives, n_ticks, noise, critical, c):  # pragma: no cover
+def _exp_particles(particles, drives, n_ticks, noise, critical, c, floor):  # pragma: no cover
     n = drives.shape[0]
     m = particles.size
     f_end = np.empty((n, m))
@@ -109,7 +109,7 @@ def _exp_particles(particles, drives, n_ticks, noise, critical, c):  # pragma: n
             tick = t + 1
             for i in range(m):
                 x = f[i]
-                x = x + g * max(x + c, 0.0) + w[i]
+                x = max(x + g * max(x + c, 0.0) + w[i], floor)
                 f[i] = x
                 hit[i] = tick if (x >= critical and hit[i] < 0) else hit[i]
     return f_end, first

@@ -1,6 +1,8 @@
 """The Paris-law crack-growth fault model (AIAA 2011-6294 eq. 1; SPEC 2.5, 2.6).
 
-f[k+1] = f[k] + K[k] * max(f[k], 0)^p2 + w[k],   K[k] = p1 * sum_i L_i^p3 * dt_i,   w ~ N(0, q).
+f[k+1] = max(0, f[k] + K[k] * max(f[k], 0)^p2 + w[k]),   K[k] = p1 * sum_i L_i^p3 * dt_i,
+w ~ N(0, q): a crack length is held at its physical floor 0 (``fault.bounded = false`` drops the
+outer max, the paper's literal equation).
 
 For p2 < 1 the deterministic part is additive in u = f^(1-p2): du/dt = (1 - p2) * p1 * L^p3, so the
 drive K itself is an exact additive proxy of the end-of-mission fault (SPEC 2.6).
@@ -14,7 +16,7 @@ import numba
 import numpy as np
 from scipy.special import ndtr
 
-from missionsim.health.base import FaultModelBase
+from missionsim.health.base import FaultModelBase, censor1, hold
 from missionsim.hookspecs import hookimpl
 from missionsim.threads import work_threads
 
@@ -59,9 +61,9 @@ class ParisLaw(FaultModelBase):
     def truth_step(self, fault, drive, rng):
         if self._own_step and isinstance(fault, float):  # a mission's truth: no arrays, same numbers
             noise = float(rng.normal(0.0, math.sqrt(self.process_var)))
-            return fault + drive * max(fault, 0.0) ** self.p2 + noise
+            return hold(fault + drive * max(fault, 0.0) ** self.p2 + noise, self.floor)
         noise = rng.normal(0.0, np.sqrt(self.process_var), size=np.shape(fault))
-        return self.mean_step(fault, drive) + noise
+        return hold(self.mean_step(fault, drive) + noise, self.floor)
 
     def linearize(self, mean, var, drive):
         """EKF prediction of one tick, linearised at the expected positive part of the fault.
@@ -94,7 +96,7 @@ class ParisLaw(FaultModelBase):
         """Compiled EKF prediction along many plans; same numbers as the generic numpy loop."""
         args = (float(mean0), float(var0), np.ascontiguousarray(drives, dtype=np.float64),
                 np.ascontiguousarray(n_ticks, dtype=np.int64), self.p2, self.process_var,
-                self.critical, float(z_alpha))
+                self.critical, float(z_alpha), self.floor)
         threads = work_threads(drives.size)
         if threads > 1:
             return _paris_ekf_predict_threads(*args, threads)
@@ -109,13 +111,13 @@ class ParisLaw(FaultModelBase):
                 np.ascontiguousarray(drives, dtype=np.float64),
                 np.ascontiguousarray(n_ticks, dtype=np.int64),
                 np.ascontiguousarray(noise, dtype=np.float64), float(critical))
-        return _paris_particles(*args, self.p2)
+        return _paris_particles(*args, self.p2, self.floor)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _paris_particles(particles, drives, n_ticks, noise, critical, p2):  # pragma: no cover
-    """f <- f + K max(f, 0)^p2 + w for every plan and particle; for p2 = 0.5 (the paper's) the
-    particle loop takes a square root, which vectorises."""
+def _paris_particles(particles, drives, n_ticks, noise, critical, p2, floor):  # pragma: no cover
+    """f <- max(floor, f + K max(f, 0)^p2 + w) for every plan and particle; for p2 = 0.5 (the
+    paper's) the particle loop takes a square root, which vectorises."""
     n = drives.shape[0]
     m = particles.size
     root = p2 == 0.5
@@ -132,14 +134,14 @@ def _paris_particles(particles, drives, n_ticks, noise, critical, p2):  # pragma
             if root:
                 for i in range(m):
                     x = f[i]
-                    x = x + K * math.sqrt(max(x, 0.0)) + w[i]
+                    x = max(x + K * math.sqrt(max(x, 0.0)) + w[i], floor)
                     f[i] = x
                     hit[i] = tick if (x >= critical and hit[i] < 0) else hit[i]
             else:
                 for i in range(m):
                     x = f[i]
                     g = x ** p2 if x > 0.0 else 0.0
-                    x = x + K * g + w[i]
+                    x = max(x + K * g + w[i], floor)
                     f[i] = x
                     hit[i] = tick if (x >= critical and hit[i] < 0) else hit[i]
     return f_end, first
@@ -159,24 +161,26 @@ def _ekf_start(mean0, var0, drives, n_ticks):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _paris_ekf_predict(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha):  # pragma: no cover
-    """The rectified-Gaussian EKF prediction of :meth:`ParisLaw.linearize`, tick by tick for all
-    plans at once (the plans are independent, so the inner loop over them pipelines)."""
+def _paris_ekf_predict(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha,
+                       floor):  # pragma: no cover
+    """The rectified-Gaussian EKF prediction of :meth:`ParisLaw.linearize`, held at the floor
+    (:func:`~missionsim.health.base.censor1`), tick by tick for all plans at once (the plans are
+    independent, so the inner loop over them pipelines)."""
     mean, var, rul, last = _ekf_start(mean0, var0, drives, n_ticks)
     _ekf_chunk(mean, var, rul, drives, n_ticks, 0, mean.size, last, p2, q, critical, z_alpha,
-               z_alpha * z_alpha, p2 == 0.5)
+               z_alpha * z_alpha, p2 == 0.5, floor)
     return mean, var, rul
 
 
 @numba.njit(cache=True, parallel=True)
-def _paris_ekf_predict_threads(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha,
+def _paris_ekf_predict_threads(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha, floor,
                                threads):  # pragma: no cover
     """:func:`_paris_ekf_predict` with the plans split over ``threads`` threads (same numbers)."""
     mean, var, rul, last = _ekf_start(mean0, var0, drives, n_ticks)
     n = mean.size
     for ch in numba.prange(threads):
         _ekf_chunk(mean, var, rul, drives, n_ticks, ch * n // threads, (ch + 1) * n // threads,
-                   last, p2, q, critical, z_alpha, z_alpha * z_alpha, p2 == 0.5)
+                   last, p2, q, critical, z_alpha, z_alpha * z_alpha, p2 == 0.5, floor)
     return mean, var, rul
 
 
@@ -208,7 +212,7 @@ def _linearize1(mean, var, drive, p2):  # pragma: no cover - compiled
 
 @numba.njit(cache=True)
 def _ekf_chunk(mean, var, rul, drives, n_ticks, lo, hi, last, p2, q, critical, z_alpha, za2,
-               root):  # pragma: no cover - compiled
+               root, floor):  # pragma: no cover - compiled
     for t in range(last):
         for k in range(lo, hi):
             if t >= n_ticks[k]:
@@ -216,7 +220,7 @@ def _ekf_chunk(mean, var, rul, drives, n_ticks, lo, hi, last, p2, q, critical, z
             m = mean[k]
             v = var[k]
             m, jac = _rectified(m, v, drives[k, t], p2, root)
-            v = jac * jac * v + q
+            m, v = censor1(m, jac * jac * v + q, floor)
             mean[k] = m
             var[k] = v
             if rul[k] < 0:  # m + z_alpha sqrt(v) >= critical, without the square root

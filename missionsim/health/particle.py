@@ -21,7 +21,7 @@ import math
 import numpy as np
 
 from missionsim.config import Param, param_values
-from missionsim.health.base import Prediction
+from missionsim.health.base import Prediction, hold
 from missionsim.hookspecs import hookimpl
 
 
@@ -45,7 +45,8 @@ def particle_predict_reference(model, particles: np.ndarray, drives: np.ndarray,
     """Run every particle along every plan: plain numpy, one step per tick, for any fault model.
 
     ``drives`` (n, T) and ``n_ticks`` (n,) as in :meth:`Prognoser.predict`; ``noise`` (T, N) is the
-    process noise of each tick and particle, common to all plans.  Returns the end-of-plan faults
+    process noise of each tick and particle, common to all plans; every step is held at the model's
+    floor, as ``truth_step`` is.  Returns the end-of-plan faults
     (n, N) and the first tick (1-based) at which each particle reaches ``critical``, -1 if never.
     """
     drives = np.atleast_2d(np.asarray(drives, dtype=float))
@@ -58,7 +59,7 @@ def particle_predict_reference(model, particles: np.ndarray, drives: np.ndarray,
     d = drives[order]
     for t in range(min(horizon, int(counts.max(initial=0)))):
         m = int(np.searchsorted(-counts, -t, side="left"))  # plans with n_ticks > t
-        f[:m] = model.mean_step(f[:m], d[:m, t:t + 1]) + noise[t][None, :]
+        f[:m] = hold(model.mean_step(f[:m], d[:m, t:t + 1]) + noise[t][None, :], model.floor)
         hit = (first[:m] < 0) & (f[:m] >= critical)
         first[:m][hit] = t + 1
     out_f = np.empty_like(f)
@@ -115,7 +116,8 @@ class ParticlePrognoser:
         """Take ``rng`` for every draw and start from the fault model's initial distribution."""
         self.rng = rng
         m = self.model
-        self.particles = m.initial_mean + math.sqrt(m.initial_var) * rng.standard_normal(self.n)
+        self.particles = hold(m.initial_mean + math.sqrt(m.initial_var)
+                              * rng.standard_normal(self.n), m.floor)
         self.weights = np.full(self.n, 1.0 / self.n)
         self._uniform = True
 

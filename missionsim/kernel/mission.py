@@ -12,7 +12,9 @@ import pandas as pd
 import simpy
 
 from missionsim import plugins
+from missionsim.errors import PluginError
 from missionsim.kernel.processes import HealthMonitor, Navigator, Sensor, Vehicle
+from missionsim.planning.progress import accomplished
 from missionsim.planning.step import Planner
 from missionsim.world.grid import Grid, grid_for
 from missionsim.world.sensing import Belief
@@ -20,12 +22,12 @@ from missionsim.world.sensing import Belief
 #: The scalar entries of a mission's summary.json, in order (``config`` follows them).
 SUMMARY_SCALARS = ["name", "seed", "outcome", "path_length", "mission_time", "travel_steps",
                    "terrain_cost", "damage", "fault_eom_mean", "fault_eom_var", "fault_eom_true",
-                   "replans", "infeasible_replans", "map_draws", "wall_time_s"]
+                   "replans", "infeasible_replans", "accomplished", "map_draws", "wall_time_s"]
 STEP_COLUMNS = ["t", "x", "y", "speed", "terrain", "load", "fault_true", "measurement",
                 "fault_mean", "fault_var"]
 PLAN_COLUMNS = ["t", "x", "y", "target_x", "target_y", "exec_x", "exec_y", "speed", "candidates",
                 "feasible", "cost", "plan_time", "plan_terrain", "plan_fvar", "plan_rul",
-                "plan_rul_censored", "plan_rul_censored_fraction"]
+                "plan_rul_censored", "plan_rul_censored_fraction", "mode"]
 
 
 class Tick(NamedTuple):
@@ -110,6 +112,10 @@ def build_components(scenario):
     """The fault model, prognoser, terrain estimator and cost function the scenario names."""
     reg = plugins.registry()
     fault_model = reg.get("fault_model", scenario.fault.model)(scenario.fault)
+    if not hasattr(fault_model, "floor"):
+        raise PluginError(f"fault model {scenario.fault.model!r} has no attribute 'floor' (the "
+                          "least value its fault can take: 0 for a crack, -inf for none; "
+                          "see docs/plugins.md)")
     prognoser = reg.get("prognoser", scenario.prognosis.method)(fault_model, scenario)
     estimator = reg.get("terrain_estimator", scenario.estimator.method)(scenario.estimator)
     cost_fn = reg.get("cost_function", scenario.cost.method)(scenario.cost)
@@ -155,6 +161,7 @@ def run_mission(scenario, seed: int | None = None, grid: Grid | None = None,
     end_time = health.arrival if outcome == "goal_reached" and health.arrival is not None else env.now
     last = health.rows[-1]
     length, terrain, damage = vehicle.driven(env.now)
+    end = scenario.vehicle.goal if outcome == "goal_reached" else vehicle.state_at(env.now)[:2]
     summary = {
         "name": scenario.name,
         "seed": seed,
@@ -169,6 +176,7 @@ def run_mission(scenario, seed: int | None = None, grid: Grid | None = None,
         "fault_eom_true": last[6],
         "replans": len(navigator.plans),
         "infeasible_replans": navigator.infeasible,
+        "accomplished": accomplished(grid, scenario.vehicle.start, scenario.vehicle.goal, end),
         "map_draws": grid.draws,
         "wall_time_s": time.perf_counter() - wall0,
         "config": scenario.to_dict(),

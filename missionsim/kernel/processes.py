@@ -159,8 +159,8 @@ class HealthMonitor:
         self.done = done
         self.ticks = 0
         self.arrival: float | None = None  # set by the navigator when the final leg is commanded
-        self.truth = float(fault_model.initial_mean
-                           + math.sqrt(fault_model.initial_var) * rng_truth.standard_normal())
+        self.truth = max(float(fault_model.initial_mean + math.sqrt(fault_model.initial_var)
+                               * rng_truth.standard_normal()), float(fault_model.floor))
         self.rows: list[tuple[float, ...]] = []
         # set when an observer watches the ticks: called with (number, *row[:6], drive, *row[6:])
         self.on_tick: Callable[[tuple], None] | None = None
@@ -255,7 +255,7 @@ class Navigator:
             self.plans.append((self.env.now, position[0], position[1], d.target[0], d.target[1],
                                d.execute_to[0], d.execute_to[1], d.speed, d.candidates, d.feasible,
                                d.cost, d.plan_time, d.plan_terrain, d.plan_fvar, d.plan_rul,
-                               d.plan_rul_censored, d.plan_rul_censored_fraction))
+                               d.plan_rul_censored, d.plan_rul_censored_fraction, d.mode))
             if self.on_replan is not None:
                 self.on_replan(len(self.plans) - 1, self.env.now, position, d)
             if d.execute_to == self.goal:

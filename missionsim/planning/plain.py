@@ -31,20 +31,23 @@ def candidates(planner, s: tuple[float, float], belief) -> tuple[np.ndarray, obj
 
 def first_pieces(planner, tr, terrain: np.ndarray):
     """Lengths, terrains and per-speed drives (S, n, m) of the pieces of the segments s -> s',
-    from the fault model's ``drive``."""
+    from the fault model's ``drive``, and the segments' weights (S, n) from the cost function's
+    rates of their terrain."""
     first_len = tr.length
     first_te = np.where(first_len > 0, tr.terrain(terrain.ravel()), 0.0)
     v = planner.speeds[:, None, None]
     first_drive = np.where(first_len > 0,
                            planner.fault_model.drive(load(first_te, v), first_len / v), 0.0)
-    return first_len, first_te, np.ascontiguousarray(first_drive)
+    rate, _ = planner.rates.rates(first_te.ravel())
+    weight = (rate.reshape(planner.speeds.size, *first_te.shape) * first_len).sum(axis=2)
+    return first_len, first_te, np.ascontiguousarray(first_drive), weight
 
 def profiles(planner, nodes: np.ndarray, tr, terrain: np.ndarray, phase: float, partial: float):
     """:meth:`Planner.profiles` with the explicit corner graph and scipy's Dijkstra: same layout,
-    same numbers."""
+    same numbers: (T, D, W, n_ticks, drives)."""
     fields = planner.graph.fields(terrain, planner.grid.obstacle, planner.goal_index, planner.speeds,
                                planner.cost_fn, planner.fault_model, planner.scales)
-    first_len, first_te, first_drive = first_pieces(planner, tr, terrain)
+    first_len, first_te, first_drive, first_weight = first_pieces(planner, tr, terrain)
     edge_te = edge_terrain(terrain.ravel(), planner.graph.cell_a, planner.graph.cell_b)
     node_idx = planner._node_index(nodes)
     n = node_idx.size
@@ -71,6 +74,8 @@ def profiles(planner, nodes: np.ndarray, tr, terrain: np.ndarray, phase: float, 
         T[pairs] = duration.sum(axis=1)
         D[pairs] = (te * length).sum(axis=1)
         rows.append((pairs, duration, drive))
+    tail = np.stack([field.cost[node_idx] for field in fields])  # (S, n), +inf: unreachable
+    weight = (first_weight + tail).reshape(-1)
     n_ticks = np.zeros(S * n, dtype=np.int64)
     drives = np.zeros((S * n, 1))
     if rows:
@@ -79,7 +84,7 @@ def profiles(planner, nodes: np.ndarray, tr, terrain: np.ndarray, phase: float, 
         drives = np.zeros((S * n, tick.shape[1]))
         drives[pairs] = tick
         n_ticks[pairs] = counts
-    return T, D, n_ticks, drives
+    return T, D, weight, n_ticks, drives
 
 def tick_drives(rows, phase: float, partial: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Bin each plan's drive into health ticks starting at the last tick boundary.

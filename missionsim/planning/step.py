@@ -7,9 +7,12 @@ At position s, with the belief already updated by the sensor sweep:
 2. one cost-to-go field per speed from the goal over the belief map;
 3. every pair (s', v) scored exactly along the whole plan s -> s' -> goal driven at v: time T,
    terrain D and, from the prognoser, FVaR_alpha P and the RUL at the end of the mission;
-4. feasible pairs (P < critical) compete (all of them when none is feasible); T, D, P are min-max
-   normalised, J is the cost function's weighted sum, ties go to the earlier speed, then to the
-   lower node index;
+4. feasible pairs (P < critical) compete; T, D, P are min-max normalised and J is the cost
+   function's weighted sum; ties go to the plan with the least total weighted edge cost (the
+   field's own numbers), then to the earlier speed, then to the lower node index.  When no pair
+   is feasible, ``planner.when_infeasible`` decides: "accomplish" (the default) takes the pair
+   with the least predicted remaining plan length at failure, max(0, length - v RUL), ties to
+   J; "least_cost" lets every pair compete on J;
 5. the vehicle executes s -> s' only up to s'', where the segment leaves the implementation area.
 """
 
@@ -18,6 +21,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -45,6 +49,34 @@ RATE_MEMO_BATCH = 512
 RATE_MEMO_SIZE = 4096
 #: Relative tolerance under which two costs J count as tied.
 TIE = 1e-9
+#: What a replan did (plans.parquet ``mode``): some pair was feasible; or none was, and the
+#: ``planner.when_infeasible`` rule chose.
+MODES = ("feasible", "accomplish", "least_cost")
+
+
+class PlanProfiles(NamedTuple):
+    """Every plan s -> s' -> goal, speed-major (pair p = speed * n + candidate); +inf time,
+    terrain and weight (and no ticks) where s' cannot reach the goal on the belief."""
+
+    time: np.ndarray      # T (s)
+    terrain: np.ndarray   # D, the terrain cost
+    weight: np.ndarray    # the plan's total weighted edge cost, in the cost-to-go field's units
+    n_ticks: np.ndarray   # health ticks from the last tick boundary to the end of the plan
+    drives: np.ndarray    # (pairs, horizon) fault-model drive per tick
+
+
+def first_least(keys: list[tuple[np.ndarray, bool]]) -> int:
+    """The first index that is least by ``keys[0]``, ties (within :data:`TIE`) broken by the
+    next keys in turn, then by position.  Each key is (values, absolute): an absolute key counts
+    values within TIE * max(1, |min|) as tied, a relative one within TIE * |min|."""
+    rows = np.arange(keys[0][0].size)
+    for values, absolute in keys:
+        v = values[rows]
+        lo = float(v.min())
+        rows = rows[v <= lo + TIE * (max(1.0, abs(lo)) if absolute else abs(lo))]
+        if rows.size == 1:
+            break
+    return int(rows[0])
 
 
 @dataclass(frozen=True)
@@ -64,6 +96,7 @@ class Decision:
     candidates: int                   # (node, speed) pairs scored
     feasible: int                     # of which feasible
     plan_rul_censored_fraction: float = float("nan")  # RUL mass censored at the horizon
+    mode: str = "feasible"            # one of MODES
 
 
 class Planner:
@@ -86,6 +119,7 @@ class Planner:
         self.speeds = np.asarray(scenario.vehicle.speeds, dtype=float)
         self.sensor_range = float(scenario.vehicle.sensor_range)
         self.dt = float(scenario.health.dt)
+        self.when_infeasible = scenario.planner.when_infeasible
         self.goal = (int(scenario.vehicle.goal[0]), int(scenario.vehicle.goal[1]))
         self.start = (int(scenario.vehicle.start[0]), int(scenario.vehicle.start[1]))
         self._graph: CornerGraph | None = None  # explicit graph, for the reference path only
@@ -226,38 +260,40 @@ class Planner:
         if nodes.shape[0] == 0:
             return None
         if self.interpolated:
-            T, D, n_ticks, drives = self.profiles_field_dstar(nodes, tr, belief.terrain, phase,
-                                                              partial_drive, belief.changed)
+            prof = self.profiles_field_dstar(nodes, tr, belief.terrain, phase, partial_drive,
+                                             belief.changed)
         elif self.field == "reference":
-            T, D, n_ticks, drives = self.profiles_reference(nodes, tr, belief.terrain, phase,
-                                                            partial_drive)
+            prof = self.profiles_reference(nodes, tr, belief.terrain, phase, partial_drive)
         else:
-            T, D, n_ticks, drives = self.profiles(s, nodes, tr, belief.terrain, phase,
-                                                  partial_drive, changed=belief.changed)
+            prof = self.profiles(s, nodes, tr, belief.terrain, phase, partial_drive,
+                                 changed=belief.changed)
+        T, D, W, n_ticks, drives = prof
         scored = np.flatnonzero(np.isfinite(T))
         if scored.size == 0:
             return None
         if scored.size < T.size:  # some s' cannot reach the goal on the belief
-            T, D, n_ticks, drives = T[scored], D[scored], n_ticks[scored], drives[scored]
+            T, D, W = T[scored], D[scored], W[scored]
+            n_ticks, drives = n_ticks[scored], drives[scored]
         pred = self.prognoser.predict(drives, n_ticks)
         self.last_prediction = pred
         term = getattr(self.cost_fn, "prognosis_term", None)  # e.g. CVaR in place of FVaR
         P = pred.fvar if term is None else term(pred)
         feasible = self.cost_fn.feasible(pred, self.fault_model.critical)
         n_feasible = int(np.count_nonzero(feasible))
-        if 0 < n_feasible < T.size:
-            competing = np.flatnonzero(feasible)
-            J = self.cost_fn.score(T[competing], D[competing], P[competing])
-        else:  # all compete: every pair is feasible, or none is
-            competing = None
-            J = self.cost_fn.score(T, D, P)
-        j_min = float(J.min())
-        if not np.isfinite(j_min):
+        mode = "feasible" if n_feasible else self.when_infeasible
+        competing = np.flatnonzero(feasible) if 0 < n_feasible < T.size else np.arange(T.size)
+        J = self.cost_fn.score(T[competing], D[competing], P[competing])
+        if not np.all(np.isfinite(J)):
             name = getattr(self.cost_fn, "name", type(self.cost_fn).__name__)
             raise ValueError(f"cost function {name!r} gave a non-finite cost J "
-                             f"({j_min}) to the pairs of a replan")
-        first = int(np.argmax(J <= j_min + TIE * max(1.0, abs(j_min))))  # the first such pair
-        win = first if competing is None else int(competing[first])
+                             f"({float(np.min(J))}) to the pairs of a replan")
+        keys = [(J, True), (W[competing], False)]  # J, then the plan's weighted edge cost
+        if mode == "accomplish":  # the least predicted remaining plan length at failure first
+            speeds = self.speeds[scored // nodes.shape[0]]
+            remaining = self.remaining_at_failure(T, speeds, pred, phase)
+            keys.insert(0, (remaining[competing], True))
+        first = first_least(keys)
+        win = int(competing[first])
         speed_index, node = divmod(int(scored[win]), nodes.shape[0])
         target = (float(nodes[node, 0]), float(nodes[node, 1]))
         censored = bool(pred.censored[win])
@@ -278,13 +314,23 @@ class Planner:
             candidates=int(T.size),
             feasible=n_feasible,
             plan_rul_censored_fraction=cens_frac,
+            mode=mode,
         )
+
+    def remaining_at_failure(self, T: np.ndarray, speeds: np.ndarray, pred,
+                             phase: float) -> np.ndarray:
+        """The plan length still to drive when the predicted alpha-quantile reaches the critical
+        fault, max(0, length - v RUL) = v max(0, T - RUL), for each pair (0 when the RUL is
+        censored at the plan's horizon: the plan is predicted to end first)."""
+        rul = pred.rul_ticks * self.dt - phase
+        return np.where(pred.censored, 0.0, speeds * np.maximum(T - np.maximum(rul, 0.0), 0.0))
 
     def profiles(self, s: tuple[float, float], nodes: np.ndarray, tr, terrain: np.ndarray,
                  phase: float, partial: float, changed: np.ndarray | None = None
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+                 ) -> PlanProfiles:
         """Every plan s -> s' -> goal, speed-major (pair = speed * n + node): time T, terrain D,
-        tick count and per-tick drives (compiled; :meth:`profiles_reference` is the plain one).
+        weighted edge cost W, tick count and per-tick drives (compiled;
+        :meth:`profiles_reference` is the plain one).
 
         ``changed`` lists the cells whose belief changed since the last call (found by
         comparing the whole map when not given)."""
@@ -302,15 +348,17 @@ class Planner:
                                            np.int32(self._stamp))
         self._field_s = time.perf_counter() - t0
         self.last_fields = (dist, rate)
-        first_len, first_te, first_drive = self._first_pieces(tr, terrain)
-        return gridfield.plan_profiles(dist, w, h, te, obstacle, rate, drive_rate, self.quantum,
-                                       Q_INF, self.speeds, targets, first_len, first_te,
-                                       first_drive, float(phase), float(partial), self.dt,
-                                       self._memo, self._tails, self._stack,
-                                       np.int32(self._stamp))
+        first_len, first_te, first_drive, first_weight = self._first_pieces(tr, terrain)
+        T, D, n_ticks, drives = gridfield.plan_profiles(
+            dist, w, h, te, obstacle, rate, drive_rate, self.quantum, Q_INF, self.speeds,
+            targets, first_len, first_te, first_drive, float(phase), float(partial), self.dt,
+            self._memo, self._tails, self._stack, np.int32(self._stamp))
+        tail = dist[:, targets]
+        weight = first_weight + np.where(tail < Q_INF, tail / self.quantum, np.inf)
+        return PlanProfiles(T, D, weight.reshape(-1), n_ticks, drives)
 
     def profiles_field_dstar(self, nodes: np.ndarray, tr, terrain: np.ndarray, phase: float,
-                             partial: float, changed: np.ndarray | None = None):
+                             partial: float, changed: np.ndarray | None = None) -> PlanProfiles:
         """:meth:`profiles` with the Field D* field and its any-angle paths from each s' (the
         ``planner.cost_to_go = "field_dstar"`` option; the plain field with ``field="reference"``).
         With ``field="incremental"`` (the default on large maps) the field is repaired where the
@@ -332,13 +380,13 @@ class Planner:
             g = build(w, h, te, obstacle, rate, self.goal_index)
         self._field_s = time.perf_counter() - t0
         self.last_fields = (g, rate)
-        if self.field == "reference":
-            first_len, first_te, first_drive = self._first_pieces_reference(tr, terrain)
-        else:
-            first_len, first_te, first_drive = self._first_pieces(tr, terrain)
-        return fieldstar_profiles(g, w, h, te, obstacle, rate, drive_rate, self.speeds,
-                                  self._node_index(nodes), first_len, first_te, first_drive,
-                                  float(phase), float(partial), self.dt, goal=self.goal_index)
+        first_len, first_te, first_drive, first_weight = self._first_pieces(tr, terrain)
+        targets = self._node_index(nodes)
+        T, D, n_ticks, drives = fieldstar_profiles(
+            g, w, h, te, obstacle, rate, drive_rate, self.speeds, targets, first_len, first_te,
+            first_drive, float(phase), float(partial), self.dt, goal=self.goal_index)
+        weight = first_weight + g[:, targets]
+        return PlanProfiles(T, D, weight.reshape(-1), n_ticks, drives)
 
     @property
     def graph(self) -> CornerGraph:
@@ -352,20 +400,21 @@ class Planner:
         return (nodes[:, 1] * (self.grid.width + 1) + nodes[:, 0]).astype(np.int64)
 
     def _first_pieces(self, tr, terrain: np.ndarray):
-        """Pieces of the segments s -> s': lengths, terrains and per-speed drives (S, n, m).
+        """Pieces of the segments s -> s': lengths, terrains and per-speed drives (S, n, m), and
+        the segments' weights (S, n).
 
-        Compiled from the cells' drive rates (the rates must be fresh); with ``field="reference"``
-        the plain numpy version from the fault model's ``drive``."""
+        Compiled from the cells' rates (the rates must be fresh); with ``field="reference"``
+        the plain numpy version from the fault model's ``drive`` and the cost function."""
         if self.field == "reference":
             return self._first_pieces_reference(tr, terrain)
-        te, drive = first_pieces(tr.length, tr.cell_a, tr.cell_b, terrain.reshape(-1),
-                                 self._drive_rate)
-        return tr.length, te, drive
+        te, drive, weight = first_pieces(tr.length, tr.cell_a, tr.cell_b, terrain.reshape(-1),
+                                         self._drive_rate, self._rate)
+        return tr.length, te, drive, weight
 
     def _first_pieces_reference(self, tr, terrain: np.ndarray):
         return plain.first_pieces(self, tr, terrain)
 
     def profiles_reference(self, nodes: np.ndarray, tr, terrain: np.ndarray, phase: float,
-                           partial: float):
+                           partial: float) -> PlanProfiles:
         """Plain numpy/scipy version of :meth:`profiles`: same layout, same numbers."""
-        return plain.profiles(self, nodes, tr, terrain, phase, partial)
+        return PlanProfiles(*plain.profiles(self, nodes, tr, terrain, phase, partial))

@@ -89,17 +89,19 @@ def _window_kernel(x, y, r, width, height, observed, blocked, min_piece, on_line
 
 
 @numba.njit(cache=True)
-def first_pieces(length, cell_a, cell_b, terrain, drive_rate):  # pragma: no cover - compiled
-    """Terrain (n, m) and per-speed drive (S, n, m) of the pieces of the first segments.
+def first_pieces(length, cell_a, cell_b, terrain, drive_rate, rate):  # pragma: no cover - compiled
+    """Terrain (n, m) and per-speed drive (S, n, m) of the pieces of the first segments, and the
+    segments' weights (S, n) in the cost-to-go field's units.
 
     A piece takes the smaller terrain of its cells (the first on a tie, SPEC 2.2) and, driven at
-    speed s, the drive ``length * drive_rate[s, cell]`` of that cell: the edge rule of the
-    cost-to-go tails.  Padding pieces (length 0) get 0.
+    speed s, the drive ``length * drive_rate[s, cell]`` and weight ``length * rate[s, cell]`` of
+    that cell: the edge rule of the cost-to-go tails.  Padding pieces (length 0) get 0.
     """
     n, m = length.shape
     n_sets = drive_rate.shape[0]
     te = np.zeros((n, m))
     drive = np.zeros((n_sets, n, m))
+    weight = np.zeros((n_sets, n))
     for k in range(n):
         for q in range(m):
             piece = length[k, q]
@@ -112,7 +114,8 @@ def first_pieces(length, cell_a, cell_b, terrain, drive_rate):  # pragma: no cov
             te[k, q] = terrain[c]
             for s in range(n_sets):
                 drive[s, k, q] = piece * drive_rate[s, c]
-    return te, drive
+                weight[s, k] += piece * rate[s, c]
+    return te, drive, weight
 
 
 @numba.njit(cache=True)

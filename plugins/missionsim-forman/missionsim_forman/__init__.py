@@ -1,9 +1,10 @@
 """A Forman-type crack-growth fault model with a fracture threshold (``fault.model = "forman"``).
 
-    f[k+1] = min(f + K f+^p2 / (1 - f+ / f_c), f_c) + w,   f+ = max(f, 0),   K = p1 sum L^p3 dt
+    f[k+1] = max(0, min(f + K f+^p2 / (1 - f+ / f_c), f_c) + w),   f+ = max(f, 0),   K = p1 sum L^p3 dt
 
 The Paris law divided by the distance to fracture: growth turns unstable as f nears f_c
-(``fracture``).  The damage proxy is the drive K, exact and additive for the noise-free law (see
+(``fracture``).  A crack length is held at its physical floor 0 (``fault.bounded = false``: the
+literal equation, which lets it go negative).  The damage proxy is the drive K, exact and additive for the noise-free law (see
 README.md).
 """
 
@@ -15,6 +16,7 @@ import numpy as np
 from scipy.special import ndtr
 
 from missionsim.config import Param, param_values
+from missionsim.health.base import hold, model_floor
 from missionsim.hookspecs import hookimpl
 
 __version__ = "0.1.0"
@@ -43,6 +45,7 @@ class FormanLaw:
         self.critical = float(config.critical)
         self.initial_mean = float(config.initial_mean)
         self.initial_var = float(config.initial_var)
+        self.floor = model_floor(0.0, config)
 
     @staticmethod
     def check_config(config):
@@ -77,7 +80,7 @@ class FormanLaw:
 
     def truth_step(self, fault, drive, rng):
         noise = rng.normal(0.0, math.sqrt(self.process_var), size=np.shape(fault))
-        return self.mean_step(fault, drive) + noise
+        return hold(self.mean_step(fault, drive) + noise, self.floor)
 
     def linearize(self, mean, var, drive):
         """EKF step at the expected positive part fbar of the Gaussian (as the Paris law does)."""

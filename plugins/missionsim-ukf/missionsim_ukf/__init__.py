@@ -2,7 +2,9 @@
 
 Estimation runs filterpy's :class:`~filterpy.kalman.UnscentedKalmanFilter` with the fault model's
 noise-free transition; prognosis runs the same unscented prediction step along every candidate
-plan at once (vectorised over plans), without updates.
+plan at once (vectorised over plans), without updates.  After every prediction and update the
+Gaussian is replaced by the moments of the fault held at the fault model's floor
+(:func:`missionsim.health.base.censored_moments`), as the truth is.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from scipy.special import ndtri
 
 from missionsim.config import Param, param_values
-from missionsim.health.base import Prediction
+from missionsim.health.base import Prediction, censored_moments
 from missionsim.health.ekf import gaussian_prediction
 from missionsim.hookspecs import hookimpl
 
@@ -39,6 +41,7 @@ class UKFPrognoser:
                                             points=self.points)
         self.filter.x = np.array([float(fault_model.initial_mean)])
         self.filter.P = np.array([[float(fault_model.initial_var)]])
+        self._hold()
         self.filter.Q = np.array([[float(fault_model.process_var)]])
         self.filter.R = np.array([[float(scenario.health.measurement_var)]])
 
@@ -55,9 +58,21 @@ class UKFPrognoser:
 
     def predict_tick(self, drive: float) -> None:
         self.filter.predict(drive=float(drive))
+        if self._hold():  # the update's sigma points are those of the held prior
+            self.filter.sigmas_f = self.points.sigma_points(self.filter.x, self.filter.P)
 
     def update(self, measurement: float) -> None:
         self.filter.update(np.array([measurement]))
+        self._hold()
+
+    def _hold(self) -> bool:
+        """Hold the estimate at the fault model's floor; True when it changed."""
+        mean, var = censored_moments(self.mean, self.var, self.model.floor)
+        if float(mean) == self.mean and float(var) == self.var:
+            return False
+        self.filter.x = np.array([float(mean)])
+        self.filter.P = np.array([[float(var)]])
+        return True
 
     def predict(self, drives: np.ndarray, n_ticks: np.ndarray) -> Prediction:
         return ukf_predict(self.model, self.points, self.mean, self.var, drives, n_ticks,
@@ -74,7 +89,7 @@ def ukf_predict(model, points, mean0: float, var0: float, drives: np.ndarray,
 
     Per tick: sigma points m, m +- sqrt((1 + lambda) P) through ``model.mean_step``, then
     m' = sum Wm y and P' = sum Wc (y - m')^2 + Q: filterpy's ``unscented_transform`` for one
-    dimension, vectorised over the plans.
+    dimension, vectorised over the plans; then held at the model's floor.
     """
     drives = np.atleast_2d(np.asarray(drives, dtype=float))
     n, horizon = drives.shape
@@ -92,7 +107,8 @@ def ukf_predict(model, points, mean0: float, var0: float, drives: np.ndarray,
         sigmas = np.stack([mean, mean + c, mean - c], axis=1)
         y = np.asarray(model.mean_step(sigmas, drives[:, t:t + 1]), dtype=float)
         m_next = y @ wm
-        v_next = ((y - m_next[:, None]) ** 2) @ wc + q
+        m_next, v_next = censored_moments(m_next, ((y - m_next[:, None]) ** 2) @ wc + q,
+                                          model.floor)
         mean = np.where(active, m_next, mean)
         var = np.where(active, v_next, var)
         hit = active & (rul < 0) & (mean + z_alpha * np.sqrt(var) >= critical)
