@@ -110,7 +110,8 @@ class PlannerConfig:
     integer distances, repaired incrementally on large maps) or with the Field D* interpolation
     (``field_dstar``: any-angle paths across cells, recomputed at every replan); and what a replan
     does when no pair is feasible: ``accomplish`` (the pair with the least predicted remaining
-    plan length at failure, the paper's degraded mode) or ``least_cost`` (every pair on J)."""
+    plan length at failure, the paper's degraded mode), ``survive`` (the least prognosis term,
+    then the remaining length) or ``least_cost`` (every pair on J)."""
     cost_to_go: str = "corner"
     when_infeasible: str = "accomplish"
 
@@ -271,7 +272,7 @@ SCHEMA: dict[str, tuple[type | None, dict[str, tuple[Callable, Rule]]]] = {
     }),
     "planner": (PlannerConfig, {
         "cost_to_go": (_str, _one_of("corner", "field_dstar")),
-        "when_infeasible": (_str, _one_of("accomplish", "least_cost")),
+        "when_infeasible": (_str, _one_of("accomplish", "survive", "least_cost")),
     }),
     "limits": (LimitsConfig, {"max_steps": (_int, _cmp(">=", 1))}),
 }

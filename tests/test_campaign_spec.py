@@ -193,3 +193,64 @@ def test_cli_bad_options_exit_2_before_any_run(tmp_path, capsys):
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and "Traceback" not in err
         assert not out.exists()
+
+
+# ---- linked sweeps and the [report] table -------------------------------------------------------
+
+LINKED = CASES3 + """\
+[sweep]
+"fault.p2" = [0.25, 0.5]
+"fault.p3" = [2.0, 3.0, 4.0]
+"fault.p1" = { with = "fault.p3", values = [1e-3, 5e-5, 2e-6] }
+"""
+
+
+def test_a_linked_key_moves_with_its_axis(tmp_path):
+    camp = load_campaign(write_campaign(tmp_path, LINKED, replications=2, maps=None))
+    assert camp.axes == ["fault.p2", "fault.p3"] and camp.linked == {"fault.p1": "fault.p3"}
+    assert len(camp.runs) == 3 * 2 * 3 * 2  # the linked key adds no points
+    p1_of = {2.0: 1e-3, 3.0: 5e-5, 4.0: 2e-6}
+    points = set()
+    for s in camp.runs:
+        o = s.overrides
+        assert o["fault.p1"] == p1_of[o["fault.p3"]]
+        points.add((s.point, o["fault.p2"], o["fault.p3"]))
+    assert sorted(points) == [(p, a, b) for p, (a, b) in
+                              enumerate(itertools.product([0.25, 0.5], [2.0, 3.0, 4.0]))]
+    assert camp.group_keys == ["case", "fault.p2", "fault.p3"]
+    assert "fault.p1" in camp.override_keys
+
+
+@pytest.mark.parametrize("sweep,key", [
+    ('"fault.p3" = [2.0, 3.0]\n"fault.p1" = { with = "fault.p3", values = [1e-3] }\n',
+     "sweep.fault.p1.values"),
+    ('"fault.p1" = { with = "fault.p3", values = [1e-3] }\n', "sweep.fault.p1.with"),
+    ('"fault.p3" = [2.0]\n"fault.p1" = { with = "fault.p3", value = [1e-3] }\n',
+     "sweep.fault.p1.value"),
+    ('"fault.p3" = [2.0]\n"fault.p1" = { with = 3, values = [1e-3] }\n', "sweep.fault.p1.with"),
+])
+def test_bad_linked_sweeps_name_the_key(tmp_path, sweep, key):
+    path = write_campaign(tmp_path, CASES3 + "[sweep]\n" + sweep, replications=1, maps=None)
+    with pytest.raises(ConfigError) as err:
+        load_campaign(path)
+    assert err.value.key == key
+
+
+def test_the_report_table(tmp_path):
+    body = LINKED + '[report]\nbaseline = "b"\nmetrics = ["damage"]\nx = "fault.p3"\noptimum = true\n'
+    camp = load_campaign(write_campaign(tmp_path, body, replications=1, maps=None))
+    assert camp.report.baseline == "b" and camp.report.metrics == ("damage",)
+    assert camp.report.x == "fault.p3" and camp.report.optimum is True
+    assert load_campaign(write_campaign(tmp_path, LINKED, replications=1, maps=None)
+                         ).report.baseline is None
+
+
+@pytest.mark.parametrize("table,key", [
+    ('baseline = "z"', "report.baseline"), ('metrics = "damage"', "report.metrics"),
+    ('x = "fault.p1"', "report.x"), ('optimum = 1', "report.optimum"), ('colour = 1', "report.colour"),
+])
+def test_bad_report_tables_name_the_key(tmp_path, table, key):
+    path = write_campaign(tmp_path, LINKED + "[report]\n" + table + "\n", replications=1, maps=None)
+    with pytest.raises(ConfigError) as err:
+        load_campaign(path)
+    assert err.value.key == key

@@ -85,7 +85,7 @@ def infeasible_missions():
     every replan is infeasible from the first (critical 60: the least damage to the goal, at 0.2 on
     the easiest terrain, already predicts more)."""
     out = {}
-    for rule in ("accomplish", "least_cost"):
+    for rule in ("accomplish", "survive", "least_cost"):
         runs = []
         for seed in range(4):
             sc = missionsim.load_scenario(PAPER).replace(**{
@@ -112,6 +112,17 @@ def test_accomplish_accomplishes_more_than_least_cost(infeasible_missions):
     # least_cost is time-optimal here: it drives at top speed and dies early
     assert all((r.plans.speed == 0.4).all() for r in infeasible_missions["least_cost"])
     assert all((r.plans.speed == 0.2).mean() > 0.5 for r in infeasible_missions["accomplish"])
+
+
+def test_survive_keeps_the_most_life(infeasible_missions):
+    """"survive" takes the least FVaR first: the slowest plans; it too accomplishes more than
+    least_cost.  (It does not live longer than "accomplish" here: the gentlest plan on the
+    belief crosses harder true terrain; study (c) in docs/results.md compares the rules.)"""
+    surv = infeasible_missions["survive"]
+    least = infeasible_missions["least_cost"]
+    assert all((r.plans.speed == 0.2).all() for r in surv)
+    assert all(a.summary["accomplished"] > b.summary["accomplished"]
+               for a, b in zip(surv, least))
 
 
 def test_feasible_replans_say_so():

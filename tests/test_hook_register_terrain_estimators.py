@@ -16,7 +16,31 @@ def builtins():
 
 
 def test_builtins_register_through_the_hook():
-    assert sorted(builtins()) == ["fixed", "running_average"]
+    assert sorted(builtins()) == ["expected_rate", "fixed", "running_average"]
+
+
+def test_expected_rate_matches_the_mean_damage_rate():
+    """By definition: L(te*, v)^m equals the mean of L(te, v)^m over the observed free cells,
+    and, damage being convex in terrain, te* lies above their mean terrain (Jensen)."""
+    from missionsim.config import EstimatorConfig
+    from missionsim.world.estimators import ExpectedRate
+
+    def load(te, v):
+        return 50.0 * (v * te ** 0.2 + te * v ** 0.5)  # SPEC 2.2, written out here
+
+    rng = np.random.default_rng(1)
+    terrain = rng.choice([0.1, 0.35, 0.55, 0.75, 1.0], size=(12, 15))
+    observed = rng.random((12, 15)) < 0.5
+    for m, v in ((3.0, 0.2), (2.0, 0.4), (5.0, 0.25)):
+        est = ExpectedRate(EstimatorConfig(method="expected_rate",
+                                           params=(("exponent", m), ("speed", v))))
+        te = est.estimate(terrain, observed, 1.0)
+        free = terrain[observed & (terrain < 1.0)]
+        assert load(te, v) ** m == pytest.approx(np.mean(load(free, v) ** m), rel=1e-9)
+        assert free.mean() < te < free.max()
+    est = ExpectedRate(EstimatorConfig(method="expected_rate", guess=0.55))
+    assert est.estimate(terrain, np.zeros_like(observed), 1.0) == 0.55  # nothing seen yet
+    assert est.estimate(np.full((2, 2), 0.35), np.ones((2, 2), bool), 1.0) == 0.35
 
 
 @pytest.mark.parametrize("name", sorted(builtins()))

@@ -185,3 +185,55 @@ def test_partially_observed_mission_never_enters_a_true_obstacle(seed, weights):
     dense, entered = dense_terrain_cost_and_entry(pts, grid.terrain, grid.obstacle)
     assert not entered
     assert float(result.summary["terrain_cost"]) == pytest.approx(dense, rel=1e-3)
+
+
+def damage_optimum_networkx(grid, start, goal, sc) -> float:
+    """The least damage drive of any corner-graph path: each edge of length l on terrain te
+    costs l * min over the speeds of p1 L(te, v)^p3 / v (the Paris drive, written out here)."""
+    f = sc.fault
+    speeds = sc.vehicle.speeds
+
+    def per_length(te):
+        return min(f.p1 * (50.0 * (v * te ** 0.2 + te * v ** 0.5)) ** f.p3 / v for v in speeds)
+
+    g = corner_graph(grid.terrain, grid.obstacle)
+    for _a, _b, data in g.edges(data=True):
+        te = data["terrain"] / data["length"]
+        data["damage"] = data["length"] * per_length(te)
+    return nx.dijkstra_path_length(g, start, goal, weight="damage")
+
+
+@pytest.fixture(scope="module")
+def full_knowledge_damage():
+    """Prognosis-only and terrain-only missions on fully observed maps, with their damage
+    optimum."""
+    rows = []
+    for width, height, start, goal, seed, probs in MAPS:
+        s3 = scenario(width, height, start, goal, seed, probs, (0.0, 0.0, 1.0))
+        s2 = scenario(width, height, start, goal, seed, probs, (0.0, 1.0, 0.0))
+        a, b = missionsim.run_mission(s3), missionsim.run_mission(s2)
+        assert a.summary["outcome"] == b.summary["outcome"] == "goal_reached"
+        best = damage_optimum_networkx(grid_for(s3), start, goal, s3)
+        rows.append((a.summary["damage"], b.summary["damage"], best))
+    return np.array(rows)
+
+
+def test_prognosis_optimal_damage_is_within_one_percent_of_the_optimum(full_knowledge_damage):
+    """With the whole map known and w_prognosis = 1 the executed damage is at most 1% above the
+    least damage of any corner-graph path (the executed path is any-angle, so it may be below:
+    by up to 2.4% on these maps)."""
+    s3, _, best = full_knowledge_damage.T
+    assert np.all(s3 <= 1.01 * best), s3 / best
+    assert np.all(s3 >= 0.95 * best), s3 / best
+
+
+def test_prognosis_optimal_damage_against_terrain_optimal(full_knowledge_damage):
+    """The prognosis planner minimises the FVaR of the end fault, not the damage: near f = 0 the
+    order of the loads matters (noise drives the crack until growth takes over), so a plan with
+    a little more damage can have the lower 95% quantile.  A Monte Carlo of the truth confirms
+    it on the one map of these where it happens (docs/results.md).  So: never more than 0.5%
+    above terrain-only planning's damage, and no more on most maps."""
+    s3, s2, _ = full_knowledge_damage.T
+    assert np.all(s3 <= 1.005 * s2), s3 / s2
+    assert np.mean(s3 <= s2 + 1e-12) >= 0.9
+    assert np.mean(s3 < s2 - 1e-9) >= 0.5  # and strictly less on many

@@ -1,9 +1,10 @@
 """Campaign files (SPEC 3.3): parse, validate every run, and expand into run specs.
 
 A campaign names a base scenario and varies it: ``[[case]]`` tables of named overrides, a
-``[sweep]`` (the Cartesian product of dotted keys' lists), a ``[sample]`` (scipy.stats
+``[sweep]`` (the Cartesian product of dotted keys' lists; a key may instead move *with* another
+swept key, ``{ with = "fault.p3", values = [...] }``), a ``[sample]`` (scipy.stats
 distributions drawn per run), ``replications`` of every (case, sweep point), and ``maps``
-distinct random maps.  :func:`load_campaign` checks everything, every run's scenario included,
+distinct random maps.  ``[report]`` says how ``missionsim report`` compares the cases.  :func:`load_campaign` checks everything, every run's scenario included,
 before anything runs; each problem is one :class:`~missionsim.errors.ConfigError` naming the
 campaign file and the key.
 """
@@ -16,7 +17,7 @@ import numbers
 import os
 import sys
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +32,10 @@ from missionsim.config import Scenario, load_scenario
 from missionsim.errors import ConfigError
 
 TOP_KEYS = ("name", "scenario", "replications", "seed", "maps", "common_random_numbers",
-            "case", "sweep", "sample")
+            "case", "sweep", "sample", "report")
+REPORT_KEYS = ("baseline", "metrics", "x", "optimum")
+#: The metrics paired against the baseline case when ``[report] metrics`` is not given.
+DEFAULT_PAIRED = ("fault_eom_true", "damage")
 
 
 @dataclass(frozen=True)
@@ -40,6 +44,27 @@ class Case:
 
     name: str
     overrides: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class ReportSpec:
+    """How ``missionsim report`` compares the cases (the ``[report]`` table).
+
+    ``baseline``: the case every other case is paired against (same sweep point and
+    replication: the same map and noise under common random numbers); ``metrics``: the summary
+    metrics compared; ``x``: the swept key the sweep figures put on their x axis (default the
+    first); ``optimum``: also compute each run's full-knowledge damage optimum (scipy on the
+    true corner graph) and compare the damage with it.
+    """
+
+    baseline: str | None = None
+    metrics: tuple[str, ...] = DEFAULT_PAIRED
+    x: str | None = None
+    optimum: bool = False
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"baseline": self.baseline, "metrics": list(self.metrics), "x": self.x,
+                "optimum": self.optimum}
 
 
 @dataclass(frozen=True)
@@ -78,6 +103,14 @@ class Campaign:
     sweep: dict[str, list]
     sample: dict[str, Distribution]
     runs: tuple[RunSpec, ...]
+    #: swept keys that move with another one (key -> the key it follows), the rest are axes
+    linked: dict[str, str] = field(default_factory=dict)
+    report: ReportSpec = field(default_factory=ReportSpec)
+
+    @property
+    def axes(self) -> list[str]:
+        """The swept keys that span the sweep (the Cartesian product), in file order."""
+        return [k for k in self.sweep if k not in self.linked]
 
     @property
     def override_keys(self) -> list[str]:
@@ -94,8 +127,9 @@ class Campaign:
 
     @property
     def group_keys(self) -> list[str]:
-        """The columns that tell the summary's groups apart: the case and the swept keys."""
-        return ["case", *(k for k in self.sweep if k != "seed")]
+        """The columns that tell the summary's groups apart: the case and the swept keys (a
+        linked key is fixed by the key it moves with)."""
+        return ["case", *(k for k in self.axes if k != "seed")]
 
     def describe(self) -> str:
         parts = [f"{len(self.cases)} case{'s' * (len(self.cases) != 1)}"]
@@ -148,15 +182,16 @@ def campaign_from_mapping(data: Mapping, file: str | os.PathLike) -> Campaign:
     crn = _get(data, file, "common_random_numbers", bool, True)
     scenario_file, base = _base_scenario(data, file)
     cases = _cases(data.get("case"), file)
-    sweep = _sweep(data.get("sweep"), file)
+    sweep, linked = _sweep(data.get("sweep"), file)
     sample = _sample(data.get("sample"), file)
+    report = _report(data.get("report"), cases, sweep, linked, file)
     _check_conflicts(cases, sweep, sample, maps, file)
-    runs = _expand(cases, sweep, sample, replications, master, maps, crn)
+    runs = _expand(cases, sweep, linked, sample, replications, master, maps, crn)
     _validate_runs(runs, base, cases, sweep, sample, maps, file)
     return Campaign(name=name, file=file.absolute(), scenario_file=scenario_file, base=base,
                     replications=replications, seed=master, maps=maps,
                     common_random_numbers=crn, cases=cases, sweep=sweep, sample=sample,
-                    runs=tuple(runs))
+                    runs=tuple(runs), linked=linked, report=report)
 
 
 # ---- sections ---------------------------------------------------------------------------------
@@ -217,23 +252,76 @@ def _cases(raw: Any, file: Path) -> tuple[Case, ...]:
     return tuple(cases)
 
 
-def _sweep(raw: Any, file: Path) -> dict[str, list]:
+def _sweep(raw: Any, file: Path) -> tuple[dict[str, list], dict[str, str]]:
+    """The swept keys and their lists, and the linked keys (key -> the axis it moves with)."""
     if raw is None:
-        return {}
+        return {}, {}
     if not isinstance(raw, Mapping):
         raise ConfigError(file, "sweep", "must be a table of dotted keys and lists")
-    sweep = _flatten(raw)
-    if not sweep:
+    flat = _flatten(raw, leaf=lambda v: "with" in v or "values" in v)
+    if not flat:
         raise ConfigError(file, "sweep", "is empty: give at least one dotted key and its list of "
                           "values, or remove [sweep]")
-    for key, values in sweep.items():
+    sweep: dict[str, list] = {}
+    linked: dict[str, str] = {}
+    for key, values in flat.items():
+        if isinstance(values, Mapping):  # { with = "other.key", values = [...] }
+            unknown = sorted(set(values) - {"with", "values"})
+            if unknown:
+                raise ConfigError(file, f"sweep.{key}.{unknown[0]}", "unknown key (a linked "
+                                  "sweep takes 'with' and 'values')")
+            leader = values.get("with")
+            if not isinstance(leader, str):
+                raise ConfigError(file, f"sweep.{key}.with", "expected the dotted key this one "
+                                  f"moves with, got {leader!r}")
+            linked[key] = leader
+            values = values.get("values")
         if not isinstance(values, list):
             raise ConfigError(file, f"sweep.{key}", f"expected a list of values, got "
                               f"{type(values).__name__} {values!r}")
         if not values:
             raise ConfigError(file, f"sweep.{key}", "is an empty list: a sweep needs at least one "
                               "value")
-    return sweep
+        sweep[key] = values
+    for key, leader in linked.items():
+        if leader not in sweep or leader in linked:
+            raise ConfigError(file, f"sweep.{key}.with", f"{leader!r} is not a swept key with "
+                              "its own list")
+        if len(sweep[key]) != len(sweep[leader]):
+            raise ConfigError(file, f"sweep.{key}.values", f"has {len(sweep[key])} values but "
+                              f"{leader} has {len(sweep[leader])}: a linked key needs one value "
+                              "per value of the key it moves with")
+    return sweep, linked
+
+
+def _report(raw: Any, cases: tuple[Case, ...], sweep: dict[str, list], linked: dict[str, str],
+            file: Path) -> ReportSpec:
+    if raw is None:
+        return ReportSpec()
+    if not isinstance(raw, Mapping):
+        raise ConfigError(file, "report", "must be a table")
+    for k in raw:
+        if k not in REPORT_KEYS:
+            raise ConfigError(file, f"report.{k}", f"unknown key (known: {', '.join(REPORT_KEYS)})")
+    baseline = raw.get("baseline")
+    names = [c.name for c in cases]
+    if baseline is not None and baseline not in names:
+        raise ConfigError(file, "report.baseline", f"names no case: {baseline!r} (cases: "
+                          f"{', '.join(names)})")
+    metrics = raw.get("metrics", list(DEFAULT_PAIRED))
+    if (not isinstance(metrics, list) or not metrics
+            or not all(isinstance(m, str) and m for m in metrics)):
+        raise ConfigError(file, "report.metrics", f"expected a list of summary metric names, "
+                          f"got {metrics!r}")
+    x = raw.get("x")
+    axes = [k for k in sweep if k not in linked]
+    if x is not None and x not in axes:
+        raise ConfigError(file, "report.x", f"must be a swept key ({', '.join(axes) or 'none'}), "
+                          f"got {x!r}")
+    optimum = raw.get("optimum", False)
+    if not isinstance(optimum, bool):
+        raise ConfigError(file, "report.optimum", f"expected true or false, got {optimum!r}")
+    return ReportSpec(baseline=baseline, metrics=tuple(metrics), x=x, optimum=optimum)
 
 
 def _sample(raw: Any, file: Path) -> dict[str, Distribution]:
@@ -269,8 +357,12 @@ def _check_conflicts(cases, sweep, sample, maps, file: Path) -> None:
 
 # ---- expansion and validation -----------------------------------------------------------------
 
-def _expand(cases, sweep, sample, replications, master, maps, crn) -> list[RunSpec]:
-    points = [dict(zip(sweep, values)) for values in itertools.product(*sweep.values())]
+def _expand(cases, sweep, linked, sample, replications, master, maps, crn) -> list[RunSpec]:
+    axes = [k for k in sweep if k not in linked]
+    points = []
+    for index in itertools.product(*(range(len(sweep[k])) for k in axes)):
+        at = dict(zip(axes, index))
+        points.append({k: sweep[k][at[linked.get(k, k)]] for k in sweep})
     runs: list[RunSpec] = []
     for case in cases:
         for p, point in enumerate(points):

@@ -42,7 +42,7 @@ SUMMARY_CSV = "summary.csv"
 FORMAT = 1
 #: Everything a campaign writes into its directory; ``--force`` removes these and nothing else.
 OWNED = (MANIFEST, "campaign.toml", "scenario.toml", RUNS_DIR, STEPS_DIR, RUNS_TABLE,
-         SUMMARY_CSV, "figures", "index.html")
+         SUMMARY_CSV, "figures", "index.html", "paired.csv")
 IDENTITY = ["case", "replication", "seed", "status", "error"]
 _RECORD = re.compile(r"^(\d+)\.json$")
 
@@ -138,7 +138,8 @@ class RunStore:
             "scenario_file": str(c.scenario_file), "fingerprint": fingerprint(c),
             "runs": len(c.runs), "steps": self.steps, "override_keys": c.override_keys,
             "group_keys": c.group_keys, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-            "base": c.base.to_dict(),
+            "base": c.base.to_dict(), "maps": c.maps, "sweep_axes": c.axes,
+            "report": c.report.to_dict(),
         }
         atomic_write_text(self.out / MANIFEST, json.dumps(manifest, indent=2,
                                                           default=_json_default) + "\n")

@@ -12,7 +12,8 @@ At position s, with the belief already updated by the sensor sweep:
    field's own numbers), then to the earlier speed, then to the lower node index.  When no pair
    is feasible, ``planner.when_infeasible`` decides: "accomplish" (the default) takes the pair
    with the least predicted remaining plan length at failure, max(0, length - v RUL), ties to
-   J; "least_cost" lets every pair compete on J;
+   J; "survive" the pair with the least prognosis term P (most life kept), ties to the
+   remaining length, then J; "least_cost" lets every pair compete on J;
 5. the vehicle executes s -> s' only up to s'', where the segment leaves the implementation area.
 """
 
@@ -51,7 +52,7 @@ RATE_MEMO_SIZE = 4096
 TIE = 1e-9
 #: What a replan did (plans.parquet ``mode``): some pair was feasible; or none was, and the
 #: ``planner.when_infeasible`` rule chose.
-MODES = ("feasible", "accomplish", "least_cost")
+MODES = ("feasible", "accomplish", "survive", "least_cost")
 
 
 class PlanProfiles(NamedTuple):
@@ -288,10 +289,12 @@ class Planner:
             raise ValueError(f"cost function {name!r} gave a non-finite cost J "
                              f"({float(np.min(J))}) to the pairs of a replan")
         keys = [(J, True), (W[competing], False)]  # J, then the plan's weighted edge cost
-        if mode == "accomplish":  # the least predicted remaining plan length at failure first
+        if mode in ("accomplish", "survive"):  # the least predicted remaining length at failure
             speeds = self.speeds[scored // nodes.shape[0]]
             remaining = self.remaining_at_failure(T, speeds, pred, phase)
             keys.insert(0, (remaining[competing], True))
+            if mode == "survive":  # before it, the least prognosis term: keep the most life
+                keys.insert(0, (np.asarray(P, dtype=float)[competing], True))
         first = first_least(keys)
         win = int(competing[first])
         speed_index, node = divmod(int(scored[win]), nodes.shape[0])

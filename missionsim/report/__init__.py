@@ -12,6 +12,7 @@ import pandas as pd
 from missionsim.errors import MissionsimError
 
 FIGURES_DIR = "figures"
+PAIRED_CSV = "paired.csv"
 
 
 @dataclass
@@ -87,11 +88,81 @@ def _campaign_report(out: Path) -> Report:
         made.append((fault_trajectories(steps, runs, group_keys, title,
                                         figures / "fault_trajectories.png"),
                      "True fault over time per case"))
+    spec = manifest.get("report") or {}
+    if spec.get("optimum"):
+        runs = with_damage_optimum(runs, manifest)
     summary = summarize(runs, group_keys, manifest.get("override_keys", []))
+    made += comparison_figures(out, runs, summary, manifest, title, figures)
     note = (f"{len(runs)} runs of {manifest.get('runs', len(runs))}; full tables: runs.parquet, "
-            "summary.csv.")
+            "summary.csv" + (", paired.csv." if spec.get("baseline") else "."))
     index = write_index(out, title, made, compact_summary(summary, group_keys), note)
     return Report(index, [p for p, _ in made])
+
+
+def comparison_figures(out: Path, runs: pd.DataFrame, summary: pd.DataFrame, manifest: dict,
+                       title: str, figures: Path) -> list[tuple[Path, str]]:
+    """The figures of ``[report]`` and of a sweep: metrics against the swept key, paired
+    differences against the baseline case (also written to ``paired.csv``), the damage against
+    its full-knowledge optimum."""
+    from missionsim.outputs import atomic_write_text
+    from missionsim.report.compare import paired_differences
+    from missionsim.report.comparisons import optimum_figure, paired_figure, sweep_figure
+
+    spec = manifest.get("report") or {}
+    group_keys = manifest.get("group_keys", ["case"])
+    axes = [k for k in manifest.get("sweep_axes", group_keys[1:]) if k in runs and k != "seed"]
+    x = spec.get("x") or (axes[0] if axes else None)
+    facets = [k for k in axes if k != x]
+    metrics = [m for m in spec.get("metrics") or ["fault_eom_true", "damage"] if m in runs]
+    made: list[tuple[Path, str]] = []
+    if x is not None:
+        shown = list(dict.fromkeys([*metrics, "success_rate", "accomplished",
+                                    *(["damage_ratio"] if "damage_ratio" in runs else [])]))
+        for m in shown:
+            if m != "success_rate" and f"{m}_mean" not in summary:
+                continue
+            made.append((sweep_figure(summary, m, x, facets, title,
+                                      figures / f"sweep_{m}.png"),
+                         f"{m} against {x}, per case (mean, 95% interval)"))
+    if spec.get("baseline"):
+        table = paired_differences(runs, spec["baseline"], metrics, axes, manifest.get("maps"))
+        atomic_write_text(out / PAIRED_CSV, table.to_csv(index=False))
+        for m in metrics:
+            made.append((paired_figure(table, m, x, facets, title, figures / f"paired_{m}.png"),
+                         f"{m} of every case paired against {spec['baseline']}: mean "
+                         "difference and win rate, 95% intervals"))
+    if "damage_ratio" in runs:
+        made.append((optimum_figure(runs, group_keys, title, figures / "damage_optimum.png"),
+                     "Executed damage over the full-knowledge damage optimum"))
+    return made
+
+
+def with_damage_optimum(runs: pd.DataFrame, manifest: dict) -> pd.DataFrame:
+    """``runs`` with ``damage_optimum`` (each run's full-knowledge optimum on its true map,
+    :func:`missionsim.report.oracle.damage_optimum`) and ``damage_ratio`` = damage / optimum."""
+    from missionsim.config import apply_overrides, scenario_from_mapping
+    from missionsim.report.oracle import damage_optimum
+
+    base = manifest.get("base", {})
+    keys = [k for k in manifest.get("override_keys", []) if k in runs]
+    optimum = []
+    for _, row in runs.iterrows():
+        overrides = {k: _override_value(base, k, row[k]) for k in keys}
+        data = apply_overrides(base, overrides)  # the optimum needs the map, vehicle and fault
+        scenario = scenario_from_mapping({k: data[k] for k in ("map", "vehicle", "fault")})
+        optimum.append(damage_optimum(scenario))
+    out = runs.assign(damage_optimum=optimum)
+    return out.assign(damage_ratio=out.damage / out.damage_optimum)
+
+
+def _override_value(base: dict, key: str, value):
+    """A runs.parquet cell as the override it was (list values are stored as JSON text)."""
+    node = base
+    for part in key.split("."):
+        node = node.get(part) if isinstance(node, dict) else None
+    if isinstance(node, list) and isinstance(value, str):
+        return json.loads(value)
+    return value.item() if hasattr(value, "item") else value
 
 
 #: The metrics of the report's summary table: (column, heading).

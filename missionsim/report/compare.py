@@ -1,0 +1,102 @@
+"""Paired comparisons of a campaign's cases against a baseline case (``[report] baseline``).
+
+Under common random numbers (the default) every case of replication r drives the same map with
+the same noise seed, so a case and the baseline form *pairs*: same sweep point, same
+replication.  For each metric the table gives the mean paired difference (case - baseline)
+with a 95% interval, the win rate (the fraction of pairs where the case is lower: less fault,
+damage, time; ties counted apart) with its interval, and the median ratio baseline / case.
+
+Replications that share a map (``maps`` < replications) are not independent, so the unit of
+the statistics is the map: the interval of the mean difference is Student's t over the per-map
+mean differences, and the interval of the win rate a percentile bootstrap that resamples maps
+(seeded: the same table every time).  Without ``maps`` every pair is its own unit (t over the
+pairs, Wilson's interval for the win rate).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+import pandas as pd
+
+from missionsim.campaign.summary import mean_ci, wilson
+
+#: Bootstrap resamples of the win rate's interval when maps are the unit.
+BOOTSTRAP = 2000
+
+COLUMNS = ["case", "baseline", "metric", "pairs", "units", "mean_diff", "diff_ci95_low",
+           "diff_ci95_high", "win_rate", "win_ci95_low", "win_ci95_high", "tie_rate",
+           "median_ratio"]
+
+
+def paired_differences(runs: pd.DataFrame, baseline: str, metrics: Sequence[str],
+                       point_keys: Sequence[str] = (), maps: int | None = None,
+                       seed: int = 0) -> pd.DataFrame:
+    """One row per (sweep point, case other than ``baseline``, metric), in run order.
+
+    ``point_keys`` are the swept columns that tell sweep points apart; ``maps`` the campaign's
+    number of random maps (replication r drives map r mod maps), or None.
+    """
+    ok = runs[runs.status == "ok"]
+    keys = list(point_keys)
+    base = ok[ok.case == baseline]
+    rows = []
+    cases = [c for c in dict.fromkeys(runs.case) if c != baseline]
+    groups = [((), ok)] if not keys else list(ok.groupby(keys, sort=False, dropna=False))
+    for point, group in groups:
+        point = point if isinstance(point, tuple) else (point,)
+        b = base
+        for k, v in zip(keys, point):
+            b = b[b[k] == v]
+        b = b.set_index("replication")
+        for case in cases:
+            c = group[group.case == case].set_index("replication")
+            common = c.index.intersection(b.index)
+            for metric in metrics:
+                if metric not in c:
+                    continue
+                x = c.loc[common, metric].to_numpy(dtype=float)
+                y = b.loc[common, metric].to_numpy(dtype=float)
+                keep = np.isfinite(x) & np.isfinite(y)
+                unit = (np.asarray(common) % maps) if maps else np.asarray(common)
+                stats = _pair_stats(x[keep], y[keep], unit[keep], maps is not None, seed)
+                rows.append({**dict(zip(keys, point)), "case": case, "baseline": baseline,
+                             "metric": metric, **stats})
+    return pd.DataFrame(rows, columns=[*keys, *COLUMNS])
+
+
+def _pair_stats(x: np.ndarray, y: np.ndarray, unit: np.ndarray, clustered: bool,
+                seed: int) -> dict:
+    d = x - y
+    n = d.size
+    out = {"pairs": n, "units": int(np.unique(unit).size) if n else 0}
+    if n == 0:
+        return {**out, **dict.fromkeys(COLUMNS[5:], math.nan)}
+    win, tie = d < 0, d == 0
+    by_unit = pd.DataFrame({"u": unit, "d": d, "w": win}).groupby("u", sort=True)
+    _, mean, _, low, high = mean_ci(by_unit.d.mean().to_numpy())
+    if clustered:
+        w_low, w_high = _bootstrap_win(by_unit, seed)
+    else:
+        w_low, w_high = wilson(int(win.sum()), n)
+    pos = (x > 0) & (y > 0)
+    ratio = float(np.median(y[pos] / x[pos])) if pos.any() else math.nan
+    return {**out, "mean_diff": mean,
+            "diff_ci95_low": low, "diff_ci95_high": high, "win_rate": float(win.mean()),
+            "win_ci95_low": w_low, "win_ci95_high": w_high, "tie_rate": float(tie.mean()),
+            "median_ratio": ratio}
+
+
+def _bootstrap_win(by_unit, seed: int) -> tuple[float, float]:
+    """Percentile interval of the pooled win rate when whole units (maps) are resampled."""
+    wins = by_unit.w.sum().to_numpy(dtype=float)
+    counts = by_unit.w.size().to_numpy(dtype=float)
+    if wins.size < 2:
+        return math.nan, math.nan
+    rng = np.random.default_rng(seed)
+    pick = rng.integers(0, wins.size, size=(BOOTSTRAP, wins.size))
+    rates = wins[pick].sum(axis=1) / counts[pick].sum(axis=1)
+    lo, hi = np.quantile(rates, [0.025, 0.975])
+    return float(lo), float(hi)
