@@ -105,7 +105,7 @@ def comparison_figures(out: Path, runs: pd.DataFrame, summary: pd.DataFrame, man
     differences against the baseline case (also written to ``paired.csv``), the damage against
     its full-knowledge optimum."""
     from missionsim.outputs import atomic_write_text
-    from missionsim.report.compare import paired_differences
+    from missionsim.report.paired import paired_differences
     from missionsim.report.comparisons import optimum_figure, paired_figure, sweep_figure
 
     spec = manifest.get("report") or {}

@@ -122,7 +122,7 @@ def paired_figure(table: pd.DataFrame, metric: str, x: str | None, facet_keys: S
                   title: str, path: Path) -> Path:
     """Paired differences (case - baseline) of ``metric`` with their 95% intervals, the win
     rates and the median ratios baseline / case, from
-    :func:`missionsim.report.compare.paired_differences`.  Without a sweep: one bar per case;
+    :func:`missionsim.report.paired.paired_differences`.  Without a sweep: one bar per case;
     with one: against ``x``, one line per case and value of the other swept keys."""
     t = table[table.metric == metric]
     baseline = t.baseline.iloc[0] if len(t) else "baseline"
