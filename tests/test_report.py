@@ -51,8 +51,9 @@ def test_mission_panels_show_the_mission_files(mission_dir):
     grid = grid_of(summary["config"])
     fig = draw_mission(summary, steps, plans, grid)
     axes = {ax.get_ylabel(): ax for ax in fig.axes}
-    assert {"y", "fault", "load", "speed"} <= set(axes)
-    terrain_map = axes["y"]
+    assert {"y [cells]", "fault [fault units]", "load L [-]", "speed [cells/s]"} <= set(axes)
+    assert all(ax.get_ylabel() == "" or "[" in ax.get_ylabel() for ax in fig.axes)  # units
+    terrain_map = axes["y [cells]"]
     image = terrain_map.get_images()[0].get_array()
     assert np.array_equal(np.asarray(image), grid.terrain)  # the true map, row j=0 at the bottom
     windows = [p for p in terrain_map.patches if isinstance(p, Rectangle)]
@@ -64,14 +65,14 @@ def test_mission_panels_show_the_mission_files(mission_dir):
     assert list(path.get_xdata()[:-1]) == list(plans.x) and path.get_xdata()[-1] == plans.exec_x.iloc[-1]
     start = next(line for line in terrain_map.get_lines() if line.get_label() == "start")
     assert list(start.get_xydata()[0]) == summary["config"]["vehicle"]["start"]
-    fault = axes["fault"]
+    fault = axes["fault [fault units]"]
     truth = next(line for line in fault.get_lines() if line.get_label() == "truth")
     assert np.array_equal(truth.get_ydata(), steps.fault_true.to_numpy())
     band = fault.collections[0].get_paths()[0].vertices[:, 1]
     half = 1.959963984540054 * np.sqrt(steps.fault_var.to_numpy())
     assert band.max() == pytest.approx((steps.fault_mean + half).max())
-    assert np.array_equal(axes["load"].get_lines()[0].get_ydata(), steps.load.to_numpy())
-    speeds = axes["speed"].get_lines()[0].get_ydata()
+    assert np.array_equal(axes["load L [-]"].get_lines()[0].get_ydata(), steps.load.to_numpy())
+    speeds = axes["speed [cells/s]"].get_lines()[0].get_ydata()
     assert list(speeds[:-1]) == list(plans.speed)
 
 
@@ -87,8 +88,8 @@ def campaign_dir(tmp_path_factory):
 
 def test_campaign_report_and_steps_dataset(campaign_dir, capsys):
     assert main(["report", str(campaign_dir)]) == 0
-    names = {"campaign.png", "fault_eom_true.png", "path_length.png", "mission_time.png",
-             "success_rate.png", "fault_trajectories.png"}
+    names = {"campaign.png", "fault_eom_true.png", "terrain_cost.png", "path_length.png",
+             "mission_time.png", "success_rate.png", "fault_trajectories.png"}
     assert {p.name for p in (campaign_dir / "figures").glob("*.png")} == names
     for png in (campaign_dir / "figures").glob("*.png"):
         _looks_drawn(png)
@@ -96,6 +97,8 @@ def test_campaign_report_and_steps_dataset(campaign_dir, capsys):
     assert sorted(shown) == sorted(f"figures/{n}" for n in names)
     html = (campaign_dir / "index.html").read_text()
     assert "prognosis" in html and "fault at end (true)" in html  # the summary table
+    assert "<h2>Cases</h2>" in html  # what each case is
+    assert "cost.w_prognosis = 1.0" in html and "cost.w_time = 1.0" in html
     steps = pd.read_parquet(campaign_dir / "steps")  # one parquet dataset
     runs = pd.read_parquet(campaign_dir / "runs.parquet")
     assert list(steps.columns[:3]) == ["run", "case", "replication"]
@@ -120,3 +123,26 @@ def test_report_of_another_folder_is_exit_2(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert str(tmp_path) in err and len(err.strip().splitlines()) == 1
+
+
+def test_box_whiskers_are_computed_on_the_axis_scale():
+    """On a log axis the whiskers reach the furthest value within 1.5 IQR of the *log* values
+    (written out here), not of the values: boxes drawn on log axes show the log data."""
+    import matplotlib.pyplot as plt
+
+    from missionsim.report.figures import box_stats
+
+    rng = np.random.default_rng(3)
+    v = np.exp(rng.normal(3.0, 1.2, 400))
+    fig, ax = plt.subplots()
+    ax.set_yscale("log")
+    s = box_stats([v], ax.yaxis.get_transform())[0]
+    lv = np.log10(v)
+    q1, q3 = np.percentile(lv, [25, 75])
+    hi = lv[lv <= q3 + 1.5 * (q3 - q1)].max()
+    lo = lv[lv >= q1 - 1.5 * (q3 - q1)].min()
+    assert s["whishi"] == pytest.approx(10 ** hi) and s["whislo"] == pytest.approx(10 ** lo)
+    assert s["med"] == pytest.approx(10 ** np.median(lv), rel=1e-9)  # the middle pair, on the scale
+    linear_hi = v[v <= np.percentile(v, 75) + 1.5 * np.subtract(*np.percentile(v, [75, 25]))].max()
+    assert s["whishi"] != pytest.approx(linear_hi)  # the old, linear whisker differs here
+    plt.close(fig)

@@ -18,8 +18,8 @@ from test_report import _index_images, _looks_drawn
 
 import missionsim
 from missionsim.cli import main
-from missionsim.report.paired import BOOTSTRAP, paired_differences
 from missionsim.report.oracle import damage_optimum
+from missionsim.report.paired import BOOTSTRAP, paired_differences
 from missionsim.world.grid import grid_for
 
 

@@ -140,6 +140,8 @@ class RunStore:
             "group_keys": c.group_keys, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "base": c.base.to_dict(), "maps": c.maps, "sweep_axes": c.axes,
             "report": c.report.to_dict(),
+            "cases": [{"name": case.name, "overrides": case.overrides} for case in c.cases],
+            "sweep": c.sweep, "linked": c.linked, "replications": c.replications,
         }
         atomic_write_text(self.out / MANIFEST, json.dumps(manifest, indent=2,
                                                           default=_json_default) + "\n")

@@ -95,8 +95,27 @@ def _campaign_report(out: Path) -> Report:
     made += comparison_figures(out, runs, summary, manifest, title, figures)
     note = (f"{len(runs)} runs of {manifest.get('runs', len(runs))}; full tables: runs.parquet, "
             "summary.csv" + (", paired.csv." if spec.get("baseline") else "."))
-    index = write_index(out, title, made, compact_summary(summary, group_keys), note)
+    index = write_index(out, title, made, compact_summary(summary, group_keys), note,
+                        settings=case_settings(manifest))
     return Report(index, [p for p, _ in made])
+
+
+def case_settings(manifest: dict) -> pd.DataFrame:
+    """What each case of a campaign is: its overrides of the base scenario, the sweep (a linked
+    key with the key it moves with) and the replications; empty for an older manifest."""
+    cases = manifest.get("cases")
+    if not cases:
+        return pd.DataFrame()
+    linked = manifest.get("linked", {})
+    sweep = "; ".join(f"{k} in {v}" + (f" (with {linked[k]})" if k in linked else "")
+                      for k, v in (manifest.get("sweep") or {}).items())
+    rows = []
+    for case in cases:
+        overrides = ", ".join(f"{k} = {v}" for k, v in case["overrides"].items())
+        rows.append({"case": case["name"], "overrides of the base scenario": overrides or "–",
+                     "sweep": sweep or "–",
+                     "replications": manifest.get("replications", "–")})
+    return pd.DataFrame(rows)
 
 
 def comparison_figures(out: Path, runs: pd.DataFrame, summary: pd.DataFrame, manifest: dict,
@@ -105,8 +124,8 @@ def comparison_figures(out: Path, runs: pd.DataFrame, summary: pd.DataFrame, man
     differences against the baseline case (also written to ``paired.csv``), the damage against
     its full-knowledge optimum."""
     from missionsim.outputs import atomic_write_text
-    from missionsim.report.paired import paired_differences
     from missionsim.report.comparisons import optimum_figure, paired_figure, sweep_figure
+    from missionsim.report.paired import paired_differences
 
     spec = manifest.get("report") or {}
     group_keys = manifest.get("group_keys", ["case"])

@@ -17,6 +17,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
+from matplotlib import cbook  # noqa: E402
 from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
@@ -73,7 +74,7 @@ def draw_mission(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid):
     image = ax_map.imshow(terrain, origin="lower", extent=(0, w, 0, h), cmap=cmap, norm=norm,
                           interpolation="nearest")
     bar = fig.colorbar(image, ax=ax_map, ticks=levels, shrink=0.7, pad=0.02)
-    bar.set_label(f"terrain (≥ {grid.obstacle:g}: obstacle)")
+    bar.set_label(f"terrain [-] (≥ {grid.obstacle:g}: obstacle)")
     for x, y in zip(plans.x, plans.y):
         x0, x1 = max(0.0, x - reach), min(float(w), x + reach)
         y0, y1 = max(0.0, y - reach), min(float(h), y + reach)
@@ -92,8 +93,8 @@ def draw_mission(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid):
     ax_map.set_aspect("equal")
     ax_map.set_xticks(range(0, w + 1, 2))
     ax_map.set_yticks(range(0, h + 1, 2))
-    ax_map.set_xlabel("x")
-    ax_map.set_ylabel("y")
+    ax_map.set_xlabel("x [cells]")
+    ax_map.set_ylabel("y [cells]")
     ax_map.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, fontsize=8,
                   frameon=False)
     ax_map.set_title(f"{summary['name']} (seed {summary['seed']}): {summary['outcome']}, "
@@ -107,13 +108,13 @@ def draw_mission(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid):
                           lw=0, label="estimate 95% band")
     ax_fault.plot(t, mean, color="#1f77b4", lw=1.5, label="estimate (mean)")
     ax_fault.plot(t, steps.fault_true, color="#d62728", lw=1.0, ls="--", label="truth")
-    ax_fault.set_ylabel("fault")
+    ax_fault.set_ylabel("fault [fault units]")
     ax_fault.set_title(f"fault at end: estimate N({summary['fault_eom_mean']:.2f}, "
                        f"{summary['fault_eom_var']:.3f}), truth {summary['fault_eom_true']:.2f}",
                        fontsize=10)
     ax_fault.legend(loc="upper left", fontsize=8)
     ax_load.step(t, steps.load, where="pre", color="#8c564b", lw=1.2)
-    ax_load.set_ylabel("load")
+    ax_load.set_ylabel("load L [-]")
     ax_load.set_title("load profile (per health tick)", fontsize=10)
     if len(plans):  # the speed of every leg, from replan to replan (exact, not per tick)
         end = max(float(summary["mission_time"]), float(plans.t.iloc[-1]))
@@ -121,7 +122,7 @@ def draw_mission(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid):
                       plans.speed.to_numpy()[-1:]], where="post", color="#2ca02c", lw=1.4)
     else:
         ax_speed.step(t, steps.speed, where="pre", color="#2ca02c", lw=1.4)
-    ax_speed.set_ylabel("speed")
+    ax_speed.set_ylabel("speed [cells/s]")
     ax_speed.set_xlabel("time [s]")
     ax_speed.set_title("speed profile (speed of each leg)", fontsize=10)
     speeds = cfg["vehicle"]["speeds"]
@@ -136,18 +137,38 @@ def draw_mission(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid):
 
 # ---- campaigns --------------------------------------------------------------------------------
 
-#: The campaign metrics that get a distribution figure: (column, axis label).
-METRICS = [("fault_eom_true", "true fault at end of mission"),
-           ("path_length", "path length"), ("mission_time", "mission time [s]")]
+#: The campaign metrics that get a distribution figure: (column, axis label with its unit).
+METRICS = [("fault_eom_true", "true fault at end of mission [fault units]"),
+           ("terrain_cost", "terrain cost [terrain x cells]"),
+           ("path_length", "path length [cells]"), ("mission_time", "mission time [s]")]
 
 
 def group_labels(runs: pd.DataFrame, group_keys: list[str]) -> tuple[pd.Series, list[str]]:
-    """A label per run (its case and sweep point) and the labels in run order."""
+    """A label per run (its case and sweep point: the last part of each swept key and its
+    value, on one line under the case) and the labels in run order."""
     def label(row) -> str:
-        extra = [f"{k}={row[k]}" for k in group_keys if k != "case"]
-        return "\n".join([str(row["case"]), *extra])
+        extra = ", ".join(f"{k.rsplit('.', 1)[-1]}={row[k]:g}" if isinstance(row[k], float)
+                          else f"{k.rsplit('.', 1)[-1]}={row[k]}"
+                          for k in group_keys if k != "case")
+        return f"{row['case']}\n{extra}" if extra else str(row["case"])
     labels = runs.apply(label, axis=1) if len(runs) else pd.Series([], dtype=str)
     return labels, list(dict.fromkeys(labels))
+
+
+def box_stats(values: list[np.ndarray], transform) -> list[dict]:
+    """Box-plot statistics (quartiles, whiskers at 1.5 IQR, mean) computed on the axis's scale:
+    ``transform`` maps data to the scale (log, symlog or identity), so boxes and whiskers drawn
+    on a log axis are those of the values as the axis shows them."""
+    out = []
+    for v in values:
+        t = transform.transform(v.reshape(-1, 1)).ravel() if v.size else np.array([np.nan])
+        stats = cbook.boxplot_stats(t)[0]
+        back = transform.inverted()
+        for key in ("med", "q1", "q3", "whislo", "whishi", "mean"):
+            stats[key] = float(back.transform([[stats[key]]])[0, 0]) if v.size else np.nan
+        stats["fliers"] = np.array([])
+        out.append(stats)
+    return out
 
 
 def _distribution(ax, values: list[np.ndarray], names: list[str], ylabel: str,
@@ -159,14 +180,14 @@ def _distribution(ax, values: list[np.ndarray], names: list[str], ylabel: str,
         if all(v.min() > 0 for v in kept if v.size):
             ax.set_yscale("log")
             ax.set_ylabel(f"{ylabel} (log scale)")
-        else:  # values at or below zero too (a fault that noise kept near zero)
+        else:  # values at or below zero too
             ax.set_yscale("symlog", linthresh=1.0)  # linear within ±1
             ax.set_ylabel(f"{ylabel} (symmetric log scale)")
     else:
         ax.set_ylabel(ylabel)
-    parts = ax.boxplot([v if v.size else [np.nan] for v in kept], positions=range(len(names)),
-                       widths=0.55, showfliers=False, patch_artist=True,
-                       medianprops={"color": "black", "lw": 1.5})
+    parts = ax.bxp(box_stats(kept, ax.yaxis.get_transform()), positions=range(len(names)),
+                   widths=0.55, showfliers=False, patch_artist=True,
+                   medianprops={"color": "black", "lw": 1.5})
     for patch, c in zip(parts["boxes"], colours):
         patch.set_facecolor((*c[:3], 0.25))
         patch.set_edgecolor(c)
@@ -178,8 +199,18 @@ def _distribution(ax, values: list[np.ndarray], names: list[str], ylabel: str,
         else:
             ax.text(i, 0.5, "no ok runs", transform=ax.get_xaxis_transform(), ha="center",
                     va="center", fontsize=8, color="0.4")
-    ax.set_xticks(range(len(names)), names, fontsize=8)
+    _ticks(ax, names)
     ax.grid(axis="y", alpha=0.3)
+
+
+def _ticks(ax, names: list[str]) -> None:
+    """Group names under the boxes: two lines each for a few groups, one slanted line each
+    for many."""
+    if len(names) <= 8:
+        ax.set_xticks(range(len(names)), names, fontsize=8)
+    else:
+        ax.set_xticks(range(len(names)), [n.replace("\n", " ") for n in names], fontsize=6,
+                      rotation=60, ha="right", rotation_mode="anchor")
 
 
 def _success(ax, runs: pd.DataFrame, labels: pd.Series, names: list[str]) -> None:
@@ -196,11 +227,12 @@ def _success(ax, runs: pd.DataFrame, labels: pd.Series, names: list[str]) -> Non
             ax.errorbar(i, rate, yerr=[[max(0.0, rate - lo)], [max(0.0, hi - rate)]],
                         color="black", capsize=5, lw=1.2)
         text = f"{goal}/{n}" + (f"\n{failed} failed" if failed else "")
-        ax.text(i, min(rate, 1.0) / 2 if rate > 0.25 else rate + 0.08, text, ha="center",
-                va="center", fontsize=8)
+        if len(names) <= 12:
+            ax.text(i, min(rate, 1.0) / 2 if rate > 0.25 else rate + 0.08, text, ha="center",
+                    va="center", fontsize=8)
     ax.set_ylim(0, 1.08)
-    ax.set_xticks(range(len(names)), names, fontsize=8)
-    ax.set_ylabel("success rate (goal reached)")
+    _ticks(ax, names)
+    ax.set_ylabel("success rate (goal reached) [fraction]")
     ax.grid(axis="y", alpha=0.3)
 
 
@@ -213,13 +245,26 @@ def campaign_figures(runs: pd.DataFrame, group_keys: list[str], title: str,
     metrics = [(m, label) for m, label in METRICS if m in runs]
     n_rep = len(runs) // max(1, len(names))
 
-    fig, axes = plt.subplots(2, 2, figsize=(12, 8.4), dpi=DPI, layout="constrained")
+    many = len(names) > 12  # two wide panels a row, else three
+    fig, axes = plt.subplots(3 if many else 2, 2 if many else 3,
+                             figsize=(max(16.0, 0.55 * len(names)), 12.6 if many else 8.4),
+                             dpi=DPI, layout="constrained")
     for ax, (m, label) in zip(axes.flat, metrics):
         values = [runs.loc[ok & (labels == n), m].to_numpy(dtype=float) for n in names]
         _distribution(ax, values, names, label, np.random.default_rng(0))
         ax.set_title(label, fontsize=10)
-    _success(axes.flat[3], runs, labels, names)
-    axes.flat[3].set_title("success rate, Wilson 95% interval", fontsize=10)
+    for ax in axes.flat[len(metrics):4]:
+        ax.set_visible(False)
+    _success(axes.flat[4], runs, labels, names)
+    axes.flat[4].set_title("success rate, Wilson 95% interval", fontsize=10)
+    if "accomplished" in runs:
+        values = [runs.loc[ok & (labels == n), "accomplished"].to_numpy(dtype=float)
+                  for n in names]
+        _distribution(axes.flat[5], values, names, "mission accomplished [fraction]",
+                      np.random.default_rng(0))
+        axes.flat[5].set_title("fraction of the mission accomplished", fontsize=10)
+    else:
+        axes.flat[5].set_visible(False)
     fig.suptitle(f"{title}: {len(runs)} runs, {n_rep} per case (boxes: quartiles, "
                  "whiskers: 1.5 IQR, diamonds: means)", fontsize=11)
     made.append((out / "campaign.png", "Overview: distributions per case and success rate"))
@@ -227,14 +272,16 @@ def campaign_figures(runs: pd.DataFrame, group_keys: list[str], title: str,
     plt.close(fig)
 
     for m, label in metrics:
-        fig, ax = plt.subplots(figsize=(7.5, 4.8), dpi=DPI, layout="constrained")
+        fig, ax = plt.subplots(figsize=(max(7.5, 0.4 * len(names)), 4.8), dpi=DPI,
+                               layout="constrained")
         values = [runs.loc[ok & (labels == n), m].to_numpy(dtype=float) for n in names]
         _distribution(ax, values, names, label, np.random.default_rng(0))
         ax.set_title(f"{title}: {label} per case", fontsize=10)
         made.append((out / f"{m}.png", f"Distribution of {label} per case"))
         fig.savefig(made[-1][0])
         plt.close(fig)
-    fig, ax = plt.subplots(figsize=(7.5, 4.8), dpi=DPI, layout="constrained")
+    fig, ax = plt.subplots(figsize=(max(7.5, 0.4 * len(names)), 4.8), dpi=DPI,
+                           layout="constrained")
     _success(ax, runs, labels, names)
     ax.set_title(f"{title}: success rate per case (Wilson 95% interval)", fontsize=10)
     made.append((out / "success_rate.png", "Success rate per case"))
@@ -264,7 +311,7 @@ def fault_trajectories(steps: pd.DataFrame, runs: pd.DataFrame, group_keys: list
         ax.fill_between(q.index, q[0.05], q[0.95], color=c, alpha=0.18, lw=0)
         ax.plot(q.index, q[0.5], color=c, lw=1.8, label=name.replace("\n", " "))
     ax.set_xlabel("time [s]")
-    ax.set_ylabel("true fault" + (" (symmetric log scale)" if ax.get_yscale() == "symlog"
+    ax.set_ylabel("true fault [fault units]" + (" (symmetric log scale)" if ax.get_yscale() == "symlog"
                                   else ""))
     ax.set_title(f"{title}: true fault over time (median, 5-95% band over runs)", fontsize=10)
     ax.grid(alpha=0.3)

@@ -19,13 +19,18 @@ th { background: #f3f3f3; }
 
 
 def write_index(out: Path, title: str, figures: Sequence[tuple[Path, str]],
-                table: pd.DataFrame | None = None, note: str = "") -> Path:
-    """Write ``out/index.html`` showing ``figures`` (paths under ``out``) with captions."""
+                table: pd.DataFrame | None = None, note: str = "",
+                settings: pd.DataFrame | None = None) -> Path:
+    """Write ``out/index.html`` showing ``figures`` (paths under ``out``) with captions, the
+    ``settings`` table (what each case is) before them and the summary ``table`` after."""
     parts = [f"<!doctype html>\n<html><head><meta charset='utf-8'><title>{html.escape(title)}"
              f"</title><style>{_STYLE}</style></head><body>",
              f"<h1>{html.escape(title)}</h1>"]
     if note:
         parts.append(f"<p>{html.escape(note)}</p>")
+    if settings is not None and not settings.empty:
+        parts.append("<h2>Cases</h2>")
+        parts.append(settings.to_html(index=False, border=0, na_rep="–"))
     for path, caption in figures:
         rel = Path(path).relative_to(out).as_posix()
         parts.append(f"<h2>{html.escape(caption)}</h2>\n<a href='{html.escape(rel)}'>"
