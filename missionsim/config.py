@@ -33,7 +33,9 @@ from missionsim.errors import ConfigError
 
 @dataclass(frozen=True)
 class MapConfig:
-    """A random map (size, seed, terrain distribution) or a CSV map file (``file``)."""
+    """A random map (size, seed, terrain distribution) or a map file (``file``: a CSV whose first
+    line is y = 0, or a north-up GeoTIFF holding terrain values or, with ``raster =
+    "elevation"``, heights classed by slope into ``terrain_values`` at ``slope_thresholds``)."""
     width: int = 20
     height: int = 16
     seed: int = 7
@@ -41,6 +43,8 @@ class MapConfig:
     probabilities: tuple[float, ...] | None = None  # None: uniform
     obstacle: float = 1.0
     file: Path | None = None  # absolute once loaded
+    raster: str = "terrain"
+    slope_thresholds: tuple[float, ...] = (5.0, 15.0, 25.0, 35.0)  # degrees
 
 
 @dataclass(frozen=True)
@@ -210,6 +214,11 @@ def _distinct(xs: tuple) -> str | None:
     return None if len(set(xs)) == len(xs) else f"must not repeat a value, got {list(xs)}"
 
 
+def _increasing(xs: tuple) -> str | None:
+    ok = all(a < b for a, b in zip(xs, xs[1:]))
+    return None if ok else f"must increase, got {list(xs)}"
+
+
 def _dir_name(s: str) -> str | None:  # the name becomes reports/<name>/
     if not s.strip():
         return "must be a non-empty string"
@@ -232,6 +241,9 @@ SCHEMA: dict[str, tuple[type | None, dict[str, tuple[Callable, Rule]]]] = {
         "probabilities": (_optional(_list_of(_float)), _each(_cmp(">=", 0))),
         "obstacle": (_float, _cmp(">", 0)),
         "file": (_optional(_path), _ok),
+        "raster": (_str, _one_of("terrain", "elevation")),
+        "slope_thresholds": (_list_of(_float), _all(_each(_cmp(">", 0)), _each(_cmp("<", 90)),
+                                                     _increasing)),
     }),
     "vehicle": (VehicleConfig, {
         "start": (_NODE, _each(_cmp(">=", 0))),
@@ -548,6 +560,10 @@ def _resolve_map_file(sc: Scenario, file: Any) -> Scenario:
 
 def _check_cross(sc: Scenario, file: Any) -> None:
     m, v, c = sc.map, sc.vehicle, sc.cost
+    if m.raster == "elevation" and len(m.slope_thresholds) != len(m.terrain_values) - 1:
+        raise ConfigError(file, "map.slope_thresholds",
+                          f"has {len(m.slope_thresholds)} thresholds; {len(m.terrain_values)} "
+                          f"terrain_values need {len(m.terrain_values) - 1}")
     if m.file is None:
         if m.probabilities is not None:
             if len(m.probabilities) != len(m.terrain_values):

@@ -165,6 +165,19 @@ def write_csv_grid(grid: Grid, path: Path) -> None:
     Path(path).write_text("\n".join(lines) + "\n")
 
 
+def write_map_file(grid: Grid, path: str | Path) -> Path:
+    """Write a grid as a map file that ``map.file`` reads back to the same terrain: a CSV (row
+    j = 0 first) or, for a ``.tif``/``.tiff`` name, a north-up GeoTIFF of terrain values."""
+    from missionsim.world.raster import is_geotiff, write_geotiff_grid
+
+    path = Path(path)
+    if is_geotiff(path):
+        write_geotiff_grid(grid, path)
+    else:
+        write_csv_grid(grid, path)
+    return path
+
+
 def node_is_locked(grid: Grid, node: tuple[int, int]) -> bool:
     """True when every cell around a node is an obstacle (or outside the map)."""
     x, y = node
@@ -175,16 +188,20 @@ def node_is_locked(grid: Grid, node: tuple[int, int]) -> bool:
 
 
 def grid_for(scenario) -> Grid:
-    """The true map of a scenario: its CSV file, or its seeded random draw.
+    """The true map of a scenario: its map file (CSV or GeoTIFF), or its seeded random draw.
 
     Raises ConfigError for a bad map file, an off-map start or goal, or one walled in by obstacles.
     """
     from missionsim.config import check_endpoints
+    from missionsim.world.raster import is_geotiff, read_geotiff_grid
 
     m, v = scenario.map, scenario.vehicle
     file = scenario.source
     if m.file is not None:
-        grid = read_csv_grid(m.file, m.obstacle, file)
+        if is_geotiff(m.file):
+            grid = read_geotiff_grid(m.file, m, file)
+        else:
+            grid = read_csv_grid(m.file, m.obstacle, file)
         check_endpoints(scenario, grid.width, grid.height, file)
         for key in ("start", "goal"):
             if node_is_locked(grid, getattr(v, key)):

@@ -1,0 +1,107 @@
+"""GeoTIFF maps (``map.file = "….tif"``), read and written with rasterio.
+
+A GeoTIFF is *north-up*, as GIS tools write it: its first row is the map's top row, y = H - 1,
+so the raster is flipped to missionsim's orientation (row j = 0 at the bottom, as in a CSV map
+file, whose first line is y = 0).  ``map.raster`` says what its single band holds:
+
+- ``"terrain"`` (the default): terrain values, read as they are;
+- ``"elevation"``: heights, turned into terrain values by their slope.  The slope of each cell
+  is Horn's (1981) finite difference over its 3 x 3 neighbourhood (the border extrapolated
+  linearly), with the cell size taken from the raster's transform; a cell whose slope in
+  degrees is below ``map.slope_thresholds[k]`` (and at or above the previous threshold) takes
+  ``map.terrain_values[k]``, a cell at or above the last threshold the last value (so with the
+  default values, the obstacle).
+
+Cells holding the raster's nodata value become obstacles.  rasterio is an optional dependency
+(``pip install 'missionsim[raster]'``); without it a GeoTIFF map is a one-line error.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from missionsim.errors import ConfigError
+
+SUFFIXES = (".tif", ".tiff")
+
+
+def is_geotiff(path: str | Path) -> bool:
+    return Path(path).suffix.lower() in SUFFIXES
+
+
+def _rasterio(scenario_file, key: str = "map.file"):
+    try:
+        import rasterio
+    except ImportError:  # pragma: no cover - the CI installs it
+        raise ConfigError(scenario_file, key, "reading or writing a GeoTIFF needs rasterio: "
+                          "pip install 'missionsim[raster]'") from None
+    return rasterio
+
+
+def horn_slope(elevation: np.ndarray, dx: float, dy: float) -> np.ndarray:
+    """Slope in degrees of every cell of a north-up elevation grid (rows: north to south), by
+    Horn's 3 x 3 finite differences; the border is extrapolated linearly (exact for a plane)."""
+    z = np.pad(np.asarray(elevation, dtype=float), 1, mode="reflect", reflect_type="odd")
+    a, b, c = z[:-2, :-2], z[:-2, 1:-1], z[:-2, 2:]
+    d, f = z[1:-1, :-2], z[1:-1, 2:]
+    g, h, i = z[2:, :-2], z[2:, 1:-1], z[2:, 2:]
+    dzdx = ((c + 2 * f + i) - (a + 2 * d + g)) / (8.0 * dx)
+    dzdy = ((g + 2 * h + i) - (a + 2 * b + c)) / (8.0 * dy)
+    return np.degrees(np.arctan(np.hypot(dzdx, dzdy)))
+
+
+def slope_terrain(slope: np.ndarray, thresholds, values) -> np.ndarray:
+    """Terrain values by slope class: values[k] for thresholds[k-1] <= slope < thresholds[k]."""
+    return np.asarray(values, dtype=float)[np.searchsorted(np.asarray(thresholds, dtype=float),
+                                                           slope, side="right")]
+
+
+def read_geotiff_grid(path: Path, map_cfg, scenario_file=None):
+    """The terrain of a GeoTIFF map file, in missionsim's orientation (row j = 0 at the bottom)."""
+    from missionsim.world.grid import Grid
+
+    rasterio = _rasterio(scenario_file)
+    try:
+        with rasterio.open(path) as src:
+            if src.count != 1:
+                raise ConfigError(scenario_file, "map.file", f"{path}: expected one band, the "
+                                  f"raster has {src.count}")
+            band = src.read(1, masked=True)
+            transform = src.transform
+    except ConfigError:
+        raise
+    except Exception as exc:  # rasterio's RasterioIOError and friends: not a readable raster
+        raise ConfigError(scenario_file, "map.file",
+                          f"cannot read GeoTIFF {path}: {exc}") from None
+    data = np.ma.getdata(band).astype(float)
+    nodata = np.ma.getmaskarray(band)
+    if map_cfg.raster == "elevation":
+        dx, dy = abs(transform.a), abs(transform.e)
+        if not (dx > 0 and dy > 0):
+            raise ConfigError(scenario_file, "map.file", f"{path}: the raster's transform has no "
+                              f"cell size (a = {transform.a}, e = {transform.e})")
+        filled = np.where(nodata, np.nanmean(np.where(nodata, np.nan, data)), data)
+        terrain = slope_terrain(horn_slope(filled, dx, dy), map_cfg.slope_thresholds,
+                                map_cfg.terrain_values)
+    else:
+        terrain = data
+    terrain = np.where(nodata, float(map_cfg.obstacle), terrain)
+    if not np.all(np.isfinite(terrain)) or np.any(terrain < 0):
+        raise ConfigError(scenario_file, "map.file",
+                          f"{path}: terrain values must be finite and >= 0")
+    return Grid(terrain=np.ascontiguousarray(terrain[::-1]), obstacle=map_cfg.obstacle, draws=1)
+
+
+def write_geotiff_grid(grid, path: Path) -> None:
+    """Write a grid's terrain as a single-band float GeoTIFF, north-up, cells of unit size with
+    the map's origin (0, 0) at the bottom-left corner."""
+    rasterio = _rasterio(None, "OUT")
+    from rasterio.transform import Affine
+
+    terrain = np.asarray(grid.terrain, dtype="float64")[::-1]
+    with rasterio.open(path, "w", driver="GTiff", height=terrain.shape[0],
+                       width=terrain.shape[1], count=1, dtype="float64",
+                       transform=Affine(1.0, 0.0, 0.0, 0.0, -1.0, float(grid.height))) as dst:
+        dst.write(terrain, 1)
