@@ -24,7 +24,7 @@ def write_index(out: Path, title: str, figures: Sequence[tuple[Path, str]],
     """Write ``out/index.html`` showing ``figures`` (paths under ``out``) with captions, the
     ``settings`` table (what each case is) before them and the summary ``table`` after."""
     parts = [f"<!doctype html>\n<html><head><meta charset='utf-8'><title>{html.escape(title)}"
-             f"</title><style>{_STYLE}</style></head><body>",
+             f"</title><link rel='icon' href='data:,'><style>{_STYLE}</style></head><body>",
              f"<h1>{html.escape(title)}</h1>"]
     if note:
         parts.append(f"<p>{html.escape(note)}</p>")
