@@ -46,6 +46,12 @@ def _parser() -> argparse.ArgumentParser:
     camp.add_argument("--quiet", action="store_true", help="no progress on stderr")
     report = sub.add_parser("report", help="figures of a mission or campaign folder")
     report.add_argument("dir", type=Path)
+    comp = sub.add_parser("compare", help="missions overlaid on one map, or campaigns side by "
+                          "side with paired differences where they share maps and seeds")
+    comp.add_argument("dirs", type=Path, nargs="+", metavar="DIR",
+                      help="two or more mission folders, or two or more campaign folders")
+    comp.add_argument("--out", type=Path, default=None,
+                      help="output folder (default reports/compare-<first>-<second>...)")
     return p
 
 
@@ -148,8 +154,18 @@ def _cmd_report(args: argparse.Namespace, console: Console) -> ExitCode:
     return ExitCode.OK
 
 
+def _cmd_compare(args: argparse.Namespace, console: Console) -> ExitCode:
+    from missionsim.report.compare import compare
+
+    out = args.out or Path("reports") / ("compare-" + "-".join(d.name for d in args.dirs))
+    report = compare(args.dirs, out)
+    console.print(f"wrote {report.index} and {len(report.figures)} figures in "
+                  f"{report.figures[0].parent}", soft_wrap=True)
+    return ExitCode.OK
+
+
 COMMANDS = {"run": _cmd_run, "plugins": _cmd_plugins, "campaign": _cmd_campaign,
-            "report": _cmd_report}
+            "report": _cmd_report, "compare": _cmd_compare}
 
 
 def main(argv: list[str] | None = None) -> int:

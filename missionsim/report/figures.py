@@ -135,6 +135,81 @@ def draw_mission(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid):
     return fig
 
 
+def _path_points(plans: pd.DataFrame, steps: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """The executed path: every replanning point, then the last leg's end."""
+    if len(plans):
+        return (np.r_[plans.x.to_numpy(), plans.exec_x.to_numpy()[-1:]],
+                np.r_[plans.y.to_numpy(), plans.exec_y.to_numpy()[-1:]])
+    return steps.x.to_numpy(), steps.y.to_numpy()
+
+
+def missions_figure(missions: Sequence[tuple], path: Path) -> Path:
+    """Several missions overlaid: their paths on the map (one panel per distinct map), true and
+    estimated fault, load and speed against time.  ``missions``: (name, summary, steps, plans,
+    grid) each.  Writes the PNG ``path``."""
+    maps: list = []
+    for *_, grid in missions:
+        if not any(np.array_equal(grid.terrain, g.terrain) for g in maps):
+            maps.append(grid)
+    fig = plt.figure(figsize=(13.5, max(7.4, 4.6 * len(maps))), dpi=DPI, layout="constrained")
+    gs = fig.add_gridspec(max(3, len(maps)), 2, width_ratios=[1.2, 1.0])
+    map_axes = [fig.add_subplot(gs[k * max(3, len(maps)) // len(maps):
+                                   (k + 1) * max(3, len(maps)) // len(maps), 0])
+                for k in range(len(maps))]
+    ax_fault = fig.add_subplot(gs[0, 1])
+    ax_load = fig.add_subplot(gs[1, 1], sharex=ax_fault)
+    ax_speed = fig.add_subplot(gs[2, 1], sharex=ax_fault)
+    colours = plt.get_cmap("tab10")
+    for ax, grid in zip(map_axes, maps):
+        h, w = grid.terrain.shape
+        cmap, norm, levels = _terrain_cmap(np.unique(grid.terrain), grid.obstacle)
+        image = ax.imshow(grid.terrain, origin="lower", extent=(0, w, 0, h), cmap=cmap,
+                          norm=norm, interpolation="nearest")
+        fig.colorbar(image, ax=ax, ticks=levels, shrink=0.7, pad=0.02).set_label(
+            f"terrain [-] (≥ {grid.obstacle:g}: obstacle)")
+        ax.set_xlim(0, w)
+        ax.set_ylim(0, h)
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [cells]")
+        ax.set_ylabel("y [cells]")
+    for i, (name, summary, steps, plans, grid) in enumerate(missions):
+        c = colours(i % 10)
+        ax = map_axes[next(k for k, g in enumerate(maps) if np.array_equal(g.terrain,
+                                                                          grid.terrain))]
+        px, py = _path_points(plans, steps)
+        ax.plot(px, py, "-", color=c, lw=2.0, label=f"{name}: {summary['outcome']}, path "
+                f"{summary['path_length']:.2f}")
+        cfg = summary["config"]["vehicle"]
+        ax.plot(*cfg["start"], "o", ms=9, mfc="#2ca02c", mec="white")
+        ax.plot(*cfg["goal"], "*", ms=14, mfc="#d62728", mec="white")
+        t = steps.t.to_numpy()
+        ax_fault.plot(t, steps.fault_true, color=c, lw=1.4, label=f"{name} (truth)")
+        ax_fault.plot(t, steps.fault_mean, color=c, lw=1.0, ls="--")
+        ax_load.step(t, steps.load, where="pre", color=c, lw=1.0)
+        if len(plans):
+            end = max(float(summary["mission_time"]), float(plans.t.iloc[-1]))
+            ax_speed.step(np.r_[plans.t.to_numpy(), end],
+                          np.r_[plans.speed.to_numpy(), plans.speed.to_numpy()[-1:]],
+                          where="post", color=c, lw=1.3)
+    for ax in map_axes:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), fontsize=8, frameon=False)
+    peaks = [max(float(steps.fault_true.abs().max()), 1.0) for _, _, steps, _, _ in missions]
+    log = max(peaks) > 8 * min(peaks)  # missions orders of magnitude apart
+    if log:
+        ax_fault.set_yscale("symlog", linthresh=1.0)
+    ax_fault.set_ylabel("fault [fault units]" + (" (symmetric log scale)" if log else ""))
+    ax_fault.set_title("true fault (solid) and estimate (dashed)", fontsize=10)
+    ax_fault.legend(fontsize=7)
+    ax_load.set_ylabel("load L [-]")
+    ax_speed.set_ylabel("speed [cells/s]")
+    ax_speed.set_xlabel("time [s]")
+    for ax in (ax_fault, ax_load, ax_speed):
+        ax.grid(alpha=0.3)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
 # ---- campaigns --------------------------------------------------------------------------------
 
 #: The campaign metrics that get a distribution figure: (column, axis label with its unit).
