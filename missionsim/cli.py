@@ -46,6 +46,13 @@ def _parser() -> argparse.ArgumentParser:
     camp.add_argument("--quiet", action="store_true", help="no progress on stderr")
     report = sub.add_parser("report", help="figures of a mission or campaign folder")
     report.add_argument("dir", type=Path)
+    maps = sub.add_parser("map", help="map files: export the map a scenario drives on")
+    maps_sub = maps.add_subparsers(dest="map_command", required=True)
+    export = maps_sub.add_parser("export", help="write the true map of a scenario (its random "
+                                 "draw or its map file) as a CSV or a north-up GeoTIFF")
+    export.add_argument("scenario", type=Path, help="the scenario file (TOML)")
+    export.add_argument("out", type=Path, help="the map file to write: .csv, .tif or .tiff")
+    export.add_argument("--force", action="store_true", help="overwrite an existing file")
     comp = sub.add_parser("compare", help="missions overlaid on one map, or campaigns side by "
                           "side with paired differences where they share maps and seeds")
     comp.add_argument("dirs", type=Path, nargs="+", metavar="DIR",
@@ -154,6 +161,23 @@ def _cmd_report(args: argparse.Namespace, console: Console) -> ExitCode:
     return ExitCode.OK
 
 
+def _cmd_map(args: argparse.Namespace, console: Console) -> ExitCode:
+    from missionsim.config import load_scenario
+    from missionsim.world.grid import grid_for, write_map_file
+
+    if args.out.suffix.lower() not in (".csv", ".tif", ".tiff"):
+        raise MissionsimError(f"{args.out}: the map file must end in .csv, .tif or .tiff")
+    if args.out.exists() and not args.force:
+        raise MissionsimError(f"{args.out}: exists; pass --force to overwrite it")
+    grid = grid_for(load_scenario(args.scenario))
+    try:
+        write_map_file(grid, args.out)
+    except OSError as e:
+        raise MissionsimError(f"{args.out}: cannot write: {e.strerror or e}") from None
+    console.print(f"wrote {args.out} ({grid.width} x {grid.height} cells)", soft_wrap=True)
+    return ExitCode.OK
+
+
 def _cmd_compare(args: argparse.Namespace, console: Console) -> ExitCode:
     from missionsim.report.compare import compare
 
@@ -165,7 +189,7 @@ def _cmd_compare(args: argparse.Namespace, console: Console) -> ExitCode:
 
 
 COMMANDS = {"run": _cmd_run, "plugins": _cmd_plugins, "campaign": _cmd_campaign,
-            "report": _cmd_report, "compare": _cmd_compare}
+            "report": _cmd_report, "compare": _cmd_compare, "map": _cmd_map}
 
 
 def main(argv: list[str] | None = None) -> int:

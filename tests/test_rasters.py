@@ -138,3 +138,22 @@ def test_bad_rasters_are_one_clear_error(terrain, tmp_path):
 def test_a_written_map_reads_back_as_the_same_terrain(terrain, tmp_path, suffix):
     path = write_map_file(Grid(terrain=terrain), tmp_path / f"out{suffix}")
     np.testing.assert_array_equal(grid_for(scenario(path)).terrain, terrain)
+
+
+@pytest.mark.parametrize("suffix", [".csv", ".tif"])
+def test_map_export_writes_the_map_a_scenario_drives_on(tmp_path, suffix, capsys):
+    from missionsim.cli import main
+
+    sc = tmp_path / "s.toml"
+    sc.write_text('name = "e"\n[map]\nwidth = 9\nheight = 7\nseed = 5\n'
+                  '[vehicle]\nstart = [0, 0]\ngoal = [9, 7]\n')
+    out = tmp_path / f"map{suffix}"
+    assert main(["map", "export", str(sc), str(out)]) == 0
+    want = grid_for(missionsim.load_scenario(sc)).terrain
+    again = missionsim.load_scenario(sc).replace(**{"map.file": str(out)})
+    np.testing.assert_array_equal(grid_for(again).terrain, want)
+    assert main(["map", "export", str(sc), str(out)]) == 2  # never overwrites without --force
+    assert main(["map", "export", str(sc), str(out), "--force"]) == 0
+    assert main(["map", "export", str(sc), str(tmp_path / "map.png")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 2 and "--force" in err[0] and ".csv, .tif" in err[1]
