@@ -11,6 +11,7 @@ from rich.console import Console
 from rich.table import Table
 
 from missionsim.errors import MissionsimError
+from missionsim.tables import print_table
 
 
 class ExitCode(IntEnum):
@@ -73,7 +74,7 @@ def _cmd_run(args: argparse.Namespace, console: Console) -> ExitCode:
     with console.status(f"running mission {scenario.name} ..."):
         result = run_mission(scenario, seed=args.seed)
     out = write_mission(result, args.out or Path("reports") / scenario.name)
-    console.print(summary_table(result.summary))
+    print_table(summary_table(result.summary), console)
     console.print(f"wrote {out}/summary.json, steps.parquet, plans.parquet")
     return ExitCode.OK
 
@@ -112,7 +113,7 @@ def _cmd_plugins(args: argparse.Namespace, console: Console) -> ExitCode:
             first = i == 0
             table.add_row(info.name if first else "", source if first else "", kind, name, key,
                           ", ".join(own), observes if first else "")
-    console.print(table)
+    print_table(table, console)
     blocked = plugins.blocked_names()
     if blocked:
         console.print(f"blocked by {plugins.BLOCK_ENV}: {', '.join(blocked)}", soft_wrap=True)
@@ -141,8 +142,9 @@ def _cmd_campaign(args: argparse.Namespace, console: Console) -> ExitCode:
                   markup=False, highlight=False, soft_wrap=True)
         return ExitCode.INTERRUPTED
     title = f"campaign {done.campaign.name}: {len(done.runs)} runs"
-    out = console if console.is_terminal else Console(width=160)  # a file: no wrapping
-    out.print(summary_table(done.summary, done.campaign.group_keys, title, width=out.width))
+    width = console.width if console.is_terminal else None  # a pipe or file: every column
+    print_table(summary_table(done.summary, done.campaign.group_keys, title, width=width),
+                console)
     console.print(f"wrote {done.out}/runs.parquet, summary.csv ({done.ran} runs run now); "
                   f"figures: missionsim report {done.out}", soft_wrap=True)
     if done.failed:

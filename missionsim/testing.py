@@ -571,12 +571,22 @@ class FirstReplanObserver:
 
 @pytest.fixture
 def missionsim_use() -> Iterator[Callable[..., Any]]:
-    """``missionsim_use(plugin, ...)``: register plugin objects for this test; undone after."""
+    """``missionsim_use(plugin, ...)``: register plugin objects for this test; undone after.
+
+    A plugin that is registered already (the package under test, once pip-installed, comes in
+    through its entry point) is used as it is, not registered twice."""
     from missionsim import plugins
 
     def use(*objs: Any) -> Any:
         pm = plugins.get_plugin_manager()
         for obj in objs:
+            if pm.is_registered(obj):
+                continue
+            name = pm.get_canonical_name(obj)
+            other = pm.get_plugin(name)
+            if other is not None:
+                raise ValueError(f"missionsim_use: another plugin is registered as {name!r} "
+                                 f"({other!r}); pass that one or rename yours")
             pm.register(obj)
         return plugins.use(pm)
 

@@ -33,7 +33,7 @@ def test_the_entry_point_names_the_module():
                                                                  "missionsim_wear"}
 
 
-def test_the_tutorial_plugin_passes_its_tests_and_runs_its_scenario(tmp_path):
+def _tutorial_package(tmp_path: Path) -> Path:
     pkg = tmp_path / "missionsim-wear"
     for name, text in tutorial_files().items():
         (pkg / name).parent.mkdir(parents=True, exist_ok=True)
@@ -50,8 +50,36 @@ def test_the_tutorial_plugin_passes_its_tests_and_runs_its_scenario(tmp_path):
             assert result.summary["outcome"] == "goal_reached"
             assert result.summary["config"]["fault"]["wear_rate"] == 0.08
         '''))
+    return pkg
+
+
+def test_the_tutorial_plugin_passes_its_tests_and_runs_its_scenario(tmp_path):
+    pkg = _tutorial_package(tmp_path)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(pkg), str(ROOT)])}
     run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
                           "tests"], cwd=pkg, env=env, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "4 passed" in run.stdout
+
+
+def test_the_tutorial_in_its_own_order_the_tests_pass_once_the_package_is_installed(tmp_path):
+    """The tutorial's order: write the test, install the package (its entry point now registers
+    the plugin), run the test, whose missionsim_use(missionsim_wear) then finds it registered.
+    In a virtual environment of its own that sees this one's packages, so nothing here is
+    installed for the other tests."""
+    pkg = _tutorial_package(tmp_path)
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)],
+                   check=True, timeout=120)
+    python = venv / "bin" / "python"
+    install = subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-deps", "-e",
+                              str(pkg)],
+                             capture_output=True, text=True, timeout=300)
+    assert install.returncode == 0, install.stdout + install.stderr
+    listed = subprocess.run([str(python), "-m", "missionsim.cli", "plugins"],
+                            capture_output=True, text=True, timeout=120)
+    assert "missionsim_wear" in listed.stdout and "wear" in listed.stdout
+    run = subprocess.run([str(python), "-m", "pytest", "-q", "-p", "no:cacheprovider", "tests"],
+                         cwd=pkg, capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "4 passed" in run.stdout

@@ -25,6 +25,7 @@ Z95 = 1.959963984540054  # the 97.5% point of N(0, 1)
 
 #: The columns of the terminal table: (metric, heading, format of mean and half-width).
 DISPLAY = [("path_length", "path length", "{:.2f}"), ("travel_steps", "travel steps", "{:.1f}"),
+           ("mission_time", "mission time [s]", "{:.1f}"),
            ("terrain_cost", "terrain cost", "{:.2f}"), ("fault_eom_true", "fault at end", "{:.1f}")]
 
 
@@ -92,25 +93,32 @@ def summary_table(summary: pd.DataFrame, group_keys: list[str], title: str,
     """The terminal table: one row per group, ``mean ± 95% half-width`` per shown metric.
 
     With ``width`` (the terminal's), metrics are left out from the right until the table fits
-    without wrapping a number; summary.csv has them all.
+    without wrapping a number (the fault at end, the paper's last column, stays), and the
+    caption says which; summary.csv has them all.
     """
-    shown = [(m, h, f) for m, h, f in DISPLAY if f"{m}_mean" in summary]
+    every = [(m, h, f) for m, h, f in DISPLAY if f"{m}_mean" in summary]
+    shown = list(every)
     while True:
-        table = _table(summary, group_keys, title, shown)
+        left_out = [h for m, h, f in every if (m, h, f) not in shown]
+        table = _table(summary, group_keys, title, shown, left_out)
         if width is None or len(shown) <= 1:
             return table
         console = Console(width=10_000, file=io.StringIO())
         if Measurement.get(console, console.options, table).maximum <= width:
             return table
-        shown = shown[:-2] + shown[-1:]  # keep the fault at end, the paper's last column
+        shown = shown[:-2] + shown[-1:]
 
 
-def _table(summary: pd.DataFrame, group_keys: list[str], title: str, shown: list) -> Table:
+def _table(summary: pd.DataFrame, group_keys: list[str], title: str, shown: list,
+           left_out: list[str] | None = None) -> Table:
     uniform_runs = summary["runs"].nunique() == 1
     failures = bool(summary["failed"].any())
     per = f", {summary['runs'].iloc[0]} runs each" if uniform_runs and len(summary) else ""
-    table = Table(title=f"{title}{per}", box=box.SIMPLE_HEAD, caption="mean ± half-width of the "
-                  "95% confidence interval (t) over the ok runs; success: goal reached")
+    caption = ("mean ± half-width of the 95% confidence interval (t) over the ok runs; "
+               "success: goal reached")
+    if left_out:
+        caption += f"; left out to fit the terminal: {', '.join(left_out)} (summary.csv has them)"
+    table = Table(title=f"{title}{per}", box=box.SIMPLE_HEAD, caption=caption)
     for k in group_keys:
         table.add_column(k, style="bold", no_wrap=True)
     headings = [*(["runs"] if not uniform_runs else []), "success",
