@@ -82,11 +82,15 @@ class EKFPrognoser:
     def _hold(self) -> None:
         """Replace the estimate by the moments of itself held at the fault model's floor
         (nothing to do while it is more than 9 standard deviations above the floor)."""
-        mean, var = self.mean, max(self.var, 0.0)
-        if self.floor != -np.inf and not (mean - self.floor > 9.0 * math.sqrt(var)):
-            mean, var = censor1(mean, var, self.floor)
-            self.filter.x = np.array([[mean]])
-            self.filter.P = np.array([[var]])
+        if self.floor == -math.inf:
+            return
+        gap = float(self.filter.x[0, 0]) - self.floor
+        var = max(float(self.filter.P[0, 0]), 0.0)
+        if gap > 0.0 and gap * gap > 81.0 * var:
+            return
+        mean, var = censor1(gap + self.floor, var, self.floor)
+        self.filter.x = np.array([[mean]])
+        self.filter.P = np.array([[var]])
 
     def predict(self, drives: np.ndarray, n_ticks: np.ndarray) -> Prediction:
         return ekf_predict(self.model, self.mean, self.var, drives, n_ticks, self.z_alpha)

@@ -213,6 +213,7 @@ def _linearize1(mean, var, drive, p2):  # pragma: no cover - compiled
 @numba.njit(cache=True)
 def _ekf_chunk(mean, var, rul, drives, n_ticks, lo, hi, last, p2, q, critical, z_alpha, za2,
                root, floor):  # pragma: no cover - compiled
+    bounded = floor > -np.inf
     for t in range(last):
         for k in range(lo, hi):
             if t >= n_ticks[k]:
@@ -220,7 +221,9 @@ def _ekf_chunk(mean, var, rul, drives, n_ticks, lo, hi, last, p2, q, critical, z
             m = mean[k]
             v = var[k]
             m, jac = _rectified(m, v, drives[k, t], p2, root)
-            m, v = censor1(m, jac * jac * v + q, floor)
+            v = jac * jac * v + q
+            if bounded:  # loop-invariant: the unbounded model skips the hold entirely
+                m, v = censor1(m, v, floor)
             mean[k] = m
             var[k] = v
             if rul[k] < 0:  # m + z_alpha sqrt(v) >= critical, without the square root

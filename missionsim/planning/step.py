@@ -70,13 +70,19 @@ def first_least(keys: list[tuple[np.ndarray, bool]]) -> int:
     """The first index that is least by ``keys[0]``, ties (within :data:`TIE`) broken by the
     next keys in turn, then by position.  Each key is (values, absolute): an absolute key counts
     values within TIE * max(1, |min|) as tied, a relative one within TIE * |min|."""
-    rows = np.arange(keys[0][0].size)
-    for values, absolute in keys:
+    values, absolute = keys[0]
+    best = int(np.argmin(values))
+    lo = float(values[best])
+    tied = values <= lo + TIE * (max(1.0, abs(lo)) if absolute else abs(lo))
+    if np.count_nonzero(tied) == 1:  # the common case: one winner
+        return best
+    rows = np.flatnonzero(tied)
+    for values, absolute in keys[1:]:
+        if rows.size == 1:
+            break
         v = values[rows]
         lo = float(v.min())
         rows = rows[v <= lo + TIE * (max(1.0, abs(lo)) if absolute else abs(lo))]
-        if rows.size == 1:
-            break
     return int(rows[0])
 
 
@@ -282,21 +288,26 @@ class Planner:
         feasible = self.cost_fn.feasible(pred, self.fault_model.critical)
         n_feasible = int(np.count_nonzero(feasible))
         mode = "feasible" if n_feasible else self.when_infeasible
-        competing = np.flatnonzero(feasible) if 0 < n_feasible < T.size else np.arange(T.size)
-        J = self.cost_fn.score(T[competing], D[competing], P[competing])
-        if not np.all(np.isfinite(J)):
+        if 0 < n_feasible < T.size:  # only the feasible pairs compete
+            competing = np.flatnonzero(feasible)
+            T_c, D_c, P_c, W_c = T[competing], D[competing], P[competing], W[competing]
+        else:  # all compete: every pair is feasible, or none is
+            competing = None
+            T_c, D_c, P_c, W_c = T, D, P, W
+        J = self.cost_fn.score(T_c, D_c, P_c)
+        j_min = float(J.min())  # NaN when any J is
+        if not math.isfinite(j_min):
             name = getattr(self.cost_fn, "name", type(self.cost_fn).__name__)
             raise ValueError(f"cost function {name!r} gave a non-finite cost J "
-                             f"({float(np.min(J))}) to the pairs of a replan")
-        keys = [(J, True), (W[competing], False)]  # J, then the plan's weighted edge cost
+                             f"({j_min}) to the pairs of a replan")
+        keys = [(J, True), (W_c, False)]  # J, then the plan's weighted edge cost
         if mode in ("accomplish", "survive"):  # the least predicted remaining length at failure
             speeds = self.speeds[scored // nodes.shape[0]]
-            remaining = self.remaining_at_failure(T, speeds, pred, phase)
-            keys.insert(0, (remaining[competing], True))
+            keys.insert(0, (self.remaining_at_failure(T, speeds, pred, phase), True))
             if mode == "survive":  # before it, the least prognosis term: keep the most life
-                keys.insert(0, (np.asarray(P, dtype=float)[competing], True))
+                keys.insert(0, (np.asarray(P, dtype=float), True))
         first = first_least(keys)
-        win = int(competing[first])
+        win = first if competing is None else int(competing[first])
         speed_index, node = divmod(int(scored[win]), nodes.shape[0])
         target = (float(nodes[node, 0]), float(nodes[node, 1]))
         censored = bool(pred.censored[win])
@@ -356,8 +367,8 @@ class Planner:
             dist, w, h, te, obstacle, rate, drive_rate, self.quantum, Q_INF, self.speeds,
             targets, first_len, first_te, first_drive, float(phase), float(partial), self.dt,
             self._memo, self._tails, self._stack, np.int32(self._stamp))
-        tail = dist[:, targets]
-        weight = first_weight + np.where(tail < Q_INF, tail / self.quantum, np.inf)
+        # W; where s' cannot reach the goal (dist Q_INF) T is +inf and the pair is not scored
+        weight = first_weight + dist[:, targets] * (1.0 / self.quantum)
         return PlanProfiles(T, D, weight.reshape(-1), n_ticks, drives)
 
     def profiles_field_dstar(self, nodes: np.ndarray, tr, terrain: np.ndarray, phase: float,
