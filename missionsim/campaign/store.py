@@ -28,11 +28,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from missionsim.campaign.spec import Campaign, RunSpec
+from missionsim.campaign.spec import Campaign, RunSpec, build_scenario
 from missionsim.campaign.worker import RunRecord
 from missionsim.errors import MissionsimError
 from missionsim.kernel.mission import SUMMARY_SCALARS as MISSION_SUMMARY_SCALARS
 from missionsim.outputs import atomic_write_parquet, atomic_write_text
+from missionsim.provenance import chosen_components, provenance
 
 MANIFEST = "campaign.json"
 RUNS_DIR = "runs"
@@ -53,6 +54,17 @@ def _json_default(v: Any) -> Any:
     if isinstance(v, Path):
         return str(v)
     raise TypeError(f"not JSON serialisable: {type(v).__name__}")
+
+
+def _one_per_override_set(runs):
+    """One run per distinct set of component choices (the scenarios differ only there)."""
+    from missionsim.provenance import CHOOSERS
+
+    keys = [f"{section}.{key}" for _, section, key in CHOOSERS]
+    seen: dict[tuple, RunSpec] = {}
+    for spec in runs:
+        seen.setdefault(tuple(repr(spec.overrides.get(k)) for k in keys), spec)
+    return list(seen.values())
 
 
 def fingerprint(campaign: Campaign) -> str:
@@ -142,6 +154,8 @@ class RunStore:
             "report": c.report.to_dict(),
             "cases": [{"name": case.name, "overrides": case.overrides} for case in c.cases],
             "sweep": c.sweep, "linked": c.linked, "replications": c.replications,
+            "provenance": provenance(chosen_components(
+                build_scenario(c.base, spec) for spec in _one_per_override_set(c.runs))),
         }
         atomic_write_text(self.out / MANIFEST, json.dumps(manifest, indent=2,
                                                           default=_json_default) + "\n")

@@ -1,0 +1,57 @@
+"""What the output files carry and how they are written: the provenance of a run, file modes
+that follow the umask."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import os
+import stat
+
+import pytest
+from campaign_kit import TINY_SCENARIO, TWO_CASES, write_campaign
+
+from missionsim.cli import main
+from missionsim.provenance import missionsim_version
+
+
+def test_summary_json_says_which_versions_made_it(tmp_path):
+    sc = tmp_path / "s.toml"
+    extra = ""
+    if importlib.util.find_spec("missionsim_ukf") is not None:
+        extra = '[prognosis]\nmethod = "ukf"\n'
+    sc.write_text(TINY_SCENARIO + extra)
+    assert main(["run", str(sc), "--out", str(tmp_path / "out")]) == 0
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    prov = summary["provenance"]
+    assert prov["missionsim"] == missionsim_version()
+    assert prov["plugins"]["missionsim.health.paris"] == "built-in"
+    if extra:
+        assert prov["plugins"]["missionsim_ukf"] == "missionsim-ukf 0.1.0"
+    assert list(summary)[-2:] == ["provenance", "config"]
+
+
+def test_campaign_json_says_which_versions_made_it(tmp_path):
+    path = write_campaign(tmp_path, TWO_CASES, replications=1, maps=None)
+    out = tmp_path / "out"
+    assert main(["campaign", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    prov = json.loads((out / "campaign.json").read_text())["provenance"]
+    assert prov["missionsim"] == missionsim_version()
+    assert {"missionsim.health.paris", "missionsim.health.ekf"} <= set(prov["plugins"])
+
+
+@pytest.mark.parametrize("umask,mode", [(0o022, 0o644), (0o027, 0o640)])
+def test_output_files_follow_the_umask(tmp_path, umask, mode):
+    sc = tmp_path / "s.toml"
+    sc.write_text(TINY_SCENARIO)
+    old = os.umask(umask)
+    try:
+        assert main(["run", str(sc), "--out", str(tmp_path / "m")]) == 0
+        assert main(["report", str(tmp_path / "m")]) == 0
+    finally:
+        os.umask(old)
+    files = [p for p in (tmp_path / "m").rglob("*") if p.is_file()]
+    assert {p.name for p in files} >= {"summary.json", "steps.parquet", "plans.parquet",
+                                       "index.html", "mission.png"}
+    for p in files:
+        assert stat.S_IMODE(p.stat().st_mode) == mode, p
