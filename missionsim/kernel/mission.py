@@ -102,6 +102,25 @@ class MissionResult:
         """One row per replan (SPEC 3.4 plans.parquet)."""
         return _frame(*self._rows["plans"])
 
+    def plot(self):
+        """The mission's four panels (path on the map, fault, load, speed): a matplotlib
+        Figure."""
+        from missionsim.report.notebook import mission_figure
+
+        return mission_figure(self)
+
+    def save(self, directory, figures: bool = True):
+        """Write summary.json, steps.parquet and plans.parquet into ``directory`` (and, with
+        ``figures``, the report: figures/ and index.html); returns the folder."""
+        from missionsim.report.notebook import save_mission
+
+        return save_mission(self, directory, figures)
+
+    def _repr_html_(self) -> str:
+        from missionsim.report.notebook import mission_html
+
+        return mission_html(self)
+
     def __repr__(self) -> str:
         s = self.summary
         return (f"MissionResult(name={s.get('name')!r}, seed={s.get('seed')}, "

@@ -311,15 +311,13 @@ def _success(ax, runs: pd.DataFrame, labels: pd.Series, names: list[str]) -> Non
     ax.grid(axis="y", alpha=0.3)
 
 
-def campaign_figures(runs: pd.DataFrame, group_keys: list[str], title: str,
-                     out: Path) -> list[tuple[Path, str]]:
-    """The overview (four panels) and one figure per metric and for the success rate."""
+def draw_campaign(runs: pd.DataFrame, group_keys: list[str], title: str):
+    """The overview of a campaign: the distributions of the main metrics per case (and sweep
+    point), the success rate and the fraction accomplished.  Returns the Figure."""
     labels, names = group_labels(runs, group_keys)
     ok = runs.status == "ok"
-    made: list[tuple[Path, str]] = []
     metrics = [(m, label) for m, label in METRICS if m in runs]
     n_rep = len(runs) // max(1, len(names))
-
     many = len(names) > 12  # two wide panels a row, else three
     fig, axes = plt.subplots(3 if many else 2, 2 if many else 3,
                              figsize=(max(16.0, 0.55 * len(names)), 12.6 if many else 8.4),
@@ -342,6 +340,17 @@ def campaign_figures(runs: pd.DataFrame, group_keys: list[str], title: str,
         axes.flat[5].set_visible(False)
     fig.suptitle(f"{title}: {len(runs)} runs, {n_rep} per case (boxes: quartiles, "
                  "whiskers: 1.5 IQR, diamonds: means)", fontsize=11)
+    return fig
+
+
+def campaign_figures(runs: pd.DataFrame, group_keys: list[str], title: str,
+                     out: Path) -> list[tuple[Path, str]]:
+    """The overview (:func:`draw_campaign`) and one figure per metric and for the success rate."""
+    labels, names = group_labels(runs, group_keys)
+    ok = runs.status == "ok"
+    made: list[tuple[Path, str]] = []
+    metrics = [(m, label) for m, label in METRICS if m in runs]
+    fig = draw_campaign(runs, group_keys, title)
     made.append((out / "campaign.png", "Overview: distributions per case and success rate"))
     fig.savefig(made[-1][0])
     plt.close(fig)

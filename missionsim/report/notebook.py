@@ -1,0 +1,152 @@
+"""Results in a notebook: a mission's or a campaign's summary table and figure as HTML, the
+figure as a matplotlib Figure, and the result's files written to a folder.
+
+:class:`~missionsim.kernel.mission.MissionResult` (``run_mission``) and :class:`CampaignResult`
+(``missionsim.load(DIR)`` of a campaign folder) delegate ``_repr_html_``, ``plot()`` and
+``save(dir)`` here, so that importing missionsim does not import matplotlib.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from missionsim.errors import MissionsimError
+
+
+def figure_html(fig) -> str:
+    """A matplotlib Figure as an inline PNG <img> (the figure is closed)."""
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    data = base64.b64encode(buf.getvalue()).decode("ascii")
+    return f"<img src='data:image/png;base64,{data}' style='max-width: 100%'>"
+
+
+def summary_html(summary: dict) -> str:
+    rows = "".join(f"<tr><th style='text-align: left'>{html.escape(str(k))}</th>"
+                   f"<td>{html.escape(_fmt(v))}</td></tr>"
+                   for k, v in summary.items() if k != "config")
+    return f"<table>{rows}</table>"
+
+
+def _fmt(v: Any) -> str:
+    return f"{v:.6g}" if isinstance(v, float) else str(v)
+
+
+# ---- missions ----------------------------------------------------------------------------------
+
+def mission_figure(result):
+    """The mission's four panels (:func:`missionsim.report.figures.draw_mission`)."""
+    from missionsim.report.figures import draw_mission
+
+    return draw_mission(result.summary, result.steps, result.plans, result.grid)
+
+
+def mission_html(result) -> str:
+    title = html.escape(f"mission {result.summary.get('name')} (seed {result.summary.get('seed')})")
+    return (f"<div><h3>{title}</h3><div style='display: flex; gap: 1em; align-items: "
+            f"flex-start'>{summary_html(result.summary)}<div style='flex: 1'>"
+            f"{figure_html(mission_figure(result))}</div></div></div>")
+
+
+def save_mission(result, directory: str | Path, figures: bool = True) -> Path:
+    """summary.json, steps.parquet, plans.parquet (and the report's figures and index.html)."""
+    from missionsim.outputs import write_mission
+    from missionsim.report import make_report
+
+    out = write_mission(result, directory)
+    if figures:
+        make_report(out)
+    return out
+
+
+# ---- campaigns ---------------------------------------------------------------------------------
+
+@dataclass
+class CampaignResult:
+    """A campaign folder read back: its runs (runs.parquet), per-group summary, manifest."""
+
+    out: Path
+    runs: pd.DataFrame
+    manifest: dict
+
+    @property
+    def group_keys(self) -> list[str]:
+        return list(self.manifest.get("group_keys", ["case"]))
+
+    @property
+    def summary(self) -> pd.DataFrame:
+        """Per case and sweep point: rates, means and 95% intervals (summary.csv)."""
+        from missionsim.campaign.summary import summarize
+
+        return summarize(self.runs, self.group_keys, self.manifest.get("override_keys", []))
+
+    def plot(self):
+        """The overview figure: distributions per case and the success rate."""
+        from missionsim.report.figures import draw_campaign
+
+        return draw_campaign(self.runs, self.group_keys, self.title)
+
+    @property
+    def title(self) -> str:
+        return f"campaign {self.manifest.get('name', self.out.name)}"
+
+    def save(self, directory: str | Path) -> Path:
+        """runs.parquet, summary.csv and the report (figures, index.html) in ``directory``."""
+        from missionsim.outputs import atomic_write_parquet, atomic_write_text
+        from missionsim.report import make_report
+
+        out = Path(directory)
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write_parquet(self.runs, out / "runs.parquet")
+        atomic_write_text(out / "summary.csv", self.summary.to_csv(index=False))
+        atomic_write_text(out / "campaign.json", json.dumps(self.manifest, indent=2,
+                                                            default=str) + "\n")
+        make_report(out)
+        return out
+
+    def _repr_html_(self) -> str:
+        from missionsim.report import compact_summary
+
+        table = compact_summary(self.summary, self.group_keys).to_html(index=False, border=0)
+        return (f"<div><h3>{html.escape(self.title)}: {len(self.runs)} runs</h3>{table}"
+                f"{figure_html(self.plot())}</div>")
+
+    def __repr__(self) -> str:
+        return f"CampaignResult({str(self.out)!r}, runs={len(self.runs)})"
+
+
+def load(directory: str | Path):
+    """A mission folder as a MissionResult, a campaign folder as a :class:`CampaignResult`."""
+    from missionsim.kernel.mission import MissionResult
+    from missionsim.report.figures import grid_of
+
+    out = Path(directory)
+    if (out / "campaign.json").is_file():
+        from missionsim.report.compare import _campaign_runs
+
+        runs, manifest = _campaign_runs(out)
+        return CampaignResult(out, runs, manifest)
+    if (out / "summary.json").is_file():
+        try:
+            summary = json.loads((out / "summary.json").read_text())
+            steps = pd.read_parquet(out / "steps.parquet")
+            plans = pd.read_parquet(out / "plans.parquet")
+        except (OSError, ValueError) as e:
+            raise MissionsimError(f"{out}: cannot read the mission files: {e}") from None
+        summary.pop("provenance", None)
+        grid = grid_of(summary["config"])
+        return MissionResult(summary=summary, steps=steps, plans=plans, grid=grid,
+                             observed=None)
+    raise MissionsimError(f"{out}: not a mission folder (summary.json) or a campaign folder "
+                          "(campaign.json)")

@@ -1,0 +1,59 @@
+"""Results in a notebook: MissionResult and CampaignResult show a table and a figure as HTML,
+plot() gives the figure, save(dir) writes the files a run or a campaign writes."""
+
+from __future__ import annotations
+
+import json
+
+import matplotlib.figure
+import pandas as pd
+import pytest
+from campaign_kit import TINY_SCENARIO, TWO_CASES, write_campaign
+
+import missionsim
+from missionsim.cli import main
+
+
+@pytest.fixture(scope="module")
+def mission(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("nb")
+    (folder / "tiny.toml").write_text(TINY_SCENARIO)
+    return missionsim.run_mission(missionsim.load_scenario(folder / "tiny.toml"))
+
+
+def test_a_mission_shows_its_summary_and_figure(mission):
+    html = mission._repr_html_()
+    assert "<table>" in html and "data:image/png;base64," in html
+    assert str(mission.summary["outcome"]) in html and "path_length" in html
+    fig = mission.plot()
+    assert isinstance(fig, matplotlib.figure.Figure) and len(fig.axes) >= 4
+
+
+def test_a_mission_saves_what_run_writes_and_loads_back(mission, tmp_path):
+    out = mission.save(tmp_path / "m")
+    assert {p.name for p in out.iterdir()} >= {"summary.json", "steps.parquet", "plans.parquet",
+                                              "index.html", "figures"}
+    again = missionsim.load(out)
+    pd.testing.assert_frame_equal(again.steps, mission.steps)
+    pd.testing.assert_frame_equal(again.plans, mission.plans)
+    assert again.summary["fault_eom_true"] == mission.summary["fault_eom_true"]
+    assert json.loads((out / "summary.json").read_text())["config"] == mission.summary["config"]
+
+
+def test_a_campaign_loads_shows_plots_and_saves(tmp_path):
+    path = write_campaign(tmp_path, TWO_CASES, replications=2, maps=None)
+    out = tmp_path / "c"
+    assert main(["campaign", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    result = missionsim.load(out)
+    assert len(result.runs) == 4 and set(result.summary.case) == {"time", "prognosis"}
+    html = result._repr_html_()
+    assert "data:image/png;base64," in html and "prognosis" in html
+    assert isinstance(result.plot(), matplotlib.figure.Figure)
+    saved = result.save(tmp_path / "copy")
+    pd.testing.assert_frame_equal(pd.read_parquet(saved / "runs.parquet"), result.runs)
+    assert (saved / "index.html").is_file() and (saved / "summary.csv").is_file()
+
+
+def test_load_of_another_folder_is_a_clear_error(tmp_path):
+    with pytest.raises(missionsim.MissionsimError, match="not a mission folder"):
+        missionsim.load(tmp_path)
