@@ -1,10 +1,36 @@
-"""missionsim: prognostics-aware receding-horizon mission planning (AIAA 2011-6294 and beyond)."""
+"""missionsim: prognostics-aware receding-horizon mission planning (AIAA 2011-6294 and beyond).
 
-from missionsim.campaign import run_campaign
-from missionsim.config import Scenario, load_scenario
+The engine is imported on first use of a name below (``missionsim.run_mission``), so that
+``import missionsim.cli`` stays light: a Ctrl-C while the command starts is caught by the
+command line, not shown as a traceback of an import.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
 from missionsim.errors import ConfigError, MissionsimError
-from missionsim.kernel.mission import MissionResult, run_mission
+
+if TYPE_CHECKING:  # pragma: no cover
+    from missionsim.campaign import run_campaign
+    from missionsim.config import Scenario, load_scenario
+    from missionsim.kernel.mission import MissionResult, run_mission
+
+#: The names of the engine, and the modules that hold them.
+_LAZY = {"run_campaign": "missionsim.campaign", "Scenario": "missionsim.config",
+         "load_scenario": "missionsim.config", "MissionResult": "missionsim.kernel.mission",
+         "run_mission": "missionsim.kernel.mission"}
 
 __all__ = ["ConfigError", "MissionResult", "MissionsimError", "Scenario", "load_scenario",
            "run_campaign", "run_mission"]
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'missionsim' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value

@@ -1,16 +1,26 @@
-"""The ``missionsim`` command line: parse, call, print.  The work lives in importable functions."""
+"""The ``missionsim`` command line: parse, call, print.  The work lives in importable functions.
+
+Every failure ends in :func:`main`, which turns it into one line on stderr and an exit code
+(:func:`failure`): 2 for input a user can fix and for the environment (a file that cannot be
+written, a full disk, a bad ``MISSIONSIM_*`` setting), 1 for a run that failed, 130 for Ctrl-C.
+``--debug`` adds the traceback.  Only the standard library is imported at start-up, so that a
+Ctrl-C while the command starts is caught here too.
+"""
 
 from __future__ import annotations
 
 import argparse
 import sys
+import traceback
 from enum import IntEnum
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-from rich.console import Console
-from rich.table import Table
+from missionsim.errors import MissionsimError, describe, os_error_text
 
-from missionsim.errors import MissionsimError
+if TYPE_CHECKING:  # pragma: no cover
+    from rich.console import Console
+    from rich.table import Table
 
 
 class ExitCode(IntEnum):
@@ -20,17 +30,46 @@ class ExitCode(IntEnum):
     INTERRUPTED = 130
 
 
+def _int(text: str) -> int:
+    """An argparse type: a decimal integer, strictly (``1_0`` and ``0x10`` are errors)."""
+    from missionsim.environment import strict_int
+
+    try:
+        return strict_int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+
+
+def _assignment(text: str) -> tuple[str, Any]:
+    """An argparse type: ``KEY=VALUE``, the value read as TOML (a bare word is a string)."""
+    from missionsim.config import toml_value
+
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE (a dotted scenario key), got "
+                                         f"{text!r}")
+    return key.strip(), toml_value(value.strip())
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="missionsim", description=__doc__)
+    debug = argparse.ArgumentParser(add_help=False)
+    debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
+                       help="show the traceback of a failure")
+    p.add_argument("--debug", action="store_true", help="show the traceback of a failure")
     sub = p.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run one mission")
+    run = sub.add_parser("run", help="run one mission", parents=[debug])
     run.add_argument("scenario", type=Path)
-    run.add_argument("--seed", type=int, default=None, help="noise seed (default: the scenario's)")
+    run.add_argument("--seed", type=_int, default=None,
+                     help="noise seed (default: the scenario's)")
+    run.add_argument("--set", type=_assignment, action="append", default=[], metavar="KEY=VALUE",
+                     help="override a dotted scenario key (repeatable), e.g. cost.w_time=0.5")
     run.add_argument("--out", type=Path, default=None, help="output folder (default reports/<name>/)")
-    sub.add_parser("plugins", help="list the installed plugins and what each registers")
-    camp = sub.add_parser("campaign", help="run a Monte-Carlo campaign")
+    sub.add_parser("plugins", help="list the installed plugins and what each registers",
+                   parents=[debug])
+    camp = sub.add_parser("campaign", help="run a Monte-Carlo campaign", parents=[debug])
     camp.add_argument("campaign", type=Path)
-    camp.add_argument("--workers", type=int, default=None,
+    camp.add_argument("--workers", type=_int, default=None,
                       help="worker processes (default: the CPUs available)")
     camp.add_argument("--out", type=Path, default=None,
                       help="output folder (default reports/<name>/)")
@@ -44,7 +83,8 @@ def _parser() -> argparse.ArgumentParser:
     camp.add_argument("--steps", action="store_true",
                       help="also keep every run's per-tick steps (DIR/steps/, a parquet dataset)")
     camp.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    report = sub.add_parser("report", help="figures of a mission or campaign folder")
+    report = sub.add_parser("report", help="figures of a mission or campaign folder",
+                            parents=[debug])
     report.add_argument("dir", type=Path)
     return p
 
@@ -52,14 +92,20 @@ def _parser() -> argparse.ArgumentParser:
 def _cmd_run(args: argparse.Namespace, console: Console) -> ExitCode:
     from missionsim.config import load_scenario
     from missionsim.kernel.mission import run_mission
-    from missionsim.outputs import write_mission
+    from missionsim.outputs import mission_folder, write_mission
+    from missionsim.world.grid import grid_for
 
     scenario = load_scenario(args.scenario)
+    if args.set:
+        scenario = scenario.replace(**dict(args.set))
     if args.seed is not None and args.seed < 0:
         raise MissionsimError(f"--seed: must be >= 0, got {args.seed}")
-    with console.status(f"running mission {scenario.name} ..."):
-        result = run_mission(scenario, seed=args.seed)
-    out = write_mission(result, args.out or Path("reports") / scenario.name)
+    grid = grid_for(scenario)  # a map file's errors before the folder is touched
+    out = args.out or Path("reports") / scenario.name
+    with mission_folder(out):  # checked, created and locked before the mission runs
+        with console.status(f"running mission {scenario.name} ..."):
+            result = run_mission(scenario, seed=args.seed, grid=grid)
+        write_mission(result, out)
     console.print(summary_table(result.summary))
     console.print(f"wrote {out}/summary.json, steps.parquet, plans.parquet")
     return ExitCode.OK
@@ -67,6 +113,8 @@ def _cmd_run(args: argparse.Namespace, console: Console) -> ExitCode:
 
 def summary_table(summary: dict) -> Table:
     """A rich table of a mission summary."""
+    from rich.table import Table
+
     table = Table(title=f"mission {summary['name']} (seed {summary['seed']})", show_header=False)
     table.add_column("metric", style="bold")
     table.add_column("value", justify="right")
@@ -84,6 +132,8 @@ def summary_table(summary: dict) -> Table:
 
 
 def _cmd_plugins(args: argparse.Namespace, console: Console) -> ExitCode:
+    from rich.table import Table
+
     from missionsim import plugins
 
     table = Table(title="missionsim plugins")
@@ -107,6 +157,8 @@ def _cmd_plugins(args: argparse.Namespace, console: Console) -> ExitCode:
 
 
 def _cmd_campaign(args: argparse.Namespace, console: Console) -> ExitCode:
+    from rich.console import Console
+
     from missionsim.campaign import execute_campaign
     from missionsim.campaign.summary import summary_table
 
@@ -120,12 +172,11 @@ def _cmd_campaign(args: argparse.Namespace, console: Console) -> ExitCode:
         done = execute_campaign(args.campaign, workers=args.workers, out=args.out,
                                 resume=args.resume, force=args.force, executor=args.executor,
                                 scheduler=args.scheduler, steps=args.steps,
-                                progress="quiet" if args.quiet else "auto", log=log)
+                                progress="quiet" if args.quiet else "auto", log=log, warn=_say)
     except KeyboardInterrupt:
         where = f" --out {args.out}" if args.out else ""
-        err.print(f"missionsim: interrupted; the finished runs are kept: continue with "
-                  f"missionsim campaign {args.campaign}{where} --resume",
-                  markup=False, highlight=False, soft_wrap=True)
+        _say(f"interrupted; the finished runs are kept: continue with "
+             f"missionsim campaign {args.campaign}{where} --resume")
         return ExitCode.INTERRUPTED
     title = f"campaign {done.campaign.name}: {len(done.runs)} runs"
     out = console if console.is_terminal else Console(width=160)  # a file: no wrapping
@@ -133,8 +184,8 @@ def _cmd_campaign(args: argparse.Namespace, console: Console) -> ExitCode:
     console.print(f"wrote {done.out}/runs.parquet, summary.csv ({done.ran} runs run now); "
                   f"figures: missionsim report {done.out}", soft_wrap=True)
     if done.failed:
-        err.print(f"missionsim: {done.failed} of {len(done.runs)} runs failed (status and "
-                  f"error in {done.out}/runs.parquet)", markup=False, soft_wrap=True)
+        _say(f"{done.failed} of {len(done.runs)} runs failed (status and error in "
+             f"{done.out}/runs.parquet)")
         return ExitCode.RUNS_FAILED
     return ExitCode.OK
 
@@ -152,18 +203,47 @@ COMMANDS = {"run": _cmd_run, "plugins": _cmd_plugins, "campaign": _cmd_campaign,
             "report": _cmd_report}
 
 
+def failure(exc: BaseException) -> tuple[ExitCode, str]:
+    """The exit code and the one line of a failure: the one place that maps exceptions."""
+    if isinstance(exc, KeyboardInterrupt):
+        return ExitCode.INTERRUPTED, "interrupted"
+    if isinstance(exc, MissionsimError):
+        return ExitCode.INVALID_INPUT, f"error: {exc}"
+    if isinstance(exc, OSError):  # a folder that cannot be written, a full disk, a lost file
+        return ExitCode.INVALID_INPUT, f"error: {os_error_text(exc)}"
+    if isinstance(exc, MemoryError):
+        return ExitCode.INVALID_INPUT, ("error: out of memory (the limits.* keys of the "
+                                        "scenario bound what a mission may take)")
+    if isinstance(exc, ImportError):  # a broken installation
+        return ExitCode.INVALID_INPUT, f"error: {describe(exc)}"
+    return ExitCode.RUNS_FAILED, f"failed: {describe(exc)} (--debug shows the traceback)"
+
+
+def _say(text: str) -> None:
+    """One line on stderr, whatever the text holds."""
+    line = " ".join(str(text).split("\n"))
+    sys.stderr.write(f"missionsim: {line}\n")
+    sys.stderr.flush()
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = _parser().parse_args(argv)
-    console = Console()
-    err = Console(stderr=True)
+    argv = sys.argv[1:] if argv is None else list(argv)
     try:
-        return int(COMMANDS[args.command](args, console))
-    except MissionsimError as exc:
-        err.print(f"missionsim: error: {exc}", markup=False, highlight=False, soft_wrap=True)
-        return int(ExitCode.INVALID_INPUT)
-    except KeyboardInterrupt:
-        err.print("missionsim: interrupted", markup=False)
-        return int(ExitCode.INTERRUPTED)
+        args = _parser().parse_args(argv)
+        from rich.console import Console
+
+        from missionsim.environment import check_environment
+
+        check_environment()
+        return int(COMMANDS[args.command](args, Console()))
+    except SystemExit:  # argparse: its usage line and exit 2
+        raise
+    except BaseException as exc:  # noqa: B036 - Ctrl-C included: one line, never a traceback
+        code, text = failure(exc)
+        if "--debug" in argv:
+            traceback.print_exception(exc)
+        _say(text)
+        return int(code)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -18,6 +18,7 @@ import numbers
 import operator
 import os
 import sys
+import unicodedata
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -118,8 +119,13 @@ class PlannerConfig:
 
 @dataclass(frozen=True)
 class LimitsConfig:
-    """Hard limits of a mission."""
+    """Hard limits of a mission, and the ceilings on what it may ask of the machine (checked
+    when the scenario is read, :mod:`missionsim.bounds`; raise one to run a bigger mission)."""
     max_steps: int = 10000
+    max_cells: int = 4_194_304  # map cells W x H (2048 x 2048)
+    max_plan_ticks: int = 100_000  # health ticks of a plan that crosses the map at the slowest speed
+    max_replan_work: int = 50_000_000  # plan-ticks of one replan: (candidate, speed) plans x ticks
+    max_particle_states: int = 20_000_000  # particles x (plans + plan ticks) of one replan
 
 
 class _Bad(Exception):
@@ -210,11 +216,23 @@ def _distinct(xs: tuple) -> str | None:
     return None if len(set(xs)) == len(xs) else f"must not repeat a value, got {list(xs)}"
 
 
-def _dir_name(s: str) -> str | None:  # the name becomes reports/<name>/
+#: The longest folder name common file systems take (NAME_MAX, in bytes of UTF-8).
+NAME_MAX = 255
+
+
+def dir_name_problem(s: str) -> str | None:
+    """Why ``s`` cannot be a folder name (a scenario's or campaign's ``name`` becomes
+    reports/<name>/), or None."""
     if not s.strip():
         return "must be a non-empty string"
     if "/" in s or "\\" in s or s in (".", ".."):
         return f"must not contain a path separator or be '.'/'..', got {s!r}"
+    control = next((c for c in s if unicodedata.category(c) == "Cc"), None)
+    if control is not None:  # NUL, a newline, a tab: no folder should carry them
+        return f"must not contain a control character ({control!r}), got {s!r}"
+    size = len(s.encode("utf-8", "surrogatepass"))
+    if size > NAME_MAX:
+        return f"must be at most {NAME_MAX} bytes long (it becomes a folder name), got {size}"
     return None
 
 
@@ -223,7 +241,7 @@ _NODE = _list_of(_int, 2)
 
 #: section -> key -> (converter, rule); the empty section "" holds the top-level scalars.
 SCHEMA: dict[str, tuple[type | None, dict[str, tuple[Callable, Rule]]]] = {
-    "": (None, {"name": (_str, _dir_name), "seed": (_int, _cmp(">=", 0))}),
+    "": (None, {"name": (_str, dir_name_problem), "seed": (_int, _cmp(">=", 0))}),
     "map": (MapConfig, {
         "width": (_int, _all(_cmp(">=", 1), _cmp("<=", 100000))),
         "height": (_int, _all(_cmp(">=", 1), _cmp("<=", 100000))),
@@ -274,8 +292,17 @@ SCHEMA: dict[str, tuple[type | None, dict[str, tuple[Callable, Rule]]]] = {
         "cost_to_go": (_str, _one_of("corner", "field_dstar")),
         "when_infeasible": (_str, _one_of("accomplish", "survive", "least_cost")),
     }),
-    "limits": (LimitsConfig, {"max_steps": (_int, _cmp(">=", 1))}),
+    "limits": (LimitsConfig, {
+        "max_steps": (_int, _cmp(">=", 1)),
+        "max_cells": (_int, _cmp(">=", 1)),
+        "max_plan_ticks": (_int, _cmp(">=", 1)),
+        "max_replan_work": (_int, _cmp(">=", 1)),
+        "max_particle_states": (_int, _cmp(">=", 1)),
+    }),
 }
+
+#: The [map] keys of a random map: a map file gives the size and the terrain itself.
+RANDOM_MAP_KEYS = ("width", "height", "seed", "terrain_values", "probabilities")
 
 #: plugin-chosen keys: dotted key -> (plugin kind, words for the message)
 PLUGIN_KEYS: dict[str, tuple[str, str]] = {
@@ -382,6 +409,9 @@ class Scenario:
                 out[section] = {f.name: plain(getattr(cfg, f.name))
                                 for f in dataclasses.fields(cfg) if f.name != "params"}
                 out[section].update((k, plain(v)) for k, v in getattr(cfg, "params", ()))
+        if self.map.file is not None:  # a map file's size and terrain are the file's
+            for k in RANDOM_MAP_KEYS:
+                del out["map"][k]
         return out
 
     def replace(self, **dotted: Any) -> Scenario:
@@ -392,6 +422,9 @@ class Scenario:
             if new is not None and new != getattr(getattr(self, section), key):
                 for k, _ in getattr(self, section).params:  # the old component's own keys
                     base[section].pop(k, None)
+        if dotted.get("map.file") is not None and self.map.file is None:  # random -> file map
+            for k in RANDOM_MAP_KEYS:
+                base["map"].pop(k, None)
         data = apply_overrides(base, dotted, file=self.source)
         return scenario_from_mapping(data, self.source)
 
@@ -431,6 +464,8 @@ def scenario_from_mapping(data: Mapping, file: str | os.PathLike | None = None) 
             raise ConfigError(file, section, f"must be a table, got {_show(raw)}")
         declared = _declared_params(section, raw, keys, file)
         _reject_unknown(raw, [*keys, *declared], f"{section}.", file)
+        if section == "map" and raw.get("file") is not None:
+            _reject_random_map_keys(raw, file)
         kwargs = {k: _value(file, f"{section}.{k}", raw[k], *keys[k]) for k in keys if k in raw}
         if declared:
             kwargs["params"] = tuple(
@@ -531,6 +566,13 @@ def _reject_unknown(table: Mapping, known: list[str], prefix: str, file: Any) ->
             raise ConfigError(file, f"{prefix}{k}", f"{what} ({hint}known: {', '.join(known)})")
 
 
+def _reject_random_map_keys(raw: Mapping, file: Any) -> None:
+    for k in RANDOM_MAP_KEYS:
+        if k in raw:
+            raise ConfigError(file, f"map.{k}", "has no effect with map.file (the map file gives "
+                              "the size and the terrain); remove one of the two")
+
+
 def _plain_dict(data: Mapping) -> dict:
     return {k: _plain_dict(v) if isinstance(v, Mapping) else copy.deepcopy(v)
             for k, v in data.items()}
@@ -577,3 +619,16 @@ def _check_cross(sc: Scenario, file: Any) -> None:
         problem = check(getattr(sc, section)) if check is not None else None
         if problem:  # a component's own cross-key rule: (key, message)
             raise ConfigError(file, f"{section}.{problem[0]}", problem[1])
+    bounds = importlib.import_module("missionsim.bounds")
+    bounds.check_numbers(sc, file)
+    if m.file is None:  # a map file's size is known once it is read (world.grid.grid_for)
+        bounds.check_bounds(sc, m.width, m.height, file)
+
+
+def toml_value(text: str) -> Any:
+    """``text`` read as a TOML value (``0.5``, ``[0.2, 0.4]``, ``"x"``, ``true``); text that is
+    not one (a bare word such as ``ekf``) is that string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text

@@ -7,6 +7,7 @@ line maps it to exit code 2 and prints its one-line message, never a traceback.
 from __future__ import annotations
 
 import os
+import traceback
 
 
 class MissionsimError(Exception):
@@ -26,3 +27,27 @@ class ConfigError(MissionsimError):
 
 class PluginError(MissionsimError):
     """A plugin broke the contract (a key clash, a bad observer column); names the plugin."""
+
+
+class FolderInUse(MissionsimError):
+    """Another missionsim process holds the lock of an output folder; names the holder."""
+
+
+def describe(exc: BaseException) -> str:
+    """``Type: message`` and where it was raised (the innermost frame of the original error:
+    SimPy re-raises a process's exception from its own frame, with the original as cause)."""
+    while exc.__cause__ is not None:
+        exc = exc.__cause__
+    text = f"{type(exc).__name__}: {exc}"
+    tb = traceback.extract_tb(exc.__traceback__)
+    if tb:
+        frame = tb[-1]
+        text += f" (at {os.path.basename(frame.filename)}:{frame.lineno} in {frame.name})"
+    return text
+
+
+def os_error_text(exc: OSError) -> str:
+    """An OSError as ``path: reason`` (both paths of a rename), without the errno."""
+    paths = [os.fsdecode(p) for p in (exc.filename, exc.filename2) if p is not None]
+    reason = exc.strerror or str(exc) or type(exc).__name__
+    return f"{' -> '.join(paths)}: {reason}" if paths else reason

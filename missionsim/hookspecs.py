@@ -111,6 +111,8 @@ def missionsim_mission_finished(mission: Any, summary: dict) -> dict | None:
 
     Return a dict of extra scalar columns (str, int, float, bool or None values) or None.  Every
     implementation's columns are merged into the summary, and so into ``summary.json`` and a
-    campaign's rows; a column that repeats a built-in summary key or another observer's column
-    is a :class:`missionsim.errors.PluginError`.
+    campaign's rows; a column that repeats a built-in summary key or another observer's column,
+    or takes a name a campaign's runs table reserves (``run``, ``case``, ``replication``,
+    ``status``, ``error``, ``config``, a dotted name), is a
+    :class:`missionsim.errors.PluginError`, raised as the mission receives it.
     """

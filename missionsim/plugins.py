@@ -10,7 +10,9 @@ from typing import Any
 import pluggy
 
 from missionsim import hookspecs
+from missionsim.columns import reserved_column
 from missionsim.errors import MissionsimError, PluginError
+from missionsim.errors import describe as describe_error
 
 #: Modules holding the built-in components; they register through the same hooks as any plugin.
 DEFAULT_PLUGINS: tuple[str, ...] = (
@@ -97,7 +99,22 @@ def get_plugin_manager(load_entry_points: bool = True) -> pluggy.PluginManager:
         module = _import_extra(module_name)
         if not pm.is_registered(module) and pm.get_plugin(module_name) is None:
             pm.register(module, name=module_name)
+    if load_entry_points:
+        _check_blocked_names()
     return pm
+
+
+def _check_blocked_names() -> None:
+    """PluginError for a name in ``MISSIONSIM_BLOCK_PLUGINS`` that names no plugin (a typo
+    would otherwise block nothing, silently)."""
+    from importlib.metadata import entry_points
+
+    known = {*DEFAULT_PLUGINS, *extra_plugin_modules(),
+             *(ep.name for ep in entry_points(group=hookspecs.PROJECT))}
+    unknown = [n for n in blocked_names() if n not in known]
+    if unknown:
+        raise PluginError(f"{BLOCK_ENV}: no plugin is named {unknown[0]!r} (the plugins: "
+                          f"{', '.join(sorted(known))})")
 
 
 #: Environment variable naming extra plugin modules (``pkg.mod,other.mod``) to register in every
@@ -142,7 +159,13 @@ def collect(pm: pluggy.PluginManager) -> Registry:
         registry.components[kind] = table
         for impl in getattr(pm.hook, hook_name).get_hookimpls():
             owner = pm.get_name(impl.plugin) or repr(impl.plugin)
-            impl.function(register=_registrar(registry, table, kind, owner))
+            try:
+                impl.function(register=_registrar(registry, table, kind, owner))
+            except PluginError:
+                raise
+            except Exception as exc:  # a broken plugin: one line naming it, exit 2
+                raise PluginError(f"plugin {owner}: {hook_name} raised "
+                                  f"{describe_error(exc)}") from None
     return registry
 
 
@@ -199,8 +222,10 @@ def reset() -> None:
 def observer_columns(reg: Registry, mission: Any, summary: dict) -> dict[str, Any]:
     """Call ``missionsim_mission_finished`` on every observer; their merged scalar columns.
 
-    A column must not repeat a key of ``summary`` or another observer's column, and its value
-    must be a scalar (str, int, float, bool or None); otherwise :class:`PluginError`.
+    A column must not repeat a key of ``summary`` or another observer's column, nor take a name
+    that a campaign's runs table reserves (:func:`missionsim.columns.reserved_column`), and its
+    value must be a scalar (str, int, float, bool or None); otherwise :class:`PluginError`,
+    raised here, when the mission hands the column over (not when a campaign assembles rows).
     """
     if reg.pm is None:
         return {}
@@ -220,6 +245,10 @@ def observer_columns(reg: Registry, mission: Any, summary: dict) -> dict[str, An
             if not isinstance(key, str) or not key:
                 raise PluginError(f"plugin {owner}: summary column names must be strings, "
                                   f"got {key!r}")
+            reserved = reserved_column(key)
+            if reserved:
+                raise PluginError(f"plugin {owner}: summary column {key!r} is reserved: "
+                                  f"{reserved}")
             if key in summary:
                 raise PluginError(f"plugin {owner}: summary column {key!r} clashes with a "
                                   "built-in summary key")

@@ -8,9 +8,9 @@ set it to 1: the workers already use the cores).
 
 from __future__ import annotations
 
-import os
-
 import numba
+
+from missionsim.environment import thread_cap
 
 #: Below this many plan-ticks a batch runs on one thread.
 MIN_PARALLEL_WORK = 200_000
@@ -21,6 +21,6 @@ def work_threads(work: int) -> int:
     if work < MIN_PARALLEL_WORK:
         return 1
     available = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
-    cap = os.environ.get("MISSIONSIM_THREADS")
-    threads = available if cap is None else max(1, int(cap))
+    cap = thread_cap()
+    threads = available if cap is None else cap
     return max(1, min(threads, available))

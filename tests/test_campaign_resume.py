@@ -103,8 +103,17 @@ def test_an_existing_directory_needs_resume_or_force(tmp_path, capsys):
     assert main(["campaign", str(path), "--out", str(out), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "--resume" in err and "--force" in err and len(err.strip().splitlines()) == 1
-    first = execute_campaign(path, workers=1, out=out, force=True, progress="quiet")
+    # --force clears only a campaign folder: this one is not
+    assert main(["campaign", str(path), "--out", str(out), "--quiet", "--force"]) == 2
+    assert "campaign manifest" in capsys.readouterr().err
+    (out / "mine" / "notes.txt").unlink()
+    (out / "mine").rmdir()
+    first = execute_campaign(path, workers=1, out=out, progress="quiet")
     assert first.ran == 4
+    (out / "mine").mkdir()
+    (out / "mine" / "notes.txt").write_text("keep me")
+    again = execute_campaign(path, workers=1, out=out, force=True, progress="quiet")
+    assert again.ran == 4
     assert (out / "mine" / "notes.txt").read_text() == "keep me"  # --force clears only its own
     again = execute_campaign(path, workers=1, out=out, resume=True, progress="quiet")
     assert again.ran == 0

@@ -243,6 +243,9 @@ def test_mapping_errors_name_placeholder_file():
 
 
 def test_map_file_skips_random_map_checks(tmp_path):
-    (tmp_path / "m.csv").write_text("0.1\n")
-    s = load_scenario(write(tmp_path, "[map]\nfile = 'm.csv'\nprobabilities = [1.0]\n"))
+    (tmp_path / "m.csv").write_text("0.1,0.1\n0.1,0.1\n")
+    s = load_scenario(write(tmp_path, "[map]\nfile = 'm.csv'\nobstacle = 0.9\n"
+                            "[vehicle]\nstart = [0, 0]\ngoal = [2, 2]\n"))
     assert s.map.file == (tmp_path / "m.csv").absolute()
+    assert "width" not in s.to_dict()["map"]  # the file's size, not the default's
+    assert load_scenario(s.to_dict()) == s

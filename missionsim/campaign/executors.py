@@ -27,8 +27,8 @@ from typing import Any
 
 from missionsim import plugins
 from missionsim.campaign.spec import RunSpec
-from missionsim.campaign.worker import Job, RunRecord, describe, execute, prepare, run_chunk
-from missionsim.errors import MissionsimError
+from missionsim.campaign.worker import Job, RunRecord, execute, prepare, run_chunk
+from missionsim.errors import MissionsimError, describe
 
 #: Modules the fork server imports once, so that every worker forks with them loaded.
 PRELOAD = ("missionsim.campaign.worker", "missionsim.kernel.mission", *plugins.DEFAULT_PLUGINS)
@@ -118,7 +118,10 @@ class _Slot:
 
     def give(self, chunk: list[RunSpec]) -> None:
         self.chunks.append(chunk)
-        self.conn.send(chunk)
+        try:
+            self.conn.send(chunk)
+        except OSError:  # it died since its last message: its sentinel says so, and the pool
+            pass         # then fails the run it was on and requeues the rest, this chunk too
 
     def unfinished(self) -> list[RunSpec]:
         """The runs sent to this worker that it has not reported, in order."""

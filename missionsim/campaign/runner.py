@@ -15,6 +15,7 @@ from missionsim.campaign.spec import Campaign, load_campaign
 from missionsim.campaign.store import SUMMARY_CSV, RunStore
 from missionsim.campaign.summary import summarize
 from missionsim.campaign.worker import Job
+from missionsim.environment import check_environment
 from missionsim.outputs import atomic_write_text
 
 
@@ -45,37 +46,46 @@ def execute_campaign(path: str | os.PathLike, *, workers: int | None = None,
                      force: bool = False, executor: str = "process",
                      scheduler: str | None = None, steps: bool | None = None,
                      progress: str = "auto",
-                     log: Callable[[str], None] | None = None) -> CampaignOutcome:
+                     log: Callable[[str], None] | None = None,
+                     warn: Callable[[str], None] | None = None) -> CampaignOutcome:
     """Run the campaign file ``path``; see :func:`run_campaign` for the options.
 
     Everything that can be wrong with the input is raised (as a ConfigError or another
-    MissionsimError) before the first run starts.  Ctrl-C raises KeyboardInterrupt after the
-    workers are stopped; the runs finished so far stay on disk for ``resume``.
+    MissionsimError) before the first run starts.  The folder is locked from before its first
+    change to after ``summary.csv``.  Ctrl-C raises KeyboardInterrupt after the workers are
+    stopped; the runs finished so far stay on disk for ``resume``.  ``log`` gets the progress
+    lines, ``warn`` (default ``log``) one line per record a resume set aside.
     """
+    check_environment()
     campaign = load_campaign(path)
     out_dir = Path(out) if out is not None else Path("reports") / campaign.name
     workers = default_workers() if workers is None else int(workers)
     keep_steps = RunStore.check(out_dir, campaign, resume=resume, force=force, steps=steps)
-    # the executor starts before the directory is touched: a scheduler that cannot be reached
+    # the executor starts before the folder is touched: a scheduler that cannot be reached
     # leaves nothing behind
     pool = make_executor(executor, workers, Job.here(campaign.base, keep_steps), scheduler)
+    say = log or (lambda text: None)
+    alert = warn or say
     try:
-        store = RunStore.open(out_dir, campaign, resume=resume, force=force, steps=steps)
-        pending, done = store.pending()
-        say = log or (lambda text: None)
-        say(f"campaign {campaign.name}: {campaign.describe()} -> {out_dir}")
-        if done:
-            say(f"resuming: {done} runs on disk, {len(pending)} to run")
-        if pending:
-            with CampaignProgress(campaign.name, len(campaign.runs), done, progress) as bar:
-                for record in pool.run(pending):
-                    store.write(record)
-                    bar.advance(failed=record.status != "ok")
+        with RunStore.open(out_dir, campaign, resume=resume, force=force, steps=steps,
+                           what=f"missionsim campaign {path}") as store:
+            for line in store.set_aside:
+                alert(line)
+            pending, done = store.pending()
+            say(f"campaign {campaign.name}: {campaign.describe()} -> {out_dir}")
+            if done:
+                say(f"resuming: {done} runs on disk, {len(pending)} to run")
+            if pending:
+                with CampaignProgress(campaign.name, len(campaign.runs), done, progress) as bar:
+                    for record in pool.run(pending):
+                        store.write(record)
+                        bar.advance(failed=record.status != "ok")
+            pool.close()
+            runs = store.assemble()
+            summary = summarize(runs, campaign.group_keys, campaign.override_keys)
+            atomic_write_text(out_dir / SUMMARY_CSV, summary.to_csv(index=False))
     finally:
         pool.close()
-    runs = store.assemble()
-    summary = summarize(runs, campaign.group_keys, campaign.override_keys)
-    atomic_write_text(out_dir / SUMMARY_CSV, summary.to_csv(index=False))
     return CampaignOutcome(campaign, out_dir, runs, summary, len(pending))
 
 

@@ -11,11 +11,14 @@ campaign file and the key.
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import itertools
+import math
 import numbers
 import os
 import sys
+import unicodedata
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -26,13 +29,15 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from missionsim.campaign import seeds
+from missionsim.campaign import inputs, seeds
 from missionsim.campaign.sampling import Distribution, parse_distribution
-from missionsim.config import Scenario, load_scenario
+from missionsim.config import Scenario, dir_name_problem, load_scenario
 from missionsim.errors import ConfigError
 
 TOP_KEYS = ("name", "scenario", "replications", "seed", "maps", "common_random_numbers",
-            "case", "sweep", "sample", "report")
+            "case", "sweep", "sample", "report", "max_runs")
+#: The most runs a campaign may expand to unless its ``max_runs`` key says more.
+MAX_RUNS = 100_000
 REPORT_KEYS = ("baseline", "metrics", "x", "optimum")
 #: The metrics paired against the baseline case when ``[report] metrics`` is not given.
 DEFAULT_PAIRED = ("fault_eom_true", "damage")
@@ -106,6 +111,11 @@ class Campaign:
     #: swept keys that move with another one (key -> the key it follows), the rest are axes
     linked: dict[str, str] = field(default_factory=dict)
     report: ReportSpec = field(default_factory=ReportSpec)
+    #: path -> SHA-256 of the base scenario and of every file a run reads (map files, the
+    #: files components name), as they were when the campaign was loaded
+    input_hashes: dict[str, str] = field(default_factory=dict)
+    #: of the base scenario, every run spec and ``input_hashes`` (:mod:`.inputs`)
+    fingerprint: str = ""
 
     @property
     def axes(self) -> list[str]:
@@ -166,9 +176,9 @@ def campaign_from_mapping(data: Mapping, file: str | os.PathLike) -> Campaign:
             hint = f"did you mean '{close[0]}'? " if close else ""
             raise ConfigError(file, str(k), f"unknown key ({hint}known: {', '.join(TOP_KEYS)})")
     name = _get(data, file, "name", str, file.stem)
-    if not name.strip() or "/" in name or "\\" in name or name in (".", ".."):
-        raise ConfigError(file, "name", f"must be a plain non-empty name (it becomes "
-                          f"reports/<name>/), got {name!r}")
+    problem = dir_name_problem(name)
+    if problem:
+        raise ConfigError(file, "name", problem)
     replications = _get(data, file, "replications", int, 1)
     if replications < 1:
         raise ConfigError(file, "replications", f"must be >= 1, got {replications}")
@@ -180,18 +190,26 @@ def campaign_from_mapping(data: Mapping, file: str | os.PathLike) -> Campaign:
         raise ConfigError(file, "maps", f"must be between 1 and replications ({replications}), "
                           f"got {maps}")
     crn = _get(data, file, "common_random_numbers", bool, True)
+    max_runs = _get(data, file, "max_runs", int, MAX_RUNS)
+    if max_runs < 1:
+        raise ConfigError(file, "max_runs", f"must be >= 1, got {max_runs}")
     scenario_file, base = _base_scenario(data, file)
     cases = _cases(data.get("case"), file)
     sweep, linked = _sweep(data.get("sweep"), file)
     sample = _sample(data.get("sample"), file)
     report = _report(data.get("report"), cases, sweep, linked, file)
     _check_conflicts(cases, sweep, sample, maps, file)
+    _check_run_count(len(cases), [len(v) for k, v in sweep.items() if k not in linked],
+                     replications, max_runs, file)
     runs = _expand(cases, sweep, linked, sample, replications, master, maps, crn)
-    _validate_runs(runs, base, cases, sweep, sample, maps, file)
+    read = _validate_runs(runs, base, cases, sweep, sample, maps, file)
+    hashes = inputs.input_hashes(scenario_file, read)
+    fingerprint = inputs.fingerprint(base.to_dict(), (r.to_dict() for r in runs), hashes)
     return Campaign(name=name, file=file.absolute(), scenario_file=scenario_file, base=base,
                     replications=replications, seed=master, maps=maps,
                     common_random_numbers=crn, cases=cases, sweep=sweep, sample=sample,
-                    runs=tuple(runs), linked=linked, report=report)
+                    runs=tuple(runs), linked=linked, report=report, input_hashes=hashes,
+                    fingerprint=fingerprint)
 
 
 # ---- sections ---------------------------------------------------------------------------------
@@ -233,6 +251,27 @@ def _flatten(table: Mapping, prefix: str = "", leaf=lambda v: False) -> dict[str
     return out
 
 
+def _beside(file: Path, value: Any) -> Any:
+    """A relative path written in the campaign file, made absolute against the campaign file's
+    folder (as the base scenario's own ``map.file`` is against the scenario's)."""
+    if isinstance(value, str) and value and not Path(value).is_absolute():
+        return str((file.parent / value).absolute())
+    return value
+
+
+def _check_run_count(cases: int, axes: list[int], replications: int, most: int,
+                     file: Path) -> None:
+    """Raise ConfigError when the campaign would expand to more than ``most`` runs (counted,
+    not expanded: a campaign of 10^8 runs fails at once)."""
+    points = math.prod(axes)
+    runs = cases * points * replications
+    if runs > most:
+        raise ConfigError(file, None, f"{runs} runs ({cases} case{'s' * (cases != 1)} x "
+                          f"{points} sweep point{'s' * (points != 1)} x {replications} "
+                          f"replications) are more than max_runs = {most}; raise max_runs (a "
+                          "top-level key) to run them")
+
+
 def _cases(raw: Any, file: Path) -> tuple[Case, ...]:
     if raw is None:
         return (Case("base", {}),)
@@ -245,9 +284,14 @@ def _cases(raw: Any, file: Path) -> tuple[Case, ...]:
         name = table.get("name", f"case{i}")
         if not isinstance(name, str) or not name.strip():
             raise ConfigError(file, f"case[{i}].name", f"expected a non-empty string, got {name!r}")
+        if any(unicodedata.category(c) == "Cc" for c in name):
+            raise ConfigError(file, f"case[{i}].name", f"must not contain a control character "
+                              f"(a newline, a tab), got {name!r}")
         if any(c.name == name for c in cases):
             raise ConfigError(file, f"case[{name}].name", f"two cases are named {name!r}")
         overrides = _flatten({k: v for k, v in table.items() if k != "name"})
+        if "map.file" in overrides:
+            overrides["map.file"] = _beside(file, overrides["map.file"])
         cases.append(Case(name, overrides))
     return tuple(cases)
 
@@ -282,7 +326,7 @@ def _sweep(raw: Any, file: Path) -> tuple[dict[str, list], dict[str, str]]:
         if not values:
             raise ConfigError(file, f"sweep.{key}", "is an empty list: a sweep needs at least one "
                               "value")
-        sweep[key] = values
+        sweep[key] = [_beside(file, v) for v in values] if key == "map.file" else values
     for key, leader in linked.items():
         if leader not in sweep or leader in linked:
             raise ConfigError(file, f"sweep.{key}.with", f"{leader!r} is not a swept key with "
@@ -384,9 +428,15 @@ def build_scenario(base: Scenario, spec: RunSpec) -> Scenario:
     return base.replace(**{**spec.overrides, "seed": spec.seed})
 
 
-def _validate_runs(runs, base, cases, sweep, sample, maps, file: Path) -> None:
-    """Build every run's scenario once (runs that differ only by derived seeds share a check)."""
-    checked: set[str] = set()
+def _validate_runs(runs, base, cases, sweep, sample, maps, file: Path) -> list[Path]:
+    """Check every run as ``missionsim run`` would: its scenario (built once for runs that
+    differ only by derived seeds) and its map (read or drawn once per distinct map).  Returns
+    the files the runs read."""
+    from missionsim.world.grid import grid_for
+
+    checked: dict[str, Scenario] = {}
+    maps_seen: set[str] = set()
+    read: dict[Path, None] = {}
     derived = {"map.seed"} if maps else set()
     # a seed the campaign sets (case, sweep or sample) is checked like any value; derived ones
     # are valid by construction
@@ -395,20 +445,40 @@ def _validate_runs(runs, base, cases, sweep, sample, maps, file: Path) -> None:
     for spec in runs:
         key = repr((sorted((k, repr(v)) for k, v in spec.overrides.items() if k not in derived),
                     spec.seed if explicit_seed else None))
-        if key in checked:
+        scenario = checked.get(key)
+        if scenario is None:
+            try:
+                scenario = build_scenario(base, spec)
+            except ConfigError as err:
+                raise _blame(err, spec, cases, sweep, sample, file) from None
+            if maps and scenario.map.file is not None:
+                raise ConfigError(file, "maps", f"needs random maps, but case {spec.case!r} "
+                                  f"reads map.file = {scenario.map.file}")
+            checked[key] = scenario
+            read.update(dict.fromkeys(inputs.scenario_inputs(scenario)))
+        if maps:  # the map of this replication
+            scenario = dataclasses.replace(scenario, map=dataclasses.replace(
+                scenario.map, seed=spec.overrides["map.seed"]))
+        map_key = repr((scenario.map, scenario.vehicle.start, scenario.vehicle.goal,
+                        scenario.limits))
+        if map_key in maps_seen:
             continue
-        checked.add(key)
+        maps_seen.add(map_key)
         try:
-            scenario = build_scenario(base, spec)
+            grid_for(scenario)
         except ConfigError as err:
-            raise _blame(err, spec, cases, sweep, sample, file) from None
-        if maps and scenario.map.file is not None:
-            raise ConfigError(file, "maps", f"needs random maps, but case {spec.case!r} reads "
-                              f"map.file = {scenario.map.file}")
+            if maps and err.key == "map.probabilities":
+                raise ConfigError(file, "maps", f"the random map of replication "
+                                  f"{spec.replication} (map.seed {scenario.map.seed}): "
+                                  f"{err.message}") from None
+            raise _blame(err, spec, cases, sweep, sample, file, own=True) from None
+    return list(read)
 
 
-def _blame(err: ConfigError, spec: RunSpec, cases, sweep, sample, file: Path) -> ConfigError:
-    """Re-raise a scenario error of one run against the campaign table that set the key."""
+def _blame(err: ConfigError, spec: RunSpec, cases, sweep, sample, file: Path,
+           own: bool = False) -> ConfigError:
+    """Re-raise a scenario error of one run against the campaign table that set the key; with
+    ``own``, an error on a key no table sets is the base scenario's and stays as it is."""
     case = next(c for c in cases if c.name == spec.case)
     sources = [("sample", list(sample)), ("sweep", list(sweep)),
                (f"case[{case.name}]", list(case.overrides))]
@@ -427,5 +497,7 @@ def _blame(err: ConfigError, spec: RunSpec, cases, sweep, sample, file: Path) ->
                         f"{sk} = {spec.overrides.get(sk)!r}" for sk in sweep))
                 where_text = f" ({'; '.join(where)})" if where else ""
                 return ConfigError(file, f"{table}.{k}", f"{err.message}{where_text}")
+    if own:
+        return err
     return ConfigError(file, f"case[{case.name}]", f"{err.key}: {err.message}" if err.key
                        else err.message)

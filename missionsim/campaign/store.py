@@ -1,69 +1,82 @@
-"""The result store of a campaign directory: one atomic file per finished run, a manifest,
-resume and force, and the assembled ``runs.parquet``.
+"""The result store of a campaign folder: one sealed, atomic file per finished run, a manifest,
+the folder's lock, resume and force, and the assembled ``runs.parquet``.
 
 Layout of ``DIR``::
 
-    campaign.json      manifest: what campaign made the directory (fingerprint of every run)
+    campaign.json      manifest: what campaign made the folder (kind, fingerprint, input hashes)
     campaign.toml      a copy of the campaign file, scenario.toml a copy of the base scenario
     runs/000042.json   one record per finished run, written atomically (temp file + rename)
     steps/000042.parquet  per-tick steps of the run (with --steps): one parquet dataset
     runs.parquet       every run, in run order (assembled at the end)
     summary.csv        per-case statistics
+    set-aside/         records and steps files a resume did not trust (see .records)
+    .missionsim.lock   while a campaign writes the folder (see missionsim.lock)
 
-A run is done once its record file exists; a campaign killed at any point (SIGKILL included)
-leaves whole records only, and ``--resume`` runs what is missing (and retries failed runs).
+A run is done once its record file exists and checks out (:mod:`.records`); a campaign killed
+at any point (SIGKILL included) leaves whole records only, and ``--resume`` runs what is
+missing (and retries failed runs).  ``--force`` clears only a folder whose ``campaign.json`` is
+a campaign manifest, and never a file the campaign reads.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
-import re
 import shutil
 import time
 from pathlib import Path
+from types import TracebackType
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
+from missionsim.campaign.inputs import changed_inputs
+from missionsim.campaign.records import (
+    RUNS_DIR,
+    SET_ASIDE_DIR,
+    STEPS_DIR,
+    read_records,
+    record_problem,
+    scan,
+    seal,
+)
 from missionsim.campaign.spec import Campaign, RunSpec
 from missionsim.campaign.worker import RunRecord
+from missionsim.columns import IDENTITY as IDENTITY_COLUMNS
+from missionsim.columns import RUN
 from missionsim.errors import MissionsimError
 from missionsim.kernel.mission import SUMMARY_SCALARS as MISSION_SUMMARY_SCALARS
-from missionsim.outputs import atomic_write_parquet, atomic_write_text
+from missionsim.lock import LOCK_NAME, FolderLock
+from missionsim.outputs import atomic_write_parquet, atomic_write_text, json_default
+
+__all__ = ["MANIFEST", "OWNED", "RUNS_DIR", "RUNS_TABLE", "STEPS_DIR", "SUMMARY_CSV", "RunStore",
+           "read_manifest", "read_records", "runs_frame"]
 
 MANIFEST = "campaign.json"
-RUNS_DIR = "runs"
-STEPS_DIR = "steps"
 RUNS_TABLE = "runs.parquet"
 SUMMARY_CSV = "summary.csv"
-FORMAT = 1
-#: Everything a campaign writes into its directory; ``--force`` removes these and nothing else.
+KIND = "campaign"
+FORMAT = 2
+#: Everything a campaign writes into its folder; ``--force`` removes these and nothing else.
 OWNED = (MANIFEST, "campaign.toml", "scenario.toml", RUNS_DIR, STEPS_DIR, RUNS_TABLE,
-         SUMMARY_CSV, "figures", "index.html", "paired.csv")
-IDENTITY = ["case", "replication", "seed", "status", "error"]
-_RECORD = re.compile(r"^(\d+)\.json$")
+         SUMMARY_CSV, "figures", "index.html", "paired.csv", SET_ASIDE_DIR)
+#: What a resume writes (the copies of the inputs stay as the campaign's start wrote them).
+RESUME_WRITES = (RUNS_DIR, STEPS_DIR, RUNS_TABLE, SUMMARY_CSV, SET_ASIDE_DIR)
+IDENTITY = list(IDENTITY_COLUMNS)
 
 
-def _json_default(v: Any) -> Any:
-    if isinstance(v, np.generic):
-        return v.item()
-    if isinstance(v, Path):
-        return str(v)
-    raise TypeError(f"not JSON serialisable: {type(v).__name__}")
-
-
-def fingerprint(campaign: Campaign) -> str:
-    """A hash of the base scenario and every run spec: what a resumed directory must match."""
-    data = {"base": campaign.base.to_dict(), "runs": [r.to_dict() for r in campaign.runs]}
-    text = json.dumps(data, sort_keys=True, default=_json_default)
-    return hashlib.sha256(text.encode()).hexdigest()
+def is_campaign_manifest(data: Any) -> bool:
+    """Whether parsed ``campaign.json`` content is a missionsim campaign manifest (this
+    format, or format 1, which had no ``kind``)."""
+    if not isinstance(data, dict):
+        return False
+    return data.get("kind") == KIND or (data.get("format") == 1 and "fingerprint" in data
+                                        and "runs" in data)
 
 
 class RunStore:
-    """The directory of one campaign."""
+    """The folder of one campaign, locked while it is open."""
 
     def __init__(self, out: Path, campaign: Campaign, steps: bool) -> None:
         self.out = out
@@ -71,30 +84,52 @@ class RunStore:
         self.steps = steps
         self.runs_dir = out / RUNS_DIR
         self.steps_dir = out / STEPS_DIR
+        self.lock: FolderLock | None = None
+        #: the records found on disk, by run index, and one line per file set aside
+        self.found: dict[int, dict[str, Any]] = {}
+        self.set_aside: list[str] = []
 
     # ---- opening ------------------------------------------------------------------------------
 
     @classmethod
     def open(cls, out: str | os.PathLike, campaign: Campaign, *, resume: bool = False,
-             force: bool = False, steps: bool | None = None) -> RunStore:
-        """Create ``out``, or reopen it with ``resume``, or clear it with ``force``.
+             force: bool = False, steps: bool | None = None,
+             what: str = "missionsim campaign") -> RunStore:
+        """Lock ``out`` and create it, or reopen it with ``resume``, or clear it with ``force``.
 
-        An existing non-empty directory is never overwritten without one of the two.
+        An existing non-empty folder is never overwritten without one of the two; ``force``
+        clears only a campaign folder.  Close the store (or use it as a context manager) to
+        let go of the lock.
         """
         out = Path(out)
         cls.check(out, campaign, resume=resume, force=force, steps=steps)
-        if resume and (out / MANIFEST).is_file():
-            return cls._reopen(out, campaign, steps)
-        if out.exists() and any(out.iterdir()):
-            for name in OWNED:
-                p = out / name
-                if p.is_dir():
-                    shutil.rmtree(p)
-                elif p.exists():
-                    p.unlink()
-        store = cls(out, campaign, bool(steps))
-        store._create()
+        lock = FolderLock.acquire(out, what)
+        try:
+            cls.check(out, campaign, resume=resume, force=force, steps=steps)  # now it is ours
+            if resume and (out / MANIFEST).is_file():
+                store = cls._reopen(out, campaign)
+            else:
+                for name in OWNED:
+                    _remove(out / name)
+                store = cls(out, campaign, bool(steps))
+                store._create()
+        except BaseException:
+            lock.release()
+            raise
+        store.lock = lock
         return store
+
+    def close(self) -> None:
+        if self.lock is not None:
+            self.lock.release()
+            self.lock = None
+
+    def __enter__(self) -> RunStore:
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
 
     @staticmethod
     def check(out: Path, campaign: Campaign, *, resume: bool = False, force: bool = False,
@@ -104,26 +139,29 @@ class RunStore:
         if resume and force:
             raise MissionsimError("--resume and --force exclude each other")
         if out.exists() and not out.is_dir():
-            raise MissionsimError(f"{out}: exists and is not a directory")
+            raise MissionsimError(f"{out}: exists and is not a folder; choose another --out")
         manifest = out / MANIFEST
         if resume and manifest.is_file():
             found = read_manifest(out)
-            if found.get("fingerprint") != fingerprint(campaign):
-                raise MissionsimError(f"{out}: --resume: the directory holds another campaign "
-                                      "(the campaign file or its base scenario changed since it "
-                                      "was started); start over with --force or choose another "
-                                      "--out")
+            _check_same_campaign(out, found, campaign)
             if steps and not found.get("steps"):
                 raise MissionsimError(f"{out}: --resume --steps: the campaign was started "
                                       "without --steps; start over with --force to record steps")
+            _check_inputs_outside(out, campaign, RESUME_WRITES)
             return bool(found.get("steps"))
-        if out.exists() and any(out.iterdir()):
+        entries = sorted(e.name for e in out.iterdir() if e.name != LOCK_NAME) \
+            if out.is_dir() else []
+        if entries:
             if resume:
-                raise MissionsimError(f"{out}: --resume: not a campaign directory (no "
-                                      f"{MANIFEST})")
+                raise MissionsimError(f"{out}: --resume: not a campaign folder (no {MANIFEST})")
             if not force:
                 raise MissionsimError(f"{out}: exists; continue it with --resume or start over "
                                       "with --force")
+            if not _holds_campaign_manifest(out):
+                raise MissionsimError(f"{out}: --force clears only a campaign folder, and this "
+                                      f"one has no campaign manifest ({MANIFEST}) but holds "
+                                      f"{entries[0]!r}; choose another --out")
+        _check_inputs_outside(out, campaign, OWNED)
         return bool(steps)
 
     def _create(self) -> None:
@@ -134,36 +172,40 @@ class RunStore:
         shutil.copyfile(c.file, self.out / "campaign.toml")
         shutil.copyfile(c.scenario_file, self.out / "scenario.toml")
         manifest = {
-            "format": FORMAT, "name": c.name, "campaign_file": str(c.file),
-            "scenario_file": str(c.scenario_file), "fingerprint": fingerprint(c),
+            "kind": KIND, "format": FORMAT, "name": c.name, "campaign_file": str(c.file),
+            "scenario_file": str(c.scenario_file), "fingerprint": c.fingerprint,
+            "inputs": c.input_hashes,
             "runs": len(c.runs), "steps": self.steps, "override_keys": c.override_keys,
             "group_keys": c.group_keys, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "base": c.base.to_dict(), "maps": c.maps, "sweep_axes": c.axes,
             "report": c.report.to_dict(),
         }
         atomic_write_text(self.out / MANIFEST, json.dumps(manifest, indent=2,
-                                                          default=_json_default) + "\n")
+                                                          default=json_default) + "\n")
 
     @classmethod
-    def _reopen(cls, out: Path, campaign: Campaign, steps: bool | None) -> RunStore:
+    def _reopen(cls, out: Path, campaign: Campaign) -> RunStore:
         manifest = read_manifest(out)
         store = cls(out, campaign, bool(manifest.get("steps")))
-        for stale in out.rglob(".*.tmp"):  # temp files of a campaign that was killed
-            stale.unlink(missing_ok=True)
-        store.runs_dir.mkdir(exist_ok=True)
-        if store.steps:
-            store.steps_dir.mkdir(exist_ok=True)
+        for folder in [store.runs_dir, *([store.steps_dir] if store.steps else [])]:
+            if folder.exists() and not folder.is_dir():
+                raise MissionsimError(f"{folder}: is not a folder, and a campaign keeps its "
+                                      f"{folder.name} there; move it away and resume, or start "
+                                      "over with --force")
+            folder.mkdir(exist_ok=True)
+        found = scan(out, campaign, store.steps)
+        store.found, store.set_aside = found.records, found.set_aside
         return store
 
     # ---- runs ---------------------------------------------------------------------------------
 
     def records(self) -> dict[int, dict[str, Any]]:
-        """The finished runs on disk, by run index."""
+        """The run records on disk that belong to this campaign, by run index."""
         return read_records(self.out)
 
     def pending(self) -> tuple[list[RunSpec], int]:
-        """The runs still to do (missing or failed) and how many are done and ``ok``."""
-        done = {i for i, r in self.records().items() if r.get("status") == "ok"}
+        """The runs still to do (missing, failed or set aside) and how many are done and ok."""
+        done = {i for i, r in self.found.items() if r.get("status") == "ok"}
         return [s for s in self.campaign.runs if s.index not in done], len(done)
 
     def write(self, record: RunRecord) -> None:
@@ -175,44 +217,101 @@ class RunStore:
             frame.insert(1, "case", record.case)
             frame.insert(2, "replication", record.replication)
             atomic_write_parquet(frame, self.steps_dir / f"{name}.parquet")
+        sealed = seal(json.loads(json.dumps(record.to_json(), default=json_default)),
+                      self.campaign.fingerprint)
         atomic_write_text(self.runs_dir / f"{name}.json",
-                          json.dumps(record.to_json(), default=_json_default) + "\n")
+                          json.dumps(sealed, default=json_default) + "\n")
 
     def assemble(self) -> pd.DataFrame:
-        """Build ``runs.parquet`` from the records on disk, in run order, and write it."""
-        frame = runs_frame(self.records(), self.campaign.override_keys,
-                           self.campaign.base.to_dict())
+        """Build ``runs.parquet`` from the records on disk, in run order, and write it.
+
+        MissionsimError unless every run of the campaign has its one record: a campaign
+        never reports success with runs missing.
+        """
+        records = self._complete_records()
+        frame = runs_frame(records, self.campaign.override_keys, self.campaign.base.to_dict())
         atomic_write_parquet(frame, self.out / RUNS_TABLE)
         return pd.read_parquet(self.out / RUNS_TABLE)  # exactly what a user loads
+
+    def _complete_records(self) -> dict[int, dict[str, Any]]:
+        records: dict[int, dict[str, Any]] = {}
+        missing: list[int] = []
+        for spec in self.campaign.runs:
+            path = self.runs_dir / f"{spec.index:06d}.json"
+            try:
+                data = json.loads(path.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                missing.append(spec.index)
+                continue
+            problem = record_problem(data, spec.index, spec, self.campaign.fingerprint)
+            if problem:
+                raise MissionsimError(f"{path}: {problem} (changed while the campaign ran?); "
+                                      "continue with --resume")
+            records[spec.index] = data
+        if missing:
+            raise MissionsimError(f"{self.out}: {len(missing)} of {len(self.campaign.runs)} runs "
+                                  f"have no record (run {missing[0]} first); continue with "
+                                  "--resume")
+        return records
+
+
+def _remove(path: Path) -> None:
+    """Remove a file, a link (not what it points to) or a folder tree; nothing if absent."""
+    if path.is_symlink() or path.is_file():
+        path.unlink()
+    elif path.is_dir():
+        shutil.rmtree(path)
+    elif path.exists():  # a socket, a fifo
+        path.unlink()
+
+
+def _holds_campaign_manifest(out: Path) -> bool:
+    try:
+        return is_campaign_manifest(json.loads((out / MANIFEST).read_text(encoding="utf-8")))
+    except (OSError, ValueError):
+        return False
+
+
+def _check_same_campaign(out: Path, found: dict[str, Any], campaign: Campaign) -> None:
+    """Raise MissionsimError unless the manifest ``found`` is this campaign's."""
+    if not is_campaign_manifest(found):
+        raise MissionsimError(f"{out}: --resume: {MANIFEST} is not a campaign manifest")
+    if found.get("fingerprint") == campaign.fingerprint:
+        return
+    if found.get("format") != FORMAT:
+        why = (f"was started by an older missionsim (format {found.get('format')}), whose "
+               "records cannot be checked")
+    else:
+        changed = changed_inputs(found.get("inputs") or {}, campaign.input_hashes)
+        why = (f"holds another campaign: the input file {changed[0]} changed since it was "
+               "started" if changed else "holds another campaign (the campaign file or its "
+               "base scenario changed since it was started)")
+    raise MissionsimError(f"{out}: --resume: the folder {why}; start over with --force or "
+                          "choose another --out")
+
+
+def _check_inputs_outside(out: Path, campaign: Campaign, written: tuple[str, ...]) -> None:
+    """Raise MissionsimError when a file the campaign reads lies where it would write."""
+    targets = [(out / name).resolve() for name in written]
+    for source in [campaign.file, campaign.scenario_file, *map(Path, campaign.input_hashes)]:
+        real = Path(source).resolve()
+        for target in targets:
+            if real == target or target in real.parents:
+                raise MissionsimError(f"{out}: --out would overwrite {source}, which this "
+                                      "campaign reads; choose another --out")
 
 
 def read_manifest(out: str | os.PathLike) -> dict[str, Any]:
     path = Path(out) / MANIFEST
     try:
-        return json.loads(path.read_text())
+        data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as e:
         raise MissionsimError(f"{path}: cannot read the campaign manifest: {e}") from None
+    if not isinstance(data, dict):
+        raise MissionsimError(f"{path}: not a campaign manifest (a JSON {type(data).__name__})")
+    return data
 
 
-def read_records(out: str | os.PathLike) -> dict[int, dict[str, Any]]:
-    """Every whole run record under ``out/runs/``, by run index."""
-    records: dict[int, dict[str, Any]] = {}
-    runs_dir = Path(out) / RUNS_DIR
-    if not runs_dir.is_dir():
-        return records
-    for entry in os.scandir(runs_dir):
-        m = _RECORD.match(entry.name)
-        if not m:
-            continue
-        try:
-            with open(entry.path, encoding="utf-8") as fh:
-                records[int(m.group(1))] = json.load(fh)
-        except (OSError, ValueError):
-            continue  # unreadable: counts as not done
-    return records
-
-
-#: The scalars of a mission summary (SPEC 3.4), for the columns of a campaign with no ``ok`` run.
 #: The summary columns of a runs table whose runs all failed (the seed has its own column)
 SUMMARY_SCALARS = [k for k in MISSION_SUMMARY_SCALARS if k != "seed"]
 
@@ -236,7 +335,7 @@ def runs_frame(records: dict[int, dict[str, Any]], override_keys: list[str],
         row += [summary.get(k, np.nan) for k in metric_keys]
         row.append(i)
         rows.append(row)
-    frame = pd.DataFrame(rows, columns=[*IDENTITY, *override_keys, *metric_keys, "run"])
+    frame = pd.DataFrame(rows, columns=[*IDENTITY, *override_keys, *metric_keys, RUN])
     frame["error"] = frame["error"].astype(pd.StringDtype())  # the same dtype with no failures
     for k in override_keys:  # list values (vehicle.speeds) as text, so every column is flat
         if frame[k].map(lambda v: isinstance(v, list)).any():

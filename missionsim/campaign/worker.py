@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 import sys
-import traceback
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -17,6 +16,7 @@ import numpy as np
 from missionsim import plugins
 from missionsim.campaign.spec import RunSpec, build_scenario
 from missionsim.config import Scenario
+from missionsim.errors import describe
 
 #: Environment variables a worker takes over from the process that started the campaign
 #: (``MISSIONSIM_PLUGINS`` and any other ``MISSIONSIM_*`` setting of the plugin manager).
@@ -116,19 +116,6 @@ def run_chunk(specs: list[RunSpec], job: Job) -> list[RunRecord]:
     """Run several specs in order (the unit of work of a Dask task)."""
     prepare(job)
     return [execute(spec, job) for spec in specs]
-
-
-def describe(exc: BaseException) -> str:
-    """``Type: message`` and where it was raised (the innermost frame of the original error:
-    SimPy re-raises a process's exception from its own frame, with the original as cause)."""
-    while exc.__cause__ is not None:
-        exc = exc.__cause__
-    text = f"{type(exc).__name__}: {exc}"
-    tb = traceback.extract_tb(exc.__traceback__)
-    if tb:
-        frame = tb[-1]
-        text += f" (at {os.path.basename(frame.filename)}:{frame.lineno} in {frame.name})"
-    return text
 
 
 def _dotted(data: dict[str, Any], key: str) -> Any:

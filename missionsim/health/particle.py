@@ -97,6 +97,8 @@ class ParticlePrognoser:
     """Bootstrap particle filter with vectorised particle prognosis (``particles`` particles)."""
 
     name = "particle"
+    #: its memory grows with prognosis.particles (bounded by limits.max_particle_states)
+    uses_particles = True
     params = {
         "resample_threshold": Param(0.5, "resample when the effective sample size falls below "
                                     "this fraction of the particles", gt=0.0, le=1.0),

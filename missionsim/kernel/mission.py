@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -179,7 +180,9 @@ def run_mission(scenario, seed: int | None = None, grid: Grid | None = None,
         "accomplished": accomplished(grid, scenario.vehicle.start, scenario.vehicle.goal, end),
         "map_draws": grid.draws,
         "wall_time_s": time.perf_counter() - wall0,
-        "config": scenario.to_dict(),
+        # the scenario this mission ran, its noise seed included: running it again repeats it
+        "config": (scenario if seed == scenario.seed
+                   else dataclasses.replace(scenario, seed=seed)).to_dict(),
     }
     if "missionsim_mission_finished" in observers:
         columns = plugins.observer_columns(plugins.registry(), mission, summary)

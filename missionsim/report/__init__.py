@@ -72,7 +72,7 @@ def _campaign_report(out: Path) -> Report:
     manifest = read_manifest(out)
     group_keys = manifest.get("group_keys", ["case"])
     if (out / RUNS_TABLE).is_file():
-        runs = pd.read_parquet(out / RUNS_TABLE)
+        runs = _read_table(out / RUNS_TABLE)
     else:  # an unfinished campaign: draw what is on disk
         runs = runs_frame(read_records(out), manifest.get("override_keys", []),
                           manifest.get("base", {}))
@@ -84,7 +84,7 @@ def _campaign_report(out: Path) -> Report:
     made = campaign_figures(runs, group_keys, title, figures)
     steps_dir = out / STEPS_DIR
     if steps_dir.is_dir() and any(steps_dir.glob("*.parquet")):
-        steps = pd.read_parquet(steps_dir, columns=["run", "t", "fault_true"])
+        steps = _read_table(steps_dir, columns=["run", "t", "fault_true"])
         made.append((fault_trajectories(steps, runs, group_keys, title,
                                         figures / "fault_trajectories.png"),
                      "True fault over time per case"))
@@ -97,6 +97,17 @@ def _campaign_report(out: Path) -> Report:
             "summary.csv" + (", paired.csv." if spec.get("baseline") else "."))
     index = write_index(out, title, made, compact_summary(summary, group_keys), note)
     return Report(index, [p for p, _ in made])
+
+
+def _read_table(path: Path, columns: list[str] | None = None) -> pd.DataFrame:
+    """A parquet file or dataset; MissionsimError (one line) when it is not readable parquet."""
+    import pyarrow
+
+    try:
+        return pd.read_parquet(path, columns=columns)
+    except (OSError, ValueError, pyarrow.ArrowException) as e:
+        raise MissionsimError(f"{path}: cannot read it as parquet ({type(e).__name__}: "
+                              f"{e}); a campaign rewrites its tables with --resume") from None
 
 
 def comparison_figures(out: Path, runs: pd.DataFrame, summary: pd.DataFrame, manifest: dict,

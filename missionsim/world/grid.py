@@ -6,6 +6,7 @@ cell corners, integer (x, y) with 0 <= x <= W, 0 <= y <= H, and are numbered ``y
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from pathlib import Path
@@ -114,7 +115,8 @@ def nodes_connected(terrain: np.ndarray, obstacle: float, start: tuple[int, int]
 
 def random_grid(width: int, height: int, seed: int, values: tuple[float, ...],
                 probabilities: tuple[float, ...] | None, obstacle: float,
-                start: tuple[int, int], goal: tuple[int, int]) -> Grid:
+                start: tuple[int, int], goal: tuple[int, int],
+                scenario_file: str | Path | None = None) -> Grid:
     """Draw each cell i.i.d. from ``values``; re-draw from a derived seed until start meets goal.
 
     Draw k (k = 0, 1, ...) uses ``SeedSequence([seed, k])``, so a map is a pure function of its
@@ -127,35 +129,60 @@ def random_grid(width: int, height: int, seed: int, values: tuple[float, ...],
         terrain = rng.choice(vals, size=(height, width), p=p)
         if nodes_connected(terrain, obstacle, start, goal):
             return Grid(terrain=terrain, obstacle=obstacle, draws=draw + 1)
-    raise ConfigError(None, "map.probabilities",
-                      f"no connected {width}x{height} map in {MAX_MAP_DRAWS} draws: too many obstacles")
+    raise ConfigError(scenario_file, "map.probabilities",
+                      f"no {width}x{height} map drawn from map.seed {seed} connects "
+                      f"vehicle.start {list(start)} and vehicle.goal {list(goal)} in "
+                      f"{MAX_MAP_DRAWS} draws: too many obstacles")
 
 
-def read_csv_grid(path: Path, obstacle: float, scenario_file: str | Path | None = None) -> Grid:
-    """Read a CSV map: H lines of W numbers, the first line is row j = 0 (y in [0, 1])."""
+#: A number of a CSV map: what float() reads, less its extras (``1_0``, blanks inside).
+_NUMBER = re.compile(r"\s*[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\s*")
+
+
+def read_csv_grid(path: Path, obstacle: float, scenario_file: str | Path | None = None,
+                  max_cells: int | None = None) -> Grid:
+    """Read a CSV map: H lines of W numbers, the first line is row j = 0 (y in [0, 1]).
+
+    UTF-8 text (a byte-order mark is allowed); reading stops with a ConfigError once the map
+    holds more than ``max_cells`` cells.
+    """
+    def bad(message: str) -> ConfigError:
+        return ConfigError(scenario_file, "map.file", f"{path}: {message}")
+
     try:
-        text = Path(path).read_text()
+        raw = Path(path).read_bytes()
     except OSError as exc:
-        raise ConfigError(scenario_file, "map.file", f"cannot read map file {path}: {exc.strerror}") from None
+        raise ConfigError(scenario_file, "map.file",
+                          f"cannot read map file {path}: {exc.strerror}") from None
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        at = raw[:exc.start].count(b"\n") + 1
+        raise bad(f"not UTF-8 text (byte 0x{raw[exc.start]:02x} on line {at}); save it as "
+                  "UTF-8") from None
     rows = []
+    cells = 0
     for lineno, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
             continue
-        try:
-            rows.append([float(tok) for tok in line.split(",")])
-        except ValueError:
-            raise ConfigError(scenario_file, "map.file",
-                              f"{path} line {lineno}: not a comma-separated list of numbers") from None
+        tokens = line.split(",")
+        if not all(_NUMBER.fullmatch(tok) for tok in tokens):
+            raise bad(f"line {lineno}: not a comma-separated list of numbers")
+        rows.append([float(tok) for tok in tokens])
+        cells += len(tokens)
+        if max_cells is not None and cells > max_cells:
+            raise bad(f"has more than limits.max_cells = {max_cells} cells (by line {lineno}); "
+                      "raise limits.max_cells to read it")
     if not rows:
-        raise ConfigError(scenario_file, "map.file", f"{path} is empty")
+        raise bad("is empty")
     widths = {len(r) for r in rows}
     if len(widths) != 1:
-        bad = next(i for i, r in enumerate(rows, 1) if len(r) != len(rows[0]))
-        raise ConfigError(scenario_file, "map.file",
-                          f"{path} is ragged: row {bad} has {len(rows[bad - 1])} values, row 1 has {len(rows[0])}")
+        row = next(i for i, r in enumerate(rows, 1) if len(r) != len(rows[0]))
+        raise bad(f"is ragged: row {row} has {len(rows[row - 1])} values, row 1 has "
+                  f"{len(rows[0])}")
     terrain = np.asarray(rows, dtype=float)
     if not np.all(np.isfinite(terrain)) or np.any(terrain < 0):
-        raise ConfigError(scenario_file, "map.file", f"{path}: terrain values must be finite and >= 0")
+        raise bad("terrain values must be finite and >= 0")
     return Grid(terrain=terrain, obstacle=obstacle, draws=1)
 
 
@@ -179,20 +206,22 @@ def grid_for(scenario) -> Grid:
 
     Raises ConfigError for a bad map file, an off-map start or goal, or one walled in by obstacles.
     """
+    from missionsim.bounds import check_bounds
     from missionsim.config import check_endpoints
 
     m, v = scenario.map, scenario.vehicle
     file = scenario.source
     if m.file is not None:
-        grid = read_csv_grid(m.file, m.obstacle, file)
+        grid = read_csv_grid(m.file, m.obstacle, file, scenario.limits.max_cells)
         check_endpoints(scenario, grid.width, grid.height, file)
+        check_bounds(scenario, grid.width, grid.height, file)
         for key in ("start", "goal"):
             if node_is_locked(grid, getattr(v, key)):
                 raise ConfigError(file, f"vehicle.{key}", f"{list(getattr(v, key))} is walled in by obstacles on {m.file}")
         return grid
     args = (m.width, m.height, m.seed, tuple(m.terrain_values),
             None if m.probabilities is None else tuple(m.probabilities), m.obstacle,
-            tuple(v.start), tuple(v.goal))
+            tuple(v.start), tuple(v.goal), file)
     if m.width * m.height > MEMO_CELLS:
         return random_grid(*args)
     return _random_grid_memo(*args)

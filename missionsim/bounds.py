@@ -1,0 +1,122 @@
+"""Resource bounds: what a scenario may ask of the machine, checked before anything runs.
+
+Each bound has a ``[limits]`` key with a default ceiling (:class:`missionsim.config.LimitsConfig`)
+that a scenario raises explicitly to run something bigger:
+
+* ``max_cells``: the map's cells, W x H (memory grows about 600 bytes a cell);
+* ``max_plan_ticks``: the health ticks of a plan that crosses the map (W + H cells) at the
+  slowest speed, (W + H) / (v_min dt): the horizon of every prediction;
+* ``max_replan_work``: the plan-ticks of one replan, plans x plan ticks, where the plans are the
+  (candidate, speed) pairs of the sensor window: the drives matrix of a replan, 8 bytes each;
+* ``max_particle_states``: particles x (plans + plan ticks) for a particle prognoser (one
+  declaring ``uses_particles = True``): its end states per plan and its noise per tick.
+
+And numbers that would overflow are rejected with the reason: a speed whose load, or whose
+fault drive over one health tick, is not a finite number.  All of it is arithmetic on the
+scenario's values, so a scenario that asks too much fails in milliseconds.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from missionsim.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class Demand:
+    """What a mission of a scenario on a W x H map asks for (floats: they may be huge)."""
+
+    cells: float
+    plan_ticks: float
+    plans: float
+    replan_work: float
+    particle_states: float
+
+
+def demand(scenario: Any, width: int, height: int) -> Demand:
+    """The estimates that the ``[limits]`` ceilings bound."""
+    speeds = scenario.vehicle.speeds
+    ticks = (width + height) / (min(speeds) * scenario.health.dt)
+    ticks = float(math.ceil(ticks)) if math.isfinite(ticks) else math.inf
+    reach = 2 * math.floor(scenario.vehicle.sensor_range) + 1
+    window = min(float(reach) ** 2, float(width + 1) * (height + 1)) - 1
+    plans = window * len(speeds)
+    return Demand(cells=float(width) * height, plan_ticks=float(ticks), plans=plans,
+                  replan_work=plans * ticks,
+                  particle_states=float(scenario.prognosis.particles) * (plans + ticks))
+
+
+def check_bounds(scenario: Any, width: int, height: int,
+                 file: str | os.PathLike | None = None) -> None:
+    """Raise ConfigError when a mission on a W x H map would pass a ``[limits]`` ceiling."""
+    from missionsim import plugins
+
+    file = file if file is not None else scenario.source
+    lim = scenario.limits
+    d = demand(scenario, width, height)
+    size = f"the {width}x{height} map"
+    map_key = "map.file" if scenario.map.file is not None else "map.width"
+    if d.cells > lim.max_cells:
+        raise ConfigError(file, map_key, f"{size} has {d.cells:.0f} cells, more than "
+                          f"limits.max_cells = {lim.max_cells}; raise limits.max_cells to run it")
+    v, dt = min(scenario.vehicle.speeds), scenario.health.dt
+    if d.plan_ticks > lim.max_plan_ticks:
+        raise ConfigError(file, "vehicle.speeds", f"a plan across {size} at the slowest speed "
+                          f"{v:g} takes {d.plan_ticks:.3g} health ticks of health.dt = {dt:g} s, "
+                          f"more than limits.max_plan_ticks = {lim.max_plan_ticks}; raise the "
+                          "speed or health.dt, or limits.max_plan_ticks")
+    if d.replan_work > lim.max_replan_work:
+        raise ConfigError(file, "vehicle.sensor_range", f"a replan scores {d.plans:.0f} plans "
+                          f"(the candidates of the sensor window x {len(scenario.vehicle.speeds)} "
+                          f"speeds) of up to {d.plan_ticks:.0f} ticks: {d.replan_work:.3g} "
+                          f"plan-ticks, more than limits.max_replan_work = "
+                          f"{lim.max_replan_work}; lower vehicle.sensor_range or raise "
+                          "limits.max_replan_work")
+    prognoser = plugins.component("prognoser", scenario.prognosis.method)
+    if getattr(prognoser, "uses_particles", False) and d.particle_states > lim.max_particle_states:
+        raise ConfigError(file, "prognosis.particles", f"{scenario.prognosis.particles} particles "
+                          f"x ({d.plans:.0f} plans + {d.plan_ticks:.0f} plan ticks) = "
+                          f"{d.particle_states:.3g} particle states a replan, more than "
+                          f"limits.max_particle_states = {lim.max_particle_states}; lower "
+                          "prognosis.particles or raise limits.max_particle_states")
+
+
+def check_numbers(scenario: Any, file: str | os.PathLike | None = None) -> None:
+    """Raise ConfigError when a speed's load, or its fault drive over one health tick, on the
+    heaviest passable terrain (the obstacle threshold) is not a finite number."""
+    from missionsim import plugins
+    from missionsim.world.geometry import load
+
+    file = file if file is not None else scenario.source
+    speeds = np.asarray(scenario.vehicle.speeds, dtype=float)
+    te = float(scenario.map.obstacle)
+    with np.errstate(all="ignore"):
+        loads = load(te, speeds)
+    bad = np.flatnonzero(~np.isfinite(loads))
+    if bad.size:
+        raise ConfigError(file, "vehicle.speeds", f"speed {speeds[bad[0]]:g} gives a load that "
+                          "is not a finite number (it overflows); use a physical speed")
+    factory = plugins.component("fault_model", scenario.fault.model)
+    try:
+        model = factory(scenario.fault)
+    except Exception:  # a broken plugin: the mission reports it
+        return
+    with np.errstate(all="ignore"):
+        try:
+            drives = np.asarray(model.drive(loads, np.full_like(loads, scenario.health.dt)),
+                                dtype=float)
+        except (ArithmeticError, ValueError):  # math.pow and friends raise on overflow
+            drives = np.full_like(loads, np.inf)
+    bad = np.flatnonzero(~np.isfinite(drives))
+    if bad.size:
+        v = speeds[bad[0]]
+        raise ConfigError(file, "fault", f"the fault drive of one health tick (health.dt = "
+                          f"{scenario.health.dt:g} s) at speed {v:g} on terrain {te:g} is not a "
+                          "finite number (it overflows); the speeds, health.dt and the fault "
+                          "model's parameters must keep it finite")
