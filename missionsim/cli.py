@@ -91,15 +91,16 @@ def _parser() -> argparse.ArgumentParser:
 
 def _cmd_run(args: argparse.Namespace, console: Console) -> ExitCode:
     from missionsim.config import load_scenario
-    from missionsim.kernel.mission import run_mission
-    from missionsim.outputs import mission_folder, write_mission
-    from missionsim.world.grid import grid_for
 
     scenario = load_scenario(args.scenario)
     if args.set:
         scenario = scenario.replace(**dict(args.set))
     if args.seed is not None and args.seed < 0:
         raise MissionsimError(f"--seed: must be >= 0, got {args.seed}")
+    from missionsim.kernel.mission import run_mission  # the engine, once the input is good
+    from missionsim.outputs import mission_folder, write_mission
+    from missionsim.world.grid import grid_for
+
     grid = grid_for(scenario)  # a map file's errors before the folder is touched
     out = args.out or Path("reports") / scenario.name
     with mission_folder(out):  # checked, created and locked before the mission runs

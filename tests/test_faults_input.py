@@ -16,7 +16,7 @@ import time
 
 import pandas as pd
 import pytest
-from campaign_kit import assert_same_rows
+from campaign_kit import ROOT, assert_same_rows
 from fault_kit import MAP_CSV, SCENARIO, cli, env, one_line
 
 import missionsim
@@ -24,6 +24,7 @@ from missionsim import plugins
 from missionsim.campaign import execute_campaign, load_campaign
 from missionsim.campaign import spec as campaign_spec
 from missionsim.errors import ConfigError, PluginError
+from missionsim.health.paris import ParisLaw
 from missionsim.hookspecs import hookimpl
 
 
@@ -152,6 +153,35 @@ def test_campaign_input_errors_are_exit_2_before_the_first_run(tmp_path, capsys,
         assert code == 2 and one_line(err).endswith(line.split(": ", 3)[-1])
 
 
+class NoFloor(ParisLaw):
+    """A fault model without the ``floor`` of the contract."""
+
+    def __getattribute__(self, name):
+        if name == "floor":
+            raise AttributeError(name)
+        return super().__getattribute__(name)
+
+
+class RegistersNoFloor:
+    @hookimpl
+    def missionsim_register_fault_models(self, register):
+        register("nofloor", NoFloor)
+
+
+def test_a_broken_fault_model_stops_a_campaign_before_its_first_run(fault_inputs, tmp_path,
+                                                                    capsys, missionsim_use):
+    missionsim_use(RegistersNoFloor())
+    path = tmp_path / "c.toml"
+    path.write_text(fault_inputs.read_text().replace('"scenario.toml"', repr(str(
+        fault_inputs.parent / "scenario.toml")).replace("'", '"')) +
+        '[[case]]\nname = "nofloor"\n"fault.model" = "nofloor"\n')
+    code, _, err = cli(capsys, "campaign", path, "--out", tmp_path / "out")
+    assert code == 2
+    assert one_line(err).startswith(f"missionsim: error: {path}: case 'nofloor': fault model "
+                                    "'nofloor' has no attribute 'floor'")
+    assert not (tmp_path / "out").exists()
+
+
 # ---- tracebacks that became one line ----------------------------------------------------------
 
 def test_a_corrupt_runs_table_given_to_report(fault_inputs, tmp_path, capsys):
@@ -221,8 +251,9 @@ INTERRUPT_AT_IMPORT = textwrap.dedent("""\
     """)
 
 
-@pytest.mark.parametrize("module,argv", [("rich", ["plugins"]), ("numpy", ["run", "x.toml"]),
-                                         ("pluggy", ["plugins"])])
+@pytest.mark.parametrize("module,argv", [
+    ("rich", ["plugins"]), ("pluggy", ["plugins"]),
+    ("numpy", ["run", str(ROOT / "scenarios" / "paper" / "s1_time.toml")])])
 def test_ctrl_c_during_start_up(module, argv):
     proc = subprocess.run([sys.executable, "-c", INTERRUPT_AT_IMPORT, module, *argv],
                           capture_output=True, text=True, env=env())

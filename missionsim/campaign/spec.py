@@ -32,7 +32,7 @@ else:  # pragma: no cover
 from missionsim.campaign import inputs, seeds
 from missionsim.campaign.sampling import Distribution, parse_distribution
 from missionsim.config import Scenario, dir_name_problem, load_scenario
-from missionsim.errors import ConfigError
+from missionsim.errors import ConfigError, PluginError
 
 TOP_KEYS = ("name", "scenario", "replications", "seed", "maps", "common_random_numbers",
             "case", "sweep", "sample", "report", "max_runs")
@@ -432,6 +432,7 @@ def _validate_runs(runs, base, cases, sweep, sample, maps, file: Path) -> list[P
     """Check every run as ``missionsim run`` would: its scenario (built once for runs that
     differ only by derived seeds) and its map (read or drawn once per distinct map).  Returns
     the files the runs read."""
+    from missionsim.kernel.mission import build_fault_model
     from missionsim.world.grid import grid_for
 
     checked: dict[str, Scenario] = {}
@@ -454,6 +455,11 @@ def _validate_runs(runs, base, cases, sweep, sample, maps, file: Path) -> list[P
             if maps and scenario.map.file is not None:
                 raise ConfigError(file, "maps", f"needs random maps, but case {spec.case!r} "
                                   f"reads map.file = {scenario.map.file}")
+            try:
+                build_fault_model(scenario)  # the plugin contract `run` checks before a mission
+            except PluginError as err:
+                where = f"case {spec.case!r}: " if len(cases) > 1 else ""
+                raise PluginError(f"{file}: {where}{err}") from None
             checked[key] = scenario
             read.update(dict.fromkeys(inputs.scenario_inputs(scenario)))
         if maps:  # the map of this replication

@@ -109,14 +109,21 @@ class MissionResult:
                 f"outcome={s.get('outcome')!r}, replans={s.get('replans')})")
 
 
-def build_components(scenario):
-    """The fault model, prognoser, terrain estimator and cost function the scenario names."""
-    reg = plugins.registry()
-    fault_model = reg.get("fault_model", scenario.fault.model)(scenario.fault)
+def build_fault_model(scenario: Any) -> Any:
+    """The fault model the scenario names; PluginError when it breaks the contract (no
+    ``floor``).  Building one has no side effects, so a campaign checks it before its runs."""
+    fault_model = plugins.registry().get("fault_model", scenario.fault.model)(scenario.fault)
     if not hasattr(fault_model, "floor"):
         raise PluginError(f"fault model {scenario.fault.model!r} has no attribute 'floor' (the "
                           "least value its fault can take: 0 for a crack, -inf for none; "
                           "see docs/plugins.md)")
+    return fault_model
+
+
+def build_components(scenario):
+    """The fault model, prognoser, terrain estimator and cost function the scenario names."""
+    reg = plugins.registry()
+    fault_model = build_fault_model(scenario)
     prognoser = reg.get("prognoser", scenario.prognosis.method)(fault_model, scenario)
     estimator = reg.get("terrain_estimator", scenario.estimator.method)(scenario.estimator)
     cost_fn = reg.get("cost_function", scenario.cost.method)(scenario.cost)
