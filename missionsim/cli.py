@@ -103,7 +103,7 @@ def _cmd_run(args: argparse.Namespace, console: Console) -> ExitCode:
 
     grid = grid_for(scenario)  # a map file's errors before the folder is touched
     out = args.out or Path("reports") / scenario.name
-    with mission_folder(out):  # checked, created and locked before the mission runs
+    with mission_folder(out, f"missionsim run {args.scenario}"):  # before the mission runs
         with console.status(f"running mission {scenario.name} ..."):
             result = run_mission(scenario, seed=args.seed, grid=grid)
         write_mission(result, out)
@@ -217,7 +217,7 @@ def failure(exc: BaseException) -> tuple[ExitCode, str]:
                                         "scenario bound what a mission may take)")
     if isinstance(exc, ImportError):  # a broken installation
         return ExitCode.INVALID_INPUT, f"error: {describe(exc)}"
-    return ExitCode.RUNS_FAILED, f"failed: {describe(exc)} (--debug shows the traceback)"
+    return ExitCode.RUNS_FAILED, f"failed: {describe(exc)}"
 
 
 def _say(text: str) -> None:
@@ -243,6 +243,8 @@ def main(argv: list[str] | None = None) -> int:
         code, text = failure(exc)
         if "--debug" in argv:
             traceback.print_exception(exc)
+        elif code == ExitCode.RUNS_FAILED:
+            text += " (--debug shows the traceback)"
         _say(text)
         return int(code)
 

@@ -261,6 +261,21 @@ def test_ctrl_c_during_start_up(module, argv):
     assert one_line(proc.stderr) == "missionsim: interrupted"
 
 
+def test_a_mission_that_fails_is_exit_1_and_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("MISSIONSIM_PLUGINS", "missionsim_test_plugins")
+    plugins.reset()
+    try:
+        path = _scenario(tmp_path, SCENARIO + '[cost]\nmethod = "raise_in_run"\n')
+        code, _, err = cli(capsys, "run", path, "--out", tmp_path / "out")
+    finally:
+        plugins.reset()
+    assert code == 1
+    line = one_line(err)
+    assert line.startswith("missionsim: failed: RuntimeError: boom from the raise_in_run test "
+                           "plugin (at missionsim_test_plugins.py:")
+    assert line.endswith(" (--debug shows the traceback)")
+
+
 def test_debug_shows_the_traceback(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("MISSIONSIM_THREADS", "abc")
     code, _, err = cli(capsys, "--debug", "run", tmp_path / "x.toml")

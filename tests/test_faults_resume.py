@@ -148,7 +148,7 @@ def test_a_run_sent_to_a_worker_that_just_died_is_kept_for_the_supervisor(fault_
 def test_a_second_writer_gets_exit_2_naming_the_holder(fault_inputs, fault_reference, tmp_path,
                                                        capsys):
     out = tmp_path / "out"
-    first = _start_slow(fault_inputs, out, workers=1, seconds=0.15)
+    first = _start_slow(fault_inputs, out, workers=1, seconds=0.3)
     _wait_for_records(out, 1, first)
     for extra in (["--force"], ["--resume"]):
         code, _, err = cli(capsys, "campaign", fault_inputs, "--out", out, "--quiet", *extra)

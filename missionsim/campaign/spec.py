@@ -4,9 +4,10 @@ A campaign names a base scenario and varies it: ``[[case]]`` tables of named ove
 ``[sweep]`` (the Cartesian product of dotted keys' lists; a key may instead move *with* another
 swept key, ``{ with = "fault.p3", values = [...] }``), a ``[sample]`` (scipy.stats
 distributions drawn per run), ``replications`` of every (case, sweep point), and ``maps``
-distinct random maps.  ``[report]`` says how ``missionsim report`` compares the cases.  :func:`load_campaign` checks everything, every run's scenario included,
-before anything runs; each problem is one :class:`~missionsim.errors.ConfigError` naming the
-campaign file and the key.
+distinct random maps.  ``[report]`` says how ``missionsim report`` compares the cases;
+``max_runs`` bounds the runs.  :func:`load_campaign` checks everything, every run's scenario
+and map included, before anything runs; each problem is one
+:class:`~missionsim.errors.ConfigError` naming the campaign file and the key.
 """
 
 from __future__ import annotations

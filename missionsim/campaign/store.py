@@ -199,10 +199,6 @@ class RunStore:
 
     # ---- runs ---------------------------------------------------------------------------------
 
-    def records(self) -> dict[int, dict[str, Any]]:
-        """The run records on disk that belong to this campaign, by run index."""
-        return read_records(self.out)
-
     def pending(self) -> tuple[list[RunSpec], int]:
         """The runs still to do (missing, failed or set aside) and how many are done and ok."""
         done = {i for i, r in self.found.items() if r.get("status") == "ok"}
