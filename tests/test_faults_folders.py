@@ -10,8 +10,10 @@ from __future__ import annotations
 import errno
 import json
 import os
+import shutil
 import subprocess
 import sys
+import tempfile
 import textwrap
 from pathlib import Path
 
@@ -162,8 +164,7 @@ AS_NOBODY = textwrap.dedent("""\
 @pytest.fixture
 def read_only(tmp_path):
     """A folder the command line cannot write (as ``nobody`` when the tests run as root)."""
-    folder = Path(os.environ.get("TMPDIR", "/tmp")) / f"missionsim-ro-{os.getpid()}"
-    folder.mkdir(mode=0o755)
+    folder = Path(tempfile.mkdtemp(prefix="missionsim-ro-"))  # not under pytest's own, 0700
     try:
         fault_inputs = write_inputs(folder / "in")
         for p in [folder, *folder.rglob("*")]:
@@ -181,7 +182,6 @@ def read_only(tmp_path):
         for p in [folder, *folder.rglob("*")]:
             if p.is_dir():
                 p.chmod(0o755)
-        import shutil
         shutil.rmtree(folder, ignore_errors=True)
 
 
