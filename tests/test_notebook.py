@@ -54,6 +54,15 @@ def test_a_campaign_loads_shows_plots_and_saves(tmp_path):
     assert (saved / "index.html").is_file() and (saved / "summary.csv").is_file()
 
 
+def test_save_never_overwrites_what_is_not_a_mission(mission, tmp_path):
+    busy = tmp_path / "busy"
+    busy.mkdir()
+    (busy / "summary.json").write_text("my notes\n")
+    with pytest.raises(missionsim.MissionsimError, match="not a mission"):
+        mission.save(busy)
+    assert (busy / "summary.json").read_text() == "my notes\n"
+
+
 def test_load_of_another_folder_is_a_clear_error(tmp_path):
     with pytest.raises(missionsim.MissionsimError, match="not a mission folder"):
         missionsim.load(tmp_path)

@@ -61,10 +61,11 @@ def mission_html(result) -> str:
 
 def save_mission(result, directory: str | Path, figures: bool = True) -> Path:
     """summary.json, steps.parquet, plans.parquet (and the report's figures and index.html)."""
-    from missionsim.outputs import write_mission
+    from missionsim.outputs import mission_folder, write_mission
     from missionsim.report import make_report
 
-    out = write_mission(result, directory)
+    with mission_folder(directory, "MissionResult.save") as out:  # never another's files
+        write_mission(result, out)
     if figures:
         make_report(out)
     return out

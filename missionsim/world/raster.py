@@ -58,13 +58,15 @@ def slope_terrain(slope: np.ndarray, thresholds, values) -> np.ndarray:
                                                            slope, side="right")]
 
 
-def read_geotiff_grid(path: Path, map_cfg, scenario_file=None):
-    """The terrain of a GeoTIFF map file, in missionsim's orientation (row j = 0 at the bottom)."""
+def read_geotiff_grid(path: Path, map_cfg, scenario_file=None, max_cells: int | None = None):
+    """The terrain of a GeoTIFF map file, in missionsim's orientation (row j = 0 at the bottom);
+    at most ``max_cells`` cells."""
     from missionsim.world.grid import Grid
 
     rasterio = _rasterio(scenario_file)
     try:
         with rasterio.open(path) as src:
+            check_cells(path, (src.height, src.width), max_cells, scenario_file)
             if src.count != 1:
                 raise ConfigError(scenario_file, "map.file", f"{path}: expected one band, the "
                                   f"raster has {src.count}")
@@ -92,6 +94,15 @@ def read_geotiff_grid(path: Path, map_cfg, scenario_file=None):
         raise ConfigError(scenario_file, "map.file",
                           f"{path}: terrain values must be finite and >= 0")
     return Grid(terrain=np.ascontiguousarray(terrain[::-1]), obstacle=map_cfg.obstacle, draws=1)
+
+
+def check_cells(path: Path, shape: tuple[int, int], max_cells: int | None,
+                scenario_file=None) -> None:
+    """A raster larger than ``limits.max_cells`` is an input error, before it is read."""
+    if max_cells is not None and shape[0] * shape[1] > max_cells:
+        raise ConfigError(scenario_file, "map.file", f"{path} has {shape[1]} x {shape[0]} cells, "
+                          f"more than limits.max_cells = {max_cells}; raise limits.max_cells to "
+                          "read it")
 
 
 def write_geotiff_grid(grid, path: Path) -> None:
