@@ -16,7 +16,7 @@ from enum import IntEnum
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from missionsim.errors import MissionsimError, describe, os_error_text
+from missionsim.errors import MissionsimError, command_line_spelling, describe, os_error_text
 
 if TYPE_CHECKING:  # pragma: no cover
     from rich.console import Console
@@ -283,7 +283,8 @@ def main(argv: list[str] | None = None) -> int:
         from missionsim.environment import check_environment
 
         check_environment()
-        return int(COMMANDS[args.command](args, Console()))
+        with command_line_spelling():  # messages name --resume, not resume=True
+            return int(COMMANDS[args.command](args, Console()))
     except SystemExit:  # argparse: its usage line and exit 2
         raise
     except BaseException as exc:  # noqa: B036 - Ctrl-C included: one line, never a traceback

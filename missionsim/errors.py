@@ -6,8 +6,11 @@ line maps it to exit code 2 and prints its one-line message, never a traceback.
 
 from __future__ import annotations
 
+import contextvars
 import os
 import traceback
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 
 class MissionsimError(Exception):
@@ -51,3 +54,27 @@ def os_error_text(exc: OSError) -> str:
     paths = [os.fsdecode(p) for p in (exc.filename, exc.filename2) if p is not None]
     reason = exc.strerror or str(exc) or type(exc).__name__
     return f"{' -> '.join(paths)}: {reason}" if paths else reason
+
+
+#: How messages spell an option: the command line's ``--resume`` or the Python API's
+#: ``resume=True`` (the command line sets it around every command).
+_SPELLING: contextvars.ContextVar[str] = contextvars.ContextVar("missionsim_spelling",
+                                                                default="api")
+_API_SPELLING = {"resume": "resume=True", "force": "force=True", "steps": "steps=True",
+                 "out": "out", "debug": "--debug", "set": "overrides", "seed": "seed"}
+
+
+def option(name: str) -> str:
+    """An option as the caller writes it: ``--name`` from the command line, the keyword
+    argument from Python (``resume=True``)."""
+    return f"--{name}" if _SPELLING.get() == "cli" else _API_SPELLING.get(name, name)
+
+
+@contextmanager
+def command_line_spelling() -> Iterator[None]:
+    """Messages raised inside name the command line's options."""
+    token = _SPELLING.set("cli")
+    try:
+        yield
+    finally:
+        _SPELLING.reset(token)

@@ -20,7 +20,7 @@ import time
 from pathlib import Path
 from types import TracebackType
 
-from missionsim.errors import FolderInUse, MissionsimError
+from missionsim.errors import FolderInUse, MissionsimError, option
 
 LOCK_NAME = ".missionsim.lock"
 
@@ -45,12 +45,12 @@ def make_folder(folder: Path) -> None:
     if folder.is_dir():
         return
     if folder.exists() or folder.is_symlink():
-        raise MissionsimError(f"{folder}: exists and is not a folder; choose another --out")
+        raise MissionsimError(f"{folder}: exists and is not a folder; choose another {option('out')}")
     for parent in folder.parents:
         if parent.exists():
             if not parent.is_dir():
                 raise MissionsimError(f"{folder}: cannot create the folder: {parent} is a file, "
-                                      "not a folder; choose another --out")
+                                      f"not a folder; choose another {option('out')}")
             break
     folder.mkdir(parents=True, exist_ok=True)
 
@@ -77,7 +77,7 @@ class FolderLock:
                 holder = _holder(fd)
                 os.close(fd)
                 raise FolderInUse(f"{folder}: in use by another missionsim process ({holder}); "
-                                  "wait for it to finish or choose another --out") from None
+                                  f"wait for it to finish or choose another {option('out')}") from None
             except BaseException:
                 os.close(fd)
                 raise

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from missionsim.errors import MissionsimError
+from missionsim.errors import MissionsimError, option
 from missionsim.lock import FolderLock, make_folder
 
 #: The files a mission writes; ``summary.json`` (with its ``config`` and ``outcome``) marks a
@@ -91,17 +91,17 @@ def check_mission_folder(out: Path) -> None:
     """Raise MissionsimError unless a mission may write ``out``: absent, or a folder that holds
     none of a mission's file names, or a mission folder."""
     if out.exists() and not out.is_dir():
-        raise MissionsimError(f"{out}: exists and is not a folder; choose another --out")
+        raise MissionsimError(f"{out}: exists and is not a folder; choose another {option('out')}")
     if not out.is_dir():
         return
     if (out / CAMPAIGN_MANIFEST).exists():
         raise MissionsimError(f"{out}: is a campaign folder ({CAMPAIGN_MANIFEST}); a mission "
-                              "needs a folder of its own: choose another --out")
+                              f"needs a folder of its own: choose another {option('out')}")
     clash = [name for name in MISSION_FILES if (out / name).exists()]
     if clash and not is_mission_folder(out):
         raise MissionsimError(f"{out}: holds {clash[0]}, which is not a mission's; a mission "
                               "overwrites only the files of an earlier mission: choose another "
-                              "--out")
+                              f"{option('out')}")
 
 
 @contextmanager

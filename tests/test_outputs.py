@@ -55,3 +55,28 @@ def test_output_files_follow_the_umask(tmp_path, umask, mode):
                                        "index.html", "mission.png"}
     for p in files:
         assert stat.S_IMODE(p.stat().st_mode) == mode, p
+
+
+def test_api_errors_name_the_api_arguments(tmp_path):
+    """From Python a full folder says resume=True / force=True; from the command line --resume
+    and --force."""
+    import missionsim
+    from missionsim.errors import MissionsimError
+
+    path = write_campaign(tmp_path, TWO_CASES, replications=1, maps=None)
+    out = tmp_path / "out"
+    missionsim.run_campaign(path, workers=1, out=out, progress="quiet")
+    with pytest.raises(MissionsimError) as err:
+        missionsim.run_campaign(path, workers=1, out=out, progress="quiet")
+    assert "resume=True" in str(err.value) and "force=True" in str(err.value)
+    assert "--resume" not in str(err.value)
+
+
+def test_cli_errors_name_the_options(tmp_path, capsys):
+    path = write_campaign(tmp_path, TWO_CASES, replications=1, maps=None)
+    out = tmp_path / "out"
+    assert main(["campaign", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["campaign", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "--resume" in err and "--force" in err and "resume=True" not in err

@@ -45,7 +45,7 @@ from missionsim.campaign.spec import Campaign, RunSpec, build_scenario
 from missionsim.campaign.worker import RunRecord
 from missionsim.columns import IDENTITY as IDENTITY_COLUMNS
 from missionsim.columns import RUN
-from missionsim.errors import MissionsimError
+from missionsim.errors import MissionsimError, option
 from missionsim.kernel.mission import SUMMARY_SCALARS as MISSION_SUMMARY_SCALARS
 from missionsim.lock import LOCK_NAME, FolderLock
 from missionsim.outputs import atomic_write_parquet, atomic_write_text, json_default
@@ -149,30 +149,30 @@ class RunStore:
         """Raise the MissionsimError that :meth:`open` would raise, change nothing; return
         whether the store will keep steps (a resumed campaign keeps its own choice)."""
         if resume and force:
-            raise MissionsimError("--resume and --force exclude each other")
+            raise MissionsimError(f"{option('resume')} and {option('force')} exclude each other")
         if out.exists() and not out.is_dir():
-            raise MissionsimError(f"{out}: exists and is not a folder; choose another --out")
+            raise MissionsimError(f"{out}: exists and is not a folder; choose another {option('out')}")
         manifest = out / MANIFEST
         if resume and manifest.is_file():
             found = read_manifest(out)
             _check_same_campaign(out, found, campaign)
             if steps and not found.get("steps"):
-                raise MissionsimError(f"{out}: --resume --steps: the campaign was started "
-                                      "without --steps; start over with --force to record steps")
+                raise MissionsimError(f"{out}: {option('resume')} {option('steps')}: the campaign was started "
+                                      f"without {option('steps')}; start over with {option('force')} to record steps")
             _check_inputs_outside(out, campaign, RESUME_WRITES)
             return bool(found.get("steps"))
         entries = sorted(e.name for e in out.iterdir() if e.name != LOCK_NAME) \
             if out.is_dir() else []
         if entries:
             if resume:
-                raise MissionsimError(f"{out}: --resume: not a campaign folder (no {MANIFEST})")
+                raise MissionsimError(f"{out}: {option('resume')}: not a campaign folder (no {MANIFEST})")
             if not force:
-                raise MissionsimError(f"{out}: exists; continue it with --resume or start over "
-                                      "with --force")
+                raise MissionsimError(f"{out}: exists; continue it with {option('resume')} or start over "
+                                      f"with {option('force')}")
             if not _holds_campaign_manifest(out):
-                raise MissionsimError(f"{out}: --force clears only a campaign folder, and this "
+                raise MissionsimError(f"{out}: {option('force')} clears only a campaign folder, and this "
                                       f"one has no campaign manifest ({MANIFEST}) but holds "
-                                      f"{entries[0]!r}; choose another --out")
+                                      f"{entries[0]!r}; choose another {option('out')}")
         _check_inputs_outside(out, campaign, OWNED)
         return bool(steps)
 
@@ -207,7 +207,7 @@ class RunStore:
             if folder.exists() and not folder.is_dir():
                 raise MissionsimError(f"{folder}: is not a folder, and a campaign keeps its "
                                       f"{folder.name} there; move it away and resume, or start "
-                                      "over with --force")
+                                      f"over with {option('force')}")
             folder.mkdir(exist_ok=True)
         found = scan(out, campaign, store.steps)
         store.found, store.set_aside = found.records, found.set_aside
@@ -258,12 +258,12 @@ class RunStore:
             problem = record_problem(data, spec.index, spec, self.campaign.fingerprint)
             if problem:
                 raise MissionsimError(f"{path}: {problem} (changed while the campaign ran?); "
-                                      "continue with --resume")
+                                      f"continue with {option('resume')}")
             records[spec.index] = data
         if missing:
             raise MissionsimError(f"{self.out}: {len(missing)} of {len(self.campaign.runs)} runs "
                                   f"have no record (run {missing[0]} first); continue with "
-                                  "--resume")
+                                  f"{option('resume')}")
         return records
 
 
@@ -287,7 +287,7 @@ def _holds_campaign_manifest(out: Path) -> bool:
 def _check_same_campaign(out: Path, found: dict[str, Any], campaign: Campaign) -> None:
     """Raise MissionsimError unless the manifest ``found`` is this campaign's."""
     if not is_campaign_manifest(found):
-        raise MissionsimError(f"{out}: --resume: {MANIFEST} is not a campaign manifest")
+        raise MissionsimError(f"{out}: {option('resume')}: {MANIFEST} is not a campaign manifest")
     if found.get("fingerprint") == campaign.fingerprint:
         return
     if found.get("format") != FORMAT:
@@ -298,8 +298,8 @@ def _check_same_campaign(out: Path, found: dict[str, Any], campaign: Campaign) -
         why = (f"holds another campaign: the input file {changed[0]} changed since it was "
                "started" if changed else "holds another campaign (the campaign file or its "
                "base scenario changed since it was started)")
-    raise MissionsimError(f"{out}: --resume: the folder {why}; start over with --force or "
-                          "choose another --out")
+    raise MissionsimError(f"{out}: {option('resume')}: the folder {why}; start over with {option('force')} or "
+                          f"choose another {option('out')}")
 
 
 def _check_inputs_outside(out: Path, campaign: Campaign, written: tuple[str, ...]) -> None:
@@ -309,8 +309,8 @@ def _check_inputs_outside(out: Path, campaign: Campaign, written: tuple[str, ...
         real = Path(source).resolve()
         for target in targets:
             if real == target or target in real.parents:
-                raise MissionsimError(f"{out}: --out would overwrite {source}, which this "
-                                      "campaign reads; choose another --out")
+                raise MissionsimError(f"{out}: {option('out')} would overwrite {source}, which this "
+                                      f"campaign reads; choose another {option('out')}")
 
 
 def read_manifest(out: str | os.PathLike) -> dict[str, Any]:
