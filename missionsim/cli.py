@@ -51,53 +51,132 @@ def _assignment(text: str) -> tuple[str, Any]:
     return key.strip(), toml_value(value.strip())
 
 
+DESCRIPTION = """\
+missionsim: prognostics-aware mission planning for a vehicle with a growing fault.
+
+A receding-horizon planner (AIAA 2011-6294) crosses a partially known grid map, scoring every
+next point and speed by travel time, terrain cost and the predicted fault at the end of the
+mission.  Run one mission, a Monte-Carlo campaign, or draw and compare their figures.
+Reference of every key, column and exit code: docs/reference.md."""
+
+EXAMPLES = {
+    "run": """examples:
+  missionsim run scenarios/paper/s4_weighted.toml
+  missionsim run scenarios/paper/s4_weighted.toml --seed 7 --out reports/s4-seed7
+  missionsim run scenarios/paper/s1_time.toml --set fault.critical=150 --set vehicle.speeds=[0.2,0.4]""",
+    "campaign": """examples:
+  missionsim campaign scenarios/mc.toml
+  missionsim campaign scenarios/mc.toml --dry-run                  # what it would run
+  missionsim campaign scenarios/mc.toml --workers 2 --steps --out reports/mc
+  missionsim campaign scenarios/mc.toml --out reports/mc --resume  # after a crash or Ctrl-C
+  missionsim campaign scenarios/studies/payoff.toml --set prognosis.method=particle""",
+    "report": """examples:
+  missionsim report reports/mc-table1
+  missionsim report reports/paper-s4-weighted""",
+    "compare": """examples:
+  missionsim compare reports/paper-s1-time reports/paper-s3-prognosis   # missions on one map
+  missionsim compare reports/mc-a reports/mc-b --out reports/a-vs-b     # campaigns, paired""",
+    "plugins": """examples:
+  missionsim plugins
+  MISSIONSIM_BLOCK_PLUGINS=missionsim_ukf missionsim plugins""",
+    "map": """examples:
+  missionsim map export scenarios/paper/s1_time.toml paper-map.csv
+  missionsim map export scenarios/paper/s1_time.toml paper-map.tif""",
+}
+
+EXIT_CODES = """exit codes: 0 done (any mission outcome), 1 some runs failed, 2 invalid input or
+environment (one line on stderr naming the file and the key), 130 interrupted."""
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("missionsim")
+    except PackageNotFoundError:  # pragma: no cover - a bare source tree
+        return "unknown"
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="missionsim", description=__doc__)
+    fmt = argparse.RawDescriptionHelpFormatter
+    p = argparse.ArgumentParser(prog="missionsim", description=DESCRIPTION, epilog=EXIT_CODES,
+                                formatter_class=fmt)
+    p.add_argument("--version", action="version", version=f"missionsim {_version()}")
     debug = argparse.ArgumentParser(add_help=False)
     debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                        help="show the traceback of a failure")
     p.add_argument("--debug", action="store_true", help="show the traceback of a failure")
-    sub = p.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="run one mission", parents=[debug])
-    run.add_argument("scenario", type=Path)
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def command(name: str, help: str, description: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=help, description=description,
+                              epilog=EXAMPLES.get(name), formatter_class=fmt, parents=[debug])
+
+    run = command("run", "run one mission",
+                  "Run one mission of a scenario file: a summary on the terminal, and "
+                  "summary.json, steps.parquet (one row per health tick) and plans.parquet "
+                  "(one row per replan) in the output folder.")
+    run.add_argument("scenario", type=Path, help="the scenario file (TOML)")
     run.add_argument("--seed", type=_int, default=None,
-                     help="noise seed (default: the scenario's)")
+                     help="noise seed of the mission (default: the scenario's seed)")
     run.add_argument("--set", type=_assignment, action="append", default=[], metavar="KEY=VALUE",
-                     help="override a dotted scenario key (repeatable), e.g. cost.w_time=0.5")
-    run.add_argument("--out", type=Path, default=None, help="output folder (default reports/<name>/)")
-    sub.add_parser("plugins", help="list the installed plugins and what each registers",
-                   parents=[debug])
-    camp = sub.add_parser("campaign", help="run a Monte-Carlo campaign", parents=[debug])
-    camp.add_argument("campaign", type=Path)
+                     help="override a dotted scenario key, validated like the file "
+                          "(repeatable), e.g. cost.w_time=0.5")
+    run.add_argument("--out", type=Path, default=None,
+                     help="output folder (default reports/<name>/); an earlier mission's "
+                          "folder is overwritten, any other folder refused")
+    command("plugins", "list the installed plugins and what each registers",
+            "List every registered plugin: where it comes from, the components it registers "
+            "with the scenario key that chooses each and their own keys, and the observer "
+            "hooks it implements.")
+    camp = command("campaign", "run a Monte-Carlo campaign",
+                   "Run a campaign file: every case, sweep point and replication of its base "
+                   "scenario, on a process pool or Dask.  Progress on stderr, the summary per "
+                   "case on stdout, runs.parquet and summary.csv in the output folder.  Every "
+                   "finished run is on disk at once, so a killed campaign continues with "
+                   "--resume.")
+    camp.add_argument("campaign", type=Path, help="the campaign file (TOML)")
     camp.add_argument("--workers", type=_int, default=None,
                       help="worker processes (default: the CPUs available)")
     camp.add_argument("--out", type=Path, default=None,
                       help="output folder (default reports/<name>/)")
+    camp.add_argument("--set", type=_assignment, action="append", default=[], metavar="KEY=VALUE",
+                      help="override a dotted key of the base scenario for every run "
+                           "(repeatable), e.g. prognosis.method=particle")
+    camp.add_argument("--dry-run", action="store_true",
+                      help="print the cases, sweeps, number of runs and output folder, and "
+                           "write nothing")
     camp.add_argument("--resume", action="store_true",
                       help="continue the campaign in --out (and retry its failed runs)")
     camp.add_argument("--force", action="store_true",
-                      help="clear the campaign files in an existing --out and start over")
-    camp.add_argument("--executor", choices=["process", "dask"], default="process")
+                      help="clear an earlier campaign's files in --out and start over")
+    camp.add_argument("--executor", choices=["process", "dask"], default="process",
+                      help="where the runs execute (default: a process pool on this machine)")
     camp.add_argument("--scheduler", default=None,
                       help="Dask scheduler address (default: a LocalCluster on this machine)")
     camp.add_argument("--steps", action="store_true",
                       help="also keep every run's per-tick steps (DIR/steps/, a parquet dataset)")
     camp.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    report = sub.add_parser("report", help="figures of a mission or campaign folder",
-                            parents=[debug])
-    report.add_argument("dir", type=Path)
-    maps = sub.add_parser("map", help="map files: export the map a scenario drives on",
-                          parents=[debug])
-    maps_sub = maps.add_subparsers(dest="map_command", required=True)
-    export = maps_sub.add_parser("export", help="write the true map of a scenario (its random "
-                                 "draw or its map file) as a CSV or a north-up GeoTIFF",
-                                 parents=[debug])
+    report = command("report", "draw the figures of a mission or campaign folder",
+                     "Draw the figures of a mission folder (the path on the map, fault, load, "
+                     "speed, the prognosis at every replan) or of a campaign folder "
+                     "(distributions per case, the sweeps, the [report] comparisons) into "
+                     "DIR/figures/ with DIR/index.html.")
+    report.add_argument("dir", type=Path, help="a mission or campaign output folder")
+    maps = command("map", "map files: export the map a scenario drives on",
+                   "Map files.  'export' writes the true map of a scenario (its random draw or "
+                   "its map file) as a CSV (first line y = 0) or a north-up GeoTIFF.")
+    maps_sub = maps.add_subparsers(dest="map_command", required=True, metavar="ACTION")
+    export = maps_sub.add_parser("export", help="write the map a scenario drives on",
+                                 parents=[debug], formatter_class=fmt, epilog=EXAMPLES["map"])
     export.add_argument("scenario", type=Path, help="the scenario file (TOML)")
     export.add_argument("out", type=Path, help="the map file to write: .csv, .tif or .tiff")
     export.add_argument("--force", action="store_true", help="overwrite an existing file")
-    comp = sub.add_parser("compare", help="missions overlaid on one map, or campaigns side by "
-                          "side with paired differences where they share maps and seeds",
-                          parents=[debug])
+    comp = command("compare", "compare missions on one map, or campaigns side by side",
+                   "Compare two or more mission folders (paths overlaid on one map, fault, load "
+                   "and speed against time) or campaign folders (every case side by side, "
+                   "paired against the first campaign where the runs drove the same map with "
+                   "the same noise seed).")
     comp.add_argument("dirs", type=Path, nargs="+", metavar="DIR",
                       help="two or more mission folders, or two or more campaign folders")
     comp.add_argument("--out", type=Path, default=None,
@@ -188,11 +267,19 @@ def _cmd_campaign(args: argparse.Namespace, console: Console) -> ExitCode:
         if not args.quiet:
             err.print(text, markup=False, highlight=False, soft_wrap=True)
 
+    overrides = dict(args.set)
+    if args.dry_run:
+        from missionsim.campaign.runner import dry_run
+
+        for line in dry_run(args.campaign, args.out, overrides):
+            console.print(line, markup=False, highlight=False, soft_wrap=True)
+        return ExitCode.OK
     try:
         done = execute_campaign(args.campaign, workers=args.workers, out=args.out,
                                 resume=args.resume, force=args.force, executor=args.executor,
                                 scheduler=args.scheduler, steps=args.steps,
-                                progress="quiet" if args.quiet else "auto", log=log, warn=_say)
+                                progress="quiet" if args.quiet else "auto", log=log, warn=_say,
+                                overrides=overrides)
     except KeyboardInterrupt:
         where = f" --out {args.out}" if args.out else ""
         _say(f"interrupted; the finished runs are kept: continue with "

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -47,17 +49,19 @@ def execute_campaign(path: str | os.PathLike, *, workers: int | None = None,
                      scheduler: str | None = None, steps: bool | None = None,
                      progress: str = "auto",
                      log: Callable[[str], None] | None = None,
-                     warn: Callable[[str], None] | None = None) -> CampaignOutcome:
+                     warn: Callable[[str], None] | None = None,
+                     overrides: Mapping[str, Any] | None = None) -> CampaignOutcome:
     """Run the campaign file ``path``; see :func:`run_campaign` for the options.
 
     Everything that can be wrong with the input is raised (as a ConfigError or another
     MissionsimError) before the first run starts.  The folder is locked from before its first
     change to after ``summary.csv``.  Ctrl-C raises KeyboardInterrupt after the workers are
     stopped; the runs finished so far stay on disk for ``resume``.  ``log`` gets the progress
-    lines, ``warn`` (default ``log``) one line per record a resume set aside.
+    lines, ``warn`` (default ``log``) one line per record a resume set aside.  ``overrides``
+    (dotted key -> value) change the base scenario of every run.
     """
     check_environment()
-    campaign = load_campaign(path)
+    campaign = load_campaign(path, overrides)
     out_dir = Path(out) if out is not None else Path("reports") / campaign.name
     workers = default_workers() if workers is None else int(workers)
     keep_steps = RunStore.check(out_dir, campaign, resume=resume, force=force, steps=steps)
@@ -89,6 +93,33 @@ def execute_campaign(path: str | os.PathLike, *, workers: int | None = None,
     return CampaignOutcome(campaign, out_dir, runs, summary, len(pending))
 
 
+def dry_run(path: str | os.PathLike, out: str | os.PathLike | None = None,
+            overrides: Mapping[str, Any] | None = None) -> list[str]:
+    """What ``execute_campaign`` would run, as lines of text, writing nothing: the base
+    scenario and its overrides, every case, the sweep and the sample, the number of runs and
+    the output folder (and whether it exists)."""
+    campaign = load_campaign(path, overrides)
+    out_dir = Path(out) if out is not None else Path("reports") / campaign.name
+    lines = [f"campaign {campaign.name}: {campaign.describe()}",
+             f"base scenario: {campaign.scenario_file}"]
+    for key, value in (overrides or {}).items():
+        lines.append(f"  overridden: {key} = {value!r}")
+    lines.append(f"replications: {campaign.replications} per case and sweep point"
+                 + (f", on {campaign.maps} random maps" if campaign.maps else ""))
+    for case in campaign.cases:
+        settings = ", ".join(f"{k} = {v!r}" for k, v in case.overrides.items()) or "the base"
+        lines.append(f"case {case.name}: {settings}")
+    for key, values in campaign.sweep.items():
+        moves = f" (with {campaign.linked[key]})" if key in campaign.linked else ""
+        lines.append(f"sweep {key}{moves}: {values}")
+    for key, dist in campaign.sample.items():
+        params = ", ".join(f"{k}={v:g}" for k, v in dist.params)
+        lines.append(f"sample {key}: {dist.name}({params})")
+    state = "exists" if out_dir.exists() else "new"
+    lines.append(f"output folder: {out_dir} ({state}); nothing was written")
+    return lines
+
+
 def run_campaign(path: str | os.PathLike, workers: int | None = None,
                  out: str | os.PathLike | None = None, **options) -> pd.DataFrame:
     """Run a Monte-Carlo campaign (SPEC 3.3) and return its runs table (``runs.parquet``).
@@ -98,6 +129,7 @@ def run_campaign(path: str | os.PathLike, workers: int | None = None,
     ``resume=True`` or cleared with ``force=True``, never silently overwritten.  Further
     options: ``executor`` (``"process"`` or ``"dask"``), ``scheduler`` (a Dask scheduler
     address; default a LocalCluster), ``steps`` (keep every run's per-tick steps), ``progress``
-    (``"auto"``, ``"rich"``, ``"plain"`` or ``"quiet"``).
+    (``"auto"``, ``"rich"``, ``"plain"`` or ``"quiet"``), ``overrides`` (dotted key -> value:
+    changes to the base scenario of every run, the command line's ``--set``).
     """
     return execute_campaign(path, workers=workers, out=out, **options).runs

@@ -33,7 +33,7 @@ else:  # pragma: no cover
 from missionsim.campaign import inputs, seeds
 from missionsim.campaign.sampling import Distribution, parse_distribution
 from missionsim.config import Scenario, dir_name_problem, load_scenario
-from missionsim.errors import ConfigError, PluginError
+from missionsim.errors import ConfigError, PluginError, option
 
 TOP_KEYS = ("name", "scenario", "replications", "seed", "maps", "common_random_numbers",
             "case", "sweep", "sample", "report", "max_runs")
@@ -154,8 +154,12 @@ class Campaign:
         return f"{len(self.runs)} runs ({text})"
 
 
-def load_campaign(path: str | os.PathLike) -> Campaign:
-    """Read a campaign file, validate it and every run's scenario, and expand it into runs."""
+def load_campaign(path: str | os.PathLike,
+                  overrides: Mapping[str, Any] | None = None) -> Campaign:
+    """Read a campaign file, validate it and every run's scenario, and expand it into runs.
+
+    ``overrides`` (dotted key -> value, the command line's ``--set``) change the base scenario
+    of every run; a key that a case, the sweep or the sample varies cannot be overridden."""
     file = Path(path)
     try:
         data = tomllib.loads(file.read_bytes().decode("utf-8"))
@@ -165,11 +169,13 @@ def load_campaign(path: str | os.PathLike) -> Campaign:
         raise ConfigError(file, None, f"malformed TOML: not UTF-8 ({e.reason})") from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(file, None, f"malformed TOML: {e}") from None
-    return campaign_from_mapping(data, file)
+    return campaign_from_mapping(data, file, overrides)
 
 
-def campaign_from_mapping(data: Mapping, file: str | os.PathLike) -> Campaign:
-    """Validate parsed campaign data; ``file`` names errors and anchors ``scenario``."""
+def campaign_from_mapping(data: Mapping, file: str | os.PathLike,
+                          overrides: Mapping[str, Any] | None = None) -> Campaign:
+    """Validate parsed campaign data; ``file`` names errors and anchors ``scenario``;
+    ``overrides`` change the base scenario (see :func:`load_campaign`)."""
     file = Path(file)
     for k in data:
         if k not in TOP_KEYS:
@@ -198,6 +204,9 @@ def campaign_from_mapping(data: Mapping, file: str | os.PathLike) -> Campaign:
     cases = _cases(data.get("case"), file)
     sweep, linked = _sweep(data.get("sweep"), file)
     sample = _sample(data.get("sample"), file)
+    if overrides:
+        _check_overrides(overrides, cases, sweep, sample, maps)
+        base = base.replace(**dict(overrides))
     report = _report(data.get("report"), cases, sweep, linked, file)
     _check_conflicts(cases, sweep, sample, maps, file)
     _check_run_count(len(cases), [len(v) for k, v in sweep.items() if k not in linked],
@@ -239,6 +248,19 @@ def _base_scenario(data: Mapping, file: Path) -> tuple[Path, Scenario]:
     if not path.is_file():
         raise ConfigError(file, "scenario", f"base scenario not found: {path}")
     return path, load_scenario(path)  # an invalid base scenario names its own file and key
+
+
+def _check_overrides(overrides: Mapping[str, Any], cases, sweep, sample, maps) -> None:
+    """An override of the base may not set what the campaign varies (it would be lost)."""
+    varied = [("sweep", list(sweep)), ("sample", list(sample)),
+              *((f"case[{c.name}]", list(c.overrides)) for c in cases)]
+    if maps:
+        varied.append(("maps", ["map.seed"]))
+    for key in overrides:
+        for where, keys in varied:
+            if key in keys or key == "seed" and "seed" in keys:
+                raise ConfigError(f"{option('set')} {key}", None, f"{where} varies {key}; an "
+                                  "override of the base scenario cannot set it")
 
 
 def _flatten(table: Mapping, prefix: str = "", leaf=lambda v: False) -> dict[str, Any]:
