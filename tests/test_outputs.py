@@ -8,6 +8,7 @@ import json
 import os
 import stat
 
+import pandas as pd
 import pytest
 from campaign_kit import TINY_SCENARIO, TWO_CASES, write_campaign
 
@@ -80,3 +81,40 @@ def test_cli_errors_name_the_options(tmp_path, capsys):
     assert main(["campaign", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "--resume" in err and "--force" in err and "resume=True" not in err
+
+
+def test_an_archived_campaign_reruns_as_it_is(tmp_path):
+    """The campaign.toml and scenario.toml a campaign folder keeps (with its map file copied
+    beside them) run again, from the folder, to the same table; --set overrides included."""
+    from campaign_kit import comparable
+
+    import missionsim
+    from missionsim.world.grid import grid_for, write_csv_grid
+
+    inputs = tmp_path / "inputs"
+    inputs.mkdir()
+    sc = missionsim.load_scenario({"map": {"width": 9, "height": 7, "seed": 2},
+                                   "vehicle": {"start": [0, 0], "goal": [9, 7]}})
+    write_csv_grid(grid_for(sc), inputs / "terrain.csv")
+    (inputs / "base.toml").write_text('name = "b"\n[map]\nfile = "terrain.csv"\n'
+                                      '[vehicle]\nstart = [0, 0]\ngoal = [9, 7]\n'
+                                      '[fault]\ncritical = 10000.0\n')
+    (inputs / "camp.toml").write_text('name = "arch"\n# the base, next to this file\n'
+                                      'scenario = "base.toml"\nreplications = 2\nseed = 3\n'
+                                      + TWO_CASES)
+    first = tmp_path / "first"
+    assert main(["campaign", str(inputs / "camp.toml"), "--out", str(first), "--workers", "1",
+                 "--quiet", "--set", "vehicle.sensor_range=2"]) == 0
+    assert (first / "map.csv").read_text() == (inputs / "terrain.csv").read_text()
+    assert 'scenario = "scenario.toml"' in (first / "campaign.toml").read_text()
+    assert "# the base, next to this file" in (first / "campaign.toml").read_text()
+    moved = tmp_path / "moved"
+    moved.mkdir()
+    for name in ("campaign.toml", "scenario.toml", "map.csv"):  # the archive, anywhere
+        (moved / name).write_bytes((first / name).read_bytes())
+    again = tmp_path / "again"
+    assert main(["campaign", str(moved / "campaign.toml"), "--out", str(again), "--workers",
+                 "1", "--quiet"]) == 0
+    a = pd.read_parquet(first / "runs.parquet")
+    b = pd.read_parquet(again / "runs.parquet")
+    pd.testing.assert_frame_equal(comparable(a), comparable(b), check_exact=True)

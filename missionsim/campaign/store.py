@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import time
 from pathlib import Path
@@ -59,14 +60,45 @@ RUNS_TABLE = "runs.parquet"
 SUMMARY_CSV = "summary.csv"
 KIND = "campaign"
 FORMAT = 2
+#: The names a copied map file takes in a campaign folder.
+ARCHIVED_MAPS = ("map.csv", "map.tif", "map.tiff")
 #: Everything a campaign writes into its folder; ``--force`` removes these and nothing else.
-OWNED = (MANIFEST, "campaign.toml", "scenario.toml", RUNS_DIR, STEPS_DIR, RUNS_TABLE,
-         SUMMARY_CSV, "figures", "index.html", "paired.csv", SET_ASIDE_DIR)
+OWNED = (MANIFEST, "campaign.toml", "scenario.toml", *ARCHIVED_MAPS, RUNS_DIR, STEPS_DIR,
+         RUNS_TABLE, SUMMARY_CSV, "figures", "index.html", "paired.csv", SET_ASIDE_DIR)
 #: What a resume writes (the copies of the inputs stay as the campaign's start wrote them).
 RESUME_WRITES = (RUNS_DIR, STEPS_DIR, RUNS_TABLE, SUMMARY_CSV, SET_ASIDE_DIR)
 IDENTITY = list(IDENTITY_COLUMNS)
 
 
+def archive_inputs(campaign: Campaign, out: Path) -> None:
+    """Copies of the campaign's inputs that re-run as they are: ``scenario.toml``, the base
+    scenario as it ran (resolved, ``--set`` overrides included) with its map file copied beside
+    it as ``map.<ext>``, and ``campaign.toml``, the campaign file naming ``scenario.toml``."""
+    import tomllib
+
+    from missionsim.tomlwrite import dumps
+
+    base = campaign.base.to_dict()
+    if campaign.base.map.file is not None:
+        name = "map" + Path(campaign.base.map.file).suffix.lower()
+        shutil.copyfile(campaign.base.map.file, out / name)
+        base["map"]["file"] = name
+    atomic_write_text(out / "scenario.toml", dumps(base, header=(
+        f"The base scenario of campaign {campaign.name} as it ran, resolved from\n"
+        f"{campaign.scenario_file}; campaign.toml beside it names this copy, so the two "
+        "re-run as they are.")))
+    text = Path(campaign.file).read_text(encoding="utf-8")
+    archived = _SCENARIO_LINE.sub(lambda m: f'{m.group(1)}"scenario.toml"', text, count=1)
+    expected = {**tomllib.loads(text), "scenario": "scenario.toml"}
+    try:
+        same = tomllib.loads(archived) == expected
+    except tomllib.TOMLDecodeError:
+        same = False
+    atomic_write_text(out / "campaign.toml", archived if same else text)
+
+
+#: The top-level ``scenario = "..."`` line of a campaign file (before its first table).
+_SCENARIO_LINE = re.compile(r"""^(\s*scenario\s*=\s*)("(?:[^"\\]|\\.)*"|'[^']*')""", re.M)
 def _one_per_override_set(runs):
     """One run per distinct set of component choices (the scenarios differ only there)."""
     from missionsim.provenance import CHOOSERS
@@ -181,8 +213,7 @@ class RunStore:
         if self.steps:
             self.steps_dir.mkdir(exist_ok=True)
         c = self.campaign
-        shutil.copyfile(c.file, self.out / "campaign.toml")
-        shutil.copyfile(c.scenario_file, self.out / "scenario.toml")
+        archive_inputs(c, self.out)
         manifest = {
             "kind": KIND, "format": FORMAT, "name": c.name, "campaign_file": str(c.file),
             "scenario_file": str(c.scenario_file), "fingerprint": c.fingerprint,
