@@ -138,19 +138,26 @@ class _Bad(Exception):
 
 # ---- converters: raw value -> typed value, or _Bad -------------------------------------------
 
-def _scalar(what: str, accept: Callable[[Any], bool], cast: Callable[[Any], Any]) -> Callable:
+def _scalar(what: str, accept: Callable[[Any], bool], cast: Callable[[Any], Any],
+            kind: str) -> Callable:
     def convert(v: Any) -> Any:
         if isinstance(v, bool) or not accept(v):
             raise _Bad(f"expected {what}, got {_show(v)}")
         return cast(v)
+    convert.kind = kind  # type: ignore[attr-defined]  # the reference page's type column
     return convert
 
 
-_int = _scalar("an integer", lambda v: isinstance(v, numbers.Integral), int)
-_str = _scalar("a string", lambda v: isinstance(v, str), str)
+_int = _scalar("an integer", lambda v: isinstance(v, numbers.Integral), int, "integer")
+_str = _scalar("a string", lambda v: isinstance(v, str), str, "string")
 _path = _scalar("a non-empty path string",
-                lambda v: isinstance(v, (str, os.PathLike)) and str(v) != "", Path)
-_number = _scalar("a number", lambda v: isinstance(v, numbers.Real), float)
+                lambda v: isinstance(v, (str, os.PathLike)) and str(v) != "", Path, "path")
+_number = _scalar("a number", lambda v: isinstance(v, numbers.Real), float, "number")
+
+
+def converter_kind(conv: Any) -> str:
+    """The type a converter of :data:`SCHEMA` accepts, in words."""
+    return getattr(conv, "kind", "value")
 
 
 def _bool(v: Any) -> bool:
@@ -163,6 +170,10 @@ def _float(v: Any) -> float:
     if not math.isfinite(x := _number(v)):
         raise _Bad(f"must be finite, got {x}")
     return x
+
+
+_bool.kind = "boolean"  # type: ignore[attr-defined]
+_float.kind = "number"  # type: ignore[attr-defined]
 
 
 def _list_of(item: Callable[[Any], Any], length: int | None = None) -> Callable[[Any], tuple]:
@@ -180,11 +191,17 @@ def _list_of(item: Callable[[Any], Any], length: int | None = None) -> Callable[
             except _Bad as e:
                 raise _Bad(f"item {i + 1}: {e}") from None
         return tuple(out)
+    items = converter_kind(item)
+    convert.kind = (f"list of {length} {items}s" if length  # type: ignore[attr-defined]
+                    else f"list of {items}s")
     return convert
 
 
 def _optional(conv: Callable[[Any], Any]) -> Callable[[Any], Any]:
-    return lambda v: None if v is None else conv(v)
+    def convert(v: Any) -> Any:
+        return None if v is None else conv(v)
+    convert.kind = converter_kind(conv)  # type: ignore[attr-defined]
+    return convert
 
 
 def _show(v: Any) -> str:
@@ -199,21 +216,36 @@ Rule = Callable[[Any], "str | None"]
 _OPS = {">": operator.gt, ">=": operator.ge, "<": operator.lt, "<=": operator.le}
 
 
+def _described(text: str, rule: Any) -> Rule:
+    """A rule that says what it asks (``rule.text``, e.g. "> 0"): the reference page's bounds."""
+    rule.text = text
+    return rule
+
+
+def rule_text(rule: Any) -> str:
+    """What a rule of :data:`SCHEMA` asks, in words ("" for none)."""
+    return getattr(rule, "text", "")
+
+
 def _cmp(op: str, bound: float) -> Rule:
-    return lambda x: None if _OPS[op](x, bound) else f"must be {op} {bound:g}, got {x:g}"
+    return _described(f"{op} {bound:g}", lambda x: None if _OPS[op](x, bound)
+                      else f"must be {op} {bound:g}, got {x:g}")
 
 
 def _all(*rules: Rule) -> Rule:
-    return lambda x: next((m for m in (r(x) for r in rules) if m), None)
+    return _described(", ".join(t for t in map(rule_text, rules) if t),
+                      lambda x: next((m for m in (r(x) for r in rules) if m), None))
 
 
 def _each(rule: Rule) -> Rule:
-    return lambda xs: None if xs is None else next(
-        (f"item {i + 1} {m}" for i, m in enumerate(rule(x) for x in xs) if m), None)
+    return _described(f"each {rule_text(rule)}", lambda xs: None if xs is None else next(
+        (f"item {i + 1} {m}" for i, m in enumerate(rule(x) for x in xs) if m), None))
 
 
 def _one_of(*choices: str) -> Rule:
-    return lambda x: None if x in choices else f"must be one of {', '.join(choices)}; got {x!r}"
+    return _described("one of " + ", ".join(f'"{c}"' for c in choices),
+                      lambda x: None if x in choices
+                      else f"must be one of {', '.join(choices)}; got {x!r}")
 
 
 def _distinct(xs: tuple) -> str | None:
@@ -223,6 +255,10 @@ def _distinct(xs: tuple) -> str | None:
 def _increasing(xs: tuple) -> str | None:
     ok = all(a < b for a, b in zip(xs, xs[1:]))
     return None if ok else f"must increase, got {list(xs)}"
+
+
+_distinct.text = "no value twice"  # type: ignore[attr-defined]
+_increasing.text = "increasing"  # type: ignore[attr-defined]
 
 
 #: The longest folder name common file systems take (NAME_MAX, in bytes of UTF-8).
