@@ -20,7 +20,8 @@ SUMMARY_KEYS = {"name", "seed", "outcome", "path_length", "mission_time", "trave
 STEP_COLUMNS = ["t", "x", "y", "speed", "terrain", "load", "fault_true", "measurement",
                 "fault_mean", "fault_var"]
 PLAN_COLUMNS = ["t", "x", "y", "target_x", "target_y", "exec_x", "exec_y", "speed", "candidates",
-                "feasible", "cost", "plan_time", "plan_terrain", "plan_fvar", "plan_rul"]
+                "feasible", "cost", "plan_time", "plan_terrain", "plan_fvar", "plan_fault_mean",
+                "plan_fault_var", "plan_rul"]
 
 
 def test_run_writes_the_three_files(tmp_path, capsys):

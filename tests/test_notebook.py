@@ -25,8 +25,11 @@ def test_a_mission_shows_its_summary_and_figure(mission):
     html = mission._repr_html_()
     assert "<table>" in html and "data:image/png;base64," in html
     assert str(mission.summary["outcome"]) in html and "path_length" in html
+    assert html.count("data:image/png;base64,") == 2, "the mission figure and the prognosis view"
     fig = mission.plot()
     assert isinstance(fig, matplotlib.figure.Figure) and len(fig.axes) >= 4
+    view = mission.plot_prognosis()
+    assert isinstance(view, matplotlib.figure.Figure) and len(view.axes) == 2
 
 
 def test_a_mission_saves_what_run_writes_and_loads_back(mission, tmp_path):

@@ -40,7 +40,9 @@ def test_mission_report(mission_dir, capsys):
     assert main(["report", str(mission_dir)]) == 0
     png = mission_dir / "figures" / "mission.png"
     _looks_drawn(png)
-    assert _index_images(mission_dir / "index.html") == ["figures/mission.png"]
+    _looks_drawn(mission_dir / "figures" / "prognosis.png")
+    assert _index_images(mission_dir / "index.html") == ["figures/mission.png",
+                                                         "figures/prognosis.png"]
     assert "index.html" in capsys.readouterr().out
 
 

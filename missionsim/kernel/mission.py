@@ -27,7 +27,8 @@ SUMMARY_SCALARS = ["name", "seed", "outcome", "path_length", "mission_time", "tr
 STEP_COLUMNS = ["t", "x", "y", "speed", "terrain", "load", "fault_true", "measurement",
                 "fault_mean", "fault_var"]
 PLAN_COLUMNS = ["t", "x", "y", "target_x", "target_y", "exec_x", "exec_y", "speed", "candidates",
-                "feasible", "cost", "plan_time", "plan_terrain", "plan_fvar", "plan_rul",
+                "feasible", "cost", "plan_time", "plan_terrain", "plan_fvar",
+                "plan_fault_mean", "plan_fault_var", "plan_rul",
                 "plan_rul_censored", "plan_rul_censored_fraction", "mode"]
 
 
@@ -109,6 +110,13 @@ class MissionResult:
         from missionsim.report.notebook import mission_figure
 
         return mission_figure(self)
+
+    def plot_prognosis(self):
+        """The prognosis view: predicted end-of-mission fault and RUL at every replan against
+        the truth and the critical fault (a matplotlib Figure)."""
+        from missionsim.report.notebook import prognosis_figure
+
+        return prognosis_figure(self)
 
     def save(self, directory, figures: bool = True):
         """Write summary.json, steps.parquet and plans.parquet into ``directory`` (and, with

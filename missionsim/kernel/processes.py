@@ -254,7 +254,8 @@ class Navigator:
             d = decision
             self.plans.append((self.env.now, position[0], position[1], d.target[0], d.target[1],
                                d.execute_to[0], d.execute_to[1], d.speed, d.candidates, d.feasible,
-                               d.cost, d.plan_time, d.plan_terrain, d.plan_fvar, d.plan_rul,
+                               d.cost, d.plan_time, d.plan_terrain, d.plan_fvar, d.plan_fault_mean,
+                               d.plan_fault_var, d.plan_rul,
                                d.plan_rul_censored, d.plan_rul_censored_fraction, d.mode))
             if self.on_replan is not None:
                 self.on_replan(len(self.plans) - 1, self.env.now, position, d)

@@ -104,6 +104,8 @@ class Decision:
     feasible: int                     # of which feasible
     plan_rul_censored_fraction: float = float("nan")  # RUL mass censored at the horizon
     mode: str = "feasible"            # one of MODES
+    plan_fault_mean: float = float("nan")  # predicted mean fault at the end of the plan
+    plan_fault_var: float = float("nan")   # and its variance
 
 
 class Planner:
@@ -329,6 +331,8 @@ class Planner:
             feasible=n_feasible,
             plan_rul_censored_fraction=cens_frac,
             mode=mode,
+            plan_fault_mean=float(pred.mean[win]),
+            plan_fault_var=float(pred.var[win]),
         )
 
     def remaining_at_failure(self, T: np.ndarray, speeds: np.ndarray, pred,

@@ -38,6 +38,7 @@ def make_report(directory: str | os.PathLike) -> Report:
 def _mission_report(out: Path) -> Report:
     from missionsim.report.figures import grid_of, mission_figure
     from missionsim.report.html import write_index
+    from missionsim.report.prognosis import prognosis_figure
 
     try:
         summary = json.loads((out / "summary.json").read_text())
@@ -49,12 +50,17 @@ def _mission_report(out: Path) -> Report:
     figures.mkdir(exist_ok=True)
     path = mission_figure(summary, steps, plans, grid_of(summary["config"]),
                           figures / "mission.png")
+    made = [(path, "The mission: path over the terrain map with the observation windows, fault "
+             "estimate, load and speed profiles")]
+    if len(plans):
+        made.append((prognosis_figure(summary, steps, plans, figures / "prognosis.png"),
+                     "The prognosis at every replan against the truth: the predicted fault at "
+                     "the end of the mission (mean and band up to FVaR) with the critical fault, "
+                     "and the predicted RUL against the true one"))
     table = pd.DataFrame([(k, v) for k, v in summary.items() if k != "config"],
                          columns=["summary", "value"])
-    index = write_index(out, f"mission {summary['name']}", [(path, "The mission: path over the "
-                        "terrain map with the observation windows, fault estimate, load and "
-                        "speed profiles")], table)
-    return Report(index, [path])
+    index = write_index(out, f"mission {summary['name']}", made, table)
+    return Report(index, [p for p, _ in made])
 
 
 def _campaign_report(out: Path) -> Report:

@@ -52,11 +52,20 @@ def mission_figure(result):
     return draw_mission(result.summary, result.steps, result.plans, result.grid)
 
 
+def prognosis_figure(result):
+    """The prognosis view (:func:`missionsim.report.prognosis.draw_prognosis`)."""
+    from missionsim.report.prognosis import draw_prognosis
+
+    return draw_prognosis(result.summary, result.steps, result.plans)
+
+
 def mission_html(result) -> str:
     title = html.escape(f"mission {result.summary.get('name')} (seed {result.summary.get('seed')})")
     return (f"<div><h3>{title}</h3><div style='display: flex; gap: 1em; align-items: "
             f"flex-start'>{summary_html(result.summary)}<div style='flex: 1'>"
-            f"{figure_html(mission_figure(result))}</div></div></div>")
+            f"{figure_html(mission_figure(result))}"
+            f"{figure_html(prognosis_figure(result)) if len(result.plans) else ''}"
+            f"</div></div></div>")
 
 
 def save_mission(result, directory: str | Path, figures: bool = True) -> Path:
