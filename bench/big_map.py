@@ -5,7 +5,7 @@ and the incremental field against scipy's Dijkstra from scratch.
 
 Each repetition runs in a fresh process (so the peak memory is that mission's process: Python,
 numpy, numba and the mission), after a small warm-up mission in that process (numba loads its
-compiled cache).  The map is the SPEC's random map (uniform over the paper's terrain values,
+compiled cache).  The map is the model's random map (docs/reference.md §2.1) (uniform over the paper's terrain values,
 seed = repetition), start [0, 0], goal [N, N], sensor range 4, EKF prognosis, critical fault
 1e12 so that the vehicle always reaches the goal.  Prints medians over the repetitions.
 """

@@ -1,4 +1,4 @@
-"""The files of a mission (SPEC 3.4): summary.json, steps.parquet, plans.parquet; atomic writes,
+"""The files of a mission (docs/reference.md, Output files): summary.json, steps.parquet, plans.parquet; atomic writes,
 and the checks that keep a mission from overwriting files that are not its own."""
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 The least damage drive any 8-connected corner-graph path from the start to the goal can apply on
 the *true* map: every edge of length l on terrain te (a diagonal its cell's; an axis edge the
 smaller terrain of the cells beside it; edges beside or through obstacles only where the rule
-of SPEC 2.2 allows) costs l times the least drive per unit length over the vehicle's speeds,
+of docs/reference.md §2.2 allows) costs l times the least drive per unit length over the vehicle's speeds,
 min_v drive(L(te, v), 1 / v), the fault model's own ``drive``.  Shortest paths by scipy's
 Dijkstra on an explicitly built graph.  The receding-horizon planner may beat it a little (its
 executed path is any-angle, not restricted to the graph); it can never know more.

@@ -1,4 +1,4 @@
-"""Terrain estimators for the unobserved cells (SPEC 2.3).
+"""Terrain estimators for the unobserved cells (docs/reference.md §2.3).
 
 ``fixed``: the operator's guess (the paper's choice, 0.55).  ``running_average``: the mean terrain
 of the cells observed so far.  ``expected_rate``: the terrain whose damage rate is the mean damage
@@ -51,7 +51,7 @@ class RunningAverage:
 class ExpectedRate:
     """Unobserved cells take the certainty equivalent of the observed free terrain for the
     damage: te* with L(te*, v)^m = mean over the observed free cells of L(te, v)^m, L the load
-    of SPEC 2.2 (the guess until a free cell is observed).
+    of docs/reference.md §2.2 (the guess until a free cell is observed).
 
     The damage drive of the Paris law per unit length at speed v is p1 L^p3 / v, so with
     m = p3 and v the speed the prognosis planner drives at, the belief gives each unknown cell

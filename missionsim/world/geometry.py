@@ -1,4 +1,4 @@
-"""Exact traversal of straight segments through the grid, and the costs of a polyline (SPEC 2.2).
+"""Exact traversal of straight segments through the grid, and the costs of a polyline (docs/reference.md §2.2).
 
 A segment is split at every cell boundary it crosses.  A piece inside a cell takes that cell's
 terrain; a piece lying on the shared edge of two cells takes the smaller terrain of the two, so a

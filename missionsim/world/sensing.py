@@ -1,4 +1,4 @@
-"""The sensor window and the vehicle's belief about the terrain (SPEC 2.3)."""
+"""The sensor window and the vehicle's belief about the terrain (docs/reference.md §2.3)."""
 
 from __future__ import annotations
 
