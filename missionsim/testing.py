@@ -30,6 +30,15 @@ from typing import Any
 import numpy as np
 import pytest
 
+from missionsim.health.protocols import (
+    CompiledEKF,
+    CompiledLinearizeTick,
+    CompiledParticles,
+    PrognosisTerm,
+    SeededPrognoser,
+    undeclared_kernels,
+    uses_kernel,
+)
 from missionsim.hookspecs import hookimpl
 
 #: The paper's loads L(te, v) = 50 (v te^0.2 + te v^0.5) on its terrains at its speeds.
@@ -137,16 +146,21 @@ def check_fault_model(factory: Callable[[Any], Any], config: Any = None, *,
     ``static_without_load=False`` for a model that changes while the vehicle stands still.
     Checks: the drive and the damage proxy are finite, >= 0, zero for no time, additive over
     pieces and monotone in load and in duration; the noise-free end fault is monotone in the
-    summed proxy (the proxy ranks plans as the model does, SPEC 2.6); ``mean_step`` broadcasts,
-    grows with the drive and matches ``truth_step`` on average with variance ``process_var``;
+    summed proxy (the proxy ranks plans as the model does, docs/reference.md §2.6);
+    ``mean_step`` broadcasts, grows with the drive and matches ``truth_step`` on average with
+    variance ``process_var``;
     ``linearize`` is finite near zero and equals ``mean_step`` and its derivative when clear of
-    zero; a compiled ``ekf_predict`` or ``particle_predict`` equals its numpy reference.
+    zero; every compiled kernel is declared in ``kernel_equations`` and, where it applies to
+    the model (:func:`missionsim.health.protocols.uses_kernel`), equals its numpy reference.
     Returns the model.
     """
     config = fault_config(factory) if config is None else _with_defaults(config, factory)
     model = factory(config)
     for attr in ("name", "process_var", "critical", "initial_mean", "initial_var", "floor"):
         assert hasattr(model, attr), f"fault model lacks attribute {attr!r}"
+    undeclared = undeclared_kernels(model)
+    assert not undeclared, (f"compiled {', '.join(undeclared)} not declared in kernel_equations "
+                            "(no filter runs it; see missionsim.health.protocols)")
     floor = model.floor
     assert isinstance(floor, (int, float)) and not math.isnan(floor), \
         f"floor must be a number (the fault's physical floor, or -inf), got {floor!r}"
@@ -262,8 +276,8 @@ def _check_scalar_paths(model: Any, clear: float, seed: int) -> None:
         b = model.truth_step(np.array(f), float(k), np.random.default_rng(seed))
         assert float(a) == _approx(float(b)), \
             f"truth_step of a float ({float(a)}) != of an array ({float(b)})"
-    tick = getattr(model, "linearize_tick", None)
-    if callable(tick):
+    if isinstance(model, CompiledLinearizeTick) and uses_kernel(model, "linearize_tick"):
+        tick = model.linearize_tick
         for mean, var in ((0.0, 0.01), (-0.5, 0.01), (0.5 * clear, 0.1), (clear, 1e-8)):
             m, jac = tick(mean, var, float(k))
             m0, jac0 = model.linearize(np.array([mean]), np.array([var]), np.array([k]))
@@ -288,7 +302,7 @@ def _check_compiled(model: Any, clear: float, seed: int) -> None:
                        size=(6, 40))
     drives = _drives(model, loads.ravel()).reshape(loads.shape)
     n_ticks = np.array([40, 1, 17, 33, 40, 25])
-    if callable(getattr(model, "ekf_predict", None)):
+    if isinstance(model, CompiledEKF) and uses_kernel(model, "ekf_predict"):
         for mean0, var0 in ((0.0, 0.01), (clear, 0.1)):
             mean, var, rul = model.ekf_predict(mean0, var0, drives, n_ticks, 1.6448536269514722)
             ref = ekf_predict_reference(model, mean0, var0, drives, n_ticks, 1.6448536269514722)
@@ -297,7 +311,7 @@ def _check_compiled(model: Any, clear: float, seed: int) -> None:
             np.testing.assert_allclose(var, ref.var, rtol=1e-9, atol=1e-12,
                                        err_msg="compiled ekf_predict var != reference")
             np.testing.assert_array_equal(rul, ref.rul_ticks, "compiled ekf_predict RUL != reference")
-    if callable(getattr(model, "particle_predict", None)):
+    if isinstance(model, CompiledParticles) and uses_kernel(model, "particle_predict"):
         start = rng.normal(0.5 * clear, 0.5 * clear, 300)
         noise = math.sqrt(model.process_var) * rng.standard_normal((40, 300))
         critical = float(np.median(start)) * 3.0
@@ -355,7 +369,7 @@ def check_prognoser(factory: Callable[[Any, Any], Any], fault_factory: Any = Non
         model = fault_factory(cfg)
         sc = scenario_for(cfg, factory, **{f"prognosis.{k}": v for k, v in (prognosis or {}).items()})
         prog = factory(model, sc)
-        if callable(getattr(prog, "seed", None)):
+        if isinstance(prog, SeededPrognoser):
             prog.seed(np.random.default_rng(seed + 1))
         return model, prog
 
@@ -494,8 +508,7 @@ def check_cost_function(factory: Callable[[Any], Any], config: Any = None, seed:
     feasible = np.asarray(cost.feasible(pred, 300.0))
     assert feasible.shape == (n,) and feasible.dtype == bool, "feasible must be a bool per plan"
     T, D = rng.uniform(50, 120, n), rng.uniform(5, 40, n)
-    term = getattr(cost, "prognosis_term", None)
-    P = pred.fvar if term is None else np.asarray(term(pred))
+    P = np.asarray(cost.prognosis_term(pred)) if isinstance(cost, PrognosisTerm) else pred.fvar
     J = np.asarray(cost.score(T, D, P), dtype=float)
     assert J.shape == (n,) and np.all(np.isfinite(J)), "score must be finite, one per plan"
     for i in range(n):

@@ -7,7 +7,7 @@ import pytest
 
 import missionsim
 from missionsim.hookspecs import hookimpl
-from missionsim.kernel.mission import STEP_COLUMNS
+from missionsim.kernel.records import STEP_COLUMNS
 
 
 class Ticks:

@@ -88,7 +88,7 @@ def test_tick_times_are_exact_multiples_of_dt():
 def test_result_frames_are_built_on_access_with_the_record_dtypes():
     import pandas as pd
 
-    from missionsim.kernel.mission import PLAN_COLUMNS, STEP_COLUMNS
+    from missionsim.kernel.records import PLAN_COLUMNS, STEP_COLUMNS
 
     sc = missionsim.load_scenario({"name": "frames"})
     result = missionsim.run_mission(sc)

@@ -165,7 +165,7 @@ def test_dijkstra_stopped_at_targets_reads_the_same_paths(map_seed):
 
 
 def test_threaded_kernels_give_the_serial_numbers():
-    from missionsim.health import paris
+    from missionsim.health import paris_kernels
 
     model = ParisLaw(FaultConfig(critical=300.0))
     rng = np.random.default_rng(3)
@@ -173,8 +173,8 @@ def test_threaded_kernels_give_the_serial_numbers():
     n_ticks = rng.integers(0, 401, size=101)
     args = (0.0, 0.01, drives, n_ticks, model.p2, model.process_var, model.critical, 1.645,
             model.floor)
-    serial = paris._paris_ekf_predict(*args)
-    threaded = paris._paris_ekf_predict_threads(*args, 2)
+    serial = paris_kernels.ekf_predict(*args)
+    threaded = paris_kernels.ekf_predict_threads(*args, 2)
     for a, b in zip(serial, threaded):
         np.testing.assert_array_equal(a, b)
     # binning: the same plans split over two threads

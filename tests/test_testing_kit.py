@@ -18,6 +18,8 @@ from missionsim import testing
 from missionsim.health.base import censored_moments
 from missionsim.health.ekf import EKFPrognoser
 from missionsim.health.paris import ParisLaw
+from missionsim.health.particle import ParticlePrognoser
+from missionsim.health.protocols import uses_kernel
 from missionsim.planning.costs import WeightedCost
 from missionsim.world.estimators import FixedGuess
 
@@ -77,8 +79,10 @@ def test_a_subclass_gets_the_generic_paths_for_the_methods_it_replaces():
     from missionsim.health.ekf import EKFPrognoser
 
     model = testing.check_fault_model(TwiceTheGrowth)
-    assert model.linearize_tick is None and model.ekf_predict is None
-    assert model.particle_predict is None
+    for kernel in ("linearize_tick", "ekf_predict", "particle_predict"):
+        assert not uses_kernel(model, kernel), kernel
+        assert uses_kernel(ParisLaw(testing.fault_config(ParisLaw)), kernel), kernel
+    assert not ParticlePrognoser(model, missionsim.load_scenario({"name": "sub"})).compiled
     # a mission's scalar truth follows the subclass's mean_step: twice the Paris growth
     plain = ParisLaw(testing.fault_config(ParisLaw))
     a = model.truth_step(4.0, 1.0, np.random.default_rng(3))

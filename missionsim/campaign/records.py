@@ -22,7 +22,8 @@ from pathlib import Path
 from typing import Any
 
 from missionsim.campaign.spec import Campaign, RunSpec
-from missionsim.kernel.mission import STEP_COLUMNS, SUMMARY_SCALARS
+from missionsim.kernel.mission import SUMMARY_SCALARS
+from missionsim.kernel.records import STEP_COLUMNS
 
 RUNS_DIR = "runs"
 STEPS_DIR = "steps"

@@ -2,7 +2,8 @@
 
 A *fault model* turns the load history of a health tick into a scalar damage *drive* K, moves the
 fault one tick under that drive, and gives the linearisation an EKF needs.  It also brings the
-additive *damage proxy* that the cost-to-go field sums along graph edges (SPEC 2.6), and declares
+additive *damage proxy* that the cost-to-go field sums along graph edges (docs/reference.md
+§2.6), and declares
 its physical *floor* (0 for a crack length or a capacity fade): the truth, the particles and the
 estimates are held at or above it (``fault.bounded = false`` lowers it to -inf, the literal
 unbounded equation, for reproduction only).
@@ -16,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import numba
 import numpy as np
@@ -38,7 +39,8 @@ class FaultModel(Protocol):
         """Damage drive of applying ``load`` for ``duration`` seconds; additive over pieces."""
 
     def proxy(self, load: np.ndarray, duration: np.ndarray) -> np.ndarray:
-        """Additive damage proxy of a piece for the cost-to-go edge weights (SPEC 2.6)."""
+        """Additive damage proxy of a piece for the cost-to-go edge weights (docs/reference.md
+        §2.6)."""
 
     def mean_step(self, fault: np.ndarray, drive: np.ndarray) -> np.ndarray:
         """Noise-free transition of one tick under ``drive``."""
@@ -54,13 +56,8 @@ class FaultModel(Protocol):
         """EKF prediction of one tick: the predicted mean and the (guarded) Jacobian dF/df."""
 
 
-# Optional members of a fault model, used when present:
-#   params: dict[str, missionsim.config.Param]   its own scenario keys in [fault]
-#   ekf_predict(mean0, var0, drives, n_ticks, z_alpha) -> (mean, var, rul)    compiled EKF
-#   linearize_tick(mean, var, drive) -> (float, float)   linearize of one scalar state (ticks)
-#   particle_predict(particles, drives, n_ticks, noise, critical) -> (f_end, first_pass)
-#       compiled particle prediction along every plan; noise[t] is the process noise of tick t of
-#       every particle, shared by all plans; same numbers as particle_predict_reference
+# A fault model may also have ``params`` (dict[str, missionsim.config.Param], its own keys in
+# [fault]), a ``check_config`` and compiled kernels: the protocols of missionsim.health.protocols.
 
 
 class FaultModelBase:
@@ -72,7 +69,7 @@ class FaultModelBase:
 
     physical_floor = 0.0
 
-    def __init__(self, config) -> None:
+    def __init__(self, config: Any) -> None:
         self.process_var = float(config.process_var)
         self.critical = float(config.critical)
         self.initial_mean = float(config.initial_mean)
@@ -80,20 +77,20 @@ class FaultModelBase:
         self.floor = model_floor(self.physical_floor, config)
 
 
-def model_floor(physical_floor: float, config) -> float:
+def model_floor(physical_floor: float, config: Any) -> float:
     """The floor a fault model holds its fault at: ``physical_floor``, or -inf when the scenario
     asks for the literal unbounded equation (``fault.bounded = false``)."""
     return float(physical_floor) if getattr(config, "bounded", True) else -math.inf
 
 
-def hold(fault, floor: float):
+def hold(fault: Any, floor: float) -> Any:
     """max(floor, fault), elementwise (a float stays a float)."""
     if isinstance(fault, float):
         return fault if fault >= floor else float(floor)
     return np.maximum(fault, floor)
 
 
-def censored_moments(mean, var, floor: float) -> tuple[np.ndarray, np.ndarray]:
+def censored_moments(mean: Any, var: Any, floor: float) -> tuple[np.ndarray, np.ndarray]:
     """Mean and variance of max(floor, Y) for Y ~ N(mean, var), elementwise.
 
     The moment-matched Gaussian of a fault held at its floor: the estimators' and the Gaussian
@@ -144,7 +141,8 @@ def censor1(m, v, floor):  # pragma: no cover - compiled
     return floor + m1, max(m2 - m1 * m1, 0.0)
 
 
-def power_load_drive(rate: float, load, reference_load: float, exponent: float, duration):
+def power_load_drive(rate: float, load: Any, reference_load: float, exponent: float,
+                     duration: Any) -> np.ndarray:
     """rate * (L / L_ref)^m * dt: a stress-weighted time, additive over pieces."""
     load = np.asarray(load, dtype=float)
     return rate * (load / reference_load) ** exponent * np.asarray(duration, dtype=float)
@@ -182,6 +180,7 @@ class Prediction:
 
     @property
     def censored(self) -> np.ndarray:
+        """Whether each plan's RUL is censored at its horizon."""
         return self.rul_ticks < 0
 
 
@@ -222,8 +221,10 @@ class Prognoser(Protocol):
     """What the engine asks of a prognoser.
 
     A prognoser that draws random numbers (a particle filter) may also implement
-    ``seed(rng: numpy.random.Generator)``; the kernel calls it once, before the first update, with
-    a generator spawned from the mission's noise seed, so that a mission is reproducible.
+    ``seed(rng: numpy.random.Generator)``
+    (:class:`~missionsim.health.protocols.SeededPrognoser`); the kernel calls it once, before the
+    first update, with a generator spawned from the mission's noise seed, so that a mission is
+    reproducible.
     """
 
     name: str

@@ -18,14 +18,15 @@ Its own keys in ``[fault]``:
 - ``reference_load`` L_ref (default 25.0) and ``load_exponent`` m (default 1.5).
 
 ``p1``, ``p2`` and ``p3`` (the Paris law's) are not used; set ``fault.critical`` to the fade at
-end of life (20 % is usual).  Damage proxy (SPEC 2.6): A, exact and additive, since
-Q = (f / B)^(1/z) grows by exactly A along a noise-free path.  The particle prognoser runs the
-numpy reference (two powers per particle-step: slower than the compiled models).
+end of life (20 % is usual).  Damage proxy (docs/reference.md §2.6): A, exact and additive,
+since Q = (f / B)^(1/z) grows by exactly A along a noise-free path.  The particle prognoser runs
+the numpy reference (two powers per particle-step: slower than the compiled models).
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from scipy.special import ndtr
@@ -105,5 +106,5 @@ class CapacityFade(FaultModelBase):
 
 
 @hookimpl
-def missionsim_register_fault_models(register) -> None:
+def missionsim_register_fault_models(register: Any) -> None:
     register("battery", CapacityFade)

@@ -1,21 +1,26 @@
-"""Extended Kalman filter estimation and prognosis of a scalar fault (SPEC 2.5).
+"""Extended Kalman filter estimation and prognosis of a scalar fault (docs/reference.md §2.5).
 
 Estimation runs filterpy's :class:`~filterpy.kalman.ExtendedKalmanFilter` with the fault model's
 guarded linearisation; prognosis runs the same prediction step along each candidate plan's
 per-tick drives without updates, vectorised over the plans.  Both respect the fault model's
 floor: after every prediction and update the Gaussian is replaced by the moments of the fault
 held at the floor (:func:`~missionsim.health.base.censored_moments`), as the truth is.
+
+A fault model's compiled ``linearize_tick`` and ``ekf_predict``
+(:mod:`missionsim.health.protocols`) replace the plain numpy steps when they apply to it.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 from scipy.special import ndtr, ndtri
 
 from missionsim.health.base import Prediction, censor1, censored_moments, gaussian_extras
+from missionsim.health.protocols import CompiledEKF, CompiledLinearizeTick, uses_kernel
 from missionsim.hookspecs import hookimpl
 
 _H = np.array([[1.0]])
@@ -46,8 +51,13 @@ class EKFPrognoser:
 
     name = "ekf"
 
-    def __init__(self, fault_model, scenario) -> None:
+    def __init__(self, fault_model: Any, scenario: Any) -> None:
         self.model = fault_model
+        # one scalar linearize per health tick: the compiled one when it applies to the model
+        self._linearize = (fault_model.linearize_tick
+                           if isinstance(fault_model, CompiledLinearizeTick)
+                           and uses_kernel(fault_model, "linearize_tick")
+                           else fault_model.linearize)
         self.z_alpha = float(ndtri(scenario.prognosis.risk))  # the Gaussian alpha-quantile
         self.measurement_var = float(scenario.health.measurement_var)
         self.floor = float(fault_model.floor)
@@ -67,9 +77,7 @@ class EKFPrognoser:
         return float(self.filter.P[0, 0])
 
     def predict_tick(self, drive: float) -> None:
-        tick = getattr(self.model, "linearize_tick", None)  # a compiled scalar linearize
-        linearize = self.model.linearize if tick is None else tick
-        x_next, jac = linearize(self.mean, self.var, drive)
+        x_next, jac = self._linearize(self.mean, self.var, drive)
         self.filter._x_next = float(x_next)
         self.filter.F = np.array([[float(jac)]])
         self.filter.predict()
@@ -96,20 +104,22 @@ class EKFPrognoser:
         return ekf_predict(self.model, self.mean, self.var, drives, n_ticks, self.z_alpha)
 
 
-def ekf_predict(model, mean0: float, var0: float, drives: np.ndarray, n_ticks: np.ndarray,
+def ekf_predict(model: Any, mean0: float, var0: float, drives: np.ndarray, n_ticks: np.ndarray,
                 z_alpha: float) -> Prediction:
     """Run the EKF prediction step along every plan at once (no updates).
 
     ``drives`` is (n, T); plan k uses its first ``n_ticks[k]`` columns.  Returns the moments and
     the Gaussian alpha-quantile mu + z_alpha sigma at each plan's end, and the first tick at which
-    that quantile reaches the critical fault.
+    that quantile reaches the critical fault.  The model's compiled ``ekf_predict`` runs when
+    it applies to the model (:func:`~missionsim.health.protocols.uses_kernel`), else
+    :func:`ekf_predict_reference`.
     """
     drives = np.atleast_2d(np.asarray(drives, dtype=float))
     n_ticks = np.asarray(n_ticks)
-    compiled = getattr(model, "ekf_predict", None)
-    if compiled is not None:
-        mean, var, rul = compiled(mean0, var0, drives, n_ticks, z_alpha)
-        return gaussian_prediction(mean, var, rul, z_alpha, model.critical)
+    critical = model.critical
+    if isinstance(model, CompiledEKF) and uses_kernel(model, "ekf_predict"):
+        mean, var, rul = model.ekf_predict(mean0, var0, drives, n_ticks, z_alpha)
+        return gaussian_prediction(mean, var, rul, z_alpha, critical)
     return ekf_predict_reference(model, mean0, var0, drives, n_ticks, z_alpha)
 
 
@@ -122,7 +132,7 @@ def gaussian_prediction(mean: np.ndarray, var: np.ndarray, rul: np.ndarray, z_al
                       **extras)
 
 
-def ekf_predict_reference(model, mean0: float, var0: float, drives: np.ndarray,
+def ekf_predict_reference(model: Any, mean0: float, var0: float, drives: np.ndarray,
                           n_ticks: np.ndarray, z_alpha: float) -> Prediction:
     """The plain version of :func:`ekf_predict` for any fault model: one numpy step per tick,
     each held at the model's floor.
@@ -149,5 +159,5 @@ def ekf_predict_reference(model, mean0: float, var0: float, drives: np.ndarray,
 
 
 @hookimpl
-def missionsim_register_prognosers(register) -> None:
+def missionsim_register_prognosers(register: Any) -> None:
     register("ekf", EKFPrognoser)

@@ -13,22 +13,24 @@ rate c, so there is no fixed point at zero (unlike the Paris law).  Its own keys
   load at 0.2 on terrain 0.55);
 - ``offset`` c (default 1.0).
 
-``p1``, ``p2`` and ``p3`` (the Paris law's) are not used.  Damage proxy (SPEC 2.6): the drive K
-itself, exact and additive, since log(f + c) grows by exactly K along a noise-free path.  The
-map is affine in f above -c, so while P(f < -c) is nil the EKF's mean and variance are exact.
-Early process noise is amplified by exp(sum K) like the fault itself, so the spread at the end
-of a mission is wide relative to the mean when the fault starts near zero.
+``p1``, ``p2`` and ``p3`` (the Paris law's) are not used.  Damage proxy (docs/reference.md
+§2.6): the drive K itself, exact and additive, since log(f + c) grows by exactly K along a
+noise-free path.  The map is affine in f above -c, so while P(f < -c) is nil the EKF's mean
+and variance are exact.  Early process noise is amplified by exp(sum K) like the fault itself,
+so the spread at the end of a mission is wide relative to the mean when the fault starts near
+zero.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any, ClassVar
 
-import numba
 import numpy as np
 from scipy.special import ndtr
 
 from missionsim.config import Param, param_values
+from missionsim.health import exponential_kernels as kernels
 from missionsim.health.base import FaultModelBase, hold, power_load_drive
 from missionsim.hookspecs import hookimpl
 
@@ -46,8 +48,10 @@ class ExponentialDegradation(FaultModelBase):
         "reference_load": Param(25.0, "load L_ref that drives growth at `rate` per second", gt=0.0),
         "offset": Param(1.0, "level c from which growth starts: f + c grows", gt=0.0),
     }
+    #: the compiled kernel and the equation it computes (see health.protocols)
+    kernel_equations: ClassVar[dict[str, tuple[str, ...]]] = {"particle_predict": ("mean_step",)}
 
-    def __init__(self, config) -> None:
+    def __init__(self, config: Any) -> None:
         super().__init__(config)
         p = param_values(config, self.params)
         self.rate = float(p["rate"])
@@ -85,36 +89,15 @@ class ExponentialDegradation(FaultModelBase):
         return mean + growth * g, 1.0 + growth * cdf
 
     def particle_predict(self, particles, drives, n_ticks, noise, critical):
-        """Compiled particle prediction; same numbers as the numpy reference."""
-        return _exp_particles(np.ascontiguousarray(particles, dtype=np.float64),
-                              np.ascontiguousarray(drives, dtype=np.float64),
-                              np.ascontiguousarray(n_ticks, dtype=np.int64),
-                              np.ascontiguousarray(noise, dtype=np.float64), float(critical),
-                              self.offset, self.floor)
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _exp_particles(particles, drives, n_ticks, noise, critical, c, floor):  # pragma: no cover
-    n = drives.shape[0]
-    m = particles.size
-    f_end = np.empty((n, m))
-    first = np.full((n, m), -1, dtype=np.int64)
-    for k in range(n):
-        f = f_end[k]
-        hit = first[k]
-        f[:] = particles
-        for t in range(min(n_ticks[k], drives.shape[1])):
-            g = math.expm1(drives[k, t])
-            w = noise[t]
-            tick = t + 1
-            for i in range(m):
-                x = f[i]
-                x = max(x + g * max(x + c, 0.0) + w[i], floor)
-                f[i] = x
-                hit[i] = tick if (x >= critical and hit[i] < 0) else hit[i]
-    return f_end, first
+        """Compiled particle prediction (:mod:`missionsim.health.exponential_kernels`); same
+        numbers as the numpy reference."""
+        return kernels.particle_predict(np.ascontiguousarray(particles, dtype=np.float64),
+                                        np.ascontiguousarray(drives, dtype=np.float64),
+                                        np.ascontiguousarray(n_ticks, dtype=np.int64),
+                                        np.ascontiguousarray(noise, dtype=np.float64),
+                                        float(critical), self.offset, self.floor)
 
 
 @hookimpl
-def missionsim_register_fault_models(register) -> None:
+def missionsim_register_fault_models(register: Any) -> None:
     register("exponential", ExponentialDegradation)

@@ -17,11 +17,13 @@ that never do within the plan are *censored* (kept, with tick -1), not dropped.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
 from missionsim.config import Param, param_values
 from missionsim.health.base import Prediction, hold
+from missionsim.health.protocols import CompiledParticles, uses_kernel
 from missionsim.hookspecs import hookimpl
 
 
@@ -39,7 +41,7 @@ def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.nda
     return np.searchsorted(cumulative, positions, side="right").astype(np.intp)
 
 
-def particle_predict_reference(model, particles: np.ndarray, drives: np.ndarray,
+def particle_predict_reference(model: Any, particles: np.ndarray, drives: np.ndarray,
                                n_ticks: np.ndarray, noise: np.ndarray,
                                critical: float) -> tuple[np.ndarray, np.ndarray]:
     """Run every particle along every plan: plain numpy, one step per tick, for any fault model.
@@ -104,8 +106,11 @@ class ParticlePrognoser:
                                     "this fraction of the particles", gt=0.0, le=1.0),
     }
 
-    def __init__(self, fault_model, scenario) -> None:
+    def __init__(self, fault_model: Any, scenario: Any) -> None:
         self.model = fault_model
+        #: the model's compiled particle prediction runs when it applies to the model
+        self.compiled = (isinstance(fault_model, CompiledParticles)
+                         and uses_kernel(fault_model, "particle_predict"))
         self.n = int(scenario.prognosis.particles)
         self.risk = float(scenario.prognosis.risk)
         self.measurement_var = float(scenario.health.measurement_var)
@@ -163,13 +168,14 @@ class ParticlePrognoser:
         horizon = max(int(n_ticks.max(initial=0)), 1)
         noise = math.sqrt(self.model.process_var) * self.rng.standard_normal((horizon, self.n))
         critical = float(self.model.critical)
-        compiled = getattr(self.model, "particle_predict", None)
-        run = compiled if compiled is not None else (
-            lambda *a: particle_predict_reference(self.model, *a))
-        f_end, first = run(start, drives, n_ticks, noise, critical)
+        if self.compiled:
+            f_end, first = self.model.particle_predict(start, drives, n_ticks, noise, critical)
+        else:
+            f_end, first = particle_predict_reference(self.model, start, drives, n_ticks, noise,
+                                                      critical)
         return particle_statistics(f_end, first, self.risk, critical)
 
 
 @hookimpl
-def missionsim_register_prognosers(register) -> None:
+def missionsim_register_prognosers(register: Any) -> None:
     register("particle", ParticlePrognoser)

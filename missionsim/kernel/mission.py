@@ -1,4 +1,8 @@
-"""Run one mission: build the components by name, wire the SimPy processes, collect results."""
+"""Run one mission: build the components by name, wire the SimPy processes, collect results.
+
+:func:`run_mission` gives a :class:`MissionResult`: the summary (docs/reference.md, Output
+files, summary.json) and the step and plan records, which become the steps and plans tables.
+"""
 
 from __future__ import annotations
 
@@ -6,7 +10,8 @@ import dataclasses
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, NamedTuple
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -14,48 +19,33 @@ import simpy
 
 from missionsim import plugins
 from missionsim.errors import PluginError
+from missionsim.health.protocols import SeededPrognoser
 from missionsim.kernel.processes import HealthMonitor, Navigator, Sensor, Vehicle
+from missionsim.kernel.records import (
+    PLAN_COLUMNS,
+    STEP_COLUMNS,
+    PlanRow,
+    Replan,
+    StepRow,
+    Tick,
+    tick_of,
+)
 from missionsim.planning.progress import accomplished
 from missionsim.planning.step import Planner
 from missionsim.world.grid import Grid, grid_for
 from missionsim.world.sensing import Belief
 
+if TYPE_CHECKING:
+    from missionsim.config import Scenario
+
+#: ``Tick`` and ``Replan``, what observers see, are defined with the other records
+__all__ = ["SUMMARY_SCALARS", "STEP_COLUMNS", "PLAN_COLUMNS", "Tick", "Replan", "MissionContext",
+           "MissionResult", "build_fault_model", "build_components", "run_mission"]
+
 #: The scalar entries of a mission's summary.json, in order (``config`` follows them).
 SUMMARY_SCALARS = ["name", "seed", "outcome", "path_length", "mission_time", "travel_steps",
                    "terrain_cost", "damage", "fault_eom_mean", "fault_eom_var", "fault_eom_true",
                    "replans", "infeasible_replans", "accomplished", "map_draws", "wall_time_s"]
-STEP_COLUMNS = ["t", "x", "y", "speed", "terrain", "load", "fault_true", "measurement",
-                "fault_mean", "fault_var"]
-PLAN_COLUMNS = ["t", "x", "y", "target_x", "target_y", "exec_x", "exec_y", "speed", "candidates",
-                "feasible", "cost", "plan_time", "plan_terrain", "plan_fvar",
-                "plan_fault_mean", "plan_fault_var", "plan_rul",
-                "plan_rul_censored", "plan_rul_censored_fraction", "mode"]
-
-
-class Tick(NamedTuple):
-    """One health tick, as an observer sees it: the steps.parquet row plus number and drive."""
-
-    number: int  # ticks since the start (0: the measurement at t = 0)
-    t: float
-    x: float
-    y: float
-    speed: float
-    terrain: float
-    load: float
-    drive: float
-    fault_true: float
-    measurement: float
-    fault_mean: float
-    fault_var: float
-
-
-class Replan(NamedTuple):
-    """One replan, as an observer sees it: its plans.parquet row number, time, position, decision."""
-
-    number: int  # its row in plans.parquet
-    t: float
-    position: tuple[float, float]
-    decision: Any
 
 
 @dataclass
@@ -78,17 +68,20 @@ class MissionContext:
 
 
 class MissionResult:
-    """What one mission gives: the summary (SPEC 3.4), per-tick steps and per-replan plans.
+    """What one mission gives: the summary (docs/reference.md, Output files), per-tick steps
+    and per-replan plans.
 
-    ``steps`` and ``plans`` are DataFrames, or the mission's lists of row tuples, which become
-    DataFrames on first access (a campaign that keeps only the summaries never pays for them).
+    ``steps`` and ``plans`` are DataFrames, or the mission's lists of records (step rows and
+    plan rows of :mod:`missionsim.kernel.records`), which become DataFrames on first access (a
+    campaign that keeps only the summaries never pays for them).
     """
 
-    def __init__(self, summary: dict, steps: pd.DataFrame | list[tuple],
-                 plans: pd.DataFrame | list[tuple], grid: Grid, observed: np.ndarray,
+    def __init__(self, summary: dict, steps: pd.DataFrame | list[StepRow],
+                 plans: pd.DataFrame | list[PlanRow], grid: Grid, observed: np.ndarray,
                  replan_timing: np.ndarray | None = None) -> None:
         self.summary = summary
-        self._rows = {"steps": (steps, STEP_COLUMNS), "plans": (plans, PLAN_COLUMNS)}
+        self._rows: dict[str, tuple[pd.DataFrame | list, list[str]]] = {
+            "steps": (steps, STEP_COLUMNS), "plans": (plans, PLAN_COLUMNS)}
         self.grid = grid
         self.observed = observed
         #: (wall seconds of each replan, of which the cost-to-go field); not written to disk
@@ -96,29 +89,29 @@ class MissionResult:
 
     @cached_property
     def steps(self) -> pd.DataFrame:
-        """One row per health tick (SPEC 3.4 steps.parquet)."""
+        """One row per health tick (docs/reference.md, Output files: steps.parquet)."""
         return _frame(*self._rows["steps"])
 
     @cached_property
     def plans(self) -> pd.DataFrame:
-        """One row per replan (SPEC 3.4 plans.parquet)."""
+        """One row per replan (docs/reference.md, Output files: plans.parquet)."""
         return _frame(*self._rows["plans"])
 
-    def plot(self):
+    def plot(self) -> Any:
         """The mission's four panels (path on the map, fault, load, speed): a matplotlib
         Figure."""
         from missionsim.report.notebook import mission_figure
 
         return mission_figure(self)
 
-    def plot_prognosis(self):
+    def plot_prognosis(self) -> Any:
         """The prognosis view: predicted end-of-mission fault and RUL at every replan against
         the truth and the critical fault (a matplotlib Figure)."""
         from missionsim.report.notebook import prognosis_figure
 
         return prognosis_figure(self)
 
-    def save(self, directory, figures: bool = True):
+    def save(self, directory: str | Path, figures: bool = True) -> Any:
         """Write summary.json, steps.parquet and plans.parquet into ``directory`` (and, with
         ``figures``, the report: figures/ and index.html); returns the folder."""
         from missionsim.report.notebook import save_mission
@@ -136,7 +129,7 @@ class MissionResult:
                 f"outcome={s.get('outcome')!r}, replans={s.get('replans')})")
 
 
-def build_fault_model(scenario: Any) -> Any:
+def build_fault_model(scenario: Scenario) -> Any:
     """The fault model the scenario names; PluginError when it breaks the contract (no
     ``floor``).  Building one has no side effects, so a campaign checks it before its runs."""
     fault_model = plugins.registry().get("fault_model", scenario.fault.model)(scenario.fault)
@@ -147,7 +140,7 @@ def build_fault_model(scenario: Any) -> Any:
     return fault_model
 
 
-def build_components(scenario):
+def build_components(scenario: Scenario) -> tuple[Any, Any, Any, Any]:
     """The fault model, prognoser, terrain estimator and cost function the scenario names."""
     reg = plugins.registry()
     fault_model = build_fault_model(scenario)
@@ -157,7 +150,7 @@ def build_components(scenario):
     return fault_model, prognoser, estimator, cost_fn
 
 
-def run_mission(scenario, seed: int | None = None, grid: Grid | None = None,
+def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None = None,
                 field: str = "auto") -> MissionResult:
     """Simulate one mission of a validated scenario; ``seed`` overrides the scenario's noise seed.
 
@@ -171,7 +164,7 @@ def run_mission(scenario, seed: int | None = None, grid: Grid | None = None,
     # children 0 and 1 drive the truth and the measurements; 2 any prognoser that samples
     rng_truth, rng_meas, rng_prog = (np.random.default_rng(s)
                                      for s in np.random.SeedSequence(seed).spawn(3))
-    if callable(getattr(prognoser, "seed", None)):
+    if isinstance(prognoser, SeededPrognoser):
         prognoser.seed(rng_prog)
     observers = plugins.registry().observers()
 
@@ -206,9 +199,9 @@ def run_mission(scenario, seed: int | None = None, grid: Grid | None = None,
         "travel_steps": health.ticks,
         "terrain_cost": terrain,
         "damage": damage,
-        "fault_eom_mean": last[8],
-        "fault_eom_var": last[9],
-        "fault_eom_true": last[6],
+        "fault_eom_mean": last.fault_mean,
+        "fault_eom_var": last.fault_var,
+        "fault_eom_true": last.fault_true,
         "replans": len(navigator.plans),
         "infeasible_replans": navigator.infeasible,
         "accomplished": accomplished(grid, scenario.vehicle.start, scenario.vehicle.goal, end),
@@ -228,8 +221,8 @@ def run_mission(scenario, seed: int | None = None, grid: Grid | None = None,
                          replan_timing=np.asarray(planner.timing, dtype=float).reshape(-1, 2))
 
 
-def _frame(rows: pd.DataFrame | list[tuple], columns: list[str]) -> pd.DataFrame:
-    """The DataFrame of a list of row tuples, built column by column (the dtypes of
+def _frame(rows: pd.DataFrame | list, columns: list[str]) -> pd.DataFrame:
+    """The DataFrame of a list of records, built column by column (the dtypes of
     ``DataFrame.from_records``, at a fraction of its cost); a DataFrame as it is."""
     if isinstance(rows, pd.DataFrame):
         return rows
@@ -246,7 +239,7 @@ def _attach(observers: dict, mission: MissionContext, health: HealthMonitor,
         observers["missionsim_mission_started"](mission=mission)
     if "missionsim_tick" in observers:
         hook = observers["missionsim_tick"]
-        health.on_tick = lambda row: hook(mission=mission, tick=Tick(*row))
+        health.on_tick = lambda n, row, drive: hook(mission=mission, tick=tick_of(n, row, drive))
     if "missionsim_replanned" in observers:
         hook_r = observers["missionsim_replanned"]
         navigator.on_replan = lambda i, t, pos, d: hook_r(mission=mission,

@@ -2,17 +2,21 @@
 
 The kernel wires components together; it computes no costs.  All processes share one
 ``simpy.Environment``; the mission ends when any of them succeeds the ``done`` event with an
-outcome (SPEC 2.7).
+outcome (docs/reference.md §2.7).  What they record are the named tuples of
+:mod:`missionsim.kernel.records`: the vehicle's legs, the health monitor's step rows and the
+navigator's plan rows.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Generator
+from typing import Any
 
 import numpy as np
 import simpy
 
+from missionsim.kernel.records import Leg, PlanRow, StepRow
 from missionsim.world.geometry import load, traverse
 
 #: Arrival within this of a tick boundary counts as arrival at that boundary.
@@ -22,18 +26,18 @@ TIME_EPS = 1e-9
 class Vehicle:
     """Drives legs piece by piece and logs the load it applies, for the health ticks."""
 
-    def __init__(self, env: simpy.Environment, grid, start: tuple[float, float]) -> None:
+    def __init__(self, env: simpy.Environment, grid: Any, start: tuple[float, float]) -> None:
         self.env = env
         self.grid = grid
         self.position = (float(start[0]), float(start[1]))
-        # legs: (t0, t1, x0, y0, x1, y1, speed, terrain, load, drive)
-        self.legs: list[tuple[float, ...]] = []
+        self.legs: list[Leg] = []
         self.path_length = 0.0
         self.terrain_cost = 0.0
         self._cursor = 0
         self._terrain_flat = grid.terrain.reshape(-1)
 
-    def drive(self, target: tuple[float, float], speed: float, fault_model):
+    def drive(self, target: tuple[float, float], speed: float,
+              fault_model: Any) -> Generator[simpy.Event, Any, None]:
         """Process: drive the straight segment to ``target`` at ``speed``."""
         x0, y0 = self.position
         tx, ty = float(target[0]), float(target[1])
@@ -57,7 +61,7 @@ class Vehicle:
                 p1 = (x0 + dx * (done / total), y0 + dy * (done / total))
             else:
                 p1 = (tx, ty)
-            self.legs.append((t0, t0 + dur, p0[0], p0[1], p1[0], p1[1], speed, te, ld, dv))
+            self.legs.append(Leg(t0, t0 + dur, p0[0], p0[1], p1[0], p1[1], speed, te, ld, dv))
             yield self.env.timeout(dur)
             self.position = p1
             self.path_length += length
@@ -68,16 +72,16 @@ class Vehicle:
         drive = 0.0
         load_time = 0.0
         legs = self.legs
-        while self._cursor < len(legs) and legs[self._cursor][1] <= a:
+        while self._cursor < len(legs) and legs[self._cursor].t1 <= a:
             self._cursor += 1
         for leg in legs[self._cursor:]:
-            t0, t1 = leg[0], leg[1]
+            t0, t1 = leg.t0, leg.t1
             if t0 >= b:
                 break
             overlap = min(t1, b) - max(t0, a)
             if overlap > 0 and t1 > t0:
-                drive += leg[9] * overlap / (t1 - t0)
-                load_time += leg[8] * overlap
+                drive += leg.drive * overlap / (t1 - t0)
+                load_time += leg.load * overlap
         return drive, load_time
 
     def state_at(self, t: float) -> tuple[float, float, float, float]:
@@ -87,12 +91,12 @@ class Vehicle:
         replanning point reports the leg that ended there); speed 0 once the vehicle stands.
         """
         for leg in reversed(self.legs):
-            t0, t1 = leg[0], leg[1]
+            t0, t1 = leg.t0, leg.t1
             if t0 < t <= t1 + TIME_EPS:
                 frac = 1.0 if t1 <= t0 else min(1.0, (t - t0) / (t1 - t0))
-                x = leg[2] + frac * (leg[4] - leg[2])
-                y = leg[3] + frac * (leg[5] - leg[3])
-                return x, y, leg[6], leg[7]
+                x = leg.x0 + frac * (leg.x1 - leg.x0)
+                y = leg.y0 + frac * (leg.y1 - leg.y0)
+                return x, y, leg.speed, leg.terrain
             if t1 < t:
                 break
         x, y = self.position
@@ -104,22 +108,22 @@ class Vehicle:
         """Path length, terrain cost and damage drive applied up to time t (a leg still under
         way counts for the part already driven)."""
         length, terrain = self.path_length, self.terrain_cost
-        drive = sum(leg[9] for leg in self.legs if leg[1] <= t)
+        drive = sum(leg.drive for leg in self.legs if leg.t1 <= t)
         if self.legs:
             leg = self.legs[-1]
-            if leg[0] <= t < leg[1]:  # mid-leg: not yet in the totals
-                frac = (t - leg[0]) / (leg[1] - leg[0])
-                piece = math.hypot(leg[4] - leg[2], leg[5] - leg[3]) * frac
+            if leg.t0 <= t < leg.t1:  # mid-leg: not yet in the totals
+                frac = (t - leg.t0) / (leg.t1 - leg.t0)
+                piece = math.hypot(leg.x1 - leg.x0, leg.y1 - leg.y0) * frac
                 length += piece
-                terrain += leg[7] * piece
-                drive += leg[9] * frac
+                terrain += leg.terrain * piece
+                drive += leg.drive * frac
         return length, terrain, drive
 
 
 class Sensor:
     """Sweeps the terrain around a position on request and updates the belief."""
 
-    def __init__(self, env: simpy.Environment, belief, sensor_range: float) -> None:
+    def __init__(self, env: simpy.Environment, belief: Any, sensor_range: float) -> None:
         self.env = env
         self.belief = belief
         self.sensor_range = sensor_range
@@ -133,7 +137,7 @@ class Sensor:
         self.requests.put((position, reply))
         return reply
 
-    def _run(self):
+    def _run(self) -> Generator[simpy.Event, Any, None]:
         while True:
             position, reply = yield self.requests.get()
             new = self.belief.sweep(position, self.sensor_range)
@@ -144,8 +148,9 @@ class Sensor:
 class HealthMonitor:
     """One health tick every ``dt``: truth transition, a measurement, the estimator's update."""
 
-    def __init__(self, env, vehicle, fault_model, prognoser, health_cfg, max_steps: int,
-                 rng_truth: np.random.Generator, rng_meas: np.random.Generator, done) -> None:
+    def __init__(self, env: simpy.Environment, vehicle: Vehicle, fault_model: Any,
+                 prognoser: Any, health_cfg: Any, max_steps: int, rng_truth: np.random.Generator,
+                 rng_meas: np.random.Generator, done: simpy.Event) -> None:
         self.env = env
         self.vehicle = vehicle
         self.model = fault_model
@@ -158,12 +163,12 @@ class HealthMonitor:
         self.rng_meas = rng_meas
         self.done = done
         self.ticks = 0
-        self.arrival: float | None = None  # set by the navigator when the final leg is commanded
+        self._arrival: float | None = None  # when the final leg ends (expect_arrival)
         self.truth = max(float(fault_model.initial_mean + math.sqrt(fault_model.initial_var)
                                * rng_truth.standard_normal()), float(fault_model.floor))
-        self.rows: list[tuple[float, ...]] = []
-        # set when an observer watches the ticks: called with (number, *row[:6], drive, *row[6:])
-        self.on_tick: Callable[[tuple], None] | None = None
+        self.rows: list[StepRow] = []
+        # set when an observer watches the ticks: called with (number, row, drive)
+        self.on_tick: Callable[[int, StepRow, float], None] | None = None
         self.ready = env.event()
         env.process(self._run())
 
@@ -176,11 +181,21 @@ class HealthMonitor:
     def _record(self, z: float, load_time: float, drive: float) -> None:
         t = self.env.now
         x, y, speed, terrain = self.vehicle.state_at(t)
-        row = (t, x, y, speed, terrain, load_time / self.dt, self.truth, z, self.prognoser.mean,
-               self.prognoser.var)
+        row = StepRow(t, x, y, speed, terrain, load_time / self.dt, self.truth, z,
+                      self.prognoser.mean, self.prognoser.var)
         self.rows.append(row)
         if self.on_tick is not None:
-            self.on_tick((self.ticks, *row[:6], drive, *row[6:]))
+            self.on_tick(self.ticks, row, drive)
+
+    @property
+    def arrival(self) -> float | None:
+        """When the vehicle reaches the goal, once the navigator has commanded the final leg."""
+        return self._arrival
+
+    def expect_arrival(self, t: float) -> None:
+        """The navigator's word that the leg it commanded ends at the goal at time ``t``: the
+        first tick at or after ``t`` ends the mission with ``goal_reached``."""
+        self._arrival = t
 
     def phase_and_partial(self) -> tuple[float, float]:
         """Time since the last tick and the drive applied since then."""
@@ -188,7 +203,7 @@ class HealthMonitor:
         drive, _ = self.vehicle.drive_between(last, self.env.now)
         return self.env.now - last, drive
 
-    def _run(self):
+    def _run(self) -> Generator[simpy.Event, Any, None]:
         z = self._measure()
         self.prognoser.update(z)
         self._record(z, 0.0, 0.0)
@@ -212,7 +227,7 @@ class HealthMonitor:
                 return
             if self.truth >= self.model.critical:
                 self.done.succeed("end_of_life")
-            elif self.arrival is not None and self.arrival <= now + TIME_EPS:
+            elif self._arrival is not None and self._arrival <= now + TIME_EPS:
                 self.done.succeed("goal_reached")
             elif self.ticks >= self.max_steps:
                 self.done.succeed("step_limit")
@@ -223,7 +238,9 @@ class HealthMonitor:
 class Navigator:
     """At every replanning point: sweep, plan, drive to s''; repeat until the goal."""
 
-    def __init__(self, env, vehicle, sensor, health, planner, fault_model, goal, done) -> None:
+    def __init__(self, env: simpy.Environment, vehicle: Vehicle, sensor: Sensor,
+                 health: HealthMonitor, planner: Any, fault_model: Any,
+                 goal: tuple[float, float], done: simpy.Event) -> None:
         self.env = env
         self.vehicle = vehicle
         self.sensor = sensor
@@ -232,13 +249,13 @@ class Navigator:
         self.fault_model = fault_model
         self.goal = (float(goal[0]), float(goal[1]))
         self.done = done
-        self.plans: list[tuple] = []
+        self.plans: list[PlanRow] = []
         self.infeasible = 0
         # set when an observer watches replans: called with (number, t, position, decision)
         self.on_replan: Callable[[int, float, tuple, object], None] | None = None
         env.process(self._run())
 
-    def _run(self):
+    def _run(self) -> Generator[simpy.Event, Any, None]:
         yield self.health.ready
         while not self.done.triggered:
             position = self.vehicle.position
@@ -252,16 +269,12 @@ class Navigator:
             if decision.feasible == 0:
                 self.infeasible += 1
             d = decision
-            self.plans.append((self.env.now, position[0], position[1], d.target[0], d.target[1],
-                               d.execute_to[0], d.execute_to[1], d.speed, d.candidates, d.feasible,
-                               d.cost, d.plan_time, d.plan_terrain, d.plan_fvar, d.plan_fault_mean,
-                               d.plan_fault_var, d.plan_rul,
-                               d.plan_rul_censored, d.plan_rul_censored_fraction, d.mode))
+            self.plans.append(PlanRow.of(self.env.now, position, d))
             if self.on_replan is not None:
                 self.on_replan(len(self.plans) - 1, self.env.now, position, d)
             if d.execute_to == self.goal:
                 leg = math.dist(position, self.goal) / d.speed
-                self.health.arrival = self.env.now + leg
+                self.health.expect_arrival(self.env.now + leg)
             yield self.env.process(self.vehicle.drive(d.execute_to, d.speed, self.fault_model))
             if self.vehicle.position == self.goal:
                 return

@@ -1,0 +1,131 @@
+"""The optional members of the components, declared: what a component may offer beyond its
+required protocol (:class:`~missionsim.health.base.FaultModel`,
+:class:`~missionsim.health.base.Prognoser`, a cost function), and how the engine finds out.
+
+Every protocol here is ``runtime_checkable``: the engine asks ``isinstance(component, P)``,
+never ``getattr``.
+
+Compiled kernels.  A fault model may bring compiled versions of some of its equations
+(:class:`CompiledLinearizeTick`, :class:`CompiledEKF`, :class:`CompiledParticles`).  It
+declares them in the class attribute ``kernel_equations``: for each kernel, the names of the
+equations (methods) it computes, e.g. ``{"particle_predict": ("mean_step",)}``.  A filter runs a
+kernel only when :func:`uses_kernel` says so: the kernel is declared, and no class between the
+model's own and the one that defines the kernel replaces one of its equations.  So a subclass
+that overrides ``mean_step`` runs the plain particle path with its own ``mean_step``, until it
+brings a ``particle_predict`` of its own; one that changes only, say, ``drive`` keeps the
+kernels.  The plain paths (:func:`missionsim.health.ekf.ekf_predict_reference`,
+:func:`missionsim.health.particle.particle_predict_reference`) work for any model, and the
+contract kit (:func:`missionsim.testing.check_fault_model`) checks that a kernel gives their
+numbers.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from missionsim.health.base import Prediction
+
+#: the optional compiled members of a fault model
+KERNELS = ("linearize_tick", "ekf_predict", "particle_predict")
+
+
+@runtime_checkable
+class CompiledLinearizeTick(Protocol):
+    """A fault model with ``linearize`` of one scalar state, without arrays (the EKF estimator
+    calls it once per health tick)."""
+
+    kernel_equations: ClassVar[Mapping[str, tuple[str, ...]]]
+
+    def linearize_tick(self, mean: float, var: float, drive: float) -> tuple[float, float]:
+        """The predicted mean and the Jacobian of one tick from N(mean, var), as floats."""
+        ...
+
+
+@runtime_checkable
+class CompiledEKF(Protocol):
+    """A fault model with a compiled EKF prediction along many plans: the numbers of
+    :func:`missionsim.health.ekf.ekf_predict_reference`."""
+
+    kernel_equations: ClassVar[Mapping[str, tuple[str, ...]]]
+
+    def ekf_predict(self, mean0: float, var0: float, drives: np.ndarray, n_ticks: np.ndarray,
+                    z_alpha: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Every plan's end-of-plan mean and variance, and the first tick at which
+        mean + z_alpha sd reaches the critical fault (-1: never within the plan)."""
+        ...
+
+
+@runtime_checkable
+class CompiledParticles(Protocol):
+    """A fault model with a compiled particle prediction along many plans: the numbers of
+    :func:`missionsim.health.particle.particle_predict_reference`."""
+
+    kernel_equations: ClassVar[Mapping[str, tuple[str, ...]]]
+
+    def particle_predict(self, particles: np.ndarray, drives: np.ndarray, n_ticks: np.ndarray,
+                         noise: np.ndarray, critical: float) -> tuple[np.ndarray, np.ndarray]:
+        """Every particle along every plan (``noise[t]``: the process noise of tick t of every
+        particle, shared by all plans): the end-of-plan faults (n, N) and the first tick at
+        which each reaches ``critical`` (-1: never)."""
+        ...
+
+
+def uses_kernel(model: Any, kernel: str) -> bool:
+    """Whether a filter runs ``model``'s compiled ``kernel`` (one of :data:`KERNELS`) for it:
+    the model's class declares the kernel in ``kernel_equations`` and computes the kernel's
+    equations with the methods of the class that defines the kernel (or of a class above it)."""
+    cls: Any = type(model)
+    return _uses_kernel(cls, kernel)
+
+
+@functools.cache
+def _uses_kernel(cls: Any, kernel: str) -> bool:
+    declared = getattr(cls, "kernel_equations", None)
+    if not isinstance(declared, Mapping) or kernel not in declared:
+        return False
+    mro = cls.__mro__
+    rank = {name: next((i for i, c in enumerate(mro) if name in vars(c)), None)
+            for name in (kernel, *declared[kernel])}
+    owner = rank[kernel]
+    if owner is None or not callable(getattr(cls, kernel)):
+        return False
+    return all(at is not None and at >= owner for at in rank.values())
+
+
+def undeclared_kernels(model: Any) -> list[str]:
+    """The compiled members ``model`` has but does not declare in ``kernel_equations`` (no
+    filter runs them)."""
+    declared = getattr(type(model), "kernel_equations", None) or {}
+    return [k for k in KERNELS if callable(getattr(model, k, None)) and k not in declared]
+
+
+@runtime_checkable
+class ChecksConfig(Protocol):
+    """A component (its factory) with a rule across its keys: ``check_config(config)`` gives
+    None, or ``(key, message)`` for the key that breaks it."""
+
+    def check_config(self, config: Any) -> tuple[str, str] | None:
+        ...
+
+
+@runtime_checkable
+class SeededPrognoser(Protocol):
+    """A prognoser that draws random numbers: the kernel calls ``seed(rng)`` once, before the
+    first update, with a generator spawned from the mission's noise seed."""
+
+    def seed(self, rng: np.random.Generator) -> None:
+        ...
+
+
+@runtime_checkable
+class PrognosisTerm(Protocol):
+    """A cost function that scores plans by another prognosis term P than
+    ``prediction.fvar`` (e.g. CVaR): ``prognosis_term(prediction)``, one value per plan."""
+
+    def prognosis_term(self, prediction: Prediction) -> np.ndarray:
+        ...
