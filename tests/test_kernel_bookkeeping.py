@@ -99,3 +99,36 @@ def test_result_frames_are_built_on_access_with_the_record_dtypes():
     pd.testing.assert_frame_equal(result.plans,
                                   pd.DataFrame.from_records(rows_plans, columns=PLAN_COLUMNS))
     assert result.steps is result.steps  # built once
+
+
+def test_the_records_are_named_and_the_columns_are_their_fields():
+    from missionsim.kernel.records import (
+        LEG_COLUMNS,
+        PLAN_COLUMNS,
+        STEP_COLUMNS,
+        Leg,
+        PlanRow,
+        StepRow,
+        Tick,
+        tick_of,
+    )
+
+    assert (STEP_COLUMNS, PLAN_COLUMNS, LEG_COLUMNS) == (
+        list(StepRow._fields), list(PlanRow._fields), list(Leg._fields))
+    steps = STEP_COLUMNS
+    cut = steps.index("load") + 1
+    assert list(Tick._fields) == ["number", *steps[:cut], "drive", *steps[cut:]]
+    row = StepRow(*(float(k) for k in range(len(steps))))
+    tick = tick_of(7, row, 0.25)
+    assert tick.number == 7 and tick.drive == 0.25
+    assert all(getattr(tick, name) == getattr(row, name) for name in steps)
+    sc = missionsim.load_scenario({"name": "records"})
+    result = missionsim.run_mission(sc)
+    rows, plans = result._rows["steps"][0], result._rows["plans"][0]
+    assert all(type(r) is StepRow for r in rows) and all(type(p) is PlanRow for p in plans)
+    last = rows[-1]
+    assert (result.summary["fault_eom_mean"], result.summary["fault_eom_var"],
+            result.summary["fault_eom_true"]) == (last.fault_mean, last.fault_var, last.fault_true)
+    # the mission ends on the tick of the arrival the navigator announced
+    assert result.summary["outcome"] == "goal_reached"
+    assert plans[-1].exec_x == sc.vehicle.goal[0] and plans[-1].exec_y == sc.vehicle.goal[1]

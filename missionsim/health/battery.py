@@ -62,27 +62,27 @@ class CapacityFade(FaultModelBase):
         self.reference_load = float(p["reference_load"])
         self.load_exponent = float(p["load_exponent"])
 
-    def drive(self, load, duration):
+    def drive(self, load: Any, duration: Any) -> np.ndarray:
         return power_load_drive(self.rate, load, self.reference_load, self.load_exponent,
                                 duration)
 
     proxy = drive  # the throughput Q = (f / B)^(1/z) grows by exactly the drive
 
-    def throughput(self, fault):
+    def throughput(self, fault: Any) -> np.ndarray:
         """Q of a fade level: (max(f, 0) / B)^(1/z)."""
         return (np.maximum(np.asarray(fault, dtype=float), 0.0) / self.coefficient) \
             ** (1.0 / self.exponent)
 
-    def mean_step(self, fault, drive):
+    def mean_step(self, fault: Any, drive: Any) -> np.ndarray:
         f = np.asarray(fault, dtype=float)
         grown = self.coefficient * (self.throughput(f) + drive) ** self.exponent
         return np.where(f > 0, grown, f + self.coefficient * np.asarray(drive) ** self.exponent)
 
-    def truth_step(self, fault, drive, rng):
+    def truth_step(self, fault: Any, drive: Any, rng: np.random.Generator) -> Any:
         noise = rng.normal(0.0, math.sqrt(self.process_var), size=np.shape(fault))
         return hold(self.mean_step(fault, drive) + noise, self.floor)
 
-    def linearize(self, mean, var, drive):
+    def linearize(self, mean: Any, var: Any, drive: Any) -> tuple[np.ndarray, np.ndarray]:
         """EKF step at the expected positive part fbar of the Gaussian (the law is flat below
         zero): mean + (g(fbar) - fbar), Jacobian 1 + (g'(fbar) - 1) Phi(mu / sigma), with g the
         noise-free map of a positive fault."""

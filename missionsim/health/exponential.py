@@ -59,21 +59,21 @@ class ExponentialDegradation(FaultModelBase):
         self.reference_load = float(p["reference_load"])
         self.offset = float(p["offset"])
 
-    def drive(self, load, duration):
+    def drive(self, load: Any, duration: Any) -> np.ndarray:
         return power_load_drive(self.rate, load, self.reference_load, self.load_exponent,
                                 duration)
 
     proxy = drive  # log(f + c) grows by exactly the drive: an exact additive proxy
 
-    def mean_step(self, fault, drive):
+    def mean_step(self, fault: Any, drive: Any) -> np.ndarray:
         f = np.asarray(fault, dtype=float)
         return f + np.expm1(drive) * np.maximum(f + self.offset, 0.0)
 
-    def truth_step(self, fault, drive, rng):
+    def truth_step(self, fault: Any, drive: Any, rng: np.random.Generator) -> Any:
         noise = rng.normal(0.0, np.sqrt(self.process_var), size=np.shape(fault))
         return hold(self.mean_step(fault, drive) + noise, self.floor)
 
-    def linearize(self, mean, var, drive):
+    def linearize(self, mean: Any, var: Any, drive: Any) -> tuple[np.ndarray, np.ndarray]:
         """EKF step at the expected positive part g = E[max(f + c, 0)] of the Gaussian.
 
         Predicted mean mu + (e^K - 1) g (exact for a Gaussian), Jacobian 1 + (e^K - 1) Phi(z),
@@ -88,7 +88,8 @@ class ExponentialDegradation(FaultModelBase):
         growth = np.expm1(drive)
         return mean + growth * g, 1.0 + growth * cdf
 
-    def particle_predict(self, particles, drives, n_ticks, noise, critical):
+    def particle_predict(self, particles: np.ndarray, drives: np.ndarray, n_ticks: np.ndarray,
+                         noise: np.ndarray, critical: float) -> tuple[np.ndarray, np.ndarray]:
         """Compiled particle prediction (:mod:`missionsim.health.exponential_kernels`); same
         numbers as the numpy reference."""
         return kernels.particle_predict(np.ascontiguousarray(particles, dtype=np.float64),

@@ -43,16 +43,16 @@ class ParisLaw(FaultModelBase):
         self.p2 = float(config.p2)
         self.p3 = float(config.p3)
 
-    def drive(self, load, duration):
+    def drive(self, load: Any, duration: Any) -> np.ndarray:
         return self.p1 * np.asarray(load, dtype=float) ** self.p3 * np.asarray(duration, dtype=float)
 
     proxy = drive
 
-    def mean_step(self, fault, drive):
+    def mean_step(self, fault: Any, drive: Any) -> np.ndarray:
         f = np.asarray(fault, dtype=float)
         return f + drive * np.maximum(f, 0.0) ** self.p2
 
-    def truth_step(self, fault, drive, rng):
+    def truth_step(self, fault: Any, drive: Any, rng: np.random.Generator) -> Any:
         # a mission's truth: no arrays, the numbers of this class's mean_step
         if isinstance(fault, float) and type(self).mean_step is ParisLaw.mean_step:
             noise = float(rng.normal(0.0, math.sqrt(self.process_var)))
@@ -60,7 +60,7 @@ class ParisLaw(FaultModelBase):
         noise = rng.normal(0.0, np.sqrt(self.process_var), size=np.shape(fault))
         return hold(self.mean_step(fault, drive) + noise, self.floor)
 
-    def linearize(self, mean, var, drive):
+    def linearize(self, mean: Any, var: Any, drive: Any) -> tuple[np.ndarray, np.ndarray]:
         """EKF prediction of one tick, linearised at the expected positive part of the fault.
 
         f = 0 is a fixed point of the mean and the Jacobian 1 + K p2 f^(p2-1) is infinite there,
