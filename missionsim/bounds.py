@@ -21,11 +21,14 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from missionsim.errors import ConfigError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from missionsim.plugins import Registry
 
 
 @dataclass(frozen=True)
@@ -53,10 +56,14 @@ def demand(scenario: Any, width: int, height: int) -> Demand:
 
 
 def check_bounds(scenario: Any, width: int, height: int,
-                 file: str | os.PathLike | None = None) -> None:
-    """Raise ConfigError when a mission on a W x H map would pass a ``[limits]`` ceiling."""
+                 file: str | os.PathLike | None = None, registry: Registry | None = None) -> None:
+    """Raise ConfigError when a mission on a W x H map would pass a ``[limits]`` ceiling.
+
+    ``registry`` (a :class:`missionsim.plugins.Registry`) holds the scenario's components; None:
+    the default registry."""
     from missionsim import plugins
 
+    reg = plugins.registry() if registry is None else registry
     file = file if file is not None else scenario.source
     lim = scenario.limits
     d = demand(scenario, width, height)
@@ -78,7 +85,7 @@ def check_bounds(scenario: Any, width: int, height: int,
                           f"plan-ticks, more than limits.max_replan_work = "
                           f"{lim.max_replan_work}; lower vehicle.sensor_range or raise "
                           "limits.max_replan_work")
-    prognoser = plugins.component("prognoser", scenario.prognosis.method)
+    prognoser = reg.component("prognoser", scenario.prognosis.method)
     if getattr(prognoser, "uses_particles", False) and d.particle_states > lim.max_particle_states:
         raise ConfigError(file, "prognosis.particles", f"{scenario.prognosis.particles} particles "
                           f"x ({d.plans:.0f} plans + {d.plan_ticks:.0f} plan ticks) = "
@@ -87,12 +94,15 @@ def check_bounds(scenario: Any, width: int, height: int,
                           "prognosis.particles or raise limits.max_particle_states")
 
 
-def check_numbers(scenario: Any, file: str | os.PathLike | None = None) -> None:
+def check_numbers(scenario: Any, file: str | os.PathLike | None = None,
+                  registry: Registry | None = None) -> None:
     """Raise ConfigError when a speed's load, or its fault drive over one health tick, on the
-    heaviest passable terrain (the obstacle threshold) is not a finite number."""
+    heaviest passable terrain (the obstacle threshold) is not a finite number (the fault model
+    from ``registry``; None: the default registry)."""
     from missionsim import plugins
     from missionsim.world.geometry import load
 
+    reg = plugins.registry() if registry is None else registry
     file = file if file is not None else scenario.source
     speeds = np.asarray(scenario.vehicle.speeds, dtype=float)
     te = float(scenario.map.obstacle)
@@ -102,7 +112,7 @@ def check_numbers(scenario: Any, file: str | os.PathLike | None = None) -> None:
     if bad.size:
         raise ConfigError(file, "vehicle.speeds", f"speed {speeds[bad[0]]:g} gives a load that "
                           "is not a finite number (it overflows); use a physical speed")
-    factory = plugins.component("fault_model", scenario.fault.model)
+    factory = reg.component("fault_model", scenario.fault.model)
     try:
         model = factory(scenario.fault)
     except Exception:  # a broken plugin: the mission reports it

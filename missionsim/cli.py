@@ -185,9 +185,10 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _cmd_run(args: argparse.Namespace, console: Console) -> ExitCode:
+    from missionsim import plugins
     from missionsim.config import load_scenario
 
-    scenario = load_scenario(args.scenario)
+    scenario = load_scenario(args.scenario, plugins.registry())
     if args.set:
         scenario = scenario.replace(**dict(args.set))
     if args.seed is not None and args.seed < 0:
@@ -308,6 +309,7 @@ def _cmd_report(args: argparse.Namespace, console: Console) -> ExitCode:
 
 
 def _cmd_map(args: argparse.Namespace, console: Console) -> ExitCode:
+    from missionsim import plugins
     from missionsim.config import load_scenario
     from missionsim.world.grid import grid_for, write_map_file
 
@@ -315,7 +317,7 @@ def _cmd_map(args: argparse.Namespace, console: Console) -> ExitCode:
         raise MissionsimError(f"{args.out}: the map file must end in .csv, .tif or .tiff")
     if args.out.exists() and not args.force:
         raise MissionsimError(f"{args.out}: exists; pass --force to overwrite it")
-    grid = grid_for(load_scenario(args.scenario))
+    grid = grid_for(load_scenario(args.scenario, plugins.registry()))
     try:
         write_map_file(grid, args.out)
     except OSError as e:

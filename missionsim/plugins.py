@@ -1,4 +1,11 @@
-"""The plugin manager: built-ins and third-party packages through one entry-point group."""
+"""The plugin manager: built-ins and third-party packages through one entry-point group.
+
+Imports run one way: :mod:`missionsim.config` imports this module, which imports
+:mod:`missionsim.hookspecs` and the leaf modules :mod:`missionsim.kinds`,
+:mod:`missionsim.params` and :mod:`missionsim.sections`, never the scenario loader.  Every hook
+is called through pluggy (``pm.hook``, or a subset of it when the caller must know which plugin
+answered), so ``pm.trace``, ``pm.add_hookcall_monitoring`` and hookwrappers see every call.
+"""
 
 from __future__ import annotations
 
@@ -13,6 +20,9 @@ from missionsim import hookspecs
 from missionsim.columns import reserved_column
 from missionsim.errors import MissionsimError, PluginError
 from missionsim.errors import describe as describe_error
+from missionsim.kinds import KIND_TABLE
+from missionsim.params import Param
+from missionsim.sections import builtin_keys
 
 #: Modules holding the built-in components; they register through the same hooks as any plugin.
 DEFAULT_PLUGINS: tuple[str, ...] = (
@@ -37,13 +47,9 @@ OBSERVER_HOOKS: tuple[str, ...] = (
     "missionsim_mission_finished",
 )
 
-#: Component kinds, the hook that registers each, and the scenario key that picks one.
-KINDS: dict[str, tuple[str, str]] = {
-    "fault_model": ("missionsim_register_fault_models", "fault.model"),
-    "prognoser": ("missionsim_register_prognosers", "prognosis.method"),
-    "terrain_estimator": ("missionsim_register_terrain_estimators", "estimator.method"),
-    "cost_function": ("missionsim_register_cost_functions", "cost.method"),
-}
+#: Component kinds, the hook that registers each, and the scenario key that picks one; derived
+#: from :data:`missionsim.kinds.KIND_TABLE`.
+KINDS: dict[str, tuple[str, str]] = {k.name: (k.hook, k.dotted) for k in KIND_TABLE}
 
 
 @dataclass
@@ -55,10 +61,20 @@ class Registry:
     pm: pluggy.PluginManager | None = None
 
     def names(self, kind: str) -> list[str]:
+        """The names registered for a component kind, sorted."""
         return sorted(self.components.get(kind, {}))
 
     def get(self, kind: str, name: str) -> Any:
+        """The factory registered as ``name`` for ``kind``; KeyError when there is none."""
         return self.components[kind][name]
+
+    def component(self, kind: str, name: str) -> Any:
+        """The factory registered as ``name`` for ``kind``; None when there is none."""
+        return self.components.get(kind, {}).get(name)
+
+    def params(self, kind: str, name: str) -> dict[str, Any]:
+        """The scenario keys a component declares (``params``: key -> Param); {} when none."""
+        return dict(getattr(self.component(kind, name), "params", None) or {})
 
     def observers(self) -> dict[str, Any]:
         """The observer hooks that some plugin implements: hook name -> hook caller.
@@ -127,7 +143,7 @@ def extra_plugin_modules() -> list[str]:
     return [m.strip() for m in os.environ.get(PLUGINS_ENV, "").split(",") if m.strip()]
 
 
-def _import_extra(module_name: str):
+def _import_extra(module_name: str) -> Any:
     try:
         return importlib.import_module(module_name)
     except Exception as e:  # not found, or raising on import: one line, exit 2
@@ -151,25 +167,40 @@ def _broken_entry_point(pm: pluggy.PluginManager) -> str:
     return "(unknown)"
 
 
+def per_plugin(pm: pluggy.PluginManager, hook_name: str) -> list[tuple[str, Any]]:
+    """The implementations of a hook, one caller each, in the order pluggy registered them:
+    ``(plugin name, caller)``, where ``caller(**kwargs)`` calls that plugin's implementation
+    through pluggy (a subset of ``pm.hook.<hook_name>`` without the other plugins' ordinary
+    implementations; hookwrappers stay, and tracing and monitoring see the call)."""
+    impls = [impl for impl in getattr(pm.hook, hook_name).get_hookimpls()
+             if not (impl.hookwrapper or impl.wrapper)]
+    out = []
+    for impl in impls:
+        others = [other.plugin for other in impls if other.plugin is not impl.plugin]
+        owner = pm.get_name(impl.plugin) or repr(impl.plugin)
+        out.append((owner, pm.subset_hook_caller(hook_name, remove_plugins=others)))
+    return out
+
+
 def collect(pm: pluggy.PluginManager) -> Registry:
     """Call every registration hook and gather the components."""
     registry = Registry(pm=pm)
-    for kind, (hook_name, _key) in KINDS.items():
+    for kind in KIND_TABLE:
         table: dict[str, Any] = {}
-        registry.components[kind] = table
-        for impl in getattr(pm.hook, hook_name).get_hookimpls():
-            owner = pm.get_name(impl.plugin) or repr(impl.plugin)
+        registry.components[kind.name] = table
+        for owner, call in per_plugin(pm, kind.hook):
             try:
-                impl.function(register=_registrar(registry, table, kind, owner))
+                call(register=_registrar(registry, table, kind.name, owner))
             except PluginError:
                 raise
             except Exception as exc:  # a broken plugin: one line naming it, exit 2
-                raise PluginError(f"plugin {owner}: {hook_name} raised "
+                raise PluginError(f"plugin {owner}: {kind.hook} raised "
                                   f"{describe_error(exc)}") from None
     return registry
 
 
-def _registrar(registry: Registry, table: dict[str, Any], kind: str, owner: str):
+def _registrar(registry: Registry, table: dict[str, Any], kind: str,
+               owner: str) -> hookspecs.Register:
     def register(name: str, factory: Any) -> None:
         if name in table:  # the winner would depend on the order of registration
             raise PluginError(f"plugin {owner}: {kind} {name!r} is already registered by "
@@ -182,10 +213,8 @@ def _registrar(registry: Registry, table: dict[str, Any], kind: str, owner: str)
 
 def _check_params(kind: str, name: str, factory: Any, owner: str) -> None:
     """A component's own keys (``params``) must be Params and not shadow built-in keys."""
-    from missionsim.config import PLUGIN_KEYS, SCHEMA, Param
-
-    section = next(d.split(".")[0] for d, (k, _) in PLUGIN_KEYS.items() if k == kind)
-    builtin = set(SCHEMA[section][1]) | {"params"}
+    section = next(k.section for k in KIND_TABLE if k.name == kind)
+    builtin = set(builtin_keys(section)) | {"params"}
     for key, param in dict(getattr(factory, "params", None) or {}).items():
         if key in builtin:
             raise PluginError(f"plugin {owner}: {kind} {name!r} declares key {section}.{key}, "
@@ -232,12 +261,12 @@ def observer_columns(reg: Registry, mission: Any, summary: dict) -> dict[str, An
     columns: dict[str, Any] = {}
     owners: dict[str, str] = {}
     view = dict(summary)
-    for impl in reversed(reg.pm.hook.missionsim_mission_finished.get_hookimpls()):  # pluggy's order
-        owner = reg.pm.get_name(impl.plugin) or repr(impl.plugin)
-        kwargs = {"mission": mission, "summary": view}
-        out = impl.function(*[kwargs[a] for a in impl.argnames])
-        if out is None:
+    hook = "missionsim_mission_finished"
+    for owner, call in reversed(per_plugin(reg.pm, hook)):  # pluggy's order: last registered first
+        results = call(mission=mission, summary=view)
+        if not results:  # the implementation returned None
             continue
+        out = results[0]
         if not isinstance(out, dict):
             raise PluginError(f"plugin {owner}: missionsim_mission_finished must return a dict "
                               f"or None, got {type(out).__name__}")
@@ -319,15 +348,18 @@ def describe(reg: Registry | None = None) -> list[PluginInfo]:
 
 
 def available_names(kind: str) -> list[str]:
-    """Names registered for a component kind (``fault_model``, ``prognoser``, ...)."""
+    """Names registered for a component kind (``fault_model``, ``prognoser``, ...) in the
+    default registry."""
     return registry().names(kind)
 
 
 def component(kind: str, name: str) -> Any:
-    """The factory registered as ``name`` for ``kind``; None when there is none."""
-    return registry().components.get(kind, {}).get(name)
+    """The factory registered as ``name`` for ``kind`` in the default registry; None when there
+    is none."""
+    return registry().component(kind, name)
 
 
 def component_params(kind: str, name: str) -> dict[str, Any]:
-    """The scenario keys a component declares (``params``: key -> Param); {} when none."""
-    return dict(getattr(component(kind, name), "params", None) or {})
+    """The scenario keys a component of the default registry declares (``params``: key ->
+    Param); {} when none."""
+    return registry().params(kind, name)

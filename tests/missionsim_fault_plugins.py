@@ -16,8 +16,8 @@ import signal
 import time
 from pathlib import Path
 
-from missionsim.config import Param
 from missionsim.hookspecs import hookimpl
+from missionsim.params import Param
 from missionsim.world.estimators import FixedGuess, below_obstacle
 
 

@@ -7,9 +7,9 @@ import pytest
 
 import missionsim
 from missionsim import plugins
-from missionsim.config import Param, param_values
 from missionsim.errors import ConfigError, PluginError
 from missionsim.hookspecs import hookimpl
+from missionsim.params import Param, param_values
 from missionsim.world.estimators import FixedGuess
 
 

@@ -30,9 +30,9 @@ import math
 import numpy as np
 from scipy.special import ndtr
 
-from missionsim.config import Param, param_values
 from missionsim.health.base import FaultModelBase, hold, power_load_drive
 from missionsim.hookspecs import hookimpl
+from missionsim.params import Param, param_values
 
 SD_FLOOR = 1e-12
 F_FLOOR = 1e-12

@@ -28,9 +28,9 @@ import numba
 import numpy as np
 from scipy.special import ndtr
 
-from missionsim.config import Param, param_values
 from missionsim.health.base import FaultModelBase, hold, power_load_drive
 from missionsim.hookspecs import hookimpl
+from missionsim.params import Param, param_values
 
 SD_FLOOR = 1e-12
 SQRT_2PI = math.sqrt(2.0 * math.pi)

@@ -20,9 +20,9 @@ import math
 
 import numpy as np
 
-from missionsim.config import Param, param_values
 from missionsim.health.base import Prediction, hold
 from missionsim.hookspecs import hookimpl
+from missionsim.params import Param, param_values
 
 
 def systematic_resample(weights: np.ndarray, rng: np.random.Generator) -> np.ndarray:

@@ -19,9 +19,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from missionsim.config import Param, param_values
 from missionsim.errors import PluginError
 from missionsim.hookspecs import hookimpl
+from missionsim.params import Param, param_values
 from missionsim.planning.costs import WeightedCost
 
 

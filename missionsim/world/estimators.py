@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import brentq
 
-from missionsim.config import Param, param_values
 from missionsim.hookspecs import hookimpl
+from missionsim.params import Param, param_values
 from missionsim.world.geometry import load
 
 

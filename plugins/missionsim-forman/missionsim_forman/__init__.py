@@ -15,9 +15,9 @@ import math
 import numpy as np
 from scipy.special import ndtr
 
-from missionsim.config import Param, param_values
 from missionsim.health.base import hold, model_floor
 from missionsim.hookspecs import hookimpl
+from missionsim.params import Param, param_values
 
 __version__ = "0.1.0"
 

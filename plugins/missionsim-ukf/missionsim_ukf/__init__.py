@@ -13,10 +13,10 @@ import numpy as np
 from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from scipy.special import ndtri
 
-from missionsim.config import Param, param_values
 from missionsim.health.base import Prediction, censored_moments
 from missionsim.health.ekf import gaussian_prediction
 from missionsim.hookspecs import hookimpl
+from missionsim.params import Param, param_values
 
 __version__ = "0.1.0"
 

@@ -1,0 +1,55 @@
+"""Reading a scenario file: TOML in, a validated :class:`~missionsim.config.Scenario` out."""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from missionsim.config.scenario import Scenario, scenario_from_mapping
+from missionsim.errors import ConfigError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from missionsim.plugins import Registry
+
+__all__ = ["load_scenario", "toml_value"]
+
+
+def load_scenario(source: str | os.PathLike | Mapping,
+                  registry: Registry | None = None) -> Scenario:
+    """Read and validate a scenario from a TOML file or an already-parsed mapping.
+
+    ``registry`` (a :class:`missionsim.plugins.Registry`) provides the components the scenario
+    picks; None uses the process's default registry (:func:`missionsim.plugins.registry`).
+    """
+    if isinstance(source, Mapping):
+        return scenario_from_mapping(source, None, registry)
+    if not isinstance(source, (str, os.PathLike)):
+        raise TypeError(f"load_scenario expects a path or a mapping, got {type(source).__name__}")
+    try:
+        raw = Path(source).read_bytes()
+    except OSError as e:
+        raise ConfigError(source, None, f"cannot read scenario file: {e.strerror or e}") from None
+    try:
+        data = tomllib.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise ConfigError(source, None, f"malformed TOML: not UTF-8 ({e.reason})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(source, None, f"malformed TOML: {e}") from None
+    return scenario_from_mapping(data, source, registry)
+
+
+def toml_value(text: str) -> Any:
+    """``text`` read as a TOML value (``0.5``, ``[0.2, 0.4]``, ``"x"``, ``true``); text that is
+    not one (a bare word such as ``ekf``) is that string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text

@@ -1,0 +1,274 @@
+"""A whole scenario (:class:`Scenario`) and its validation from parsed data.
+
+Every problem is one :class:`~missionsim.errors.ConfigError` naming the file and the dotted key.
+A plugin section (``fault``, ``prognosis``, ``estimator``, ``cost``) also accepts exactly the keys
+that its chosen component declares (:class:`~missionsim.params.Param`), kept in the section's
+``params``.  The components come from a :class:`~missionsim.plugins.Registry` passed in; without
+one, from the process's default registry (:func:`missionsim.plugins.registry`).
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from missionsim import plugins
+from missionsim.config.schema import (
+    PLUGIN_KEYS,
+    PLUGIN_SECTIONS,
+    SCHEMA,
+    random_only_keys,
+    reject_unknown,
+)
+from missionsim.errors import ConfigError
+from missionsim.params import Bad, Param, Rule, _show
+from missionsim.sections import (
+    CostConfig,
+    EstimatorConfig,
+    FaultConfig,
+    HealthConfig,
+    LimitsConfig,
+    MapConfig,
+    PlannerConfig,
+    PrognosisConfig,
+    VehicleConfig,
+)
+
+__all__ = ["Scenario", "apply_overrides", "check_endpoints", "scenario_from_mapping"]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A whole, validated scenario; ``source`` is the file it came from (not compared)."""
+    name: str = "scenario"
+    seed: int = 1
+    map: MapConfig = field(default_factory=MapConfig)
+    vehicle: VehicleConfig = field(default_factory=VehicleConfig)
+    fault: FaultConfig = field(default_factory=FaultConfig)
+    health: HealthConfig = field(default_factory=HealthConfig)
+    prognosis: PrognosisConfig = field(default_factory=PrognosisConfig)
+    estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
+    cost: CostConfig = field(default_factory=CostConfig)
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    limits: LimitsConfig = field(default_factory=LimitsConfig)
+    source: Path | None = field(default=None, compare=False)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved scenario as plain JSON data (lists, str paths, None kept); no ``source``."""
+        def plain(v: Any) -> Any:
+            if isinstance(v, tuple):
+                return [plain(x) for x in v]
+            return str(v) if isinstance(v, Path) else v
+        out: dict[str, Any] = {"name": self.name, "seed": self.seed}
+        for section in SCHEMA:
+            if section:
+                cfg = getattr(self, section)
+                out[section] = {f.name: plain(getattr(cfg, f.name))
+                                for f in dataclasses.fields(cfg) if f.name != "params"}
+                out[section].update((k, plain(v)) for k, v in getattr(cfg, "params", ()))
+        if self.map.file is not None:  # a map file's size and terrain are the file's
+            for k in random_only_keys(self.map.raster):
+                del out["map"][k]
+        return out
+
+    def replace(self, **dotted: Any) -> Scenario:
+        """A copy with dotted keys (``{"cost.w_time": 0.5}``) changed, validated like a file
+        (against the default registry, :func:`missionsim.plugins.registry`)."""
+        base = self.to_dict()
+        for section, kind in PLUGIN_SECTIONS.items():
+            key = kind.key
+            new = dotted.get(f"{section}.{key}")
+            if new is not None and new != getattr(getattr(self, section), key):
+                for k, _ in getattr(self, section).params:  # the old component's own keys
+                    base[section].pop(k, None)
+        if dotted.get("map.file") is not None and self.map.file is None:  # random -> file map
+            for k in random_only_keys(dotted.get("map.raster", self.map.raster)):
+                base["map"].pop(k, None)
+        data = apply_overrides(base, dotted, file=self.source)
+        return scenario_from_mapping(data, self.source)
+
+
+def scenario_from_mapping(data: Mapping, file: str | os.PathLike | None = None,
+                          registry: plugins.Registry | None = None) -> Scenario:
+    """Validate parsed scenario data; ``file`` names errors and anchors a relative ``map.file``.
+
+    The plugin-chosen components and their own keys are looked up in ``registry`` (None: the
+    process's default registry, :func:`missionsim.plugins.registry`).
+    """
+    reg = plugins.registry() if registry is None else registry
+    if not isinstance(data, Mapping):
+        raise ConfigError(file, None, f"a scenario must be a table, got {type(data).__name__}")
+    top = SCHEMA[""][1]
+    reject_unknown(data, [*top, *(s for s in SCHEMA if s)], "", file)
+    values: dict[str, Any] = {k: _value(file, k, data[k], *top[k]) for k in top if k in data}
+    values.setdefault("name", Path(file).stem if file is not None else "scenario")
+    for section, (cls, keys) in SCHEMA.items():
+        if cls is None or section not in data:
+            continue
+        raw = data[section]
+        if not isinstance(raw, Mapping):
+            raise ConfigError(file, section, f"must be a table, got {_show(raw)}")
+        declared = _declared_params(reg, section, raw, keys, file)
+        reject_unknown(raw, [*keys, *declared], f"{section}.", file)
+        if section == "map" and raw.get("file") is not None:
+            _reject_random_map_keys(raw, file)
+        kwargs = {k: _value(file, f"{section}.{k}", raw[k], *keys[k]) for k in keys if k in raw}
+        if declared:
+            kwargs["params"] = tuple(
+                (k, _param_value(file, f"{section}.{k}", raw[k], p) if k in raw else p.default)
+                for k, p in declared.items())
+        values[section] = cls(**kwargs)
+    source = Path(file).absolute() if file is not None else None
+    scenario = Scenario(**values, source=source)
+    scenario = _resolve_map_file(scenario, file)
+    _check_cross(reg, scenario, file)
+    return scenario
+
+
+def apply_overrides(data: Mapping, overrides: Mapping[str, Any],
+                    file: str | os.PathLike | None = None) -> dict:
+    """A deep copy of ``data`` with dotted keys (``"map.seed"``) set; validation comes later."""
+    out = _plain_dict(data)
+    for dotted, value in overrides.items():
+        parts = str(dotted).split(".")
+        if not all(parts):
+            raise ConfigError(file, str(dotted), "malformed dotted key")
+        node = out
+        for i, part in enumerate(parts[:-1]):
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise ConfigError(file, str(dotted),
+                                  f"unknown key ({'.'.join(parts[:i + 1])} is not a table)")
+        node[parts[-1]] = copy.deepcopy(value)
+    return out
+
+
+def check_endpoints(scenario: Scenario, width: int, height: int,
+                    file: str | os.PathLike | None = None) -> None:
+    """Raise ConfigError unless start and goal are nodes of a width x height map.
+
+    Called here for random maps; the engine calls it once it has read a ``map.file``.
+    """
+    file = file if file is not None else scenario.source
+    for key in ("start", "goal"):
+        x, y = getattr(scenario.vehicle, key)
+        if not (0 <= x <= width and 0 <= y <= height):
+            raise ConfigError(file, f"vehicle.{key}", f"[{x}, {y}] is off the {width}x{height} "
+                              f"map (nodes 0..{width}, 0..{height})")
+
+
+# ---- helpers ---------------------------------------------------------------------------------
+
+def _value(file: Any, key: str, raw: Any, conv: Callable, rule: Rule) -> Any:
+    try:
+        v = conv(raw)
+    except Bad as e:
+        raise ConfigError(file, key, str(e)) from None
+    msg = rule(v)
+    if msg:
+        raise ConfigError(file, key, msg)
+    return v
+
+
+def _param_value(file: Any, key: str, raw: Any, param: Param) -> Any:
+    try:
+        return param.convert(raw)
+    except ValueError as e:
+        raise ConfigError(file, key, str(e)) from None
+
+
+def _unknown_component(reg: plugins.Registry, file: Any, dotted: str, kind: str, words: str,
+                       name: str) -> None:
+    """Raise ConfigError unless a plugin provides component ``name`` of ``kind``."""
+    available = reg.names(kind)
+    if name not in available:
+        raise ConfigError(file, dotted, f"unknown {words} {name!r} "
+                          f"(available: {', '.join(available) or 'none'})")
+
+
+def _declared_params(reg: plugins.Registry, section: str, raw: Mapping, keys: Mapping,
+                     file: Any) -> dict[str, Param]:
+    """The keys that the component chosen in a plugin section declares (``params``)."""
+    if section not in PLUGIN_SECTIONS:
+        return {}
+    key, kind = PLUGIN_SECTIONS[section].key, PLUGIN_SECTIONS[section].name
+    words = PLUGIN_SECTIONS[section].words
+    if key in raw:
+        name = _value(file, f"{section}.{key}", raw[key], *keys[key])
+    else:
+        cls = SCHEMA[section][0]
+        assert cls is not None
+        name = getattr(cls(), key)
+    _unknown_component(reg, file, f"{section}.{key}", kind, words, name)
+    return reg.params(kind, name)
+
+
+def _reject_random_map_keys(raw: Mapping, file: Any) -> None:
+    for k in random_only_keys(raw.get("raster")):
+        if k in raw:
+            raise ConfigError(file, f"map.{k}", "has no effect with map.file (the map file gives "
+                              "the size and the terrain); remove one of the two")
+
+
+def _plain_dict(data: Mapping) -> dict:
+    return {k: _plain_dict(v) if isinstance(v, Mapping) else copy.deepcopy(v)
+            for k, v in data.items()}
+
+
+def _resolve_map_file(sc: Scenario, file: Any) -> Scenario:
+    if sc.map.file is None:
+        return sc
+    base = Path(file).parent if file is not None else Path.cwd()
+    path = (base / sc.map.file).absolute()  # an absolute map.file stays as it is
+    if not path.is_file():
+        raise ConfigError(file, "map.file", f"map file not found: {path}")
+    return dataclasses.replace(sc, map=dataclasses.replace(sc.map, file=path))
+
+
+def _check_cross(reg: plugins.Registry, sc: Scenario, file: Any) -> None:
+    m, v, c = sc.map, sc.vehicle, sc.cost
+    if m.raster == "elevation" and len(m.slope_thresholds) != len(m.terrain_values) - 1:
+        raise ConfigError(file, "map.slope_thresholds",
+                          f"has {len(m.slope_thresholds)} thresholds; {len(m.terrain_values)} "
+                          f"terrain_values need {len(m.terrain_values) - 1}")
+    if m.file is None:
+        if m.probabilities is not None:
+            if len(m.probabilities) != len(m.terrain_values):
+                raise ConfigError(file, "map.probabilities",
+                                  f"has {len(m.probabilities)} values but terrain_values has "
+                                  f"{len(m.terrain_values)}")
+            if abs(math.fsum(m.probabilities) - 1.0) > 1e-9:
+                raise ConfigError(file, "map.probabilities",
+                                  f"must sum to 1, got {math.fsum(m.probabilities):.12g}")
+        probs = m.probabilities or (1.0,) * len(m.terrain_values)
+        if all(t >= m.obstacle for t, p in zip(m.terrain_values, probs) if p > 0):
+            raise ConfigError(file, "map.terrain_values", "every value that can be drawn is an "
+                              f"obstacle (>= map.obstacle = {m.obstacle:g})")
+        check_endpoints(sc, m.width, m.height, file)
+    if v.start == v.goal:
+        raise ConfigError(file, "vehicle.goal", f"equals vehicle.start {list(v.start)}")
+    total = c.w_time + c.w_terrain + c.w_prognosis
+    if abs(total - 1.0) > 1e-9:
+        raise ConfigError(file, "cost", f"w_time + w_terrain + w_prognosis must sum to 1, "
+                          f"got {total:.12g}")
+    for dotted, (kind, words) in PLUGIN_KEYS.items():
+        section, key = dotted.split(".")
+        name = getattr(getattr(sc, section), key)
+        _unknown_component(reg, file, dotted, kind, words, name)
+        check = getattr(reg.component(kind, name), "check_config", None)
+        problem = check(getattr(sc, section)) if check is not None else None
+        if problem:  # a component's own cross-key rule: (key, message)
+            raise ConfigError(file, f"{section}.{problem[0]}", problem[1])
+    from missionsim import bounds  # on use: it imports numpy
+
+    bounds.check_numbers(sc, file, registry=reg)
+    if m.file is None:  # a map file's size is known once it is read (world.grid.grid_for)
+        bounds.check_bounds(sc, m.width, m.height, file, registry=reg)
+
+
