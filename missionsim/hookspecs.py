@@ -5,7 +5,7 @@ callable and calls it once per component it provides (a name registered twice is
 scenario then picks a component by name (``fault.model``, ``prognosis.method``,
 ``estimator.method``, ``cost.method``), so the winner never depends on install order.  Built-ins
 register through these same hooks.  A factory may declare its own scenario keys in a ``params``
-attribute (name -> :class:`missionsim.config.Param`); the scenario then accepts exactly those
+attribute (name -> :class:`missionsim.params.Param`); the scenario then accepts exactly those
 keys in the component's section.  How to write a plugin: docs/plugins.md.
 
 Observers are *list* hooks: every implementation is called, in pluggy's order, during each
@@ -16,9 +16,12 @@ mission (``missionsim_mission_started``, ``missionsim_tick``, ``missionsim_repla
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pluggy
+
+if TYPE_CHECKING:  # pragma: no cover - for the annotations only: this module imports no others
+    from missionsim.kernel.mission import MissionContext, Replan, Tick
 
 PROJECT = "missionsim"
 hookspec = pluggy.HookspecMarker(PROJECT)
@@ -34,7 +37,7 @@ def missionsim_register_fault_models(register: Register) -> None:
     ``factory(config: FaultConfig) -> FaultModel`` (see :mod:`missionsim.health.base`).  Called
     once when the plugin manager is built.  The fault model gives the per-tick damage drive of a
     load history, its noisy truth transition, the EKF linearisation, and the additive damage
-    proxy the cost-to-go field uses (SPEC 2.5, 2.6).
+    proxy the cost-to-go field uses (docs/reference.md §2.5, §2.6).
     """
 
 
@@ -54,8 +57,8 @@ def missionsim_register_terrain_estimators(register: Register) -> None:
 
     ``factory(config: EstimatorConfig) -> TerrainEstimator``; the estimator's
     ``estimate(terrain, observed, obstacle)`` returns the belief value (a scalar or an (H, W)
-    array) of the unobserved cells after every sensor sweep (SPEC 2.3); ``terrain`` is the true
-    map, to be read only where ``observed`` is True.
+    array) of the unobserved cells after every sensor sweep (docs/reference.md §2.3);
+    ``terrain`` is the true map, to be read only where ``observed`` is True.
     """
 
 
@@ -64,15 +67,16 @@ def missionsim_register_cost_functions(register: Register) -> None:
     """Register cost functions: ``register(name, factory)``.
 
     ``factory(config: CostConfig) -> CostFunction`` (see :mod:`missionsim.planning.costs`).  A cost
-    function gives the cost-to-go edge weights (SPEC 2.6), decides which scored (node, speed) pairs
-    are feasible, and combines travel time, terrain and prognosis into the cost J (SPEC 2.4).
+    function gives the cost-to-go edge weights (docs/reference.md §2.6), decides which scored
+    (node, speed) pairs are feasible, and combines travel time, terrain and prognosis into the
+    cost J (docs/reference.md §2.4).
     """
 
 
 # ---- observers (list hooks) -------------------------------------------------------------------
 
 @hookspec
-def missionsim_mission_started(mission: Any) -> None:
+def missionsim_mission_started(mission: MissionContext) -> None:
     """A mission is about to run.
 
     ``mission`` (:class:`missionsim.kernel.mission.MissionContext`) holds the scenario, the noise
@@ -83,7 +87,7 @@ def missionsim_mission_started(mission: Any) -> None:
 
 
 @hookspec
-def missionsim_tick(mission: Any, tick: Any) -> None:
+def missionsim_tick(mission: MissionContext, tick: Tick) -> None:
     """A health tick was recorded (also the measurement at t = 0, before the first replan).
 
     ``tick`` (:class:`missionsim.kernel.mission.Tick`) holds the row of ``steps.parquet``
@@ -95,7 +99,7 @@ def missionsim_tick(mission: Any, tick: Any) -> None:
 
 
 @hookspec
-def missionsim_replanned(mission: Any, plan: Any) -> None:
+def missionsim_replanned(mission: MissionContext, plan: Replan) -> None:
     """The planner decided, at a replanning point.
 
     ``plan`` (:class:`missionsim.kernel.mission.Replan`) holds ``number`` (the row of
@@ -106,8 +110,10 @@ def missionsim_replanned(mission: Any, plan: Any) -> None:
 
 
 @hookspec
-def missionsim_mission_finished(mission: Any, summary: dict) -> dict | None:
-    """The mission ended; ``summary`` is its summary (SPEC 3.4) so far, to read, not to change.
+def missionsim_mission_finished(mission: MissionContext,
+                                summary: dict[str, Any]) -> dict[str, Any] | None:
+    """The mission ended; ``summary`` is its summary (docs/reference.md, Output files) so far, to
+    read, not to change.
 
     Return a dict of extra scalar columns (str, int, float, bool or None values) or None.  Every
     implementation's columns are merged into the summary, and so into ``summary.json`` and a

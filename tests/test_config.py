@@ -26,7 +26,8 @@ FAKE_PLUGINS = {"fault_model": ["paris"], "prognoser": ["ekf"],
 @pytest.fixture(autouse=True)
 def fake_plugins(monkeypatch):
     """The default registry restricted to FAKE_PLUGINS (the scenario's names come from it)."""
-    real = missionsim.plugins.collect(missionsim.plugins.get_plugin_manager(load_entry_points=False))
+    pm = missionsim.plugins.get_plugin_manager(load_entry_points=False)
+    real = missionsim.plugins.collect(pm)
     fake = missionsim.plugins.Registry(
         {kind: {n: real.get(kind, n) for n in names} for kind, names in FAKE_PLUGINS.items()},
         dict(real.owners), real.pm)

@@ -1,0 +1,77 @@
+"""The contracts of a cost function and a terrain estimator: :func:`check_cost_function`,
+:func:`check_terrain_estimator`."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from missionsim.testing.common import PAPER_TERRAINS, _with_defaults
+
+
+def check_cost_function(factory: Callable[[Any], Any], config: Any = None, seed: int = 0) -> Any:
+    """Check a cost function: edge weights >= 0, finite and linear in the piece (so additive along
+    a path); ``feasible`` a boolean per plan; ``score`` finite, one per plan, and no worse for a
+    plan that is no worse in time, terrain and prognosis than another.  Returns the cost function.
+    """
+    from missionsim.config import CostConfig
+    from missionsim.health.base import Prediction, gaussian_extras
+    from missionsim.planning.costs import Scales
+
+    if config is None:
+        config = CostConfig(w_time=0.2, w_terrain=0.3, w_prognosis=0.5)
+    cost = factory(_with_defaults(config, factory))
+    rng = np.random.default_rng(seed)
+    length = rng.uniform(0.1, 1.5, 50)
+    te = rng.choice(PAPER_TERRAINS, 50)
+    duration = length / 0.25
+    damage = rng.uniform(0.0, 3.0, 50)
+    scales = Scales(time=80.0, terrain=2.0, damage=5.0)
+    w = np.asarray(cost.edge_weight(length, te, duration, damage, scales), dtype=float)
+    assert w.shape == (50,) and np.all(np.isfinite(w)) and np.all(w >= 0), \
+        "edge weights must be finite and >= 0, one per edge"
+    w2 = cost.edge_weight(2 * length, te, 2 * duration, 2 * damage, scales)
+    np.testing.assert_allclose(w2, 2 * w, rtol=1e-9, err_msg="edge weights must be linear in "
+                               "the piece (a piece split in two weighs the same)")
+    n = 40
+    mean = rng.uniform(10, 400, n)
+    var = rng.uniform(0.05, 50, n)
+    z = 1.6448536269514722
+    pred = Prediction(mean=mean, var=var, fvar=mean + z * np.sqrt(var),
+                      rul_ticks=np.full(n, -1), **gaussian_extras(mean, var, 0.95, 300.0))
+    feasible = np.asarray(cost.feasible(pred, 300.0))
+    assert feasible.shape == (n,) and feasible.dtype == bool, "feasible must be a bool per plan"
+    T, D = rng.uniform(50, 120, n), rng.uniform(5, 40, n)
+    term = getattr(cost, "prognosis_term", None)
+    P = pred.fvar if term is None else np.asarray(term(pred))
+    J = np.asarray(cost.score(T, D, P), dtype=float)
+    assert J.shape == (n,) and np.all(np.isfinite(J)), "score must be finite, one per plan"
+    for i in range(n):
+        for j in range(n):
+            if T[i] <= T[j] and D[i] <= D[j] and P[i] <= P[j]:
+                assert J[i] <= J[j] + 1e-12, "a plan no worse in every term must not cost more"
+    return cost
+
+
+def check_terrain_estimator(factory: Callable[[Any], Any], config: Any = None,
+                            seed: int = 0) -> Any:
+    """Check a terrain estimator: a finite scalar or (H, W) array, below the obstacle threshold,
+    that depends on the true terrain only where it is observed.  Returns the estimator."""
+    from missionsim.config import EstimatorConfig
+
+    est = factory(_with_defaults(EstimatorConfig() if config is None else config, factory))
+    rng = np.random.default_rng(seed)
+    terrain = rng.choice([0.1, 0.35, 0.55, 0.75, 1.0], size=(8, 10))
+    observed = rng.random((8, 10)) < 0.4
+    for obs in (np.zeros_like(observed), observed, np.ones_like(observed)):
+        value = np.asarray(est.estimate(terrain, obs, 1.0), dtype=float)
+        assert value.shape in ((), (8, 10)), "estimate must be a scalar or an (H, W) array"
+        assert np.all(np.isfinite(value)) and np.all(value < 1.0), \
+            "estimates must be finite and below the obstacle threshold"
+    other = np.where(observed, terrain, rng.choice([0.1, 1.0], size=terrain.shape))
+    np.testing.assert_array_equal(est.estimate(terrain, observed, 1.0),
+                                  est.estimate(other, observed, 1.0),
+                                  "estimate must not read the terrain of unobserved cells")
+    return est

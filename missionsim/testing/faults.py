@@ -1,0 +1,211 @@
+"""The contract of a fault model: :func:`check_fault_model`."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pytest
+
+from missionsim.testing.common import (
+    PAPER_SPEEDS,
+    PAPER_TERRAINS,
+    _drives,
+    _with_defaults,
+    fault_config,
+    paper_load,
+)
+
+
+def check_fault_model(factory: Callable[[Any], Any], config: Any = None, *,
+                      clear_of_zero: float = 20.0, static_without_load: bool = True,
+                      seed: int = 0) -> Any:
+    """Check a fault model against the :class:`~missionsim.health.base.FaultModel` contract.
+
+    ``factory(config)`` builds the model (``config``: a FaultConfig, by default the built-in
+    defaults with the model's declared keys).  ``clear_of_zero`` is a fault level at which the
+    model is smooth (finite differences and the EKF are checked there).  Pass
+    ``static_without_load=False`` for a model that changes while the vehicle stands still.
+    Checks: the drive and the damage proxy are finite, >= 0, zero for no time, additive over
+    pieces and monotone in load and in duration; the noise-free end fault is monotone in the
+    summed proxy (the proxy ranks plans as the model does, SPEC 2.6); ``mean_step`` broadcasts,
+    grows with the drive and matches ``truth_step`` on average with variance ``process_var``;
+    ``linearize`` is finite near zero and equals ``mean_step`` and its derivative when clear of
+    zero; a compiled ``ekf_predict`` or ``particle_predict`` equals its numpy reference.
+    Returns the model.
+    """
+    config = fault_config(factory) if config is None else _with_defaults(config, factory)
+    model = factory(config)
+    for attr in ("name", "process_var", "critical", "initial_mean", "initial_var", "floor"):
+        assert hasattr(model, attr), f"fault model lacks attribute {attr!r}"
+    floor = model.floor
+    assert isinstance(floor, (int, float)) and not math.isnan(floor), \
+        f"floor must be a number (the fault's physical floor, or -inf), got {floor!r}"
+    loads = np.array(sorted(paper_load(te, v) for te in PAPER_TERRAINS for v in PAPER_SPEEDS))
+    durations = np.array([0.1, 0.5, 1.0, 2.5])
+    L, D = np.meshgrid(loads, durations, indexing="ij")
+    for what in ("drive", "proxy"):
+        fn = getattr(model, what)
+        out = np.asarray(fn(L, D), dtype=float)
+        assert out.shape == L.shape, f"{what} must broadcast elementwise: shape {out.shape}"
+        assert np.all(np.isfinite(out)) and np.all(out >= 0), f"{what} must be finite and >= 0"
+        assert np.allclose(fn(loads, np.zeros_like(loads)), 0.0), f"{what} of no time must be 0"
+        assert np.all(np.diff(out, axis=0) >= -1e-12 * np.abs(out[1:])), \
+            f"{what} must not decrease with the load"
+        assert np.all(np.diff(out, axis=1) >= -1e-12 * np.abs(out[:, 1:])), \
+            f"{what} must not decrease with the duration"
+        np.testing.assert_allclose(fn(loads, 0.3) + fn(loads, 0.7), fn(loads, 1.0), rtol=1e-9,
+                                   atol=1e-300, err_msg=f"{what} must be additive over pieces")
+    _check_floor(model, seed)
+    _check_proxy_ranks_plans(model, seed)
+    _check_steps(model, clear_of_zero, static_without_load, seed)
+    _check_linearize(model, clear_of_zero)
+    _check_scalar_paths(model, clear_of_zero, seed)
+    _check_compiled(model, clear_of_zero, seed)
+    return model
+
+
+def _check_floor(model: Any, seed: int) -> None:
+    """The truth never goes below the floor: from at, below and just above it, with and without
+    load, for arrays and for a mission's float."""
+    floor = float(model.floor)
+    if floor == -math.inf:
+        return
+    rng = np.random.default_rng(seed)
+    sd = math.sqrt(max(model.process_var, 1e-4))
+    starts = np.concatenate([np.full(5000, floor), floor - sd * rng.random(5000),
+                             floor + sd * rng.random(5000)])
+    for k in (0.0, float(_drives(model, [paper_load(0.75, 0.4)])[0])):
+        out = np.asarray(model.truth_step(starts, k, rng), dtype=float)
+        assert out.shape == starts.shape and np.all(out >= floor), \
+            f"truth_step must hold the fault at its floor {floor:g}: min {out.min():.4g}"
+        for f in (floor, floor + 0.1 * sd):
+            for _ in range(200):
+                x = float(model.truth_step(float(f), k, rng))
+                assert x >= floor, f"truth_step of a float went below the floor {floor:g}: {x}"
+
+
+def _check_proxy_ranks_plans(model: Any, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    loads = np.array([paper_load(te, v) for te in PAPER_TERRAINS for v in PAPER_SPEEDS])
+    proxies, ends = [], []
+    for _ in range(40):  # random plans of 30 one-second ticks
+        profile = rng.choice(loads, size=30)
+        proxies.append(float(np.sum(model.proxy(profile, np.ones(30)))))
+        f = np.array(1.0)
+        for k in _drives(model, profile):
+            f = model.mean_step(f, k)
+        ends.append(float(f))
+    rank = lambda x: np.argsort(np.argsort(x))  # noqa: E731
+    rho = np.corrcoef(rank(proxies), rank(ends))[0, 1]
+    assert rho > 0.95, f"the summed damage proxy must rank plans like the noise-free end fault " \
+                       f"(Spearman {rho:.3f})"
+
+
+def _check_steps(model: Any, clear: float, static: bool, seed: int) -> None:
+    f = np.array([0.0, 0.5 * clear, clear, 2.0 * clear])
+    k = _drives(model, [paper_load(0.55, 0.25)])[0]
+    out = np.asarray(model.mean_step(f[None, :], np.array([[k], [2.0 * k]])))
+    assert out.shape == (2, 4), f"mean_step must broadcast (2, 1) drives over (1, 4) faults: {out.shape}"
+    assert np.all(np.isfinite(out)), "mean_step must be finite"
+    assert np.all(out[1] >= out[0]) and np.all(out[0] >= f - 1e-12), \
+        "mean_step must not decrease with the drive"
+    if static:
+        np.testing.assert_allclose(model.mean_step(f, 0.0), f, rtol=1e-12, atol=1e-12,
+                                   err_msg="with no drive the noise-free fault must not change")
+    rng = np.random.default_rng(seed)
+    n = 200_000
+    start = np.full(n, clear)
+    samples = np.asarray(model.truth_step(start, k, rng), dtype=float)
+    assert samples.shape == (n,), "truth_step must keep the shape of the faults"
+    expect = float(model.mean_step(np.array(clear), k))
+    sd = math.sqrt(model.process_var)
+    assert abs(samples.mean() - expect) < 5 * sd / math.sqrt(n) + 1e-12, \
+        "truth_step must be mean_step plus zero-mean noise"
+    if model.process_var > 0:
+        assert abs(samples.var() / model.process_var - 1.0) < 0.02, \
+            "truth_step noise must have variance process_var"
+
+
+def _check_linearize(model: Any, clear: float) -> None:
+    k = _drives(model, [paper_load(0.55, 0.25)])[0]
+    for mean, var in ((0.0, 0.01), (0.0, 0.0), (-0.5, 0.01), (1e-6, 1e-8)):
+        m, jac = model.linearize(np.array([mean]), np.array([var]), np.array([k]))
+        assert np.all(np.isfinite(m)) and np.all(np.isfinite(jac)), \
+            f"linearize must be finite near zero (mean {mean}, var {var})"
+    f = np.array([clear, 2.0 * clear])
+    m, jac = model.linearize(f, np.full(2, 1e-10), np.full(2, k))
+    np.testing.assert_allclose(m, model.mean_step(f, k), rtol=1e-6,
+                               err_msg="clear of zero with no spread, linearize's mean must be "
+                                       "mean_step")
+    h = 1e-4 * clear
+    numeric = (model.mean_step(f + h, k) - model.mean_step(f - h, k)) / (2 * h)
+    np.testing.assert_allclose(jac, numeric, rtol=1e-4,
+                               err_msg="clear of zero, linearize's Jacobian must be d mean_step/df")
+
+
+def _check_scalar_paths(model: Any, clear: float, seed: int) -> None:
+    """A mission moves one scalar fault: ``truth_step`` of a float (and ``linearize_tick``,
+    when the model has one) must give the numbers of the array versions."""
+    k = _drives(model, [paper_load(0.55, 0.25)])[0]
+    for f in (0.0, 0.5 * clear, clear):
+        a = model.truth_step(float(f), float(k), np.random.default_rng(seed))
+        b = model.truth_step(np.array(f), float(k), np.random.default_rng(seed))
+        assert float(a) == _approx(float(b)), \
+            f"truth_step of a float ({float(a)}) != of an array ({float(b)})"
+    tick = getattr(model, "linearize_tick", None)
+    if callable(tick):
+        for mean, var in ((0.0, 0.01), (-0.5, 0.01), (0.5 * clear, 0.1), (clear, 1e-8)):
+            m, jac = tick(mean, var, float(k))
+            m0, jac0 = model.linearize(np.array([mean]), np.array([var]), np.array([k]))
+            np.testing.assert_allclose([m, jac], [float(np.ravel(m0)[0]), float(np.ravel(jac0)[0])],
+                                       rtol=1e-12, atol=1e-15,
+                                       err_msg="linearize_tick != linearize")
+
+
+def _approx(value: float) -> Any:
+    """Equality to 1e-12 (relative) in an assert."""
+
+    return pytest.approx(value, rel=1e-12, abs=1e-15)
+
+
+def _check_compiled(model: Any, clear: float, seed: int) -> None:
+    from missionsim.health.ekf import ekf_predict_reference
+    from missionsim.health.particle import particle_predict_reference
+
+    rng = np.random.default_rng(seed)
+    loads = rng.choice([paper_load(te, v) for te in PAPER_TERRAINS for v in PAPER_SPEEDS],
+                       size=(6, 40))
+    drives = _drives(model, loads.ravel()).reshape(loads.shape)
+    n_ticks = np.array([40, 1, 17, 33, 40, 25])
+    if callable(getattr(model, "ekf_predict", None)):
+        for mean0, var0 in ((0.0, 0.01), (clear, 0.1)):
+            mean, var, rul = model.ekf_predict(mean0, var0, drives, n_ticks, 1.6448536269514722)
+            ref = ekf_predict_reference(model, mean0, var0, drives, n_ticks, 1.6448536269514722)
+            np.testing.assert_allclose(mean, ref.mean, rtol=1e-9, atol=1e-9,
+                                       err_msg="compiled ekf_predict mean != reference")
+            np.testing.assert_allclose(var, ref.var, rtol=1e-9, atol=1e-12,
+                                       err_msg="compiled ekf_predict var != reference")
+            np.testing.assert_array_equal(rul, ref.rul_ticks, "compiled ekf_predict RUL != reference")
+    if callable(getattr(model, "particle_predict", None)):
+        start = rng.normal(0.5 * clear, 0.5 * clear, 300)
+        noise = math.sqrt(model.process_var) * rng.standard_normal((40, 300))
+        critical = float(np.median(start)) * 3.0
+        f, first = model.particle_predict(start, drives, n_ticks, noise, critical)
+        f_ref, first_ref = particle_predict_reference(model, start, drives, n_ticks, noise, critical)
+        np.testing.assert_allclose(f, f_ref, rtol=1e-9, atol=1e-9,
+                                   err_msg="compiled particle_predict != reference")
+        np.testing.assert_array_equal(first, first_ref, "compiled particle_predict first "
+                                      "passage != reference")
+        if model.floor > -math.inf:  # particles at the floor, pushed down by noise
+            near = float(model.floor) + 0.01 * rng.random(300)
+            f, first = model.particle_predict(near, 0.0 * drives, n_ticks, noise, critical)
+            f_ref, _ = particle_predict_reference(model, near, 0.0 * drives, n_ticks, noise,
+                                                  critical)
+            assert np.all(f >= model.floor), "compiled particle_predict must hold particles " \
+                                             "at the floor"
+            np.testing.assert_allclose(f, f_ref, rtol=1e-9, atol=1e-12,
+                                       err_msg="compiled particle_predict != reference at the "
+                                               "floor")
