@@ -5,8 +5,9 @@ Data flow: :mod:`.spec` (campaign file -> run specs, seeds from :mod:`.seeds`) -
 (one atomic file per run, ``runs.parquet``) -> :mod:`.summary` (per-case statistics).
 """
 
+from missionsim.campaign.model import Campaign, RunSpec
 from missionsim.campaign.runner import CampaignOutcome, execute_campaign, run_campaign
-from missionsim.campaign.spec import Campaign, RunSpec, load_campaign
+from missionsim.campaign.spec import load_campaign
 
 __all__ = ["Campaign", "CampaignOutcome", "RunSpec", "execute_campaign", "load_campaign",
            "run_campaign"]

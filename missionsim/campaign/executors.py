@@ -26,7 +26,7 @@ from multiprocessing import connection
 from typing import Any
 
 from missionsim import plugins
-from missionsim.campaign.spec import RunSpec
+from missionsim.campaign.model import RunSpec
 from missionsim.campaign.worker import Job, RunRecord, execute, prepare, run_chunk
 from missionsim.errors import MissionsimError, describe
 

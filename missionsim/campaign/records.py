@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from missionsim.campaign.spec import Campaign, RunSpec
+from missionsim.campaign.model import Campaign, RunSpec
 from missionsim.kernel.mission import STEP_COLUMNS, SUMMARY_SCALARS
 
 RUNS_DIR = "runs"

@@ -11,8 +11,9 @@ from typing import Any
 import pandas as pd
 
 from missionsim.campaign.executors import make_executor
+from missionsim.campaign.model import Campaign
 from missionsim.campaign.progress import CampaignProgress
-from missionsim.campaign.spec import Campaign, load_campaign
+from missionsim.campaign.spec import load_campaign
 from missionsim.campaign.store import SUMMARY_CSV, RunStore
 from missionsim.campaign.summary import summarize
 from missionsim.campaign.worker import Job

@@ -1,4 +1,5 @@
-"""Campaign files (SPEC 3.3): parse, validate every run, and expand into run specs.
+"""Campaign files (docs/reference.md, Campaign file): parse, validate every run, and expand
+into run specs.
 
 A campaign names a base scenario and varies it: ``[[case]]`` tables of named overrides, a
 ``[sweep]`` (the Cartesian product of dotted keys' lists; a key may instead move *with* another
@@ -8,20 +9,19 @@ distinct random maps.  ``[report]`` says how ``missionsim report`` compares the 
 ``max_runs`` bounds the runs.  :func:`load_campaign` checks everything, every run's scenario
 and map included, before anything runs; each problem is one
 :class:`~missionsim.errors.ConfigError` naming the campaign file and the key.
+
+This module reads the file's tables; :mod:`missionsim.campaign.model` holds what they become
+and :mod:`missionsim.campaign.expansion` expands them into runs and checks every run.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import difflib
-import itertools
-import math
 import numbers
 import os
 import sys
 import unicodedata
 from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -30,128 +30,21 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
-from missionsim.campaign import inputs, seeds
+from missionsim.campaign import inputs
+from missionsim.campaign.expansion import build_scenario, check_run_count, expand, validate_runs
+from missionsim.campaign.model import DEFAULT_PAIRED, Campaign, Case, ReportSpec, RunSpec
 from missionsim.campaign.sampling import Distribution, parse_distribution
 from missionsim.config import Scenario, dir_name_problem, load_scenario
-from missionsim.errors import ConfigError, PluginError, option
+from missionsim.errors import ConfigError, option
+
+__all__ = ["MAX_RUNS", "REPORT_KEYS", "TOP_KEYS", "Campaign", "Case", "ReportSpec", "RunSpec",
+           "build_scenario", "campaign_from_mapping", "load_campaign"]
 
 TOP_KEYS = ("name", "scenario", "replications", "seed", "maps", "common_random_numbers",
             "case", "sweep", "sample", "report", "max_runs")
 #: The most runs a campaign may expand to unless its ``max_runs`` key says more.
 MAX_RUNS = 100_000
 REPORT_KEYS = ("baseline", "metrics", "x", "optimum")
-#: The metrics paired against the baseline case when ``[report] metrics`` is not given.
-DEFAULT_PAIRED = ("fault_eom_true", "damage")
-
-
-@dataclass(frozen=True)
-class Case:
-    """A named set of dotted-key overrides of the base scenario."""
-
-    name: str
-    overrides: dict[str, Any]
-
-
-@dataclass(frozen=True)
-class ReportSpec:
-    """How ``missionsim report`` compares the cases (the ``[report]`` table).
-
-    ``baseline``: the case every other case is paired against (same sweep point and
-    replication: the same map and noise under common random numbers); ``metrics``: the summary
-    metrics compared; ``x``: the swept key the sweep figures put on their x axis (default the
-    first); ``optimum``: also compute each run's full-knowledge damage optimum (scipy on the
-    true corner graph) and compare the damage with it.
-    """
-
-    baseline: str | None = None
-    metrics: tuple[str, ...] = DEFAULT_PAIRED
-    x: str | None = None
-    optimum: bool = False
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"baseline": self.baseline, "metrics": list(self.metrics), "x": self.x,
-                "optimum": self.optimum}
-
-
-@dataclass(frozen=True)
-class RunSpec:
-    """One run: its identity (case, sweep point, replication), its overrides and noise seed."""
-
-    index: int
-    case: str
-    point: int
-    replication: int
-    seed: int
-    overrides: dict[str, Any]
-
-    @property
-    def run_id(self) -> str:
-        return f"{self.case}/p{self.point}/r{self.replication}"
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"index": self.index, "case": self.case, "point": self.point,
-                "replication": self.replication, "seed": self.seed, "overrides": self.overrides}
-
-
-@dataclass(frozen=True)
-class Campaign:
-    """A validated campaign and the runs it expands to, in a fixed order."""
-
-    name: str
-    file: Path
-    scenario_file: Path
-    base: Scenario
-    replications: int
-    seed: int
-    maps: int | None
-    common_random_numbers: bool
-    cases: tuple[Case, ...]
-    sweep: dict[str, list]
-    sample: dict[str, Distribution]
-    runs: tuple[RunSpec, ...]
-    #: swept keys that move with another one (key -> the key it follows), the rest are axes
-    linked: dict[str, str] = field(default_factory=dict)
-    report: ReportSpec = field(default_factory=ReportSpec)
-    #: path -> SHA-256 of the base scenario and of every file a run reads (map files, the
-    #: files components name), as they were when the campaign was loaded
-    input_hashes: dict[str, str] = field(default_factory=dict)
-    #: of the base scenario, every run spec and ``input_hashes`` (:mod:`.inputs`)
-    fingerprint: str = ""
-
-    @property
-    def axes(self) -> list[str]:
-        """The swept keys that span the sweep (the Cartesian product), in file order."""
-        return [k for k in self.sweep if k not in self.linked]
-
-    @property
-    def override_keys(self) -> list[str]:
-        """Every dotted key some run overrides (one runs.parquet column each), in file order."""
-        keys: dict[str, None] = {}
-        for case in self.cases:
-            keys.update(dict.fromkeys(case.overrides))
-        keys.update(dict.fromkeys(self.sweep))
-        keys.update(dict.fromkeys(self.sample))
-        if self.maps:
-            keys["map.seed"] = None
-        keys.pop("seed", None)  # the run's seed has its own column
-        return list(keys)
-
-    @property
-    def group_keys(self) -> list[str]:
-        """The columns that tell the summary's groups apart: the case and the swept keys (a
-        linked key is fixed by the key it moves with)."""
-        return ["case", *(k for k in self.axes if k != "seed")]
-
-    def describe(self) -> str:
-        parts = [f"{len(self.cases)} case{'s' * (len(self.cases) != 1)}"]
-        points = len(self.runs) // max(1, len(self.cases) * self.replications)
-        if self.sweep:
-            parts.append(f"{points} sweep points")
-        parts.append(f"{self.replications} replications")
-        text = " x ".join(parts)
-        if self.maps:
-            text += f", {self.maps} random maps"
-        return f"{len(self.runs)} runs ({text})"
 
 
 def load_campaign(path: str | os.PathLike,
@@ -209,10 +102,10 @@ def campaign_from_mapping(data: Mapping, file: str | os.PathLike,
         base = base.replace(**dict(overrides))
     report = _report(data.get("report"), cases, sweep, linked, file)
     _check_conflicts(cases, sweep, sample, maps, file)
-    _check_run_count(len(cases), [len(v) for k, v in sweep.items() if k not in linked],
-                     replications, max_runs, file)
-    runs = _expand(cases, sweep, linked, sample, replications, master, maps, crn)
-    read = _validate_runs(runs, base, cases, sweep, sample, maps, file)
+    check_run_count(len(cases), [len(v) for k, v in sweep.items() if k not in linked],
+                    replications, max_runs, file)
+    runs = expand(cases, sweep, linked, sample, replications, master, maps, crn)
+    read = validate_runs(runs, base, cases, sweep, sample, maps, file)
     hashes = inputs.input_hashes(scenario_file, read)
     fingerprint = inputs.fingerprint(base.to_dict(), (r.to_dict() for r in runs), hashes)
     return Campaign(name=name, file=file.absolute(), scenario_file=scenario_file, base=base,
@@ -280,19 +173,6 @@ def _beside(file: Path, value: Any) -> Any:
     if isinstance(value, str) and value and not Path(value).is_absolute():
         return str((file.parent / value).absolute())
     return value
-
-
-def _check_run_count(cases: int, axes: list[int], replications: int, most: int,
-                     file: Path) -> None:
-    """Raise ConfigError when the campaign would expand to more than ``most`` runs (counted,
-    not expanded: a campaign of 10^8 runs fails at once)."""
-    points = math.prod(axes)
-    runs = cases * points * replications
-    if runs > most:
-        raise ConfigError(file, None, f"{runs} runs ({cases} case{'s' * (cases != 1)} x "
-                          f"{points} sweep point{'s' * (points != 1)} x {replications} "
-                          f"replications) are more than max_runs = {most}; raise max_runs (a "
-                          "top-level key) to run them")
 
 
 def _cases(raw: Any, file: Path) -> tuple[Case, ...]:
@@ -420,113 +300,3 @@ def _check_conflicts(cases, sweep, sample, maps, file: Path) -> None:
             if "map.seed" in keys:
                 raise ConfigError(file, f"{table}.map.seed", "conflicts with maps (which derives "
                                   "map.seed per replication); set one of them")
-
-
-# ---- expansion and validation -----------------------------------------------------------------
-
-def _expand(cases, sweep, linked, sample, replications, master, maps, crn) -> list[RunSpec]:
-    axes = [k for k in sweep if k not in linked]
-    points = []
-    for index in itertools.product(*(range(len(sweep[k])) for k in axes)):
-        at = dict(zip(axes, index))
-        points.append({k: sweep[k][at[linked.get(k, k)]] for k in sweep})
-    runs: list[RunSpec] = []
-    for case in cases:
-        for p, point in enumerate(points):
-            for r in range(replications):
-                identity = (r,) if crn else (seeds.stable_key(case.name), seeds.stable_key(point), r)
-                overrides = {**case.overrides, **point}
-                for key, dist in sample.items():
-                    overrides[key] = dist.draw(seeds.sample_rng(master, key, identity))
-                if maps:
-                    overrides["map.seed"] = seeds.map_seed(master, r % maps)
-                seed = overrides.pop("seed") if "seed" in overrides else \
-                    seeds.noise_seed(master, identity)
-                runs.append(RunSpec(len(runs), case.name, p, r, seed, overrides))
-    return runs
-
-
-def build_scenario(base: Scenario, spec: RunSpec) -> Scenario:
-    """The scenario of one run: the base with the run's overrides (and seed) applied."""
-    return base.replace(**{**spec.overrides, "seed": spec.seed})
-
-
-def _validate_runs(runs, base, cases, sweep, sample, maps, file: Path) -> list[Path]:
-    """Check every run as ``missionsim run`` would: its scenario (built once for runs that
-    differ only by derived seeds) and its map (read or drawn once per distinct map).  Returns
-    the files the runs read."""
-    from missionsim.kernel.mission import build_fault_model
-    from missionsim.world.grid import grid_for
-
-    checked: dict[str, Scenario] = {}
-    maps_seen: set[str] = set()
-    read: dict[Path, None] = {}
-    derived = {"map.seed"} if maps else set()
-    # a seed the campaign sets (case, sweep or sample) is checked like any value; derived ones
-    # are valid by construction
-    explicit_seed = "seed" in sweep or "seed" in sample or any("seed" in c.overrides
-                                                                for c in cases)
-    for spec in runs:
-        key = repr((sorted((k, repr(v)) for k, v in spec.overrides.items() if k not in derived),
-                    spec.seed if explicit_seed else None))
-        scenario = checked.get(key)
-        if scenario is None:
-            try:
-                scenario = build_scenario(base, spec)
-            except ConfigError as err:
-                raise _blame(err, spec, cases, sweep, sample, file) from None
-            if maps and scenario.map.file is not None:
-                raise ConfigError(file, "maps", f"needs random maps, but case {spec.case!r} "
-                                  f"reads map.file = {scenario.map.file}")
-            try:
-                build_fault_model(scenario)  # the plugin contract `run` checks before a mission
-            except PluginError as err:
-                where = f"case {spec.case!r}: " if len(cases) > 1 else ""
-                raise PluginError(f"{file}: {where}{err}") from None
-            checked[key] = scenario
-            read.update(dict.fromkeys(inputs.scenario_inputs(scenario)))
-        if maps:  # the map of this replication
-            scenario = dataclasses.replace(scenario, map=dataclasses.replace(
-                scenario.map, seed=spec.overrides["map.seed"]))
-        map_key = repr((scenario.map, scenario.vehicle.start, scenario.vehicle.goal,
-                        scenario.limits))
-        if map_key in maps_seen:
-            continue
-        maps_seen.add(map_key)
-        try:
-            grid_for(scenario)
-        except ConfigError as err:
-            if maps and err.key == "map.probabilities":
-                raise ConfigError(file, "maps", f"the random map of replication "
-                                  f"{spec.replication} (map.seed {scenario.map.seed}): "
-                                  f"{err.message}") from None
-            raise _blame(err, spec, cases, sweep, sample, file, own=True) from None
-    return list(read)
-
-
-def _blame(err: ConfigError, spec: RunSpec, cases, sweep, sample, file: Path,
-           own: bool = False) -> ConfigError:
-    """Re-raise a scenario error of one run against the campaign table that set the key; with
-    ``own``, an error on a key no table sets is the base scenario's and stays as it is."""
-    case = next(c for c in cases if c.name == spec.case)
-    sources = [("sample", list(sample)), ("sweep", list(sweep)),
-               (f"case[{case.name}]", list(case.overrides))]
-    bad = err.key or ""
-    for table, keys in sources:
-        for k in keys:
-            if bad == k or k.startswith(f"{bad}.") or bad.startswith(f"{k}."):
-                where = []
-                if table == "sample":
-                    drawn = spec.seed if k == "seed" else spec.overrides.get(k)
-                    where.append(f"drawn value {drawn!r}")
-                if not table.startswith("case[") and len(cases) > 1:
-                    where.append(f"case {spec.case!r}")
-                if table != "sweep" and sweep:
-                    where.append("sweep point " + ", ".join(
-                        f"{sk} = {spec.overrides.get(sk)!r}" for sk in sweep))
-                where_text = f" ({'; '.join(where)})" if where else ""
-                return ConfigError(file, f"{table}.{k}", f"{err.message}{where_text}")
-    if own:
-        return err
-    return ConfigError(file, f"case[{case.name}]", f"{err.key}: {err.message}" if err.key
-                       else err.message)

@@ -32,7 +32,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from missionsim.campaign.expansion import build_scenario
 from missionsim.campaign.inputs import changed_inputs
+from missionsim.campaign.model import Campaign, RunSpec
 from missionsim.campaign.records import (
     RUNS_DIR,
     SET_ASIDE_DIR,
@@ -42,7 +44,6 @@ from missionsim.campaign.records import (
     scan,
     seal,
 )
-from missionsim.campaign.spec import Campaign, RunSpec, build_scenario
 from missionsim.campaign.worker import RunRecord
 from missionsim.columns import IDENTITY as IDENTITY_COLUMNS
 from missionsim.columns import RUN

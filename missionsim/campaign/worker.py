@@ -14,7 +14,8 @@ from typing import Any
 import numpy as np
 
 from missionsim import plugins
-from missionsim.campaign.spec import RunSpec, build_scenario
+from missionsim.campaign.expansion import build_scenario
+from missionsim.campaign.model import RunSpec
 from missionsim.config import Scenario
 from missionsim.errors import describe
 

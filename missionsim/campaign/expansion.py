@@ -1,0 +1,146 @@
+"""A campaign's runs: the expansion of its cases, sweep (axes and linked keys), sample and
+replications into run specs, and the check of every run's scenario and map before any runs."""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+from pathlib import Path
+
+from missionsim.campaign import inputs, seeds
+from missionsim.campaign.model import Case, RunSpec
+from missionsim.campaign.sampling import Distribution
+from missionsim.config import Scenario
+from missionsim.errors import ConfigError, PluginError
+
+__all__ = ["build_scenario", "check_run_count", "expand", "validate_runs"]
+
+
+def check_run_count(cases: int, axes: list[int], replications: int, most: int,
+                     file: Path) -> None:
+    """Raise ConfigError when the campaign would expand to more than ``most`` runs (counted,
+    not expanded: a campaign of 10^8 runs fails at once)."""
+    points = math.prod(axes)
+    runs = cases * points * replications
+    if runs > most:
+        raise ConfigError(file, None, f"{runs} runs ({cases} case{'s' * (cases != 1)} x "
+                          f"{points} sweep point{'s' * (points != 1)} x {replications} "
+                          f"replications) are more than max_runs = {most}; raise max_runs (a "
+                          "top-level key) to run them")
+
+
+
+def expand(cases: tuple[Case, ...], sweep: dict[str, list], linked: dict[str, str],
+           sample: dict[str, Distribution], replications: int, master: int, maps: int | None,
+           crn: bool) -> list[RunSpec]:
+    """Every run, in a fixed order: case, then sweep point (the product of the axes, a linked
+    key moving with its axis), then replication; each with its overrides and noise seed."""
+    axes = [k for k in sweep if k not in linked]
+    points = []
+    for index in itertools.product(*(range(len(sweep[k])) for k in axes)):
+        at = dict(zip(axes, index))
+        points.append({k: sweep[k][at[linked.get(k, k)]] for k in sweep})
+    runs: list[RunSpec] = []
+    for case in cases:
+        for p, point in enumerate(points):
+            for r in range(replications):
+                identity = (r,) if crn else (seeds.stable_key(case.name), seeds.stable_key(point), r)
+                overrides = {**case.overrides, **point}
+                for key, dist in sample.items():
+                    overrides[key] = dist.draw(seeds.sample_rng(master, key, identity))
+                if maps:
+                    overrides["map.seed"] = seeds.map_seed(master, r % maps)
+                seed = overrides.pop("seed") if "seed" in overrides else \
+                    seeds.noise_seed(master, identity)
+                runs.append(RunSpec(len(runs), case.name, p, r, seed, overrides))
+    return runs
+
+
+def build_scenario(base: Scenario, spec: RunSpec) -> Scenario:
+    """The scenario of one run: the base with the run's overrides (and seed) applied."""
+    return base.replace(**{**spec.overrides, "seed": spec.seed})
+
+
+def validate_runs(runs: list[RunSpec], base: Scenario, cases: tuple[Case, ...],
+                  sweep: dict[str, list], sample: dict[str, Distribution], maps: int | None,
+                  file: Path) -> list[Path]:
+    """Check every run as ``missionsim run`` would: its scenario (built once for runs that
+    differ only by derived seeds) and its map (read or drawn once per distinct map).  Returns
+    the files the runs read."""
+    from missionsim.kernel.mission import build_fault_model
+    from missionsim.world.grid import grid_for
+
+    checked: dict[str, Scenario] = {}
+    maps_seen: set[str] = set()
+    read: dict[Path, None] = {}
+    derived = {"map.seed"} if maps else set()
+    # a seed the campaign sets (case, sweep or sample) is checked like any value; derived ones
+    # are valid by construction
+    explicit_seed = "seed" in sweep or "seed" in sample or any("seed" in c.overrides
+                                                                for c in cases)
+    for spec in runs:
+        key = repr((sorted((k, repr(v)) for k, v in spec.overrides.items() if k not in derived),
+                    spec.seed if explicit_seed else None))
+        scenario = checked.get(key)
+        if scenario is None:
+            try:
+                scenario = build_scenario(base, spec)
+            except ConfigError as err:
+                raise _blame(err, spec, cases, sweep, sample, file) from None
+            if maps and scenario.map.file is not None:
+                raise ConfigError(file, "maps", f"needs random maps, but case {spec.case!r} "
+                                  f"reads map.file = {scenario.map.file}")
+            try:
+                build_fault_model(scenario)  # the plugin contract `run` checks before a mission
+            except PluginError as err:
+                where = f"case {spec.case!r}: " if len(cases) > 1 else ""
+                raise PluginError(f"{file}: {where}{err}") from None
+            checked[key] = scenario
+            read.update(dict.fromkeys(inputs.scenario_inputs(scenario)))
+        if maps:  # the map of this replication
+            scenario = dataclasses.replace(scenario, map=dataclasses.replace(
+                scenario.map, seed=spec.overrides["map.seed"]))
+        map_key = repr((scenario.map, scenario.vehicle.start, scenario.vehicle.goal,
+                        scenario.limits))
+        if map_key in maps_seen:
+            continue
+        maps_seen.add(map_key)
+        try:
+            grid_for(scenario)
+        except ConfigError as err:
+            if maps and err.key == "map.probabilities":
+                raise ConfigError(file, "maps", f"the random map of replication "
+                                  f"{spec.replication} (map.seed {scenario.map.seed}): "
+                                  f"{err.message}") from None
+            raise _blame(err, spec, cases, sweep, sample, file, own=True) from None
+    return list(read)
+
+
+def _blame(err: ConfigError, spec: RunSpec, cases: tuple[Case, ...], sweep: dict[str, list],
+           sample: dict[str, Distribution], file: Path,
+           own: bool = False) -> ConfigError:
+    """Re-raise a scenario error of one run against the campaign table that set the key; with
+    ``own``, an error on a key no table sets is the base scenario's and stays as it is."""
+    case = next(c for c in cases if c.name == spec.case)
+    sources = [("sample", list(sample)), ("sweep", list(sweep)),
+               (f"case[{case.name}]", list(case.overrides))]
+    bad = err.key or ""
+    for table, keys in sources:
+        for k in keys:
+            if bad == k or k.startswith(f"{bad}.") or bad.startswith(f"{k}."):
+                where = []
+                if table == "sample":
+                    drawn = spec.seed if k == "seed" else spec.overrides.get(k)
+                    where.append(f"drawn value {drawn!r}")
+                if not table.startswith("case[") and len(cases) > 1:
+                    where.append(f"case {spec.case!r}")
+                if table != "sweep" and sweep:
+                    where.append("sweep point " + ", ".join(
+                        f"{sk} = {spec.overrides.get(sk)!r}" for sk in sweep))
+                where_text = f" ({'; '.join(where)})" if where else ""
+                return ConfigError(file, f"{table}.{k}", f"{err.message}{where_text}")
+    if own:
+        return err
+    return ConfigError(file, f"case[{case.name}]", f"{err.key}: {err.message}" if err.key
+                       else err.message)
