@@ -1,4 +1,5 @@
-"""Scenario files (SPEC 3.2): defaults, round trip, and one clear error per bad input."""
+"""Scenario files (docs/reference.md, Scenario file): defaults, round trip, and one clear error
+per bad input."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """A component's own scenario keys (``params``): accepted exactly in its section, validated,
-round-tripped; everything else is still an unknown key (SPEC 3.2)."""
+round-tripped; everything else is still an unknown key (docs/reference.md, Scenario file)."""
 
 from __future__ import annotations
 

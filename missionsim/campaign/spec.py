@@ -21,7 +21,7 @@ import numbers
 import os
 import sys
 import unicodedata
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -143,7 +143,9 @@ def _base_scenario(data: Mapping, file: Path) -> tuple[Path, Scenario]:
     return path, load_scenario(path)  # an invalid base scenario names its own file and key
 
 
-def _check_overrides(overrides: Mapping[str, Any], cases, sweep, sample, maps) -> None:
+def _check_overrides(overrides: Mapping[str, Any], cases: tuple[Case, ...],
+                     sweep: dict[str, list], sample: dict[str, Distribution],
+                     maps: int | None) -> None:
     """An override of the base may not set what the campaign varies (it would be lost)."""
     varied = [("sweep", list(sweep)), ("sample", list(sample)),
               *((f"case[{c.name}]", list(c.overrides)) for c in cases)]
@@ -156,7 +158,8 @@ def _check_overrides(overrides: Mapping[str, Any], cases, sweep, sample, maps) -
                                   "override of the base scenario cannot set it")
 
 
-def _flatten(table: Mapping, prefix: str = "", leaf=lambda v: False) -> dict[str, Any]:
+def _flatten(table: Mapping, prefix: str = "",
+             leaf: Callable[[Mapping], bool] = lambda v: False) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for k, v in table.items():
         key = f"{prefix}{k}"
@@ -283,7 +286,8 @@ def _sample(raw: Any, file: Path) -> dict[str, Distribution]:
     return {k: parse_distribution(v, file, f"sample.{k}") for k, v in flat.items()}
 
 
-def _check_conflicts(cases, sweep, sample, maps, file: Path) -> None:
+def _check_conflicts(cases: tuple[Case, ...], sweep: dict[str, list],
+                     sample: dict[str, Distribution], maps: int | None, file: Path) -> None:
     for key in sample:
         if key in sweep:
             raise ConfigError(file, f"sample.{key}", "is also swept in [sweep]; vary a key in one "
@@ -295,8 +299,10 @@ def _check_conflicts(cases, sweep, sample, maps, file: Path) -> None:
                     raise ConfigError(file, f"{table}.{key}", f"is also set by case "
                                       f"{case.name!r}; vary a key in one place only")
     if maps:
-        for table, keys in [("sweep", sweep), ("sample", sample),
-                            *((f"case[{c.name}]", c.overrides) for c in cases)]:
-            if "map.seed" in keys:
+        tables: list[tuple[str, Mapping[str, Any]]] = [
+            ("sweep", sweep), ("sample", sample),
+            *((f"case[{c.name}]", c.overrides) for c in cases)]
+        for table, varied in tables:
+            if "map.seed" in varied:
                 raise ConfigError(file, f"{table}.map.seed", "conflicts with maps (which derives "
                                   "map.seed per replication); set one of them")

@@ -30,11 +30,11 @@ def check_fault_model(factory: Callable[[Any], Any], config: Any = None, *,
     ``static_without_load=False`` for a model that changes while the vehicle stands still.
     Checks: the drive and the damage proxy are finite, >= 0, zero for no time, additive over
     pieces and monotone in load and in duration; the noise-free end fault is monotone in the
-    summed proxy (the proxy ranks plans as the model does, SPEC 2.6); ``mean_step`` broadcasts,
-    grows with the drive and matches ``truth_step`` on average with variance ``process_var``;
-    ``linearize`` is finite near zero and equals ``mean_step`` and its derivative when clear of
-    zero; a compiled ``ekf_predict`` or ``particle_predict`` equals its numpy reference.
-    Returns the model.
+    summed proxy (the proxy ranks plans as the model does, docs/reference.md §2.6);
+    ``mean_step`` broadcasts, grows with the drive and matches ``truth_step`` on average with
+    variance ``process_var``; ``linearize`` is finite near zero and equals ``mean_step`` and its
+    derivative when clear of zero; a compiled ``ekf_predict`` or ``particle_predict`` equals its
+    numpy reference.  Returns the model.
     """
     config = fault_config(factory) if config is None else _with_defaults(config, factory)
     model = factory(config)

@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
 from missionsim.hookspecs import hookimpl
+
+if TYPE_CHECKING:  # pragma: no cover
+    from missionsim.kernel.mission import MissionContext, Replan, Tick
 
 
 class FirstReplanObserver:
@@ -18,24 +23,25 @@ class FirstReplanObserver:
     """
 
     @hookimpl
-    def missionsim_mission_started(self, mission):
+    def missionsim_mission_started(self, mission: MissionContext) -> None:
         mission.store["first_replan"] = {"snapshot": None, "drives": []}
 
     @hookimpl
-    def missionsim_replanned(self, mission, plan):
+    def missionsim_replanned(self, mission: MissionContext, plan: Replan) -> None:
         import copy
 
         if plan.number == 0:
             mission.store["first_replan"]["snapshot"] = copy.deepcopy(mission.prognoser)
 
     @hookimpl
-    def missionsim_tick(self, mission, tick):
+    def missionsim_tick(self, mission: MissionContext, tick: Tick) -> None:
         state = mission.store["first_replan"]
         if state["snapshot"] is not None and tick.number >= 1:
             state["drives"].append(tick.drive)
 
     @hookimpl
-    def missionsim_mission_finished(self, mission, summary):
+    def missionsim_mission_finished(self, mission: MissionContext,
+                                    summary: dict[str, Any]) -> dict[str, Any]:
         state = mission.store["first_replan"]
         drives = np.array(state["drives"])
         if state["snapshot"] is None or drives.size == 0:
