@@ -167,11 +167,15 @@ def _broken_entry_point(pm: pluggy.PluginManager) -> str:
     return "(unknown)"
 
 
-def per_plugin(pm: pluggy.PluginManager, hook_name: str) -> list[tuple[str, Any]]:
+def per_plugin(pm: pluggy.PluginManager,
+               hook_name: str) -> list[tuple[str, pluggy.HookCaller]]:
     """The implementations of a hook, one caller each, in the order pluggy registered them:
     ``(plugin name, caller)``, where ``caller(**kwargs)`` calls that plugin's implementation
-    through pluggy (a subset of ``pm.hook.<hook_name>`` without the other plugins' ordinary
-    implementations; hookwrappers stay, and tracing and monitoring see the call)."""
+    through pluggy (``pm.subset_hook_caller`` without the other plugins' ordinary
+    implementations; hookwrappers stay, and tracing and monitoring see the call), so that an
+    error or a column can be laid at the plugin's door.  pluggy removes a plugin from a subset
+    by the hook's attribute name, so an implementation registered under another name
+    (``specname``) is not told apart from the others."""
     impls = [impl for impl in getattr(pm.hook, hook_name).get_hookimpls()
              if not (impl.hookwrapper or impl.wrapper)]
     out = []
