@@ -1,4 +1,5 @@
-"""Scenario files (SPEC 3.2): defaults, round trip, and one clear error per bad input."""
+"""Scenario files (docs/reference.md, Scenario file): defaults, round trip, and one clear error
+per bad input."""
 
 from __future__ import annotations
 
@@ -25,7 +26,14 @@ FAKE_PLUGINS = {"fault_model": ["paris"], "prognoser": ["ekf"],
 
 @pytest.fixture(autouse=True)
 def fake_plugins(monkeypatch):
-    monkeypatch.setattr(missionsim.plugins, "available_names", lambda kind: FAKE_PLUGINS[kind])
+    """The default registry restricted to FAKE_PLUGINS (the scenario's names come from it)."""
+    pm = missionsim.plugins.get_plugin_manager(load_entry_points=False)
+    real = missionsim.plugins.collect(pm)
+    fake = missionsim.plugins.Registry(
+        {kind: {n: real.get(kind, n) for n in names} for kind, names in FAKE_PLUGINS.items()},
+        dict(real.owners), real.pm)
+    monkeypatch.setattr(missionsim.plugins, "registry", lambda: fake)
+    return fake
 
 
 FULL = """\
