@@ -257,12 +257,15 @@ def _check_cross(reg: plugins.Registry, sc: Scenario, file: Any) -> None:
     if abs(total - 1.0) > 1e-9:
         raise ConfigError(file, "cost", f"w_time + w_terrain + w_prognosis must sum to 1, "
                           f"got {total:.12g}")
+    from missionsim.health.protocols import ChecksConfig  # on use: it imports numpy
+
     for dotted, (kind, words) in PLUGIN_KEYS.items():
         section, key = dotted.split(".")
         name = getattr(getattr(sc, section), key)
         _unknown_component(reg, file, dotted, kind, words, name)
-        check = getattr(reg.component(kind, name), "check_config", None)
-        problem = check(getattr(sc, section)) if check is not None else None
+        component = reg.component(kind, name)
+        problem = (component.check_config(getattr(sc, section))
+                   if isinstance(component, ChecksConfig) else None)
         if problem:  # a component's own cross-key rule: (key, message)
             raise ConfigError(file, f"{section}.{problem[0]}", problem[1])
     from missionsim import bounds  # on use: it imports numpy
