@@ -55,15 +55,10 @@ def demand(scenario: Any, width: int, height: int) -> Demand:
                   particle_states=float(scenario.prognosis.particles) * (plans + ticks))
 
 
-def check_bounds(scenario: Any, width: int, height: int,
-                 file: str | os.PathLike | None = None, registry: Registry | None = None) -> None:
-    """Raise ConfigError when a mission on a W x H map would pass a ``[limits]`` ceiling.
-
-    ``registry`` (a :class:`missionsim.plugins.Registry`) holds the scenario's components; None:
-    the default registry."""
-    from missionsim import plugins
-
-    reg = plugins.registry() if registry is None else registry
+def check_size(scenario: Any, width: int, height: int,
+               file: str | os.PathLike | None = None) -> Demand:
+    """The ceilings that need no component: cells, plan ticks and replan work (ConfigError when
+    one is passed); returns the demand."""
     file = file if file is not None else scenario.source
     lim = scenario.limits
     d = demand(scenario, width, height)
@@ -85,6 +80,21 @@ def check_bounds(scenario: Any, width: int, height: int,
                           f"plan-ticks, more than limits.max_replan_work = "
                           f"{lim.max_replan_work}; lower vehicle.sensor_range or raise "
                           "limits.max_replan_work")
+    return d
+
+
+def check_bounds(scenario: Any, width: int, height: int,
+                 file: str | os.PathLike | None = None, registry: Registry | None = None) -> None:
+    """Raise ConfigError when a mission on a W x H map would pass a ``[limits]`` ceiling.
+
+    ``registry`` (a :class:`missionsim.plugins.Registry`) holds the scenario's components; None:
+    the default registry."""
+    from missionsim import plugins
+
+    reg = plugins.registry() if registry is None else registry
+    d = check_size(scenario, width, height, file)
+    lim = scenario.limits
+    file = file if file is not None else scenario.source
     prognoser = reg.component("prognoser", scenario.prognosis.method)
     if getattr(prognoser, "uses_particles", False) and d.particle_states > lim.max_particle_states:
         raise ConfigError(file, "prognosis.particles", f"{scenario.prognosis.particles} particles "

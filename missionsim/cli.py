@@ -185,10 +185,11 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _cmd_run(args: argparse.Namespace, console: Console) -> ExitCode:
-    from missionsim import plugins
     from missionsim.config import load_scenario
 
-    scenario = load_scenario(args.scenario, plugins.registry())
+    # the default registry, built once a plugin section needs it: a scenario that asks too
+    # much of the machine fails before any plugin is imported
+    scenario = load_scenario(args.scenario)
     if args.set:
         scenario = scenario.replace(**dict(args.set))
     if args.seed is not None and args.seed < 0:
@@ -309,7 +310,6 @@ def _cmd_report(args: argparse.Namespace, console: Console) -> ExitCode:
 
 
 def _cmd_map(args: argparse.Namespace, console: Console) -> ExitCode:
-    from missionsim import plugins
     from missionsim.config import load_scenario
     from missionsim.world.grid import grid_for, write_map_file
 
@@ -317,7 +317,7 @@ def _cmd_map(args: argparse.Namespace, console: Console) -> ExitCode:
         raise MissionsimError(f"{args.out}: the map file must end in .csv, .tif or .tiff")
     if args.out.exists() and not args.force:
         raise MissionsimError(f"{args.out}: exists; pass --force to overwrite it")
-    grid = grid_for(load_scenario(args.scenario, plugins.registry()))
+    grid = grid_for(load_scenario(args.scenario))
     try:
         write_map_file(grid, args.out)
     except OSError as e:

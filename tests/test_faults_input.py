@@ -81,6 +81,33 @@ def test_absurd_values_are_rejected_with_the_reason_in_under_a_second(tmp_path, 
     assert not (tmp_path / "out").exists()
 
 
+SIZE_ONLY = ["a 100000 x 100000 map", "speeds = [1e-9]", "dt = 1e-6", "speeds = [1e-300]",
+             "a sensor range of a million"]
+
+
+@pytest.mark.parametrize("case", SIZE_ONLY)
+def test_a_scenario_too_big_for_the_machine_fails_before_any_plugin_is_imported(tmp_path, case):
+    """A cold process (as the command line starts) rejects it with no compiled or filtering
+    library imported: the size bounds need only the sections that no plugin chooses."""
+    text, key, _says = ABSURD[case]
+    path = _scenario(tmp_path, text)
+    probe = textwrap.dedent(f"""
+        import sys
+        from missionsim.config import load_scenario
+        from missionsim.errors import ConfigError
+        try:
+            load_scenario({str(path)!r})
+        except ConfigError as e:
+            print(e.key)
+        heavy = [m for m in ("numba", "filterpy", "scipy", "missionsim.health.paris")
+                 if m in sys.modules]
+        print(",".join(heavy) or "none")
+    """)
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         env=env(), check=True).stdout.split()
+    assert out == [key, "none"]
+
+
 def test_a_ceiling_is_raised_by_its_key(tmp_path):
     slow = RANDOM + "[vehicle]\nspeeds = [1e-4]\n"
     with pytest.raises(ConfigError, match="limits.max_plan_ticks"):

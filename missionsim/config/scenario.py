@@ -99,36 +99,62 @@ def scenario_from_mapping(data: Mapping, file: str | os.PathLike | None = None,
     """Validate parsed scenario data; ``file`` names errors and anchors a relative ``map.file``.
 
     The plugin-chosen components and their own keys are looked up in ``registry`` (None: the
-    process's default registry, :func:`missionsim.plugins.registry`).
+    process's default registry, :func:`missionsim.plugins.registry`, built only once it is
+    needed).  The sections no plugin chooses are checked first, with the size bounds of a random
+    map, so a scenario that asks too much fails before any plugin is imported.
     """
-    reg = plugins.registry() if registry is None else registry
     if not isinstance(data, Mapping):
         raise ConfigError(file, None, f"a scenario must be a table, got {type(data).__name__}")
     top = SCHEMA[""][1]
     reject_unknown(data, [*top, *(s for s in SCHEMA if s)], "", file)
     values: dict[str, Any] = {k: _value(file, k, data[k], *top[k]) for k in top if k in data}
     values.setdefault("name", Path(file).stem if file is not None else "scenario")
-    for section, (cls, keys) in SCHEMA.items():
-        if cls is None or section not in data:
-            continue
-        raw = data[section]
-        if not isinstance(raw, Mapping):
-            raise ConfigError(file, section, f"must be a table, got {_show(raw)}")
-        declared = _declared_params(reg, section, raw, keys, file)
-        reject_unknown(raw, [*keys, *declared], f"{section}.", file)
-        if section == "map" and raw.get("file") is not None:
-            _reject_random_map_keys(raw, file)
-        kwargs = {k: _value(file, f"{section}.{k}", raw[k], *keys[k]) for k in keys if k in raw}
-        if declared:
-            kwargs["params"] = tuple(
-                (k, _param_value(file, f"{section}.{k}", raw[k], p) if k in raw else p.default)
-                for k, p in declared.items())
-        values[section] = cls(**kwargs)
+    core = [s for s in SCHEMA if s and s not in PLUGIN_SECTIONS]
+    for section in core:
+        _read_section(None, data, section, values, file)
+    _check_size_early(values, data, file)
+    reg = plugins.registry() if registry is None else registry
+    for section in SCHEMA:
+        if section in PLUGIN_SECTIONS:
+            _read_section(reg, data, section, values, file)
     source = Path(file).absolute() if file is not None else None
     scenario = Scenario(**values, source=source)
     scenario = _resolve_map_file(scenario, file)
     _check_cross(reg, scenario, file)
     return scenario
+
+
+def _read_section(reg: plugins.Registry | None, data: Mapping, section: str,
+                  values: dict[str, Any], file: Any) -> None:
+    """Validate ``data[section]`` into ``values[section]`` (a registry for a plugin section)."""
+    cls, keys = SCHEMA[section]
+    if cls is None or section not in data:
+        return
+    raw = data[section]
+    if not isinstance(raw, Mapping):
+        raise ConfigError(file, section, f"must be a table, got {_show(raw)}")
+    declared = _declared_params(reg, section, raw, keys, file) if reg is not None else {}
+    reject_unknown(raw, [*keys, *declared], f"{section}.", file)
+    if section == "map" and raw.get("file") is not None:
+        _reject_random_map_keys(raw, file)
+    kwargs = {k: _value(file, f"{section}.{k}", raw[k], *keys[k]) for k in keys if k in raw}
+    if declared:
+        kwargs["params"] = tuple(
+            (k, _param_value(file, f"{section}.{k}", raw[k], p) if k in raw else p.default)
+            for k, p in declared.items())
+    values[section] = cls(**kwargs)
+
+
+def _check_size_early(values: dict[str, Any], data: Mapping, file: Any) -> None:
+    """The ``[limits]`` bounds that need no plugin (cells, plan ticks, replan work) of a random
+    map, on the sections read so far (the plugin sections' defaults stand in, unused)."""
+    m = values.get("map", SCHEMA["map"][0]())
+    if m.file is not None:
+        return  # a map file's size is known once it is read
+    from missionsim import bounds  # on use: it imports numpy
+
+    provisional = Scenario(**values)
+    bounds.check_size(provisional, m.width, m.height, file)
 
 
 def apply_overrides(data: Mapping, overrides: Mapping[str, Any],

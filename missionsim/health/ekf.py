@@ -12,11 +12,11 @@ A fault model's compiled ``linearize_tick`` and ``ekf_predict``
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
 import numpy as np
-from filterpy.kalman import ExtendedKalmanFilter
 from scipy.special import ndtr, ndtri
 
 from missionsim.health.base import Prediction, censor1, censored_moments, gaussian_extras
@@ -35,15 +35,21 @@ def _hx(x: np.ndarray) -> np.ndarray:
     return x
 
 
-class _FaultEKF(ExtendedKalmanFilter):
-    """filterpy's EKF with the nonlinear state transition supplied per tick."""
+@functools.cache
+def _fault_ekf_class() -> type:
+    """filterpy's EKF with the nonlinear state transition supplied per tick (defined on first
+    use: filterpy imports scipy.stats, which registering the plugin does not need)."""
+    from filterpy.kalman import ExtendedKalmanFilter
 
-    def __init__(self) -> None:
-        super().__init__(dim_x=1, dim_z=1)
-        self._x_next = 0.0
+    class FaultEKF(ExtendedKalmanFilter):
+        def __init__(self) -> None:
+            super().__init__(dim_x=1, dim_z=1)
+            self._x_next = 0.0
 
-    def predict_x(self, u=0) -> None:  # filterpy calls this before P = F P F' + Q
-        self.x = np.array([[self._x_next]])
+        def predict_x(self, u=0) -> None:  # filterpy calls this before P = F P F' + Q
+            self.x = np.array([[self._x_next]])
+
+    return FaultEKF
 
 
 class EKFPrognoser:
@@ -61,7 +67,7 @@ class EKFPrognoser:
         self.z_alpha = float(ndtri(scenario.prognosis.risk))  # the Gaussian alpha-quantile
         self.measurement_var = float(scenario.health.measurement_var)
         self.floor = float(fault_model.floor)
-        self.filter = _FaultEKF()
+        self.filter = _fault_ekf_class()()
         self.filter.x = np.array([[float(fault_model.initial_mean)]])
         self.filter.P = np.array([[float(fault_model.initial_var)]])
         self._hold()

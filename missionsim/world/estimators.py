@@ -10,7 +10,6 @@ obstacle threshold is capped just below it.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import brentq
 
 from missionsim.hookspecs import hookimpl
 from missionsim.params import Param, param_values
@@ -81,9 +80,11 @@ class ExpectedRate:
         lo, hi = float(free.min()), float(free.max())
         if hi - lo <= 1e-12 * max(1.0, hi):
             return below_obstacle(lo, obstacle)
+        from scipy import optimize  # on use: registering the plugin does not need scipy.optimize
+
         m, v = self.exponent, self.speed
         target = float(np.mean(load(free, v) ** m))
-        te = brentq(lambda t: float(load(t, v)) ** m - target, lo, hi, xtol=1e-12)
+        te = optimize.brentq(lambda t: float(load(t, v)) ** m - target, lo, hi, xtol=1e-12)
         return below_obstacle(float(te), obstacle)
 
 

@@ -10,7 +10,6 @@ Gaussian is replaced by the moments of the fault held at the fault model's floor
 from __future__ import annotations
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 from scipy.special import ndtri
 
 from missionsim.health.base import Prediction, censored_moments
@@ -35,6 +34,9 @@ class UKFPrognoser:
         p = param_values(scenario.prognosis, self.params)
         self.model = fault_model
         self.z_alpha = float(ndtri(scenario.prognosis.risk))
+        # filterpy on use: it imports scipy.stats, which registering the plugin does not need
+        from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+
         self.points = MerweScaledSigmaPoints(1, alpha=p["sigma_alpha"], beta=p["sigma_beta"],
                                              kappa=p["sigma_kappa"])
         self.filter = UnscentedKalmanFilter(dim_x=1, dim_z=1, dt=1.0, hx=_hx, fx=self._fx,
