@@ -69,6 +69,7 @@ def _scipy_from_scratch(sc, beliefs) -> float:
     from scipy.sparse.csgraph import dijkstra
 
     from missionsim.kernel.mission import build_components
+    from missionsim.planning.fields.reference import CornerGraph
     from missionsim.planning.step import Planner
     from missionsim.world.grid import grid_for
 
@@ -76,7 +77,8 @@ def _scipy_from_scratch(sc, beliefs) -> float:
     fault_model, prognoser, _, cost_fn = build_components(sc)
     planner = Planner(grid, sc, fault_model, prognoser, cost_fn, field="dijkstra")
     planner.prepare(beliefs[0])
-    graph = planner.graph
+    graph = CornerGraph(grid.width, grid.height)
+    graph.quantum = planner.quantum
     times = []
     for terrain in beliefs[1:]:
         costs = graph.edge_weights(terrain, grid.obstacle, planner.speeds, cost_fn, fault_model,

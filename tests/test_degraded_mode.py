@@ -16,7 +16,7 @@ import pytest
 
 import missionsim
 from missionsim.planning.progress import accomplished, goal_distances
-from missionsim.planning.step import first_least
+from missionsim.planning.selection import first_least
 from missionsim.world.grid import Grid, grid_for
 
 PAPER = "scenarios/paper/s1_time.toml"

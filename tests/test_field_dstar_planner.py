@@ -18,7 +18,7 @@ import pytest
 import missionsim
 from missionsim.errors import ConfigError
 from missionsim.kernel.mission import build_components
-from missionsim.planning import fieldstar
+from missionsim.planning.fields.field_dstar_paths import extract_path
 from missionsim.planning.step import Planner
 from missionsim.world.geometry import polyline_profile
 from missionsim.world.grid import grid_for
@@ -69,15 +69,15 @@ def test_scored_plans_follow_the_extracted_paths_exactly():
     belief.sweep(s, sc.vehicle.sensor_range)
     planner.prepare(belief.terrain)
     nodes, tr = planner.candidates(s, belief)
-    T, D, W, n_ticks, drives = planner.profiles_field_dstar(nodes, tr, belief.terrain, 0.3, 0.01,
-                                                            belief.changed)
+    T, D, W, n_ticks, drives = planner.profiles(s, nodes, tr, belief.terrain, 0.3, 0.01,
+                                                belief.changed)
     g, rate = planner.last_fields
     n = nodes.shape[0]
     rng = np.random.default_rng(0)
     for p in rng.choice(np.flatnonzero(np.isfinite(T)), size=12, replace=False):
         k, c = divmod(int(p), n)
         start = int(nodes[c, 1] * (grid.width + 1) + nodes[c, 0])
-        tail = fieldstar.extract_path(g[k], grid.width, grid.height, belief.terrain.ravel(),
+        tail = extract_path(g[k], grid.width, grid.height, belief.terrain.ravel(),
                                       grid.obstacle, rate[k], start, planner.goal_index,
                                       4 * (grid.width + grid.height))
         points = np.vstack([np.asarray(s)[None, :], tail])
@@ -97,8 +97,9 @@ def test_an_unknown_cost_to_go_is_a_config_error():
 def test_the_repaired_field_equals_the_field_from_scratch():
     """After random sequences of observations (costs rising and falling, obstacles appearing)
     the LPA* repair gives exactly the from-scratch Field D* field."""
-    from missionsim.planning.fieldrepair import IncrementalFieldDStar
-    from missionsim.planning.fieldstar import cell_costs, field_dstar
+    from missionsim.planning.fields.field_dstar import field_dstar
+    from missionsim.planning.fields.field_dstar_repair import FieldDStarRepairState
+    from missionsim.planning.fields.interpolation import cell_costs
 
     rng = np.random.default_rng(0)
     for _ in range(12):
@@ -106,7 +107,7 @@ def test_the_repaired_field_equals_the_field_from_scratch():
         truth = rng.choice([0.1, 0.35, 0.55, 0.75, 1.0], size=w * h)
         belief = np.full(w * h, 0.55)
         goal = int(rng.integers(0, (w + 1) * (h + 1)))
-        repair = IncrementalFieldDStar(w, h, goal, 2)
+        repair = FieldDStarRepairState(w, h, goal, 2)
         changed = np.arange(w * h)
         for _ in range(6):
             rate = np.stack([0.2 + belief, 0.1 + belief ** 2])

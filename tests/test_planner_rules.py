@@ -12,7 +12,7 @@ import pytest
 
 import missionsim
 from missionsim.planning.costs import WeightedCost, minmax
-from missionsim.planning.step import TIE, first_least
+from missionsim.planning.selection import TIE, first_least
 
 
 def _scenario(**over):

@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from missionsim.planning import gridfield
-from missionsim.planning.costtogo import Q_INF, quantum_for
+from missionsim.planning.fields.corner_dijkstra import dijkstra
+from missionsim.planning.fields.corner_graph import Q_INF, quantum_for
 from missionsim.world.grid import Grid
 
 
@@ -47,9 +47,8 @@ def goal_distances(grid: Grid, goal: tuple[int, int],
     n_nodes = w1 * (grid.height + 1)
     quantum = quantum_for(math.sqrt(2.0), n_nodes)
     rate = np.ones((1, grid.width * grid.height))
-    dist = gridfield.dijkstra(grid.width, grid.height, grid.terrain.reshape(-1),
-                              float(grid.obstacle), rate, quantum,
-                              int(goal[1] * w1 + goal[0]), Q_INF, targets)[0]
+    dist = dijkstra(grid.width, grid.height, grid.terrain.reshape(-1), float(grid.obstacle), rate,
+                    quantum, int(goal[1] * w1 + goal[0]), Q_INF, targets)[0]
     out = np.full(len(points), np.inf)
     for k, (p, corners) in enumerate(zip(points, near)):
         for x, y in corners:

@@ -1,17 +1,21 @@
-"""Compiled helpers of one planner step: the candidates (SPEC 2.4 step 2), the pieces of their
-first segments, and the scatter of memoised cell rates.
+"""The candidate window of one planner step (compiled): the candidates s' (docs/reference.md
+§2.4 step 2) and the pieces of their first segments s -> s', with the cell rates they read.
 
-The plain numpy versions live in :class:`missionsim.planning.step.Planner` (``field="reference"``);
+:class:`CompiledWindow` is the planner's compiled pipeline; the plain numpy one is
+:class:`missionsim.planning.window_reference.ReferenceWindow` (``field="reference"``), and
 tests compare the two.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numba
 import numpy as np
 
+from missionsim.planning.profiles import FirstPieces
+from missionsim.planning.rates import CellArrays, CellRates, RateTable
 from missionsim.world.geometry import MIN_PIECE, ON_LINE, Traversal, traverse_kernel
 
 #: Window bounds within this of an integer count as that integer.
@@ -24,7 +28,7 @@ def window_candidates(s: tuple[float, float], sensor_range: float, width: int, h
 
     ``observed`` and ``blocked`` are flat bool arrays over the cells (seen; terrain at or above
     the obstacle threshold).  Returns the nodes (n, 2) sorted by node index and the traversals
-    of the segments s -> node, as :meth:`Planner.candidates` does.
+    of the segments s -> node.
     """
     nodes, length, cell_a, cell_b = _window_kernel(float(s[0]), float(s[1]), float(sensor_range),
                                                    width, height, observed, blocked,
@@ -93,7 +97,7 @@ def first_pieces(length, cell_a, cell_b, terrain, drive_rate, rate):  # pragma: 
     """Terrain (n, m) and per-speed drive (S, n, m) of the pieces of the first segments, and the
     segments' weights (S, n) in the cost-to-go field's units.
 
-    A piece takes the smaller terrain of its cells (the first on a tie, SPEC 2.2) and, driven at
+    A piece takes the smaller terrain of its cells (the first on a tie, docs/reference.md §2.2) and, driven at
     speed s, the drive ``length * drive_rate[s, cell]`` and weight ``length * rate[s, cell]`` of
     that cell: the edge rule of the cost-to-go tails.  Padding pieces (length 0) get 0.
     """
@@ -118,19 +122,34 @@ def first_pieces(length, cell_a, cell_b, terrain, drive_rate, rate):  # pragma: 
     return te, drive, weight
 
 
-@numba.njit(cache=True)
-def scatter_memoised(rate, drive_rate, known, known_rate, known_drive, values,
-                     cells):  # pragma: no cover - compiled
-    """rate[:, cells[k]] = known_rate[:, j] (and the drive rates) where known[j] == values[k],
-    ``known`` sorted.  False, writing nothing, when some value is not known."""
-    cols = np.empty(values.size, dtype=np.int64)
-    for k in range(values.size):
-        j = np.searchsorted(known, values[k])
-        if j >= known.size or known[j] != values[k]:
-            return False
-        cols[k] = j
-    for s in range(rate.shape[0]):
-        for k in range(cells.size):
-            rate[s, cells[k]] = known_rate[s, cols[k]]
-            drive_rate[s, cells[k]] = known_drive[s, cols[k]]
-    return True
+class CompiledWindow:
+    """The compiled candidates, first pieces and cell rates (kept across replans in a
+    :class:`~missionsim.planning.rates.RateTable`) of a planner."""
+
+    def __init__(self, width: int, height: int, sensor_range: float, blocked: np.ndarray) -> None:
+        self.width, self.height, self.sensor_range = width, height, sensor_range
+        self.blocked = blocked.reshape(-1)
+        self.table: RateTable | None = None
+
+    def prepare(self, rates: CellRates) -> None:
+        """Fix the mission's rates (at the first replan)."""
+        self.table = RateTable(rates, self.width * self.height)
+
+    def candidates(self, s: tuple[float, float], belief: Any) -> tuple[np.ndarray, Traversal]:
+        """:func:`window_candidates` of the belief's observed cells."""
+        return window_candidates(s, self.sensor_range, self.width, self.height,
+                                 belief.observed.reshape(-1), self.blocked)
+
+    def cells(self, terrain: np.ndarray, changed: np.ndarray | None
+              ) -> tuple[CellArrays, np.ndarray]:
+        """The cells' terrain and rates, refreshed where the belief changed, and the cells that
+        changed (found by comparing the whole map when ``changed`` is None)."""
+        assert self.table is not None, "prepare() comes first"
+        changed = self.table.refresh(terrain, changed)
+        return self.table.cells, changed
+
+    def first_pieces(self, tr: Traversal, terrain: np.ndarray, cells: CellArrays) -> FirstPieces:
+        """:func:`first_pieces` of the traversals ``tr`` (the rates must be fresh)."""
+        te, drive, weight = first_pieces(tr.length, tr.cell_a, tr.cell_b, terrain.reshape(-1),
+                                         cells.drive_rate, cells.rate)
+        return FirstPieces(tr.length, te, drive, weight)

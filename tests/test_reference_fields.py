@@ -19,7 +19,7 @@ import pytest
 from missionsim.config import FaultConfig
 from missionsim.health.paris import ParisLaw
 from missionsim.planning.costs import Scales, WeightedCost
-from missionsim.planning.costtogo import CornerGraph, Field
+from missionsim.planning.fields.reference import CornerGraph, Field
 
 VALUES = (0.1, 0.35, 0.55, 0.75, 1.0)
 SPEEDS = (0.2, 0.25, 0.4)

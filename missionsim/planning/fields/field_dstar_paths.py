@@ -1,201 +1,26 @@
-"""Field D* cost-to-go fields and any-angle paths (SPEC 2.4 step 3, the interpolation option).
-
-Field D* (D. Ferguson, A. Stentz, "Using interpolation to improve path planning: the Field D*
-algorithm", J. Field Robotics 23(2), 2006) lets a path cross a cell to any point of a side, the
-cost-to-go there interpolated linearly between the side's two nodes.  Numbering follows
-:mod:`missionsim.planning.gridfield`; ``rate[s, c]`` is the cost per unit length through cell c
-at speed s, a blocked cell costs +inf, a piece along a shared edge the smaller of its cells'.
-
-Triangle (s, s1, s2) of node s: s1 = s + a (a an axis step), s2 = s1 + p (p perpendicular to
-a), in cell c; the edge s-s1 also borders cell b (none on the map border).  In the frame
-s = (0, 0), s1 = (1, 0), s2 = (1, 1) the cost from s is the least of
-
-- ``m + g1``: along s-s1 at m = min(c, b);
-- ``min_y c sqrt(1 + y^2) + (1 - y) g1 + y g2``: for f = g1 - g2 in (0, c / sqrt 2) at
-  y = f / sqrt(c^2 - f^2), worth ``g1 + sqrt(c^2 - f^2)``; ``c + g1`` for f <= 0 and the
-  diagonal ``c sqrt 2 + g2`` for larger f;
-- ``min_x m x + c sqrt((1 - x)^2 + 1) + g2`` (along s-s1 to (x, 0), then to s2), for
-  m < c / sqrt 2 at 1 - x = m / sqrt(c^2 - m^2), worth ``g2 + m + sqrt(c^2 - m^2)``.
-
-These are the paper's closed forms, all three kept (the paper picks one per case).  The field is
-their least value over the 8 triangles.  A value exceeds the g it interpolates from wherever that
-g has weight, so it is settled like Dijkstra's, in increasing g.
+"""Any-angle paths over a Field D* field (compiled): from each point the least step, at a node by
+the closed forms of :mod:`missionsim.planning.fields.interpolation`, from a point on a cell edge
+along the edge or across an adjacent cell (see :func:`extract_path`).
 """
 
 from __future__ import annotations
 
-import heapq
 import math
 
 import numba
 import numpy as np
 
-from missionsim.planning.gridfield import DX, DY, heap4_pop, heap4_push
+from missionsim.planning.fields.corner_graph import DX, DY
+from missionsim.planning.fields.interpolation import (
+    INF,
+    SNAP,
+    SQRT2,
+    TRI,
+    cell_cost,
+    cell_costs,
+    tri_at,
+)
 
-SQRT2 = math.sqrt(2.0)
-#: The 8 triangles of a node: the axis step (ax, ay) to s1, then (px, py) on to s2.
-TRI = np.array([[1, 0, 0, 1], [1, 0, 0, -1], [-1, 0, 0, 1], [-1, 0, 0, -1],
-                [0, 1, 1, 0], [0, 1, -1, 0], [0, -1, 1, 0], [0, -1, -1, 0]], dtype=np.int64)
-#: Interpolation parameters within this of 0 or 1 land on the node.
-SNAP = 1e-9
-INF = np.inf
-
-
-def cell_costs(terrain: np.ndarray, obstacle: float, rate: np.ndarray) -> np.ndarray:
-    """(S, W*H) cost per unit length of each cell, +inf where it is blocked."""
-    blocked = np.asarray(terrain, dtype=float).ravel()[None, :] >= obstacle
-    return np.ascontiguousarray(np.where(blocked, INF, np.atleast_2d(rate).astype(float)))
-
-
-# ---- the field ----------------------------------------------------------------------------------
-
-@numba.njit(cache=True, inline="always")
-def _tri(g1, g2, c, b):  # pragma: no cover - compiled
-    """(value, kind, t) across one triangle: kind 1 along s-s1; 2 to (1, t); 3 along s-s1 to
-    (t, 0), then to s2."""
-    m = min(c, b)
-    best, kind, t = INF, 0, 0.0
-    if m < INF and g1 < INF:
-        best, kind = m + g1, 1
-    if c < INF:
-        v, y = c * SQRT2 + g2, 1.0
-        if g1 < INF:
-            f = g1 - g2  # -inf when g2 is not known (yet)
-            if not f > 0.0:
-                v, y = c + g1, 0.0
-            elif 2.0 * f * f < c * c:
-                r = math.sqrt(c * c - f * f)
-                v, y = g1 + r, f / r
-        if v < best:
-            best, kind, t = v, 2, y
-        if g2 < INF and 2.0 * m * m < c * c:
-            r = math.sqrt(c * c - m * m)
-            if g2 + m + r < best:
-                best, kind, t = g2 + m + r, 3, 1.0 - m / r
-    return best, kind, t
-
-
-@numba.njit(cache=True, inline="always")
-def _cost(cc, width, height, i, j):  # pragma: no cover - compiled
-    if i < 0 or i >= width or j < 0 or j >= height:
-        return INF
-    return cc[j * width + i]
-
-
-@numba.njit(cache=True, inline="always")
-def _tri_at(x, y, ax, ay, px, py, g, cc, width, height):  # pragma: no cover - compiled
-    """_tri of the triangle (a, p) of node (x, y); +inf off the map."""
-    x2, y2 = x + ax + px, y + ay + py
-    if x2 < 0 or x2 > width or y2 < 0 or y2 > height:
-        return INF, 0, 0.0
-    c = cc[(y + min(0, ay + py)) * width + x + min(0, ax + px)]
-    b = _cost(cc, width, height, x + min(0, ax - px), y + min(0, ay - py))
-    w1 = width + 1
-    return _tri(g[(y + ay) * w1 + x + ax], g[y2 * w1 + x2], c, b)
-
-
-@numba.njit(cache=True, inline="always")
-def through(x, y, ex, ey, g, cc, width, height):  # pragma: no cover - compiled
-    """The least value at node (x, y) of its two triangles through its neighbour (x, y) + e."""
-    if ex == 0 or ey == 0:  # the neighbour is s1 of the triangles (e, +-perp)
-        v1 = _tri_at(x, y, ex, ey, ey, ex, g, cc, width, height)[0]
-        v2 = _tri_at(x, y, ex, ey, -ey, -ex, g, cc, width, height)[0]
-    else:  # the neighbour is s2 of ((ex, 0), (0, ey)) and ((0, ey), (ex, 0))
-        v1 = _tri_at(x, y, ex, 0, 0, ey, g, cc, width, height)[0]
-        v2 = _tri_at(x, y, 0, ey, ex, 0, g, cc, width, height)[0]
-    return min(v1, v2)
-
-
-@numba.njit(cache=True)
-def _field_kernel(width, height, cc, goal):  # pragma: no cover - compiled
-    """On settling u, only the neighbours' triangles through u can change (and only drop)."""
-    w1 = width + 1
-    n = w1 * (height + 1)
-    out = np.full((cc.shape[0], n), INF)
-    rhs = np.empty(n)
-    done = np.zeros(n, dtype=np.bool_)
-    keys = np.empty(8 * n + 1)
-    vals = np.empty(8 * n + 1, dtype=np.int64)
-    for s in range(cc.shape[0]):
-        g, c_s = out[s], cc[s]
-        rhs[:] = INF
-        done[:] = False
-        rhs[goal] = 0.0
-        size = heap4_push(keys, vals, 0, 0.0, goal)
-        while size > 0:
-            key, u, size = heap4_pop(keys, vals, size)
-            if done[u] or key > rhs[u]:
-                continue
-            done[u] = True
-            g[u] = key
-            ux, uy = u % w1, u // w1
-            for k in range(8):
-                ex, ey = DX[k], DY[k]
-                x, y = ux - ex, uy - ey  # the neighbour; u = it + e
-                if x < 0 or x > width or y < 0 or y > height or done[y * w1 + x]:
-                    continue
-                v = through(x, y, ex, ey, g, c_s, width, height)
-                m = y * w1 + x
-                if v < rhs[m]:
-                    rhs[m] = v
-                    size = heap4_push(keys, vals, size, v, m)
-    return out
-
-
-def field_dstar(width: int, height: int, terrain: np.ndarray, obstacle: float, rate: np.ndarray,
-                goal: int) -> np.ndarray:
-    """Field D* cost-to-go to ``goal`` of every node, one row per rate row: (S, N), +inf where
-    unreachable (compiled; :func:`field_dstar_reference` is the plain version)."""
-    return _field_kernel(int(width), int(height), cell_costs(terrain, obstacle, rate), int(goal))
-
-
-def _tri_values(g1, g2, c, b):
-    """The reference's own, vectorised, triangle values."""
-    with np.errstate(invalid="ignore"):
-        m = np.minimum(c, b)
-        f = g1 - g2
-        inner = g1 + np.sqrt(np.maximum(c * c - f * f, 0.0))
-        across = np.where(f > 0.0, np.where(2.0 * f * f >= c * c, c * SQRT2 + g2, inner), c + g1)
-        cut = np.where(2.0 * m * m < c * c, g2 + m + np.sqrt(np.maximum(c * c - m * m, 0.0)), INF)
-        return np.minimum(np.minimum(m + g1, across), cut)
-
-
-def field_dstar_reference(width: int, height: int, terrain: np.ndarray, obstacle: float,
-                          rate: np.ndarray, goal: int) -> np.ndarray:
-    """Plain Python version of :func:`field_dstar` (heapq; a neighbour of a settled node is
-    re-evaluated over all 8 of its triangles)."""
-    w1 = width + 1
-
-    def at(arr, i, j, ni, nj):
-        return arr[j * ni + i] if 0 <= i < ni and 0 <= j < nj else INF
-
-    out = np.full((np.atleast_2d(rate).shape[0], w1 * (height + 1)), INF)
-    for g, cost in zip(out, cell_costs(terrain, obstacle, rate)):
-        rhs, heap, done = {goal: 0.0}, [(0.0, goal)], set()
-        while heap:
-            key, u = heapq.heappop(heap)
-            if u in done or key > rhs[u]:
-                continue
-            done.add(u)
-            g[u] = key
-            for dx, dy in zip(DX.tolist(), DY.tolist()):
-                x, y = u % w1 + dx, u // w1 + dy
-                m = y * w1 + x
-                if not (0 <= x <= width and 0 <= y <= height) or m in done:
-                    continue
-                cols = np.array([(at(g, x + ax, y + ay, w1, height + 1),
-                                  at(g, x + ax + px, y + ay + py, w1, height + 1),
-                                  at(cost, x + min(0, ax + px), y + min(0, ay + py), width, height),
-                                  at(cost, x + min(0, ax - px), y + min(0, ay - py), width, height))
-                                 for ax, ay, px, py in TRI.tolist()]).T
-                v = float(_tri_values(*cols).min())
-                if v < rhs.get(m, INF):
-                    rhs[m] = v
-                    heapq.heappush(heap, (v, m))
-    return out
-
-
-# ---- path extraction ----------------------------------------------------------------------------
 
 @numba.njit(cache=True)
 def _node_step(x, y, g, cc, width, height):  # pragma: no cover - compiled
@@ -205,7 +30,7 @@ def _node_step(x, y, g, cc, width, height):  # pragma: no cover - compiled
     best, qx, qy, gq, mid, mx, my = INF, 0.0, 0.0, INF, False, 0.0, 0.0
     for k in range(8):
         ax, ay, px, py = TRI[k, 0], TRI[k, 1], TRI[k, 2], TRI[k, 3]
-        v, kind, t = _tri_at(x, y, ax, ay, px, py, g, cc, width, height)
+        v, kind, t = tri_at(x, y, ax, ay, px, py, g, cc, width, height)
         if kind == 2 and SNAP < t < 1.0 - SNAP and v < best:  # an edge landing: look ahead
             g1, g2 = g[(y + ay) * w1 + x + ax], g[(y + ay + py) * w1 + x + ax + px]
             v += _edge_value(x + ax + px * t, y + ay + py * t, g, cc, width, height) - (
@@ -234,7 +59,7 @@ def _gf(g, w1, u, v, sw):  # pragma: no cover - compiled
 
 @numba.njit(cache=True, inline="always")
 def _cf(cc, width, height, i, j, sw):  # pragma: no cover - compiled
-    return _cost(cc, width, height, j, i) if sw else _cost(cc, width, height, i, j)
+    return cell_cost(cc, width, height, j, i) if sw else cell_cost(cc, width, height, i, j)
 
 
 @numba.njit(cache=True)
@@ -350,8 +175,8 @@ def _fallback(px, py, gp, g, cc, width, height):  # pragma: no cover - compiled
             continue
         i, j = min(x, mx), min(y, my)
         w = SQRT2 * cc[j * width + i] if DX[k] != 0 and DY[k] != 0 else min(
-            _cost(cc, width, height, i - int(DX[k] == 0), j - int(DY[k] == 0)),
-            _cost(cc, width, height, i, j))  # an axis edge: the two cells beside it
+            cell_cost(cc, width, height, i - int(DX[k] == 0), j - int(DY[k] == 0)),
+            cell_cost(cc, width, height, i, j))  # an axis edge: the two cells beside it
         if w + g[my * w1 + mx] < best:
             best, qx, qy, gq = w + g[my * w1 + mx], float(mx), float(my), g[my * w1 + mx]
     return best < INF, qx, qy, gq

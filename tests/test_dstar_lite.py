@@ -10,10 +10,11 @@ import pytest
 
 from missionsim.config import FaultConfig
 from missionsim.health.paris import ParisLaw
-from missionsim.planning import gridfield
 from missionsim.planning.costs import Scales, WeightedCost
-from missionsim.planning.costtogo import Q_INF, CellRates, quantum_for
-from missionsim.planning.dstar import IncrementalField
+from missionsim.planning.fields.corner_dijkstra import dijkstra
+from missionsim.planning.fields.corner_graph import Q_INF, next_hop, quantum_for
+from missionsim.planning.fields.dstar_lite import DStarLiteState
+from missionsim.planning.rates import CellRates
 from missionsim.world.estimators import FixedGuess
 from missionsim.world.grid import Grid
 from missionsim.world.sensing import Belief
@@ -33,7 +34,7 @@ def _window_nodes(pos, r, w, h):
 def _canonical_path(u, dist, w, h, te, obstacle, rate, quantum):
     path = [u]
     while True:
-        v, _, _ = gridfield.next_hop(u, dist, w, h, te, obstacle, rate, quantum, Q_INF)
+        v, _, _ = next_hop(u, dist, w, h, te, obstacle, rate, quantum, Q_INF)
         if v < 0:
             return path
         path.append(v)
@@ -57,7 +58,7 @@ def test_incremental_equals_from_scratch(seed, weights):
     quantum = quantum_for(float(rates.rates(np.array([1.0]))[0].max()) * math.sqrt(2),
                           (w + 1) * (h + 1))
     r = int(rng.integers(1, 5))
-    field = IncrementalField(w, h, goal, 1.0, quantum, lower, math.sqrt(2) * r, Q_INF)
+    field = DStarLiteState(w, h, goal, 1.0, quantum, lower, math.sqrt(2) * r, Q_INF)
     te_prev = belief.terrain.ravel().copy()
     pos = (float(rng.integers(0, w + 1)), float(rng.integers(0, h + 1)))
     for _ in range(12):
@@ -68,7 +69,7 @@ def test_incremental_equals_from_scratch(seed, weights):
         rate, _ = rates.rates(te)
         targets = _window_nodes(pos, r, w, h)
         g = field.update(te, rate, changed, pos, targets)
-        full = gridfield.dijkstra(w, h, te, 1.0, rate, quantum, goal, Q_INF, np.zeros(0, np.int64))
+        full = dijkstra(w, h, te, 1.0, rate, quantum, goal, Q_INF, np.zeros(0, np.int64))
         for s in range(SPEEDS.size):
             np.testing.assert_array_equal(g[s, targets], full[s, targets])
             for t in targets:

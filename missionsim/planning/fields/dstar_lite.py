@@ -1,12 +1,12 @@
-"""Incremental cost-to-go: a goal-rooted D* Lite on the implicit corner graph (compiled).
+"""D* Lite: the corner-graph field from the goal, repaired incrementally (compiled).
 
 After each sensor sweep only the vertices around cells whose belief changed are updated, and
 the search repairs just what the targets need: it stops once every vertex whose key is at most
 the largest key of the *targets* (the candidate nodes s' of the replan) is locally consistent.
-Keys and weights are exact integers (see :mod:`missionsim.planning.costtogo`), and the stop
+Keys and weights are exact integers (see :mod:`missionsim.planning.fields.corner_graph`), and the stop
 condition includes ties, so every vertex on a shortest path from a target is exact and the
 canonical next hops read off it are the ones a from-scratch Dijkstra gives: the two fields give
-identical plans (tests/test_dstar.py).
+identical plans (tests/test_dstar_lite.py).
 
 The heuristic is h(u) = floor(c * max(0, octile(u, vehicle) - rho)), with c a lower bound of
 the quantised weight per unit length and rho the octile radius of the candidate window: a lower
@@ -22,86 +22,13 @@ import math
 import numba
 import numpy as np
 
-from missionsim.planning.gridfield import edge, qweight
+from missionsim.planning.fields.base import FieldSpec
+from missionsim.planning.fields.corner_dijkstra import CornerGraphPlans
+from missionsim.planning.fields.corner_graph import Q_INF, edge, qweight
+from missionsim.planning.fields.heap import heap_remove, heap_set
+from missionsim.planning.rates import CellArrays, CellRates
 
 SQRT2M1 = math.sqrt(2.0) - 1.0
-
-
-# ---- an indexed binary min-heap on (k1, k2) keys ------------------------------------------------
-
-@numba.njit(cache=True, inline="always")
-def _less(hk1, hk2, i, j):  # pragma: no cover - compiled
-    return hk1[i] < hk1[j] or (hk1[i] == hk1[j] and hk2[i] < hk2[j])
-
-
-@numba.njit(cache=True)
-def _swap(hk1, hk2, hn, pos, i, j):  # pragma: no cover - compiled
-    hk1[i], hk1[j] = hk1[j], hk1[i]
-    hk2[i], hk2[j] = hk2[j], hk2[i]
-    hn[i], hn[j] = hn[j], hn[i]
-    pos[hn[i]] = i
-    pos[hn[j]] = j
-
-
-@numba.njit(cache=True)
-def _sift_up(hk1, hk2, hn, pos, i):  # pragma: no cover - compiled
-    while i > 0:
-        p = (i - 1) // 2
-        if not _less(hk1, hk2, i, p):
-            break
-        _swap(hk1, hk2, hn, pos, i, p)
-        i = p
-
-
-@numba.njit(cache=True)
-def _sift_down(hk1, hk2, hn, pos, size, i):  # pragma: no cover - compiled
-    while True:
-        left = 2 * i + 1
-        if left >= size:
-            break
-        c = left
-        if left + 1 < size and _less(hk1, hk2, left + 1, left):
-            c = left + 1
-        if not _less(hk1, hk2, c, i):
-            break
-        _swap(hk1, hk2, hn, pos, i, c)
-        i = c
-
-
-@numba.njit(cache=True)
-def _heap_set(hk1, hk2, hn, pos, size, u, k1, k2):  # pragma: no cover - compiled
-    """Insert u or change its key; returns the new size."""
-    i = pos[u]
-    if i < 0:
-        i = size
-        hn[i] = u
-        pos[u] = i
-        hk1[i] = k1
-        hk2[i] = k2
-        _sift_up(hk1, hk2, hn, pos, i)
-        return size + 1
-    hk1[i] = k1
-    hk2[i] = k2
-    _sift_up(hk1, hk2, hn, pos, i)
-    _sift_down(hk1, hk2, hn, pos, size, pos[u])
-    return size
-
-
-@numba.njit(cache=True)
-def _heap_remove(hk1, hk2, hn, pos, size, u):  # pragma: no cover - compiled
-    i = pos[u]
-    if i < 0:
-        return size
-    last = size - 1
-    if i != last:
-        _swap(hk1, hk2, hn, pos, i, last)
-    pos[u] = -1
-    size = last
-    if i < size:
-        moved = hn[i]
-        _sift_up(hk1, hk2, hn, pos, i)
-        _sift_down(hk1, hk2, hn, pos, size, pos[moved])
-    return size
 
 
 # ---- D* Lite --------------------------------------------------------------------------------------
@@ -133,8 +60,8 @@ def _requeue(u, g, rhs, hk1, hk2, hn, pos, size, width, vx, vy, c, rho, km):  # 
     """Put u in the queue with its key when inconsistent, take it out otherwise."""
     if g[u] != rhs[u]:
         m = min(g[u], rhs[u])
-        return _heap_set(hk1, hk2, hn, pos, size, u, m + _h(u, width, vx, vy, c, rho) + km, m)
-    return _heap_remove(hk1, hk2, hn, pos, size, u)
+        return heap_set(hk1, hk2, hn, pos, size, u, m + _h(u, width, vx, vy, c, rho) + km, m)
+    return heap_remove(hk1, hk2, hn, pos, size, u)
 
 
 @numba.njit(cache=True)
@@ -182,10 +109,10 @@ def compute(targets, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terra
         n1 = m + _h(u, width, vx, vy, c, rho) + km
         expansions += 1
         if top1 < n1 or (top1 == n1 and top2 < m):
-            size = _heap_set(hk1, hk2, hn, pos, size, u, n1, m)
+            size = heap_set(hk1, hk2, hn, pos, size, u, n1, m)
         elif g[u] > rhs[u]:  # overconsistent: settle u, and offer it to its neighbours
             g[u] = rhs[u]
-            size = _heap_remove(hk1, hk2, hn, pos, size, u)
+            size = heap_remove(hk1, hk2, hn, pos, size, u)
             for k in range(8):
                 nb, cell, length = edge(u, k, width, height, terrain, obstacle)
                 if nb < 0 or cell < 0 or nb == goal:
@@ -211,13 +138,13 @@ def compute(targets, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terra
     return size, expansions
 
 
-# ---- the field object -----------------------------------------------------------------------------
+# ---- the search state and the strategy -----------------------------------------------------------------------------
 
-class IncrementalField:
+class DStarLiteState:
     """Per-speed D* Lite state over a W x H grid; :meth:`update` returns the distances g (S, N).
 
     ``rate`` rows are the per-cell weight rates of each speed (see
-    :class:`missionsim.planning.costtogo.CellRates`); ``lower`` bounds each row from below for
+    :class:`missionsim.planning.rates.CellRates`); ``lower`` bounds each row from below for
     every terrain the mission can meet (the heuristic's slope).  A rate below its bound restarts
     that speed's search, so the heuristic stays admissible whatever a cost function does.
     """
@@ -297,3 +224,26 @@ def _corners(cells: np.ndarray, width: int) -> np.ndarray:
     w1 = width + 1
     base = j * w1 + i
     return np.unique(np.concatenate([base, base + 1, base + w1, base + w1 + 1]))
+
+
+class CornerDStarLite(CornerGraphPlans):
+    """The corner-graph field repaired by D* Lite where the sweep changed the belief
+    (``field="incremental"``); the plans are :class:`CornerDijkstra`'s, to the bit."""
+
+    def __init__(self, spec: FieldSpec) -> None:
+        super().__init__(spec)
+        self.state: DStarLiteState | None = None
+
+    def prepare(self, rates: CellRates, quantum: float) -> None:
+        super().prepare(rates, quantum)
+        spec = self.spec
+        lower = rates.rates(np.linspace(0.0, spec.obstacle, 65))[0].min(axis=1)
+        rho = math.sqrt(2.0) * spec.sensor_range + 1e-9  # octile radius of the window
+        self.state = DStarLiteState(spec.width, spec.height, spec.goal, spec.obstacle, quantum,
+                                    lower, rho, int(Q_INF))
+
+    def distances(self, cells: CellArrays, changed: np.ndarray | None,
+                  vehicle: tuple[float, float], targets: np.ndarray) -> np.ndarray:
+        assert self.state is not None and changed is not None, "prepare() comes first"
+        self.stamp += 1
+        return self.state.update(cells.terrain, cells.rate, changed, vehicle, targets)

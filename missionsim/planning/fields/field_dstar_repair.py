@@ -1,13 +1,13 @@
 """The Field D* field repaired incrementally after each sensor sweep (LPA*, goal-rooted).
 
-The interpolated field of :mod:`missionsim.planning.fieldstar` is the fixed point of
-g(u) = min over u's 8 triangles of the closed forms (``_tri_at``), g(goal) = 0.  This module
+The interpolated field of :mod:`missionsim.planning.fields.field_dstar` is the fixed point of
+g(u) = min over u's 8 triangles of the closed forms (``tri_at``), g(goal) = 0.  This module
 keeps g and rhs (the right-hand side of that equation under the current g) for every node and,
 when cells change cost, updates the rhs of their corners and restores g = rhs everywhere in
 increasing key min(g, rhs): Koenig and Likhachev's LPA* / D* Lite with no heuristic, the
 incremental form Ferguson and Stentz give Field D*.  A node's value never rests on a neighbour
-that is farther than it (the module note of ``fieldstar``), so the repaired field is the one a
-from-scratch :func:`~missionsim.planning.fieldstar.field_dstar` computes (tests compare them
+that is farther than it (the module note of :mod:`~missionsim.planning.fields.interpolation`), so the repaired field is the one a
+from-scratch :func:`~missionsim.planning.fields.field_dstar.field_dstar` computes (tests compare them
 after random sequences of observations).
 """
 
@@ -16,8 +16,12 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from missionsim.planning.fieldstar import INF, TRI, _tri_at, through
-from missionsim.planning.gridfield import DX, DY, heap4_pop, heap4_push
+from missionsim.planning.fields.base import FieldSpec
+from missionsim.planning.fields.corner_graph import DX, DY
+from missionsim.planning.fields.field_dstar import FieldDStar
+from missionsim.planning.fields.heap import heap4_pop, heap4_push
+from missionsim.planning.fields.interpolation import INF, TRI, through, tri_at
+from missionsim.planning.rates import CellArrays
 
 
 @numba.njit(cache=True)
@@ -28,7 +32,7 @@ def _rhs(u, goal, g, cc, width, height):  # pragma: no cover - compiled
     x, y = u % w1, u // w1
     best = INF
     for k in range(8):
-        v = _tri_at(x, y, TRI[k, 0], TRI[k, 1], TRI[k, 2], TRI[k, 3], g, cc, width, height)[0]
+        v = tri_at(x, y, TRI[k, 0], TRI[k, 1], TRI[k, 2], TRI[k, 3], g, cc, width, height)[0]
         best = min(best, v)
     return best
 
@@ -93,7 +97,7 @@ def _repair(g, rhs, cc, width, height, goal, nodes, keys, vals):  # pragma: no c
     return popped
 
 
-class IncrementalFieldDStar:
+class FieldDStarRepairState:
     """Goal-rooted Field D* fields, one per speed, repaired after each change of cell costs."""
 
     def __init__(self, width: int, height: int, goal: int, n_sets: int) -> None:
@@ -130,3 +134,21 @@ def _corners(cells: np.ndarray, width: int) -> np.ndarray:
     w1 = width + 1
     base = j * w1 + i
     return np.unique(np.concatenate([base, base + 1, base + w1, base + w1 + 1]))
+
+
+class FieldDStarRepair(FieldDStar):
+    """The Field D* field repaired (LPA*) where the sweep changed the belief
+    (``field="incremental"``); the plans are :class:`FieldDStar`'s, to the bit."""
+
+    def __init__(self, spec: FieldSpec) -> None:
+        super().__init__(spec)
+        n_sets, n_cells = spec.speeds.size, spec.width * spec.height
+        self.state = FieldDStarRepairState(spec.width, spec.height, spec.goal, n_sets)
+        self._cc = np.full((n_sets, n_cells), np.inf)  # the cell costs, +inf where blocked
+
+    def distances(self, cells: CellArrays, changed: np.ndarray | None,
+                  vehicle: tuple[float, float], targets: np.ndarray) -> np.ndarray:
+        assert changed is not None
+        te, rate = cells.terrain, cells.rate
+        self._cc[:, changed] = np.where(te[changed] >= self.spec.obstacle, np.inf, rate[:, changed])
+        return self.state.update(self._cc, changed)

@@ -11,8 +11,10 @@ from missionsim.config import FaultConfig
 from missionsim.health.ekf import ekf_predict, ekf_predict_reference
 from missionsim.health.paris import ParisLaw
 from missionsim.kernel.mission import build_components
-from missionsim.planning import gridfield
-from missionsim.planning.costtogo import Q_INF
+from missionsim.planning import profiles
+from missionsim.planning.fields import corner_dijkstra, corner_graph
+from missionsim.planning.fields.corner_graph import Q_INF
+from missionsim.planning.fields.reference import CornerGraph
 from missionsim.planning.step import Planner
 from missionsim.world.grid import grid_for
 from missionsim.world.sensing import Belief
@@ -20,7 +22,7 @@ from missionsim.world.sensing import Belief
 WEIGHTS = [(1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.2, 0.3, 0.5)]
 
 
-def _planner(map_seed, weights, estimator="fixed"):
+def _planner(map_seed, weights, estimator="fixed", field="auto"):
     sc = missionsim.load_scenario({
         "name": "k", "map": {"seed": map_seed, "width": 16, "height": 12,
                              "probabilities": [0.2, 0.2, 0.2, 0.1, 0.3]},
@@ -29,7 +31,7 @@ def _planner(map_seed, weights, estimator="fixed"):
         "estimator": {"method": estimator}})
     grid = grid_for(sc)
     fm, prog, est, cost = build_components(sc)
-    planner = Planner(grid, sc, fm, prog, cost)
+    planner = Planner(grid, sc, fm, prog, cost, field=field)
     return planner, Belief(grid, est)
 
 
@@ -49,15 +51,16 @@ def _swept(map_seed):
 def test_compiled_fields_equal_scipy(map_seed, weights):
     planner, belief = _planner(map_seed, weights)
     rng = np.random.default_rng(map_seed)
+    g = CornerGraph(planner.grid.width, planner.grid.height)
     for _ in range(4):
         belief.sweep((float(rng.integers(0, 17)), float(rng.integers(0, 13))), 4)
         planner.prepare(belief.terrain)
-        g = planner.graph
+        g.quantum = planner.quantum
         costs = g.edge_weights(belief.terrain, planner.grid.obstacle, planner.speeds,
                                planner.cost_fn, planner.fault_model, planner.scales)
         te = belief.terrain.ravel()
         rate, _ = planner.rates.rates(te)
-        dist = gridfield.dijkstra(planner.grid.width, planner.grid.height, te,
+        dist = corner_dijkstra.dijkstra(planner.grid.width, planner.grid.height, te,
                                   planner.grid.obstacle, rate, planner.quantum,
                                   planner.goal_index, Q_INF, np.zeros(0, np.int64))
         for k, q in enumerate(costs.qweight):
@@ -83,14 +86,16 @@ def test_compiled_fields_equal_scipy(map_seed, weights):
                                    ((9.0, 7.25), 0.999, 1.3), ((13.0, 9.0), 0.5, 0.0)])
 def test_compiled_profiles_equal_reference(weights, state):
     planner, belief = _planner(3, weights, estimator="running_average")
+    reference, _ = _planner(3, weights, estimator="running_average", field="reference")
     position, phase, partial = state
     belief.sweep((1.0, 1.0), 4)
     belief.sweep(position, 4)
     planner.prepare(belief.terrain)
+    reference.prepare(belief.terrain)
     nodes, tr = planner.candidates(position, belief)
     T, D, W, n, drives = planner.profiles(position, nodes, tr, belief.terrain, phase, partial)
-    T0, D0, W0, n0, drives0 = planner.profiles_reference(nodes, tr, belief.terrain, phase,
-                                                         partial)
+    T0, D0, W0, n0, drives0 = reference.profiles(position, nodes, tr, belief.terrain, phase,
+                                                 partial)
     np.testing.assert_array_equal(np.isfinite(T), np.isfinite(T0))
     ok = np.isfinite(T0)
     np.testing.assert_array_equal(np.isfinite(W), ok)
@@ -142,10 +147,10 @@ def test_dijkstra_stopped_at_targets_reads_the_same_paths(map_seed):
     planner, te, rate = _swept(map_seed)
     rng = np.random.default_rng(map_seed)
     w, h, obstacle = planner.grid.width, planner.grid.height, planner.grid.obstacle
-    full = gridfield.dijkstra(w, h, te, obstacle, rate, planner.quantum, planner.goal_index,
+    full = corner_dijkstra.dijkstra(w, h, te, obstacle, rate, planner.quantum, planner.goal_index,
                               Q_INF, np.zeros(0, np.int64))
     targets = rng.choice(full.shape[1], size=12, replace=False).astype(np.int64)
-    part = gridfield.dijkstra(w, h, te, obstacle, rate, planner.quantum, planner.goal_index,
+    part = corner_dijkstra.dijkstra(w, h, te, obstacle, rate, planner.quantum, planner.goal_index,
                               Q_INF, targets)
     for s in range(rate.shape[0]):
         np.testing.assert_array_equal(part[s, targets], full[s, targets])
@@ -154,7 +159,7 @@ def test_dijkstra_stopped_at_targets_reads_the_same_paths(map_seed):
             for dist in (part[s], full[s]):
                 u, path = int(t), [int(t)]
                 while True:
-                    v, _, _ = gridfield.next_hop(u, dist, w, h, te, obstacle, rate[s],
+                    v, _, _ = corner_graph.next_hop(u, dist, w, h, te, obstacle, rate[s],
                                                  planner.quantum, Q_INF)
                     if v < 0:
                         break
@@ -183,11 +188,12 @@ def test_threaded_kernels_give_the_serial_numbers():
     planner.prepare(belief.terrain)
     nodes, tr = planner.candidates((6.0, 5.0), belief)
     T, D, _, n, drives = planner.profiles((6.0, 5.0), nodes, tr, belief.terrain, 0.4, 0.1)
-    first_len, _, first_drive, _ = planner._first_pieces(tr, belief.terrain)
+    cells, _ = planner.window.cells(belief.terrain, None)
+    first_len, _, first_drive, _ = planner.window.first_pieces(tr, belief.terrain, cells)
     again = np.zeros_like(drives)
-    gridfield._bin_pairs_threads(again, T, n, nodes.shape[0], planner._node_index(nodes),
-                                 first_len, first_drive, planner.speeds, planner._drive_rate,
-                                 planner._memo, 0.4, 0.1, planner.dt, 2)
+    profiles._bin_pairs_threads(again, T, n, nodes.shape[0], planner.node_index(nodes),
+                                first_len, first_drive, planner.speeds, cells.drive_rate,
+                                planner.strategy.memo, 0.4, 0.1, planner.dt, 2)
     np.testing.assert_array_equal(again, drives)
 
 
@@ -196,8 +202,7 @@ def test_compiled_window_equals_reference(map_seed):
     """The compiled candidates and first pieces equal the numpy ones, at nodes, on cell edges
     and inside cells, near the border and next to observed obstacles."""
     planner, belief = _planner(map_seed, (0.2, 0.3, 0.5))
-    reference, _ = _planner(map_seed, (0.2, 0.3, 0.5))
-    reference.field = "reference"
+    reference, _ = _planner(map_seed, (0.2, 0.3, 0.5), field="reference")
     rng = np.random.default_rng(map_seed)
     points = [(0.0, 0.0), (16.0, 12.0), (3.5, 7.0), (8.0, 0.25)]
     points += [(float(x), float(y)) for x, y in rng.uniform(0, [16, 12], size=(8, 2))]
@@ -205,15 +210,17 @@ def test_compiled_window_equals_reference(map_seed):
         belief.sweep(s, 4)
         if k == 0:
             planner.prepare(belief.terrain)
-        planner._refresh_rates(belief.terrain, None)
+            reference.prepare(belief.terrain)
+        cells, _ = planner.window.cells(belief.terrain, None)
         nodes, tr = planner.candidates(s, belief)
         nodes0, tr0 = reference.candidates(s, belief)
         np.testing.assert_array_equal(nodes, nodes0)
         np.testing.assert_array_equal(tr.length, tr0.length)
         np.testing.assert_array_equal(tr.cell_a, tr0.cell_a)
         np.testing.assert_array_equal(tr.cell_b, tr0.cell_b)
-        length, te, drive, weight = planner._first_pieces(tr, belief.terrain)
-        length0, te0, drive0, weight0 = planner._first_pieces_reference(tr, belief.terrain)
+        length, te, drive, weight = planner.window.first_pieces(tr, belief.terrain, cells)
+        cells0, _ = reference.window.cells(belief.terrain, None)
+        length0, te0, drive0, weight0 = reference.window.first_pieces(tr, belief.terrain, cells0)
         np.testing.assert_array_equal(te, te0)
         np.testing.assert_allclose(drive, drive0, rtol=1e-13, atol=0.0)
         np.testing.assert_allclose(weight, weight0, rtol=1e-12, atol=0.0)
@@ -225,15 +232,15 @@ def test_memoised_rates_equal_direct_rates():
     planner, belief = _planner(4, (0.2, 0.3, 0.5))
     belief.sweep((5.0, 5.0), 4)
     planner.prepare(belief.terrain)
-    planner._refresh_rates(belief.terrain, None)
+    planner.window.cells(belief.terrain, None)
     terrain = belief.terrain.copy()
     cells = np.arange(44, dtype=np.int64)
     for values in ([0.1, 0.55, 0.1, 0.999], [0.999, 0.35, 0.1, 0.55]):  # new values, then memo
         terrain.ravel()[cells[-4:]] = values
-        planner._refresh_rates(terrain, cells)
+        table, _ = planner.window.cells(terrain, cells)
         rate0, drive_rate0 = planner.rates.rates(terrain.ravel()[cells])
-        np.testing.assert_array_equal(planner._rate[:, cells], rate0)
-        np.testing.assert_array_equal(planner._drive_rate[:, cells], drive_rate0)
+        np.testing.assert_array_equal(table.rate[:, cells], rate0)
+        np.testing.assert_array_equal(table.drive_rate[:, cells], drive_rate0)
 
 
 @pytest.mark.parametrize("p2", [0.5, 0.3])
@@ -271,7 +278,7 @@ def test_edge_cells_follow_the_explicit_graph():
         for e in range(u.size):
             x, y = u[e] % (w + 1), u[e] // (w + 1)
             dx, dy = v[e] % (w + 1) - x, v[e] // (w + 1) - y
-            got = gridfield._edge_cell(x, y, dx, dy, w, h, terrain, 1.0)
+            got = corner_graph.edge_cell(x, y, dx, dy, w, h, terrain, 1.0)
             cells = [c for c in (cell_a[e], cell_b[e]) if c >= 0]
             if dx != 0 and dy != 0:
                 want = -1 if terrain[cells[0]] >= 1.0 else cells[0]
@@ -314,16 +321,16 @@ def test_dijkstra_leaves_the_canonical_next_hops(map_seed):
     n = (w + 1) * (h + 1)
     for targets in (np.zeros(0, np.int64), rng.choice(n, size=10, replace=False)):
         memo = np.zeros((rate.shape[0], n, 5), dtype=np.int32)
-        dist = gridfield.dijkstra_hops(w, h, te, obstacle, rate, planner.quantum,
+        dist = corner_dijkstra.dijkstra_hops(w, h, te, obstacle, rate, planner.quantum,
                                        planner.goal_index, Q_INF, targets.astype(np.int64),
                                        memo, np.int32(7))
         np.testing.assert_array_equal(
-            dist, gridfield.dijkstra(w, h, te, obstacle, rate, planner.quantum,
+            dist, corner_dijkstra.dijkstra(w, h, te, obstacle, rate, planner.quantum,
                                      planner.goal_index, Q_INF, targets.astype(np.int64)))
         for s in range(rate.shape[0]):
             settled = np.flatnonzero(memo[s, :, 3] == 7)
             assert targets.size or settled.size == np.count_nonzero(dist[s] < Q_INF)
             for u in settled:
-                v, cell, length = gridfield.next_hop(u, dist[s], w, h, te, obstacle, rate[s],
+                v, cell, length = corner_graph.next_hop(u, dist[s], w, h, te, obstacle, rate[s],
                                                      planner.quantum, Q_INF)
                 assert (memo[s, u, 0], memo[s, u, 1], memo[s, u, 2]) == (v, cell, int(length > 1))

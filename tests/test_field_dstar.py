@@ -1,4 +1,5 @@
-"""Field D* (missionsim.planning.fieldstar, .fieldplans) against independent oracles.
+"""Field D* (missionsim.planning.fields.field_dstar, its paths and plan profiles) against
+independent oracles.
 
 - The compiled field equals the plain reference.
 - Uniform cost: the Euclidean cost <= g <= the octile (8-connected) cost, with equality on axis
@@ -21,8 +22,9 @@ import pytest
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from missionsim.planning import fieldplans as fp
-from missionsim.planning import fieldstar as fs
+from missionsim.planning import profiles as fp
+from missionsim.planning.fields import field_dstar as fs
+from missionsim.planning.fields.field_dstar_paths import extract_path
 from missionsim.world.geometry import polyline_profile, traverse
 
 VALUES = np.array([0.1, 0.35, 0.55, 0.75, 1.0])
@@ -148,7 +150,7 @@ def test_cheap_edge_then_across_the_dear_cell():
     goal, start = 2 * (w + 1) + 1, 1 * (w + 1)
     g = fs.field_dstar(w, h, np.zeros(w * h), OBSTACLE, rate, goal)[0]
     assert g[start] == pytest.approx(B + math.sqrt(C * C - B * B), rel=1e-12)
-    p = fs.extract_path(g, w, h, np.zeros(w * h), OBSTACLE, rate[0], start, goal, 10)
+    p = extract_path(g, w, h, np.zeros(w * h), OBSTACLE, rate[0], start, goal, 10)
     np.testing.assert_allclose(p, [[0, 1], [1 - B / math.sqrt(C * C - B * B), 1], [1, 2]],
                                rtol=0, atol=1e-12)
     assert path_cost(p, w, h, np.zeros(w * h), rate[0]) == pytest.approx(g[start], rel=1e-12)
@@ -177,7 +179,7 @@ def test_paths_end_at_goal_and_avoid_obstacles(seed):
     g = fs.field_dstar(w, h, terrain, OBSTACLE, rate, goal)
     least = rate[0][terrain < OBSTACLE].min()
     for start in np.flatnonzero(np.isfinite(g[0])):
-        p = fs.extract_path(g[0], w, h, terrain, OBSTACLE, rate[0], start, goal, 4 * (w + h))
+        p = extract_path(g[0], w, h, terrain, OBSTACLE, rate[0], start, goal, 4 * (w + h))
         assert np.array_equal(p[0], node_xy(start, w)) and np.array_equal(p[-1], node_xy(goal, w))
         assert np.all((p == np.floor(p)).any(axis=1))  # nodes or points on cell edges
         for a, b in zip(p[:-1], p[1:]):
@@ -200,7 +202,7 @@ def test_uniform_paths_near_the_any_angle_optimum(p_obstacle):
     assert np.array_equal(np.isfinite(g), np.isfinite(best))
     ratio = []
     for start in np.flatnonzero(np.isfinite(g) & (g > 0)):
-        cost = path_cost(fs.extract_path(g, w, h, terrain, OBSTACLE, rate, start, goal, 100),
+        cost = path_cost(extract_path(g, w, h, terrain, OBSTACLE, rate, start, goal, 100),
                          w, h, terrain, rate)
         assert cost >= best[start] * (1 - 1e-12)
         if p_obstacle == 0.0:  # the interpolated field over-estimates, the path does not
@@ -220,7 +222,7 @@ def test_paths_rarely_dearer_than_the_corner_graph():
     for s in range(2):
         corner = corner_distances(w, h, terrain, rate[s], goal)
         starts = np.flatnonzero(np.isfinite(g[s]) & (g[s] > 0))
-        ratio = np.array([path_cost(fs.extract_path(g[s], w, h, terrain, OBSTACLE, rate[s], u,
+        ratio = np.array([path_cost(extract_path(g[s], w, h, terrain, OBSTACLE, rate[s], u,
                                                     goal, 4 * (w + h)), w, h, terrain, rate[s])
                           / corner[u] for u in starts])
         assert ratio.max() < 1.02 and ratio.mean() < 0.995
@@ -231,7 +233,7 @@ def test_corner_graph_steps_only():
     w, h, terrain, rate, goal = random_map(5, speeds=1)
     g = fs.field_dstar(w, h, terrain, OBSTACLE, rate, goal)[0]
     for start in np.flatnonzero(np.isfinite(g)):
-        p = fs.extract_path(g, w, h, terrain, OBSTACLE, rate[0], start, goal, 0)
+        p = extract_path(g, w, h, terrain, OBSTACLE, rate[0], start, goal, 0)
         assert np.all(p == np.round(p)) and np.array_equal(p[-1], node_xy(goal, w))
         assert np.all(np.abs(np.diff(p, axis=0)).max(axis=1) == 1)
         nodes = (p[:, 1] * (w + 1) + p[:, 0]).astype(int)
@@ -245,7 +247,7 @@ def test_unreachable_start_raises():
     g = fs.field_dstar(w, h, terrain, OBSTACLE, np.ones((1, w * h)), (w + 1) * (h + 1) - 1)[0]
     assert np.isinf(g[w + 2])
     with pytest.raises(ValueError):
-        fs.extract_path(g, w, h, terrain, OBSTACLE, np.ones(w * h), w + 2, g.size - 1, 10)
+        extract_path(g, w, h, terrain, OBSTACLE, np.ones(w * h), w + 2, g.size - 1, 10)
 
 
 # ---- plan profiles ------------------------------------------------------------------------------
@@ -290,7 +292,7 @@ def test_profiles_match_polyline_profile_and_brute_binning():
     first_te = rng.choice(VALUES[:-1], (n, 3)) * (first_len > 0)
     first_drive = rng.uniform(0.0, 0.3, (2, n, 3)) * (first_len > 0)
     phase, partial, dt = 0.37, 0.05, 0.8
-    T, D, n_ticks, drives = fp.fieldstar_profiles(
+    T, D, n_ticks, drives = fp.field_dstar_profiles(
         g, w, h, terrain, OBSTACLE, rate, drive_rate, speeds, cand, first_len, first_te,
         first_drive, phase, partial, dt)
     assert T.shape == D.shape == n_ticks.shape == (2 * n,)
@@ -303,7 +305,7 @@ def test_profiles_match_polyline_profile_and_brute_binning():
                 assert np.isinf(T[p]) and np.isinf(D[p]) and n_ticks[p] == 0
                 assert not drives[p].any()
                 continue
-            path = fs.extract_path(g[s], w, h, terrain, OBSTACLE, rate[s], node, goal, 4 * (w + h))
+            path = extract_path(g[s], w, h, terrain, OBSTACLE, rate[s], node, goal, 4 * (w + h))
             pieces = [(first_len[c, m] / v, first_drive[s, c, m]) for m in range(3)]
             time, ter = first_len[c].sum() / v, (first_te[c] * first_len[c]).sum()
             if len(path) > 1:
@@ -327,7 +329,7 @@ def test_profiles_when_no_candidate_reaches_the_goal():
     rate = np.ones((1, w * h))
     g = fs.field_dstar(w, h, terrain, OBSTACLE, rate, 0)
     cand = np.array([5 * (w + 1) + 7, 5 * (w + 1) + 8])
-    T, D, n_ticks, drives = fp.fieldstar_profiles(
+    T, D, n_ticks, drives = fp.field_dstar_profiles(
         g, w, h, terrain, OBSTACLE, rate, rate, np.array([0.3]), cand, np.ones((2, 1)),
         np.ones((2, 1)), np.ones((1, 2, 1)), 0.0, 0.0, 1.0)
     assert np.isinf(T).all() and np.isinf(D).all() and not n_ticks.any()

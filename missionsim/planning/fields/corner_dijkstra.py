@@ -1,0 +1,177 @@
+"""Dijkstra from scratch on the corner graph (compiled), and the strategies that plan along
+the corner graph's canonical next hops.
+
+:class:`CornerDijkstra` recomputes the field at every replan with :func:`dijkstra_hops`, which
+leaves the next hops of the nodes it settles in the path memo; :class:`CornerGraphPlans` is the
+part every compiled corner-graph strategy shares: the path memo and the plan profiles
+(:func:`missionsim.planning.profiles.corner_plan_profiles`).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from missionsim.planning.fields.base import CostToGo, FieldSpec
+from missionsim.planning.fields.corner_graph import (
+    DX,
+    DY,
+    Q_INF,
+    SQRT2,
+    edge_cell,
+    neighbour,
+    qweight,
+)
+from missionsim.planning.fields.heap import heap4_pop, heap4_push
+from missionsim.planning.profiles import FirstPieces, PlanProfiles, corner_plan_profiles
+from missionsim.planning.rates import CellArrays
+
+
+@numba.njit(cache=True)
+def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targets):  # pragma: no cover
+    """:func:`dijkstra_hops` without the next hops: exact integer distances to ``source`` for
+    each rate row (one per speed), (S, N)."""
+    return dijkstra_hops(width, height, terrain, obstacle, rate, quantum, source, inf, targets,
+                         np.zeros((0, 0, 5), dtype=np.int32), np.int32(0))
+
+
+@numba.njit(cache=True)
+def dijkstra_hops(width, height, terrain, obstacle, rate, quantum, source, inf, targets, memo,
+                 stamp):  # pragma: no cover
+    """Exact integer distances to ``source`` for each rate row (one per speed): (S, N).
+
+    With ``targets`` (node indices; empty: every node) the search stops once all targets are
+    settled and every node at most as far as the farthest target is: the distances are then
+    exact on every shortest path from a target and the canonical next hops along them are the
+    full field's (an unsettled neighbour is farther than any node of those paths).
+
+    The edges are those of :func:`edge` with the weights of :func:`qweight`; the quantised
+    weights of a cell's axis and diagonal edges are computed once per speed, not per relaxation;
+    the queue is a 4-ary heap.
+
+    Every node it settles also gets its canonical next hop in ``memo`` (the cache of
+    :func:`~missionsim.planning.profiles.corner_plan_profiles`, stamped ``stamp``): the lowest-index settled neighbour m with
+    g(m) + w = g(u), tracked as the neighbours relax it (a neighbour that ties or wins is nearer
+    the source, so it was settled first).  An empty ``memo`` (shape (0, 0, 5)) skips this.
+    """
+    n_sets = rate.shape[0]
+    w1 = width + 1
+    n = w1 * (height + 1)
+    n_cells = width * height
+    dist = np.full((n_sets, n), inf, dtype=np.int64)
+    keys = np.empty(8 * n + 1, dtype=np.int64)
+    vals = np.empty(8 * n + 1, dtype=np.int64)
+    done = np.zeros(n, dtype=np.bool_)
+    q_axis = np.empty(n_cells, dtype=np.int64)
+    q_diag = np.empty(n_cells, dtype=np.int64)
+    hop = np.empty(n, dtype=np.int64)  # (best neighbour, its edge's cell, diagonal?) so far
+    hop_cell = np.empty(n, dtype=np.int64)
+    hop_diag = np.empty(n, dtype=np.int32)
+    keep = memo.shape[0] > 0
+    is_target = np.zeros(n, dtype=np.bool_)
+    for t in targets:
+        is_target[t] = True
+    n_targets = 0
+    for t in range(n):
+        if is_target[t]:
+            n_targets += 1
+    for s in range(n_sets):
+        done[:] = False
+        d = dist[s]
+        r = rate[s]
+        for c in range(n_cells):
+            q_axis[c] = qweight(1.0, r[c], quantum)
+            q_diag[c] = qweight(SQRT2, r[c], quantum)
+        d[source] = 0
+        hop[source] = -1
+        hop_cell[source] = -1
+        hop_diag[source] = 0
+        size = heap4_push(keys, vals, 0, 0, source)
+        left = n_targets
+        bound = inf
+        while size > 0:
+            if keys[0] > bound:
+                break
+            key, u, size = heap4_pop(keys, vals, size)
+            if done[u]:
+                continue
+            done[u] = True
+            if keep:
+                memo[s, u, 0] = hop[u]
+                memo[s, u, 1] = hop_cell[u]
+                memo[s, u, 2] = hop_diag[u]
+                memo[s, u, 3] = stamp
+            if is_target[u]:
+                left -= 1
+                if left == 0:
+                    bound = key  # settle the ties of the farthest target too
+            x = u % w1
+            y = u // w1
+            for k in range(8):
+                m = neighbour(x, y, k, width, height)
+                if m < 0 or done[m]:
+                    continue
+                dx = DX[k]
+                dy = DY[k]
+                c = edge_cell(x, y, dx, dy, width, height, terrain, obstacle)
+                if c < 0:
+                    continue
+                diag = dx != 0 and dy != 0
+                alt = key + (q_diag[c] if diag else q_axis[c])
+                if alt < d[m]:
+                    d[m] = alt
+                    size = heap4_push(keys, vals, size, alt, m)
+                    hop[m] = u
+                    hop_cell[m] = c
+                    hop_diag[m] = 1 if diag else 0
+                elif alt == d[m] and u < hop[m]:
+                    hop[m] = u
+                    hop_cell[m] = c
+                    hop_diag[m] = 1 if diag else 0
+    return dist
+
+
+class CornerGraphPlans(CostToGo):
+    """The plans of a compiled corner-graph strategy: each s' follows the canonical next hops,
+    read through a memo kept across the pairs of one replan (and filled by the search where it
+    can).  Subclasses compute :meth:`distances`."""
+
+    graph = "corner"
+
+    def __init__(self, spec: FieldSpec) -> None:
+        super().__init__(spec)
+        n_sets = spec.speeds.size
+        n_nodes = (spec.width + 1) * (spec.height + 1)
+        #: next hops (neighbour, cell, diagonal?, stamp, tail stamp) per speed and node
+        self.memo = np.zeros((n_sets, n_nodes, 5), dtype=np.int32)
+        #: each node's remaining path length and terrain cost, valid where memo[..., 4] is fresh
+        self.tails = np.zeros((n_sets, n_nodes, 2))
+        self.stack = np.zeros(n_nodes, dtype=np.int64)  # scratch of the tail walk
+        self.stamp = 0  # this replan's entries of the memo
+
+    def profiles(self, dist: np.ndarray, cells: CellArrays, pieces: FirstPieces,
+                 targets: np.ndarray, phase: float, partial: float) -> PlanProfiles:
+        spec = self.spec
+        assert self.quantum is not None, "prepare() comes first"
+        T, D, n_ticks, drives = corner_plan_profiles(
+            dist, spec.width, spec.height, cells.terrain, spec.obstacle, cells.rate,
+            cells.drive_rate, self.quantum, Q_INF, spec.speeds, targets, pieces.length,
+            pieces.terrain, pieces.drive, phase, partial, spec.dt, self.memo, self.tails,
+            self.stack, np.int32(self.stamp))
+        # W; where s' cannot reach the goal (dist Q_INF) T is +inf and the pair is not scored
+        weight = pieces.weight + dist[:, targets] * (1.0 / self.quantum)
+        return PlanProfiles(T, D, weight.reshape(-1), n_ticks, drives)
+
+
+class CornerDijkstra(CornerGraphPlans):
+    """The corner-graph field by Dijkstra from scratch at every replan (``field="dijkstra"``),
+    stopped once the targets' paths are exact."""
+
+    def distances(self, cells: CellArrays, changed: np.ndarray | None,
+                  vehicle: tuple[float, float], targets: np.ndarray) -> np.ndarray:
+        spec = self.spec
+        self.stamp += 1
+        # the search leaves the next hops of the nodes it settles in the memo
+        return dijkstra_hops(spec.width, spec.height, cells.terrain, spec.obstacle, cells.rate,
+                             self.quantum, spec.goal, Q_INF, targets, self.memo,
+                             np.int32(self.stamp))

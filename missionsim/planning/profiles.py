@@ -1,0 +1,355 @@
+"""Plan profiles: the time T, terrain D and per-tick fault-model drives of every plan
+s -> s' -> goal, and the binning of a plan's drive into health ticks.
+
+A plan is the straight segment s -> s' (its pieces, :class:`FirstPieces`) followed by the tail
+the cost-to-go field gives from s': the canonical next hops on the corner graph
+(:func:`corner_plan_profiles`, compiled) or the any-angle Field D* path
+(:func:`field_dstar_profiles`).  Pairs are speed-major: pair p = speed * n + candidate.
+
+Tick binning: plan p's drive in tick t is counted from the last tick boundary, ``phase``
+seconds ago, the first tick also holding the drive ``partial`` already applied in it.  The
+compiled binning adds one piece at a time (:func:`_bin`); :func:`tick_drives_reference`, the
+plain numpy version of the reference pipeline, interpolates the cumulative drive.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from missionsim.planning.fields.corner_graph import SQRT2, next_hop
+from missionsim.planning.fields.field_dstar_paths import extract_paths
+from missionsim.planning.fields.interpolation import INF, cell_costs
+from missionsim.threads import work_threads
+from missionsim.world.geometry import traverse
+
+
+class PlanProfiles(NamedTuple):
+    """Every plan s -> s' -> goal, speed-major (pair p = speed * n + candidate); +inf time,
+    terrain and weight (and no ticks) where s' cannot reach the goal on the belief."""
+
+    time: np.ndarray      # T (s)
+    terrain: np.ndarray   # D, the terrain cost
+    weight: np.ndarray    # the plan's total weighted edge cost, in the cost-to-go field's units
+    n_ticks: np.ndarray   # health ticks from the last tick boundary to the end of the plan
+    drives: np.ndarray    # (pairs, horizon) fault-model drive per tick
+
+
+class FirstPieces(NamedTuple):
+    """The pieces of the segments s -> s': ``length`` and ``terrain`` (n, m), per-speed
+    ``drive`` (S, n, m), and each segment's ``weight`` (S, n) in the cost-to-go field's units;
+    padding pieces have length 0."""
+
+    length: np.ndarray
+    terrain: np.ndarray
+    drive: np.ndarray
+    weight: np.ndarray
+
+
+# ---- tick binning --------------------------------------------------------------------------------
+
+@numba.njit(cache=True)
+def _bin(row, tick, tau, acc, dur, drv, dt):  # pragma: no cover - compiled
+    """Add a piece (duration, drive) that starts at ``tau`` in tick ``tick`` to a plan's tick
+    bins ``row``; drive past the row's end is dropped.  The drive is spread at the piece's
+    constant rate; what is left after the last boundary carries on in ``acc``."""
+    if not dur > 0.0:
+        return tick, tau, acc
+    room = (tick + 1) * dt - tau
+    if dur <= room:
+        return tick, tau + dur, acc + drv
+    rate = drv / dur
+    while dur > room:
+        part = rate * room
+        if tick < row.size:
+            row[tick] = acc + part
+        drv -= part
+        dur -= room
+        tick += 1
+        tau = tick * dt
+        acc = 0.0
+        room = (tick + 1) * dt - tau
+    return tick, tau + dur, acc + drv
+
+
+@numba.njit(cache=True)
+def _bin_rows(duration, drive, phase, partial, dt, n_ticks):  # pragma: no cover - compiled
+    """drives[r, t] = C_r((t + 1) dt) - C_r(t dt), C_r the cumulative drive of row r, linear
+    over each piece: through (0, 0), (phase, partial), then the pieces'."""
+    out = np.zeros((duration.shape[0], n_ticks.max()))
+    for r in range(duration.shape[0]):
+        x0, f0, x1, f1, j, prev = 0.0, 0.0, phase, partial, 0, 0.0
+        for t in range(n_ticks[r]):
+            q = (t + 1) * dt
+            while x1 < q and j < duration.shape[1]:
+                x0, f0 = x1, f1
+                x1, f1 = x1 + duration[r, j], f1 + drive[r, j]
+                j += 1
+            cum = f1 if (q >= x1 or x1 <= x0) else f0 + (f1 - f0) * (q - x0) / (x1 - x0)
+            out[r, t] = cum - prev
+            prev = cum
+    return out
+
+
+def tick_drives(duration: np.ndarray, drive: np.ndarray, phase: float, partial: float,
+                dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bin plans' pieces (rows of ``duration``, ``drive``: (n, m), zero-padded) into health ticks
+    from the last tick boundary, ``phase`` ago, the first tick also holding ``partial``, as
+    ``Planner._tick_drives``: ((n, horizon) drives, (n,) tick counts)."""
+    end = phase + np.cumsum(duration, axis=1)[:, -1]
+    n_ticks = np.maximum(1, np.ceil(end / dt - 1e-9)).astype(np.int64)
+    return _bin_rows(np.ascontiguousarray(duration, dtype=float),
+                     np.ascontiguousarray(drive, dtype=float), float(phase), float(partial),
+                     float(dt), n_ticks), n_ticks
+
+
+def tick_drives_reference(rows, phase: float, partial: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Bin each plan's drive into health ticks starting at the last tick boundary.
+
+    The first tick holds the drive already applied since that boundary plus the plan's drive
+    until the next boundary.  Returns (n, T) drives and each plan's tick count.
+    """
+    width = max(d.shape[1] for d, _ in rows)
+    n = sum(d.shape[0] for d, _ in rows)
+    dur = np.zeros((n, width))
+    drv = np.zeros((n, width))
+    r = 0
+    for d, k in rows:
+        dur[r:r + d.shape[0], :d.shape[1]] = d
+        drv[r:r + d.shape[0], :d.shape[1]] = k
+        r += d.shape[0]
+    n = dur.shape[0]
+    xp = np.concatenate([np.zeros((n, 1)), np.full((n, 1), phase), phase + np.cumsum(dur, axis=1)], axis=1)
+    fp = np.concatenate([np.zeros((n, 1)), np.full((n, 1), partial), partial + np.cumsum(drv, axis=1)], axis=1)
+    end = xp[:, -1]
+    n_ticks = np.maximum(1, np.ceil(end / dt - 1e-9)).astype(np.int64)
+    horizon = int(n_ticks.max())
+    big = float(end.max()) + 2.0 * dt * (horizon + 1)
+    # hold each row's last value past its end, so rows stay apart under one np.interp
+    xp = np.concatenate([xp, np.full((n, 1), 0.5 * big)], axis=1)
+    fp = np.concatenate([fp, fp[:, -1:]], axis=1)
+    offset = (np.arange(n) * big)[:, None]
+    q = np.arange(horizon + 1)[None, :] * dt
+    cum = np.interp((q + offset).ravel(), (xp + offset).ravel(), fp.ravel()).reshape(n, horizon + 1)
+    return np.diff(cum, axis=1), n_ticks
+
+
+# ---- plans along the corner graph ----------------------------------------------------------------
+
+@numba.njit(cache=True, inline="always")
+def _hop(s, u, dist, width, height, terrain, obstacle, rate, quantum, inf, memo, stamp):  # pragma: no cover
+    """next_hop memoised for this call: memo[s, u, :4] = (neighbour, cell, is_diagonal, stamp)."""
+    if memo[s, u, 3] == stamp:
+        return memo[s, u, 0], memo[s, u, 1], (SQRT2 if memo[s, u, 2] else 1.0)
+    v, cell, length = next_hop(u, dist[s], width, height, terrain, obstacle, rate[s], quantum,
+                               inf)
+    memo[s, u, 0] = v
+    memo[s, u, 1] = cell
+    memo[s, u, 2] = 1 if length > 1.0 else 0
+    memo[s, u, 3] = stamp
+    return v, cell, length
+
+
+@numba.njit(cache=True)
+def _tails(s, start, dist, width, height, terrain, obstacle, rate, quantum, inf, memo, tails,
+           stack, stamp):  # pragma: no cover - compiled
+    """Length and terrain cost of the canonical path from ``start`` to the goal, memoised for
+    this call in tails[s, node] (valid where memo[s, node, 4] == stamp)."""
+    depth = 0
+    u = start
+    while memo[s, u, 4] != stamp:
+        v, cell, length = _hop(s, u, dist, width, height, terrain, obstacle, rate, quantum, inf,
+                               memo, stamp)
+        if v < 0:  # the goal
+            tails[s, u, 0] = 0.0
+            tails[s, u, 1] = 0.0
+            memo[s, u, 4] = stamp
+            break
+        stack[depth] = u
+        depth += 1
+        u = v
+    while depth > 0:
+        depth -= 1
+        w = stack[depth]
+        nxt = memo[s, w, 0]
+        length = SQRT2 if memo[s, w, 2] else 1.0
+        tails[s, w, 0] = length + tails[s, nxt, 0]
+        tails[s, w, 1] = terrain[memo[s, w, 1]] * length + tails[s, nxt, 1]
+        memo[s, w, 4] = stamp
+    return tails[s, start, 0], tails[s, start, 1]
+
+
+def corner_plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf,
+                  speeds, cand_nodes, first_len, first_te, first_drive, phase, partial,
+                  dt, memo, tails, stack, stamp):
+    """Time T, terrain D and per-tick drives of every plan s -> s' -> goal.
+
+    Pairs are speed-major: pair p = s * n + c.  A pair whose s' has an infinite field gets
+    T = +inf.  The path from s' follows the canonical next hops; an edge of length l on cell c
+    takes l / v seconds, terrain terrain[c] * l and drive l * drive_rate[s, c].
+    ``first_drive[s, c, m]`` is the drive of piece m of the segment s -> s'.  Returns
+    (T, D, n_ticks, drives (S*n, H)); drives[p, t] is plan p's drive in tick t counted from the
+    last tick boundary, the first entry including ``partial``.  ``memo`` (int32, (S, N, 5)) caches
+    next hops and ``tails`` (float, (S, N, 2)) each node's remaining path length and terrain
+    cost across the pairs of this call, which is told apart by ``stamp`` (unique per call);
+    ``stack`` (int64, (N,)) is scratch space.  Large batches bin their plans on several threads
+    (:func:`missionsim.threads.work_threads`); the numbers do not depend on it.
+    """
+    T, D, n_ticks, drives = _plan_times(dist, width, height, terrain, obstacle, rate, quantum,
+                                        inf, speeds, cand_nodes, first_len, first_te, phase, dt,
+                                        memo, tails, stack, stamp)
+    n = cand_nodes.size
+    args = (drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate, memo,
+            phase, partial, dt)
+    threads = work_threads(drives.size)
+    if threads > 1:
+        _bin_pairs_threads(*args, threads)
+    else:
+        _bin_pairs(*args)
+    return T, D, n_ticks, drives
+
+
+@numba.njit(cache=True)
+def _plan_times(dist, width, height, terrain, obstacle, rate, quantum, inf, speeds, cand_nodes,
+                first_len, first_te, phase, dt, memo, tails, stack, stamp):  # pragma: no cover
+    """T, D and tick counts of every pair, and a zeroed drive matrix of the longest horizon."""
+    n_sets = speeds.size
+    n = cand_nodes.size
+    m1 = first_len.shape[1]
+    T = np.full(n_sets * n, np.inf)
+    D = np.full(n_sets * n, np.inf)
+    n_ticks = np.zeros(n_sets * n, dtype=np.int64)
+    horizon = 1
+    for s in range(n_sets):
+        for c in range(n):
+            u = cand_nodes[c]
+            if dist[s, u] >= inf:
+                continue
+            time = 0.0
+            ter = 0.0
+            for m in range(m1):
+                time += first_len[c, m] / speeds[s]
+                ter += first_te[c, m] * first_len[c, m]
+            tail_len, tail_ter = _tails(s, u, dist, width, height, terrain, obstacle, rate,
+                                        quantum, inf, memo, tails, stack, stamp)
+            time += tail_len / speeds[s]
+            ter += tail_ter
+            p = s * n + c
+            T[p] = time
+            D[p] = ter
+            k = int(np.ceil((phase + time) / dt - 1e-9))
+            n_ticks[p] = max(k, 1)
+            horizon = max(horizon, n_ticks[p])
+    drives = np.zeros((n_sets * n, horizon))
+    return T, D, n_ticks, drives
+
+
+@numba.njit(cache=True, parallel=True)
+def _bin_pairs_threads(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds,
+                       drive_rate, memo, phase, partial, dt, threads):  # pragma: no cover
+    """:func:`_bin_pairs` with the plans split over ``threads`` threads (same numbers)."""
+    total = T.size
+    for ch in numba.prange(threads):
+        _bin_range(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate,
+                   memo, phase, partial, dt, ch * total // threads, (ch + 1) * total // threads)
+
+
+@numba.njit(cache=True)
+def _bin_pairs(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate,
+               memo, phase, partial, dt):  # pragma: no cover - compiled
+    _bin_range(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate,
+               memo, phase, partial, dt, 0, T.size)
+
+
+@numba.njit(cache=True)
+def _bin_range(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate,
+               memo, phase, partial, dt, lo, hi):  # pragma: no cover - compiled
+    """Bin the drive of scored plans lo..hi-1 into ticks; the next hops are all in ``memo``
+    already.  A rounding sliver past a plan's last tick is dropped."""
+    m1 = first_len.shape[1]
+    for p in range(lo, hi):
+        if not (T[p] < np.inf):
+            continue
+        s = p // n
+        c = p % n
+        row = drives[p, : n_ticks[p]]
+        tick = 0
+        tau = phase
+        acc = partial
+        for m in range(m1):
+            if first_len[c, m] > 0.0:
+                tick, tau, acc = _bin(row, tick, tau, acc, first_len[c, m] / speeds[s],
+                                      first_drive[s, c, m], dt)
+        u = cand_nodes[c]
+        while memo[s, u, 0] >= 0:
+            v = memo[s, u, 0]
+            cell = memo[s, u, 1]
+            length = SQRT2 if memo[s, u, 2] else 1.0
+            tick, tau, acc = _bin(row, tick, tau, acc, length / speeds[s],
+                                  length * drive_rate[s, cell], dt)
+            u = v
+        if tick < row.size:
+            row[tick] += acc
+
+
+# ---- plans along Field D* paths ------------------------------------------------------------------
+
+def field_dstar_profiles(g: np.ndarray, width: int, height: int, terrain: np.ndarray,
+                       obstacle: float, rate: np.ndarray, drive_rate: np.ndarray,
+                       speeds: np.ndarray, cand_nodes: np.ndarray, first_len: np.ndarray,
+                       first_te: np.ndarray, first_drive: np.ndarray, phase: float,
+                       partial: float, dt: float, *, goal: int | None = None,
+                       max_points: int | None = None
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """T, D, tick counts and per-tick drives of every plan s -> s' -> goal, laid out as
+    ``Planner.profiles_reference``: pair p = speed * n + candidate; T = D = +inf, 0 ticks and
+    a zero drive row where s' cannot reach the goal; drives (S*n, horizon).
+
+    A plan is the segment s -> s' (pieces ``first_len``, ``first_te`` (n, M) and
+    ``first_drive`` (S, n, M)), then :func:`extract_path` from s' at that speed.  Its segments
+    are split by :func:`missionsim.world.geometry.traverse`, as in ``polyline_profile``.  A
+    piece takes its cell, or on a shared edge the smaller-terrain one (SPEC 2.2, the first on a
+    tie), and costs time l / v, terrain te * l and drive l * drive_rate[s, cell].  ``goal``
+    defaults to the node where g = 0, ``max_points`` to 4 (W + H).
+    """
+    g = np.atleast_2d(np.asarray(g, dtype=float))
+    te = np.asarray(terrain, dtype=float).ravel()
+    speeds, cand = np.asarray(speeds, dtype=float), np.asarray(cand_nodes, dtype=np.int64)
+    cc = cell_costs(te, obstacle, rate)
+    goal = int(np.argmin(g[0])) if goal is None else int(goal)
+    max_points = 4 * (width + height) if max_points is None else int(max_points)
+    S, n = speeds.size, cand.size
+    T, D, n_ticks = np.full(S * n, INF), np.full(S * n, INF), np.zeros(S * n, dtype=np.int64)
+    reach = g[:, cand] < INF  # (S, n)
+    pr = np.flatnonzero(reach.ravel())
+    if pr.size == 0:
+        return T, D, n_ticks, np.zeros((S * n, 1))
+    sp, cn = pr // n, pr % n
+    pts, offs = extract_paths(np.ascontiguousarray(g), width, height, cc, sp, cand[cn], goal, max_points)
+    nseg = np.diff(offs) - 1
+    owner = np.repeat(np.arange(pr.size), nseg)  # the pair of each path segment
+    seg = np.flatnonzero(np.diff(np.repeat(np.arange(pr.size), np.diff(offs))) == 0)
+    length, cell = np.zeros((0, 1)), np.zeros((0, 1), dtype=np.int64)
+    if owner.size:
+        tr = traverse(pts[seg], pts[seg + 1], width, height)
+        b_low = (tr.cell_b >= 0) & (te[np.maximum(tr.cell_b, 0)] < te[tr.cell_a])
+        length, cell = tr.length, np.where(b_low, tr.cell_b, tr.cell_a)
+    dur = length / speeds[sp[owner]][:, None]
+    drv = length * drive_rate[sp[owner][:, None], cell]
+    first_dur = first_len[cn] / speeds[sp][:, None]
+    T[pr] = first_dur.sum(1) + np.bincount(owner, dur.sum(1), pr.size)
+    D[pr] = (first_te[cn] * first_len[cn]).sum(1) + np.bincount(owner, (te[cell] * length).sum(1),
+                                                                pr.size)
+    m1, m = first_len.shape[1], length.shape[1]
+    rows_dur = np.zeros((pr.size, m1 + int(nseg.max()) * m))
+    rows_drv = np.zeros_like(rows_dur)
+    rows_dur[:, :m1], rows_drv[:, :m1] = first_dur, first_drive[sp, cn]
+    cols = m1 + (np.arange(owner.size) - (np.cumsum(nseg) - nseg)[owner])[:, None] * m
+    cols = cols + np.arange(m)[None, :]
+    rows_dur[owner[:, None], cols], rows_drv[owner[:, None], cols] = dur, drv
+    tick, counts = tick_drives(rows_dur, rows_drv, phase, partial, dt)
+    drives = np.zeros((S * n, tick.shape[1]))
+    drives[pr], n_ticks[pr] = tick, counts
+    return T, D, n_ticks, drives

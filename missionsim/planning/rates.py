@@ -1,0 +1,134 @@
+"""Cell rates: the weight and drive per unit length of driving on each cell, at each speed.
+
+:class:`CellRates` evaluates them for terrain values; :class:`RateTable` keeps them for every
+cell of the belief across replans, recomputing only the cells whose belief changed and serving
+repeated terrain values from a memo (:func:`scatter_memoised`, compiled).  The kernels read the
+table's arrays, :class:`CellArrays`, which it updates in place.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numba
+import numpy as np
+
+from missionsim.world.geometry import load
+
+#: Edge weights are floored here: scipy's sparse graphs cannot hold an edge of weight zero.
+MIN_WEIGHT = 1e-300
+#: Rates are memoised per terrain value for batches of at most this many cells, up to this many
+#: distinct values (a raster of continuous terrain skips the memo).
+RATE_MEMO_BATCH = 512
+RATE_MEMO_SIZE = 4096
+
+
+class CellRates:
+    """Weight and drive per unit length of driving on a terrain value, at each speed.
+
+    An edge of length l on terrain te weighs l * rate(te) and applies the drive
+    l * drive_rate(te): time, terrain cost and damage are all proportional to length at a fixed
+    speed.  Evaluated elementwise, so a cell's rates are the same numbers whichever array it is
+    computed in.
+    """
+
+    def __init__(self, speeds, cost_fn, fault_model, scales) -> None:
+        self.speeds = np.asarray(speeds, dtype=float)
+        self.cost_fn = cost_fn
+        self.fault_model = fault_model
+        self.scales = scales
+
+    def rates(self, terrain: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(rate, drive_rate), each (S, n), for a flat array of n terrain values."""
+        te = np.asarray(terrain, dtype=float)[None, :]
+        v = self.speeds[:, None]
+        duration = 1.0 / v
+        loads = load(te, v)
+        drive = self.fault_model.drive(loads, duration)
+        damage = self.fault_model.proxy(loads, duration)
+        rate = self.cost_fn.edge_weight(1.0, te, duration, damage, self.scales)
+        rate = np.maximum(np.broadcast_to(rate, (v.size, te.size)), MIN_WEIGHT)
+        return np.ascontiguousarray(rate), np.ascontiguousarray(np.broadcast_to(drive, rate.shape))
+
+
+class CellArrays(NamedTuple):
+    """The belief's cells as the kernels read them: ``terrain`` (W*H,) and, per speed, the
+    weight ``rate`` and the ``drive_rate`` (S, W*H), per unit length."""
+
+    terrain: np.ndarray
+    rate: np.ndarray
+    drive_rate: np.ndarray
+
+
+class RateTable:
+    """The rates of every cell of the belief, kept across replans (arrays updated in place)."""
+
+    def __init__(self, rates: CellRates, n_cells: int) -> None:
+        self.rates = rates
+        n_sets = rates.speeds.size
+        #: the terrain the rates were computed for (NaN: not yet), and the rates
+        self.cells = CellArrays(terrain=np.full(n_cells, np.nan),
+                                rate=np.zeros((n_sets, n_cells)),
+                                drive_rate=np.zeros((n_sets, n_cells)))
+        self._fresh = True
+        # the memo of rates by terrain value: sorted values, and their rates column by column
+        self._memo_values = np.zeros(0)
+        self._memo_rates = (np.zeros((n_sets, 0)), np.zeros((n_sets, 0)))
+
+    def refresh(self, terrain: np.ndarray, changed: np.ndarray | None) -> np.ndarray:
+        """Recompute the rates of the cells whose belief changed (``changed``; found by comparing
+        the whole map when None, and at the first call); returns those cells."""
+        te = terrain.ravel()
+        known = self.cells.terrain
+        if changed is None or self._fresh:
+            changed = np.flatnonzero(te != known)  # every cell the first time (NaN)
+            self._fresh = False
+        if changed.size:
+            values = te[changed]
+            if not self._scatter_memoised(values, changed):
+                rate, drive_rate = self.rates.rates(values)
+                self.cells.rate[:, changed] = rate
+                self.cells.drive_rate[:, changed] = drive_rate
+            known[changed] = values
+        return changed
+
+    def _scatter_memoised(self, values: np.ndarray, cells: np.ndarray) -> bool:
+        """Write the rates of ``cells`` (terrain ``values``) from the memo of rates by terrain
+        value (a cell's rates depend on its terrain alone, and a map holds few distinct values),
+        adding the values it lacks; False (nothing written) for a batch too large for the memo,
+        or once the map has shown too many distinct values."""
+        if values.size > RATE_MEMO_BATCH or self._memo_values.size > RATE_MEMO_SIZE:
+            return False
+        rate_out, drive_out = self.cells.rate, self.cells.drive_rate
+        known, known_rate, known_drive = self._memo_values, *self._memo_rates
+        if not scatter_memoised(rate_out, drive_out, known, known_rate, known_drive, values,
+                                cells):
+            new = np.setdiff1d(values, known)  # sorted, distinct
+            rate, drive_rate = self.rates.rates(new)
+            merged = np.concatenate([known, new])
+            order = np.argsort(merged, kind="stable")
+            self._memo_values = merged[order]
+            self._memo_rates = (np.ascontiguousarray(np.concatenate([known_rate, rate], 1)[:, order]),
+                                np.ascontiguousarray(np.concatenate([known_drive, drive_rate], 1)[:, order]))
+            if not scatter_memoised(rate_out, drive_out, self._memo_values, *self._memo_rates,
+                                    values, cells):
+                return False  # values the memo cannot hold (NaN)
+        return True
+
+
+@numba.njit(cache=True)
+def scatter_memoised(rate, drive_rate, known, known_rate, known_drive, values,
+                     cells):  # pragma: no cover - compiled
+    """rate[:, cells[k]] = known_rate[:, j] (and the drive rates) where known[j] == values[k],
+    ``known`` sorted.  False, writing nothing, when some value is not known."""
+    cols = np.empty(values.size, dtype=np.int64)
+    for k in range(values.size):
+        j = np.searchsorted(known, values[k])
+        if j >= known.size or known[j] != values[k]:
+            return False
+        cols[k] = j
+    for s in range(rate.shape[0]):
+        for k in range(cells.size):
+            rate[s, cells[k]] = known_rate[s, cols[k]]
+            drive_rate[s, cells[k]] = known_drive[s, cols[k]]
+    return True
