@@ -193,7 +193,7 @@ def test_threaded_kernels_give_the_serial_numbers():
     again = np.zeros_like(drives)
     profiles._bin_pairs_threads(again, T, n, nodes.shape[0], planner.node_index(nodes),
                                 first_len, first_drive, planner.speeds, cells.drive_rate,
-                                planner.strategy.memo, 0.4, 0.1, planner.dt, 2)
+                                planner.strategy.paths.hops, 0.4, 0.1, planner.dt, 2)
     np.testing.assert_array_equal(again, drives)
 
 

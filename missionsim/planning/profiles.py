@@ -37,6 +37,33 @@ class PlanProfiles(NamedTuple):
     drives: np.ndarray    # (pairs, horizon) fault-model drive per tick
 
 
+class CornerMap(NamedTuple):
+    """The corner graph of the belief as the compiled kernels read it: ``width`` x ``height``
+    cells of ``terrain`` (W*H,) with the ``obstacle`` threshold, the cells' weight ``rate`` and
+    ``drive_rate`` per speed (S, W*H), the weight ``quantum`` and ``inf``, the distance of an
+    unreachable node (see :mod:`missionsim.planning.fields.corner_graph`)."""
+
+    width: int
+    height: int
+    terrain: np.ndarray
+    obstacle: float
+    rate: np.ndarray
+    drive_rate: np.ndarray
+    quantum: float
+    inf: np.int64
+
+
+class PathMemo(NamedTuple):
+    """Scratch of the plans along the corner graph, kept across replans: ``hops`` (int32,
+    (S, N, 5)) the next hop of each node (neighbour, cell, diagonal?, stamp, tail stamp),
+    ``tails`` (S, N, 2) each node's remaining path length and terrain cost, ``stack`` (int64,
+    (N,)) the nodes of a walk."""
+
+    hops: np.ndarray
+    tails: np.ndarray
+    stack: np.ndarray
+
+
 class FirstPieces(NamedTuple):
     """The pieces of the segments s -> s': ``length`` and ``terrain`` (n, m), per-speed
     ``drive`` (S, n, m), and each segment's ``weight`` (S, n) in the cost-to-go field's units;
@@ -139,12 +166,12 @@ def tick_drives_reference(rows, phase: float, partial: float, dt: float) -> tupl
 # ---- plans along the corner graph ----------------------------------------------------------------
 
 @numba.njit(cache=True, inline="always")
-def _hop(s, u, dist, width, height, terrain, obstacle, rate, quantum, inf, memo, stamp):  # pragma: no cover
+def _hop(s, u, dist, graph, memo, stamp):  # pragma: no cover - compiled
     """next_hop memoised for this call: memo[s, u, :4] = (neighbour, cell, is_diagonal, stamp)."""
     if memo[s, u, 3] == stamp:
         return memo[s, u, 0], memo[s, u, 1], (SQRT2 if memo[s, u, 2] else 1.0)
-    v, cell, length = next_hop(u, dist[s], width, height, terrain, obstacle, rate[s], quantum,
-                               inf)
+    v, cell, length = next_hop(u, dist[s], graph.width, graph.height, graph.terrain,
+                               graph.obstacle, graph.rate[s], graph.quantum, graph.inf)
     memo[s, u, 0] = v
     memo[s, u, 1] = cell
     memo[s, u, 2] = 1 if length > 1.0 else 0
@@ -153,15 +180,14 @@ def _hop(s, u, dist, width, height, terrain, obstacle, rate, quantum, inf, memo,
 
 
 @numba.njit(cache=True)
-def _tails(s, start, dist, width, height, terrain, obstacle, rate, quantum, inf, memo, tails,
-           stack, stamp):  # pragma: no cover - compiled
+def _tails(s, start, dist, graph, paths, stamp):  # pragma: no cover - compiled
     """Length and terrain cost of the canonical path from ``start`` to the goal, memoised for
     this call in tails[s, node] (valid where memo[s, node, 4] == stamp)."""
+    memo, tails, stack, terrain = paths.hops, paths.tails, paths.stack, graph.terrain
     depth = 0
     u = start
     while memo[s, u, 4] != stamp:
-        v, cell, length = _hop(s, u, dist, width, height, terrain, obstacle, rate, quantum, inf,
-                               memo, stamp)
+        v, cell, length = _hop(s, u, dist, graph, memo, stamp)
         if v < 0:  # the goal
             tails[s, u, 0] = 0.0
             tails[s, u, 1] = 0.0
@@ -181,28 +207,28 @@ def _tails(s, start, dist, width, height, terrain, obstacle, rate, quantum, inf,
     return tails[s, start, 0], tails[s, start, 1]
 
 
-def corner_plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf,
-                  speeds, cand_nodes, first_len, first_te, first_drive, phase, partial,
-                  dt, memo, tails, stack, stamp):
-    """Time T, terrain D and per-tick drives of every plan s -> s' -> goal.
+def corner_plan_profiles(dist: np.ndarray, graph: CornerMap, speeds: np.ndarray,
+                         cand_nodes: np.ndarray, pieces: FirstPieces, phase: float,
+                         partial: float, dt: float, paths: PathMemo, stamp: np.int32
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Time T, terrain D and per-tick drives of every plan s -> s' -> goal along the corner
+    graph ``graph`` and its field ``dist`` (S, N).
 
     Pairs are speed-major: pair p = s * n + c.  A pair whose s' has an infinite field gets
     T = +inf.  The path from s' follows the canonical next hops; an edge of length l on cell c
     takes l / v seconds, terrain terrain[c] * l and drive l * drive_rate[s, c].
-    ``first_drive[s, c, m]`` is the drive of piece m of the segment s -> s'.  Returns
+    ``pieces.drive[s, c, m]`` is the drive of piece m of the segment s -> s'.  Returns
     (T, D, n_ticks, drives (S*n, H)); drives[p, t] is plan p's drive in tick t counted from the
-    last tick boundary, the first entry including ``partial``.  ``memo`` (int32, (S, N, 5)) caches
-    next hops and ``tails`` (float, (S, N, 2)) each node's remaining path length and terrain
-    cost across the pairs of this call, which is told apart by ``stamp`` (unique per call);
-    ``stack`` (int64, (N,)) is scratch space.  Large batches bin their plans on several threads
+    last tick boundary, the first entry including ``partial``.  ``paths`` (:class:`PathMemo`)
+    caches next hops and each node's remaining path length and terrain cost across the pairs of
+    this call, which is told apart by ``stamp`` (unique per call).  Large batches bin their plans on several threads
     (:func:`missionsim.threads.work_threads`); the numbers do not depend on it.
     """
-    T, D, n_ticks, drives = _plan_times(dist, width, height, terrain, obstacle, rate, quantum,
-                                        inf, speeds, cand_nodes, first_len, first_te, phase, dt,
-                                        memo, tails, stack, stamp)
+    T, D, n_ticks, drives = _plan_times(dist, graph, speeds, cand_nodes, pieces, phase, dt, paths,
+                                        stamp)
     n = cand_nodes.size
-    args = (drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate, memo,
-            phase, partial, dt)
+    args = (drives, T, n_ticks, n, cand_nodes, pieces.length, pieces.drive, speeds,
+            graph.drive_rate, paths.hops, phase, partial, dt)
     threads = work_threads(drives.size)
     if threads > 1:
         _bin_pairs_threads(*args, threads)
@@ -212,9 +238,10 @@ def corner_plan_profiles(dist, width, height, terrain, obstacle, rate, drive_rat
 
 
 @numba.njit(cache=True)
-def _plan_times(dist, width, height, terrain, obstacle, rate, quantum, inf, speeds, cand_nodes,
-                first_len, first_te, phase, dt, memo, tails, stack, stamp):  # pragma: no cover
+def _plan_times(dist, graph, speeds, cand_nodes, pieces, phase, dt, paths,
+                stamp):  # pragma: no cover - compiled
     """T, D and tick counts of every pair, and a zeroed drive matrix of the longest horizon."""
+    first_len, first_te, inf = pieces.length, pieces.terrain, graph.inf
     n_sets = speeds.size
     n = cand_nodes.size
     m1 = first_len.shape[1]
@@ -232,8 +259,7 @@ def _plan_times(dist, width, height, terrain, obstacle, rate, quantum, inf, spee
             for m in range(m1):
                 time += first_len[c, m] / speeds[s]
                 ter += first_te[c, m] * first_len[c, m]
-            tail_len, tail_ter = _tails(s, u, dist, width, height, terrain, obstacle, rate,
-                                        quantum, inf, memo, tails, stack, stamp)
+            tail_len, tail_ter = _tails(s, u, dist, graph, paths, stamp)
             time += tail_len / speeds[s]
             ter += tail_ter
             p = s * n + c

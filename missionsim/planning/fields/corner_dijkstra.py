@@ -23,7 +23,8 @@ from missionsim.planning.fields.corner_graph import (
     qweight,
 )
 from missionsim.planning.fields.heap import heap4_pop, heap4_push
-from missionsim.planning.profiles import FirstPieces, PlanProfiles, corner_plan_profiles
+from missionsim.planning.profiles import (CornerMap, FirstPieces, PathMemo, PlanProfiles,
+                                          corner_plan_profiles)
 from missionsim.planning.rates import CellArrays
 
 
@@ -142,23 +143,33 @@ class CornerGraphPlans(CostToGo):
         super().__init__(spec)
         n_sets = spec.speeds.size
         n_nodes = (spec.width + 1) * (spec.height + 1)
-        #: next hops (neighbour, cell, diagonal?, stamp, tail stamp) per speed and node
-        self.memo = np.zeros((n_sets, n_nodes, 5), dtype=np.int32)
-        #: each node's remaining path length and terrain cost, valid where memo[..., 4] is fresh
-        self.tails = np.zeros((n_sets, n_nodes, 2))
-        self.stack = np.zeros(n_nodes, dtype=np.int64)  # scratch of the tail walk
+        #: next hops and tails of the plans (:class:`~missionsim.planning.profiles.PathMemo`)
+        self.paths = PathMemo(hops=np.zeros((n_sets, n_nodes, 5), dtype=np.int32),
+                              tails=np.zeros((n_sets, n_nodes, 2)),
+                              stack=np.zeros(n_nodes, dtype=np.int64))
+        self.memo = self.paths.hops
         self.stamp = 0  # this replan's entries of the memo
+        self._map: CornerMap | None = None  # the kernels' view of the last cells
+
+    def corner_map(self, cells: CellArrays) -> CornerMap:
+        """The kernels' view of ``cells`` (built again only when the cells' arrays change)."""
+        m = self._map
+        if (m is None or m.terrain is not cells.terrain or m.rate is not cells.rate
+                or m.drive_rate is not cells.drive_rate):
+            spec = self.spec
+            assert self.quantum is not None, "prepare() comes first"
+            m = self._map = CornerMap(spec.width, spec.height, cells.terrain, spec.obstacle,
+                                      cells.rate, cells.drive_rate, self.quantum, Q_INF)
+        return m
 
     def profiles(self, dist: np.ndarray, cells: CellArrays, pieces: FirstPieces,
                  targets: np.ndarray, phase: float, partial: float) -> PlanProfiles:
         spec = self.spec
-        assert self.quantum is not None, "prepare() comes first"
         T, D, n_ticks, drives = corner_plan_profiles(
-            dist, spec.width, spec.height, cells.terrain, spec.obstacle, cells.rate,
-            cells.drive_rate, self.quantum, Q_INF, spec.speeds, targets, pieces.length,
-            pieces.terrain, pieces.drive, phase, partial, spec.dt, self.memo, self.tails,
-            self.stack, np.int32(self.stamp))
+            dist, self.corner_map(cells), spec.speeds, targets, pieces, phase, partial, spec.dt,
+            self.paths, np.int32(self.stamp))
         # W; where s' cannot reach the goal (dist Q_INF) T is +inf and the pair is not scored
+        assert self.quantum is not None
         weight = pieces.weight + dist[:, targets] * (1.0 / self.quantum)
         return PlanProfiles(T, D, weight.reshape(-1), n_ticks, drives)
 
