@@ -18,6 +18,7 @@ bound of how much h can shrink (D* Lite's key modifier).  Reference: S. Koenig, 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -56,8 +57,10 @@ def _rhs_of(u, g, width, height, terrain, obstacle, rate, quantum, inf):  # prag
 
 
 @numba.njit(cache=True)
-def _requeue(u, g, rhs, hk1, hk2, hn, pos, size, width, vx, vy, c, rho, km):  # pragma: no cover
+def _requeue(u, queue, size, width, key):  # pragma: no cover - compiled
     """Put u in the queue with its key when inconsistent, take it out otherwise."""
+    g, rhs, hk1, hk2, hn, pos = queue
+    vx, vy, c, rho, km = key
     if g[u] != rhs[u]:
         m = min(g[u], rhs[u])
         return heap_set(hk1, hk2, hn, pos, size, u, m + _h(u, width, vx, vy, c, rho) + km, m)
@@ -65,30 +68,32 @@ def _requeue(u, g, rhs, hk1, hk2, hn, pos, size, width, vx, vy, c, rho, km):  # 
 
 
 @numba.njit(cache=True)
-def _update_vertex(u, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain, obstacle,
-                   rate, quantum, inf, vx, vy, c, rho, km):  # pragma: no cover - compiled
+def _update_vertex(u, goal, queue, size, graph, key):  # pragma: no cover - compiled
     """Recompute rhs(u) from all neighbours, then requeue u."""
     if u != goal:
-        rhs[u] = _rhs_of(u, g, width, height, terrain, obstacle, rate, quantum, inf)
-    return _requeue(u, g, rhs, hk1, hk2, hn, pos, size, width, vx, vy, c, rho, km)
+        queue.rhs[u] = _rhs_of(u, queue.g, graph.width, graph.height, graph.terrain,
+                               graph.obstacle, graph.rate, graph.quantum, graph.inf)
+    return _requeue(u, queue, size, graph.width, key)
 
 
 @numba.njit(cache=True)
-def update_nodes(nodes, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain, obstacle,
-                 rate, quantum, inf, vx, vy, c, rho, km):  # pragma: no cover - compiled
-    """UpdateVertex for each node (those around cells whose weight changed); returns the size."""
+def update_nodes(nodes, goal, queue, size, graph, key):  # pragma: no cover - compiled
+    """UpdateVertex for each node (those around cells whose weight changed); returns the size.
+    ``queue`` is a :class:`Queue`, ``graph`` a :class:`SearchGraph`, ``key`` a :class:`KeyTerms`."""
     for u in nodes:
-        size = _update_vertex(u, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain,
-                              obstacle, rate, quantum, inf, vx, vy, c, rho, km)
+        size = _update_vertex(u, goal, queue, size, graph, key)
     return size
 
 
 @numba.njit(cache=True)
-def compute(targets, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain, obstacle,
-            rate, quantum, inf, vx, vy, c, rho, km):  # pragma: no cover - compiled
+def compute(targets, goal, queue, size, graph, key):  # pragma: no cover - compiled
     """ComputeShortestPath until the top key exceeds every target's key (ties included).
+    ``queue`` is a :class:`Queue`, ``graph`` a :class:`SearchGraph`, ``key`` a :class:`KeyTerms`.
 
     Returns (size, expansions)."""
+    g, rhs, hk1, hk2, hn, pos = queue
+    width, height, terrain, obstacle, rate, quantum, inf = graph
+    vx, vy, c, rho, km = key
     expansions = 0
     while size > 0:
         # the largest target key
@@ -120,25 +125,58 @@ def compute(targets, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terra
                 alt = qweight(length, rate[cell], quantum) + g[u]
                 if alt < rhs[nb]:
                     rhs[nb] = alt
-                    size = _requeue(nb, g, rhs, hk1, hk2, hn, pos, size, width, vx, vy, c, rho,
-                                    km)
+                    size = _requeue(nb, queue, size, width, key)
         else:  # underconsistent: raise u, and recompute the neighbours that relied on it
             old = g[u]
             g[u] = inf
-            size = _update_vertex(u, goal, g, rhs, hk1, hk2, hn, pos, size, width, height,
-                                  terrain, obstacle, rate, quantum, inf, vx, vy, c, rho, km)
+            size = _update_vertex(u, goal, queue, size, graph, key)
             for k in range(8):
                 nb, cell, length = edge(u, k, width, height, terrain, obstacle)
                 if nb < 0 or cell < 0 or nb == goal:
                     continue
                 if rhs[nb] == qweight(length, rate[cell], quantum) + old:
-                    size = _update_vertex(nb, goal, g, rhs, hk1, hk2, hn, pos, size, width,
-                                          height, terrain, obstacle, rate, quantum, inf, vx, vy,
-                                          c, rho, km)
+                    size = _update_vertex(nb, goal, queue, size, graph, key)
     return size, expansions
 
 
-# ---- the search state and the strategy -----------------------------------------------------------------------------
+# ---- the search state and the strategy ----------------------------------------------------------
+
+class Queue(NamedTuple):
+    """One speed's D* Lite state: g and rhs per node, and the indexed heap (keys ``hk1``,
+    ``hk2``, nodes ``hn``, each node's slot ``pos``; :mod:`missionsim.planning.fields.heap`)."""
+
+    g: np.ndarray
+    rhs: np.ndarray
+    hk1: np.ndarray
+    hk2: np.ndarray
+    hn: np.ndarray
+    pos: np.ndarray
+
+
+class SearchGraph(NamedTuple):
+    """One speed's corner graph: ``width`` x ``height`` cells of ``terrain`` with the
+    ``obstacle`` threshold, the cells' weight ``rate`` (W*H,), the ``quantum`` and ``inf``."""
+
+    width: int
+    height: int
+    terrain: np.ndarray
+    obstacle: float
+    rate: np.ndarray
+    quantum: float
+    inf: np.int64
+
+
+class KeyTerms(NamedTuple):
+    """The heuristic and key modifier of one speed's search: the vehicle at (``vx``, ``vy``),
+    the slope ``c``, the window radius ``rho`` and D* Lite's ``km``."""
+
+    vx: float
+    vy: float
+    c: float
+    rho: float
+    km: np.int64
+
+
 
 class DStarLiteState:
     """Per-speed D* Lite state over a W x H grid; :meth:`update` returns the distances g (S, N).
@@ -168,6 +206,19 @@ class DStarLiteState:
         self.expansions = 0
         for s in range(n_sets):
             self._reset(s)
+        self._queues = [Queue(self.g[s], self.rhs[s], self.hk1[s], self.hk2[s], self.hn[s],
+                              self.pos[s]) for s in range(n_sets)]
+        self._graphs: list[SearchGraph] = []
+        self._graphs_of: tuple[np.ndarray, np.ndarray] | None = None
+
+    def _search_graphs(self, terrain: np.ndarray, rate: np.ndarray) -> list[SearchGraph]:
+        """Each speed's :class:`SearchGraph` (built again only when the arrays change)."""
+        of = self._graphs_of
+        if of is None or of[0] is not terrain or of[1] is not rate:
+            self._graphs = [SearchGraph(self.width, self.height, terrain, self.obstacle, rate[s],
+                                        self.quantum, self.inf) for s in range(self.lower.size)]
+            self._graphs_of = (terrain, rate)
+        return self._graphs
 
     def _slope(self, s: int) -> float:
         return max(0.0, self.lower[s] * self.quantum - 0.5)
@@ -187,6 +238,7 @@ class DStarLiteState:
         vx, vy = float(vehicle[0]), float(vehicle[1])
         changed_cells = np.asarray(changed_cells, dtype=np.int64)
         corners: np.ndarray | None = None
+        graphs = self._search_graphs(terrain, rate)
         for s in range(self.lower.size):
             row = rate[s]
             if changed_cells.size and float(row[changed_cells].min()) < self.lower[s]:
@@ -197,19 +249,17 @@ class DStarLiteState:
                 ox, oy = self.vehicle
                 dx, dy = abs(vx - ox), abs(vy - oy)
                 self.km[s] += np.int64(math.ceil(c * (max(dx, dy) + SQRT2M1 * min(dx, dy)))) + 1
-            args = (self.g[s], self.rhs[s], self.hk1[s], self.hk2[s], self.hn[s], self.pos[s])
             if self.size[s] == 0 and self.g[s, self.goal] != 0:  # fresh: seed the goal
                 nodes = np.array([self.goal], dtype=np.int64)
             else:
                 if corners is None:
                     corners = _corners(changed_cells, self.width)
                 nodes = corners
-            size = update_nodes(nodes, self.goal, *args, self.size[s], self.width, self.height,
-                                terrain, self.obstacle, row, self.quantum, self.inf, vx, vy, c,
-                                self.rho, self.km[s])
-            size, expanded = compute(np.asarray(targets, dtype=np.int64), self.goal, *args, size,
-                                     self.width, self.height, terrain, self.obstacle, row,
-                                     self.quantum, self.inf, vx, vy, c, self.rho, self.km[s])
+            key = KeyTerms(vx, vy, c, self.rho, self.km[s])
+            queue, graph = self._queues[s], graphs[s]
+            size = update_nodes(nodes, self.goal, queue, self.size[s], graph, key)
+            size, expanded = compute(np.asarray(targets, dtype=np.int64), self.goal, queue, size,
+                                     graph, key)
             self.size[s] = size
             self.expansions += int(expanded)
         self.vehicle = (vx, vy)
