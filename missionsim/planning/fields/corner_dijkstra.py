@@ -23,8 +23,13 @@ from missionsim.planning.fields.corner_graph import (
     qweight,
 )
 from missionsim.planning.fields.heap import heap4_pop, heap4_push
-from missionsim.planning.profiles import (CornerMap, FirstPieces, PathMemo, PlanProfiles,
-                                          corner_plan_profiles)
+from missionsim.planning.profiles import (
+    CornerMap,
+    FirstPieces,
+    PathMemo,
+    PlanProfiles,
+    corner_plan_profiles,
+)
 from missionsim.planning.rates import CellArrays
 
 
