@@ -334,3 +334,20 @@ def test_dijkstra_leaves_the_canonical_next_hops(map_seed):
                 v, cell, length = corner_graph.next_hop(u, dist[s], w, h, te, obstacle, rate[s],
                                                      planner.quantum, Q_INF)
                 assert (memo[s, u, 0], memo[s, u, 1], memo[s, u, 2]) == (v, cell, int(length > 1))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_tick_binning_equals_the_reference(seed):
+    """The one compiled tick binning (piece by piece) and the numpy one (the cumulative drive
+    interpolated at the tick boundaries) bin the same plans to the same numbers."""
+    rng = np.random.default_rng(seed)
+    n, m = 40, 12
+    duration = rng.uniform(0.0, 2.0, size=(n, m)) * (rng.random((n, m)) < 0.8)
+    duration[:, m // 2:] *= rng.random((n, 1)) < 0.5  # zero-padded rows
+    drive = duration * rng.uniform(0.0, 3.0, size=(n, m))
+    phase, partial, dt = float(rng.uniform(0.0, 0.5)), float(rng.uniform(0.0, 0.1)), 0.5
+    got, n_got = profiles.tick_drives(duration, drive, phase, partial, dt)
+    want, n_want = profiles.tick_drives_reference(duration, drive, phase, partial, dt)
+    np.testing.assert_array_equal(n_got, n_want)
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(got.sum(axis=1), partial + drive.sum(axis=1), rtol=1e-9)

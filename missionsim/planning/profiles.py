@@ -103,28 +103,27 @@ def _bin(row, tick, tau, acc, dur, drv, dt):  # pragma: no cover - compiled
 
 @numba.njit(cache=True)
 def _bin_rows(duration, drive, phase, partial, dt, n_ticks):  # pragma: no cover - compiled
-    """drives[r, t] = C_r((t + 1) dt) - C_r(t dt), C_r the cumulative drive of row r, linear
-    over each piece: through (0, 0), (phase, partial), then the pieces'."""
+    """Each row's pieces (``duration``, ``drive``) binned into its ``n_ticks`` by :func:`_bin`,
+    as the corner-graph plans are."""
     out = np.zeros((duration.shape[0], n_ticks.max()))
     for r in range(duration.shape[0]):
-        x0, f0, x1, f1, j, prev = 0.0, 0.0, phase, partial, 0, 0.0
-        for t in range(n_ticks[r]):
-            q = (t + 1) * dt
-            while x1 < q and j < duration.shape[1]:
-                x0, f0 = x1, f1
-                x1, f1 = x1 + duration[r, j], f1 + drive[r, j]
-                j += 1
-            cum = f1 if (q >= x1 or x1 <= x0) else f0 + (f1 - f0) * (q - x0) / (x1 - x0)
-            out[r, t] = cum - prev
-            prev = cum
+        row = out[r, : n_ticks[r]]
+        tick = 0
+        tau = phase
+        acc = partial
+        for j in range(duration.shape[1]):
+            tick, tau, acc = _bin(row, tick, tau, acc, duration[r, j], drive[r, j], dt)
+        if tick < row.size:
+            row[tick] += acc
     return out
 
 
 def tick_drives(duration: np.ndarray, drive: np.ndarray, phase: float, partial: float,
                 dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Bin plans' pieces (rows of ``duration``, ``drive``: (n, m), zero-padded) into health ticks
-    from the last tick boundary, ``phase`` ago, the first tick also holding ``partial``, as
-    ``Planner._tick_drives``: ((n, horizon) drives, (n,) tick counts)."""
+    from the last tick boundary, ``phase`` ago, the first tick also holding ``partial``
+    (compiled; :func:`tick_drives_reference` is the plain version): ((n, horizon) drives, (n,)
+    tick counts)."""
     end = phase + np.cumsum(duration, axis=1)[:, -1]
     n_ticks = np.maximum(1, np.ceil(end / dt - 1e-9)).astype(np.int64)
     return _bin_rows(np.ascontiguousarray(duration, dtype=float),
@@ -132,21 +131,14 @@ def tick_drives(duration: np.ndarray, drive: np.ndarray, phase: float, partial: 
                      float(dt), n_ticks), n_ticks
 
 
-def tick_drives_reference(rows, phase: float, partial: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """Bin each plan's drive into health ticks starting at the last tick boundary.
+def tick_drives_reference(dur: np.ndarray, drv: np.ndarray, phase: float, partial: float,
+                          dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`tick_drives` in numpy: the cumulative drive of each plan, linear over each piece,
+    through (0, 0) and (phase, partial), interpolated at the tick boundaries.
 
-    The first tick holds the drive already applied since that boundary plus the plan's drive
+    The first tick holds the drive already applied since the last boundary plus the plan's drive
     until the next boundary.  Returns (n, T) drives and each plan's tick count.
     """
-    width = max(d.shape[1] for d, _ in rows)
-    n = sum(d.shape[0] for d, _ in rows)
-    dur = np.zeros((n, width))
-    drv = np.zeros((n, width))
-    r = 0
-    for d, k in rows:
-        dur[r:r + d.shape[0], :d.shape[1]] = d
-        drv[r:r + d.shape[0], :d.shape[1]] = k
-        r += d.shape[0]
     n = dur.shape[0]
     xp = np.concatenate([np.zeros((n, 1)), np.full((n, 1), phase), phase + np.cumsum(dur, axis=1)], axis=1)
     fp = np.concatenate([np.zeros((n, 1)), np.full((n, 1), partial), partial + np.cumsum(drv, axis=1)], axis=1)

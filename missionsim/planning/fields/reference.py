@@ -254,7 +254,10 @@ def corner_profiles_reference(graph: CornerGraph, fields: list[Field], terrain: 
     n_ticks = np.zeros(S * n, dtype=np.int64)
     drives = np.zeros((S * n, 1))
     if rows:
-        tick, counts = tick_drives_reference([(d, k) for _, d, k in rows], phase, partial, dt)
+        width = max(d.shape[1] for _, d, _ in rows)
+        dur = np.concatenate([np.pad(d, ((0, 0), (0, width - d.shape[1]))) for _, d, _ in rows])
+        drv = np.concatenate([np.pad(k, ((0, 0), (0, width - k.shape[1]))) for _, _, k in rows])
+        tick, counts = tick_drives_reference(dur, drv, phase, partial, dt)
         pairs = np.concatenate([p for p, _, _ in rows])
         drives = np.zeros((S * n, tick.shape[1]))
         drives[pairs] = tick
