@@ -1,5 +1,8 @@
-"""The speed work changes no mission.
+"""Every cost-to-go strategy plans the same missions.
 
+- Through the one strategy interface, every algorithm gives the reference distances: the
+  corner-graph Dijkstra and D* Lite scipy's integers exactly, the compiled Field D* field and
+  its repair the pure-Python field.
 - The incremental field (D* Lite) and Dijkstra from scratch give identical missions, to the bit.
 - ``field="reference"`` plans with the plain numpy/scipy kernels (numpy segment traversal, the
   explicit corner graph with scipy's Dijkstra, numpy tick binning): every decision - targets, the
@@ -14,6 +17,10 @@ import pandas as pd
 import pytest
 
 import missionsim
+from missionsim.kernel.mission import build_components
+from missionsim.planning.step import Planner
+from missionsim.world.grid import grid_for
+from missionsim.world.sensing import Belief
 
 CASES = [
     {"cost": {"w_time": 0.2, "w_terrain": 0.3, "w_prognosis": 0.5}},
@@ -56,3 +63,34 @@ def test_compiled_and_plain_pipelines_plan_the_same_missions(case):
             assert np.isclose(value, plain.summary[key], rtol=1e-9, atol=1e-12), key
         else:
             assert value == plain.summary[key], key
+
+
+@pytest.mark.parametrize("graph", ["corner", "field_dstar"])
+@pytest.mark.parametrize("weights", [(1.0, 0.0, 0.0), (0.2, 0.3, 0.5)])
+def test_every_strategy_gives_the_reference_distances(graph, weights):
+    sc = missionsim.load_scenario({
+        "name": "fields", "map": {"seed": 4, "width": 16, "height": 12},
+        "vehicle": {"start": [1, 1], "goal": [14, 10]},
+        "cost": dict(zip(("w_time", "w_terrain", "w_prognosis"), weights)),
+        "planner": {"cost_to_go": graph}})
+    grid = grid_for(sc)
+    fm, prog, est, cost = build_components(sc)
+    belief = Belief(grid, est)
+    planners = {f: Planner(grid, sc, fm, prog, cost, field=f)
+                for f in ("dijkstra", "incremental", "reference")}
+    every_node = np.arange((grid.width + 1) * (grid.height + 1), dtype=np.int64)
+    for s in [(1.0, 1.0), (5.0, 4.0), (9.5, 7.0), (13.0, 9.0), (6.0, 10.0)]:
+        belief.sweep(s, sc.vehicle.sensor_range)
+        dist = {}
+        for f, planner in planners.items():
+            if planner.scales is None:
+                planner.prepare(belief.terrain)
+            cells, changed = planner.window.cells(belief.terrain, belief.changed)
+            dist[f] = planner.strategy.distances(cells, changed, s, every_node)
+        assert type(planners["reference"].strategy).reference
+        if graph == "corner":  # exact integers
+            np.testing.assert_array_equal(dist["dijkstra"], dist["reference"])
+            np.testing.assert_array_equal(dist["incremental"], dist["reference"])
+        else:
+            np.testing.assert_array_equal(dist["incremental"], dist["dijkstra"])
+            np.testing.assert_allclose(dist["dijkstra"], dist["reference"], rtol=1e-12, atol=0)
