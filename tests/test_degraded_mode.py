@@ -1,4 +1,4 @@
-"""When the remaining life cannot cover the mission (SPEC 2.4 step 5, paper Conclusion): the
+"""When the remaining life cannot cover the mission (docs/reference.md §2.4 step 5, paper Conclusion): the
 "accomplish" rule, the "least_cost" rule, the ``accomplished`` metric and the ``mode`` column.
 
 Oracles: networkx shortest path lengths on the true 8-connected corner graph for the distances

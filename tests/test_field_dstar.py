@@ -81,7 +81,7 @@ def visibility_distances(w, h, terrain, goal):
 
 def segment_is_free(p, q, w, h, terrain, samples=400):
     """Dense sampling: inside a cell the cell must be free, on a cell edge one of its two
-    cells (SPEC 2.2)."""
+    cells (docs/reference.md §2.2)."""
     t = (np.arange(samples) + 0.5) / samples
     x, y = p[0] + t * (q[0] - p[0]), p[1] + t * (q[1] - p[1])
     free = terrain.reshape(h, w) < OBSTACLE

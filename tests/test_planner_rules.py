@@ -1,4 +1,4 @@
-"""The decision rules of a replan (SPEC 2.4 steps 5-6): feasibility, its fallback, min-max
+"""The decision rules of a replan (docs/reference.md §2.4 steps 5-6): feasibility, its fallback, min-max
 normalisation and the deterministic tie-break (J, then the plan's weighted edge cost, then the
 earlier speed, then the lower node index)."""
 

@@ -1,8 +1,8 @@
-"""Cost-to-go fields (SPEC 2.4 step 3, 2.6) against networkx Dijkstra on an independent graph.
+"""Cost-to-go fields (docs/reference.md §2.4 step 3, §2.6) against networkx Dijkstra on an independent graph.
 
 The oracle graph is built here from scratch: 8-connected corner nodes; an axis edge runs between
 the (one or two) in-map cells beside it and takes the smaller terrain, a diagonal takes its cell's
-terrain; an edge whose terrain is an obstacle is absent.  Edge weights follow SPEC 2.6:
+terrain; an edge whose terrain is an obstacle is absent.  Edge weights follow docs/reference.md §2.6:
 w_time (l/v)/T0 + w_terrain te l/D0 + w_prognosis p1 L(te, v)^p3 (l/v)/K0,
 L(te, v) = 50 (v te^0.2 + te v^0.5).
 """
@@ -23,7 +23,7 @@ from missionsim.planning.fields.reference import CornerGraph, Field
 
 VALUES = (0.1, 0.35, 0.55, 0.75, 1.0)
 SPEEDS = (0.2, 0.25, 0.4)
-P1, P3 = 5e-5, 3.0   # SPEC 3.2 defaults, as in FaultConfig()
+P1, P3 = 5e-5, 3.0   # docs/reference.md, Scenario file defaults, as in FaultConfig()
 
 
 def oracle_edges(terrain: np.ndarray, obstacle: float):

@@ -1,4 +1,4 @@
-"""One receding-horizon step (SPEC 2.4 steps 2 and 7): the implementation area, the exit point
+"""One receding-horizon step (docs/reference.md §2.4 steps 2 and 7): the implementation area, the exit point
 s'', and the candidate set, checked against hand computation and dense sampling."""
 
 from __future__ import annotations
@@ -124,7 +124,7 @@ W, H = 8, 6
 
 
 def observed_cells(sweeps, width, height):
-    """SPEC 2.3: cells whose centre is within R of the position in both axes."""
+    """docs/reference.md §2.3: cells whose centre is within R of the position in both axes."""
     obs = np.zeros((height, width), dtype=bool)
     for (x, y), r in sweeps:
         for j in range(height):

@@ -1,4 +1,5 @@
-"""Cost functions: edge weights of the cost-to-go field, feasibility, and the cost J (SPEC 2.4, 2.6)."""
+"""Cost functions: edge weights of the cost-to-go field, feasibility, and the cost J
+(docs/reference.md §2.4, §2.6)."""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ from missionsim.hookspecs import hookimpl
 
 @dataclass(frozen=True)
 class Scales:
-    """Scales that make time, terrain and damage commensurate in the edge weights (SPEC 2.6).
+    """Scales that make time, terrain and damage commensurate in the edge weights
+    (docs/reference.md §2.6).
 
     The straight-line lower bounds from the start to the goal: ``time`` = distance / fastest speed,
     ``terrain`` = distance x least terrain, ``damage`` = least proxy damage of driving the distance
@@ -75,7 +77,7 @@ class WeightedCost:
 
     def edge_weight(self, length: np.ndarray, terrain: np.ndarray, duration: np.ndarray,
                     damage: np.ndarray, scales: Scales) -> np.ndarray:
-        """Additive weight of graph edges driven at one speed (SPEC 2.6)."""
+        """Additive weight of graph edges driven at one speed (docs/reference.md §2.6)."""
         return (self.w_time * duration / scales.time
                 + self.w_terrain * terrain * length / scales.terrain
                 + self.w_prognosis * damage / scales.damage)

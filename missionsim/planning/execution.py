@@ -1,5 +1,5 @@
 """Where the vehicle stops executing a plan: s'', the exit of the segment s -> s' from the
-implementation area (SPEC 2.4 step 7)."""
+implementation area (docs/reference.md §2.4 step 7)."""
 
 from __future__ import annotations
 

@@ -321,16 +321,19 @@ def field_dstar_profiles(g: np.ndarray, width: int, height: int, terrain: np.nda
                        partial: float, dt: float, *, goal: int | None = None,
                        max_points: int | None = None
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """T, D, tick counts and per-tick drives of every plan s -> s' -> goal, laid out as
-    ``Planner.profiles_reference``: pair p = speed * n + candidate; T = D = +inf, 0 ticks and
-    a zero drive row where s' cannot reach the goal; drives (S*n, horizon).
+    """T, D, tick counts and per-tick drives of every plan s -> s' -> goal over the Field D*
+    field ``g`` (S, N), laid out as :func:`corner_plan_profiles`: pair p = speed * n +
+    candidate; T = D = +inf, 0 ticks and a zero drive row where s' cannot reach the goal; drives
+    (S*n, horizon).
 
     A plan is the segment s -> s' (pieces ``first_len``, ``first_te`` (n, M) and
-    ``first_drive`` (S, n, M)), then :func:`extract_path` from s' at that speed.  Its segments
-    are split by :func:`missionsim.world.geometry.traverse`, as in ``polyline_profile``.  A
-    piece takes its cell, or on a shared edge the smaller-terrain one (SPEC 2.2, the first on a
-    tie), and costs time l / v, terrain te * l and drive l * drive_rate[s, cell].  ``goal``
-    defaults to the node where g = 0, ``max_points`` to 4 (W + H).
+    ``first_drive`` (S, n, M)), then the Field D* path from s' at that speed
+    (:func:`~missionsim.planning.fields.field_dstar_paths.extract_paths`).  Its segments are
+    split by :func:`missionsim.world.geometry.traverse`, as in ``polyline_profile``.  A piece
+    takes its cell, or on a shared edge the smaller-terrain one (docs/reference.md §2.2, the
+    first on a tie), and costs time l / v, terrain te * l and drive l * drive_rate[s, cell];
+    the drives are binned by :func:`tick_drives`.  ``goal`` defaults to the node where g = 0,
+    ``max_points`` to 4 (W + H).
     """
     g = np.atleast_2d(np.asarray(g, dtype=float))
     te = np.asarray(terrain, dtype=float).ravel()
