@@ -4,11 +4,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numba
 import numpy as np
 
-from missionsim.hookspecs import hookimpl
+from missionsim.hookspecs import Register, hookimpl
+
+if TYPE_CHECKING:
+    from missionsim.config import CostConfig
+    from missionsim.health.base import Prediction
 
 
 @dataclass(frozen=True)
@@ -50,7 +55,8 @@ def _span(values):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def weighted_score(time, terrain, prognosis, w_time, w_terrain, w_prognosis):  # pragma: no cover
+def weighted_score(time: np.ndarray, terrain: np.ndarray, prognosis: np.ndarray, w_time: float,
+                   w_terrain: float, w_prognosis: float) -> np.ndarray:  # pragma: no cover
     """w_time T^ + w_terrain D^ + w_prognosis P^ with each term min-max normalised, in one pass
     (the same operations, in the same order, as the numpy expression)."""
     t0, ts = _span(time)
@@ -70,7 +76,7 @@ class WeightedCost:
 
     name = "weighted"
 
-    def __init__(self, config) -> None:
+    def __init__(self, config: CostConfig) -> None:
         self.w_time = float(config.w_time)
         self.w_terrain = float(config.w_terrain)
         self.w_prognosis = float(config.w_prognosis)
@@ -82,7 +88,7 @@ class WeightedCost:
                 + self.w_terrain * terrain * length / scales.terrain
                 + self.w_prognosis * damage / scales.damage)
 
-    def feasible(self, prediction, critical: float) -> np.ndarray:
+    def feasible(self, prediction: Prediction, critical: float) -> np.ndarray:
         """A plan is feasible when its FVaR at the end of the mission is below the critical fault."""
         return prediction.fvar < critical
 
@@ -96,5 +102,5 @@ class WeightedCost:
 
 
 @hookimpl
-def missionsim_register_cost_functions(register) -> None:
+def missionsim_register_cost_functions(register: Register) -> None:
     register("weighted", WeightedCost)

@@ -8,12 +8,15 @@ table's arrays, :class:`CellArrays`, which it updates in place.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numba
 import numpy as np
 
 from missionsim.world.geometry import load
+
+if TYPE_CHECKING:
+    from missionsim.planning.costs import Scales
 
 #: Edge weights are floored here: scipy's sparse graphs cannot hold an edge of weight zero.
 MIN_WEIGHT = 1e-300
@@ -32,7 +35,7 @@ class CellRates:
     computed in.
     """
 
-    def __init__(self, speeds, cost_fn, fault_model, scales) -> None:
+    def __init__(self, speeds: np.ndarray, cost_fn: Any, fault_model: Any, scales: Scales) -> None:
         self.speeds = np.asarray(speeds, dtype=float)
         self.cost_fn = cost_fn
         self.fault_model = fault_model
@@ -117,8 +120,9 @@ class RateTable:
 
 
 @numba.njit(cache=True)
-def scatter_memoised(rate, drive_rate, known, known_rate, known_drive, values,
-                     cells):  # pragma: no cover - compiled
+def scatter_memoised(rate: np.ndarray, drive_rate: np.ndarray, known: np.ndarray,
+                     known_rate: np.ndarray, known_drive: np.ndarray, values: np.ndarray,
+                     cells: np.ndarray) -> bool:  # pragma: no cover - compiled
     """rate[:, cells[k]] = known_rate[:, j] (and the drive rates) where known[j] == values[k],
     ``known`` sorted.  False, writing nothing, when some value is not known."""
     cols = np.empty(values.size, dtype=np.int64)

@@ -17,12 +17,18 @@ built-in ``ekf`` and ``particle`` prognosers do.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from missionsim.config import Param, param_values
 from missionsim.errors import PluginError
-from missionsim.hookspecs import hookimpl
+from missionsim.hookspecs import Register, hookimpl
 from missionsim.planning.costs import WeightedCost
+
+if TYPE_CHECKING:
+    from missionsim.config import CostConfig
+    from missionsim.health.base import Prediction
 
 
 def _extra(prediction, name: str, cost: str) -> np.ndarray:
@@ -38,11 +44,11 @@ class CVaRCost(WeightedCost):
 
     name = "cvar"
 
-    def prognosis_term(self, prediction) -> np.ndarray:
+    def prognosis_term(self, prediction: Prediction) -> np.ndarray:
         """The prognosis term P of J: CVaR_alpha at the end of each plan."""
         return _extra(prediction, "cvar", self.name)
 
-    def feasible(self, prediction, critical: float) -> np.ndarray:
+    def feasible(self, prediction: Prediction, critical: float) -> np.ndarray:
         """Feasible when CVaR_alpha at the end of the mission is below the critical fault."""
         return self.prognosis_term(prediction) < critical
 
@@ -56,16 +62,16 @@ class ChanceConstrainedCost(WeightedCost):
                          "the mission reaches the critical fault", ge=0.0, lt=1.0),
     }
 
-    def __init__(self, config) -> None:
+    def __init__(self, config: CostConfig) -> None:
         super().__init__(config)
         self.epsilon = float(param_values(config, self.params)["epsilon"])
 
-    def feasible(self, prediction, critical: float) -> np.ndarray:
+    def feasible(self, prediction: Prediction, critical: float) -> np.ndarray:
         """Feasible when P(fault at the end >= critical) <= epsilon."""
         return _extra(prediction, "exceed", self.name) <= self.epsilon
 
 
 @hookimpl
-def missionsim_register_cost_functions(register) -> None:
+def missionsim_register_cost_functions(register: Register) -> None:
     register("cvar", CVaRCost)
     register("chance", ChanceConstrainedCost)

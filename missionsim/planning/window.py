@@ -93,7 +93,9 @@ def _window_kernel(x, y, r, width, height, observed, blocked, min_piece, on_line
 
 
 @numba.njit(cache=True)
-def first_pieces(length, cell_a, cell_b, terrain, drive_rate, rate):  # pragma: no cover - compiled
+def first_pieces(length: np.ndarray, cell_a: np.ndarray, cell_b: np.ndarray,
+                 terrain: np.ndarray, drive_rate: np.ndarray, rate: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
     """Terrain (n, m) and per-speed drive (S, n, m) of the pieces of the first segments, and the
     segments' weights (S, n) in the cost-to-go field's units.
 

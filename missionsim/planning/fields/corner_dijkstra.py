@@ -34,7 +34,9 @@ from missionsim.planning.rates import CellArrays
 
 
 @numba.njit(cache=True)
-def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targets):  # pragma: no cover
+def dijkstra(width: int, height: int, terrain: np.ndarray, obstacle: float, rate: np.ndarray,
+             quantum: float, source: int, inf: int | np.integer, targets: np.ndarray
+             ) -> np.ndarray:  # pragma: no cover
     """:func:`dijkstra_hops` without the next hops: exact integer distances to ``source`` for
     each rate row (one per speed), (S, N)."""
     return dijkstra_hops(width, height, terrain, obstacle, rate, quantum, source, inf, targets,
@@ -42,8 +44,9 @@ def dijkstra(width, height, terrain, obstacle, rate, quantum, source, inf, targe
 
 
 @numba.njit(cache=True)
-def dijkstra_hops(width, height, terrain, obstacle, rate, quantum, source, inf, targets, memo,
-                 stamp):  # pragma: no cover
+def dijkstra_hops(width: int, height: int, terrain: np.ndarray, obstacle: float,
+                  rate: np.ndarray, quantum: float, source: int, inf: int | np.integer,
+                  targets: np.ndarray, memo: np.ndarray, stamp: int | np.integer) -> np.ndarray:  # pragma: no cover
     """Exact integer distances to ``source`` for each rate row (one per speed): (S, N).
 
     With ``targets`` (node indices; empty: every node) the search stops once all targets are
@@ -186,6 +189,7 @@ class CornerDijkstra(CornerGraphPlans):
     def distances(self, cells: CellArrays, changed: np.ndarray | None,
                   vehicle: tuple[float, float], targets: np.ndarray) -> np.ndarray:
         spec = self.spec
+        assert self.quantum is not None, "prepare() comes first"
         self.stamp += 1
         # the search leaves the next hops of the nodes it settles in the memo
         return dijkstra_hops(spec.width, spec.height, cells.terrain, spec.obstacle, cells.rate,

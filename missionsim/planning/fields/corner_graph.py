@@ -46,7 +46,8 @@ SQRT2 = math.sqrt(2.0)
 
 
 @numba.njit(cache=True, inline="always")
-def edge(n, k, width, height, terrain, obstacle):  # pragma: no cover - compiled
+def edge(n: int, k: int, width: int, height: int, terrain: np.ndarray,
+         obstacle: float) -> tuple[int, int, float]:  # pragma: no cover - compiled
     """(neighbour, cell, length) of the edge from node n in direction k; neighbour -1 when it
     leaves the map, cell -1 when the edge is blocked."""
     w1 = width + 1
@@ -60,7 +61,7 @@ def edge(n, k, width, height, terrain, obstacle):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, inline="always")
-def neighbour(x, y, k, width, height):  # pragma: no cover - compiled
+def neighbour(x: int, y: int, k: int, width: int, height: int) -> int:  # pragma: no cover - compiled
     """The node one step in direction k from node (x, y); -1 off the map."""
     mx = x + DX[k]
     my = y + DY[k]
@@ -70,14 +71,15 @@ def neighbour(x, y, k, width, height):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, inline="always")
-def qweight(length, rate, quantum):  # pragma: no cover - compiled
+def qweight(length: float, rate: float, quantum: float) -> np.int64:  # pragma: no cover - compiled
     """The quantised weight max(1, rint(length * rate * quantum)) of an edge."""
     q = np.rint(length * rate * quantum)
     return max(np.int64(q), np.int64(1))
 
 
 @numba.njit(cache=True, inline="always")
-def edge_cell(x, y, dx, dy, width, height, terrain, obstacle):  # pragma: no cover - compiled
+def edge_cell(x: int, y: int, dx: int, dy: int, width: int, height: int, terrain: np.ndarray,
+              obstacle: float) -> int:  # pragma: no cover - compiled
     """The cell of the in-map edge from node (x, y) in direction (dx, dy), -1 when blocked
     (the rule of :func:`edge`)."""
     if dx != 0 and dy != 0:
@@ -101,7 +103,9 @@ def edge_cell(x, y, dx, dy, width, height, terrain, obstacle):  # pragma: no cov
 
 
 @numba.njit(cache=True)
-def next_hop(u, dist_s, width, height, terrain, obstacle, rate_s, quantum, inf):  # pragma: no cover
+def next_hop(u: int, dist_s: np.ndarray, width: int, height: int, terrain: np.ndarray,
+             obstacle: float, rate_s: np.ndarray, quantum: float, inf: int | np.integer
+             ) -> tuple[int, int, float]:  # pragma: no cover
     """The canonical next hop from u: argmin_m w(u, m) + g(m), ties to the lowest m.
     Returns (m, cell, length); m = -1 at the goal or when u is unreachable."""
     if dist_s[u] == 0 or dist_s[u] >= inf:

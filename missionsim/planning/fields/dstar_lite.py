@@ -77,7 +77,8 @@ def _update_vertex(u, goal, queue, size, graph, key):  # pragma: no cover - comp
 
 
 @numba.njit(cache=True)
-def update_nodes(nodes, goal, queue, size, graph, key):  # pragma: no cover - compiled
+def update_nodes(nodes: np.ndarray, goal: int, queue: Queue, size: int, graph: SearchGraph,
+                 key: KeyTerms) -> int:  # pragma: no cover - compiled
     """UpdateVertex for each node (those around cells whose weight changed); returns the size.
     ``queue`` is a :class:`Queue`, ``graph`` a :class:`SearchGraph`, ``key`` a :class:`KeyTerms`."""
     for u in nodes:
@@ -86,7 +87,8 @@ def update_nodes(nodes, goal, queue, size, graph, key):  # pragma: no cover - co
 
 
 @numba.njit(cache=True)
-def compute(targets, goal, queue, size, graph, key):  # pragma: no cover - compiled
+def compute(targets: np.ndarray, goal: int, queue: Queue, size: int, graph: SearchGraph,
+            key: KeyTerms) -> tuple[int, int]:  # pragma: no cover - compiled
     """ComputeShortestPath until the top key exceeds every target's key (ties included).
     ``queue`` is a :class:`Queue`, ``graph`` a :class:`SearchGraph`, ``key`` a :class:`KeyTerms`.
 

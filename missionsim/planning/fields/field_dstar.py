@@ -81,7 +81,7 @@ def field_dstar_reference(width: int, height: int, terrain: np.ndarray, obstacle
     re-evaluated over all 8 of its triangles)."""
     w1 = width + 1
 
-    def at(arr, i, j, ni, nj):
+    def at(arr: np.ndarray, i: int, j: int, ni: int, nj: int) -> float:
         return arr[j * ni + i] if 0 <= i < ni and 0 <= j < nj else INF
 
     out = np.full((np.atleast_2d(rate).shape[0], w1 * (height + 1)), INF)

@@ -239,7 +239,9 @@ def _extract_many(g, width, height, cc, speed, start, goal, max_points):  # prag
     return out[:used], offs, -1
 
 
-def extract_paths(g, width, height, cc, speed, start, goal, max_points):
+def extract_paths(g: np.ndarray, width: int, height: int, cc: np.ndarray, speed: np.ndarray,
+                  start: np.ndarray, goal: int, max_points: int
+                  ) -> tuple[np.ndarray, np.ndarray]:
     """The paths of many starts at once: ``speed[i]`` picks the field row ``g[speed[i]]`` for
     ``start[i]``; ``cc`` is :func:`cell_costs`.  Returns the points of all paths, one after the
     other, and their offsets (path i is ``points[offs[i]:offs[i + 1]]``)."""

@@ -9,12 +9,15 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numba
+import numpy as np
 
 # ---- a 4-ary min-heap ---------------------------------------------------------------------------
 
 @numba.njit(cache=True, inline="always")
-def heap4_push(keys, vals, size, key, val):  # pragma: no cover - compiled
+def heap4_push(keys: np.ndarray, vals: np.ndarray, size: int, key: float, val: int) -> int:  # pragma: no cover - compiled
     """Push onto a 4-ary min-heap (the hole moves up; no swaps)."""
     i = size
     while i > 0:
@@ -30,7 +33,7 @@ def heap4_push(keys, vals, size, key, val):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, inline="always")
-def heap4_pop(keys, vals, size):  # pragma: no cover - compiled
+def heap4_pop(keys: np.ndarray, vals: np.ndarray, size: int) -> tuple[Any, Any, int]:  # pragma: no cover - compiled
     """Pop the least key of a 4-ary min-heap: (key, value, new size)."""
     top_key = keys[0]
     top_val = vals[0]
@@ -100,7 +103,8 @@ def _sift_down(hk1, hk2, hn, pos, size, i):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def heap_set(hk1, hk2, hn, pos, size, u, k1, k2):  # pragma: no cover - compiled
+def heap_set(hk1: np.ndarray, hk2: np.ndarray, hn: np.ndarray, pos: np.ndarray, size: int,
+             u: int, k1: int, k2: int) -> int:  # pragma: no cover - compiled
     """Insert u or change its key; returns the new size."""
     i = pos[u]
     if i < 0:
@@ -119,7 +123,8 @@ def heap_set(hk1, hk2, hn, pos, size, u, k1, k2):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def heap_remove(hk1, hk2, hn, pos, size, u):  # pragma: no cover - compiled
+def heap_remove(hk1: np.ndarray, hk2: np.ndarray, hn: np.ndarray, pos: np.ndarray, size: int,
+                u: int) -> int:  # pragma: no cover - compiled
     i = pos[u]
     if i < 0:
         return size

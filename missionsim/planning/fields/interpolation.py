@@ -72,14 +72,15 @@ def _tri(g1, g2, c, b):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, inline="always")
-def cell_cost(cc, width, height, i, j):  # pragma: no cover - compiled
+def cell_cost(cc: np.ndarray, width: int, height: int, i: int, j: int) -> float:  # pragma: no cover - compiled
     if i < 0 or i >= width or j < 0 or j >= height:
         return INF
     return cc[j * width + i]
 
 
 @numba.njit(cache=True, inline="always")
-def tri_at(x, y, ax, ay, px, py, g, cc, width, height):  # pragma: no cover - compiled
+def tri_at(x: int, y: int, ax: int, ay: int, px: int, py: int, g: np.ndarray,
+           cc: np.ndarray, width: int, height: int) -> tuple[float, int, float]:  # pragma: no cover - compiled
     """_tri of the triangle (a, p) of node (x, y); +inf off the map."""
     x2, y2 = x + ax + px, y + ay + py
     if x2 < 0 or x2 > width or y2 < 0 or y2 > height:
@@ -91,7 +92,8 @@ def tri_at(x, y, ax, ay, px, py, g, cc, width, height):  # pragma: no cover - co
 
 
 @numba.njit(cache=True, inline="always")
-def through(x, y, ex, ey, g, cc, width, height):  # pragma: no cover - compiled
+def through(x: int, y: int, ex: int, ey: int, g: np.ndarray, cc: np.ndarray, width: int,
+            height: int) -> float:  # pragma: no cover - compiled
     """The least value at node (x, y) of its two triangles through its neighbour (x, y) + e."""
     if ex == 0 or ey == 0:  # the neighbour is s1 of the triangles (e, +-perp)
         v1 = tri_at(x, y, ex, ey, ey, ex, g, cc, width, height)[0]
