@@ -61,8 +61,8 @@ def test_compiled_fields_equal_scipy(map_seed, weights):
         te = belief.terrain.ravel()
         rate, _ = planner.rates.rates(te)
         dist = corner_dijkstra.dijkstra(planner.grid.width, planner.grid.height, te,
-                                  planner.grid.obstacle, rate, planner.quantum,
-                                  planner.goal_index, Q_INF, np.zeros(0, np.int64))
+                                        planner.grid.obstacle, rate, planner.quantum,
+                                        planner.goal_index, Q_INF, np.zeros(0, np.int64))
         for k, q in enumerate(costs.qweight):
             # exact integers: the compiled Dijkstra and scipy's agree to the last unit
             np.testing.assert_array_equal(dist[k], g.reference_distances(q, planner.goal_index))
@@ -147,11 +147,11 @@ def test_dijkstra_stopped_at_targets_reads_the_same_paths(map_seed):
     planner, te, rate = _swept(map_seed)
     rng = np.random.default_rng(map_seed)
     w, h, obstacle = planner.grid.width, planner.grid.height, planner.grid.obstacle
-    full = corner_dijkstra.dijkstra(w, h, te, obstacle, rate, planner.quantum, planner.goal_index,
-                              Q_INF, np.zeros(0, np.int64))
+    full = corner_dijkstra.dijkstra(w, h, te, obstacle, rate, planner.quantum,
+                                    planner.goal_index, Q_INF, np.zeros(0, np.int64))
     targets = rng.choice(full.shape[1], size=12, replace=False).astype(np.int64)
-    part = corner_dijkstra.dijkstra(w, h, te, obstacle, rate, planner.quantum, planner.goal_index,
-                              Q_INF, targets)
+    part = corner_dijkstra.dijkstra(w, h, te, obstacle, rate, planner.quantum,
+                                    planner.goal_index, Q_INF, targets)
     for s in range(rate.shape[0]):
         np.testing.assert_array_equal(part[s, targets], full[s, targets])
         for t in targets:
@@ -160,7 +160,7 @@ def test_dijkstra_stopped_at_targets_reads_the_same_paths(map_seed):
                 u, path = int(t), [int(t)]
                 while True:
                     v, _, _ = corner_graph.next_hop(u, dist, w, h, te, obstacle, rate[s],
-                                                 planner.quantum, Q_INF)
+                                                    planner.quantum, Q_INF)
                     if v < 0:
                         break
                     path.append(v)
@@ -322,17 +322,17 @@ def test_dijkstra_leaves_the_canonical_next_hops(map_seed):
     for targets in (np.zeros(0, np.int64), rng.choice(n, size=10, replace=False)):
         memo = np.zeros((rate.shape[0], n, 5), dtype=np.int32)
         dist = corner_dijkstra.dijkstra_hops(w, h, te, obstacle, rate, planner.quantum,
-                                       planner.goal_index, Q_INF, targets.astype(np.int64),
-                                       memo, np.int32(7))
+                                             planner.goal_index, Q_INF,
+                                             targets.astype(np.int64), memo, np.int32(7))
         np.testing.assert_array_equal(
             dist, corner_dijkstra.dijkstra(w, h, te, obstacle, rate, planner.quantum,
-                                     planner.goal_index, Q_INF, targets.astype(np.int64)))
+                                           planner.goal_index, Q_INF, targets.astype(np.int64)))
         for s in range(rate.shape[0]):
             settled = np.flatnonzero(memo[s, :, 3] == 7)
             assert targets.size or settled.size == np.count_nonzero(dist[s] < Q_INF)
             for u in settled:
-                v, cell, length = corner_graph.next_hop(u, dist[s], w, h, te, obstacle, rate[s],
-                                                     planner.quantum, Q_INF)
+                v, cell, length = corner_graph.next_hop(u, dist[s], w, h, te, obstacle,
+                                                        rate[s], planner.quantum, Q_INF)
                 assert (memo[s, u, 0], memo[s, u, 1], memo[s, u, 2]) == (v, cell, int(length > 1))
 
 

@@ -1,20 +1,25 @@
-"""One receding-horizon step of the prognosis-enhanced planner (docs/reference.md §2.4; paper sections III, V).
+"""One receding-horizon step of the prognosis-enhanced planner (docs/reference.md §2.4; paper
+sections III, V).
 
 At position s, with the belief already updated by the sensor sweep:
 
 1. candidates s': window nodes that s reaches by one straight segment entering no observed
-   obstacle;
-2. one cost-to-go field per speed from the goal over the belief map;
+   obstacle (:mod:`~missionsim.planning.window`);
+2. one cost-to-go field per speed from the goal over the belief map (the strategy of
+   :mod:`~missionsim.planning.fields` the planner picked);
 3. every pair (s', v) scored exactly along the whole plan s -> s' -> goal driven at v: time T,
-   terrain D and, from the prognoser, FVaR_alpha P and the RUL at the end of the mission;
-4. feasible pairs (P < critical) compete; T, D, P are min-max normalised and J is the cost
-   function's weighted sum; ties go to the plan with the least total weighted edge cost (the
-   field's own numbers), then to the earlier speed, then to the lower node index.  When no pair
-   is feasible, ``planner.when_infeasible`` decides: "accomplish" (the default) takes the pair
-   with the least predicted remaining plan length at failure, max(0, length - v RUL), ties to
-   J; "survive" the pair with the least prognosis term P (most life kept), ties to the
-   remaining length, then J; "least_cost" lets every pair compete on J;
-5. the vehicle executes s -> s' only up to s'', where the segment leaves the implementation area.
+   terrain D (:mod:`~missionsim.planning.profiles`) and, from the prognoser, FVaR_alpha P and
+   the RUL at the end of the mission;
+4. feasible pairs (P < critical) compete (:mod:`~missionsim.planning.selection`); T, D, P are
+   min-max normalised and J is the cost function's weighted sum; ties go to the plan with the
+   least total weighted edge cost (the field's own numbers), then to the earlier speed, then to
+   the lower node index.  When no pair is feasible, ``planner.when_infeasible`` decides:
+   "accomplish" (the default) takes the pair with the least predicted remaining plan length at
+   failure, max(0, length - v RUL), ties to J; "survive" the pair with the least prognosis term
+   P (most life kept), ties to the remaining length, then J; "least_cost" lets every pair
+   compete on J;
+5. the vehicle executes s -> s' only up to s'', where the segment leaves the implementation
+   area (:mod:`~missionsim.planning.execution`).
 """
 
 from __future__ import annotations
