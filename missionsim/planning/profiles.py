@@ -158,12 +158,12 @@ def tick_drives_reference(dur: np.ndarray, drv: np.ndarray, phase: float, partia
 # ---- plans along the corner graph ----------------------------------------------------------------
 
 @numba.njit(cache=True, inline="always")
-def _hop(s, u, dist, graph, memo, stamp):  # pragma: no cover - compiled
+def _hop(s, u, dist, width, height, terrain, obstacle, rate, quantum, inf, memo, stamp):  # pragma: no cover
     """next_hop memoised for this call: memo[s, u, :4] = (neighbour, cell, is_diagonal, stamp)."""
     if memo[s, u, 3] == stamp:
         return memo[s, u, 0], memo[s, u, 1], (SQRT2 if memo[s, u, 2] else 1.0)
-    v, cell, length = next_hop(u, dist[s], graph.width, graph.height, graph.terrain,
-                               graph.obstacle, graph.rate[s], graph.quantum, graph.inf)
+    v, cell, length = next_hop(u, dist[s], width, height, terrain, obstacle, rate[s], quantum,
+                               inf)
     memo[s, u, 0] = v
     memo[s, u, 1] = cell
     memo[s, u, 2] = 1 if length > 1.0 else 0
@@ -172,14 +172,15 @@ def _hop(s, u, dist, graph, memo, stamp):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _tails(s, start, dist, graph, paths, stamp):  # pragma: no cover - compiled
+def _tails(s, start, dist, width, height, terrain, obstacle, rate, quantum, inf, memo, tails,
+           stack, stamp):  # pragma: no cover - compiled
     """Length and terrain cost of the canonical path from ``start`` to the goal, memoised for
     this call in tails[s, node] (valid where memo[s, node, 4] == stamp)."""
-    memo, tails, stack, terrain = paths.hops, paths.tails, paths.stack, graph.terrain
     depth = 0
     u = start
     while memo[s, u, 4] != stamp:
-        v, cell, length = _hop(s, u, dist, graph, memo, stamp)
+        v, cell, length = _hop(s, u, dist, width, height, terrain, obstacle, rate, quantum, inf,
+                               memo, stamp)
         if v < 0:  # the goal
             tails[s, u, 0] = 0.0
             tails[s, u, 1] = 0.0
@@ -233,7 +234,10 @@ def corner_plan_profiles(dist: np.ndarray, graph: CornerMap, speeds: np.ndarray,
 def _plan_times(dist, graph, speeds, cand_nodes, pieces, phase, dt, paths,
                 stamp):  # pragma: no cover - compiled
     """T, D and tick counts of every pair, and a zeroed drive matrix of the longest horizon."""
-    first_len, first_te, inf = pieces.length, pieces.terrain, graph.inf
+    # the inner kernels take the arrays one by one: their loops are the hot path
+    width, height, terrain, obstacle, rate, _, quantum, inf = graph
+    memo, tails, stack = paths
+    first_len, first_te = pieces.length, pieces.terrain
     n_sets = speeds.size
     n = cand_nodes.size
     m1 = first_len.shape[1]
@@ -251,7 +255,8 @@ def _plan_times(dist, graph, speeds, cand_nodes, pieces, phase, dt, paths,
             for m in range(m1):
                 time += first_len[c, m] / speeds[s]
                 ter += first_te[c, m] * first_len[c, m]
-            tail_len, tail_ter = _tails(s, u, dist, graph, paths, stamp)
+            tail_len, tail_ter = _tails(s, u, dist, width, height, terrain, obstacle, rate,
+                                        quantum, inf, memo, tails, stack, stamp)
             time += tail_len / speeds[s]
             ter += tail_ter
             p = s * n + c

@@ -32,6 +32,43 @@ from missionsim.planning.rates import CellArrays, CellRates
 SQRT2M1 = math.sqrt(2.0) - 1.0
 
 
+class Queue(NamedTuple):
+    """The D* Lite state, a row per speed (S, N): g and rhs per node, and the indexed heap (keys
+    ``hk1``, ``hk2``, nodes ``hn``, each node's slot ``pos``;
+    :mod:`missionsim.planning.fields.heap`)."""
+
+    g: np.ndarray
+    rhs: np.ndarray
+    hk1: np.ndarray
+    hk2: np.ndarray
+    hn: np.ndarray
+    pos: np.ndarray
+
+
+class SearchGraph(NamedTuple):
+    """The corner graph: ``width`` x ``height`` cells of ``terrain`` with the ``obstacle``
+    threshold, the cells' weight ``rate`` per speed (S, W*H), the ``quantum`` and ``inf``."""
+
+    width: int
+    height: int
+    terrain: np.ndarray
+    obstacle: float
+    rate: np.ndarray
+    quantum: float
+    inf: np.int64
+
+
+class KeyTerms(NamedTuple):
+    """The heuristic and key modifier of the searches: the vehicle at (``vx``, ``vy``), each
+    speed's slope ``c`` (S,), the window radius ``rho`` and each speed's D* Lite ``km`` (S,)."""
+
+    vx: float
+    vy: float
+    c: np.ndarray
+    rho: float
+    km: np.ndarray
+
+
 # ---- D* Lite --------------------------------------------------------------------------------------
 
 @numba.njit(cache=True, inline="always")
@@ -57,10 +94,8 @@ def _rhs_of(u, g, width, height, terrain, obstacle, rate, quantum, inf):  # prag
 
 
 @numba.njit(cache=True)
-def _requeue(u, queue, size, width, key):  # pragma: no cover - compiled
+def _requeue(u, g, rhs, hk1, hk2, hn, pos, size, width, vx, vy, c, rho, km):  # pragma: no cover
     """Put u in the queue with its key when inconsistent, take it out otherwise."""
-    g, rhs, hk1, hk2, hn, pos = queue
-    vx, vy, c, rho, km = key
     if g[u] != rhs[u]:
         m = min(g[u], rhs[u])
         return heap_set(hk1, hk2, hn, pos, size, u, m + _h(u, width, vx, vy, c, rho) + km, m)
@@ -68,34 +103,30 @@ def _requeue(u, queue, size, width, key):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _update_vertex(u, goal, queue, size, graph, key):  # pragma: no cover - compiled
+def _update_vertex(u, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain, obstacle,
+                   rate, quantum, inf, vx, vy, c, rho, km):  # pragma: no cover - compiled
     """Recompute rhs(u) from all neighbours, then requeue u."""
     if u != goal:
-        queue.rhs[u] = _rhs_of(u, queue.g, graph.width, graph.height, graph.terrain,
-                               graph.obstacle, graph.rate, graph.quantum, graph.inf)
-    return _requeue(u, queue, size, graph.width, key)
+        rhs[u] = _rhs_of(u, g, width, height, terrain, obstacle, rate, quantum, inf)
+    return _requeue(u, g, rhs, hk1, hk2, hn, pos, size, width, vx, vy, c, rho, km)
 
 
 @numba.njit(cache=True)
-def update_nodes(nodes: np.ndarray, goal: int, queue: Queue, size: int, graph: SearchGraph,
-                 key: KeyTerms) -> int:  # pragma: no cover - compiled
-    """UpdateVertex for each node (those around cells whose weight changed); returns the size.
-    ``queue`` is a :class:`Queue`, ``graph`` a :class:`SearchGraph`, ``key`` a :class:`KeyTerms`."""
+def _update_nodes(nodes, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain, obstacle,
+                 rate, quantum, inf, vx, vy, c, rho, km):  # pragma: no cover - compiled
+    """UpdateVertex for each node (those around cells whose weight changed); returns the size."""
     for u in nodes:
-        size = _update_vertex(u, goal, queue, size, graph, key)
+        size = _update_vertex(u, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain,
+                              obstacle, rate, quantum, inf, vx, vy, c, rho, km)
     return size
 
 
 @numba.njit(cache=True)
-def compute(targets: np.ndarray, goal: int, queue: Queue, size: int, graph: SearchGraph,
-            key: KeyTerms) -> tuple[int, int]:  # pragma: no cover - compiled
+def _compute(targets, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain, obstacle,
+            rate, quantum, inf, vx, vy, c, rho, km):  # pragma: no cover - compiled
     """ComputeShortestPath until the top key exceeds every target's key (ties included).
-    ``queue`` is a :class:`Queue`, ``graph`` a :class:`SearchGraph`, ``key`` a :class:`KeyTerms`.
 
     Returns (size, expansions)."""
-    g, rhs, hk1, hk2, hn, pos = queue
-    width, height, terrain, obstacle, rate, quantum, inf = graph
-    vx, vy, c, rho, km = key
     expansions = 0
     while size > 0:
         # the largest target key
@@ -127,58 +158,54 @@ def compute(targets: np.ndarray, goal: int, queue: Queue, size: int, graph: Sear
                 alt = qweight(length, rate[cell], quantum) + g[u]
                 if alt < rhs[nb]:
                     rhs[nb] = alt
-                    size = _requeue(nb, queue, size, width, key)
+                    size = _requeue(nb, g, rhs, hk1, hk2, hn, pos, size, width, vx, vy, c, rho,
+                                    km)
         else:  # underconsistent: raise u, and recompute the neighbours that relied on it
             old = g[u]
             g[u] = inf
-            size = _update_vertex(u, goal, queue, size, graph, key)
+            size = _update_vertex(u, goal, g, rhs, hk1, hk2, hn, pos, size, width, height,
+                                  terrain, obstacle, rate, quantum, inf, vx, vy, c, rho, km)
             for k in range(8):
                 nb, cell, length = edge(u, k, width, height, terrain, obstacle)
                 if nb < 0 or cell < 0 or nb == goal:
                     continue
                 if rhs[nb] == qweight(length, rate[cell], quantum) + old:
-                    size = _update_vertex(nb, goal, queue, size, graph, key)
+                    size = _update_vertex(nb, goal, g, rhs, hk1, hk2, hn, pos, size, width,
+                                          height, terrain, obstacle, rate, quantum, inf, vx, vy,
+                                          c, rho, km)
     return size, expansions
 
 
+@numba.njit(cache=True)
+def repair(corners: np.ndarray, fresh: np.ndarray, targets: np.ndarray, goal: int,
+           queue: Queue, size: np.ndarray, graph: SearchGraph,
+           key: KeyTerms) -> int:  # pragma: no cover - compiled
+    """Every speed's repair: UpdateVertex for the ``corners`` of the cells whose weight changed
+    (for the goal alone where ``fresh``), then ComputeShortestPath until the top key exceeds
+    every target's key (ties included).  Updates the queue sizes ``size`` (S,); returns the
+    number of expansions.
+
+    The search loops take one speed's arrays one by one (they are the hot path); this entry
+    point takes every speed's bundled, in one call."""
+    g, rhs, hk1, hk2, hn, pos = queue
+    width, height, terrain, obstacle, rate, quantum, inf = graph
+    vx, vy, c, rho, km = key
+    seed = np.full(1, goal, dtype=np.int64)
+    expansions = 0
+    for s in range(size.size):
+        nodes = seed if fresh[s] else corners
+        n = _update_nodes(nodes, goal, g[s], rhs[s], hk1[s], hk2[s], hn[s], pos[s], size[s],
+                          width, height, terrain, obstacle, rate[s], quantum, inf, vx, vy, c[s],
+                          rho, km[s])
+        n, expanded = _compute(targets, goal, g[s], rhs[s], hk1[s], hk2[s], hn[s], pos[s], n,
+                               width, height, terrain, obstacle, rate[s], quantum, inf, vx, vy,
+                               c[s], rho, km[s])
+        size[s] = n
+        expansions += expanded
+    return expansions
+
+
 # ---- the search state and the strategy ----------------------------------------------------------
-
-class Queue(NamedTuple):
-    """One speed's D* Lite state: g and rhs per node, and the indexed heap (keys ``hk1``,
-    ``hk2``, nodes ``hn``, each node's slot ``pos``; :mod:`missionsim.planning.fields.heap`)."""
-
-    g: np.ndarray
-    rhs: np.ndarray
-    hk1: np.ndarray
-    hk2: np.ndarray
-    hn: np.ndarray
-    pos: np.ndarray
-
-
-class SearchGraph(NamedTuple):
-    """One speed's corner graph: ``width`` x ``height`` cells of ``terrain`` with the
-    ``obstacle`` threshold, the cells' weight ``rate`` (W*H,), the ``quantum`` and ``inf``."""
-
-    width: int
-    height: int
-    terrain: np.ndarray
-    obstacle: float
-    rate: np.ndarray
-    quantum: float
-    inf: np.int64
-
-
-class KeyTerms(NamedTuple):
-    """The heuristic and key modifier of one speed's search: the vehicle at (``vx``, ``vy``),
-    the slope ``c``, the window radius ``rho`` and D* Lite's ``km``."""
-
-    vx: float
-    vy: float
-    c: float
-    rho: float
-    km: np.int64
-
-
 
 class DStarLiteState:
     """Per-speed D* Lite state over a W x H grid; :meth:`update` returns the distances g (S, N).
@@ -208,19 +235,16 @@ class DStarLiteState:
         self.expansions = 0
         for s in range(n_sets):
             self._reset(s)
-        self._queues = [Queue(self.g[s], self.rhs[s], self.hk1[s], self.hk2[s], self.hn[s],
-                              self.pos[s]) for s in range(n_sets)]
-        self._graphs: list[SearchGraph] = []
-        self._graphs_of: tuple[np.ndarray, np.ndarray] | None = None
+        self._queue = Queue(self.g, self.rhs, self.hk1, self.hk2, self.hn, self.pos)
+        self._graph: SearchGraph | None = None
 
-    def _search_graphs(self, terrain: np.ndarray, rate: np.ndarray) -> list[SearchGraph]:
-        """Each speed's :class:`SearchGraph` (built again only when the arrays change)."""
-        of = self._graphs_of
-        if of is None or of[0] is not terrain or of[1] is not rate:
-            self._graphs = [SearchGraph(self.width, self.height, terrain, self.obstacle, rate[s],
-                                        self.quantum, self.inf) for s in range(self.lower.size)]
-            self._graphs_of = (terrain, rate)
-        return self._graphs
+    def _search_graph(self, terrain: np.ndarray, rate: np.ndarray) -> SearchGraph:
+        """The :class:`SearchGraph` of these arrays (built again only when they change)."""
+        graph = self._graph
+        if graph is None or graph.terrain is not terrain or graph.rate is not rate:
+            graph = self._graph = SearchGraph(self.width, self.height, terrain, self.obstacle,
+                                              rate, self.quantum, self.inf)
+        return graph
 
     def _slope(self, s: int) -> float:
         return max(0.0, self.lower[s] * self.quantum - 0.5)
@@ -239,31 +263,26 @@ class DStarLiteState:
         is at ``vehicle`` and the field must be exact for ``targets``."""
         vx, vy = float(vehicle[0]), float(vehicle[1])
         changed_cells = np.asarray(changed_cells, dtype=np.int64)
-        corners: np.ndarray | None = None
-        graphs = self._search_graphs(terrain, rate)
-        for s in range(self.lower.size):
+        n_sets = self.lower.size
+        slopes = np.empty(n_sets)
+        fresh = np.zeros(n_sets, dtype=np.bool_)
+        for s in range(n_sets):
             row = rate[s]
             if changed_cells.size and float(row[changed_cells].min()) < self.lower[s]:
                 self.lower[s] = float(row[changed_cells].min())
                 self._reset(s)
-            c = self._slope(s)
+            c = slopes[s] = self._slope(s)
             if self.vehicle is not None:
                 ox, oy = self.vehicle
                 dx, dy = abs(vx - ox), abs(vy - oy)
                 self.km[s] += np.int64(math.ceil(c * (max(dx, dy) + SQRT2M1 * min(dx, dy)))) + 1
-            if self.size[s] == 0 and self.g[s, self.goal] != 0:  # fresh: seed the goal
-                nodes = np.array([self.goal], dtype=np.int64)
-            else:
-                if corners is None:
-                    corners = _corners(changed_cells, self.width)
-                nodes = corners
-            key = KeyTerms(vx, vy, c, self.rho, self.km[s])
-            queue, graph = self._queues[s], graphs[s]
-            size = update_nodes(nodes, self.goal, queue, self.size[s], graph, key)
-            size, expanded = compute(np.asarray(targets, dtype=np.int64), self.goal, queue, size,
-                                     graph, key)
-            self.size[s] = size
-            self.expansions += int(expanded)
+            fresh[s] = self.size[s] == 0 and self.g[s, self.goal] != 0  # seed the goal
+        corners = (_corners(changed_cells, self.width) if not fresh.all()
+                   else np.zeros(0, dtype=np.int64))
+        key = KeyTerms(vx, vy, slopes, self.rho, self.km)
+        self.expansions += int(repair(corners, fresh, np.asarray(targets, dtype=np.int64),
+                                      self.goal, self._queue, self.size,
+                                      self._search_graph(terrain, rate), key))
         self.vehicle = (vx, vy)
         return self.g
 
