@@ -299,7 +299,8 @@ def _corners(cells: np.ndarray, width: int) -> np.ndarray:
 
 class CornerDStarLite(CornerGraphPlans):
     """The corner-graph field repaired by D* Lite where the sweep changed the belief
-    (``field="incremental"``); the plans are :class:`CornerDijkstra`'s, to the bit."""
+    (``field="incremental"``); the plans are
+    :class:`~missionsim.planning.fields.corner_dijkstra.CornerDijkstra`'s, to the bit."""
 
     def __init__(self, spec: FieldSpec) -> None:
         super().__init__(spec)

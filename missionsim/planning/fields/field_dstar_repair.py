@@ -21,7 +21,7 @@ from missionsim.planning.fields.corner_graph import DX, DY
 from missionsim.planning.fields.field_dstar import FieldDStar
 from missionsim.planning.fields.heap import heap4_pop, heap4_push
 from missionsim.planning.fields.interpolation import INF, TRI, through, tri_at
-from missionsim.planning.rates import CellArrays
+from missionsim.planning.rates import CellArrays, CellRates
 
 
 @numba.njit(cache=True)
@@ -142,13 +142,19 @@ class FieldDStarRepair(FieldDStar):
 
     def __init__(self, spec: FieldSpec) -> None:
         super().__init__(spec)
+        self.state: FieldDStarRepairState | None = None
+        self._cc = np.zeros((0, 0))  # the cell costs, +inf where blocked
+
+    def prepare(self, rates: CellRates, quantum: float) -> None:
+        super().prepare(rates, quantum)
+        spec = self.spec
         n_sets, n_cells = spec.speeds.size, spec.width * spec.height
         self.state = FieldDStarRepairState(spec.width, spec.height, spec.goal, n_sets)
-        self._cc = np.full((n_sets, n_cells), np.inf)  # the cell costs, +inf where blocked
+        self._cc = np.full((n_sets, n_cells), np.inf)
 
     def distances(self, cells: CellArrays, changed: np.ndarray | None,
                   vehicle: tuple[float, float], targets: np.ndarray) -> np.ndarray:
-        assert changed is not None
+        assert self.state is not None and changed is not None, "prepare() comes first"
         te, rate = cells.terrain, cells.rate
         self._cc[:, changed] = np.where(te[changed] >= self.spec.obstacle, np.inf, rate[:, changed])
         return self.state.update(self._cc, changed)
