@@ -1,4 +1,4 @@
-"""When the remaining life cannot cover the mission (SPEC 2.4 step 5, paper Conclusion): the
+"""When the remaining life cannot cover the mission (docs/reference.md §2.4 step 5, paper Conclusion): the
 "accomplish" rule, the "least_cost" rule, the ``accomplished`` metric and the ``mode`` column.
 
 Oracles: networkx shortest path lengths on the true 8-connected corner graph for the distances
@@ -16,7 +16,7 @@ import pytest
 
 import missionsim
 from missionsim.planning.progress import accomplished, goal_distances
-from missionsim.planning.step import first_least
+from missionsim.planning.selection import first_least
 from missionsim.world.grid import Grid, grid_for
 
 PAPER = "scenarios/paper/s1_time.toml"

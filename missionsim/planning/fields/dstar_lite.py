@@ -1,12 +1,12 @@
-"""Incremental cost-to-go: a goal-rooted D* Lite on the implicit corner graph (compiled).
+"""D* Lite: the corner-graph field from the goal, repaired incrementally (compiled).
 
 After each sensor sweep only the vertices around cells whose belief changed are updated, and
 the search repairs just what the targets need: it stops once every vertex whose key is at most
 the largest key of the *targets* (the candidate nodes s' of the replan) is locally consistent.
-Keys and weights are exact integers (see :mod:`missionsim.planning.costtogo`), and the stop
+Keys and weights are exact integers (see :mod:`missionsim.planning.fields.corner_graph`), and the stop
 condition includes ties, so every vertex on a shortest path from a target is exact and the
 canonical next hops read off it are the ones a from-scratch Dijkstra gives: the two fields give
-identical plans (tests/test_dstar.py).
+identical plans (tests/test_dstar_lite.py).
 
 The heuristic is h(u) = floor(c * max(0, octile(u, vehicle) - rho)), with c a lower bound of
 the quantised weight per unit length and rho the octile radius of the candidate window: a lower
@@ -18,90 +18,55 @@ bound of how much h can shrink (D* Lite's key modifier).  Reference: S. Koenig, 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
 
-from missionsim.planning.gridfield import edge, qweight
+from missionsim.planning.fields.base import FieldSpec
+from missionsim.planning.fields.corner_dijkstra import CornerGraphPlans
+from missionsim.planning.fields.corner_graph import Q_INF, edge, qweight
+from missionsim.planning.fields.heap import heap_remove, heap_set
+from missionsim.planning.rates import CellArrays, CellRates
 
 SQRT2M1 = math.sqrt(2.0) - 1.0
 
 
-# ---- an indexed binary min-heap on (k1, k2) keys ------------------------------------------------
+class Queue(NamedTuple):
+    """The D* Lite state, a row per speed (S, N): g and rhs per node, and the indexed heap (keys
+    ``hk1``, ``hk2``, nodes ``hn``, each node's slot ``pos``;
+    :mod:`missionsim.planning.fields.heap`)."""
 
-@numba.njit(cache=True, inline="always")
-def _less(hk1, hk2, i, j):  # pragma: no cover - compiled
-    return hk1[i] < hk1[j] or (hk1[i] == hk1[j] and hk2[i] < hk2[j])
-
-
-@numba.njit(cache=True)
-def _swap(hk1, hk2, hn, pos, i, j):  # pragma: no cover - compiled
-    hk1[i], hk1[j] = hk1[j], hk1[i]
-    hk2[i], hk2[j] = hk2[j], hk2[i]
-    hn[i], hn[j] = hn[j], hn[i]
-    pos[hn[i]] = i
-    pos[hn[j]] = j
+    g: np.ndarray
+    rhs: np.ndarray
+    hk1: np.ndarray
+    hk2: np.ndarray
+    hn: np.ndarray
+    pos: np.ndarray
 
 
-@numba.njit(cache=True)
-def _sift_up(hk1, hk2, hn, pos, i):  # pragma: no cover - compiled
-    while i > 0:
-        p = (i - 1) // 2
-        if not _less(hk1, hk2, i, p):
-            break
-        _swap(hk1, hk2, hn, pos, i, p)
-        i = p
+class SearchGraph(NamedTuple):
+    """The corner graph: ``width`` x ``height`` cells of ``terrain`` with the ``obstacle``
+    threshold, the cells' weight ``rate`` per speed (S, W*H), the ``quantum`` and ``inf``."""
+
+    width: int
+    height: int
+    terrain: np.ndarray
+    obstacle: float
+    rate: np.ndarray
+    quantum: float
+    inf: np.int64
 
 
-@numba.njit(cache=True)
-def _sift_down(hk1, hk2, hn, pos, size, i):  # pragma: no cover - compiled
-    while True:
-        left = 2 * i + 1
-        if left >= size:
-            break
-        c = left
-        if left + 1 < size and _less(hk1, hk2, left + 1, left):
-            c = left + 1
-        if not _less(hk1, hk2, c, i):
-            break
-        _swap(hk1, hk2, hn, pos, i, c)
-        i = c
+class KeyTerms(NamedTuple):
+    """The heuristic and key modifier of the searches: the vehicle at (``vx``, ``vy``), each
+    speed's slope ``c`` (S,), the window radius ``rho`` and each speed's D* Lite ``km`` (S,)."""
 
-
-@numba.njit(cache=True)
-def _heap_set(hk1, hk2, hn, pos, size, u, k1, k2):  # pragma: no cover - compiled
-    """Insert u or change its key; returns the new size."""
-    i = pos[u]
-    if i < 0:
-        i = size
-        hn[i] = u
-        pos[u] = i
-        hk1[i] = k1
-        hk2[i] = k2
-        _sift_up(hk1, hk2, hn, pos, i)
-        return size + 1
-    hk1[i] = k1
-    hk2[i] = k2
-    _sift_up(hk1, hk2, hn, pos, i)
-    _sift_down(hk1, hk2, hn, pos, size, pos[u])
-    return size
-
-
-@numba.njit(cache=True)
-def _heap_remove(hk1, hk2, hn, pos, size, u):  # pragma: no cover - compiled
-    i = pos[u]
-    if i < 0:
-        return size
-    last = size - 1
-    if i != last:
-        _swap(hk1, hk2, hn, pos, i, last)
-    pos[u] = -1
-    size = last
-    if i < size:
-        moved = hn[i]
-        _sift_up(hk1, hk2, hn, pos, i)
-        _sift_down(hk1, hk2, hn, pos, size, pos[moved])
-    return size
+    vx: float
+    vy: float
+    c: np.ndarray
+    rho: float
+    km: np.ndarray
 
 
 # ---- D* Lite --------------------------------------------------------------------------------------
@@ -133,8 +98,8 @@ def _requeue(u, g, rhs, hk1, hk2, hn, pos, size, width, vx, vy, c, rho, km):  # 
     """Put u in the queue with its key when inconsistent, take it out otherwise."""
     if g[u] != rhs[u]:
         m = min(g[u], rhs[u])
-        return _heap_set(hk1, hk2, hn, pos, size, u, m + _h(u, width, vx, vy, c, rho) + km, m)
-    return _heap_remove(hk1, hk2, hn, pos, size, u)
+        return heap_set(hk1, hk2, hn, pos, size, u, m + _h(u, width, vx, vy, c, rho) + km, m)
+    return heap_remove(hk1, hk2, hn, pos, size, u)
 
 
 @numba.njit(cache=True)
@@ -147,7 +112,7 @@ def _update_vertex(u, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terr
 
 
 @numba.njit(cache=True)
-def update_nodes(nodes, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain, obstacle,
+def _update_nodes(nodes, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain, obstacle,
                  rate, quantum, inf, vx, vy, c, rho, km):  # pragma: no cover - compiled
     """UpdateVertex for each node (those around cells whose weight changed); returns the size."""
     for u in nodes:
@@ -157,7 +122,7 @@ def update_nodes(nodes, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, te
 
 
 @numba.njit(cache=True)
-def compute(targets, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain, obstacle,
+def _compute(targets, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain, obstacle,
             rate, quantum, inf, vx, vy, c, rho, km):  # pragma: no cover - compiled
     """ComputeShortestPath until the top key exceeds every target's key (ties included).
 
@@ -182,10 +147,10 @@ def compute(targets, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terra
         n1 = m + _h(u, width, vx, vy, c, rho) + km
         expansions += 1
         if top1 < n1 or (top1 == n1 and top2 < m):
-            size = _heap_set(hk1, hk2, hn, pos, size, u, n1, m)
+            size = heap_set(hk1, hk2, hn, pos, size, u, n1, m)
         elif g[u] > rhs[u]:  # overconsistent: settle u, and offer it to its neighbours
             g[u] = rhs[u]
-            size = _heap_remove(hk1, hk2, hn, pos, size, u)
+            size = heap_remove(hk1, hk2, hn, pos, size, u)
             for k in range(8):
                 nb, cell, length = edge(u, k, width, height, terrain, obstacle)
                 if nb < 0 or cell < 0 or nb == goal:
@@ -211,13 +176,42 @@ def compute(targets, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terra
     return size, expansions
 
 
-# ---- the field object -----------------------------------------------------------------------------
+@numba.njit(cache=True)
+def repair(corners: np.ndarray, fresh: np.ndarray, targets: np.ndarray, goal: int,
+           queue: Queue, size: np.ndarray, graph: SearchGraph,
+           key: KeyTerms) -> int:  # pragma: no cover - compiled
+    """Every speed's repair: UpdateVertex for the ``corners`` of the cells whose weight changed
+    (for the goal alone where ``fresh``), then ComputeShortestPath until the top key exceeds
+    every target's key (ties included).  Updates the queue sizes ``size`` (S,); returns the
+    number of expansions.
 
-class IncrementalField:
+    The search loops take one speed's arrays one by one (they are the hot path); this entry
+    point takes every speed's bundled, in one call."""
+    g, rhs, hk1, hk2, hn, pos = queue
+    width, height, terrain, obstacle, rate, quantum, inf = graph
+    vx, vy, c, rho, km = key
+    seed = np.full(1, goal, dtype=np.int64)
+    expansions = 0
+    for s in range(size.size):
+        nodes = seed if fresh[s] else corners
+        n = _update_nodes(nodes, goal, g[s], rhs[s], hk1[s], hk2[s], hn[s], pos[s], size[s],
+                          width, height, terrain, obstacle, rate[s], quantum, inf, vx, vy, c[s],
+                          rho, km[s])
+        n, expanded = _compute(targets, goal, g[s], rhs[s], hk1[s], hk2[s], hn[s], pos[s], n,
+                               width, height, terrain, obstacle, rate[s], quantum, inf, vx, vy,
+                               c[s], rho, km[s])
+        size[s] = n
+        expansions += expanded
+    return expansions
+
+
+# ---- the search state and the strategy ----------------------------------------------------------
+
+class DStarLiteState:
     """Per-speed D* Lite state over a W x H grid; :meth:`update` returns the distances g (S, N).
 
     ``rate`` rows are the per-cell weight rates of each speed (see
-    :class:`missionsim.planning.costtogo.CellRates`); ``lower`` bounds each row from below for
+    :class:`missionsim.planning.rates.CellRates`); ``lower`` bounds each row from below for
     every terrain the mission can meet (the heuristic's slope).  A rate below its bound restarts
     that speed's search, so the heuristic stays admissible whatever a cost function does.
     """
@@ -241,6 +235,16 @@ class IncrementalField:
         self.expansions = 0
         for s in range(n_sets):
             self._reset(s)
+        self._queue = Queue(self.g, self.rhs, self.hk1, self.hk2, self.hn, self.pos)
+        self._graph: SearchGraph | None = None
+
+    def _search_graph(self, terrain: np.ndarray, rate: np.ndarray) -> SearchGraph:
+        """The :class:`SearchGraph` of these arrays (built again only when they change)."""
+        graph = self._graph
+        if graph is None or graph.terrain is not terrain or graph.rate is not rate:
+            graph = self._graph = SearchGraph(self.width, self.height, terrain, self.obstacle,
+                                              rate, self.quantum, self.inf)
+        return graph
 
     def _slope(self, s: int) -> float:
         return max(0.0, self.lower[s] * self.quantum - 0.5)
@@ -259,32 +263,26 @@ class IncrementalField:
         is at ``vehicle`` and the field must be exact for ``targets``."""
         vx, vy = float(vehicle[0]), float(vehicle[1])
         changed_cells = np.asarray(changed_cells, dtype=np.int64)
-        corners: np.ndarray | None = None
-        for s in range(self.lower.size):
+        n_sets = self.lower.size
+        slopes = np.empty(n_sets)
+        fresh = np.zeros(n_sets, dtype=np.bool_)
+        for s in range(n_sets):
             row = rate[s]
             if changed_cells.size and float(row[changed_cells].min()) < self.lower[s]:
                 self.lower[s] = float(row[changed_cells].min())
                 self._reset(s)
-            c = self._slope(s)
+            c = slopes[s] = self._slope(s)
             if self.vehicle is not None:
                 ox, oy = self.vehicle
                 dx, dy = abs(vx - ox), abs(vy - oy)
                 self.km[s] += np.int64(math.ceil(c * (max(dx, dy) + SQRT2M1 * min(dx, dy)))) + 1
-            args = (self.g[s], self.rhs[s], self.hk1[s], self.hk2[s], self.hn[s], self.pos[s])
-            if self.size[s] == 0 and self.g[s, self.goal] != 0:  # fresh: seed the goal
-                nodes = np.array([self.goal], dtype=np.int64)
-            else:
-                if corners is None:
-                    corners = _corners(changed_cells, self.width)
-                nodes = corners
-            size = update_nodes(nodes, self.goal, *args, self.size[s], self.width, self.height,
-                                terrain, self.obstacle, row, self.quantum, self.inf, vx, vy, c,
-                                self.rho, self.km[s])
-            size, expanded = compute(np.asarray(targets, dtype=np.int64), self.goal, *args, size,
-                                     self.width, self.height, terrain, self.obstacle, row,
-                                     self.quantum, self.inf, vx, vy, c, self.rho, self.km[s])
-            self.size[s] = size
-            self.expansions += int(expanded)
+            fresh[s] = self.size[s] == 0 and self.g[s, self.goal] != 0  # seed the goal
+        corners = (_corners(changed_cells, self.width) if not fresh.all()
+                   else np.zeros(0, dtype=np.int64))
+        key = KeyTerms(vx, vy, slopes, self.rho, self.km)
+        self.expansions += int(repair(corners, fresh, np.asarray(targets, dtype=np.int64),
+                                      self.goal, self._queue, self.size,
+                                      self._search_graph(terrain, rate), key))
         self.vehicle = (vx, vy)
         return self.g
 
@@ -297,3 +295,27 @@ def _corners(cells: np.ndarray, width: int) -> np.ndarray:
     w1 = width + 1
     base = j * w1 + i
     return np.unique(np.concatenate([base, base + 1, base + w1, base + w1 + 1]))
+
+
+class CornerDStarLite(CornerGraphPlans):
+    """The corner-graph field repaired by D* Lite where the sweep changed the belief
+    (``field="incremental"``); the plans are
+    :class:`~missionsim.planning.fields.corner_dijkstra.CornerDijkstra`'s, to the bit."""
+
+    def __init__(self, spec: FieldSpec) -> None:
+        super().__init__(spec)
+        self.state: DStarLiteState | None = None
+
+    def prepare(self, rates: CellRates, quantum: float) -> None:
+        super().prepare(rates, quantum)
+        spec = self.spec
+        lower = rates.rates(np.linspace(0.0, spec.obstacle, 65))[0].min(axis=1)
+        rho = math.sqrt(2.0) * spec.sensor_range + 1e-9  # octile radius of the window
+        self.state = DStarLiteState(spec.width, spec.height, spec.goal, spec.obstacle, quantum,
+                                    lower, rho, int(Q_INF))
+
+    def distances(self, cells: CellArrays, changed: np.ndarray | None,
+                  vehicle: tuple[float, float], targets: np.ndarray) -> np.ndarray:
+        assert self.state is not None and changed is not None, "prepare() comes first"
+        self.stamp += 1
+        return self.state.update(cells.terrain, cells.rate, changed, vehicle, targets)
