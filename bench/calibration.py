@@ -1,4 +1,4 @@
-"""Calibration of the FVaR95 that a prognoser predicts at the first replan (issue 3).
+"""Calibration of the FVaR95 that a prognoser predicts at the first replan.
 
     python bench/calibration.py [--missions N] [--prognosers particle,ekf] [--weights 1,0,0]
                                 [--size 20x16] [--particles 1000] [--workers 2]

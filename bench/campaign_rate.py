@@ -6,8 +6,8 @@ Writes a campaign of the four Table-1 weight sets on paper-size random maps (20x
 replication, scenarios/table1_base.toml) into a temporary folder and times the whole command
 ``missionsim campaign FILE --workers N --quiet`` as a fresh process, from its start (Python
 start-up, imports, validation, worker start-up) to its exit (runs.parquet and summary.csv
-written).  Prints missions per second (the median over ``--repeat`` campaigns); the target of
-issue 4 is at least 20 with 2 workers.
+written).  Prints missions per second (the median over ``--repeat`` campaigns); the target
+(docs/performance.md) is at least 20 with 2 workers.
 """
 
 from __future__ import annotations

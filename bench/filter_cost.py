@@ -1,6 +1,7 @@
 """What filterpy's EKF costs a paper-size mission: the same mission with the estimator's tick
-done by the same scalar equations in plain Python instead (an experiment for the decision in
-issue 5; the engine itself keeps filterpy, as issue 2 asks).
+done by the same scalar equations in plain Python instead (an experiment for the decision
+recorded in docs/performance.md; the engine itself keeps filterpy, the estimator the design
+card names).
 
     python bench/filter_cost.py [--repeat N]
 

@@ -8,6 +8,7 @@ command line, not shown as a traceback of an import.
 from __future__ import annotations
 
 import importlib
+import os
 from typing import TYPE_CHECKING, Any
 
 from missionsim.errors import ConfigError, MissionsimError
@@ -23,7 +24,7 @@ _LAZY = {"run_campaign": "missionsim.campaign", "Scenario": "missionsim.config",
          "run_mission": "missionsim.kernel.mission"}
 
 
-def load(directory):
+def load(directory: str | os.PathLike) -> Any:
     """A result folder read back: a mission folder as a MissionResult, a campaign folder as a
     :class:`missionsim.report.notebook.CampaignResult` (``runs``, ``summary``, ``plot()``,
     ``save(dir)``, shown as a table and a figure in a notebook)."""

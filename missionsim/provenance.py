@@ -33,7 +33,7 @@ def chosen_components(scenarios: Iterable[Any]) -> set[tuple[str, str]]:
             for kind, section, key in CHOOSERS}
 
 
-def provenance(components: Iterable[tuple[str, str]], registry=None) -> dict[str, Any]:
+def provenance(components: Iterable[tuple[str, str]], registry: Any = None) -> dict[str, Any]:
     """missionsim's and Python's versions and, per plugin used (the owners of ``components``
     and every observer plugin), its distribution and version."""
     from missionsim import plugins

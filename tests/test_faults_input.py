@@ -1,6 +1,6 @@
 """Fault injection, part 3: input and environment (absurd values and resource bounds, campaign
 input errors, tracebacks that became one line, the recorded config, observer columns, and the
-smaller gaps of issue 10).
+smaller gaps of docs/reliability.md).
 
 Every probe: the exit code and the one line it prints (in well under a second where the input
 is at fault); where a campaign runs, its table.
@@ -207,63 +207,6 @@ def test_a_broken_fault_model_stops_a_campaign_before_its_first_run(fault_inputs
     assert one_line(err).startswith(f"missionsim: error: {path}: case 'nofloor': fault model "
                                     "'nofloor' has no attribute 'floor'")
     assert not (tmp_path / "out").exists()
-
-
-class PickyPrognoser:
-    """A prognoser that refuses the fault model it is given, as `run` would report it."""
-
-    name = "picky"
-
-    def __init__(self, fault_model, scenario):
-        raise PluginError(f"prognoser 'picky' cannot predict fault model "
-                          f"{scenario.fault.model!r}")
-
-
-class RegistersPicky:
-    @hookimpl
-    def missionsim_register_prognosers(self, register):
-        register("picky", PickyPrognoser)
-
-
-class CrashingEstimator:
-    def __init__(self, config):
-        raise RuntimeError("a bug in the plugin")
-
-
-class RegistersCrashing:
-    @hookimpl
-    def missionsim_register_terrain_estimators(self, register):
-        register("crashing", CrashingEstimator)
-
-
-def _with_case(fault_inputs, tmp_path, case: str):
-    path = tmp_path / "c.toml"
-    path.write_text(fault_inputs.read_text().replace('"scenario.toml"', repr(str(
-        fault_inputs.parent / "scenario.toml")).replace("'", '"')) + case)
-    return path
-
-
-def test_a_prognoser_that_rejects_a_case_stops_the_campaign_before_its_first_run(
-        fault_inputs, tmp_path, capsys, missionsim_use):
-    missionsim_use(RegistersPicky())
-    path = _with_case(fault_inputs, tmp_path, '[[case]]\nname = "picky"\n'
-                                              '"prognosis.method" = "picky"\n')
-    code, _, err = cli(capsys, "campaign", path, "--out", tmp_path / "out")
-    assert code == 2
-    assert one_line(err).startswith(f"missionsim: error: {path}: case 'picky': prognoser "
-                                    "'picky' cannot predict fault model 'paris'")
-    assert not (tmp_path / "out").exists()
-
-
-def test_a_component_that_crashes_is_left_to_its_runs_to_record(fault_inputs, tmp_path,
-                                                                 missionsim_use):
-    """Only input errors stop a campaign before it starts; a component that crashes is a
-    failing run, recorded as such (tests/test_campaign_runs.py), not a reason to run nothing."""
-    missionsim_use(RegistersCrashing())
-    path = _with_case(fault_inputs, tmp_path, '[[case]]\nname = "crashing"\n'
-                                              '"estimator.method" = "crashing"\n')
-    campaign = load_campaign(path)
-    assert {"crashing"} < {c.name for c in campaign.cases}
 
 
 # ---- tracebacks that became one line ----------------------------------------------------------

@@ -1,5 +1,5 @@
 """Calibration of the FVaR95 at the first replan: the true fault at the end of the mission lies at
-or below it in 95 % of missions (issue 3).  The full figure over 400+ paper-size missions is
+or below it in 95 % of missions.  The full figure over 400+ paper-size missions is
 ``bench/calibration.py``; these are the modest versions.
 
 The truth is simulated independently of the prognoser: f0 = max(0, N(0, 0.01)) (held at the floor,

@@ -325,7 +325,8 @@ class DaskPool:
             self.cluster.close()
 
 
-def make_executor(kind: str, workers: int, job: Job, scheduler: str | None = None):
+def make_executor(kind: str, workers: int, job: Job, scheduler: str | None = None
+                  ) -> ProcessPool | DaskPool:
     """The executor named ``kind`` (``process`` or ``dask``)."""
     if scheduler and kind != "dask":
         raise MissionsimError("--scheduler needs --executor dask")

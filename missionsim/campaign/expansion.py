@@ -68,7 +68,7 @@ def validate_runs(runs: list[RunSpec], base: Scenario, cases: tuple[Case, ...],
     """Check every run as ``missionsim run`` would: its scenario (built once for runs that
     differ only by derived seeds) and its map (read or drawn once per distinct map).  Returns
     the files the runs read."""
-    from missionsim.kernel.mission import build_components
+    from missionsim.kernel.mission import build_fault_model
     from missionsim.world.grid import grid_for
 
     checked: dict[str, Scenario] = {}
@@ -91,15 +91,11 @@ def validate_runs(runs: list[RunSpec], base: Scenario, cases: tuple[Case, ...],
             if maps and scenario.map.file is not None:
                 raise ConfigError(file, "maps", f"needs random maps, but case {spec.case!r} "
                                   f"reads map.file = {scenario.map.file}")
-            try:  # every component, as `run` builds them before a mission
-                build_components(scenario)
+            try:
+                build_fault_model(scenario)  # the plugin contract `run` checks before a mission
             except PluginError as err:
                 where = f"case {spec.case!r}: " if len(cases) > 1 else ""
                 raise PluginError(f"{file}: {where}{err}") from None
-            except ConfigError as err:
-                raise _blame(err, spec, cases, sweep, sample, file) from None
-            except Exception:  # a component that crashes: each run records its failure
-                pass
             checked[key] = scenario
             read.update(dict.fromkeys(inputs.scenario_inputs(scenario)))
         if maps:  # the map of this replication

@@ -121,7 +121,7 @@ def dry_run(path: str | os.PathLike, out: str | os.PathLike | None = None,
 
 
 def run_campaign(path: str | os.PathLike, workers: int | None = None,
-                 out: str | os.PathLike | None = None, **options) -> pd.DataFrame:
+                 out: str | os.PathLike | None = None, **options: Any) -> pd.DataFrame:
     """Run a Monte-Carlo campaign (docs/reference.md, Campaign file) and return its runs table (``runs.parquet``).
 
     ``workers``: worker processes (default: the CPUs this process may use).  ``out``: the

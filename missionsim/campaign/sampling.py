@@ -34,7 +34,7 @@ class Distribution:
     name: str
     params: tuple[tuple[str, float], ...]
 
-    def frozen(self):
+    def frozen(self) -> Any:
         return getattr(_stats(), self.name)(**dict(self.params))
 
     @property

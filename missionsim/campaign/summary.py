@@ -73,7 +73,7 @@ def summarize(runs: pd.DataFrame, group_keys: list[str],
         key = key if isinstance(key, tuple) else (key,)
         ok = group[group.status == "ok"]
         n = len(group)
-        goal = int((ok.get("outcome") == "goal_reached").sum()) if "outcome" in ok else 0
+        goal = int((ok["outcome"] == "goal_reached").sum()) if "outcome" in ok else 0
         failed = int((group.status == "failed").sum())
         lo, hi = wilson(goal, n)
         row = dict(zip(group_keys, key))

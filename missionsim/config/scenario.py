@@ -148,7 +148,7 @@ def _read_section(reg: plugins.Registry | None, data: Mapping, section: str,
 def _check_size_early(values: dict[str, Any], data: Mapping, file: Any) -> None:
     """The ``[limits]`` bounds that need no plugin (cells, plan ticks, replan work) of a random
     map, on the sections read so far (the plugin sections' defaults stand in, unused)."""
-    m = values.get("map", SCHEMA["map"][0]())
+    m = values.get("map", MapConfig())
     if m.file is not None:
         return  # a map file's size is known once it is read
     from missionsim import bounds  # on use: it imports numpy

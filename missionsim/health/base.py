@@ -124,7 +124,7 @@ INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
 
 
 @numba.njit(cache=True, inline="always")
-def censor1(m, v, floor):  # pragma: no cover - compiled
+def censor1(m: float, v: float, floor: float) -> tuple[float, float]:  # pragma: no cover - compiled
     """:func:`censored_moments` of one state, compiled: (mean, var) of max(floor, N(m, v))."""
     v = max(v, 0.0)
     d = m - floor

@@ -53,7 +53,7 @@ class CapacityFade(FaultModelBase):
         "load_exponent": Param(1.5, "stress exponent m of the normalised load", gt=0.0),
     }
 
-    def __init__(self, config) -> None:
+    def __init__(self, config: Any) -> None:
         super().__init__(config)
         p = param_values(config, self.params)
         self.coefficient = float(p["fade_coefficient"])

@@ -77,7 +77,7 @@ class MissionResult:
     """
 
     def __init__(self, summary: dict, steps: pd.DataFrame | list[StepRow],
-                 plans: pd.DataFrame | list[PlanRow], grid: Grid, observed: np.ndarray,
+                 plans: pd.DataFrame | list[PlanRow], grid: Grid, observed: np.ndarray | None,
                  replan_timing: np.ndarray | None = None) -> None:
         self.summary = summary
         self._rows: dict[str, tuple[pd.DataFrame | list, list[str]]] = {

@@ -6,6 +6,7 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pandas as pd
 
@@ -193,7 +194,7 @@ def with_damage_optimum(runs: pd.DataFrame, manifest: dict) -> pd.DataFrame:
 
 def _override_value(base: dict, key: str, value):
     """A runs.parquet cell as the override it was (list values are stored as JSON text)."""
-    node = base
+    node: Any = base
     for part in key.split("."):
         node = node.get(part) if isinstance(node, dict) else None
     if isinstance(node, list) and isinstance(value, str):
@@ -209,7 +210,7 @@ TABLE_METRICS = [("path_length", "path length"), ("travel_steps", "travel steps"
 
 def compact_summary(summary: pd.DataFrame, group_keys: list[str]) -> pd.DataFrame:
     """One row per case: rates, and ``mean [95% interval]`` of the main metrics (as text)."""
-    def cell(row, m: str) -> str:
+    def cell(row: pd.Series, m: str) -> str:
         mean, low, high = row[f"{m}_mean"], row[f"{m}_ci95_low"], row[f"{m}_ci95_high"]
         if pd.isna(mean):
             return "–"

@@ -15,11 +15,15 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
 
 from missionsim.errors import MissionsimError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from missionsim.report import Report
 
 COMPARE_MANIFEST = "compare.json"
 
@@ -43,7 +47,7 @@ def _labels(dirs: Sequence[Path]) -> list[str]:
     return names
 
 
-def compare(dirs: Sequence[str | Path], out: str | Path):
+def compare(dirs: Sequence[str | Path], out: str | Path) -> Report:
     """Compare mission folders or campaign folders into ``out`` (figures/ and index.html)."""
     from missionsim.report import Report
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -23,11 +24,17 @@ from matplotlib.patches import Rectangle  # noqa: E402
 
 from missionsim.campaign.summary import Z95, wilson  # noqa: E402
 
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
+    from matplotlib.transforms import Transform
+
+    from missionsim.world.grid import Grid
+
 DPI = 110
 WINDOW = (0.1, 0.3, 0.95, 0.55)  # observation window outline
 
 
-def grid_of(config: dict):
+def grid_of(config: dict) -> Grid:
     """The true terrain grid of a mission, rebuilt from its resolved scenario (summary config)."""
     from missionsim.config import load_scenario
     from missionsim.world.grid import grid_for
@@ -46,7 +53,7 @@ def _terrain_cmap(values: Sequence[float] | np.ndarray, obstacle: float):
     return ListedColormap(colours), BoundaryNorm(edges, len(levels)), levels
 
 
-def mission_figure(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid,
+def mission_figure(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid: Grid,
                    path: Path) -> Path:
     """Draw :func:`draw_mission` into the PNG file ``path``."""
     fig = draw_mission(summary, steps, plans, grid)
@@ -55,7 +62,7 @@ def mission_figure(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid
     return path
 
 
-def draw_mission(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid):
+def draw_mission(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid: Grid) -> Figure:
     """The paper's four panels: path on the map with the observation windows, fault estimate
     with its 95% band and the truth, load profile, speed profile.  Returns the Figure."""
     cfg = summary["config"]
@@ -221,7 +228,7 @@ METRICS = [("fault_eom_true", "true fault at end of mission [fault units]"),
 def group_labels(runs: pd.DataFrame, group_keys: list[str]) -> tuple[pd.Series, list[str]]:
     """A label per run (its case and sweep point: the last part of each swept key and its
     value, on one line under the case) and the labels in run order."""
-    def label(row) -> str:
+    def label(row: pd.Series) -> str:
         extra = ", ".join(f"{k.rsplit('.', 1)[-1]}={row[k]:g}" if isinstance(row[k], float)
                           else f"{k.rsplit('.', 1)[-1]}={row[k]}"
                           for k in group_keys if k != "case")
@@ -230,7 +237,7 @@ def group_labels(runs: pd.DataFrame, group_keys: list[str]) -> tuple[pd.Series, 
     return labels, list(dict.fromkeys(labels))
 
 
-def box_stats(values: list[np.ndarray], transform) -> list[dict]:
+def box_stats(values: list[np.ndarray], transform: Transform) -> list[dict]:
     """Box-plot statistics (quartiles, whiskers at 1.5 IQR, mean) computed on the axis's scale:
     ``transform`` maps data to the scale (log, symlog or identity), so boxes and whiskers drawn
     on a log axis are those of the values as the axis shows them."""
@@ -311,7 +318,7 @@ def _success(ax, runs: pd.DataFrame, labels: pd.Series, names: list[str]) -> Non
     ax.grid(axis="y", alpha=0.3)
 
 
-def draw_campaign(runs: pd.DataFrame, group_keys: list[str], title: str):
+def draw_campaign(runs: pd.DataFrame, group_keys: list[str], title: str) -> Figure:
     """The overview of a campaign: the distributions of the main metrics per case (and sweep
     point), the success rate and the fraction accomplished.  Returns the Figure."""
     labels, names = group_labels(runs, group_keys)
@@ -389,7 +396,7 @@ def fault_trajectories(steps: pd.DataFrame, runs: pd.DataFrame, group_keys: list
         s = steps[steps.group == name]
         if s.empty:
             continue
-        q = s.groupby("t").fault_true.quantile([0.05, 0.5, 0.95]).unstack()
+        q = s.groupby("t").fault_true.quantile(np.array([0.05, 0.5, 0.95])).unstack()
         count = s.groupby("t").run.nunique()
         q = q[count >= max(3, 0.2 * s.run.nunique())]  # where enough runs are still driving
         ax.fill_between(q.index, q[0.05], q[0.95], color=c, alpha=0.18, lw=0)

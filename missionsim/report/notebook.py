@@ -12,16 +12,22 @@ import base64
 import html
 import io
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
 from missionsim.errors import MissionsimError
 
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
 
-def figure_html(fig) -> str:
+    from missionsim.kernel.mission import MissionResult
+
+
+def figure_html(fig: Figure) -> str:
     """A matplotlib Figure as an inline PNG <img> (the figure is closed)."""
     import matplotlib.pyplot as plt
 
@@ -45,21 +51,21 @@ def _fmt(v: Any) -> str:
 
 # ---- missions ----------------------------------------------------------------------------------
 
-def mission_figure(result):
+def mission_figure(result: MissionResult) -> Figure:
     """The mission's four panels (:func:`missionsim.report.figures.draw_mission`)."""
     from missionsim.report.figures import draw_mission
 
     return draw_mission(result.summary, result.steps, result.plans, result.grid)
 
 
-def prognosis_figure(result):
+def prognosis_figure(result: MissionResult) -> Figure:
     """The prognosis view (:func:`missionsim.report.prognosis.draw_prognosis`)."""
     from missionsim.report.prognosis import draw_prognosis
 
     return draw_prognosis(result.summary, result.steps, result.plans)
 
 
-def mission_html(result) -> str:
+def mission_html(result: MissionResult) -> str:
     title = html.escape(f"mission {result.summary.get('name')} (seed {result.summary.get('seed')})")
     return (f"<div><h3>{title}</h3><div style='display: flex; gap: 1em; align-items: "
             f"flex-start'>{summary_html(result.summary)}<div style='flex: 1'>"
@@ -68,7 +74,7 @@ def mission_html(result) -> str:
             f"</div></div></div>")
 
 
-def save_mission(result, directory: str | Path, figures: bool = True) -> Path:
+def save_mission(result: MissionResult, directory: str | Path, figures: bool = True) -> Path:
     """summary.json, steps.parquet, plans.parquet (and the report's figures and index.html)."""
     from missionsim.outputs import mission_folder, write_mission
     from missionsim.report import make_report
@@ -101,7 +107,7 @@ class CampaignResult:
 
         return summarize(self.runs, self.group_keys, self.manifest.get("override_keys", []))
 
-    def plot(self):
+    def plot(self) -> Figure:
         """The overview figure: distributions per case and the success rate."""
         from missionsim.report.figures import draw_campaign
 
@@ -136,7 +142,7 @@ class CampaignResult:
         return f"CampaignResult({str(self.out)!r}, runs={len(self.runs)})"
 
 
-def load(directory: str | Path):
+def load(directory: str | os.PathLike) -> MissionResult | CampaignResult:
     """A mission folder as a MissionResult, a campaign folder as a :class:`CampaignResult`."""
     from missionsim.kernel.mission import MissionResult
     from missionsim.report.figures import grid_of

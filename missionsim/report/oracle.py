@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import math
 from functools import lru_cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -21,8 +22,11 @@ from scipy.sparse.csgraph import dijkstra
 
 from missionsim.world.geometry import load
 
+if TYPE_CHECKING:  # pragma: no cover
+    from missionsim.config import Scenario
 
-def damage_optimum(scenario) -> float:
+
+def damage_optimum(scenario: Scenario) -> float:
     """The least damage drive from start to goal on the scenario's true map (+inf: no path)."""
     key = json.dumps({k: scenario.to_dict()[k] for k in ("map", "vehicle", "fault")},
                      sort_keys=True, default=str)

@@ -16,6 +16,7 @@ only ``plan_fvar``, and the view then draws the FVaR alone.
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 
@@ -26,6 +27,9 @@ import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from missionsim.report.figures import DPI  # noqa: E402
+
+if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.figure import Figure
 
 PREDICTED = "#1f77b4"
 TRUTH = "#d62728"
@@ -50,7 +54,7 @@ def true_rul(summary: dict, t: np.ndarray) -> tuple[np.ndarray, str]:
     return end - t, "mission time left (true RUL is longer)"
 
 
-def draw_prognosis(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame):
+def draw_prognosis(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame) -> Figure:
     """Predicted end-of-mission fault and RUL at every replan against the truth.  Returns the
     Figure."""
     cfg = summary["config"]

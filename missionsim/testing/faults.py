@@ -26,6 +26,11 @@ from missionsim.testing.common import (
 )
 
 
+def _runs(model: Any, protocol: type, kernel: str) -> bool:
+    """Whether a filter runs the model's compiled ``kernel`` (declared by ``protocol``)."""
+    return isinstance(model, protocol) and uses_kernel(model, kernel)
+
+
 def check_fault_model(factory: Callable[[Any], Any], config: Any = None, *,
                       clear_of_zero: float = 20.0, static_without_load: bool = True,
                       seed: int = 0) -> Any:
@@ -166,7 +171,7 @@ def _check_scalar_paths(model: Any, clear: float, seed: int) -> None:
         b = model.truth_step(np.array(f), float(k), np.random.default_rng(seed))
         assert float(a) == _approx(float(b)), \
             f"truth_step of a float ({float(a)}) != of an array ({float(b)})"
-    if isinstance(model, CompiledLinearizeTick) and uses_kernel(model, "linearize_tick"):
+    if _runs(model, CompiledLinearizeTick, "linearize_tick"):
         tick = model.linearize_tick
         for mean, var in ((0.0, 0.01), (-0.5, 0.01), (0.5 * clear, 0.1), (clear, 1e-8)):
             m, jac = tick(mean, var, float(k))
@@ -191,7 +196,7 @@ def _check_compiled(model: Any, clear: float, seed: int) -> None:
                        size=(6, 40))
     drives = _drives(model, loads.ravel()).reshape(loads.shape)
     n_ticks = np.array([40, 1, 17, 33, 40, 25])
-    if isinstance(model, CompiledEKF) and uses_kernel(model, "ekf_predict"):
+    if _runs(model, CompiledEKF, "ekf_predict"):
         for mean0, var0 in ((0.0, 0.01), (clear, 0.1)):
             mean, var, rul = model.ekf_predict(mean0, var0, drives, n_ticks, 1.6448536269514722)
             ref = ekf_predict_reference(model, mean0, var0, drives, n_ticks, 1.6448536269514722)
@@ -200,7 +205,7 @@ def _check_compiled(model: Any, clear: float, seed: int) -> None:
             np.testing.assert_allclose(var, ref.var, rtol=1e-9, atol=1e-12,
                                        err_msg="compiled ekf_predict var != reference")
             np.testing.assert_array_equal(rul, ref.rul_ticks, "compiled ekf_predict RUL != reference")
-    if isinstance(model, CompiledParticles) and uses_kernel(model, "particle_predict"):
+    if _runs(model, CompiledParticles, "particle_predict"):
         start = rng.normal(0.5 * clear, 0.5 * clear, 300)
         noise = math.sqrt(model.process_var) * rng.standard_normal((40, 300))
         critical = float(np.median(start)) * 3.0

@@ -9,7 +9,7 @@ import numpy as np
 from missionsim.hookspecs import hookimpl
 
 if TYPE_CHECKING:  # pragma: no cover
-    from missionsim.kernel.mission import MissionContext, Replan, Tick
+    from missionsim.kernel.mission import MissionContext, Replan
 
 
 class FirstReplanObserver:
@@ -34,7 +34,7 @@ class FirstReplanObserver:
             mission.store["first_replan"]["snapshot"] = copy.deepcopy(mission.prognoser)
 
     @hookimpl
-    def missionsim_tick(self, mission: MissionContext, tick: Tick) -> None:
+    def missionsim_tick(self, mission: MissionContext, tick: Any) -> None:  # a Tick
         state = mission.store["first_replan"]
         if state["snapshot"] is not None and tick.number >= 1:
             state["drives"].append(tick.drive)

@@ -9,11 +9,17 @@ obstacle threshold is capped just below it.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from missionsim.hookspecs import hookimpl
 from missionsim.params import Param, param_values
 from missionsim.world.geometry import load
+
+if TYPE_CHECKING:  # pragma: no cover
+    from missionsim.hookspecs import Register
+    from missionsim.sections import EstimatorConfig
 
 
 def below_obstacle(value: float, obstacle: float) -> float:
@@ -26,7 +32,7 @@ class FixedGuess:
 
     name = "fixed"
 
-    def __init__(self, config) -> None:
+    def __init__(self, config: EstimatorConfig) -> None:
         self.guess = float(config.guess)
 
     def estimate(self, terrain: np.ndarray, observed: np.ndarray, obstacle: float) -> float:
@@ -38,7 +44,7 @@ class RunningAverage:
 
     name = "running_average"
 
-    def __init__(self, config) -> None:
+    def __init__(self, config: EstimatorConfig) -> None:
         self.guess = float(config.guess)
 
     def estimate(self, terrain: np.ndarray, observed: np.ndarray, obstacle: float) -> float:
@@ -67,7 +73,7 @@ class ExpectedRate:
         "speed": Param(0.2, "speed at which the damage rates are matched", gt=0.0),
     }
 
-    def __init__(self, config) -> None:
+    def __init__(self, config: EstimatorConfig) -> None:
         own = param_values(config, self.params)
         self.exponent = float(own["exponent"])
         self.speed = float(own["speed"])
@@ -89,7 +95,7 @@ class ExpectedRate:
 
 
 @hookimpl
-def missionsim_register_terrain_estimators(register) -> None:
+def missionsim_register_terrain_estimators(register: Register) -> None:
     register("fixed", FixedGuess)
     register("running_average", RunningAverage)
     register("expected_rate", ExpectedRate)

@@ -10,6 +10,7 @@ for l/v seconds.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numba
@@ -47,7 +48,8 @@ class Traversal:
         tb = np.where(self.cell_b >= 0, terrain_flat[np.maximum(self.cell_b, 0)], np.inf)
         return np.minimum(ta, tb)
 
-    def enters_obstacle(self, blocked) -> np.ndarray:
+    def enters_obstacle(self, blocked: np.ndarray | Callable[[np.ndarray], np.ndarray]
+                        ) -> np.ndarray:
         """Per segment: whether any piece of positive length lies in, or only beside, obstacles.
 
         ``blocked`` is a flat bool array over the cells, or a function of flat cell indices.
@@ -57,7 +59,7 @@ class Traversal:
         b = np.where(self.cell_b >= 0, lookup(np.maximum(self.cell_b, 0)), True)
         inside = self.cell_b < 0
         bad = np.where(inside, a, a & b) & (self.length > 0)
-        return bad.any(axis=1)
+        return np.asarray(bad.any(axis=1))
 
 
 def traverse(p0: np.ndarray, p1: np.ndarray, width: int, height: int) -> Traversal:

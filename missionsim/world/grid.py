@@ -10,11 +10,15 @@ import re
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 from scipy import ndimage
 
 from missionsim.errors import ConfigError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from missionsim.config import Scenario
 
 #: How many derived-seed draws a random map may take before the map settings are judged hopeless.
 MAX_MAP_DRAWS = 1000
@@ -214,7 +218,7 @@ def node_is_locked(grid: Grid, node: tuple[int, int]) -> bool:
     return True
 
 
-def grid_for(scenario) -> Grid:
+def grid_for(scenario: Scenario) -> Grid:
     """The true map of a scenario: its map file (CSV or GeoTIFF), or its seeded random draw.
 
     Raises ConfigError for a bad map file, an off-map start or goal, or one walled in by obstacles.
@@ -238,7 +242,7 @@ def grid_for(scenario) -> Grid:
         return grid
     args = (m.width, m.height, m.seed, tuple(m.terrain_values),
             None if m.probabilities is None else tuple(m.probabilities), m.obstacle,
-            tuple(v.start), tuple(v.goal), file)
+            (v.start[0], v.start[1]), (v.goal[0], v.goal[1]), file)
     if m.width * m.height > MEMO_CELLS:
         return random_grid(*args)
     return _random_grid_memo(*args)

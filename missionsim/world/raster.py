@@ -19,10 +19,17 @@ Cells holding the raster's nodata value become obstacles.  rasterio is an option
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from missionsim.errors import ConfigError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from collections.abc import Sequence
+
+    from missionsim.sections import MapConfig
+    from missionsim.world.grid import Grid
 
 SUFFIXES = (".tif", ".tiff")
 
@@ -52,13 +59,15 @@ def horn_slope(elevation: np.ndarray, dx: float, dy: float) -> np.ndarray:
     return np.degrees(np.arctan(np.hypot(dzdx, dzdy)))
 
 
-def slope_terrain(slope: np.ndarray, thresholds, values) -> np.ndarray:
+def slope_terrain(slope: np.ndarray, thresholds: Sequence[float], values: Sequence[float]
+                  ) -> np.ndarray:
     """Terrain values by slope class: values[k] for thresholds[k-1] <= slope < thresholds[k]."""
     return np.asarray(values, dtype=float)[np.searchsorted(np.asarray(thresholds, dtype=float),
                                                            slope, side="right")]
 
 
-def read_geotiff_grid(path: Path, map_cfg, scenario_file=None, max_cells: int | None = None):
+def read_geotiff_grid(path: Path, map_cfg: MapConfig, scenario_file: Path | None = None,
+                      max_cells: int | None = None) -> Grid:
     """The terrain of a GeoTIFF map file, in missionsim's orientation (row j = 0 at the bottom);
     at most ``max_cells`` cells."""
     from missionsim.world.grid import Grid
@@ -97,7 +106,7 @@ def read_geotiff_grid(path: Path, map_cfg, scenario_file=None, max_cells: int | 
 
 
 def check_cells(path: Path, shape: tuple[int, int], max_cells: int | None,
-                scenario_file=None) -> None:
+                scenario_file: Path | None = None) -> None:
     """A raster larger than ``limits.max_cells`` is an input error, before it is read."""
     if max_cells is not None and shape[0] * shape[1] > max_cells:
         raise ConfigError(scenario_file, "map.file", f"{path} has {shape[1]} x {shape[0]} cells, "
@@ -105,7 +114,7 @@ def check_cells(path: Path, shape: tuple[int, int], max_cells: int | None,
                           "read it")
 
 
-def write_geotiff_grid(grid, path: Path) -> None:
+def write_geotiff_grid(grid: Grid, path: Path) -> None:
     """Write a grid's terrain as a single-band float GeoTIFF, north-up, cells of unit size with
     the map's origin (0, 0) at the bottom-left corner."""
     rasterio = _rasterio(None, "OUT")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numba
 import numpy as np
@@ -24,7 +25,7 @@ def window_cells(position: tuple[float, float], sensor_range: float, width: int,
 class Belief:
     """What the vehicle knows: observed cells keep their true terrain, the rest an estimate."""
 
-    def __init__(self, grid: Grid, estimator) -> None:
+    def __init__(self, grid: Grid, estimator: Any) -> None:
         self.grid = grid
         self.estimator = estimator
         self.observed = np.zeros(grid.terrain.shape, dtype=bool)
