@@ -64,6 +64,9 @@ class EKFPrognoser:
                            if isinstance(fault_model, CompiledLinearizeTick)
                            and uses_kernel(fault_model, "linearize_tick")
                            else fault_model.linearize)
+        #: the model's compiled prediction along the plans applies to it
+        self._compiled_predict = (isinstance(fault_model, CompiledEKF)
+                                  and uses_kernel(fault_model, "ekf_predict"))
         self.z_alpha = float(ndtri(scenario.prognosis.risk))  # the Gaussian alpha-quantile
         self.measurement_var = float(scenario.health.measurement_var)
         self.floor = float(fault_model.floor)
@@ -107,6 +110,11 @@ class EKFPrognoser:
         self.filter.P = np.array([[var]])
 
     def predict(self, drives: np.ndarray, n_ticks: np.ndarray) -> Prediction:
+        if self._compiled_predict:  # decided once: the check costs what a small replan does
+            drives = np.atleast_2d(np.asarray(drives, dtype=float))
+            mean, var, rul = self.model.ekf_predict(self.mean, self.var, drives,
+                                                    np.asarray(n_ticks), self.z_alpha)
+            return gaussian_prediction(mean, var, rul, self.z_alpha, self.model.critical)
         return ekf_predict(self.model, self.mean, self.var, drives, n_ticks, self.z_alpha)
 
 
