@@ -132,3 +132,14 @@ def test_the_records_are_named_and_the_columns_are_their_fields():
     # the mission ends on the tick of the arrival the navigator announced
     assert result.summary["outcome"] == "goal_reached"
     assert plans[-1].exec_x == sc.vehicle.goal[0] and plans[-1].exec_y == sc.vehicle.goal[1]
+
+
+def test_the_fast_record_constructors_make_the_named_records():
+    from missionsim.kernel.records import Leg, StepRow, new_leg, new_step_row
+
+    values = tuple(float(i) + 0.5 for i in range(len(StepRow._fields)))
+    row = new_step_row(values)
+    assert type(row) is StepRow and row == StepRow(*values) and row.fault_var == values[-1]
+    values = tuple(float(i) for i in range(len(Leg._fields)))
+    leg = new_leg(values)
+    assert type(leg) is Leg and leg == Leg(*values) and leg.drive == values[-1]

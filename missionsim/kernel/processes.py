@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import simpy
 
-from missionsim.kernel.records import Leg, PlanRow, StepRow
+from missionsim.kernel.records import Leg, PlanRow, StepRow, new_leg, new_step_row
 from missionsim.world.geometry import load, traverse
 
 #: Arrival within this of a tick boundary counts as arrival at that boundary.
@@ -61,7 +61,7 @@ class Vehicle:
                 p1 = (x0 + dx * (done / total), y0 + dy * (done / total))
             else:
                 p1 = (tx, ty)
-            self.legs.append(Leg(t0, t0 + dur, p0[0], p0[1], p1[0], p1[1], speed, te, ld, dv))
+            self.legs.append(new_leg((t0, t0 + dur, p0[0], p0[1], p1[0], p1[1], speed, te, ld, dv)))
             yield self.env.timeout(dur)
             self.position = p1
             self.path_length += length
@@ -181,8 +181,8 @@ class HealthMonitor:
     def _record(self, z: float, load_time: float, drive: float) -> None:
         t = self.env.now
         x, y, speed, terrain = self.vehicle.state_at(t)
-        row = StepRow(t, x, y, speed, terrain, load_time / self.dt, self.truth, z,
-                      self.prognoser.mean, self.prognoser.var)
+        row = new_step_row((t, x, y, speed, terrain, load_time / self.dt, self.truth, z,
+                            self.prognoser.mean, self.prognoser.var))
         self.rows.append(row)
         if self.on_tick is not None:
             self.on_tick(self.ticks, row, drive)

@@ -10,6 +10,7 @@ kernel builds one per leg, tick and replan and reads them by name.
 
 from __future__ import annotations
 
+import functools
 from typing import Any, NamedTuple, get_type_hints
 
 
@@ -80,6 +81,12 @@ class PlanRow(NamedTuple):
                    plan_rul=d.plan_rul, plan_rul_censored=d.plan_rul_censored,
                    plan_rul_censored_fraction=d.plan_rul_censored_fraction, mode=d.mode)
 
+
+#: Fast constructors from one tuple of all fields in order (``tuple.__new__``: no Python
+#: frame), for the rows made every health tick and every piece of a leg; the records are the
+#: same as ``StepRow(...)`` and ``Leg(...)`` make.
+new_step_row = functools.partial(tuple.__new__, StepRow)
+new_leg = functools.partial(tuple.__new__, Leg)
 
 LEG_COLUMNS: list[str] = list(Leg._fields)
 STEP_COLUMNS: list[str] = list(StepRow._fields)
