@@ -1,4 +1,4 @@
-"""EKF prognosis and estimation of the Paris-law fault (SPEC 2.5, 2.4 step 4).
+"""EKF prognosis and estimation of the Paris-law fault (docs/reference.md §2.5, 2.4 step 4).
 
 Every expectation comes from an oracle written here: a brute-force Monte Carlo of the truth model
 f <- max(0, f + K max(f, 0)^p2 + N(0, q)) in plain numpy (without the outer max for the unbounded

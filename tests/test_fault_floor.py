@@ -1,4 +1,4 @@
-"""The physical floor (SPEC 2.5): a crack or a fade never goes below 0 — not the truth on any
+"""The physical floor (docs/reference.md §2.5): a crack or a fade never goes below 0 — not the truth on any
 tick, not the particles, not the estimates — for every fault model and prognoser; and
 ``fault.bounded = false`` keeps the paper's literal equation, which lets it go negative."""
 

@@ -1,4 +1,4 @@
-"""Exact segment traversal and polyline costs (SPEC 2.1, 2.2) against a dense-sampling oracle.
+"""Exact segment traversal and polyline costs (docs/reference.md §2.1, 2.2) against a dense-sampling oracle.
 
 The oracle never calls the code under test: it samples a segment at N midpoints, finds the cell
 (or, for a segment lying on a grid line, the pair of cells sharing that edge) each sample lies in,

@@ -1,4 +1,4 @@
-"""The terrain grid (SPEC 2.1): seeded random maps, the connectivity guarantee, CSV map files.
+"""The terrain grid (docs/reference.md §2.1): seeded random maps, the connectivity guarantee, CSV map files.
 
 Connectivity is checked with networkx on an independently built 8-connected corner graph: an
 axis edge is passable iff at least one in-map cell beside it is free, a diagonal iff the cell it

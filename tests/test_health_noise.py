@@ -1,11 +1,11 @@
-"""The noise of whole missions (SPEC 2.5): truth and measurement residuals, seeds, the initial fault.
+"""The noise of whole missions (docs/reference.md §2.5): truth and measurement residuals, seeds, the initial fault.
 
 Oracles: the truth model's own definition applied to the recorded columns (a tick whose load
 column equals one pure load L(te, v) applied one load for the whole tick, so its drive is
 p1 L^p3 dt exactly), chi-square bounds on sample variances, and the scalar Kalman update inverted
 to recover each tick's prior from the recorded posterior.
 
-The truth and the estimate are held at the floor 0 (SPEC 2.5).  Residual and Kalman checks use
+The truth and the estimate are held at the floor 0 (docs/reference.md §2.5).  Residual and Kalman checks use
 the ticks that follow a state well clear of it (chosen on the past only, so no selection on the
 noise under test), where the hold cannot act; the initial fault is checked against the censored
 normal max(0, N(mean0, var0)).

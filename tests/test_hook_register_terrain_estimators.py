@@ -26,7 +26,7 @@ def test_expected_rate_matches_the_mean_damage_rate():
     from missionsim.world.estimators import ExpectedRate
 
     def load(te, v):
-        return 50.0 * (v * te ** 0.2 + te * v ** 0.5)  # SPEC 2.2, written out here
+        return 50.0 * (v * te ** 0.2 + te * v ** 0.5)  # docs/reference.md §2.2, written out here
 
     rng = np.random.default_rng(1)
     terrain = rng.choice([0.1, 0.35, 0.55, 0.75, 1.0], size=(12, 15))

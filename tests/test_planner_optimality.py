@@ -1,4 +1,4 @@
-"""End-to-end optimality of the receding-horizon planner on fully observed maps (SPEC 2.4).
+"""End-to-end optimality of the receding-horizon planner on fully observed maps (docs/reference.md §2.4).
 
 With a sensor range larger than the map every cell is observed at the first sweep, so the belief
 is the truth.  From any position the plan "drive the straight segment to the next node of a
@@ -163,7 +163,7 @@ def test_time_optimal_uses_the_fastest_speed_whatever_its_position_in_the_list()
 
 @pytest.mark.parametrize("speeds", [(0.2, 0.25, 0.4), (0.4, 0.2, 0.25)])
 def test_terrain_optimal_takes_the_first_speed(speeds):
-    # terrain cost does not depend on speed: every speed ties and the first one wins (SPEC 2.4.6)
+    # terrain cost does not depend on speed: every speed ties and the first one wins (docs/reference.md §2.4, step 6)
     sc = scenario(12, 10, (1, 1), (10, 8), 4, None, (0.0, 1.0, 0.0), speeds)
     result = missionsim.run_mission(sc)
     assert result.summary["outcome"] == "goal_reached"

@@ -35,7 +35,7 @@ def test_weighted_score_by_hand():
 
 
 def test_constraint_binds_then_only_feasible_plans_win():
-    # the SPEC default critical 500 binds the time-optimal vehicle at the start of the paper map
+    # the default critical 500 binds the time-optimal vehicle at the start of the paper map
     sc = missionsim.load_scenario("scenarios/paper/s1_time.toml").replace(**{"fault.critical": 500.0})
     plans = missionsim.run_mission(sc).plans
     feasible = plans[plans.feasible > 0]

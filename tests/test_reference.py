@@ -92,3 +92,28 @@ def test_every_column_of_a_campaign_is_documented(tmp_path):
     for column in set(runs_doc) - {"<dotted key>", "<summary scalar>"}:
         assert column in runs.columns, f"the page lists {column!r}, which runs.parquet lacks"
     assert {"vehicle.sensor_range", "cost.w_time"} <= set(runs.columns)
+
+
+def test_nothing_in_the_repository_points_outside_it():
+    """The contract lives in docs/reference.md: no file cites a specification or a folder
+    beside the repository, which a user who clones it does not have."""
+    import re
+    import subprocess
+
+    files = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True)
+    if files.returncode != 0:
+        pytest.skip("not a git checkout")
+    outside = re.compile(r"\.\./shared|SPEC\.md|\bSPEC \d")
+    this = Path(__file__).resolve()
+    found = []
+    for name in files.stdout.splitlines():
+        path = ROOT / name
+        if path.resolve() == this or not path.is_file() or path.suffix in (".png", ".parquet"):
+            continue
+        try:
+            text = path.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            continue
+        found += [f"{name}:{i}" for i, line in enumerate(text.splitlines(), 1)
+                  if outside.search(line)]
+    assert found == []

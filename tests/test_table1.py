@@ -1,4 +1,4 @@
-"""The paper's Table 1 over ten random maps (AIAA 2011-6294 §VII.D, SPEC 2.8).
+"""The paper's Table 1 over ten random maps (AIAA 2011-6294 §VII.D, docs/reference.md §2.8).
 
 The four weight sets run on the same maps with the same noise; the orderings the paper reports
 must hold: time-optimal is the fastest and always drives at the top speed, prognosis-optimal
