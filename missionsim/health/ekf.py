@@ -46,7 +46,7 @@ def _fault_ekf_class() -> type:
             super().__init__(dim_x=1, dim_z=1)
             self._x_next = 0.0
 
-        def predict_x(self, u=0) -> None:  # filterpy calls this before P = F P F' + Q
+        def predict_x(self, u: Any = 0) -> None:  # filterpy calls this before P = F P F' + Q
             self.x = np.array([[self._x_next]])
 
     return FaultEKF

@@ -13,7 +13,8 @@ import numpy as np
 
 
 @numba.njit(cache=True, error_model="numpy")
-def particle_predict(particles, drives, n_ticks, noise, critical, c, floor):  # pragma: no cover
+def particle_predict(particles: np.ndarray, drives: np.ndarray, n_ticks: np.ndarray, noise: np.ndarray, critical: float,
+                     c: float, floor: float) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
     """f <- max(floor, f + (exp(K) - 1) max(f + c, 0) + w) for every plan and particle."""
     n = drives.shape[0]
     m = particles.size

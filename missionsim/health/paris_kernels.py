@@ -31,7 +31,8 @@ INV_SQRT2 = 1.0 / math.sqrt(2.0)
 
 
 @numba.njit(cache=True, error_model="numpy")
-def particle_predict(particles, drives, n_ticks, noise, critical, p2, floor):  # pragma: no cover
+def particle_predict(particles: np.ndarray, drives: np.ndarray, n_ticks: np.ndarray, noise: np.ndarray, critical: float,
+                     p2: float, floor: float) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
     """f <- max(floor, f + K max(f, 0)^p2 + w) for every plan and particle; for p2 = 0.5 (the
     paper's) the particle loop takes a square root, which vectorises."""
     n = drives.shape[0]
@@ -77,8 +78,9 @@ def _ekf_start(mean0, var0, drives, n_ticks):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def ekf_predict(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha,
-                       floor):  # pragma: no cover
+def ekf_predict(mean0: float, var0: float, drives: np.ndarray, n_ticks: np.ndarray, p2: float, q: float,
+                critical: float, z_alpha: float, floor: float
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
     """The rectified-Gaussian EKF prediction of :meth:`~missionsim.health.paris.ParisLaw.linearize`, held at the floor
     (:func:`~missionsim.health.base.censor1`), tick by tick for all plans at once (the plans are
     independent, so the inner loop over them pipelines)."""
@@ -89,8 +91,9 @@ def ekf_predict(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha,
 
 
 @numba.njit(cache=True, parallel=True)
-def ekf_predict_threads(mean0, var0, drives, n_ticks, p2, q, critical, z_alpha, floor,
-                               threads):  # pragma: no cover
+def ekf_predict_threads(mean0: float, var0: float, drives: np.ndarray, n_ticks: np.ndarray, p2: float,
+                        q: float, critical: float, z_alpha: float, floor: float, threads: int
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
     """:func:`ekf_predict` with the plans split over ``threads`` threads (same numbers)."""
     mean, var, rul, last = _ekf_start(mean0, var0, drives, n_ticks)
     n = mean.size
@@ -122,7 +125,8 @@ def _rectified(m, v, K, p2, root):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def linearize1(mean, var, drive, p2):  # pragma: no cover - compiled
+def linearize1(mean: float, var: float, drive: float, p2: float
+               ) -> tuple[float, float]:  # pragma: no cover - compiled
     return _rectified(mean, var, drive, p2, p2 == 0.5)
 
 

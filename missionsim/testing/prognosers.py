@@ -45,7 +45,8 @@ def check_prognoser(factory: Callable[[Any, Any], Any], fault_factory: Any = Non
     T = len(loads)
     lengths = [T // 3, 2 * T // 3, T]
 
-    def build(mean0: float, var0: float, critical: float = 1e12, process_var: float | None = None):
+    def build(mean0: float, var0: float, critical: float = 1e12,
+              process_var: float | None = None) -> tuple[Any, Any]:
         keys = {**fault, "initial_mean": mean0, "initial_var": var0, "critical": critical}
         if process_var is not None:
             keys["process_var"] = process_var

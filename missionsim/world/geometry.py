@@ -86,7 +86,8 @@ def _insertion_sort(a, n):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def traverse_kernel(p0, p1, width, height, min_piece, on_line):  # pragma: no cover - compiled
+def traverse_kernel(p0: np.ndarray, p1: np.ndarray, width: int, height: int, min_piece: float, on_line: float
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
     n = p1.shape[0]
     counts = np.zeros(2, dtype=np.int64)
     for axis in range(2):
