@@ -1,6 +1,6 @@
 """Resource bounds: what a scenario may ask of the machine, checked before anything runs.
 
-Each bound has a ``[limits]`` key with a default ceiling (:class:`missionsim.config.LimitsConfig`)
+Each bound has a ``[limits]`` key with a default ceiling (:class:`missionsim.sections.LimitsConfig`)
 that a scenario raises explicitly to run something bigger:
 
 * ``max_cells``: the map's cells, W x H (memory grows about 600 bytes a cell);

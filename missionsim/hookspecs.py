@@ -21,7 +21,8 @@ from typing import TYPE_CHECKING, Any
 import pluggy
 
 if TYPE_CHECKING:  # pragma: no cover - for the annotations only: this module imports no others
-    from missionsim.kernel.mission import MissionContext, Replan, Tick
+    from missionsim.kernel.mission import MissionContext
+    from missionsim.kernel.records import Replan, Tick
 
 PROJECT = "missionsim"
 hookspec = pluggy.HookspecMarker(PROJECT)
@@ -90,7 +91,7 @@ def missionsim_mission_started(mission: MissionContext) -> None:
 def missionsim_tick(mission: MissionContext, tick: Tick) -> None:
     """A health tick was recorded (also the measurement at t = 0, before the first replan).
 
-    ``tick`` (:class:`missionsim.kernel.mission.Tick`) holds the row of ``steps.parquet``
+    ``tick`` (:class:`missionsim.kernel.records.Tick`) holds the row of ``steps.parquet``
     (``t, x, y, speed, terrain, load, fault_true, measurement, fault_mean, fault_var``) plus
     ``number`` (ticks since the start) and ``drive`` (the fault model's drive of the tick).  Called
     once per tick, after the estimator's update.  Returns nothing.  Only missions with at least one
@@ -102,7 +103,7 @@ def missionsim_tick(mission: MissionContext, tick: Tick) -> None:
 def missionsim_replanned(mission: MissionContext, plan: Replan) -> None:
     """The planner decided, at a replanning point.
 
-    ``plan`` (:class:`missionsim.kernel.mission.Replan`) holds ``number`` (the row of
+    ``plan`` (:class:`missionsim.kernel.records.Replan`) holds ``number`` (the row of
     ``plans.parquet``), ``t``, ``position`` and ``decision`` (a
     :class:`missionsim.planning.step.Decision`: target, speed, plan_fvar, plan_rul, ...).  Called
     after each successful replan, before the vehicle drives.  Returns nothing.

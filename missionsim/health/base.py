@@ -56,7 +56,7 @@ class FaultModel(Protocol):
         """EKF prediction of one tick: the predicted mean and the (guarded) Jacobian dF/df."""
 
 
-# A fault model may also have ``params`` (dict[str, missionsim.config.Param], its own keys in
+# A fault model may also have ``params`` (dict[str, missionsim.params.Param], its own keys in
 # [fault]), a ``check_config`` and compiled kernels: the protocols of missionsim.health.protocols.
 
 
