@@ -143,3 +143,36 @@ def test_the_fast_record_constructors_make_the_named_records():
     values = tuple(float(i) for i in range(len(Leg._fields)))
     leg = new_leg(values)
     assert type(leg) is Leg and leg == Leg(*values) and leg.drive == values[-1]
+
+
+def test_a_plan_row_holds_the_decision_field_by_field():
+    from missionsim.kernel.records import PlanRow
+    from missionsim.planning.step import Decision
+
+    d = Decision(target=(3.0, 4.0), execute_to=(3.5, 4.25), speed=0.25, speed_index=1,
+                 cost=0.125, plan_time=81.0, plan_terrain=6.5, plan_fvar=140.0,
+                 plan_rul=70.0, plan_rul_censored=True, candidates=90, feasible=80,
+                 plan_rul_censored_fraction=0.75, mode="accomplish", plan_fault_mean=120.0,
+                 plan_fault_var=9.0)
+    row = PlanRow.of(12.0, (2.0, 3.0), d)
+    assert row == PlanRow(t=12.0, x=2.0, y=3.0, target_x=3.0, target_y=4.0, exec_x=3.5,
+                          exec_y=4.25, speed=0.25, candidates=90, feasible=80, cost=0.125,
+                          plan_time=81.0, plan_terrain=6.5, plan_fvar=140.0,
+                          plan_fault_mean=120.0, plan_fault_var=9.0, plan_rul=70.0,
+                          plan_rul_censored=True, plan_rul_censored_fraction=0.75,
+                          mode="accomplish")
+    assert type(row) is PlanRow
+
+
+def test_a_protocol_check_is_decided_once_per_class():
+    from missionsim.health.protocols import SeededPrognoser, implements
+
+    class Seeded:
+        def seed(self, rng):
+            pass
+
+    class Plain:
+        pass
+
+    assert implements(Seeded(), SeededPrognoser) and implements(Seeded(), SeededPrognoser)
+    assert not implements(Plain(), SeededPrognoser)

@@ -20,7 +20,12 @@ import numpy as np
 from scipy.special import ndtr, ndtri
 
 from missionsim.health.base import Prediction, censor1, censored_moments, gaussian_extras
-from missionsim.health.protocols import CompiledEKF, CompiledLinearizeTick, uses_kernel
+from missionsim.health.protocols import (
+    CompiledEKF,
+    CompiledLinearizeTick,
+    implements,
+    uses_kernel,
+)
 from missionsim.hookspecs import hookimpl
 
 _H = np.array([[1.0]])
@@ -61,11 +66,11 @@ class EKFPrognoser:
         self.model = fault_model
         # one scalar linearize per health tick: the compiled one when it applies to the model
         self._linearize = (fault_model.linearize_tick
-                           if isinstance(fault_model, CompiledLinearizeTick)
+                           if implements(fault_model, CompiledLinearizeTick)
                            and uses_kernel(fault_model, "linearize_tick")
                            else fault_model.linearize)
         #: the model's compiled prediction along the plans applies to it
-        self._compiled_predict = (isinstance(fault_model, CompiledEKF)
+        self._compiled_predict = (implements(fault_model, CompiledEKF)
                                   and uses_kernel(fault_model, "ekf_predict"))
         self.z_alpha = float(ndtri(scenario.prognosis.risk))  # the Gaussian alpha-quantile
         self.measurement_var = float(scenario.health.measurement_var)

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from missionsim.health.base import Prediction, hold
-from missionsim.health.protocols import CompiledParticles, uses_kernel
+from missionsim.health.protocols import CompiledParticles, implements, uses_kernel
 from missionsim.hookspecs import hookimpl
 from missionsim.params import Param, param_values
 
@@ -109,7 +109,7 @@ class ParticlePrognoser:
     def __init__(self, fault_model: Any, scenario: Any) -> None:
         self.model = fault_model
         #: the model's compiled particle prediction runs when it applies to the model
-        self.compiled = (isinstance(fault_model, CompiledParticles)
+        self.compiled = (implements(fault_model, CompiledParticles)
                          and uses_kernel(fault_model, "particle_predict"))
         self.n = int(scenario.prognosis.particles)
         self.risk = float(scenario.prognosis.risk)

@@ -75,6 +75,20 @@ class CompiledParticles(Protocol):
         ...
 
 
+def implements(obj: Any, protocol: type) -> bool:
+    """``isinstance(obj, protocol)``, decided once per class of ``obj``: the members these
+    protocols declare are the class's own (methods and class variables), and a runtime protocol
+    check costs tens of microseconds, which a mission pays for every component it builds."""
+    key = (type(obj), protocol)
+    found = _IMPLEMENTS.get(key)
+    if found is None:
+        found = _IMPLEMENTS[key] = isinstance(obj, protocol)
+    return found
+
+
+_IMPLEMENTS: dict[tuple[type, type], bool] = {}
+
+
 def uses_kernel(model: Any, kernel: str) -> bool:
     """Whether a filter runs ``model``'s compiled ``kernel`` (one of :data:`KERNELS`) for it:
     the model's class declares the kernel in ``kernel_equations`` and computes the kernel's

@@ -19,7 +19,7 @@ import simpy
 
 from missionsim import plugins
 from missionsim.errors import PluginError
-from missionsim.health.protocols import SeededPrognoser
+from missionsim.health.protocols import SeededPrognoser, implements
 from missionsim.kernel.processes import HealthMonitor, Navigator, Sensor, Vehicle
 from missionsim.kernel.records import (
     PLAN_COLUMNS,
@@ -164,7 +164,7 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
     # children 0 and 1 drive the truth and the measurements; 2 any prognoser that samples
     rng_truth, rng_meas, rng_prog = (np.random.default_rng(s)
                                      for s in np.random.SeedSequence(seed).spawn(3))
-    if isinstance(prognoser, SeededPrognoser):
+    if implements(prognoser, SeededPrognoser):
         prognoser.seed(rng_prog)
     observers = plugins.registry().observers()
 

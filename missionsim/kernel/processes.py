@@ -75,13 +75,13 @@ class Vehicle:
         while self._cursor < len(legs) and legs[self._cursor].t1 <= a:
             self._cursor += 1
         for leg in legs[self._cursor:]:
-            t0, t1 = leg.t0, leg.t1
+            t0, t1, *_, leg_load, leg_drive = leg  # a Leg (unpacked: this runs every tick)
             if t0 >= b:
                 break
             overlap = min(t1, b) - max(t0, a)
             if overlap > 0 and t1 > t0:
-                drive += leg.drive * overlap / (t1 - t0)
-                load_time += leg.load * overlap
+                drive += leg_drive * overlap / (t1 - t0)
+                load_time += leg_load * overlap
         return drive, load_time
 
     def state_at(self, t: float) -> tuple[float, float, float, float]:
@@ -91,12 +91,10 @@ class Vehicle:
         replanning point reports the leg that ended there); speed 0 once the vehicle stands.
         """
         for leg in reversed(self.legs):
-            t0, t1 = leg.t0, leg.t1
+            t0, t1, x0, y0, x1, y1, speed, terrain, _, _ = leg  # a Leg (this runs every tick)
             if t0 < t <= t1 + TIME_EPS:
                 frac = 1.0 if t1 <= t0 else min(1.0, (t - t0) / (t1 - t0))
-                x = leg.x0 + frac * (leg.x1 - leg.x0)
-                y = leg.y0 + frac * (leg.y1 - leg.y0)
-                return x, y, leg.speed, leg.terrain
+                return x0 + frac * (x1 - x0), y0 + frac * (y1 - y0), speed, terrain
             if t1 < t:
                 break
         x, y = self.position

@@ -73,13 +73,11 @@ class PlanRow(NamedTuple):
         """The row of a decision (:class:`missionsim.planning.step.Decision`) taken at time
         ``t`` at ``position``."""
         d = decision
-        return cls(t=t, x=position[0], y=position[1], target_x=d.target[0],
-                   target_y=d.target[1], exec_x=d.execute_to[0], exec_y=d.execute_to[1],
-                   speed=d.speed, candidates=d.candidates, feasible=d.feasible, cost=d.cost,
-                   plan_time=d.plan_time, plan_terrain=d.plan_terrain, plan_fvar=d.plan_fvar,
-                   plan_fault_mean=d.plan_fault_mean, plan_fault_var=d.plan_fault_var,
-                   plan_rul=d.plan_rul, plan_rul_censored=d.plan_rul_censored,
-                   plan_rul_censored_fraction=d.plan_rul_censored_fraction, mode=d.mode)
+        return tuple.__new__(cls, (  # the fields in order (tests/test_kernel_bookkeeping.py)
+            t, position[0], position[1], d.target[0], d.target[1], d.execute_to[0],
+            d.execute_to[1], d.speed, d.candidates, d.feasible, d.cost, d.plan_time,
+            d.plan_terrain, d.plan_fvar, d.plan_fault_mean, d.plan_fault_var, d.plan_rul,
+            d.plan_rul_censored, d.plan_rul_censored_fraction, d.mode))
 
 
 #: Fast constructors from one tuple of all fields in order (``tuple.__new__``: no Python

@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from missionsim.health.protocols import PrognosisTerm
+from missionsim.health.protocols import PrognosisTerm, implements
 from missionsim.planning.costs import Scales
 from missionsim.planning.execution import exit_point
 from missionsim.planning.fields.base import CostToGo, FieldSpec
@@ -122,7 +122,7 @@ class Planner:
         self.prognoser = prognoser
         self.cost_fn = cost_fn
         #: the cost function's own prognosis term P (e.g. CVaR), or None for FVaR_alpha
-        self._prognosis_term = (cost_fn.prognosis_term if isinstance(cost_fn, PrognosisTerm)
+        self._prognosis_term = (cost_fn.prognosis_term if implements(cost_fn, PrognosisTerm)
                                 else None)
         self.speeds = np.asarray(scenario.vehicle.speeds, dtype=float)
         self.sensor_range = float(scenario.vehicle.sensor_range)
