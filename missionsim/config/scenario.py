@@ -112,7 +112,7 @@ def scenario_from_mapping(data: Mapping, file: str | os.PathLike | None = None,
     core = [s for s in SCHEMA if s and s not in PLUGIN_SECTIONS]
     for section in core:
         _read_section(None, data, section, values, file)
-    _check_size_early(values, data, file)
+    _check_size_early(values, file)
     reg = plugins.registry() if registry is None else registry
     for section in SCHEMA:
         if section in PLUGIN_SECTIONS:
@@ -145,7 +145,7 @@ def _read_section(reg: plugins.Registry | None, data: Mapping, section: str,
     values[section] = cls(**kwargs)
 
 
-def _check_size_early(values: dict[str, Any], data: Mapping, file: Any) -> None:
+def _check_size_early(values: dict[str, Any], file: Any) -> None:
     """The ``[limits]`` bounds that need no plugin (cells, plan ticks, replan work) of a random
     map, on the sections read so far (the plugin sections' defaults stand in, unused)."""
     m = values.get("map", MapConfig())

@@ -69,9 +69,6 @@ class EKFPrognoser:
                            if implements(fault_model, CompiledLinearizeTick)
                            and uses_kernel(fault_model, "linearize_tick")
                            else fault_model.linearize)
-        #: the model's compiled prediction along the plans applies to it
-        self._compiled_predict = (implements(fault_model, CompiledEKF)
-                                  and uses_kernel(fault_model, "ekf_predict"))
         self.z_alpha = float(ndtri(scenario.prognosis.risk))  # the Gaussian alpha-quantile
         self.measurement_var = float(scenario.health.measurement_var)
         self.floor = float(fault_model.floor)
@@ -115,11 +112,6 @@ class EKFPrognoser:
         self.filter.P = np.array([[var]])
 
     def predict(self, drives: np.ndarray, n_ticks: np.ndarray) -> Prediction:
-        if self._compiled_predict:  # decided once: the check costs what a small replan does
-            drives = np.atleast_2d(np.asarray(drives, dtype=float))
-            mean, var, rul = self.model.ekf_predict(self.mean, self.var, drives,
-                                                    np.asarray(n_ticks), self.z_alpha)
-            return gaussian_prediction(mean, var, rul, self.z_alpha, self.model.critical)
         return ekf_predict(self.model, self.mean, self.var, drives, n_ticks, self.z_alpha)
 
 
@@ -136,7 +128,7 @@ def ekf_predict(model: Any, mean0: float, var0: float, drives: np.ndarray, n_tic
     drives = np.atleast_2d(np.asarray(drives, dtype=float))
     n_ticks = np.asarray(n_ticks)
     critical = model.critical
-    if isinstance(model, CompiledEKF) and uses_kernel(model, "ekf_predict"):
+    if implements(model, CompiledEKF) and uses_kernel(model, "ekf_predict"):  # once per class
         mean, var, rul = model.ekf_predict(mean0, var0, drives, n_ticks, z_alpha)
         return gaussian_prediction(mean, var, rul, z_alpha, critical)
     return ekf_predict_reference(model, mean0, var0, drives, n_ticks, z_alpha)
