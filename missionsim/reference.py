@@ -65,6 +65,20 @@ SCENARIO_KEYS: dict[str, tuple[str, str]] = {
     "prognosis.method": ("the prognoser, by name", ""),
     "prognosis.risk": ("alpha of FVaR_alpha, the predicted fault's alpha-quantile", ""),
     "prognosis.particles": ("particles of a particle prognoser", ""),
+    "prognosis.unseen_terrain": ("how a plan's prediction treats the unseen cells it crosses: "
+                                 "belief (every one at the estimator's point value, the paper's), "
+                                 "sampled (drawn from the estimator's distribution, "
+                                 "prognosis.terrain_samples maps a replan), or conformal (the "
+                                 "point-value prediction calibrated over "
+                                 "prognosis.calibration_missions missions on maps drawn like the "
+                                 "scenario's; needs a random map); §2.5", ""),
+    "prognosis.terrain_samples": ("draws of the unseen cells per replan (unseen_terrain = "
+                                  "sampled)", ""),
+    "prognosis.calibration_missions": ("missions simulated on random maps to calibrate the "
+                                       "prediction (unseen_terrain = conformal)", ""),
+    "prognosis.calibration_seed": ("seed of the calibration missions' maps and noise "
+                                   "(unseen_terrain = conformal); distinct from every map seed "
+                                   "a scenario or campaign draws", ""),
     "estimator.method": ("the terrain estimator of unobserved cells, by name", ""),
     "estimator.guess": ("the fixed guess for unobserved cells (and the first value of the "
                         "others)", "terrain"),
@@ -177,6 +191,8 @@ COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
         "plan_rul_censored": ("the RUL is censored at the plan's horizon", ""),
         "plan_rul_censored_fraction": ("the RUL mass censored at the horizon", "fraction"),
         "mode": ("feasible, or the when_infeasible rule that chose", ""),
+        "estimate_mean": ("the prognoser's fault estimate at the replan (m0; the plan's "
+                          "prediction starts from it)", "fault units"),
     },
     "runs.parquet": {
         "case": ("the case", ""),

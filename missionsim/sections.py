@@ -71,10 +71,17 @@ class HealthConfig:
 
 @dataclass(frozen=True)
 class PrognosisConfig:
-    """The prognoser, the FVaR risk level and the particle count (``particle`` only)."""
+    """The prognoser, the FVaR risk level, the particle count (``particle`` only) and how the
+    prediction of a plan treats the unseen cells it crosses (``unseen_terrain``: the estimator's
+    point value, draws from its distribution, or a conformal calibration over simulated
+    missions; docs/reference.md §2.5)."""
     method: str = "ekf"
     risk: float = 0.95
     particles: int = 1000
+    unseen_terrain: str = "belief"
+    terrain_samples: int = 32
+    calibration_missions: int = 200
+    calibration_seed: int = 0
     params: tuple[tuple[str, Any], ...] = ()  # the chosen prognoser's own keys (see Param)
 
 

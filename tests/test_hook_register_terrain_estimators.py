@@ -16,7 +16,7 @@ def builtins():
 
 
 def test_builtins_register_through_the_hook():
-    assert sorted(builtins()) == ["expected_rate", "fixed", "running_average"]
+    assert sorted(builtins()) == ["expected_rate", "fixed", "frequencies", "running_average"]
 
 
 def test_expected_rate_matches_the_mean_damage_rate():

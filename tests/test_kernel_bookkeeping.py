@@ -153,14 +153,14 @@ def test_a_plan_row_holds_the_decision_field_by_field():
                  cost=0.125, plan_time=81.0, plan_terrain=6.5, plan_fvar=140.0,
                  plan_rul=70.0, plan_rul_censored=True, candidates=90, feasible=80,
                  plan_rul_censored_fraction=0.75, mode="accomplish", plan_fault_mean=120.0,
-                 plan_fault_var=9.0)
+                 plan_fault_var=9.0, estimate_mean=33.0)
     row = PlanRow.of(12.0, (2.0, 3.0), d)
     assert row == PlanRow(t=12.0, x=2.0, y=3.0, target_x=3.0, target_y=4.0, exec_x=3.5,
                           exec_y=4.25, speed=0.25, candidates=90, feasible=80, cost=0.125,
                           plan_time=81.0, plan_terrain=6.5, plan_fvar=140.0,
                           plan_fault_mean=120.0, plan_fault_var=9.0, plan_rul=70.0,
                           plan_rul_censored=True, plan_rul_censored_fraction=0.75,
-                          mode="accomplish")
+                          mode="accomplish", estimate_mean=33.0)
     assert type(row) is PlanRow
 
 

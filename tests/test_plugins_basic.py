@@ -16,7 +16,8 @@ def test_builtins_register_through_the_hooks():
     reg = plugins.collect(plugins.get_plugin_manager(load_entry_points=False))
     assert reg.names("fault_model") == ["battery", "exponential", "paris"]
     assert reg.names("prognoser") == ["ekf", "particle"]
-    assert reg.names("terrain_estimator") == ["expected_rate", "fixed", "running_average"]
+    assert reg.names("terrain_estimator") == ["expected_rate", "fixed", "frequencies",
+                                            "running_average"]
     assert reg.names("cost_function") == ["chance", "cvar", "weighted"]
     assert reg.owners[("prognoser", "ekf")] == "missionsim.health.ekf"
 

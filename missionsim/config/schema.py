@@ -112,6 +112,10 @@ SCHEMA: dict[str, tuple[type | None, dict[str, tuple[Callable, Rule]]]] = {
         "method": (_str, _ok),
         "risk": (_float, _all(_cmp(">", 0), _cmp("<", 1))),
         "particles": (_int, _cmp(">=", 10)),
+        "unseen_terrain": (_str, _one_of("belief", "sampled", "conformal")),
+        "terrain_samples": (_int, _all(_cmp(">=", 2), _cmp("<=", 4096))),
+        "calibration_missions": (_int, _all(_cmp(">=", 20), _cmp("<=", 100000))),
+        "calibration_seed": (_int, _cmp(">=", 0)),
     }),
     "estimator": (EstimatorConfig, {
         "method": (_str, _ok),

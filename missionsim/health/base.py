@@ -166,7 +166,9 @@ class Prediction:
       (particles that never reach the critical fault within the plan; for a Gaussian prognoser
       P(fault at the end < critical));
     - ``rul_samples``: (n, particles) first tick at which each particle reaches the critical
-      fault, -1 when it does not within the plan (censored, not dropped).
+      fault, -1 when it does not within the plan (censored, not dropped);
+    - ``samples``: (n, S) equally weighted draws of the end-of-plan fault (the particles; a
+      mixture's quantile points), from which the PIT of a true value is computed.
     """
 
     mean: np.ndarray
@@ -177,6 +179,7 @@ class Prediction:
     exceed: np.ndarray | None = None
     censored_fraction: np.ndarray | None = None
     rul_samples: np.ndarray | None = None
+    samples: np.ndarray | None = None
 
     @property
     def censored(self) -> np.ndarray:

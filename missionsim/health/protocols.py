@@ -143,3 +143,25 @@ class PrognosisTerm(Protocol):
 
     def prognosis_term(self, prediction: Prediction) -> np.ndarray:
         ...
+
+
+@runtime_checkable
+class TerrainDistributionMember(Protocol):
+    """A terrain estimator that says how unsure it is: ``distribution(terrain, observed,
+    obstacle)`` is the predictive distribution of the terrain of one unobserved cell (a
+    :class:`missionsim.world.estimators.TerrainDistribution`), of which ``estimate`` is the point
+    value the cost-to-go field uses.  ``prognosis.unseen_terrain = "sampled"`` draws the unseen
+    cells of every plan from it."""
+
+    def distribution(self, terrain: np.ndarray, observed: np.ndarray, obstacle: float) -> Any:
+        ...
+
+
+@runtime_checkable
+class UsesTerrainValues(Protocol):
+    """A terrain estimator whose support is the map's terrain values: the kernel calls
+    ``bind_terrain_values(values)`` once, with ``map.terrain_values``, before the first
+    estimate."""
+
+    def bind_terrain_values(self, values: tuple[float, ...]) -> None:
+        ...

@@ -19,7 +19,8 @@ import simpy
 
 from missionsim import plugins
 from missionsim.errors import PluginError
-from missionsim.health.protocols import SeededPrognoser, implements
+from missionsim.health.protocols import SeededPrognoser, UsesTerrainValues, implements
+from missionsim.kernel.calibration import planner_arguments
 from missionsim.kernel.processes import HealthMonitor, Navigator, Sensor, Vehicle
 from missionsim.kernel.records import (
     PLAN_COLUMNS,
@@ -146,6 +147,8 @@ def build_components(scenario: Scenario) -> tuple[Any, Any, Any, Any]:
     fault_model = build_fault_model(scenario)
     prognoser = reg.get("prognoser", scenario.prognosis.method)(fault_model, scenario)
     estimator = reg.get("terrain_estimator", scenario.estimator.method)(scenario.estimator)
+    if implements(estimator, UsesTerrainValues):
+        estimator.bind_terrain_values(tuple(scenario.map.terrain_values))
     cost_fn = reg.get("cost_function", scenario.cost.method)(scenario.cost)
     return fault_model, prognoser, estimator, cost_fn
 
@@ -161,9 +164,10 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
     seed = scenario.seed if seed is None else int(seed)
     grid = grid_for(scenario) if grid is None else grid
     fault_model, prognoser, estimator, cost_fn = build_components(scenario)
-    # children 0 and 1 drive the truth and the measurements; 2 any prognoser that samples
-    rng_truth, rng_meas, rng_prog = (np.random.default_rng(s)
-                                     for s in np.random.SeedSequence(seed).spawn(3))
+    # children 0 and 1 drive the truth and the measurements; 2 any prognoser that samples; 3
+    # the draws of unseen terrain (prognosis.unseen_terrain = "sampled")
+    rng_truth, rng_meas, rng_prog, rng_terrain = (
+        np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4))
     if implements(prognoser, SeededPrognoser):
         prognoser.seed(rng_prog)
     observers = plugins.registry().observers()
@@ -175,7 +179,8 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
     sensor = Sensor(env, belief, scenario.vehicle.sensor_range)
     health = HealthMonitor(env, vehicle, fault_model, prognoser, scenario.health,
                            scenario.limits.max_steps, rng_truth, rng_meas, done)
-    planner = Planner(grid, scenario, fault_model, prognoser, cost_fn, field=field)
+    planner = Planner(grid, scenario, fault_model, prognoser, cost_fn, field=field,
+                      **planner_arguments(scenario, rng_terrain))
     navigator = Navigator(env, vehicle, sensor, health, planner, fault_model,
                           scenario.vehicle.goal, done)
     mission = None

@@ -67,6 +67,7 @@ class PlanRow(NamedTuple):
     plan_rul_censored: bool
     plan_rul_censored_fraction: float
     mode: str
+    estimate_mean: float
 
     @classmethod
     def of(cls, t: float, position: tuple[float, float], decision: Any) -> PlanRow:
@@ -77,7 +78,7 @@ class PlanRow(NamedTuple):
             t, position[0], position[1], d.target[0], d.target[1], d.execute_to[0],
             d.execute_to[1], d.speed, d.candidates, d.feasible, d.cost, d.plan_time,
             d.plan_terrain, d.plan_fvar, d.plan_fault_mean, d.plan_fault_var, d.plan_rul,
-            d.plan_rul_censored, d.plan_rul_censored_fraction, d.mode))
+            d.plan_rul_censored, d.plan_rul_censored_fraction, d.mode, d.estimate_mean))
 
 
 #: Fast constructors from one tuple of all fields in order (``tuple.__new__``: no Python

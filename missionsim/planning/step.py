@@ -44,6 +44,13 @@ from missionsim.planning.fields.reference import CornerReference, FieldDStarRefe
 from missionsim.planning.profiles import PlanProfiles
 from missionsim.planning.rates import CellRates
 from missionsim.planning.selection import choose, remaining_at_failure
+from missionsim.planning.uncertainty import (
+    CalibrationTable,
+    ConformalCalibration,
+    PointBelief,
+    Replan,
+    SampledTerrain,
+)
 from missionsim.planning.window import CompiledWindow
 from missionsim.planning.window_reference import ReferenceWindow
 from missionsim.world.geometry import Traversal, load
@@ -88,6 +95,7 @@ class Decision:
     mode: str = "feasible"            # one of selection.MODES
     plan_fault_mean: float = float("nan")  # predicted mean fault at the end of the plan
     plan_fault_var: float = float("nan")   # and its variance
+    estimate_mean: float = float("nan")    # the prognoser's fault estimate at the replan
 
 
 class Planner:
@@ -107,7 +115,8 @@ class Planner:
     """
 
     def __init__(self, grid: Grid, scenario: Any, fault_model: Any, prognoser: Any, cost_fn: Any,
-                 field: str = "auto") -> None:
+                 field: str = "auto", rng: np.random.Generator | None = None,
+                 calibration: CalibrationTable | None = None) -> None:
         if field not in FIELDS:
             raise ValueError(f"field must be one of {FIELDS}, got {field!r}")
         graph = scenario.planner.cost_to_go
@@ -148,6 +157,12 @@ class Planner:
         #: (wall seconds of each replan, of which the cost-to-go field), in replan order
         self.timing: list[tuple[float, float]] = []
         self._field_s = 0.0
+        #: ``prognosis.unseen_terrain`` (:mod:`missionsim.planning.uncertainty`): the sampled
+        #: mode draws maps from ``rng``, the conformal one reads the ``calibration`` table
+        self.unseen_terrain = scenario.prognosis.unseen_terrain
+        self._unseen_args = (rng, calibration, scenario.prognosis)
+        self.unseen: PointBelief | SampledTerrain | ConformalCalibration = PointBelief()
+        self._replan_inputs: tuple | None = None
 
     # -- the mission's scales, rates and weight quantum ------------------------------------
     def _scales(self, belief_terrain: np.ndarray) -> Scales:
@@ -169,6 +184,24 @@ class Planner:
         self.quantum = quantum_for(self._max_edge_weight(), n_nodes)
         self.window.prepare(self.rates)
         self.strategy.prepare(self.rates, self.quantum)
+        self.unseen = self._unseen_terrain()
+
+    def _unseen_terrain(self) -> PointBelief | SampledTerrain | ConformalCalibration:
+        rng, calibration, prognosis = self._unseen_args
+        critical = float(self.fault_model.critical)
+        if self.unseen_terrain == "sampled":
+            assert self.rates is not None
+            if rng is None:
+                raise ValueError("unseen_terrain 'sampled' needs the mission's generator (rng=)")
+            return SampledTerrain(prognosis.terrain_samples, rng, self.rates, prognosis.risk,
+                                  critical)
+        if self.unseen_terrain == "conformal":
+            if calibration is None:
+                raise ValueError("unseen_terrain 'conformal' needs its calibration table "
+                                 "(calibration=, missionsim.kernel.calibration)")
+            return ConformalCalibration(calibration, self.start, self.goal, prognosis.risk,
+                                        critical)
+        return PointBelief()
 
     def _max_edge_weight(self) -> float:
         """An upper bound of any edge weight this mission can meet: the longest edge on terrain
@@ -211,8 +244,18 @@ class Planner:
         if scored.size < T.size:  # some s' cannot reach the goal on the belief
             T, D, W = T[scored], D[scored], W[scored]
             n_ticks, drives = n_ticks[scored], drives[scored]
-        # 3. the prognosis of every plan
-        pred = self.prognoser.predict(drives, n_ticks)
+        # 3. the prognosis of every plan (over the unseen terrain as the scenario says)
+        if self.unseen_terrain == "belief":
+            pred = self.prognoser.predict(drives, n_ticks)
+        else:
+            assert self._replan_inputs is not None
+            if self.strategy.reference:
+                raise ValueError(f"unseen_terrain {self.unseen_terrain!r} runs the compiled "
+                                 "strategies only, not field='reference'")
+            replan = Replan(*self._replan_inputs, phase=float(phase),
+                            partial=float(partial_drive), scored=scored, position=s,
+                            belief=belief, m0=float(self.prognoser.mean))
+            pred = self.unseen.predict(self.prognoser, drives, n_ticks, replan)
         self.last_prediction = pred
         P = pred.fvar if self._prognosis_term is None else self._prognosis_term(pred)
         feasible = self.cost_fn.feasible(pred, self.fault_model.critical)
@@ -244,6 +287,7 @@ class Planner:
             mode=mode,
             plan_fault_mean=float(pred.mean[win]),
             plan_fault_var=float(pred.var[win]),
+            estimate_mean=float(self.prognoser.mean),
         )
 
     def candidates(self, s: tuple[float, float], belief: Any
@@ -271,6 +315,7 @@ class Planner:
         self._field_s = time.perf_counter() - t0
         self.last_fields = (dist, cells.rate)
         pieces = self.window.first_pieces(tr, terrain, cells)
+        self._replan_inputs = (self.strategy, dist, cells, pieces, targets)
         return self.strategy.profiles(dist, cells, pieces, targets, float(phase), float(partial))
 
     def remaining_at_failure(self, T: np.ndarray, speeds: np.ndarray, pred: Any,
