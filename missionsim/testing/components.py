@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from missionsim.health.protocols import PrognosisTerm
+from missionsim.health.protocols import PrognosisTerm, TerrainDistributionMember, implements
 from missionsim.testing.common import PAPER_TERRAINS, _with_defaults
 
 
@@ -74,4 +74,22 @@ def check_terrain_estimator(factory: Callable[[Any], Any], config: Any = None,
     np.testing.assert_array_equal(est.estimate(terrain, observed, 1.0),
                                   est.estimate(other, observed, 1.0),
                                   "estimate must not read the terrain of unobserved cells")
+    if implements(est, TerrainDistributionMember):
+        _check_distribution(est, terrain, other, observed)
     return est
+
+
+def _check_distribution(est: Any, terrain: np.ndarray, other: np.ndarray,
+                        observed: np.ndarray) -> None:
+    """The optional ``distribution``: a TerrainDistribution of finite values and probabilities
+    summing to 1, that reads observed cells only."""
+    for obs in (np.zeros_like(observed), observed, np.ones_like(observed)):
+        d = est.distribution(terrain, obs, 1.0)
+        values, p = np.asarray(d.values, dtype=float), np.asarray(d.probabilities, dtype=float)
+        assert values.ndim == 1 and values.shape == p.shape and values.size >= 1, \
+            "distribution: values and probabilities must be 1-d of one length"
+        assert np.all(np.isfinite(values)) and np.all(p >= 0) and abs(p.sum() - 1.0) < 1e-9, \
+            "distribution: finite values, probabilities >= 0 summing to 1"
+    a, b = est.distribution(terrain, observed, 1.0), est.distribution(other, observed, 1.0)
+    np.testing.assert_array_equal(np.asarray(a.probabilities), np.asarray(b.probabilities),
+                                  "distribution must not read the terrain of unobserved cells")
