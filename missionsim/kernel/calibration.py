@@ -76,7 +76,8 @@ def _calibrate(scenario: Scenario) -> CalibrationTable:
     fault = dataclasses.replace(scenario.fault, critical=NO_CRITICAL)
     base = dataclasses.replace(scenario, prognosis=dataclasses.replace(p, unseen_terrain="belief"),
                                fault=fault)
-    start, goal = tuple(scenario.vehicle.start), tuple(scenario.vehicle.goal)
+    (x0, y0), (x1, y1) = scenario.vehicle.start, scenario.vehicle.goal
+    start, goal = (int(x0), int(y0)), (int(x1), int(y1))
     progress: list[np.ndarray] = []
     scores: list[np.ndarray] = []
     done = 0

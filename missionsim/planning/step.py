@@ -162,7 +162,8 @@ class Planner:
         self.unseen_terrain = scenario.prognosis.unseen_terrain
         self._unseen_args = (rng, calibration, scenario.prognosis)
         self.unseen: PointBelief | SampledTerrain | ConformalCalibration = PointBelief()
-        self._replan_inputs: tuple | None = None
+        #: this replan's (strategy, field, cells, first pieces, targets), for the unseen modes
+        self._replan_inputs: tuple[CostToGo, np.ndarray, Any, Any, np.ndarray] | None = None
 
     # -- the mission's scales, rates and weight quantum ------------------------------------
     def _scales(self, belief_terrain: np.ndarray) -> Scales:
@@ -252,9 +253,9 @@ class Planner:
             if self.strategy.reference:
                 raise ValueError(f"unseen_terrain {self.unseen_terrain!r} runs the compiled "
                                  "strategies only, not field='reference'")
-            replan = Replan(*self._replan_inputs, phase=float(phase),
-                            partial=float(partial_drive), scored=scored, position=s,
-                            belief=belief, m0=float(self.prognoser.mean))
+            strategy, dist, cells, pieces, targets = self._replan_inputs
+            replan = Replan(strategy, dist, cells, pieces, targets, float(phase),
+                            float(partial_drive), scored, s, belief, float(self.prognoser.mean))
             pred = self.unseen.predict(self.prognoser, drives, n_ticks, replan)
         self.last_prediction = pred
         P = pred.fvar if self._prognosis_term is None else self._prognosis_term(pred)
