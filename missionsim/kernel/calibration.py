@@ -11,9 +11,9 @@ is known.  Each of their replans gives one score (true end fault - m0) / (FVaR -
 bin of the mission's progress at the replan
 (:class:`~missionsim.planning.uncertainty.CalibrationTable`).
 
-A table depends on the scenario but for its name, its noise seed and its map seed; it is
-computed once per process for each such scenario (the cases of a campaign share theirs across
-replications).
+A table depends on the scenario but for its name, its noise seed, its map seed and its
+critical fault; it is computed once per process for each such scenario (the replications of a
+campaign case, and the points of a sweep over ``fault.critical``, share theirs).
 """
 
 from __future__ import annotations
@@ -56,6 +56,7 @@ def calibration_table(scenario: Scenario) -> CalibrationTable:
     for key in ("name", "seed"):
         base.pop(key, None)
     base.get("map", {}).pop("seed", None)
+    base.get("fault", {}).pop("critical", None)  # the calibration flies without one
     key = json.dumps(base, sort_keys=True, default=str)
     table = _TABLES.get(key)
     if table is None:
