@@ -16,7 +16,8 @@ from scipy import stats
 
 from missionsim.campaign import execute_campaign
 from missionsim.campaign.progress import CampaignProgress
-from missionsim.campaign.summary import mean_ci, summarize, summary_table, wilson
+from missionsim.campaign.intervals import mean_ci, wilson
+from missionsim.campaign.summary import summarize, summary_table
 
 
 @pytest.mark.parametrize("n", [2, 5, 40])

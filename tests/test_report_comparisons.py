@@ -1,8 +1,8 @@
 """`missionsim report` for `[report]` campaigns: paired differences against a baseline case,
 metrics against the swept key, and the full-knowledge damage optimum.
 
-Oracles: statistics computed by hand here (per-map means, Student's t, Wilson, a bootstrap
-written out), networkx shortest paths for the optimum."""
+Oracles: statistics computed by hand here (per-map means, Student's t, Wilson at an effective
+size written out), networkx shortest paths for the optimum."""
 
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ from test_report import _index_images, _looks_drawn
 import missionsim
 from missionsim.cli import main
 from missionsim.report.oracle import damage_optimum
-from missionsim.report.paired import BOOTSTRAP, paired_differences
+from missionsim.report.paired import paired_differences
 from missionsim.world.grid import grid_for
 
 
@@ -53,9 +53,8 @@ def test_paired_differences_without_maps_by_hand():
 
 def test_paired_differences_cluster_by_map():
     """Eight replications on four maps (r mod 4): the unit is the map."""
-    rng = np.random.default_rng(0)
-    base = rng.uniform(5, 15, 8)
-    other = base + rng.normal(-1.0, 1.0, 8)
+    base = np.random.default_rng(0).uniform(5, 15, 8)
+    other = base + np.array([-1.0, 0.5, -2.0, -0.5, 1.0, -1.0, 0.3, -0.2])  # 5 wins of 8
     t = paired_differences(_runs({"b": list(base), "a": list(other)}), "b", ["damage"], maps=4)
     row = t.iloc[0]
     d = other - base
@@ -64,11 +63,18 @@ def test_paired_differences_cluster_by_map():
     assert row.units == 4 and row.pairs == 8
     assert row.mean_diff == pytest.approx(per_map.mean())
     assert row.diff_ci95_high - row.diff_ci95_low == pytest.approx(2 * half)
-    wins = np.array([(d[[m, m + 4]] < 0).sum() for m in range(4)])
-    pick = np.random.default_rng(0).integers(0, 4, size=(BOOTSTRAP, 4))
-    rates = wins[pick].sum(axis=1) / (2.0 * 4)
+    # the win rate: Wilson at Korn and Graubard's effective size over the four maps, by hand
+    win = (d < 0).astype(float)
+    p = win.mean()
+    e = np.array([(win[[m, m + 4]] - p).sum() for m in range(4)])
+    assert p == 5 / 8
+    deff = max(1.0, (4 / 3) * (e @ e) / 64 / (p * (1 - p) / 7))
+    n_eff = 8 / deff * (stats.t.ppf(0.975, 7) / stats.t.ppf(0.975, 3)) ** 2
+    z = stats.norm.ppf(0.975)
+    centre = (p + z * z / (2 * n_eff)) / (1 + z * z / n_eff)
+    w = z * math.sqrt(p * (1 - p) / n_eff + z * z / (4 * n_eff ** 2)) / (1 + z * z / n_eff)
     assert (row.win_ci95_low, row.win_ci95_high) == pytest.approx(
-        tuple(np.quantile(rates, [0.025, 0.975])))
+        (max(0.0, centre - w), min(1.0, centre + w)))
 
 
 def test_paired_differences_per_sweep_point():

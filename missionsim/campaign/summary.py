@@ -1,8 +1,10 @@
 """Per-case statistics of a campaign: mean, standard deviation and 95% confidence interval of
 every metric, success and failure rates; as a DataFrame (summary.csv) and as a rich table.
 
-The interval of a mean is Student's t: mean ± t(0.975, n−1)·s/√n over the ``ok`` runs (NaN for
-n < 2).  The interval of the success rate is Wilson's score interval over all runs.
+The intervals take the map as the unit where a group's runs lie on several maps
+(:mod:`missionsim.campaign.intervals`): the mean's is Student's t with the cluster-robust
+variance over the ``ok`` runs, the success rate's Wilson's at the effective size over all runs.
+On one map they are the per-run t and Wilson intervals (NaN for n < 2).
 """
 
 from __future__ import annotations
@@ -19,9 +21,15 @@ from rich.console import Console
 from rich.measure import Measurement
 from rich.table import Table
 from rich.text import Text
-from scipy.special import stdtrit
 
-Z95 = 1.959963984540054  # the 97.5% point of N(0, 1)
+from missionsim.campaign.intervals import (
+    MAP_PREFIX,
+    count_units,
+    map_units,
+    mean_ci,
+    proportion_ci,
+    unit_text,
+)
 
 #: The columns of the terminal table: (metric, heading, format of mean and half-width).
 DISPLAY = [("path_length", "path length", "{:.2f}"), ("travel_steps", "travel steps", "{:.1f}"),
@@ -33,55 +41,36 @@ def metric_columns(runs: pd.DataFrame, exclude: Sequence[str]) -> list[str]:
     """The numeric summary columns of a runs table (inputs and identity excluded)."""
     skip = {"case", "replication", "seed", "status", "error", "run", *exclude}
     return [c for c in runs.columns
-            if c not in skip and is_numeric_dtype(runs[c]) and not is_bool_dtype(runs[c])]
-
-
-def mean_ci(values: np.ndarray) -> tuple[int, float, float, float, float]:
-    """n, mean, standard deviation (n−1) and the 95% t interval of the finite values."""
-    x = np.asarray(values, dtype=float)
-    x = x[np.isfinite(x)]
-    n = x.size
-    if n == 0:
-        return 0, math.nan, math.nan, math.nan, math.nan
-    mean = float(x.mean())
-    if n < 2:
-        return n, mean, math.nan, math.nan, math.nan
-    sd = float(x.std(ddof=1))
-    half = float(stdtrit(n - 1, 0.975)) * sd / math.sqrt(n)
-    return n, mean, sd, mean - half, mean + half
-
-
-def wilson(successes: int, n: int) -> tuple[float, float]:
-    """Wilson's 95% score interval of a proportion."""
-    if n == 0:
-        return math.nan, math.nan
-    p = successes / n
-    denom = 1 + Z95 ** 2 / n
-    centre = (p + Z95 ** 2 / (2 * n)) / denom
-    half = Z95 * math.sqrt(p * (1 - p) / n + Z95 ** 2 / (4 * n * n)) / denom
-    low = 0.0 if successes == 0 else max(0.0, centre - half)
-    high = 1.0 if successes == n else min(1.0, centre + half)
-    return low, high
+            if c not in skip and not str(c).startswith(MAP_PREFIX)
+            and is_numeric_dtype(runs[c]) and not is_bool_dtype(runs[c])]
 
 
 def summarize(runs: pd.DataFrame, group_keys: list[str],
               exclude: Sequence[str] = ()) -> pd.DataFrame:
-    """One row per group (case and sweep point, in run order) with rates and statistics."""
+    """One row per group (case and sweep point, in run order) with rates and statistics; the
+    ``maps`` a group's runs lie on are the unit of its intervals."""
     metrics = metric_columns(runs, [*group_keys, *exclude])
     rows = []
     for key, group in runs.groupby(group_keys, sort=False, dropna=False):
         key = key if isinstance(key, tuple) else (key,)
-        ok = group[group.status == "ok"]
+        units = map_units(group)
+        is_ok = (group.status == "ok").to_numpy()
+        ok = group[is_ok]
+        ok_units = None if units is None else units[is_ok]
         n = len(group)
-        goal = int((ok["outcome"] == "goal_reached").sum()) if "outcome" in ok else 0
+        hit = (group["outcome"] == "goal_reached").to_numpy() & is_ok if "outcome" in group \
+            else np.zeros(n, dtype=bool)
+        goal = int(hit.sum())
         failed = int((group.status == "failed").sum())
-        lo, hi = wilson(goal, n)
+        lo, hi = proportion_ci(hit, units)
         row = dict(zip(group_keys, key))
-        row.update(runs=n, ok=len(ok), failed=failed, goal_reached=goal,
-                   success_rate=goal / n if n else math.nan, success_ci95_low=lo,
-                   success_ci95_high=hi, failure_rate=failed / n if n else math.nan)
+        row.update(runs=n, maps=count_units(units), ok=len(ok), failed=failed,
+                   goal_reached=goal, success_rate=goal / n if n else math.nan,
+                   success_ci95_low=lo, success_ci95_high=hi,
+                   failure_rate=failed / n if n else math.nan)
         for m in metrics:
-            _, mean, sd, low, high = mean_ci(ok[m].to_numpy(dtype=float, na_value=np.nan))
+            _, mean, sd, low, high = mean_ci(ok[m].to_numpy(dtype=float, na_value=np.nan),
+                                             ok_units)
             row.update({f"{m}_mean": mean, f"{m}_std": sd, f"{m}_ci95_low": low,
                         f"{m}_ci95_high": high})
         rows.append(row)
@@ -109,28 +98,49 @@ def summary_table(summary: pd.DataFrame, group_keys: list[str], title: str,
         shown = shown[:-2] + shown[-1:]
 
 
+def interval_caption(maps: Sequence[int]) -> str:
+    """What the intervals of a summary are over, given each group's number of maps."""
+    several = [m > 1 for m in maps]
+    if several and all(several):
+        return ("mean ± half-width of the 95% confidence interval with the map as the unit "
+                "(t over the maps, cluster-robust) of the ok runs; success: goal reached "
+                "(Wilson, clustered by map)")
+    if not any(several):
+        return ("mean ± half-width of the 95% confidence interval (t) over the ok runs, all on "
+                "one map: the intervals are about that map; success: goal reached (Wilson)")
+    return ("mean ± half-width of the 95% confidence interval, with the map as the unit where a "
+            "row's runs lie on several maps, over the runs where on one; success: goal reached "
+            "(Wilson, clustered likewise)")
+
+
+def _units(summary: pd.DataFrame) -> list[str]:
+    """Each row's runs as maps × seeds (``maps`` is 1 in a summary written before it)."""
+    maps = summary["maps"] if "maps" in summary else pd.Series(1, index=summary.index)
+    return [unit_text(int(r), int(m)) for r, m in zip(summary["runs"], maps)]
+
+
 def _table(summary: pd.DataFrame, group_keys: list[str], title: str, shown: list,
            left_out: list[str] | None = None) -> Table:
-    uniform_runs = summary["runs"].nunique() == 1
+    units = _units(summary)
+    uniform = len(set(units)) == 1
     failures = bool(summary["failed"].any())
-    per = f", {summary['runs'].iloc[0]} runs each" if uniform_runs and len(summary) else ""
-    caption = ("mean ± half-width of the 95% confidence interval (t) over the ok runs; "
-               "success: goal reached")
+    per = f", {summary['runs'].iloc[0]} runs each: {units[0]}" if uniform and units else ""
+    caption = interval_caption(list(summary["maps"]) if "maps" in summary else [1] * len(units))
     if left_out:
         caption += f"; left out to fit the terminal: {', '.join(left_out)} (summary.csv has them)"
     table = Table(title=f"{title}{per}", box=box.SIMPLE_HEAD, caption=caption)
     for k in group_keys:
         table.add_column(k, style="bold", no_wrap=True)
-    headings = [*(["runs"] if not uniform_runs else []), "success",
+    headings = [*(["maps × seeds"] if not uniform else []), "success",
                 *(["failed"] if failures else [])]
     for heading in headings:
         table.add_column(heading, justify="right", no_wrap=True)
     for _, heading, _ in shown:
         table.add_column(heading, justify="right", no_wrap=True)
-    for _, row in summary.iterrows():
+    for (_, row), unit in zip(summary.iterrows(), units):
         cells: list = [Text(str(row[k])) for k in group_keys]
-        if not uniform_runs:
-            cells.append(str(row["runs"]))
+        if not uniform:
+            cells.append(unit)
         cells.append(f"{100 * row['success_rate']:.0f}%")
         if failures:
             cells.append(f"[red]{row['failed']}[/]" if row["failed"] else "0")

@@ -72,7 +72,7 @@ def _campaign_report(out: Path) -> Report:
         read_records,
         runs_frame,
     )
-    from missionsim.campaign.summary import summarize
+    from missionsim.campaign.summary import interval_caption, summarize
     from missionsim.report.figures import campaign_figures, fault_trajectories
     from missionsim.report.html import write_index
 
@@ -101,7 +101,8 @@ def _campaign_report(out: Path) -> Report:
     summary = summarize(runs, group_keys, manifest.get("override_keys", []))
     made += comparison_figures(out, runs, summary, manifest, title, figures)
     note = (f"{len(runs)} runs of {manifest.get('runs', len(runs))}; full tables: runs.parquet, "
-            "summary.csv" + (", paired.csv." if spec.get("baseline") else "."))
+            "summary.csv" + (", paired.csv." if spec.get("baseline") else ".")
+            + f"  Summary: {interval_caption(list(summary.maps))}.")
     index = write_index(out, title, made, compact_summary(summary, group_keys), note,
                         settings=case_settings(manifest))
     return Report(index, [p for p, _ in made])
@@ -202,6 +203,15 @@ def _override_value(base: dict, key: str, value):
     return value.item() if hasattr(value, "item") else value
 
 
+def _rate(row: pd.Series) -> str:
+    """The success rate with its 95% interval, in percent."""
+    rate, low, high = row["success_rate"], row["success_ci95_low"], row["success_ci95_high"]
+    if pd.isna(rate):
+        return "–"
+    text = f"{100 * rate:.1f}%"
+    return text if pd.isna(low) else f"{text} [{100 * low:.1f}, {100 * high:.1f}]"
+
+
 #: The metrics of the report's summary table: (column, heading).
 TABLE_METRICS = [("path_length", "path length"), ("travel_steps", "travel steps"),
                  ("mission_time", "mission time [s]"), ("terrain_cost", "terrain cost"),
@@ -209,7 +219,10 @@ TABLE_METRICS = [("path_length", "path length"), ("travel_steps", "travel steps"
 
 
 def compact_summary(summary: pd.DataFrame, group_keys: list[str]) -> pd.DataFrame:
-    """One row per case: rates, and ``mean [95% interval]`` of the main metrics (as text)."""
+    """One row per case: runs as maps × seeds, rates with the success rate's interval, and
+    ``mean [95% interval]`` of the main metrics (as text)."""
+    from missionsim.campaign.intervals import unit_text
+
     def cell(row: pd.Series, m: str) -> str:
         mean, low, high = row[f"{m}_mean"], row[f"{m}_ci95_low"], row[f"{m}_ci95_high"]
         if pd.isna(mean):
@@ -219,8 +232,9 @@ def compact_summary(summary: pd.DataFrame, group_keys: list[str]) -> pd.DataFram
     rows = []
     for _, row in summary.iterrows():
         out = {k: row[k] for k in group_keys}
-        out.update({"runs": row["runs"], "success": f"{100 * row['success_rate']:.1f}%",
-                    "failed": row["failed"]})
+        out.update({"runs": row["runs"], "maps × seeds": unit_text(int(row["runs"]),
+                                                                    int(row["maps"])),
+                    "success": _rate(row), "failed": row["failed"]})
         for m, heading in TABLE_METRICS:
             if f"{m}_mean" in summary:
                 out[heading] = cell(row, m)

@@ -22,7 +22,13 @@ from matplotlib import cbook  # noqa: E402
 from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
-from missionsim.campaign.summary import Z95, wilson  # noqa: E402
+from missionsim.campaign.intervals import (  # noqa: E402
+    Z95,
+    count_units,
+    map_units,
+    proportion_ci,
+    unit_text,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -219,6 +225,9 @@ def missions_figure(missions: Sequence[tuple], path: Path) -> Path:
 
 # ---- campaigns --------------------------------------------------------------------------------
 
+#: How the success rate's interval is computed (:func:`missionsim.campaign.intervals.proportion_ci`).
+SUCCESS_INTERVAL = "Wilson, clustered by map"
+
 #: The campaign metrics that get a distribution figure: (column, axis label with its unit).
 METRICS = [("fault_eom_true", "true fault at end of mission [fault units]"),
            ("terrain_cost", "terrain cost [terrain x cells]"),
@@ -300,10 +309,12 @@ def _success(ax, runs: pd.DataFrame, labels: pd.Series, names: list[str]) -> Non
     for i, name in enumerate(names):
         group = runs[labels == name]
         n = len(group)
-        goal = int((group.outcome == "goal_reached").sum()) if "outcome" in group else 0
+        hit = ((group.outcome == "goal_reached") & (group.status == "ok")).to_numpy() \
+            if "outcome" in group else np.zeros(n, dtype=bool)
+        goal = int(hit.sum())
         failed = int((group.status == "failed").sum())
         rate = goal / n if n else math.nan
-        lo, hi = wilson(goal, n)
+        lo, hi = proportion_ci(hit, map_units(group))
         ax.bar(i, rate, width=0.6, color=(*colours[i][:3], 0.6), ec=colours[i])
         if n:
             ax.errorbar(i, rate, yerr=[[max(0.0, rate - lo)], [max(0.0, hi - rate)]],
@@ -324,7 +335,10 @@ def draw_campaign(runs: pd.DataFrame, group_keys: list[str], title: str) -> Figu
     labels, names = group_labels(runs, group_keys)
     ok = runs.status == "ok"
     metrics = [(m, label) for m, label in METRICS if m in runs]
-    n_rep = len(runs) // max(1, len(names))
+    units = {unit_text(int((labels == n).sum()), count_units(map_units(runs[labels == n])))
+             for n in names}
+    per = f"{len(runs) // max(1, len(names))} per case"
+    per += f": {units.pop()}" if len(units) == 1 else ""
     many = len(names) > 12  # two wide panels a row, else three
     fig, axes = plt.subplots(3 if many else 2, 2 if many else 3,
                              figsize=(max(16.0, 0.55 * len(names)), 12.6 if many else 8.4),
@@ -336,7 +350,7 @@ def draw_campaign(runs: pd.DataFrame, group_keys: list[str], title: str) -> Figu
     for ax in axes.flat[len(metrics):4]:
         ax.set_visible(False)
     _success(axes.flat[4], runs, labels, names)
-    axes.flat[4].set_title("success rate, Wilson 95% interval", fontsize=10)
+    axes.flat[4].set_title(f"success rate, 95% interval ({SUCCESS_INTERVAL})", fontsize=10)
     if "accomplished" in runs:
         values = [runs.loc[ok & (labels == n), "accomplished"].to_numpy(dtype=float)
                   for n in names]
@@ -345,7 +359,7 @@ def draw_campaign(runs: pd.DataFrame, group_keys: list[str], title: str) -> Figu
         axes.flat[5].set_title("fraction of the mission accomplished", fontsize=10)
     else:
         axes.flat[5].set_visible(False)
-    fig.suptitle(f"{title}: {len(runs)} runs, {n_rep} per case (boxes: quartiles, "
+    fig.suptitle(f"{title}: {len(runs)} runs, {per} (boxes: quartiles, "
                  "whiskers: 1.5 IQR, diamonds: means)", fontsize=11)
     return fig
 
@@ -374,7 +388,8 @@ def campaign_figures(runs: pd.DataFrame, group_keys: list[str], title: str,
     fig, ax = plt.subplots(figsize=(max(7.5, 0.4 * len(names)), 4.8), dpi=DPI,
                            layout="constrained")
     _success(ax, runs, labels, names)
-    ax.set_title(f"{title}: success rate per case (Wilson 95% interval)", fontsize=10)
+    ax.set_title(f"{title}: success rate per case (95% interval, {SUCCESS_INTERVAL})",
+                 fontsize=10)
     made.append((out / "success_rate.png", "Success rate per case"))
     fig.savefig(made[-1][0])
     plt.close(fig)

@@ -7,10 +7,11 @@ with a 95% interval, the win rate (the fraction of pairs where the case is lower
 damage, time; ties counted apart) with its interval, and the median ratio baseline / case.
 
 Replications that share a map (``maps`` < replications) are not independent, so the unit of
-the statistics is the map: the interval of the mean difference is Student's t over the per-map
-mean differences, and the interval of the win rate a percentile bootstrap that resamples maps
-(seeded: the same table every time).  Without ``maps`` every pair is its own unit (t over the
-pairs, Wilson's interval for the win rate).
+the statistics is the map (:mod:`missionsim.campaign.intervals`): the interval of the mean
+difference is Student's t over the maps with the cluster-robust variance (with equal pairs per
+map, t over the per-map mean differences), and the interval of the win rate Wilson's at the
+effective size over the maps, which never collapses to a point.  Without ``maps`` every pair is
+its own unit (t over the pairs, Wilson's interval for the win rate).
 """
 
 from __future__ import annotations
@@ -21,10 +22,7 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
-from missionsim.campaign.summary import mean_ci, wilson
-
-#: Bootstrap resamples of the win rate's interval when maps are the unit.
-BOOTSTRAP = 2000
+from missionsim.campaign.intervals import mean_ci, proportion_ci
 
 COLUMNS = ["case", "baseline", "metric", "pairs", "units", "mean_diff", "diff_ci95_low",
            "diff_ci95_high", "win_rate", "win_ci95_low", "win_ci95_high", "tie_rate",
@@ -32,13 +30,15 @@ COLUMNS = ["case", "baseline", "metric", "pairs", "units", "mean_diff", "diff_ci
 
 
 def paired_differences(runs: pd.DataFrame, baseline: str, metrics: Sequence[str],
-                       point_keys: Sequence[str] = (), maps: int | None = None,
-                       seed: int = 0) -> pd.DataFrame:
+                       point_keys: Sequence[str] = (),
+                       maps: int | None = None) -> pd.DataFrame:
     """One row per (sweep point, case other than ``baseline``, metric), in run order.
 
     ``point_keys`` are the swept columns that tell sweep points apart; ``maps`` the campaign's
-    number of random maps (replication r drives map r mod maps), or None.
+    number of random maps (replication r drives map r mod maps), or None.  On one map (None or
+    1) every pair is its own unit and the intervals are about that map.
     """
+    clustered = maps is not None and maps > 1
     ok = runs[runs.status == "ok"]
     keys = list(point_keys)
     base = ok[ok.case == baseline]
@@ -60,43 +60,26 @@ def paired_differences(runs: pd.DataFrame, baseline: str, metrics: Sequence[str]
                 x = c.loc[common, metric].to_numpy(dtype=float)
                 y = b.loc[common, metric].to_numpy(dtype=float)
                 keep = np.isfinite(x) & np.isfinite(y)
-                unit = (np.asarray(common) % maps) if maps else np.asarray(common)
-                stats = _pair_stats(x[keep], y[keep], unit[keep], maps is not None, seed)
+                unit = np.asarray(common) % maps if clustered else np.asarray(common)
+                stats = _pair_stats(x[keep], y[keep], unit[keep], clustered)
                 rows.append({**dict(zip(keys, point)), "case": case, "baseline": baseline,
                              "metric": metric, **stats})
     return pd.DataFrame(rows, columns=[*keys, *COLUMNS])
 
 
-def _pair_stats(x: np.ndarray, y: np.ndarray, unit: np.ndarray, clustered: bool,
-                seed: int) -> dict:
+def _pair_stats(x: np.ndarray, y: np.ndarray, unit: np.ndarray, clustered: bool) -> dict:
     d = x - y
     n = d.size
     out = {"pairs": n, "units": int(np.unique(unit).size) if n else 0}
     if n == 0:
         return {**out, **dict.fromkeys(COLUMNS[5:], math.nan)}
     win, tie = d < 0, d == 0
-    by_unit = pd.DataFrame({"u": unit, "d": d, "w": win}).groupby("u", sort=True)
-    _, mean, _, low, high = mean_ci(by_unit.d.mean().to_numpy())
-    if clustered:
-        w_low, w_high = _bootstrap_win(by_unit, seed)
-    else:
-        w_low, w_high = wilson(int(win.sum()), n)
+    clusters = unit if clustered else None
+    _, mean, _, low, high = mean_ci(d, clusters)
+    w_low, w_high = proportion_ci(win, clusters)
     pos = (x > 0) & (y > 0)
     ratio = float(np.median(y[pos] / x[pos])) if pos.any() else math.nan
     return {**out, "mean_diff": mean,
             "diff_ci95_low": low, "diff_ci95_high": high, "win_rate": float(win.mean()),
             "win_ci95_low": w_low, "win_ci95_high": w_high, "tie_rate": float(tie.mean()),
             "median_ratio": ratio}
-
-
-def _bootstrap_win(by_unit, seed: int) -> tuple[float, float]:
-    """Percentile interval of the pooled win rate when whole units (maps) are resampled."""
-    wins = by_unit.w.sum().to_numpy(dtype=float)
-    counts = by_unit.w.size().to_numpy(dtype=float)
-    if wins.size < 2:
-        return math.nan, math.nan
-    rng = np.random.default_rng(seed)
-    pick = rng.integers(0, wins.size, size=(BOOTSTRAP, wins.size))
-    rates = wins[pick].sum(axis=1) / counts[pick].sum(axis=1)
-    lo, hi = np.quantile(rates, [0.025, 0.975])
-    return float(lo), float(hi)
