@@ -188,6 +188,27 @@ COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
         "<summary scalar>": ("every scalar of the run's summary.json, as above", ""),
         "run": ("the run's index in the campaign's run order", ""),
     },
+    "summary.csv": {
+        "case": ("the case", ""),
+        "<swept key>": ("the sweep point (one column per swept key)", ""),
+        "runs": ("runs of the group", ""),
+        "maps": ("distinct maps the runs drove on, the unit of the intervals when more than "
+                 "1; 1: all on one map, the intervals are per run and about that map", ""),
+        "ok": ("runs with status ok", ""),
+        "failed": ("runs with status failed", ""),
+        "goal_reached": ("ok runs that reached the goal", ""),
+        "success_rate": ("goal_reached / runs", "fraction"),
+        "success_ci95_low": ("its 95% interval: Wilson at the effective size over the maps "
+                             "(per run on one map); never a point", "fraction"),
+        "success_ci95_high": ("", "fraction"),
+        "failure_rate": ("failed / runs", "fraction"),
+        "<metric>_mean": ("mean over the ok runs, for every numeric summary scalar", "the "
+                          "metric's"),
+        "<metric>_std": ("standard deviation of the ok runs (n - 1)", "the metric's"),
+        "<metric>_ci95_low": ("95% interval of the mean: t over the maps, cluster-robust "
+                              "(per run on one map)", "the metric's"),
+        "<metric>_ci95_high": ("", "the metric's"),
+    },
     "paired.csv": {
         "<swept key>": ("the sweep point", ""),
         "case": ("the case paired against the baseline", ""),
@@ -196,10 +217,11 @@ COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
         "pairs": ("pairs (same sweep point and replication, both ok)", ""),
         "units": ("independent units: maps (with maps) or pairs", ""),
         "mean_diff": ("mean paired difference case - baseline (over units)", "the metric's"),
-        "diff_ci95_low": ("its 95% interval (t over units)", "the metric's"),
+        "diff_ci95_low": ("its 95% interval (t over units, cluster-robust)", "the metric's"),
         "diff_ci95_high": ("", "the metric's"),
         "win_rate": ("fraction of pairs where the case is lower", "fraction"),
-        "win_ci95_low": ("its 95% interval (bootstrap over maps, or Wilson)", "fraction"),
+        "win_ci95_low": ("its 95% interval (Wilson, at the effective size over maps); never "
+                         "a point", "fraction"),
         "win_ci95_high": ("", "fraction"),
         "tie_rate": ("fraction of pairs with equal values", "fraction"),
         "median_ratio": ("median of baseline / case", ""),

@@ -14,6 +14,7 @@ from campaign_kit import TWO_CASES, write_campaign
 from rich.console import Console
 from scipy import stats
 
+from missionsim import reference
 from missionsim.campaign import execute_campaign
 from missionsim.campaign.progress import CampaignProgress
 from missionsim.campaign.intervals import mean_ci, wilson
@@ -87,6 +88,18 @@ def test_summary_csv_matches_the_runs_table(tmp_path):
         assert {f"{m}_mean", f"{m}_std", f"{m}_ci95_low", f"{m}_ci95_high"} <= set(csv.columns)
     first = done.runs[(done.runs.case == "time") & (done.runs["estimator.guess"] == 0.4)]
     assert csv.path_length_mean[0] == pytest.approx(first.path_length.mean())
+    # three replications on three maps: one run per map, so the per-run t interval
+    lo, hi = stats.t.interval(0.95, 2, loc=first.path_length.mean(),
+                              scale=stats.sem(first.path_length))
+    assert set(csv.maps) == {3}
+    assert (csv.path_length_ci95_low[0], csv.path_length_ci95_high[0]) == pytest.approx((lo, hi))
+    # every column is on the reference page (docs/reference.md, summary.csv)
+    documented = reference.COLUMNS["summary.csv"]
+    patterns = [c.replace("<metric>", "") for c in documented if c.startswith("<metric>")]
+    for column in csv.columns:
+        assert column in documented or column == "estimator.guess" or any(
+            column.endswith(p) for p in patterns), column
+    assert list(csv.columns[:4]) == ["case", "estimator.guess", "runs", "maps"]
 
 
 def test_plain_progress_lines_and_quiet():

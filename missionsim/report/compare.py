@@ -157,7 +157,7 @@ def paired_across(runs: Sequence[pd.DataFrame], labels: Sequence[str],
 
 
 def _campaigns(folders, labels, out, figures):
-    from missionsim.campaign.summary import summarize
+    from missionsim.campaign.summary import interval_caption, summarize
     from missionsim.outputs import atomic_write_text
     from missionsim.report import compact_summary
     from missionsim.report.comparisons import paired_figure
@@ -170,13 +170,15 @@ def _campaigns(folders, labels, out, figures):
                           for (r, _), label in zip(loaded, labels)], ignore_index=True)
     group_keys = ["case", *point_keys]
     made = campaign_figures(combined, group_keys, "compare", figures)
-    summary = compact_summary(summarize(combined, group_keys), group_keys)
+    stats = summarize(combined, group_keys)
+    summary = compact_summary(stats, group_keys)
     maps = {m.get("maps") for _, m in loaded}
     metrics = [m for m in ("fault_eom_true", "damage", "mission_time", "terrain_cost")
                if all(m in r for r, _ in loaded)]
     table = paired_across([r for r, _ in loaded], labels, metrics, point_keys,
                           maps.pop() if len(maps) == 1 else None)
-    note = f"{len(folders)} campaigns, {len(combined)} runs"
+    note = f"{len(folders)} campaigns, {len(combined)} runs; summary: " \
+        f"{interval_caption(list(stats.maps))}"
     if table.empty:
         note += "; they share no map and noise seed, so no run is paired"
     else:
