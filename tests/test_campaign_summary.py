@@ -16,8 +16,8 @@ from scipy import stats
 
 from missionsim import reference
 from missionsim.campaign import execute_campaign
-from missionsim.campaign.progress import CampaignProgress
 from missionsim.campaign.intervals import mean_ci, wilson
+from missionsim.campaign.progress import CampaignProgress
 from missionsim.campaign.summary import summarize, summary_table
 
 

@@ -112,7 +112,9 @@ def sweep_figure(summary: pd.DataFrame, metric: str, x: str, facet_keys: Sequenc
         ax.grid(alpha=0.3)
     axes[0][0].set_ylabel(label(metric))
     axes[0][-1].legend(fontsize=8)
-    fig.suptitle(f"{title}: {label(metric)}\nagainst {x} (mean, 95% interval)", fontsize=10)
+    over = " over the maps" if "maps" in summary and bool((summary.maps > 1).any()) else ""
+    fig.suptitle(f"{title}: {label(metric)}\nagainst {x} (mean, 95% interval{over})",
+                 fontsize=10)
     fig.savefig(path)
     plt.close(fig)
     return path
@@ -150,7 +152,8 @@ def paired_figure(table: pd.DataFrame, metric: str, x: str | None, facet_keys: S
             ax_w.errorbar(i, r.win_rate, yerr=[[max(0.0, r.win_rate - r.win_ci95_low)],
                                                [max(0.0, r.win_ci95_high - r.win_rate)]],
                           color="black", capsize=5)
-            ax_w.annotate(f"{100 * r.win_rate:.0f}% of {r.pairs} pairs"
+            on = f" on {r.units} maps" if 1 < r.units < r.pairs else ""
+            ax_w.annotate(f"{100 * r.win_rate:.0f}% of {r.pairs} pairs{on}"
                           + (f"\n({100 * r.tie_rate:.0f}% ties)" if r.tie_rate > 0 else ""),
                           (i, max(r.win_rate, r.win_ci95_high)), xytext=(0, 4),
                           textcoords="offset points", ha="center", va="bottom", fontsize=7)
@@ -192,8 +195,9 @@ def paired_figure(table: pd.DataFrame, metric: str, x: str | None, facet_keys: S
                     + ("\n(symmetric log scale)" if symlog else ""))
     ax_w.set_ylabel(f"win rate: less {metric} than {baseline} [fraction]")
     ax_w.set_ylim(0, 1.12)
-    ax_d.set_title("paired mean difference, 95% interval", fontsize=9)
-    ax_w.set_title("fraction of pairs where the case is lower, 95% interval", fontsize=9)
+    over = " over the maps" if len(t) and bool((t.units < t.pairs).any()) else ""
+    ax_d.set_title("paired mean difference, 95% interval" + over, fontsize=9)
+    ax_w.set_title(f"fraction of pairs where the case is lower, 95% interval{over}", fontsize=9)
     for ax in (ax_d, ax_w, ax_r):
         ax.grid(alpha=0.3)
     fig.suptitle(f"{title}: {metric} paired against {baseline} (same map and noise)",
