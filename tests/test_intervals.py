@@ -223,3 +223,12 @@ def test_unit_text():
     assert unit_text(50, 50) == "50 maps × 1 seed"
     assert unit_text(7, 1) == "1 map × 7 seeds"
     assert unit_text(10, 4) == "10 runs on 4 maps"
+
+
+def test_a_table_of_groups_on_different_designs_names_each_rows_unit():
+    runs = pd.concat([_runs(5, 4), _runs(None, 12).assign(case="fixed")], ignore_index=True)
+    summary = summarize(runs, ["case"])
+    assert list(summary.maps) == [5, 1]
+    text = _render(summary_table(summary, ["case"], "t"))
+    assert "maps × seeds" in text and "5 maps × 4 seeds" in text and "1 map × 12 seeds" in text
+    assert "runs each" not in text and "over the runs where on one" in text
