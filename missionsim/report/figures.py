@@ -226,7 +226,7 @@ def missions_figure(missions: Sequence[tuple], path: Path) -> Path:
 # ---- campaigns --------------------------------------------------------------------------------
 
 #: How the success rate's interval is computed (:func:`missionsim.campaign.intervals.proportion_ci`).
-SUCCESS_INTERVAL = "Wilson, clustered by map"
+SUCCESS_INTERVAL = "Wilson, over the maps where runs share them"
 
 #: The campaign metrics that get a distribution figure: (column, axis label with its unit).
 METRICS = [("fault_eom_true", "true fault at end of mission [fault units]"),
