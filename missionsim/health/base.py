@@ -166,7 +166,11 @@ class Prediction:
       (particles that never reach the critical fault within the plan; for a Gaussian prognoser
       P(fault at the end < critical));
     - ``rul_samples``: (n, particles) first tick at which each particle reaches the critical
-      fault, -1 when it does not within the plan (censored, not dropped).
+      fault, -1 when it does not within the plan (censored, not dropped);
+    - ``samples``: (n, S) equally weighted draws of the fault at the end of each plan (the
+      particle prognoser's end-of-plan particles).  The calibration of the chosen plan
+      (:func:`missionsim.health.calibration.pit`) uses them when present, else the Gaussian of
+      ``mean`` and ``var``.
     """
 
     mean: np.ndarray
@@ -177,6 +181,7 @@ class Prediction:
     exceed: np.ndarray | None = None
     censored_fraction: np.ndarray | None = None
     rul_samples: np.ndarray | None = None
+    samples: np.ndarray | None = None
 
     @property
     def censored(self) -> np.ndarray:

@@ -92,7 +92,8 @@ def particle_statistics(f_end: np.ndarray, first: np.ndarray, risk: float,
     rul = np.where(rul == never, -1, rul).astype(np.int64)
     return Prediction(mean=f_end.mean(axis=1), var=f_end.var(axis=1), fvar=fvar, rul_ticks=rul,
                       cvar=cvar, exceed=(f_end >= critical).mean(axis=1),
-                      censored_fraction=censored.mean(axis=1), rul_samples=first)
+                      censored_fraction=censored.mean(axis=1), rul_samples=first,
+                      samples=f_end)
 
 
 class ParticlePrognoser:

@@ -19,6 +19,7 @@ import simpy
 
 from missionsim import plugins
 from missionsim.errors import PluginError
+from missionsim.health import calibration
 from missionsim.health.protocols import SeededPrognoser, implements
 from missionsim.kernel.processes import HealthMonitor, Navigator, Sensor, Vehicle
 from missionsim.kernel.records import (
@@ -45,7 +46,8 @@ __all__ = ["SUMMARY_SCALARS", "STEP_COLUMNS", "PLAN_COLUMNS", "Tick", "Replan", 
 #: The scalar entries of a mission's summary.json, in order (``config`` follows them).
 SUMMARY_SCALARS = ["name", "seed", "outcome", "path_length", "mission_time", "travel_steps",
                    "terrain_cost", "damage", "fault_eom_mean", "fault_eom_var", "fault_eom_true",
-                   "replans", "infeasible_replans", "accomplished", "map_draws", "wall_time_s"]
+                   "replans", "infeasible_replans", "accomplished", *calibration.SUMMARY_KEYS,
+                   "map_draws", "wall_time_s"]
 
 
 @dataclass
@@ -190,6 +192,8 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
     last = health.rows[-1]
     length, terrain, damage = vehicle.driven(env.now)
     end = scenario.vehicle.goal if outcome == "goal_reached" else vehicle.state_at(env.now)[:2]
+    plans = _calibrated(navigator, outcome, last.fault_true, float(end_time),
+                        float(fault_model.critical))
     summary = {
         "name": scenario.name,
         "seed": seed,
@@ -205,6 +209,7 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
         "replans": len(navigator.plans),
         "infeasible_replans": navigator.infeasible,
         "accomplished": accomplished(grid, scenario.vehicle.start, scenario.vehicle.goal, end),
+        **calibration.mission_calibration(plans, last.fault_true, outcome),
         "map_draws": grid.draws,
         "wall_time_s": time.perf_counter() - wall0,
         # the scenario this mission ran, its noise seed included: running it again repeats it
@@ -216,9 +221,18 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
         config = summary.pop("config")  # the resolved scenario stays the last entry
         summary.update(columns)
         summary["config"] = config
-    return MissionResult(summary=summary, steps=health.rows, plans=navigator.plans, grid=grid,
+    return MissionResult(summary=summary, steps=health.rows, plans=plans, grid=grid,
                          observed=belief.observed.copy(),
                          replan_timing=np.asarray(planner.timing, dtype=float).reshape(-1, 2))
+
+
+def _calibrated(navigator: Navigator, outcome: str, truth: float, end_time: float,
+                critical: float) -> list[PlanRow]:
+    """The navigator's plan rows with their calibration against the mission's end
+    (:func:`missionsim.health.calibration.replan_calibration`)."""
+    fields = calibration.replan_calibration(navigator.plans, navigator.plan_samples, outcome,
+                                            truth, end_time, critical)
+    return [row.calibrated(f) for row, f in zip(navigator.plans, fields)]
 
 
 def _frame(rows: pd.DataFrame | list, columns: list[str]) -> pd.DataFrame:

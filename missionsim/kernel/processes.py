@@ -248,6 +248,8 @@ class Navigator:
         self.goal = (float(goal[0]), float(goal[1]))
         self.done = done
         self.plans: list[PlanRow] = []
+        #: the chosen plan's draws of its end fault at each replan (None: Gaussian)
+        self.plan_samples: list[np.ndarray | None] = []
         self.infeasible = 0
         # set when an observer watches replans: called with (number, t, position, decision)
         self.on_replan: Callable[[int, float, tuple, object], None] | None = None
@@ -268,6 +270,7 @@ class Navigator:
                 self.infeasible += 1
             d = decision
             self.plans.append(PlanRow.of(self.env.now, position, d))
+            self.plan_samples.append(d.plan_samples)
             if self.on_replan is not None:
                 self.on_replan(len(self.plans) - 1, self.env.now, position, d)
             if d.execute_to == self.goal:

@@ -11,6 +11,7 @@ kernel builds one per leg, tick and replan and reads them by name.
 from __future__ import annotations
 
 import functools
+import math
 from typing import Any, NamedTuple, get_type_hints
 
 
@@ -67,6 +68,11 @@ class PlanRow(NamedTuple):
     plan_rul_censored: bool
     plan_rul_censored_fraction: float
     mode: str
+    # filled in once the mission has ended (missionsim.health.calibration); NaN until then
+    pit: float = math.nan  # where the true end fault fell in the predicted distribution
+    covered: float = math.nan  # 1.0 when the true end fault <= plan_fvar, 0.0 when above
+    rul_true: float = math.nan  # the true time to failure from the replan [s]
+    rul_covered: float = math.nan  # 1.0 when rul_true >= plan_rul, 0.0 when before
 
     @classmethod
     def of(cls, t: float, position: tuple[float, float], decision: Any) -> PlanRow:
@@ -77,8 +83,15 @@ class PlanRow(NamedTuple):
             t, position[0], position[1], d.target[0], d.target[1], d.execute_to[0],
             d.execute_to[1], d.speed, d.candidates, d.feasible, d.cost, d.plan_time,
             d.plan_terrain, d.plan_fvar, d.plan_fault_mean, d.plan_fault_var, d.plan_rul,
-            d.plan_rul_censored, d.plan_rul_censored_fraction, d.mode))
+            d.plan_rul_censored, d.plan_rul_censored_fraction, d.mode, *_UNKNOWN))
 
+    def calibrated(self, fields: tuple[float, float, float, float]) -> PlanRow:
+        """The row with its calibration fields (pit, covered, rul_true, rul_covered)."""
+        return tuple.__new__(PlanRow, (*self[:_CALIBRATION_AT], *fields))
+
+
+_UNKNOWN = (math.nan,) * 4
+_CALIBRATION_AT = PlanRow._fields.index("pit")
 
 #: Fast constructors from one tuple of all fields in order (``tuple.__new__``: no Python
 #: frame), for the rows made every health tick and every piece of a leg; the records are the

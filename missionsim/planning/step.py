@@ -88,6 +88,9 @@ class Decision:
     mode: str = "feasible"            # one of selection.MODES
     plan_fault_mean: float = float("nan")  # predicted mean fault at the end of the plan
     plan_fault_var: float = float("nan")   # and its variance
+    #: the chosen plan's equally weighted draws of its end fault (``Prediction.samples``), or
+    #: None for a Gaussian prediction: what its calibration needs (not written to plans.parquet)
+    plan_samples: np.ndarray | None = None
 
 
 class Planner:
@@ -244,6 +247,7 @@ class Planner:
             mode=mode,
             plan_fault_mean=float(pred.mean[win]),
             plan_fault_var=float(pred.var[win]),
+            plan_samples=_row_of(getattr(pred, "samples", None), win),
         )
 
     def candidates(self, s: tuple[float, float], belief: Any
@@ -281,3 +285,9 @@ class Planner:
     def node_index(self, nodes: np.ndarray) -> np.ndarray:
         """Node indices y (W + 1) + x of node coordinates (n, 2)."""
         return (nodes[:, 1] * (self.grid.width + 1) + nodes[:, 0]).astype(np.int64)
+
+
+def _row_of(samples: np.ndarray | None, win: int) -> np.ndarray | None:
+    """Row ``win`` of a prediction's draws as an array of its own (so the draws of every other
+    plan are freed with the prediction), or None."""
+    return None if samples is None else np.array(samples[win], dtype=float)

@@ -1,0 +1,187 @@
+"""How right the prognosis was: the calibration of a mission's predictions against its truth.
+
+At every replan the planner keeps the prediction of the plan it chose: the fault at the end of
+that plan (the goal), and its RUL.  Once the mission has ended the truth is known, and each
+replan gets (docs/reference.md, plans.parquet; docs/design.md, "Calibration"):
+
+- ``pit``: the probability integral transform of the true end-of-mission fault under the
+  predicted distribution, F(truth).  For a prognoser that gives equally weighted draws
+  (``Prediction.samples``, the particle prognoser's end-of-plan particles) it is the share of
+  draws at or below the truth; else the Gaussian Phi((truth - mean) / sd) of the predicted mean
+  and variance (the EKF, the UKF plugin, any other).  A calibrated prognosis gives PITs uniform
+  on [0, 1];
+- ``covered``: 1.0 when the truth is at or below the row's FVaR_alpha (``plan_fvar``), 0.0
+  when above: a calibrated FVaR_alpha covers a fraction alpha of the replans;
+- ``rul_true``: the true time to failure from the replan (end_of_life missions), beside the
+  predicted ``plan_rul``; and ``rul_covered``, 1.0 when the truth is at or after ``plan_rul``.
+
+The truth at the goal exists only when the mission reached it.  After an end of life the fault
+is at the critical value before the goal, so the FVaR of a plan that promised to stay below the
+critical fault is known not to have covered it (``covered`` 0.0); the rest is NaN.  Each mission
+then gets the summary entries of :func:`mission_calibration`: the coverage of its replans, the
+PIT and the covered flag at the first, middle and last replan, the sharpness at the first, and
+(end_of_life only) the alpha-lambda accuracy and the prognostic horizon of its RUL as NASA
+ProgPy's metrics define them (:func:`alpha_lambda`, :func:`prognostic_horizon`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any, NamedTuple
+
+import numpy as np
+from scipy.special import ndtr
+
+#: The alpha of the RUL's alpha-lambda accuracy and prognostic horizon: a prediction is within
+#: bounds when its RUL is within +-alpha of the true RUL (ProgPy's alpha, not prognosis.risk).
+RUL_ALPHA = 0.2
+#: The lambda of the alpha-lambda accuracy: its prediction time, as a fraction of the way from
+#: the first replan to the end of life, t_lambda = t_first + lambda (t_eol - t_first).
+RUL_LAMBDA = 0.5
+
+#: The per-mission entries of summary.json (and columns of runs.parquet), in order.
+SUMMARY_KEYS = ("coverage", "pit_first", "pit_mid", "pit_last", "covered_first",
+                "covered_mid", "covered_last", "sharpness_first", "rul_coverage",
+                "rul_alpha_lambda", "rul_horizon")
+
+NAN = math.nan
+
+
+def pit(truth: float, mean: float, var: float, samples: np.ndarray | None = None) -> float:
+    """The probability integral transform F(truth) of one predicted end-of-plan fault.
+
+    With ``samples`` (equally weighted draws): the share of draws <= truth.  Without: the
+    Gaussian Phi((truth - mean) / sqrt(var)), a step at the mean when var is 0.  NaN when the
+    truth is NaN."""
+    if not math.isfinite(truth):
+        return NAN
+    if samples is not None:
+        return float(np.count_nonzero(samples <= truth)) / samples.size
+    sd = math.sqrt(max(var, 0.0))
+    if sd > 0.0:
+        return float(ndtr((truth - mean) / sd))
+    return 1.0 if truth >= mean else 0.0
+
+
+class ReplanCalibration(NamedTuple):
+    """The calibration fields of one plans.parquet row (NaN where the truth is unknown)."""
+
+    pit: float
+    covered: float
+    rul_true: float
+    rul_covered: float
+
+
+UNKNOWN = ReplanCalibration(NAN, NAN, NAN, NAN)
+
+
+def replan_calibration(rows: Sequence[Any], samples: Sequence[np.ndarray | None], outcome: str,
+                       truth: float, end_time: float, critical: float
+                       ) -> list[ReplanCalibration]:
+    """The calibration of every replan of a mission that ended with ``outcome`` at
+    ``end_time``, its true fault then ``truth``.
+
+    ``rows`` have ``t``, ``plan_fvar``, ``plan_fault_mean``, ``plan_fault_var`` and
+    ``plan_rul`` (plan rows); ``samples[i]`` is the chosen plan's draws of replan i, or None
+    (Gaussian).  goal_reached: everything but the RUL's truth, which is only known to be past
+    the end.  end_of_life: ``rul_true`` and ``rul_covered``, ``covered`` 0.0 where the plan's
+    FVaR was below ``critical``, the PIT unknown.  Any other outcome: all NaN."""
+    out = []
+    for row, draws in zip(rows, samples):
+        if outcome == "goal_reached":
+            p = pit(truth, row.plan_fault_mean, row.plan_fault_var, draws)
+            covered = 1.0 if truth <= row.plan_fvar else 0.0
+            out.append(ReplanCalibration(p, covered, NAN, NAN))
+        elif outcome == "end_of_life":
+            rul = end_time - row.t
+            covered = 0.0 if row.plan_fvar < critical else NAN
+            out.append(ReplanCalibration(NAN, covered, rul, 1.0 if rul >= row.plan_rul else 0.0))
+        else:
+            out.append(UNKNOWN)
+    return out
+
+
+def alpha_lambda(t: np.ndarray, rul: np.ndarray, censored: np.ndarray, rul_true: np.ndarray,
+                 alpha: float = RUL_ALPHA, lam: float = RUL_LAMBDA) -> float:
+    """ProgPy's alpha-lambda accuracy of a mission's RUL predictions: 1.0 when the prediction at
+    the first replan at or after t_lambda = t[0] + lam (t_eol - t[0]) is within alpha of the
+    truth, |rul - rul_true| <= alpha rul_true, else 0.0; NaN without a true RUL or a replan
+    after t_lambda.
+
+    ``t`` are the replan times, ``rul`` the predicted RULs (``plan_rul``), ``rul_true`` the true
+    ones, t_eol = t + rul_true.  A censored prediction (the RUL is beyond the plan's horizon,
+    ``plan_rul`` a lower bound) places no mass inside the bounds: never within.  ProgPy's
+    bounds on the time of event, gt -+ alpha (gt - t), are these bounds on the RUL; with one
+    point prediction per replan its share in bounds is 0 or 1, so any beta in (0, 1] agrees."""
+    t, rul, rul_true = (np.asarray(a, dtype=float) for a in (t, rul, rul_true))
+    censored = np.asarray(censored, dtype=bool)
+    if t.size == 0 or not np.isfinite(rul_true[0]):
+        return NAN
+    eol = t[0] + rul_true[0]
+    at = np.flatnonzero(t >= t[0] + lam * (eol - t[0]))
+    if at.size == 0:
+        return NAN
+    i = at[0]
+    return 1.0 if _within(rul[i], censored[i], rul_true[i], alpha) else 0.0
+
+
+def prognostic_horizon(t: np.ndarray, rul: np.ndarray, censored: np.ndarray,
+                       rul_true: np.ndarray, alpha: float = RUL_ALPHA) -> float:
+    """ProgPy's prognostic horizon of a mission's RUL predictions: t_eol - t_i for the first
+    replan i whose prediction is within alpha of the true RUL (as in :func:`alpha_lambda`) with
+    t_eol - t_i > 0; NaN when none is (ProgPy's None) or there is no true RUL."""
+    t, rul, rul_true = (np.asarray(a, dtype=float) for a in (t, rul, rul_true))
+    censored = np.asarray(censored, dtype=bool)
+    for i in range(t.size):
+        if not np.isfinite(rul_true[i]):
+            return NAN
+        if rul_true[i] > 0 and _within(rul[i], censored[i], rul_true[i], alpha):
+            return float(rul_true[i])
+    return NAN
+
+
+def _within(rul: float, censored: bool, rul_true: float, alpha: float) -> bool:
+    return (not censored) and abs(rul - rul_true) <= alpha * rul_true
+
+
+def mission_calibration(plans: Any, truth: float, outcome: str) -> dict[str, float]:
+    """The calibration entries of a mission's summary (:data:`SUMMARY_KEYS`) from its plan
+    rows (a DataFrame or a list of plan rows with the calibration fields).
+
+    coverage: the share of covered replans among those where it is known; ``*_first``,
+    ``*_mid``, ``*_last``: replan 0, n // 2 and n - 1; sharpness_first: the first FVaR over
+    the true end fault (goal_reached and a positive truth, else NaN); rul_coverage: the share
+    of replans whose true RUL was at or after the predicted one; rul_alpha_lambda and
+    rul_horizon: :func:`alpha_lambda` and :func:`prognostic_horizon` (end_of_life only)."""
+    def column(name: str) -> np.ndarray:
+        if hasattr(plans, "columns"):
+            return plans[name].to_numpy()
+        return np.array([getattr(r, name) for r in plans])
+
+    n = len(plans)
+    out = dict.fromkeys(SUMMARY_KEYS, NAN)
+    if n == 0:
+        return out
+    p, covered = column("pit").astype(float), column("covered").astype(float)
+    out["coverage"] = _share(covered)
+    for where, i in (("first", 0), ("mid", n // 2), ("last", n - 1)):
+        out[f"pit_{where}"] = float(p[i])
+        out[f"covered_{where}"] = float(covered[i])
+    fvar0 = float(column("plan_fvar")[0])
+    if outcome == "goal_reached" and truth > 0:
+        out["sharpness_first"] = fvar0 / truth
+    rul_true = column("rul_true").astype(float)
+    if outcome == "end_of_life":
+        t, rul = column("t").astype(float), column("plan_rul").astype(float)
+        censored = column("plan_rul_censored").astype(bool)
+        out["rul_coverage"] = _share(column("rul_covered").astype(float))
+        out["rul_alpha_lambda"] = alpha_lambda(t, rul, censored, rul_true)
+        out["rul_horizon"] = prognostic_horizon(t, rul, censored, rul_true)
+    return out
+
+
+def _share(flags: np.ndarray) -> float:
+    """The mean of the finite 0/1 flags; NaN when none is."""
+    known = flags[np.isfinite(flags)]
+    return float(known.mean()) if known.size else NAN
