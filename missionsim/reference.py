@@ -137,6 +137,28 @@ COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
         "infeasible_replans": ("replans where no plan was feasible", ""),
         "accomplished": ("1 - d(end)/d(start), d the corner-graph distance to the goal on the "
                          "true map; 1 at the goal", "fraction"),
+        "coverage": ("share of the mission's replans whose FVaR_alpha (plan_fvar) covered the "
+                     "true end fault, among those where it is known (plans.parquet covered)",
+                     "fraction"),
+        "pit_first": ("PIT of the true end fault at the first replan (plans.parquet pit)", ""),
+        "pit_mid": ("PIT at the middle replan (row replans // 2)", ""),
+        "pit_last": ("PIT at the last replan", ""),
+        "covered_first": ("covered at the first replan: 1 or 0, NaN when unknown", ""),
+        "covered_mid": ("covered at the middle replan (row replans // 2)", ""),
+        "covered_last": ("covered at the last replan", ""),
+        "sharpness_first": ("plan_fvar at the first replan / the true end fault (goal_reached "
+                            "and a positive truth, else NaN); 1 is the sharpest that covers",
+                            ""),
+        "rul_coverage": ("end_of_life: share of replans whose true RUL was at or after the "
+                         "predicted plan_rul (plans.parquet rul_covered); else NaN",
+                         "fraction"),
+        "rul_alpha_lambda": ("end_of_life: ProgPy's alpha-lambda accuracy (alpha = 0.2, lambda "
+                             "= 0.5): 1 when plan_rul at the first replan at or after t_lambda "
+                             "= t_first + lambda (t_eol - t_first) is within +-alpha rul_true, "
+                             "else 0; NaN otherwise", ""),
+        "rul_horizon": ("end_of_life: ProgPy's prognostic horizon, t_eol - t of the first "
+                        "replan whose plan_rul is within +-alpha rul_true (alpha = 0.2); NaN "
+                        "when none is or otherwise", "s"),
         "map_draws": ("draws a random map took to connect start and goal", ""),
         "wall_time_s": ("wall time of the mission", "s"),
         "provenance": ("missionsim's and Python's versions and the plugin distributions "
@@ -177,6 +199,16 @@ COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
         "plan_rul_censored": ("the RUL is censored at the plan's horizon", ""),
         "plan_rul_censored_fraction": ("the RUL mass censored at the horizon", "fraction"),
         "mode": ("feasible, or the when_infeasible rule that chose", ""),
+        "pit": ("where the true end-of-mission fault fell in the chosen plan's predicted "
+                "distribution, F(truth): the share of the prognoser's draws at or below it "
+                "(particle), else Phi((truth - plan_fault_mean) / sqrt(plan_fault_var)); "
+                "goal_reached only, else NaN", ""),
+        "covered": ("1 when the true end fault <= plan_fvar, 0 when above (goal_reached); "
+                    "end_of_life: 0 where plan_fvar < critical (the fault reached critical "
+                    "before the goal), else NaN; NaN for step_limit and no_route", ""),
+        "rul_true": ("end_of_life: the true time to failure from the replan, end of life - t; "
+                     "else NaN (the true RUL is beyond the mission)", "s"),
+        "rul_covered": ("end_of_life: 1 when rul_true >= plan_rul, else 0; NaN otherwise", ""),
     },
     "runs.parquet": {
         "case": ("the case", ""),

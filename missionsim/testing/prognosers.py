@@ -68,6 +68,13 @@ def check_prognoser(factory: Callable[[Any, Any], Any], fault_factory: Any = Non
         for field in ("mean", "var", "fvar", "rul_ticks"):
             arr = np.asarray(getattr(pred, field))
             assert arr.shape == (3,), f"Prediction.{field} must have one entry per plan"
+        samples = getattr(pred, "samples", None)
+        if samples is not None:
+            samples = np.asarray(samples)
+            assert samples.ndim == 2 and samples.shape[0] == 3 and samples.shape[1] > 0, \
+                "Prediction.samples must be (plans, draws): one row of draws per plan"
+            assert np.all(samples >= model.floor), \
+                f"Prediction.samples must respect the floor {model.floor:g}"
         assert prog.mean >= model.floor, \
             f"the estimate {prog.mean:.4g} must respect the floor {model.floor:g}"
         assert np.all(pred.mean >= model.floor) and np.all(pred.fvar >= model.floor), \
