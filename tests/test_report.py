@@ -41,8 +41,10 @@ def test_mission_report(mission_dir, capsys):
     png = mission_dir / "figures" / "mission.png"
     _looks_drawn(png)
     _looks_drawn(mission_dir / "figures" / "prognosis.png")
+    _looks_drawn(mission_dir / "figures" / "calibration.png")
     assert _index_images(mission_dir / "index.html") == ["figures/mission.png",
-                                                         "figures/prognosis.png"]
+                                                         "figures/prognosis.png",
+                                                         "figures/calibration.png"]
     assert "index.html" in capsys.readouterr().out
 
 
@@ -91,7 +93,8 @@ def campaign_dir(tmp_path_factory):
 def test_campaign_report_and_steps_dataset(campaign_dir, capsys):
     assert main(["report", str(campaign_dir)]) == 0
     names = {"campaign.png", "fault_eom_true.png", "terrain_cost.png", "path_length.png",
-             "mission_time.png", "success_rate.png", "fault_trajectories.png"}
+             "mission_time.png", "success_rate.png", "fault_trajectories.png",
+             "calibration.png"}
     assert {p.name for p in (campaign_dir / "figures").glob("*.png")} == names
     for png in (campaign_dir / "figures").glob("*.png"):
         _looks_drawn(png)

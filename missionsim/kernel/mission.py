@@ -186,7 +186,7 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
                                  cost_fn, env, vehicle, health, navigator)
         _attach(observers, mission, health, navigator)
     env.run(until=done)
-    outcome = done.value
+    outcome = str(done.value)
 
     end_time = health.arrival if outcome == "goal_reached" and health.arrival is not None else env.now
     last = health.rows[-1]

@@ -37,6 +37,7 @@ def make_report(directory: str | os.PathLike) -> Report:
 
 
 def _mission_report(out: Path) -> Report:
+    from missionsim.report.calibration import mission_calibration_figure, mission_has_calibration
     from missionsim.report.figures import grid_of, mission_figure
     from missionsim.report.html import write_index
     from missionsim.report.prognosis import prognosis_figure
@@ -58,6 +59,11 @@ def _mission_report(out: Path) -> Report:
                      "The prognosis at every replan against the truth: the predicted fault at "
                      "the end of the mission (mean and band up to FVaR) with the critical fault, "
                      "and the predicted RUL against the true one"))
+    if mission_has_calibration(plans):
+        made.append((mission_calibration_figure(summary, plans, figures / "calibration.png"),
+                     "Calibration over the mission: where the true end fault fell in each "
+                     "replan's prediction (PIT), the share of replans covered by FVaR, the "
+                     "sharpness, and at an end of life the predicted RUL in the α-λ cone"))
     table = pd.DataFrame([(k, v) for k, v in summary.items() if k != "config"],
                          columns=["summary", "value"])
     index = write_index(out, f"mission {summary['name']}", made, table)
@@ -89,6 +95,7 @@ def _campaign_report(out: Path) -> Report:
     figures = out / FIGURES_DIR
     figures.mkdir(exist_ok=True)
     made = campaign_figures(runs, group_keys, title, figures)
+    made += calibration_figures(runs, group_keys, title, manifest, figures)
     steps_dir = out / STEPS_DIR
     if steps_dir.is_dir() and any(steps_dir.glob("*.parquet")):
         steps = _read_table(steps_dir, columns=["run", "t", "fault_true"])
@@ -105,6 +112,22 @@ def _campaign_report(out: Path) -> Report:
     index = write_index(out, title, made, compact_summary(summary, group_keys), note,
                         settings=case_settings(manifest))
     return Report(index, [p for p, _ in made])
+
+
+def calibration_figures(runs: pd.DataFrame, group_keys: list[str], title: str, manifest: dict,
+                        figures: Path) -> list[tuple[Path, str]]:
+    """The calibration figure of a campaign whose runs recorded PITs (none for older ones)."""
+    from missionsim.report.calibration import campaign_calibration, has_calibration
+
+    if not has_calibration(runs):
+        return []
+    risk = float((manifest.get("base", {}).get("prognosis") or {}).get("risk", 0.95))
+    if "prognosis.risk" in runs and runs["prognosis.risk"].nunique() == 1:
+        risk = float(runs["prognosis.risk"].iloc[0])
+    path = campaign_calibration(runs, group_keys, title, risk, figures / "calibration.png")
+    return [(path, "Calibration of the predicted end-of-mission fault: reliability diagrams "
+             "(missions with PIT ≤ α against α, binomial 95% band, FVaR coverage at the "
+             "nominal α) and PIT histograms at the first, middle and last replan")]
 
 
 def case_settings(manifest: dict) -> pd.DataFrame:
