@@ -27,8 +27,8 @@ ProgPy's metrics define them (:func:`alpha_lambda`, :func:`prognostic_horizon`).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from typing import Any, NamedTuple
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 from scipy.special import ndtr
@@ -48,57 +48,61 @@ SUMMARY_KEYS = ("coverage", "pit_first", "pit_mid", "pit_last", "covered_first",
 NAN = math.nan
 
 
-def pit(truth: float, mean: float, var: float, samples: np.ndarray | None = None) -> float:
-    """The probability integral transform F(truth) of one predicted end-of-plan fault.
+def pit(truth: float, mean: Any, var: Any, samples: np.ndarray | None = None) -> Any:
+    """The probability integral transform F(truth) of predicted end-of-plan faults.
 
-    With ``samples`` (equally weighted draws): the share of draws <= truth.  Without: the
-    Gaussian Phi((truth - mean) / sqrt(var)), a step at the mean when var is 0.  NaN when the
-    truth is NaN."""
+    With ``samples`` (equally weighted draws, one prediction's (S,) or one row per prediction):
+    the share of draws <= truth.  Without: the Gaussian Phi((truth - mean) / sqrt(var)) of each
+    ``mean`` and ``var`` (scalars or arrays), a step at the mean where var is 0.  NaN when the
+    truth is NaN.  A float for one prediction, else an array."""
     if not math.isfinite(truth):
-        return NAN
-    if samples is not None:
-        return float(np.count_nonzero(samples <= truth)) / samples.size
-    sd = math.sqrt(max(var, 0.0))
-    if sd > 0.0:
-        return float(ndtr((truth - mean) / sd))
-    return 1.0 if truth >= mean else 0.0
+        out = np.full(np.shape(mean) if samples is None else np.shape(samples)[:-1], NAN)
+    elif samples is not None:
+        draws = np.asarray(samples)
+        out = np.count_nonzero(draws <= truth, axis=-1) / draws.shape[-1]
+    else:
+        mean = np.asarray(mean, dtype=float)
+        sd = np.sqrt(np.maximum(np.asarray(var, dtype=float), 0.0))
+        spread = sd > 0.0
+        if spread.all():
+            out = ndtr((truth - mean) / sd)
+        else:  # a point prediction: a step at its mean
+            z = (truth - mean) / np.where(spread, sd, 1.0)
+            out = np.where(spread, ndtr(z), np.where(truth >= mean, 1.0, 0.0))
+    return float(out) if np.ndim(out) == 0 else out
 
 
-class ReplanCalibration(NamedTuple):
-    """The calibration fields of one plans.parquet row (NaN where the truth is unknown)."""
-
-    pit: float
-    covered: float
-    rul_true: float
-    rul_covered: float
+#: The calibration fields of a plans.parquet row, in order (NaN where the truth is unknown).
+REPLAN_FIELDS = ("pit", "covered", "rul_true", "rul_covered")
 
 
-UNKNOWN = ReplanCalibration(NAN, NAN, NAN, NAN)
-
-
-def replan_calibration(rows: Sequence[Any], samples: Sequence[np.ndarray | None], outcome: str,
-                       truth: float, end_time: float, critical: float
-                       ) -> list[ReplanCalibration]:
+def replan_calibration(plans: Mapping[str, np.ndarray], samples: Sequence[np.ndarray | None],
+                       outcome: str, truth: float, end_time: float, critical: float
+                       ) -> dict[str, np.ndarray]:
     """The calibration of every replan of a mission that ended with ``outcome`` at
-    ``end_time``, its true fault then ``truth``.
+    ``end_time``, its true fault then ``truth``: one array per :data:`REPLAN_FIELDS`.
 
-    ``rows`` have ``t``, ``plan_fvar``, ``plan_fault_mean``, ``plan_fault_var`` and
-    ``plan_rul`` (plan rows); ``samples[i]`` is the chosen plan's draws of replan i, or None
-    (Gaussian).  goal_reached: everything but the RUL's truth, which is only known to be past
-    the end.  end_of_life: ``rul_true`` and ``rul_covered``, ``covered`` 0.0 where the plan's
-    FVaR was below ``critical``, the PIT unknown.  Any other outcome: all NaN."""
-    out = []
-    for row, draws in zip(rows, samples):
-        if outcome == "goal_reached":
-            p = pit(truth, row.plan_fault_mean, row.plan_fault_var, draws)
-            covered = 1.0 if truth <= row.plan_fvar else 0.0
-            out.append(ReplanCalibration(p, covered, NAN, NAN))
-        elif outcome == "end_of_life":
-            rul = end_time - row.t
-            covered = 0.0 if row.plan_fvar < critical else NAN
-            out.append(ReplanCalibration(NAN, covered, rul, 1.0 if rul >= row.plan_rul else 0.0))
-        else:
-            out.append(UNKNOWN)
+    ``plans`` holds the columns ``t``, ``plan_fvar``, ``plan_fault_mean``, ``plan_fault_var``
+    and ``plan_rul``; ``samples[i]`` is the chosen plan's draws of replan i, or None (Gaussian).
+    goal_reached: the PIT and covered (the true RUL is only known to be past the end).
+    end_of_life: ``rul_true`` and ``rul_covered``; ``covered`` 0.0 where the plan's FVaR was
+    below ``critical``, else NaN; the PIT unknown.  Any other outcome: all NaN."""
+    t = np.asarray(plans["t"], dtype=float)
+    fvar = np.asarray(plans["plan_fvar"], dtype=float)
+    out = {name: np.full(t.size, NAN) for name in REPLAN_FIELDS}
+    if outcome == "goal_reached":
+        p = pit(truth, plans["plan_fault_mean"], plans["plan_fault_var"])
+        out["pit"] = np.atleast_1d(p).astype(float)
+        for i, draws in enumerate(samples):
+            if draws is not None:
+                out["pit"][i] = pit(truth, NAN, NAN, draws)
+        out["covered"] = np.where(truth <= fvar, 1.0, 0.0)
+    elif outcome == "end_of_life":
+        rul = end_time - t
+        out["covered"] = np.where(fvar < critical, 0.0, NAN)
+        out["rul_true"] = rul
+        out["rul_covered"] = np.where(rul >= np.asarray(plans["plan_rul"], dtype=float), 1.0,
+                                      0.0)
     return out
 
 
@@ -146,8 +150,8 @@ def _within(rul: float, censored: bool, rul_true: float, alpha: float) -> bool:
 
 
 def mission_calibration(plans: Any, truth: float, outcome: str) -> dict[str, float]:
-    """The calibration entries of a mission's summary (:data:`SUMMARY_KEYS`) from its plan
-    rows (a DataFrame or a list of plan rows with the calibration fields).
+    """The calibration entries of a mission's summary (:data:`SUMMARY_KEYS`) from its plans:
+    a DataFrame, or a mapping of its columns (with the calibration fields).
 
     coverage: the share of covered replans among those where it is known; ``*_first``,
     ``*_mid``, ``*_last``: replan 0, n // 2 and n - 1; sharpness_first: the first FVaR over
@@ -155,11 +159,9 @@ def mission_calibration(plans: Any, truth: float, outcome: str) -> dict[str, flo
     of replans whose true RUL was at or after the predicted one; rul_alpha_lambda and
     rul_horizon: :func:`alpha_lambda` and :func:`prognostic_horizon` (end_of_life only)."""
     def column(name: str) -> np.ndarray:
-        if hasattr(plans, "columns"):
-            return plans[name].to_numpy()
-        return np.array([getattr(r, name) for r in plans])
+        return np.asarray(plans[name])
 
-    n = len(plans)
+    n = len(column("t"))
     out = dict.fromkeys(SUMMARY_KEYS, NAN)
     if n == 0:
         return out

@@ -7,6 +7,7 @@ files, summary.json) and the step and plan records, which become the steps and p
 from __future__ import annotations
 
 import dataclasses
+import operator
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -20,6 +21,7 @@ import simpy
 from missionsim import plugins
 from missionsim.errors import PluginError
 from missionsim.health import calibration
+from missionsim.health.calibration import REPLAN_FIELDS
 from missionsim.health.protocols import SeededPrognoser, implements
 from missionsim.kernel.processes import HealthMonitor, Navigator, Sensor, Vehicle
 from missionsim.kernel.records import (
@@ -192,8 +194,8 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
     last = health.rows[-1]
     length, terrain, damage = vehicle.driven(env.now)
     end = scenario.vehicle.goal if outcome == "goal_reached" else vehicle.state_at(env.now)[:2]
-    plans = _calibrated(navigator, outcome, last.fault_true, float(end_time),
-                        float(fault_model.critical))
+    plans, columns = _calibrated(navigator, outcome, last.fault_true, float(end_time),
+                                 float(fault_model.critical))
     summary = {
         "name": scenario.name,
         "seed": seed,
@@ -209,7 +211,7 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
         "replans": len(navigator.plans),
         "infeasible_replans": navigator.infeasible,
         "accomplished": accomplished(grid, scenario.vehicle.start, scenario.vehicle.goal, end),
-        **calibration.mission_calibration(plans, last.fault_true, outcome),
+        **calibration.mission_calibration(columns, last.fault_true, outcome),
         "map_draws": grid.draws,
         "wall_time_s": time.perf_counter() - wall0,
         # the scenario this mission ran, its noise seed included: running it again repeats it
@@ -227,12 +229,25 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
 
 
 def _calibrated(navigator: Navigator, outcome: str, truth: float, end_time: float,
-                critical: float) -> list[PlanRow]:
+                critical: float) -> tuple[list[PlanRow], dict[str, np.ndarray]]:
     """The navigator's plan rows with their calibration against the mission's end
-    (:func:`missionsim.health.calibration.replan_calibration`)."""
-    fields = calibration.replan_calibration(navigator.plans, navigator.plan_samples, outcome,
-                                            truth, end_time, critical)
-    return [row.calibrated(f) for row, f in zip(navigator.plans, fields)]
+    (:func:`missionsim.health.calibration.replan_calibration`), and the columns the summary's
+    calibration reads."""
+    rows = navigator.plans
+    if not rows:
+        return rows, {name: np.empty(0) for name in _CALIBRATION_INPUTS + REPLAN_FIELDS}
+    columns = dict(zip(_CALIBRATION_INPUTS, map(np.array, zip(*map(_inputs_of, rows)))))
+    fields = calibration.replan_calibration(columns, navigator.plan_samples, outcome, truth,
+                                            end_time, critical)
+    columns.update(fields)
+    by_row = zip(*(fields[name].tolist() for name in REPLAN_FIELDS))
+    return [row.calibrated(f) for row, f in zip(rows, by_row)], columns
+
+
+#: the plan row fields the calibration reads
+_CALIBRATION_INPUTS = ("t", "plan_fvar", "plan_fault_mean", "plan_fault_var", "plan_rul",
+                       "plan_rul_censored")
+_inputs_of = operator.itemgetter(*(PLAN_COLUMNS.index(c) for c in _CALIBRATION_INPUTS))
 
 
 def _frame(rows: pd.DataFrame | list, columns: list[str]) -> pd.DataFrame:

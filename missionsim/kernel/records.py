@@ -87,7 +87,7 @@ class PlanRow(NamedTuple):
 
     def calibrated(self, fields: tuple[float, float, float, float]) -> PlanRow:
         """The row with its calibration fields (pit, covered, rul_true, rul_covered)."""
-        return tuple.__new__(PlanRow, (*self[:_CALIBRATION_AT], *fields))
+        return _new_plan_row(self[:_CALIBRATION_AT] + fields)
 
 
 _UNKNOWN = (math.nan,) * 4
@@ -98,6 +98,7 @@ _CALIBRATION_AT = PlanRow._fields.index("pit")
 #: same as ``StepRow(...)`` and ``Leg(...)`` make.
 new_step_row = functools.partial(tuple.__new__, StepRow)
 new_leg = functools.partial(tuple.__new__, Leg)
+_new_plan_row = functools.partial(tuple.__new__, PlanRow)
 
 LEG_COLUMNS: list[str] = list(Leg._fields)
 STEP_COLUMNS: list[str] = list(StepRow._fields)
