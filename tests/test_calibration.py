@@ -235,3 +235,31 @@ def test_alpha_lambda_and_horizon_agree_with_progpy():
 
     ph = metrics.prognostic_horizon(profile, within, {"EOL": eol})["EOL"]
     assert prognostic_horizon(T, RUL, NONE, RUL_TRUE, alpha=0.2) == ph
+
+
+def test_a_campaign_carries_the_calibration_of_every_run(tmp_path):
+    from campaign_kit import TWO_CASES, write_campaign
+
+    from missionsim.cli import main
+
+    path = write_campaign(tmp_path, TWO_CASES, replications=4, maps=2)
+    assert main(["campaign", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    runs = pd.read_parquet(tmp_path / "out" / "runs.parquet")
+    assert set(calibration.SUMMARY_KEYS) <= set(runs.columns)
+    goal = runs[runs.outcome == "goal_reached"]
+    assert len(goal) > 0
+    assert goal.coverage.between(0, 1).all() and goal.pit_first.between(0, 1).all()
+    for where in ("first", "mid", "last"):  # the EKF: covered exactly where PIT <= risk
+        np.testing.assert_array_equal(goal[f"covered_{where}"] == 1.0,
+                                      goal[f"pit_{where}"] <= 0.95)
+    summary = pd.read_csv(tmp_path / "out" / "summary.csv")
+    assert "coverage_mean" in summary and "pit_first_mean" in summary
+
+
+def test_a_mission_result_plots_its_calibration():
+    import matplotlib.pyplot as plt
+
+    r = missionsim.run_mission(paper(**{"estimator.guess": 0.35}), seed=1)
+    fig = r.plot_calibration()
+    assert fig.axes[0].get_ylabel() == "PIT / share covered [probability]"
+    plt.close(fig)

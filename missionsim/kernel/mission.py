@@ -115,6 +115,14 @@ class MissionResult:
 
         return prognosis_figure(self)
 
+    def plot_calibration(self) -> Any:
+        """The calibration over the mission: the PIT of the true end fault and the share of
+        replans covered by FVaR, the sharpness, and at an end of life the predicted RUL in the
+        alpha-lambda cone (a matplotlib Figure)."""
+        from missionsim.report.notebook import calibration_figure
+
+        return calibration_figure(self)
+
     def save(self, directory: str | Path, figures: bool = True) -> Any:
         """Write summary.json, steps.parquet and plans.parquet into ``directory`` (and, with
         ``figures``, the report: figures/ and index.html); returns the folder."""

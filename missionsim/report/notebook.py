@@ -65,6 +65,14 @@ def prognosis_figure(result: MissionResult) -> Figure:
     return draw_prognosis(result.summary, result.steps, result.plans)
 
 
+def calibration_figure(result: MissionResult) -> Figure:
+    """The calibration over the mission
+    (:func:`missionsim.report.calibration.draw_mission_calibration`)."""
+    from missionsim.report.calibration import draw_mission_calibration
+
+    return draw_mission_calibration(result.summary, result.plans)
+
+
 def mission_html(result: MissionResult) -> str:
     title = html.escape(f"mission {result.summary.get('name')} (seed {result.summary.get('seed')})")
     return (f"<div><h3>{title}</h3><div style='display: flex; gap: 1em; align-items: "
