@@ -75,6 +75,11 @@ def test_no_figure_without_pits():
     assert has_calibration(runs)
     assert not has_calibration(runs.drop(columns="pit_mid"))  # an older campaign
     assert not has_calibration(runs.assign(pit_first=np.nan, pit_mid=np.nan, pit_last=np.nan))
+    plans = pd.DataFrame({"t": [0.0, 4.0], "plan_fvar": [10.0, 9.0]})
+    assert not mission_has_calibration(plans)  # a mission folder from before the columns
+    assert not mission_has_calibration(plans.assign(pit=np.nan, covered=np.nan,
+                                                    rul_true=np.nan))
+    assert mission_has_calibration(plans.assign(pit=np.nan, covered=[0.0, np.nan]))
 
 
 @pytest.mark.parametrize("overrides", [{"estimator.guess": 0.35}, {"fault.critical": 120.0}])
