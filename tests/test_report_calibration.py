@@ -41,7 +41,7 @@ def _runs(seed: int = 0) -> pd.DataFrame:
 def _units(fig) -> None:
     for ax in fig.axes:
         if ax.get_visible() and ax.has_data():
-            assert "[" in ax.get_xlabel() or ax.get_xlabel() == "", ax.get_title()
+            assert "[" in ax.get_xlabel() or ax.get_xlabel() in ("", "case"), ax.get_title()
             assert "[" in ax.get_ylabel(), ax.get_title()
 
 
@@ -101,6 +101,25 @@ def test_the_mission_figure_draws_the_pits_and_the_rul_cone(overrides):
     else:
         assert len(fig.axes) == 2 and fig.axes[1].get_yscale() == "log"
     assert not math.isnan(r.plans.pit.iloc[0]) or r.summary["outcome"] != "goal_reached"
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+def test_the_rul_figure_shows_the_share_meeting_alpha_lambda():
+    from missionsim.report.calibration import draw_rul_calibration, has_rul_calibration
+
+    runs = pd.DataFrame({"case": ["a"] * 4 + ["b"] * 3, "status": "ok",
+                         "rul_alpha_lambda": [1.0, 0.0, 1.0, np.nan, 0.0, 0.0, 1.0],
+                         "rul_coverage": [1.0, 0.9, 0.8, np.nan, 1.0, 0.5, 0.75],
+                         "rul_horizon": [40.0, np.nan, 12.0, np.nan, 3.0, 8.0, 20.0]})
+    assert has_rul_calibration(runs) and not has_rul_calibration(runs.assign(rul_coverage=np.nan))
+    fig = draw_rul_calibration(runs, ["case"], "t")
+    _units(fig)
+    bars = [patch.get_height() for patch in fig.axes[0].patches]
+    assert bars == pytest.approx([2 / 3, 1 / 3])  # NaN (no t_lambda) is not counted
+    medians = [line.get_ydata()[0] for line in fig.axes[2].get_lines()]
+    assert medians == [26.0, 8.0]
     import matplotlib.pyplot as plt
 
     plt.close(fig)

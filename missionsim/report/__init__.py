@@ -117,17 +117,28 @@ def _campaign_report(out: Path) -> Report:
 def calibration_figures(runs: pd.DataFrame, group_keys: list[str], title: str, manifest: dict,
                         figures: Path) -> list[tuple[Path, str]]:
     """The calibration figure of a campaign whose runs recorded PITs (none for older ones)."""
-    from missionsim.report.calibration import campaign_calibration, has_calibration
+    from missionsim.report.calibration import (
+        campaign_calibration,
+        has_calibration,
+        has_rul_calibration,
+        rul_calibration,
+    )
 
-    if not has_calibration(runs):
-        return []
-    risk = float((manifest.get("base", {}).get("prognosis") or {}).get("risk", 0.95))
-    if "prognosis.risk" in runs and runs["prognosis.risk"].nunique() == 1:
-        risk = float(runs["prognosis.risk"].iloc[0])
-    path = campaign_calibration(runs, group_keys, title, risk, figures / "calibration.png")
-    return [(path, "Calibration of the predicted end-of-mission fault: reliability diagrams "
-             "(missions with PIT ≤ α against α, binomial 95% band, FVaR coverage at the "
-             "nominal α) and PIT histograms at the first, middle and last replan")]
+    made: list[tuple[Path, str]] = []
+    if has_calibration(runs):
+        risk = float((manifest.get("base", {}).get("prognosis") or {}).get("risk", 0.95))
+        if "prognosis.risk" in runs and runs["prognosis.risk"].nunique() == 1:
+            risk = float(runs["prognosis.risk"].iloc[0])
+        path = campaign_calibration(runs, group_keys, title, risk, figures / "calibration.png")
+        made.append((path, "Calibration of the predicted end-of-mission fault: reliability "
+                     "diagrams (missions with PIT ≤ α against α, binomial 95% band, FVaR "
+                     "coverage at the nominal α) and PIT histograms at the first, middle and "
+                     "last replan"))
+    if has_rul_calibration(runs):
+        path = rul_calibration(runs, group_keys, title, figures / "rul_calibration.png")
+        made.append((path, "The predicted RUL where the constraint bound (end of life): α-λ "
+                     "accuracy, RUL coverage and prognostic horizon per case"))
+    return made
 
 
 def case_settings(manifest: dict) -> pd.DataFrame:

@@ -4,6 +4,8 @@
   last replan of every mission (the fraction of missions with PIT <= alpha against alpha, the
   diagonal and its binomial 95% band, the FVaR coverage at the nominal alpha), and the PIT
   histograms below them;
+- a campaign whose missions ended at end of life: the alpha-lambda accuracy, the RUL coverage
+  and the prognostic horizon of the predicted RUL per case;
 - a mission: the PIT and the running coverage over its replans, the sharpness (predicted / true
   end fault), and for an end of life the predicted RUL in the alpha-lambda cone of the true one.
 """
@@ -105,6 +107,70 @@ def campaign_calibration(runs: pd.DataFrame, group_keys: list[str], title: str, 
                          path: Path) -> Path:
     """Draw :func:`draw_campaign_calibration` into the PNG file ``path``."""
     fig = draw_campaign_calibration(runs, group_keys, title, risk)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def has_rul_calibration(runs: pd.DataFrame) -> bool:
+    """Whether a runs table has missions that ended at end of life with RUL metrics."""
+    return "rul_coverage" in runs and bool(runs["rul_coverage"].notna().any())
+
+
+def draw_rul_calibration(runs: pd.DataFrame, group_keys: list[str], title: str) -> Figure:
+    """Where the RUL constraint bound (missions that ended at end of life), per case: the
+    share meeting the alpha-lambda accuracy (Wilson 95%), the share of replans whose true RUL
+    was at or after the predicted one, and the prognostic horizon.  Returns the Figure."""
+    ok = runs[runs.status == "ok"] if "status" in runs else runs
+    labels, names = group_labels(ok, group_keys)
+    colours = plt.get_cmap("tab10")(np.arange(len(names)) % 10)
+    fig, (ax_al, ax_cov, ax_ph) = plt.subplots(1, 3, figsize=(max(14.0, 1.2 * len(names)), 5.0),
+                                               dpi=DPI, layout="constrained")
+    rng = np.random.default_rng(0)
+    for i, (name, c) in enumerate(zip(names, colours)):
+        group = ok[labels == name]
+        met = group["rul_alpha_lambda"].to_numpy(dtype=float)
+        met = met[np.isfinite(met)]
+        if met.size:
+            share = float(met.mean())
+            low, high = wilson(int(met.sum()), met.size)
+            ax_al.bar(i, share, width=0.6, color=(*c[:3], 0.6), ec=c)
+            ax_al.errorbar(i, share, yerr=[[share - low], [high - share]], color="black",
+                           capsize=5)
+            ax_al.text(i, min(share + 0.06, 1.0), f"{int(met.sum())}/{met.size}", ha="center",
+                       fontsize=8)
+        for ax, column in ((ax_cov, "rul_coverage"), (ax_ph, "rul_horizon")):
+            v = group[column].to_numpy(dtype=float)
+            v = v[np.isfinite(v)]
+            ax.scatter(i + rng.uniform(-0.18, 0.18, v.size), v, s=10, color=c, alpha=0.6, lw=0)
+            if v.size:
+                ax.plot([i - 0.3, i + 0.3], [np.median(v)] * 2, color="black", lw=1.5)
+    ticks = [n.replace("\n", " ") for n in names]
+    for ax in (ax_al, ax_cov, ax_ph):
+        ax.set_xticks(range(len(names)), ticks, fontsize=8, rotation=30 if len(names) > 4 else 0,
+                      ha="right" if len(names) > 4 else "center")
+        ax.set_xlabel("case")
+        ax.grid(axis="y", alpha=0.3)
+    ax_al.set_ylim(0, 1.08)
+    ax_al.set_ylabel("missions meeting α-λ accuracy [fraction]")
+    ax_al.set_title(f"α-λ accuracy (α = {RUL_ALPHA:g}, λ = {RUL_LAMBDA:g}), Wilson 95%",
+                    fontsize=10)
+    ax_cov.set_ylim(-0.03, 1.03)
+    ax_cov.set_ylabel("replans with true RUL ≥ predicted [fraction]")
+    ax_cov.set_title("RUL coverage per mission (bar: median)", fontsize=10)
+    ax_ph.set_ylim(bottom=0.0)
+    ax_ph.set_ylabel("prognostic horizon [s]")
+    ax_ph.set_title(f"prognostic horizon (within ±{RUL_ALPHA:g} of the true RUL)",
+                    fontsize=10)
+    n_eol = int(ok["rul_coverage"].notna().sum())
+    fig.suptitle(f"{title}: the predicted RUL where the constraint bound ({n_eol} missions "
+                 "ended at end of life)", fontsize=11)
+    return fig
+
+
+def rul_calibration(runs: pd.DataFrame, group_keys: list[str], title: str, path: Path) -> Path:
+    """Draw :func:`draw_rul_calibration` into the PNG file ``path``."""
+    fig = draw_rul_calibration(runs, group_keys, title)
     fig.savefig(path)
     plt.close(fig)
     return path
