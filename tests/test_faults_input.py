@@ -337,7 +337,9 @@ def test_the_recorded_config_reproduces_the_mission(fault_inputs, tmp_path, caps
     assert summary["config"]["cost"]["w_time"] == 0.5
     again = missionsim.run_mission(missionsim.load_scenario(summary["config"]))
     for key in set(summary) - {"wall_time_s", "config", "provenance"}:
-        assert again.summary[key] == summary[key], key
+        same = again.summary[key] == summary[key] or (  # NaN: a calibration with no truth
+            summary[key] != summary[key] and again.summary[key] != again.summary[key])
+        assert same, key
     assert again.summary["config"] == summary["config"]
     pd.testing.assert_frame_equal(again.steps, pd.read_parquet(out / "steps.parquet"))
     code, _, err = cli(capsys, "run", fault_inputs.parent / "scenario.toml", "--set",

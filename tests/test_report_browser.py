@@ -93,7 +93,7 @@ def test_the_mission_page_loads_in_a_browser(browser, tmp_path):
     out = tmp_path / "mission"
     assert main(["run", str(scenario), "--out", str(out)]) == 0
     assert main(["report", str(out)]) == 0
-    assert _check_page(browser, out) == 2  # the mission figure and the prognosis view
+    assert _check_page(browser, out) == 3  # the mission figure, the prognosis view, calibration
 
 
 def test_the_campaign_page_loads_in_a_browser(browser, tmp_path):

@@ -60,7 +60,8 @@ def test_compiled_and_plain_pipelines_plan_the_same_missions(case):
         if key in ("wall_time_s", "config"):
             continue
         if isinstance(value, float):
-            assert np.isclose(value, plain.summary[key], rtol=1e-9, atol=1e-12), key
+            assert np.isclose(value, plain.summary[key], rtol=1e-9, atol=1e-12,
+                              equal_nan=True), key
         else:
             assert value == plain.summary[key], key
 

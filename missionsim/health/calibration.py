@@ -180,7 +180,9 @@ def mission_calibration(plans: Any, truth: float, outcome: str) -> dict[str, flo
         out["rul_coverage"] = _share(column("rul_covered").astype(float))
         out["rul_alpha_lambda"] = alpha_lambda(t, rul, censored, rul_true)
         out["rul_horizon"] = prognostic_horizon(t, rul, censored, rul_true)
-    return out
+    # every unknown is the one math.nan, so that two summaries of the same mission compare
+    # equal (dict equality tries identity first; nan != nan)
+    return {k: v if v == v else NAN for k, v in out.items()}
 
 
 def _share(flags: np.ndarray) -> float:
