@@ -263,3 +263,15 @@ def test_a_mission_result_plots_its_calibration():
     fig = r.plot_calibration()
     assert fig.axes[0].get_ylabel() == "PIT / share covered [probability]"
     plt.close(fig)
+
+
+def test_a_run_record_from_before_the_calibration_is_still_whole():
+    from missionsim.campaign.records import summary_problem
+
+    r = missionsim.run_mission(paper(), seed=1)
+    summary = {k: v for k, v in r.summary.items() if k != "config"}
+    assert summary_problem(summary) is None
+    older = {k: v for k, v in summary.items() if k not in calibration.SUMMARY_KEYS}
+    assert summary_problem(older) is None  # kept on resume; NaN in runs.parquet
+    assert "'pit_first'" in summary_problem({**summary, "pit_first": "0.5"})
+    assert "'replans'" in summary_problem({k: v for k, v in summary.items() if k != "replans"})

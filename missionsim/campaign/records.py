@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from missionsim.campaign.model import Campaign, RunSpec
+from missionsim.health.calibration import SUMMARY_KEYS as CALIBRATION_KEYS
 from missionsim.kernel.mission import SUMMARY_SCALARS
 from missionsim.kernel.records import STEP_COLUMNS
 
@@ -36,6 +37,9 @@ _STEPS = re.compile(r"^(\d+)\.parquet$")
 #: summary entries that are text and whole numbers; every other built-in one is a number
 _TEXT = {"name", "outcome"}
 _WHOLE = {"seed", "travel_steps", "replans", "infeasible_replans", "map_draws"}
+#: summary entries added since: a record made before them has none (NaN in runs.parquet) and
+#: is kept on resume
+_LATER = set(CALIBRATION_KEYS)
 
 
 def digest(record: dict[str, Any]) -> str:
@@ -64,6 +68,8 @@ def summary_problem(summary: dict[str, Any]) -> str | None:
     """Why an ``ok`` record's summary is not a mission summary, or None."""
     for key in SUMMARY_SCALARS:
         if key not in summary:
+            if key in _LATER:
+                continue
             return f"its summary has no {key!r}"
         v = summary[key]
         ok = (isinstance(v, str) if key in _TEXT else _whole(v) if key in _WHOLE
