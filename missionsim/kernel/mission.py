@@ -202,8 +202,8 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
     last = health.rows[-1]
     length, terrain, damage = vehicle.driven(env.now)
     end = scenario.vehicle.goal if outcome == "goal_reached" else vehicle.state_at(env.now)[:2]
-    plans, columns = _calibrated(navigator, outcome, last.fault_true, float(end_time),
-                                 float(fault_model.critical))
+    plans, plan_columns = _calibrated(navigator, outcome, last.fault_true, float(end_time),
+                                      float(fault_model.critical))
     summary = {
         "name": scenario.name,
         "seed": seed,
@@ -219,7 +219,7 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
         "replans": len(navigator.plans),
         "infeasible_replans": navigator.infeasible,
         "accomplished": accomplished(grid, scenario.vehicle.start, scenario.vehicle.goal, end),
-        **calibration.mission_calibration(columns, last.fault_true, outcome),
+        **calibration.mission_calibration(plan_columns, last.fault_true, outcome),
         "map_draws": grid.draws,
         "wall_time_s": time.perf_counter() - wall0,
         # the scenario this mission ran, its noise seed included: running it again repeats it
