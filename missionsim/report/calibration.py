@@ -20,7 +20,7 @@ import numpy as np
 import pandas as pd
 from scipy.stats import binom
 
-from missionsim.campaign.summary import wilson
+from missionsim.campaign.intervals import map_units, proportion_ci
 from missionsim.health.calibration import RUL_ALPHA, RUL_LAMBDA
 
 # figures creates its figures as this module does (and chooses how they are drawn)
@@ -75,15 +75,14 @@ def draw_campaign_calibration(runs: pd.DataFrame, group_keys: list[str], title: 
                     label=f"{name.replace(chr(10), ' ')} ({p.size} missions)")
             hist.hist(p, bins=BINS, density=True, histtype="step", color=c, lw=1.6)
         for name, c in zip(names, colours):
-            flags = ok.loc[labels == name, f"covered_{where}"].to_numpy(dtype=float)
-            flags = flags[np.isfinite(flags)]
+            flags, units = _with_units(ok[labels == name], f"covered_{where}")
             if flags.size:
                 share = float(flags.mean())
-                low, high = wilson(int(flags.sum()), flags.size)
+                low, high = proportion_ci(flags > 0.5, units)
                 ax.errorbar(risk, share, yerr=[[share - low], [high - share]], fmt="o",
                             color=c, mec="black", capsize=4, ms=6, zorder=5)
         ax.plot([], [], "o", color="0.5", mec="black",
-                label=f"FVaR{100 * risk:g} coverage (Wilson 95%)")
+                label=f"FVaR{100 * risk:g} coverage (Wilson 95%, by map)")
         ax.set_xlim(0, 1)
         ax.set_ylim(0, 1.02)
         ax.set_xlabel("nominal level α [probability]")
@@ -101,6 +100,15 @@ def draw_campaign_calibration(runs: pd.DataFrame, group_keys: list[str], title: 
     fig.suptitle(f"{title}: calibration of the predicted end-of-mission fault (PIT: F(true end "
                  "fault); missions that reached the goal)", fontsize=11)
     return fig
+
+
+def _with_units(group: pd.DataFrame, column: str) -> tuple[np.ndarray, np.ndarray | None]:
+    """The finite values of a 0/1 ``column`` and the map of each (None: one map), so that
+    their interval has the map as the unit (:func:`~missionsim.campaign.intervals.proportion_ci`)."""
+    values = group[column].to_numpy(dtype=float)
+    keep = np.isfinite(values)
+    units = map_units(group)
+    return values[keep], None if units is None else units[keep]
 
 
 def campaign_calibration(runs: pd.DataFrame, group_keys: list[str], title: str, risk: float,
@@ -129,11 +137,10 @@ def draw_rul_calibration(runs: pd.DataFrame, group_keys: list[str], title: str) 
     rng = np.random.default_rng(0)
     for i, (name, c) in enumerate(zip(names, colours)):
         group = ok[labels == name]
-        met = group["rul_alpha_lambda"].to_numpy(dtype=float)
-        met = met[np.isfinite(met)]
+        met, units = _with_units(group, "rul_alpha_lambda")
         if met.size:
             share = float(met.mean())
-            low, high = wilson(int(met.sum()), met.size)
+            low, high = proportion_ci(met > 0.5, units)
             ax_al.bar(i, share, width=0.6, color=(*c[:3], 0.6), ec=c)
             ax_al.errorbar(i, share, yerr=[[share - low], [high - share]], color="black",
                            capsize=5)
@@ -153,7 +160,7 @@ def draw_rul_calibration(runs: pd.DataFrame, group_keys: list[str], title: str) 
         ax.grid(axis="y", alpha=0.3)
     ax_al.set_ylim(0, 1.08)
     ax_al.set_ylabel("missions meeting α-λ accuracy [fraction]")
-    ax_al.set_title(f"α-λ accuracy (α = {RUL_ALPHA:g}, λ = {RUL_LAMBDA:g}), Wilson 95%",
+    ax_al.set_title(f"α-λ accuracy (α = {RUL_ALPHA:g}, λ = {RUL_LAMBDA:g}), Wilson 95% by map",
                     fontsize=10)
     ax_cov.set_ylim(-0.03, 1.03)
     ax_cov.set_ylabel("replans with true RUL ≥ predicted [fraction]")
