@@ -7,7 +7,7 @@ estimator and the point-value prediction, on random maps 9000 .. 9000 + N - 1 (n
 shipped scenarios'), calibrates four conformal scores on the first half and reports on the
 second half: coverage of the calibrated FVaR95 at the first and middle replans and the median
 calibrated FVaR95 / true end fault there (the sharpness), with the 20 progress bins of
-:mod:`missionsim.kernel.calibration`.  Also prints how well the point prediction's log
+:mod:`missionsim.kernel.conformal`.  Also prints how well the point prediction's log
 correlates with the log of the truth at those replans.
 """
 
@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 import missionsim
-from missionsim.kernel.calibration import table_of
+from missionsim.kernel.conformal import table_of
 from missionsim.planning.uncertainty import conformal_quantile, progress_of
 
 ROOT = Path(__file__).resolve().parents[1]

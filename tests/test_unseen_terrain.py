@@ -13,7 +13,7 @@ from scipy import optimize, stats
 import missionsim
 from missionsim.config import EstimatorConfig
 from missionsim.errors import ConfigError
-from missionsim.kernel.calibration import calibration_seeds, calibration_table, table_of
+from missionsim.kernel.conformal import calibration_seeds, calibration_table, table_of
 from missionsim.planning.uncertainty import (
     conformal_quantile,
     first_crossing,

@@ -167,8 +167,11 @@ class Prediction:
       P(fault at the end < critical));
     - ``rul_samples``: (n, particles) first tick at which each particle reaches the critical
       fault, -1 when it does not within the plan (censored, not dropped);
-    - ``samples``: (n, S) equally weighted draws of the end-of-plan fault (the particles; a
-      mixture's quantile points), from which the PIT of a true value is computed.
+    - ``samples``: (n, S) equally weighted draws of the fault at the end of each plan (the
+      particle prognoser's end-of-plan particles; a mixture's quantile points; a calibrated
+      prediction's draws over its scores).  The calibration of the chosen plan
+      (:func:`missionsim.health.calibration.pit`) uses them when present, else the Gaussian of
+      ``mean`` and ``var``.
     """
 
     mean: np.ndarray

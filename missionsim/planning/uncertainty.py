@@ -14,7 +14,7 @@ in the terrain and the vehicle keeps choosing the easier cells it is about to se
   prediction is the mixture of the prognoser's predictions over the draws;
 - ``conformal`` (:class:`ConformalCalibration`): split-conformal calibration of the point-value
   prediction.  Over missions simulated on maps drawn like the scenario's
-  (:mod:`missionsim.kernel.calibration`), each replan gives the score
+  (:mod:`missionsim.kernel.conformal`), each replan gives the score
   ``(true end fault - m0) / (FVaR - m0)``, m0 the fault estimate at the replan; the scores are
   kept per bin of the mission's progress.  A plan's calibrated FVaR is then
   ``m0 + q (FVaR - m0)``, q the bin's conformal alpha-quantile, and its predictive
