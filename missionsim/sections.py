@@ -15,8 +15,8 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["CostConfig", "EstimatorConfig", "FaultConfig", "HealthConfig", "LimitsConfig",
-           "MapConfig", "PlannerConfig", "PrognosisConfig", "SECTIONS", "VehicleConfig",
-           "builtin_keys"]
+           "MapConfig", "PlannerConfig", "PrognosisConfig", "SECTIONS", "TRUTH_SHARED_KEYS",
+           "TruthConfig", "VehicleConfig", "builtin_keys"]
 
 
 @dataclass(frozen=True)
@@ -117,6 +117,19 @@ class LimitsConfig:
     max_plan_ticks: int = 100_000  # health ticks of a plan that crosses the map at the slowest speed
     max_replan_work: int = 50_000_000  # plan-ticks of one replan: (candidate, speed) plans x ticks
     max_particle_states: int = 20_000_000  # particles x (plans + plan ticks) of one replan
+
+
+#: The keys every fault model shares that ``[truth]`` may set too: the real vehicle's process
+#: noise and initial fault (``model``, ``critical`` and ``bounded`` stay the scenario's).
+TRUTH_SHARED_KEYS = ("initial_mean", "initial_var", "process_var")
+
+
+@dataclass(frozen=True)
+class TruthConfig:
+    """``[truth]``: fault-model parameters that hold for the ground truth only (the planner and
+    the prognoser keep the scenario's), as dotted keys and typed values, e.g.
+    ``(("fault.p1", 1.5e-4),)``; empty: the truth is the scenario's model."""
+    values: tuple[tuple[str, Any], ...] = ()
 
 
 #: section name -> its dataclass, in the order of a scenario file

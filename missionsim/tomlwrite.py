@@ -1,5 +1,6 @@
 """A small TOML writer for the files missionsim writes itself (the archived base scenario of a
-campaign): top-level scalars, then one table per section; strings, numbers, booleans, lists of
+campaign): top-level scalars, then one table per section (and a sub-table per mapping in it,
+as ``[truth.fault]``); strings, numbers, booleans, lists of
 them.  ``None`` (a key left at "no value") is left out, as a TOML file would leave it out."""
 
 from __future__ import annotations
@@ -43,6 +44,17 @@ def dumps(data: Mapping[str, Any], header: str = "") -> str:
         elif v is not None:
             lines.append(f"{_key(k)} = {_value(v)}")
     for name, table in tables:
-        lines += ["", f"[{_key(name)}]"]
-        lines += [f"{_key(k)} = {_value(v)}" for k, v in table.items() if v is not None]
+        lines += _table([name], table)
     return "\n".join(lines) + "\n"
+
+
+def _table(path: list[str], table: Mapping[str, Any]) -> list[str]:
+    """``[a.b]`` and its values, then its sub-tables (``[truth.fault]``) in turn."""
+    values = [f"{_key(k)} = {_value(v)}" for k, v in table.items()
+              if v is not None and not isinstance(v, Mapping)]
+    only_tables = not values and any(isinstance(v, Mapping) for v in table.values())
+    lines = [] if only_tables else ["", "[" + ".".join(map(_key, path)) + "]", *values]
+    for k, v in table.items():
+        if isinstance(v, Mapping):
+            lines += _table([*path, k], v)
+    return lines

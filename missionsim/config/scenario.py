@@ -29,6 +29,7 @@ from missionsim.config.schema import (
 from missionsim.errors import ConfigError
 from missionsim.params import Bad, Param, Rule, _show
 from missionsim.sections import (
+    TRUTH_SHARED_KEYS,
     CostConfig,
     EstimatorConfig,
     FaultConfig,
@@ -37,10 +38,15 @@ from missionsim.sections import (
     MapConfig,
     PlannerConfig,
     PrognosisConfig,
+    TruthConfig,
     VehicleConfig,
 )
 
-__all__ = ["Scenario", "apply_overrides", "check_endpoints", "scenario_from_mapping"]
+__all__ = ["Scenario", "apply_overrides", "check_endpoints", "scenario_from_mapping",
+           "truth_keys"]
+
+#: the built-in fields of ``[fault]``
+_FAULT_FIELDS = frozenset(f.name for f in dataclasses.fields(FaultConfig)) - {"params"}
 
 
 @dataclass(frozen=True)
@@ -57,6 +63,7 @@ class Scenario:
     cost: CostConfig = field(default_factory=CostConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
+    truth: TruthConfig = field(default_factory=TruthConfig)
     source: Path | None = field(default=None, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
@@ -75,11 +82,24 @@ class Scenario:
         if self.map.file is not None:  # a map file's size and terrain are the file's
             for k in random_only_keys(self.map.raster):
                 del out["map"][k]
+        if self.truth.values:  # nested like the dotted keys: {"truth": {"fault": {"p1": ...}}}
+            out["truth"] = apply_overrides({}, dict(self.truth.values))
         return out
 
+    def truth_fault(self) -> FaultConfig:
+        """The ``[fault]`` section of the ground truth: the scenario's, with ``[truth]``'s
+        values of the fault model's parameters (the scenario's own ``fault`` when none)."""
+        if not self.truth.values:
+            return self.fault
+        new = {k.split(".", 1)[1]: v for k, v in self.truth.values}
+        builtin = {k: v for k, v in new.items() if k in _FAULT_FIELDS}
+        params = tuple((k, new.get(k, v)) for k, v in self.fault.params)
+        return dataclasses.replace(self.fault, **builtin, params=params)
+
     def replace(self, **dotted: Any) -> Scenario:
-        """A copy with dotted keys (``{"cost.w_time": 0.5}``) changed, validated like a file
-        (against the default registry, :func:`missionsim.plugins.registry`)."""
+        """A copy with dotted keys (``{"cost.w_time": 0.5}``, ``{"truth.fault.p1": 1e-4}``)
+        changed, validated like a file (against the default registry,
+        :func:`missionsim.plugins.registry`)."""
         base = self.to_dict()
         for section, kind in PLUGIN_SECTIONS.items():
             key = kind.key
@@ -106,7 +126,7 @@ def scenario_from_mapping(data: Mapping, file: str | os.PathLike | None = None,
     if not isinstance(data, Mapping):
         raise ConfigError(file, None, f"a scenario must be a table, got {type(data).__name__}")
     top = SCHEMA[""][1]
-    reject_unknown(data, [*top, *(s for s in SCHEMA if s)], "", file)
+    reject_unknown(data, [*top, *(s for s in SCHEMA if s), "truth"], "", file)
     values: dict[str, Any] = {k: _value(file, k, data[k], *top[k]) for k in top if k in data}
     values.setdefault("name", Path(file).stem if file is not None else "scenario")
     core = [s for s in SCHEMA if s and s not in PLUGIN_SECTIONS]
@@ -117,6 +137,9 @@ def scenario_from_mapping(data: Mapping, file: str | os.PathLike | None = None,
     for section in SCHEMA:
         if section in PLUGIN_SECTIONS:
             _read_section(reg, data, section, values, file)
+    if "truth" in data:
+        values["truth"] = _read_truth(reg, data["truth"], values.get("fault", FaultConfig()),
+                                      file)
     source = Path(file).absolute() if file is not None else None
     scenario = Scenario(**values, source=source)
     scenario = _resolve_map_file(scenario, file)
@@ -143,6 +166,54 @@ def _read_section(reg: plugins.Registry | None, data: Mapping, section: str,
             (k, _param_value(file, f"{section}.{k}", raw[k], p) if k in raw else p.default)
             for k, p in declared.items())
     values[section] = cls(**kwargs)
+
+
+def truth_keys(reg: plugins.Registry, model: str) -> tuple[str, ...]:
+    """The ``[fault]`` keys that ``[truth]`` may set for fault model ``model``: its parameters
+    (the built-in keys it names in ``own_keys``, e.g. the Paris law's p1, p2, p3, and its
+    declared ``params``), then the shared :data:`~missionsim.sections.TRUTH_SHARED_KEYS`."""
+    factory = reg.component("fault_model", model)
+    own = tuple(getattr(factory, "own_keys", ()))
+    return (*own, *reg.params("fault_model", model), *TRUTH_SHARED_KEYS)
+
+
+def _read_truth(reg: plugins.Registry, raw: Any, fault: FaultConfig, file: Any) -> TruthConfig:
+    """``[truth]``: dotted keys (``"fault.p1" = 1.5e-4``, or the table ``[truth.fault]``) of the
+    fault model's parameters, each checked like the ``[fault]`` key it replaces."""
+    if not isinstance(raw, Mapping):
+        raise ConfigError(file, "truth", f"must be a table, got {_show(raw)}")
+    flat: dict[str, Any] = {}
+    for key, value in _dotted_items(raw):
+        if key in flat:
+            raise ConfigError(file, f"truth.{key}", "is given twice (as a dotted key and in a "
+                              "table); give it once")
+        flat[key] = value
+    allowed = truth_keys(reg, fault.model)
+    declared = reg.params("fault_model", fault.model)
+    out = []
+    for key, value in flat.items():
+        section, _, name = key.partition(".")
+        dotted = f"truth.{key}"
+        if section != "fault" or name not in allowed:
+            raise ConfigError(file, dotted, f"is not a parameter of the fault model "
+                              f"{fault.model!r}; [truth] may set only "
+                              f"{', '.join('fault.' + k for k in allowed)}")
+        if name in declared:
+            typed = _param_value(file, dotted, value, declared[name])
+        else:
+            typed = _value(file, dotted, value, *SCHEMA["fault"][1][name])
+        out.append((key, typed))
+    return TruthConfig(tuple(out))
+
+
+def _dotted_items(table: Mapping, prefix: str = "") -> list[tuple[str, Any]]:
+    items: list[tuple[str, Any]] = []
+    for k, v in table.items():
+        if isinstance(v, Mapping):
+            items += _dotted_items(v, f"{prefix}{k}.")
+        else:
+            items.append((f"{prefix}{k}", v))
+    return items
 
 
 def _check_size_early(values: dict[str, Any], file: Any) -> None:
@@ -283,7 +354,7 @@ def _check_cross(reg: plugins.Registry, sc: Scenario, file: Any) -> None:
     if abs(total - 1.0) > 1e-9:
         raise ConfigError(file, "cost", f"w_time + w_terrain + w_prognosis must sum to 1, "
                           f"got {total:.12g}")
-    from missionsim.health.protocols import ChecksConfig  # on use: it imports numpy
+    from missionsim.health.protocols import ChecksConfig, ChecksScenario  # on use: numpy
 
     for dotted, (kind, words) in PLUGIN_KEYS.items():
         section, key = dotted.split(".")
@@ -294,6 +365,14 @@ def _check_cross(reg: plugins.Registry, sc: Scenario, file: Any) -> None:
                    if isinstance(component, ChecksConfig) else None)
         if problem:  # a component's own cross-key rule: (key, message)
             raise ConfigError(file, f"{section}.{problem[0]}", problem[1])
+        if section == "fault" and sc.truth.values and isinstance(component, ChecksConfig):
+            problem = component.check_config(sc.truth_fault())  # the truth's model, too
+            if problem:
+                raise ConfigError(file, f"truth.fault.{problem[0]}", problem[1])
+        if isinstance(component, ChecksScenario):  # a rule across sections
+            problem = component.check_scenario(sc)
+            if problem:
+                raise ConfigError(file, problem[0], problem[1])
     from missionsim import bounds  # on use: it imports numpy
 
     bounds.check_numbers(sc, file, registry=reg)

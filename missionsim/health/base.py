@@ -58,6 +58,8 @@ class FaultModel(Protocol):
 
 # A fault model may also have ``params`` (dict[str, missionsim.params.Param], its own keys in
 # [fault]), a ``check_config`` and compiled kernels: the protocols of missionsim.health.protocols.
+# ``own_keys`` (a tuple of names) says which built-in [fault] keys are its own parameters (the
+# Paris law's p1, p2, p3); with its ``params`` they are the keys a scenario's [truth] may set.
 
 
 class FaultModelBase:

@@ -31,6 +31,8 @@ class ParisLaw(FaultModelBase):
     """Paris-law fault growth under a piecewise load."""
 
     name = "paris"
+    #: the built-in [fault] keys that are this model's own parameters ([truth] may set them)
+    own_keys = ("p1", "p2", "p3")
     #: the compiled kernels and the equations each computes: a subclass that replaces one of
     #: them runs the plain path until it brings a kernel of its own (health.protocols)
     kernel_equations: ClassVar[dict[str, tuple[str, ...]]] = {

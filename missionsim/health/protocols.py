@@ -128,6 +128,16 @@ class ChecksConfig(Protocol):
 
 
 @runtime_checkable
+class ChecksScenario(Protocol):
+    """A component (its factory) with a rule across sections, e.g. a prognoser that works
+    with one fault model only: ``check_scenario(scenario)`` gives None, or ``(dotted key,
+    message)`` for the key that breaks it (checked when the scenario is read)."""
+
+    def check_scenario(self, scenario: Any) -> tuple[str, str] | None:
+        ...
+
+
+@runtime_checkable
 class SeededPrognoser(Protocol):
     """A prognoser that draws random numbers: the kernel calls ``seed(rng)`` once, before the
     first update, with a generator spawned from the mission's noise seed."""

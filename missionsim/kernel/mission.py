@@ -40,7 +40,8 @@ if TYPE_CHECKING:
 
 #: ``Tick`` and ``Replan``, what observers see, are defined with the other records
 __all__ = ["SUMMARY_SCALARS", "STEP_COLUMNS", "PLAN_COLUMNS", "Tick", "Replan", "MissionContext",
-           "MissionResult", "build_fault_model", "build_components", "run_mission"]
+           "MissionResult", "build_fault_model", "build_components", "build_truth_model",
+           "run_mission"]
 
 #: The scalar entries of a mission's summary.json, in order (``config`` follows them).
 SUMMARY_SCALARS = ["name", "seed", "outcome", "path_length", "mission_time", "travel_steps",
@@ -140,6 +141,15 @@ def build_fault_model(scenario: Scenario) -> Any:
     return fault_model
 
 
+def build_truth_model(scenario: Scenario) -> Any:
+    """The fault model of the ground truth: a second instance of the scenario's model built
+    from ``[truth]``'s parameters (:meth:`Scenario.truth_fault`); None without ``[truth]`` (the
+    truth is then the planner's and the prognoser's model itself)."""
+    if not scenario.truth.values:
+        return None
+    return plugins.registry().get("fault_model", scenario.fault.model)(scenario.truth_fault())
+
+
 def build_components(scenario: Scenario) -> tuple[Any, Any, Any, Any]:
     """The fault model, prognoser, terrain estimator and cost function the scenario names."""
     reg = plugins.registry()
@@ -171,10 +181,11 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
     env = simpy.Environment()
     done = env.event()
     belief = Belief(grid, estimator)
-    vehicle = Vehicle(env, grid, scenario.vehicle.start)
+    truth_model = build_truth_model(scenario)
+    vehicle = Vehicle(env, grid, scenario.vehicle.start, truth_model)
     sensor = Sensor(env, belief, scenario.vehicle.sensor_range)
     health = HealthMonitor(env, vehicle, fault_model, prognoser, scenario.health,
-                           scenario.limits.max_steps, rng_truth, rng_meas, done)
+                           scenario.limits.max_steps, rng_truth, rng_meas, done, truth_model)
     planner = Planner(grid, scenario, fault_model, prognoser, cost_fn, field=field)
     navigator = Navigator(env, vehicle, sensor, health, planner, fault_model,
                           scenario.vehicle.goal, done)

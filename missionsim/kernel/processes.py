@@ -24,13 +24,20 @@ TIME_EPS = 1e-9
 
 
 class Vehicle:
-    """Drives legs piece by piece and logs the load it applies, for the health ticks."""
+    """Drives legs piece by piece and logs the load it applies, for the health ticks.
 
-    def __init__(self, env: simpy.Environment, grid: Any, start: tuple[float, float]) -> None:
+    A leg's ``drive`` is the planner's fault model's; with a separate ``truth_model`` (a
+    scenario's ``[truth]``), the truth's drive of each leg is kept beside it
+    (:meth:`truth_drive_between`)."""
+
+    def __init__(self, env: simpy.Environment, grid: Any, start: tuple[float, float],
+                 truth_model: Any = None) -> None:
         self.env = env
         self.grid = grid
         self.position = (float(start[0]), float(start[1]))
         self.legs: list[Leg] = []
+        self.truth_model = truth_model
+        self.truth_drives: list[float] = []  # one per leg, with a truth_model
         self.path_length = 0.0
         self.terrain_cost = 0.0
         self._cursor = 0
@@ -48,6 +55,9 @@ class Vehicle:
         durations = lengths / speed
         loads = load(terrains, speed)
         drives = fault_model.drive(loads, durations)
+        if self.truth_model is not None:
+            self.truth_drives += np.broadcast_to(self.truth_model.drive(loads, durations),
+                                                 lengths.shape).tolist()
         dx, dy = tx - x0, ty - y0
         total = math.hypot(dx, dy)
         done = 0.0
@@ -83,6 +93,19 @@ class Vehicle:
                 drive += leg_drive * overlap / (t1 - t0)
                 load_time += leg_load * overlap
         return drive, load_time
+
+    def truth_drive_between(self, a: float, b: float) -> float:
+        """The truth model's drive over [a, b], after :meth:`drive_between` of the same
+        interval (which moved the cursor to the first leg that ends after ``a``)."""
+        drive = 0.0
+        for k in range(self._cursor, len(self.legs)):
+            t0, t1 = self.legs[k].t0, self.legs[k].t1
+            if t0 >= b:
+                break
+            overlap = min(t1, b) - max(t0, a)
+            if overlap > 0 and t1 > t0:
+                drive += self.truth_drives[k] * overlap / (t1 - t0)
+        return drive
 
     def state_at(self, t: float) -> tuple[float, float, float, float]:
         """Position, speed and terrain of the vehicle at time t.
@@ -144,14 +167,21 @@ class Sensor:
 
 
 class HealthMonitor:
-    """One health tick every ``dt``: truth transition, a measurement, the estimator's update."""
+    """One health tick every ``dt``: truth transition, a measurement, the estimator's update.
+
+    The truth moves by ``truth_model`` (a scenario's ``[truth]``: the same law with other
+    parameters) under its own drive of the legs; the prognoser gets the planner's model's
+    drive, as without ``[truth]``."""
 
     def __init__(self, env: simpy.Environment, vehicle: Vehicle, fault_model: Any,
                  prognoser: Any, health_cfg: Any, max_steps: int, rng_truth: np.random.Generator,
-                 rng_meas: np.random.Generator, done: simpy.Event) -> None:
+                 rng_meas: np.random.Generator, done: simpy.Event,
+                 truth_model: Any = None) -> None:
         self.env = env
         self.vehicle = vehicle
         self.model = fault_model
+        #: the ground truth's fault model: the scenario's own, or [truth]'s second instance
+        self.truth_model = fault_model if truth_model is None else truth_model
         self.prognoser = prognoser
         self.dt = float(health_cfg.dt)
         self.mode = health_cfg.measurement
@@ -162,8 +192,9 @@ class HealthMonitor:
         self.done = done
         self.ticks = 0
         self._arrival: float | None = None  # when the final leg ends (expect_arrival)
-        self.truth = max(float(fault_model.initial_mean + math.sqrt(fault_model.initial_var)
-                               * rng_truth.standard_normal()), float(fault_model.floor))
+        truth = self.truth_model
+        self.truth = max(float(truth.initial_mean + math.sqrt(truth.initial_var)
+                               * rng_truth.standard_normal()), float(truth.floor))
         self.rows: list[StepRow] = []
         # set when an observer watches the ticks: called with (number, row, drive)
         self.on_tick: Callable[[int, StepRow, float], None] | None = None
@@ -216,7 +247,12 @@ class HealthMonitor:
             self.ticks += 1
             now = self.env.now
             drive, load_time = self.vehicle.drive_between(now - self.dt, now)
-            self.truth = float(self.model.truth_step(self.truth, drive, self.rng_truth))
+            if self.truth_model is self.model:
+                self.truth = float(self.model.truth_step(self.truth, drive, self.rng_truth))
+            else:  # [truth]: the truth's own drive and transition
+                true_drive = self.vehicle.truth_drive_between(now - self.dt, now)
+                self.truth = float(self.truth_model.truth_step(self.truth, true_drive,
+                                                               self.rng_truth))
             self.prognoser.predict_tick(drive)
             z = self._measure()
             self.prognoser.update(z)
