@@ -31,6 +31,7 @@ DEFAULT_PLUGINS: tuple[str, ...] = (
     "missionsim.health.battery",
     "missionsim.health.ekf",
     "missionsim.health.particle",
+    "missionsim.health.adaptive",
     "missionsim.world.estimators",
     "missionsim.planning.costs",
     "missionsim.planning.risk",

@@ -370,7 +370,7 @@ def _check_cross(reg: plugins.Registry, sc: Scenario, file: Any) -> None:
             if problem:
                 raise ConfigError(file, f"truth.fault.{problem[0]}", problem[1])
         if isinstance(component, ChecksScenario):  # a rule across sections
-            problem = component.check_scenario(sc)
+            problem = component.check_scenario(sc, reg)
             if problem:
                 raise ConfigError(file, problem[0], problem[1])
     from missionsim import bounds  # on use: it imports numpy

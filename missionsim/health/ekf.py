@@ -57,6 +57,15 @@ def _fault_ekf_class() -> type:
     return FaultEKF
 
 
+def tick_linearizer(fault_model: Any) -> Any:
+    """The model's ``linearize`` of one scalar state, for a filter's health tick: its compiled
+    ``linearize_tick`` when that applies to the model (the same numbers)."""
+    if implements(fault_model, CompiledLinearizeTick) and uses_kernel(fault_model,
+                                                                     "linearize_tick"):
+        return fault_model.linearize_tick
+    return fault_model.linearize
+
+
 class EKFPrognoser:
     """EKF estimator and EKF prognosis (the paper's choice)."""
 
@@ -64,11 +73,7 @@ class EKFPrognoser:
 
     def __init__(self, fault_model: Any, scenario: Any) -> None:
         self.model = fault_model
-        # one scalar linearize per health tick: the compiled one when it applies to the model
-        self._linearize = (fault_model.linearize_tick
-                           if implements(fault_model, CompiledLinearizeTick)
-                           and uses_kernel(fault_model, "linearize_tick")
-                           else fault_model.linearize)
+        self._linearize = tick_linearizer(fault_model)
         self.z_alpha = float(ndtri(scenario.prognosis.risk))  # the Gaussian alpha-quantile
         self.measurement_var = float(scenario.health.measurement_var)
         self.floor = float(fault_model.floor)

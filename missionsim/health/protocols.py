@@ -130,10 +130,12 @@ class ChecksConfig(Protocol):
 @runtime_checkable
 class ChecksScenario(Protocol):
     """A component (its factory) with a rule across sections, e.g. a prognoser that works
-    with one fault model only: ``check_scenario(scenario)`` gives None, or ``(dotted key,
-    message)`` for the key that breaks it (checked when the scenario is read)."""
+    with one fault model only: ``check_scenario(scenario, registry)`` gives None, or ``(dotted
+    key, message)`` for the key that breaks it.  Checked when the scenario is read, with the
+    :class:`~missionsim.plugins.Registry` it is read against (to look up the other
+    components)."""
 
-    def check_scenario(self, scenario: Any) -> tuple[str, str] | None:
+    def check_scenario(self, scenario: Any, registry: Any) -> tuple[str, str] | None:
         ...
 
 
