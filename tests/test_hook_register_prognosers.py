@@ -1,4 +1,5 @@
-"""Hook ``missionsim_register_prognosers``: the EKF, the particle prognoser, a third-party one.
+"""Hook ``missionsim_register_prognosers``: the EKF, the particle prognoser, the adaptive one
+(tests/test_adaptive.py holds its own), a third-party one.
 
 Oracles: brute-force Monte Carlo of the truth model (via :mod:`missionsim.testing`), the numpy
 reference of the compiled particle kernels, filterpy's systematic resampling, numpy's quantile,
@@ -15,6 +16,7 @@ from filterpy.monte_carlo import resampling
 
 import missionsim
 from missionsim import plugins, testing
+from missionsim.health.adaptive import AdaptivePrognoser
 from missionsim.health.base import Prediction
 from missionsim.health.battery import CapacityFade
 from missionsim.health.ekf import EKFPrognoser
@@ -38,13 +40,21 @@ def test_builtins_register_through_the_hook():
     names = []
     for impl in pm.hook.missionsim_register_prognosers.get_hookimpls():
         impl.function(register=lambda name, factory: names.append(name))
-    assert sorted(names) == ["ekf", "particle"]
+    assert sorted(names) == ["adaptive", "ekf", "particle"]
 
 
 @pytest.mark.parametrize("model", sorted(MODELS))
 @pytest.mark.parametrize("prognoser", [EKFPrognoser, ParticlePrognoser], ids=["ekf", "particle"])
 def test_every_builtin_keeps_the_prognoser_contract(prognoser, model):
     testing.check_prognoser(prognoser, MODELS[model], clear=CLEAR.get(model, (20.0, 0.1)))
+
+
+@pytest.mark.parametrize("keys", [{}, {"p2": 0.3}], ids=["paper", "p2=0.3"])
+def test_the_adaptive_prognoser_keeps_the_contract_with_p1_known(keys):
+    """The kit's Monte Carlo knows p1, so the adaptive prognoser is checked with p1 known (its
+    prior sd 0); it learns the Paris law's p1 and refuses other fault models."""
+    testing.check_prognoser(AdaptivePrognoser, ParisLaw, keys,
+                            prognosis={"p1_log_sd": 0.0, "p1_walk_var": 0.0})
 
 
 # ---- the particle kernels ----------------------------------------------------------------------

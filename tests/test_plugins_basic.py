@@ -15,10 +15,11 @@ from missionsim.planning.costs import WeightedCost
 def test_builtins_register_through_the_hooks():
     reg = plugins.collect(plugins.get_plugin_manager(load_entry_points=False))
     assert reg.names("fault_model") == ["battery", "exponential", "paris"]
-    assert reg.names("prognoser") == ["ekf", "particle"]
+    assert reg.names("prognoser") == ["adaptive", "ekf", "particle"]
     assert reg.names("terrain_estimator") == ["expected_rate", "fixed", "running_average"]
     assert reg.names("cost_function") == ["chance", "cvar", "weighted"]
     assert reg.owners[("prognoser", "ekf")] == "missionsim.health.ekf"
+    assert reg.owners[("prognoser", "adaptive")] == "missionsim.health.adaptive"
 
 
 class SlowestCost(WeightedCost):

@@ -54,6 +54,18 @@ def share_above(mean: Any, var: Any, floor: float) -> np.ndarray:
     return np.where(sd > 0.0, ndtr(z), (gap > 0.0).astype(float))
 
 
+def transition(linearize: Any, mean: Any, var: Any, drive: Any, scale: float
+               ) -> tuple[Any, Any, Any]:
+    """The predicted mean of the fault after one tick under the scenario's ``drive`` with the
+    rate factor ``scale`` = exp(mu_theta - theta_0), and the Jacobian (dF/df, dF/dtheta).
+
+    ``linearize`` is the fault model's (its mean and dF/df from N(``mean``, ``var``)); the
+    Paris law's growth K scale fbar^p2 is linear in the drive, so dF/dtheta, the derivative of
+    K exp(theta - theta_0) fbar^p2 in theta, is the growth itself."""
+    m_next, d_f = linearize(mean, var, drive * scale)
+    return m_next, d_f, m_next - mean
+
+
 def augmented_step(linearize: Any, mean: Any, var: Any, cov: Any, theta_var: Any, drive: Any,
                    scale: float, process_var: float, walk_var: float, floor: float
                    ) -> tuple[Any, Any, Any, Any]:
@@ -61,8 +73,7 @@ def augmented_step(linearize: Any, mean: Any, var: Any, cov: Any, theta_var: Any
     ``scale`` = exp(mu_theta - theta_0) and the fault's marginal N(``mean``, ``var``), its
     covariance ``cov`` with theta and theta's variance ``theta_var``.  Held at ``floor``;
     returns the next (mean, var, cov, theta_var).  Arrays broadcast (one entry per plan)."""
-    m_next, d_f = linearize(mean, var, drive * scale)
-    d_theta = m_next - mean  # the growth is linear in the drive: dF/dtheta = K scale fbar^p2
+    m_next, d_f, d_theta = transition(linearize, mean, var, drive, scale)
     v_next = d_f * d_f * var + 2.0 * d_f * d_theta * cov + d_theta * d_theta * theta_var \
         + process_var
     c_next = d_f * cov + d_theta * theta_var
