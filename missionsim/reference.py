@@ -265,6 +265,29 @@ def scenario_tables() -> list[str]:
     return lines
 
 
+def truth_table() -> list[str]:
+    """``[truth]``: the keys it may set, per built-in fault model."""
+    from missionsim import plugins
+    from missionsim.config.scenario import truth_keys
+
+    reg = plugins.collect(plugins.get_plugin_manager(load_entry_points=False))
+    lines = ["", "### [truth]", "",
+             "Parameters of the fault model that hold for the ground truth only (a wrong model): "
+             "the truth moves by a second instance of the scenario's fault model built with "
+             "these values, under its own drive of the loads; the planner and the prognoser "
+             "keep the scenario's.  Dotted keys, `\"fault.p1\" = 1.5e-4` (or a table "
+             "`[truth.fault]`), each checked like the `[fault]` key it replaces; "
+             "`--set truth.fault.p1=...` and a campaign's cases, sweep and sample set them too.  "
+             "A key that is not a parameter of the chosen fault model is an error, and so are "
+             "`fault.model`, `fault.critical` (the end of life is the mission's) and "
+             "`fault.bounded`.  Absent (the default): the truth is the scenario's model.  "
+             "summary.json's `config` records them (`truth.fault`).", "",
+             _row("fault model", "keys [truth] may set"), "|---|---|"]
+    for name in reg.names("fault_model"):
+        lines.append(_row(f"`{name}`", ", ".join(f"`fault.{k}`" for k in truth_keys(reg, name))))
+    return lines
+
+
 def component_tables() -> list[str]:
     """The built-in components and their own keys (installed plugin packages document theirs)."""
     from missionsim import plugins
@@ -352,7 +375,7 @@ def page() -> str:
         "Every key has the default shown; unknown keys are errors (one line naming the file "
         "and the key, exit 2).  Paths are relative to the scenario file.  Units: lengths in "
         "cells (unit squares), time in seconds, the fault in the fault model's own unit.",
-        *scenario_tables(), "",
+        *scenario_tables(), *truth_table(), "",
         "## Components and their own keys", "",
         "A component's own keys live in its section (`fault`, `prognosis`, `estimator`, "
         "`cost`) and are accepted only when the scenario chooses that component.",
