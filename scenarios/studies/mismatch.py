@@ -1,0 +1,162 @@
+"""Study (f), planning under a wrong model: coverage of the predicted FVaR95, end fault and
+success rate, plain EKF against the adaptive EKF (scenarios/studies/mismatch.toml).
+
+A campaign keeps each run's summary, not its plans, so this script runs the campaign's missions
+through the Python API (:func:`missionsim.run_mission`) and reads every mission's
+``result.plans``.  For each mission it takes the FVaR95 predicted for the chosen plan at the first
+replan and at the middle one (replan number n // 2 of n) and asks whether the true end fault
+(``fault_eom_true``) is at or below it.  Missions with the unreachable critical fault (1e4) give
+the coverage and the end fault; those with the binding one give the success rate (the share that
+reaches the goal) and ``accomplished``.  Intervals are +-1.96 standard errors over the maps (the
+unit of replication): the standard deviation of the per-map means over sqrt(maps).
+
+    python scenarios/studies/mismatch.py                # the campaign's maps (seed 1616)
+    python scenarios/studies/mismatch.py --seed 2011    # other maps: scenarios/mc.toml's
+    python scenarios/studies/mismatch.py --replications 20 --set prognosis.p1_log_sd=1.0
+
+``--seed`` draws the maps and noise from another master seed (the adaptive prior was tuned on
+scenarios/mc.toml's, seed 2011); ``--set`` overrides the base scenario as ``missionsim campaign
+--set`` does; ``--csv`` keeps the per-mission rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+from pathlib import Path
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+import numpy as np
+import pandas as pd
+
+import missionsim
+from missionsim.campaign.spec import build_scenario, campaign_from_mapping
+from missionsim.config import toml_value
+
+HERE = Path(__file__).resolve().parent
+CAMPAIGN = HERE / "mismatch.toml"
+#: the critical fault out of reach (coverage, end fault) in the campaign's sweep
+FREE = 10000.0
+
+
+def campaign(seed: int | None = None, replications: int | None = None,
+             overrides: dict | None = None):
+    """The study's campaign, with another master seed or fewer replications if asked."""
+    data = tomllib.loads(CAMPAIGN.read_text())
+    if seed is not None:
+        data["seed"] = seed
+    if replications is not None:
+        data["replications"] = replications
+        data["maps"] = min(data["maps"], replications)
+    return campaign_from_mapping(data, CAMPAIGN, overrides)
+
+
+def mission_rows(camp, log=print) -> pd.DataFrame:
+    """One row per mission: its case, truth p1, critical fault, map, outcome, true end fault,
+    and the FVaR95 of the first and middle replans."""
+    rows = []
+    t0 = time.perf_counter()
+    for i, spec in enumerate(camp.runs):
+        result = missionsim.run_mission(build_scenario(camp.base, spec))
+        s, plans = result.summary, result.plans
+        fvar = plans.plan_fvar.to_numpy()
+        rows.append({"case": spec.case, "truth_p1": spec.overrides["truth.fault.p1"],
+                     "critical": spec.overrides["fault.critical"],
+                     "map": spec.replication % (camp.maps or camp.replications),
+                     "outcome": s["outcome"], "accomplished": s["accomplished"],
+                     "fault_eom_true": s["fault_eom_true"], "replans": len(fvar),
+                     "fvar_first": fvar[0], "fvar_mid": fvar[len(fvar) // 2]})
+        if log and (i + 1) % 200 == 0:
+            log(f"  {i + 1}/{len(camp.runs)} missions, {time.perf_counter() - t0:.0f} s")
+    return pd.DataFrame(rows)
+
+
+def by_map(values: pd.Series, maps: pd.Series) -> tuple[float, float]:
+    """The mean and its 1.96 standard errors with the map as the cluster."""
+    per_map = values.groupby(maps.to_numpy()).mean()
+    half = 1.96 * per_map.std(ddof=1) / math.sqrt(len(per_map)) if len(per_map) > 1 else math.nan
+    return float(values.mean()), float(half)
+
+
+def study_table(rows: pd.DataFrame, p1: float) -> pd.DataFrame:
+    """Per (truth p1 / planner's p1, case): coverage at the first and middle replans, the
+    median FVaR95 / true end fault at the middle replan and the mean end fault (critical out of
+    reach); success rate and mean accomplished (binding critical)."""
+    out = []
+    for (truth, case), group in rows.groupby(["truth_p1", "case"], sort=True):
+        free = group[group.critical == FREE]
+        tight = group[group.critical != FREE]
+        entry = {"truth p1 / p1": truth / p1, "prognosis": case, "missions": len(free)}
+        for when in ("first", "mid"):
+            entry[f"coverage {when}"] = by_map(
+                (free.fault_eom_true <= free[f"fvar_{when}"]).astype(float), free["map"])
+        entry["median FVaR/true (mid)"] = float((free.fvar_mid / free.fault_eom_true).median())
+        entry["end fault"] = by_map(free.fault_eom_true, free["map"])
+        if len(tight):
+            entry["critical"] = float(tight.critical.iloc[0])
+            entry["success"] = by_map((tight.outcome == "goal_reached").astype(float),
+                                      tight["map"])
+            entry["accomplished"] = by_map(tight.accomplished, tight["map"])
+        out.append(entry)
+    order = {"ekf": 0, "adaptive": 1}
+    table = pd.DataFrame(out)
+    return table.sort_values(["truth p1 / p1", "prognosis"], key=lambda c: c.map(order)
+                             if c.name == "prognosis" else c).reset_index(drop=True)
+
+
+def markdown(table: pd.DataFrame) -> str:
+    """The table as Markdown: shares in percent, means with their +- over the maps."""
+    def cell(v, pct=False):
+        if isinstance(v, tuple):
+            m, h = v
+            return f"{100 * m:.0f} ± {100 * h:.0f} %" if pct else f"{m:.0f} ± {h:.0f}"
+        if isinstance(v, float):
+            return f"{v:.2g}"
+        return str(v)
+
+    pct = {"coverage first", "coverage mid", "success"}
+    cols = [c for c in table.columns if c != "critical"]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for _, r in table.iterrows():
+        lines.append("| " + " | ".join(cell(r[c], c in pct) if c != "accomplished"
+                                       else (f"{r[c][0]:.2f} ± {r[c][1]:.2f}"
+                                             if isinstance(r[c], tuple) else "")
+                                       for c in cols) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seed", type=int, help="another master seed (other maps and noise)")
+    parser.add_argument("--replications", type=int, help="fewer missions per cell")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override the base scenario (as missionsim campaign --set)")
+    parser.add_argument("--csv", type=Path, help="write the per-mission rows here")
+    args = parser.parse_args(argv)
+    overrides = {}
+    for item in args.set:
+        key, _, value = item.partition("=")
+        overrides[key] = toml_value(value)
+    camp = campaign(args.seed, args.replications, overrides or None)
+    print(f"{camp.name}: {len(camp.runs)} missions, master seed {camp.seed}, "
+          f"{camp.maps} maps")
+    rows = mission_rows(camp)
+    if args.csv:
+        rows.to_csv(args.csv, index=False)
+    table = study_table(rows, camp.base.fault.p1)
+    critical = table["critical"].dropna()
+    print(markdown(table))
+    if len(critical):
+        print(f"\nsuccess and accomplished: fault.critical = {critical.iloc[0]:g}; the rest: "
+              f"{FREE:g} (out of reach)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
