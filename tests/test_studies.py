@@ -1,5 +1,6 @@
 """The studies of docs/results.md (scenarios/studies/): each is a valid campaign anyone can
-rerun, and study (b)'s p1 values are the rescaling its script computes."""
+rerun, study (b)'s p1 values are the rescaling its script computes, and study (f)'s script
+counts coverage as its definition says."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from missionsim.campaign import load_campaign
 STUDIES = Path(__file__).resolve().parents[1] / "scenarios" / "studies"
 
 
-@pytest.mark.parametrize("name", ["table1", "payoff", "success", "knowledge"])
+@pytest.mark.parametrize("name", ["table1", "payoff", "success", "knowledge", "mismatch"])
 def test_every_study_is_a_valid_campaign(name):
     camp = load_campaign(STUDIES / f"{name}.toml")
     assert camp.maps == 50 and camp.common_random_numbers
@@ -30,3 +31,49 @@ def test_payoff_p1_is_the_documented_rescaling():
     in_file = dict(zip(camp.sweep["fault.p3"], camp.sweep["fault.p1"]))
     assert in_file[3] == 5e-5
     assert module.rescaled_p1() == in_file
+
+
+def _module(name):
+    spec = importlib.util.spec_from_file_location(name, STUDIES / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_mismatch_draws_other_maps_than_the_tuning_campaign():
+    """Study (f) reports on maps of its own seed, not on scenarios/mc.toml's (the tuning maps)."""
+    camp = load_campaign(STUDIES / "mismatch.toml")
+    tuning = load_campaign(STUDIES.parent / "mc.toml")
+    assert camp.seed != tuning.seed
+    assert not {r.overrides["map.seed"] for r in camp.runs} & {r.overrides["map.seed"]
+                                                              for r in tuning.runs}
+    ratios = sorted({r.overrides["truth.fault.p1"] / camp.base.fault.p1 for r in camp.runs})
+    assert ratios == pytest.approx([0.5, 1, 2, 3])
+
+
+def test_mismatch_coverage_is_the_share_at_or_below_the_fvar_by_map():
+    """A hand-made set of missions: coverage counts fault_eom_true <= FVaR95 (a tie covers), the
+    interval is over the per-map means, success counts goal_reached at the binding critical."""
+    import pandas as pd
+
+    mismatch = _module("mismatch")
+    rows = pd.DataFrame({
+        "case": ["ekf"] * 6, "weights": ["s1"] * 6, "truth_p1": [1e-4] * 6,
+        "critical": [1e4, 1e4, 1e4, 1e4, 1000.0, 1000.0], "map": [0, 0, 1, 1, 0, 1],
+        "outcome": ["goal_reached"] * 5 + ["end_of_life"], "accomplished": [1, 1, 1, 1, 1, 0.5],
+        "mission_time": [90.0] * 6, "fault_eom_true": [10.0, 20.0, 30.0, 40.0, 50.0, 1000.0],
+        "replans": [5] * 6, "fvar_first": [10.0, 10.0, 50.0, 50.0, 60.0, 900.0],
+        "fvar_mid": [5.0, 30.0, 35.0, 35.0, 60.0, 900.0]})
+    table = mismatch.study_table(rows, 5e-5)
+    assert len(table) == 1
+    r = table.iloc[0]
+    assert r["truth p1 / p1"] == 2.0 and r["missions"] == 4
+    assert r["coverage first"][0] == 0.75  # 10 <= 10 covers, 20 > 10 does not
+    assert r["coverage mid"][0] == 0.5
+    # per-map means of the middle coverage: map 0 0.5, map 1 0.5: no spread between maps
+    assert r["coverage mid"][1] == 0.0
+    # first: map 0 covers 1 of 2, map 1 both: sd of (0.5, 1) is 0.5 / sqrt 2, over sqrt 2 maps
+    assert r["coverage first"][1] == pytest.approx(1.96 * 0.25, rel=1e-12)
+    assert r["success"][0] == 0.5 and r["accomplished"][0] == 0.75
+    assert r["median FVaR/true (mid)"] == pytest.approx(float(pd.Series(
+        [0.5, 1.5, 35 / 30, 35 / 40]).median()))

@@ -12,11 +12,12 @@ unit of replication): the standard deviation of the per-map means over sqrt(maps
 
     python scenarios/studies/mismatch.py                # the campaign's maps (seed 1616)
     python scenarios/studies/mismatch.py --seed 2011    # other maps: scenarios/mc.toml's
-    python scenarios/studies/mismatch.py --replications 20 --set prognosis.p1_log_sd=1.0
+    python scenarios/studies/mismatch.py --seed 2011 --replications 20 \
+        --adaptive prognosis.p1_log_sd=0.35
 
 ``--seed`` draws the maps and noise from another master seed (the adaptive prior was tuned on
 scenarios/mc.toml's, seed 2011); ``--set`` overrides the base scenario as ``missionsim campaign
---set`` does; ``--csv`` keeps the per-mission rows.
+--set`` does, ``--adaptive`` the adaptive case; ``--csv`` keeps the per-mission rows.
 """
 
 from __future__ import annotations
@@ -46,9 +47,13 @@ FREE = 10000.0
 
 
 def campaign(seed: int | None = None, replications: int | None = None,
-             overrides: dict | None = None):
-    """The study's campaign, with another master seed or fewer replications if asked."""
+             overrides: dict | None = None, adaptive: dict | None = None):
+    """The study's campaign, with another master seed or fewer replications if asked, the base
+    scenario ``overrides`` and keys of the adaptive case (``{"prognosis.p1_log_sd": 1.0}``)."""
     data = tomllib.loads(CAMPAIGN.read_text())
+    for case in data["case"]:
+        if case["name"] == "adaptive":
+            case.update(adaptive or {})
     if seed is not None:
         data["seed"] = seed
     if replications is not None:
@@ -58,18 +63,22 @@ def campaign(seed: int | None = None, replications: int | None = None,
 
 
 def mission_rows(camp, log=print) -> pd.DataFrame:
-    """One row per mission: its case, truth p1, critical fault, map, outcome, true end fault,
-    and the FVaR95 of the first and middle replans."""
+    """One row per mission: its case, weights (s1: time only, s3: prognosis only), truth p1,
+    critical fault, map, outcome, true end fault, and the FVaR95 of the first and middle
+    replans."""
     rows = []
     t0 = time.perf_counter()
     for i, spec in enumerate(camp.runs):
         result = missionsim.run_mission(build_scenario(camp.base, spec))
         s, plans = result.summary, result.plans
         fvar = plans.plan_fvar.to_numpy()
-        rows.append({"case": spec.case, "truth_p1": spec.overrides["truth.fault.p1"],
+        weights = "s1" if spec.overrides["cost.w_time"] == 1.0 else "s3"
+        rows.append({"case": spec.case, "weights": weights,
+                     "truth_p1": spec.overrides["truth.fault.p1"],
                      "critical": spec.overrides["fault.critical"],
                      "map": spec.replication % (camp.maps or camp.replications),
                      "outcome": s["outcome"], "accomplished": s["accomplished"],
+                     "mission_time": s["mission_time"],
                      "fault_eom_true": s["fault_eom_true"], "replans": len(fvar),
                      "fvar_first": fvar[0], "fvar_mid": fvar[len(fvar) // 2]})
         if log and (i + 1) % 200 == 0:
@@ -85,14 +94,15 @@ def by_map(values: pd.Series, maps: pd.Series) -> tuple[float, float]:
 
 
 def study_table(rows: pd.DataFrame, p1: float) -> pd.DataFrame:
-    """Per (truth p1 / planner's p1, case): coverage at the first and middle replans, the
+    """Per (weights, truth p1 / planner's p1, case): coverage at the first and middle replans, the
     median FVaR95 / true end fault at the middle replan and the mean end fault (critical out of
-    reach); success rate and mean accomplished (binding critical)."""
+    reach); success rate, mean accomplished and mean mission time (binding critical)."""
     out = []
-    for (truth, case), group in rows.groupby(["truth_p1", "case"], sort=True):
+    for (weights, truth, case), group in rows.groupby(["weights", "truth_p1", "case"]):
         free = group[group.critical == FREE]
         tight = group[group.critical != FREE]
-        entry = {"truth p1 / p1": truth / p1, "prognosis": case, "missions": len(free)}
+        entry = {"weights": weights, "truth p1 / p1": truth / p1, "prognosis": case,
+                 "missions": len(free)}
         for when in ("first", "mid"):
             entry[f"coverage {when}"] = by_map(
                 (free.fault_eom_true <= free[f"fvar_{when}"]).astype(float), free["map"])
@@ -103,11 +113,13 @@ def study_table(rows: pd.DataFrame, p1: float) -> pd.DataFrame:
             entry["success"] = by_map((tight.outcome == "goal_reached").astype(float),
                                       tight["map"])
             entry["accomplished"] = by_map(tight.accomplished, tight["map"])
+            entry["time [s]"] = by_map(tight.mission_time, tight["map"])
         out.append(entry)
     order = {"ekf": 0, "adaptive": 1}
     table = pd.DataFrame(out)
-    return table.sort_values(["truth p1 / p1", "prognosis"], key=lambda c: c.map(order)
-                             if c.name == "prognosis" else c).reset_index(drop=True)
+    return table.sort_values(["weights", "truth p1 / p1", "prognosis"],
+                             key=lambda c: c.map(order) if c.name == "prognosis" else c
+                             ).reset_index(drop=True)
 
 
 def markdown(table: pd.DataFrame) -> str:
@@ -137,13 +149,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--replications", type=int, help="fewer missions per cell")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override the base scenario (as missionsim campaign --set)")
+    parser.add_argument("--adaptive", action="append", default=[], metavar="KEY=VALUE",
+                        help="set a key of the adaptive case (prognosis.p1_log_sd=1.0)")
     parser.add_argument("--csv", type=Path, help="write the per-mission rows here")
     args = parser.parse_args(argv)
-    overrides = {}
-    for item in args.set:
-        key, _, value = item.partition("=")
-        overrides[key] = toml_value(value)
-    camp = campaign(args.seed, args.replications, overrides or None)
+
+    def assignments(items: list[str]) -> dict:
+        return {k: toml_value(v) for k, _, v in (item.partition("=") for item in items)}
+
+    camp = campaign(args.seed, args.replications, assignments(args.set) or None,
+                    assignments(args.adaptive))
     print(f"{camp.name}: {len(camp.runs)} missions, master seed {camp.seed}, "
           f"{camp.maps} maps")
     rows = mission_rows(camp)
