@@ -13,4 +13,6 @@
 - Prognosers: :mod:`~missionsim.health.ekf` (the extended Kalman filter, the paper's) and
   :mod:`~missionsim.health.particle` (a bootstrap particle filter); each has a plain numpy
   prediction for any fault model, which a model's compiled kernel replaces when it applies.
+  :mod:`~missionsim.health.adaptive` (an EKF over the fault and log p1 that learns the Paris
+  law's coefficient) has its own numpy prediction of the joint Gaussian.
 """

@@ -192,8 +192,8 @@ class AdaptivePrognoser:
         if gap > 0.0 and gap * gap > 81.0 * var:
             return
         share = float(share_above(self._mean, var, self.floor))
-        mean, var = censored_moments(self._mean, var, self.floor)
-        self._mean, self._var = float(mean), float(var)
+        held_mean, held_var = censored_moments(self._mean, var, self.floor)
+        self._mean, self._var = float(held_mean), float(held_var)
         self.cov *= share
 
     def predict(self, drives: np.ndarray, n_ticks: np.ndarray) -> Prediction:
