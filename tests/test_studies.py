@@ -59,7 +59,7 @@ def test_mismatch_coverage_is_the_share_at_or_below_the_fvar_by_map():
     mismatch = _module("mismatch")
     rows = pd.DataFrame({
         "case": ["ekf"] * 6, "weights": ["s1"] * 6, "truth_p1": [1e-4] * 6,
-        "critical": [1e4, 1e4, 1e4, 1e4, 1000.0, 1000.0], "map": [0, 0, 1, 1, 0, 1],
+        "critical": [1e6, 1e6, 1e6, 1e6, 1000.0, 1000.0], "map": [0, 0, 1, 1, 0, 1],
         "outcome": ["goal_reached"] * 5 + ["end_of_life"], "accomplished": [1, 1, 1, 1, 1, 0.5],
         "mission_time": [90.0] * 6, "fault_eom_true": [10.0, 20.0, 30.0, 40.0, 50.0, 1000.0],
         "replans": [5] * 6, "fvar_first": [10.0, 10.0, 50.0, 50.0, 60.0, 900.0],

@@ -5,7 +5,7 @@ A campaign keeps each run's summary, not its plans, so this script runs the camp
 through the Python API (:func:`missionsim.run_mission`) and reads every mission's
 ``result.plans``.  For each mission it takes the FVaR95 predicted for the chosen plan at the first
 replan and at the middle one (replan number n // 2 of n) and asks whether the true end fault
-(``fault_eom_true``) is at or below it.  Missions with the unreachable critical fault (1e4) give
+(``fault_eom_true``) is at or below it.  Missions with the unreachable critical fault (1e6) give
 the coverage and the end fault; those with the binding one give the success rate (the share that
 reaches the goal) and ``accomplished``.  Intervals are +-1.96 standard errors over the maps (the
 unit of replication): the standard deviation of the per-map means over sqrt(maps).
@@ -42,7 +42,7 @@ from missionsim.config import toml_value
 HERE = Path(__file__).resolve().parent
 CAMPAIGN = HERE / "mismatch.toml"
 #: the critical fault out of reach (coverage, end fault) in the campaign's sweep
-FREE = 10000.0
+FREE = 1e6
 
 
 def campaign(seed: int | None = None, replications: int | None = None,
