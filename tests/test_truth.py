@@ -59,6 +59,7 @@ def test_truth_keys_are_typed_and_kept_as_dotted_keys(tmp_path):
     ('"fault.p2" = 1.5', "truth.fault.p2", "must be < 1"),
     ('"fault.p1" = "big"', "truth.fault.p1", "expected a number"),
     ('"fault.p1" = 1e-4\n[truth.fault]\np1 = 2e-4', "truth.fault.p1", "is given twice"),
+    ('"fault.p3" = 400.0', "truth.fault", "is not a finite number"),
 ])
 def test_keys_that_are_not_the_fault_models_are_refused(tmp_path, capsys, body, key, words):
     path = scenario(tmp_path, f"[truth]\n{body}\n")

@@ -376,6 +376,12 @@ def _check_cross(reg: plugins.Registry, sc: Scenario, file: Any) -> None:
     from missionsim import bounds  # on use: it imports numpy
 
     bounds.check_numbers(sc, file, registry=reg)
+    if sc.truth.values:  # the truth's drive must be a finite number too
+        try:
+            bounds.check_numbers(dataclasses.replace(sc, fault=sc.truth_fault()), file,
+                                 registry=reg)
+        except ConfigError as err:
+            raise ConfigError(file, "truth.fault", err.message) from None
     if m.file is None:  # a map file's size is known once it is read (world.grid.grid_for)
         bounds.check_bounds(sc, m.width, m.height, file, registry=reg)
 
