@@ -82,7 +82,8 @@ def test_keys_of_another_component_are_unknown(banded, tmp_path):
 def test_an_unknown_component_is_reported_before_its_keys(tmp_path):
     with pytest.raises(ConfigError) as err:
         load(tmp_path, '[prognosis]\nmethod = "kalman9000"\nsigma = 3\n')
-    assert "prognosis.method: unknown prognoser 'kalman9000' (available: ekf" in str(err.value)
+    assert "prognosis.method: unknown prognoser 'kalman9000' (available: adaptive, ekf" in \
+        str(err.value)
 
 
 def test_replace_round_trips_and_a_new_component_drops_the_old_ones_keys(banded):
