@@ -133,7 +133,7 @@ def test_a_scenario_without_truth_records_none():
     assert "truth" not in missionsim.load_scenario({}).to_dict()
 
 
-def test_a_campaign_sweeps_the_truth_and_its_fingerprint_covers_it(tmp_path):
+def test_a_campaign_sweeps_the_truth_and_its_fingerprint_covers_it(tmp_path, capsys):
     body = '[sweep]\n"truth.fault.p1" = [5e-5, 1.5e-4]\n'
     path = write_campaign(tmp_path, body, replications=2, maps=2)
     camp = load_campaign(path)
@@ -148,6 +148,11 @@ def test_a_campaign_sweeps_the_truth_and_its_fingerprint_covers_it(tmp_path):
     # the truth's p1 changes the truth, not the plan: the faster crack ends larger
     by = runs.groupby("truth.fault.p1").fault_eom_true.mean()
     assert by[1.5e-4] > 4 * by[5e-5]
+    # resuming the folder after the truth's values changed is refused: another campaign
+    changed = write_campaign(tmp_path, body.replace("1.5e-4", "2e-4"), replications=2, maps=2)
+    assert changed == path
+    assert main(["campaign", str(path), "--out", str(tmp_path / "out"), "--resume"]) == 2
+    assert "another campaign" in capsys.readouterr().err
     # a base scenario with [truth] is another campaign
     base = tmp_path / "b" / "base.toml"
     base.write_text(TINY_SCENARIO + '[truth]\n"fault.p3" = 3.1\n')
