@@ -17,7 +17,9 @@ unit of replication): the standard deviation of the per-map means over sqrt(maps
 
 ``--seed`` draws the maps and noise from another master seed (the adaptive prior was tuned on
 scenarios/mc.toml's, seed 2011); ``--set`` overrides the base scenario as ``missionsim campaign
---set`` does, ``--adaptive`` the adaptive case; ``--csv`` keeps the per-mission rows.
+--set`` does, ``--adaptive`` the adaptive case; ``--csv`` keeps the per-mission rows, ``--rows``
+reads them back instead of running the missions, ``--figure`` draws the coverage
+(docs/img/results/mismatch_coverage.png).
 """
 
 from __future__ import annotations
@@ -33,11 +35,13 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+import numpy as np
 import pandas as pd
 
 import missionsim
 from missionsim.campaign.spec import build_scenario, campaign_from_mapping
 from missionsim.config import toml_value
+from missionsim.outputs import _atomic, atomic_write_text
 
 HERE = Path(__file__).resolve().parent
 CAMPAIGN = HERE / "mismatch.toml"
@@ -142,6 +146,36 @@ def markdown(table: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
+def coverage_figure(table: pd.DataFrame):
+    """Coverage of the FVaR95 at the first (dashed) and middle (solid) replans against the
+    truth's p1, one panel per weight set: a matplotlib Figure (not pyplot's)."""
+    from matplotlib.figure import Figure
+
+    weights = sorted(table.weights.unique())
+    fig = Figure(figsize=(4.2 * len(weights), 3.4), dpi=110, layout="constrained")
+    axes = fig.subplots(1, len(weights), sharey=True, squeeze=False)[0]
+    for ax, w in zip(axes, weights):
+        for case, colour in (("ekf", "tab:blue"), ("adaptive", "tab:orange")):
+            part = table[(table.weights == w) & (table.prognosis == case)]
+            x = part["truth p1 / p1"].to_numpy()
+            for when, style in (("mid", "-"), ("first", "--")):
+                m = np.array([v[0] for v in part[f"coverage {when}"]]) * 100
+                h = np.array([v[1] for v in part[f"coverage {when}"]]) * 100
+                ax.errorbar(x, m, yerr=h, fmt="o" + style, color=colour, capsize=3,
+                            label=f"{case}, {'middle' if when == 'mid' else 'first'} replan")
+        ax.axhline(95, color="grey", lw=0.8, ls=":")
+        ax.set_xscale("log")
+        ax.set_xticks([0.5, 1, 2, 3], labels=["0.5", "1", "2", "3"])
+        ax.set_xticks([], minor=True)
+        ax.set_title(f"{w} weights")
+        ax.set_xlabel("truth's p1 / planner's p1 [-]")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("true end fault <= FVaR95 [% of missions]")
+    axes[0].set_ylim(-5, 105)
+    axes[-1].legend(fontsize=7, loc="lower left")
+    return fig
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seed", type=int, help="another master seed (other maps and noise)")
@@ -151,6 +185,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--adaptive", action="append", default=[], metavar="KEY=VALUE",
                         help="set a key of the adaptive case (prognosis.p1_log_sd=1.0)")
     parser.add_argument("--csv", type=Path, help="write the per-mission rows here")
+    parser.add_argument("--rows", type=Path, help="read the per-mission rows of an earlier "
+                        "--csv instead of running the missions")
+    parser.add_argument("--figure", type=Path, help="draw the coverage into this PNG file")
     args = parser.parse_args(argv)
 
     def assignments(items: list[str]) -> dict:
@@ -160,10 +197,13 @@ def main(argv: list[str] | None = None) -> int:
                     assignments(args.adaptive))
     print(f"{camp.name}: {len(camp.runs)} missions, master seed {camp.seed}, "
           f"{camp.maps} maps")
-    rows = mission_rows(camp)
+    rows = pd.read_csv(args.rows) if args.rows else mission_rows(camp)
     if args.csv:
-        rows.to_csv(args.csv, index=False)
+        atomic_write_text(args.csv, rows.to_csv(index=False))
     table = study_table(rows, camp.base.fault.p1)
+    if args.figure:
+        fig = coverage_figure(table)
+        _atomic(args.figure, lambda tmp: fig.savefig(tmp, format="png"))
     critical = table["critical"].dropna()
     print(markdown(table))
     if len(critical):
