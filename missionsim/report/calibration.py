@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -55,24 +56,29 @@ def draw_campaign_calibration(runs: pd.DataFrame, group_keys: list[str], title: 
     (``prognosis.risk``), where each case's FVaR coverage is marked.  Returns the Figure."""
     ok = runs[runs.status == "ok"] if "status" in runs else runs
     labels, names = group_labels(ok, group_keys)
-    colours = plt.get_cmap("tab10")(np.arange(len(names)) % 10)
-    fig, axes = plt.subplots(2, 3, figsize=(15.0, 9.0), dpi=DPI, layout="constrained")
+    colours = case_colours(len(names))
+    rows = math.ceil(len(names) / 4)  # the cases' legend below the panels, four a row
+    fig, axes = plt.subplots(2, 3, figsize=(15.0, 9.0 + 0.22 * rows), dpi=DPI,
+                             layout="constrained")
+    cases: dict[str, object] = {}  # the cases' lines, for the figure's legend
     for j, (where, heading) in enumerate(WHERE):
         ax, hist = axes[0, j], axes[1, j]
+        keys: list = []
         pits = [ok.loc[labels == n, f"pit_{where}"].to_numpy(dtype=float) for n in names]
         pits = [p[np.isfinite(p)] for p in pits]
         sizes = [p.size for p in pits if p.size]
         if sizes:
             lo, hi = binomial_band(min(sizes))
-            ax.fill_between(LEVELS, lo, hi, color="0.6", alpha=0.3, lw=0,
-                            label=f"binomial 95% band (n = {min(sizes)})")
-        ax.plot([0, 1], [0, 1], color="black", lw=1.0, ls="--", label="calibrated")
+            keys.append(ax.fill_between(LEVELS, lo, hi, color="0.6", alpha=0.3, lw=0,
+                                        label=f"binomial 95% band (n = {min(sizes)})"))
+        keys += ax.plot([0, 1], [0, 1], color="black", lw=1.0, ls="--", label="calibrated")
         for name, p, c in zip(names, pits, colours):
             if not p.size:
                 continue
             curve = (p[None, :] <= LEVELS[:, None]).mean(axis=1)
-            ax.plot(LEVELS, curve, color=c, lw=1.6,
-                    label=f"{name.replace(chr(10), ' ')} ({p.size} missions)")
+            label = f"{name.replace(chr(10), ' ')} ({p.size} missions)"
+            (line,) = ax.plot(LEVELS, curve, color=c, lw=1.6, label=label)
+            cases.setdefault(label, line)
             hist.hist(p, bins=BINS, density=True, histtype="step", color=c, lw=1.6)
         for name, c in zip(names, colours):
             flags, units = _with_units(ok[labels == name], f"covered_{where}")
@@ -81,15 +87,15 @@ def draw_campaign_calibration(runs: pd.DataFrame, group_keys: list[str], title: 
                 low, high = proportion_ci(flags > 0.5, units)
                 ax.errorbar(risk, share, yerr=[[share - low], [high - share]], fmt="o",
                             color=c, mec="black", capsize=4, ms=6, zorder=5)
-        ax.plot([], [], "o", color="0.5", mec="black",
-                label=f"FVaR{100 * risk:g} coverage (Wilson 95%, by map)")
+        keys += ax.plot([], [], "o", color="0.5", mec="black",
+                        label=f"FVaR{100 * risk:g} coverage (Wilson 95%, by map)")
         ax.set_xlim(0, 1)
         ax.set_ylim(0, 1.02)
         ax.set_xlabel("nominal level α [probability]")
         ax.set_ylabel("missions with PIT ≤ α [fraction]")
         ax.set_title(f"reliability at the {heading}", fontsize=10)
         ax.grid(alpha=0.3)
-        ax.legend(loc="lower right", fontsize=7)
+        ax.legend(handles=keys, loc="lower right", fontsize=7)
         hist.axhline(1.0, color="black", lw=1.0, ls="--", label="uniform (calibrated)")
         hist.set_xlim(0, 1)
         hist.set_xlabel("PIT of the true end-of-mission fault [probability]")
@@ -97,9 +103,21 @@ def draw_campaign_calibration(runs: pd.DataFrame, group_keys: list[str], title: 
         hist.set_title(f"PIT histogram at the {heading} (10 bins)", fontsize=10)
         hist.grid(alpha=0.3)
         hist.legend(loc="upper center", fontsize=7)
+    if cases:
+        fig.legend(list(cases.values()), list(cases), loc="outside lower center",
+                   ncol=min(4, len(cases)), fontsize=8, title="case (one line each)")
     fig.suptitle(f"{title}: calibration of the predicted end-of-mission fault (PIT: F(true end "
                  "fault); missions that reached the goal)", fontsize=11)
     return fig
+
+
+def case_colours(n: int) -> np.ndarray:
+    """One colour per case: tab10 up to 10 cases, tab20 up to 20, then a continuous map."""
+    if n <= 10:
+        return plt.get_cmap("tab10")(np.arange(n))
+    if n <= 20:
+        return plt.get_cmap("tab20")(np.arange(n))
+    return plt.get_cmap("turbo")(np.linspace(0.05, 0.95, n))
 
 
 def _with_units(group: pd.DataFrame, column: str) -> tuple[np.ndarray, np.ndarray | None]:
