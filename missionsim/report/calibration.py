@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -60,7 +60,7 @@ def draw_campaign_calibration(runs: pd.DataFrame, group_keys: list[str], title: 
     rows = math.ceil(len(names) / 4)  # the cases' legend below the panels, four a row
     fig, axes = plt.subplots(2, 3, figsize=(15.0, 9.0 + 0.22 * rows), dpi=DPI,
                              layout="constrained")
-    cases: dict[str, object] = {}  # the cases' lines, for the figure's legend
+    cases: dict[str, Any] = {}  # the cases' lines, for the figure's legend
     for j, (where, heading) in enumerate(WHERE):
         ax, hist = axes[0, j], axes[1, j]
         keys: list = []
