@@ -1,8 +1,22 @@
 """The files of a mission (docs/reference.md, Output files): summary.json, steps.parquet, plans.parquet; atomic writes,
-and the checks that keep a mission from overwriting files that are not its own."""
+and the one rule of the folders missionsim writes.
+
+Every file is written to a temp file in its folder, flushed to disk (``fsync``) and renamed
+over its name, so a reader sees all of a file or nothing.  A mission's ``summary.json``,
+written last, names the SHA-256 of the ``steps.parquet`` and ``plans.parquet`` beside it; a
+reader (:func:`read_mission`) verifies them, so a folder whose overwrite failed half-way is an
+error, never a mixed result.
+
+The folder rule (:func:`check_output_folder`), the same for ``run``, ``report`` and
+``compare``: missionsim writes into a folder that is absent, empty, or one it made (a mission's
+``summary.json``, a campaign's ``campaign.json``, a comparison's ``compare.json``); any other
+folder is refused.  In a folder it made it replaces only its own files, never a page
+(``index.html``) it did not write, and never follows a symbolic link out of the folder.
+"""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import tempfile
@@ -15,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from missionsim.errors import MissionsimError, option
-from missionsim.lock import FolderLock, make_folder
+from missionsim.lock import LOCK_NAME, FolderLock, make_folder
 
 #: The files a mission writes; ``summary.json`` (with its ``config`` and ``outcome``) marks a
 #: mission folder, the only kind whose files a mission overwrites.
@@ -32,8 +46,11 @@ def json_default(v: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(v).__name__}")
 
 
-def _atomic(path: Path, write: Callable[[str], None]) -> None:
-    """Write ``path`` through a temp file in its folder and a rename; an OSError names ``path``."""
+def _atomic(path: Path, write: Callable[[str], None],
+            check: Callable[[str], None] | None = None) -> str:
+    """Write ``path`` through a temp file in its folder, ``fsync`` and a rename; return the
+    SHA-256 of the bytes written.  ``check(tmp)`` (raising OSError) reads the temp file back
+    before it takes the name.  An OSError names ``path``; the temp file never stays."""
     try:
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         os.close(fd)
@@ -41,6 +58,9 @@ def _atomic(path: Path, write: Callable[[str], None]) -> None:
         raise _naming(e, path) from None
     try:
         write(tmp)
+        digest = _synced_digest(tmp)
+        if check is not None:
+            check(tmp)
         os.chmod(tmp, file_mode())  # mkstemp's 0600 -> what the umask gives a new file
         os.replace(tmp, path)
     except OSError as e:
@@ -49,6 +69,26 @@ def _atomic(path: Path, write: Callable[[str], None]) -> None:
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    return digest
+
+
+def _synced_digest(tmp: str) -> str:
+    """Flush ``tmp`` to the disk and return the SHA-256 of its bytes (as the disk has them)."""
+    digest = hashlib.sha256()
+    with open(tmp, "rb") as fh:
+        os.fsync(fh.fileno())
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def file_digest(path: Path) -> str:
+    """The SHA-256 of a file's bytes."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def _naming(e: OSError, path: Path) -> OSError:
@@ -64,17 +104,39 @@ def file_mode() -> int:
     return 0o666 & ~mask
 
 
-def atomic_write_text(path: Path, text: str) -> None:
-    """Write a file so that a reader (or a resumed campaign) sees all of it or nothing."""
+def atomic_write_text(path: Path, text: str) -> str:
+    """Write a file so that a reader (or a resumed campaign) sees all of it or nothing; the
+    SHA-256 of its bytes."""
     def write(tmp: str) -> None:
         with open(tmp, "w", encoding="utf-8") as fh:
             fh.write(text)
-    _atomic(path, write)
+    return _atomic(path, write)
 
 
-def atomic_write_parquet(frame: pd.DataFrame, path: Path) -> None:
-    """Write a DataFrame to parquet atomically (a reader never sees half a file)."""
-    _atomic(path, lambda tmp: frame.to_parquet(tmp, index=False))
+def atomic_write_parquet(frame: pd.DataFrame, path: Path) -> str:
+    """Write a DataFrame to parquet atomically (a reader never sees half a file); the SHA-256
+    of the file."""
+    return _atomic(path, lambda tmp: frame.to_parquet(tmp, index=False))
+
+
+def atomic_save_figure(fig: Any, path: Path) -> Path:
+    """Save a matplotlib figure atomically (a full disk leaves no partial image; the OSError
+    names ``path``) and close it."""
+    import matplotlib.pyplot as plt
+
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    try:
+        _atomic(path, lambda tmp: fig.savefig(tmp, format=fmt))
+    finally:
+        plt.close(fig)
+    return path
+
+
+def atomic_write_file(path: Path, write: Callable[[str], None],
+                      check: Callable[[str], None] | None = None) -> str:
+    """Write ``path`` with ``write(tmp)`` atomically, read back by ``check(tmp)`` (which raises
+    OSError when the file is not what was meant) before it takes the name."""
+    return _atomic(Path(path), write, check)
 
 
 def is_mission_folder(out: Path) -> bool:
@@ -87,21 +149,76 @@ def is_mission_folder(out: Path) -> bool:
             and "outcome" in summary)
 
 
-def check_mission_folder(out: Path) -> None:
-    """Raise MissionsimError unless a mission may write ``out``: absent, or a folder that holds
-    none of a mission's file names, or a mission folder."""
+#: The files that mark a folder missionsim made, by kind (a campaign's start writes
+#: ``.missionsim.json`` before anything else, so an unfinished start is still its own).
+CAMPAIGN_MARKER = ".missionsim.json"
+COMPARE_MANIFEST = "compare.json"
+#: missionsim's mark in every page it writes (and the start of the pages of earlier versions).
+GENERATOR = "<meta name='generator' content='missionsim'>"
+_EARLIER_PAGE = "<!doctype html>\n<html><head><meta charset='utf-8'><title>"
+
+
+def folder_kind(out: Path) -> str | None:
+    """``mission``, ``campaign`` or ``compare`` for a folder missionsim made, else None."""
+    if (out / CAMPAIGN_MANIFEST).is_file() or (out / CAMPAIGN_MARKER).is_file():
+        return "campaign"
+    if (out / COMPARE_MANIFEST).is_file():
+        return "compare"
+    return "mission" if is_mission_folder(out) else None
+
+
+def is_own_page(path: Path) -> bool:
+    """Whether the page ``path`` is one missionsim wrote (a regular file with its mark)."""
+    if path.is_symlink() or not path.is_file():
+        return False
+    try:
+        with open(path, encoding="utf-8", errors="replace") as fh:
+            head = fh.read(1024)
+    except OSError:
+        return False
+    return GENERATOR in head or head.startswith(_EARLIER_PAGE)
+
+
+def check_output_folder(out: Path, kinds: tuple[str, ...], writer: str) -> None:
+    """The one rule of the folders missionsim writes (``run``, ``report``, ``compare``): ``out``
+    is absent, empty, or a folder missionsim made of one of ``kinds``; in it, ``figures/`` is a
+    folder (not a link out of it) and ``index.html`` a page missionsim wrote.  MissionsimError
+    otherwise, nothing touched."""
     if out.exists() and not out.is_dir():
         raise MissionsimError(f"{out}: exists and is not a folder; choose another {option('out')}")
     if not out.is_dir():
         return
-    if (out / CAMPAIGN_MANIFEST).exists():
-        raise MissionsimError(f"{out}: is a campaign folder ({CAMPAIGN_MANIFEST}); a mission "
-                              f"needs a folder of its own: choose another {option('out')}")
-    clash = [name for name in MISSION_FILES if (out / name).exists()]
-    if clash and not is_mission_folder(out):
-        raise MissionsimError(f"{out}: holds {clash[0]}, which is not a mission's; a mission "
+    entries = sorted(e for e in os.listdir(out) if e != LOCK_NAME)
+    if not entries:
+        return
+    kind = folder_kind(out)
+    if kind is None:
+        raise MissionsimError(f"{out}: holds {entries[0]!r} and is not a folder missionsim made "
+                              f"(a mission's, a campaign's or a comparison's); {writer} writes "
+                              f"only into an empty folder or one it made: choose another "
+                              f"{option('out')}")
+    if kind not in kinds:
+        raise MissionsimError(f"{out}: is a {kind} folder; {writer} needs a folder of its own: "
+                              f"choose another {option('out')}")
+    figures = out / "figures"
+    if figures.is_symlink() or (figures.exists() and not figures.is_dir()):
+        raise MissionsimError(f"{figures}: is a link or a file, not a folder of missionsim's; "
+                              f"{writer} never writes through it: move it away")
+    page = out / "index.html"
+    if (page.exists() or page.is_symlink()) and not is_own_page(page):
+        raise MissionsimError(f"{page}: is not a page missionsim wrote; {writer} never "
+                              "overwrites it: move it away")
+
+
+def check_mission_folder(out: Path) -> None:
+    """Raise MissionsimError unless a mission may write ``out`` (:func:`check_output_folder`:
+    absent, empty, or an earlier mission's folder)."""
+    if out.is_dir() and not out.is_symlink() and (out / "summary.json").exists() \
+            and folder_kind(out) is None:
+        raise MissionsimError(f"{out}: holds summary.json, which is not a mission's; a mission "
                               "overwrites only the files of an earlier mission: choose another "
                               f"{option('out')}")
+    check_output_folder(out, ("mission",), "a mission")
 
 
 @contextmanager
@@ -124,11 +241,48 @@ def write_mission(result: Any, out_dir: str | os.PathLike) -> Path:
 
     out = Path(out_dir)
     make_folder(out)
-    atomic_write_parquet(result.steps, out / "steps.parquet")
-    atomic_write_parquet(result.plans, out / "plans.parquet")
+    files = {"steps.parquet": atomic_write_parquet(result.steps, out / "steps.parquet"),
+             "plans.parquet": atomic_write_parquet(result.plans, out / "plans.parquet")}
     summary = dict(result.summary)
     config = summary.pop("config")  # the provenance of the run goes before its config
     summary["provenance"] = provenance(chosen_components([load_scenario(config)]))
+    summary["files"] = files
     summary["config"] = config
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=float) + "\n")
     return out
+
+
+def read_mission(out: Path) -> tuple[dict[str, Any], pd.DataFrame, pd.DataFrame]:
+    """The summary (without ``files``), steps and plans of a mission folder, each file checked
+    against the SHA-256 its ``summary.json`` names (a summary of an earlier version names
+    none).  MissionsimError (one line) for a file that is missing, unreadable or not the one
+    the summary was written with (an overwrite that failed half-way)."""
+    import pyarrow
+
+    try:
+        summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    except (OSError, ValueError) as e:
+        raise MissionsimError(f"{out / 'summary.json'}: cannot read the mission summary: "
+                              f"{e}") from None
+    if not isinstance(summary, dict) or not isinstance(summary.get("config"), dict):
+        raise MissionsimError(f"{out / 'summary.json'}: not a mission summary")
+    files = summary.pop("files", None) or {}
+    for name in ("steps.parquet", "plans.parquet"):
+        want = files.get(name) if isinstance(files, dict) else None
+        if want is None:
+            continue
+        try:
+            got = file_digest(out / name)
+        except OSError as e:
+            raise MissionsimError(f"{out / name}: cannot read it ({e.strerror or e}); "
+                                  "run the mission again") from None
+        if got != want:
+            raise MissionsimError(f"{out / name}: is not the file summary.json was written with "
+                                  "(its SHA-256 differs: an overwrite that failed half-way?); "
+                                  "run the mission again")
+    try:
+        steps = pd.read_parquet(out / "steps.parquet")
+        plans = pd.read_parquet(out / "plans.parquet")
+    except (OSError, ValueError, pyarrow.ArrowException) as e:
+        raise MissionsimError(f"{out}: cannot read the mission files: {e}") from None
+    return summary, steps, plans

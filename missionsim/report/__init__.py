@@ -27,26 +27,26 @@ class Report:
 def make_report(directory: str | os.PathLike) -> Report:
     """Draw the figures of a mission folder (summary.json, steps.parquet, plans.parquet) or of a
     campaign folder (campaign.json, runs), into ``DIR/figures/`` with ``DIR/index.html``."""
+    from missionsim.outputs import check_output_folder
+
     out = Path(directory)
     if (out / "campaign.json").is_file():
+        check_output_folder(out, ("campaign",), "missionsim report")
         return _campaign_report(out)
     if (out / "summary.json").is_file():
+        check_output_folder(out, ("mission",), "missionsim report")
         return _mission_report(out)
     raise MissionsimError(f"{out}: not a mission folder (summary.json) or a campaign folder "
                           "(campaign.json)")
 
 
 def _mission_report(out: Path) -> Report:
+    from missionsim.outputs import read_mission
     from missionsim.report.figures import grid_of, mission_figure
     from missionsim.report.html import write_index
     from missionsim.report.prognosis import prognosis_figure
 
-    try:
-        summary = json.loads((out / "summary.json").read_text())
-        steps = pd.read_parquet(out / "steps.parquet")
-        plans = pd.read_parquet(out / "plans.parquet")
-    except (OSError, ValueError) as e:
-        raise MissionsimError(f"{out}: cannot read the mission files: {e}") from None
+    summary, steps, plans = read_mission(out)
     figures = out / FIGURES_DIR
     figures.mkdir(exist_ok=True)
     path = mission_figure(summary, steps, plans, grid_of(summary["config"]),

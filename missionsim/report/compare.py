@@ -25,7 +25,6 @@ from missionsim.errors import MissionsimError
 if TYPE_CHECKING:  # pragma: no cover
     from missionsim.report import Report
 
-COMPARE_MANIFEST = "compare.json"
 
 
 def _kind(folder: Path) -> str:
@@ -57,12 +56,10 @@ def compare(dirs: Sequence[str | Path], out: str | Path) -> Report:
     kinds = {_kind(f) for f in folders}
     if len(kinds) > 1:
         raise MissionsimError("compare: give mission folders or campaign folders, not both")
+    from missionsim.outputs import check_output_folder
+
     out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise MissionsimError(f"{out}: exists and is not a directory")
-    if out.is_dir() and any(out.iterdir()) and not (out / COMPARE_MANIFEST).is_file():
-        raise MissionsimError(f"{out}: exists and holds something other than a comparison; "
-                              "choose another --out")
+    check_output_folder(out, ("compare",), "missionsim compare")
     figures = out / "figures"
     figures.mkdir(parents=True, exist_ok=True)
     labels = _labels(folders)
@@ -70,7 +67,7 @@ def compare(dirs: Sequence[str | Path], out: str | Path) -> Report:
         made, table, note = _missions(folders, labels, figures)
     else:
         made, table, note = _campaigns(folders, labels, out, figures)
-    from missionsim.outputs import atomic_write_text
+    from missionsim.outputs import COMPARE_MANIFEST, atomic_write_text
     from missionsim.report.html import write_index
 
     atomic_write_text(out / COMPARE_MANIFEST, json.dumps(
@@ -83,16 +80,12 @@ def compare(dirs: Sequence[str | Path], out: str | Path) -> Report:
 # ---- missions ----------------------------------------------------------------------------------
 
 def _missions(folders, labels, figures):
+    from missionsim.outputs import read_mission
     from missionsim.report.figures import grid_of, missions_figure
 
     loaded = []
     for folder, name in zip(folders, labels):
-        try:
-            summary = json.loads((folder / "summary.json").read_text())
-            steps = pd.read_parquet(folder / "steps.parquet")
-            plans = pd.read_parquet(folder / "plans.parquet")
-        except (OSError, ValueError) as e:
-            raise MissionsimError(f"{folder}: cannot read the mission files: {e}") from None
+        summary, steps, plans = read_mission(folder)
         loaded.append((name, summary, steps, plans, grid_of(summary["config"])))
     path = missions_figure(loaded, figures / "missions.png")
     keys = ["outcome", "path_length", "mission_time", "travel_steps", "terrain_cost", "damage",

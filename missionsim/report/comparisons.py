@@ -17,6 +17,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from missionsim.outputs import atomic_save_figure  # noqa: E402
+
 DPI = 110
 
 #: Axis labels with units of the summary metrics (the fault is in the fault model's own unit:
@@ -115,8 +117,7 @@ def sweep_figure(summary: pd.DataFrame, metric: str, x: str, facet_keys: Sequenc
     over = " over the maps" if "maps" in summary and bool((summary.maps > 1).any()) else ""
     fig.suptitle(f"{title}: {label(metric)}\nagainst {x} (mean, 95% interval{over})",
                  fontsize=10)
-    fig.savefig(path)
-    plt.close(fig)
+    atomic_save_figure(fig, path)
     return path
 
 
@@ -202,8 +203,7 @@ def paired_figure(table: pd.DataFrame, metric: str, x: str | None, facet_keys: S
         ax.grid(alpha=0.3)
     fig.suptitle(f"{title}: {metric} paired against {baseline} (same map and noise)",
                  fontsize=10)
-    fig.savefig(path)
-    plt.close(fig)
+    atomic_save_figure(fig, path)
     return path
 
 
@@ -228,6 +228,5 @@ def optimum_figure(runs: pd.DataFrame, group_keys: Sequence[str], title: str,
     ax.grid(axis="y", alpha=0.3)
     ax.set_title(f"{title}: executed damage over the full-knowledge optimum "
                  "(1 = optimal; boxes: quartiles, diamonds: means)", fontsize=10)
-    fig.savefig(path)
-    plt.close(fig)
+    atomic_save_figure(fig, path)
     return path

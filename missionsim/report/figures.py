@@ -29,6 +29,7 @@ from missionsim.campaign.intervals import (  # noqa: E402
     proportion_ci,
     unit_text,
 )
+from missionsim.outputs import atomic_save_figure  # noqa: E402
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -63,8 +64,7 @@ def mission_figure(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid
                    path: Path) -> Path:
     """Draw :func:`draw_mission` into the PNG file ``path``."""
     fig = draw_mission(summary, steps, plans, grid)
-    fig.savefig(path)
-    plt.close(fig)
+    atomic_save_figure(fig, path)
     return path
 
 
@@ -218,8 +218,7 @@ def missions_figure(missions: Sequence[tuple], path: Path) -> Path:
     ax_speed.set_xlabel("time [s]")
     for ax in (ax_fault, ax_load, ax_speed):
         ax.grid(alpha=0.3)
-    fig.savefig(path)
-    plt.close(fig)
+    atomic_save_figure(fig, path)
     return path
 
 
@@ -373,8 +372,7 @@ def campaign_figures(runs: pd.DataFrame, group_keys: list[str], title: str,
     metrics = [(m, label) for m, label in METRICS if m in runs]
     fig = draw_campaign(runs, group_keys, title)
     made.append((out / "campaign.png", "Overview: distributions per case and success rate"))
-    fig.savefig(made[-1][0])
-    plt.close(fig)
+    atomic_save_figure(fig, made[-1][0])
 
     for m, label in metrics:
         fig, ax = plt.subplots(figsize=(max(7.5, 0.4 * len(names)), 4.8), dpi=DPI,
@@ -383,16 +381,14 @@ def campaign_figures(runs: pd.DataFrame, group_keys: list[str], title: str,
         _distribution(ax, values, names, label, np.random.default_rng(0))
         ax.set_title(f"{title}: {label} per case", fontsize=10)
         made.append((out / f"{m}.png", f"Distribution of {label} per case"))
-        fig.savefig(made[-1][0])
-        plt.close(fig)
+        atomic_save_figure(fig, made[-1][0])
     fig, ax = plt.subplots(figsize=(max(7.5, 0.4 * len(names)), 4.8), dpi=DPI,
                            layout="constrained")
     _success(ax, runs, labels, names)
     ax.set_title(f"{title}: success rate per case (95% interval, {SUCCESS_INTERVAL})",
                  fontsize=10)
     made.append((out / "success_rate.png", "Success rate per case"))
-    fig.savefig(made[-1][0])
-    plt.close(fig)
+    atomic_save_figure(fig, made[-1][0])
     return made
 
 
@@ -422,6 +418,5 @@ def fault_trajectories(steps: pd.DataFrame, runs: pd.DataFrame, group_keys: list
     ax.set_title(f"{title}: true fault over time (median, 5-95% band over runs)", fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.savefig(path)
-    plt.close(fig)
+    atomic_save_figure(fig, path)
     return path

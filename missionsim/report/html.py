@@ -8,6 +8,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from missionsim.outputs import GENERATOR, atomic_write_text
+
 _STYLE = """
 body { font-family: system-ui, sans-serif; margin: 2em auto; max-width: 1400px; color: #222; }
 h1 { font-size: 1.5em; } h2 { font-size: 1.1em; margin-top: 2em; }
@@ -24,7 +26,7 @@ def write_index(out: Path, title: str, figures: Sequence[tuple[Path, str]],
     """Write ``out/index.html`` showing ``figures`` (paths under ``out``) with captions, the
     ``settings`` table (what each case is) before them and the summary ``table`` after."""
     parts = [f"<!doctype html>\n<html><head><meta charset='utf-8'><title>{html.escape(title)}"
-             f"</title><link rel='icon' href='data:,'><style>{_STYLE}</style></head><body>",
+             f"</title>{GENERATOR}<link rel='icon' href='data:,'><style>{_STYLE}</style></head><body>",
              f"<h1>{html.escape(title)}</h1>"]
     if note:
         parts.append(f"<p>{html.escape(note)}</p>")
@@ -41,5 +43,5 @@ def write_index(out: Path, title: str, figures: Sequence[tuple[Path, str]],
                                    border=0, na_rep="–"))
     parts.append("</body></html>\n")
     path = out / "index.html"
-    path.write_text("\n".join(parts), encoding="utf-8")
+    atomic_write_text(path, "\n".join(parts))
     return path

@@ -119,10 +119,11 @@ class CampaignResult:
 
     def save(self, directory: str | Path) -> Path:
         """runs.parquet, summary.csv and the report (figures, index.html) in ``directory``."""
-        from missionsim.outputs import atomic_write_parquet, atomic_write_text
+        from missionsim.outputs import atomic_write_parquet, atomic_write_text, check_output_folder
         from missionsim.report import make_report
 
         out = Path(directory)
+        check_output_folder(out, ("campaign",), "CampaignResult.save")
         out.mkdir(parents=True, exist_ok=True)
         atomic_write_parquet(self.runs, out / "runs.parquet")
         atomic_write_text(out / "summary.csv", self.summary.to_csv(index=False))
@@ -154,12 +155,9 @@ def load(directory: str | os.PathLike) -> MissionResult | CampaignResult:
         runs, manifest = _campaign_runs(out)
         return CampaignResult(out, runs, manifest)
     if (out / "summary.json").is_file():
-        try:
-            summary = json.loads((out / "summary.json").read_text())
-            steps = pd.read_parquet(out / "steps.parquet")
-            plans = pd.read_parquet(out / "plans.parquet")
-        except (OSError, ValueError) as e:
-            raise MissionsimError(f"{out}: cannot read the mission files: {e}") from None
+        from missionsim.outputs import read_mission
+
+        summary, steps, plans = read_mission(out)
         summary.pop("provenance", None)
         grid = grid_of(summary["config"])
         return MissionResult(summary=summary, steps=steps, plans=plans, grid=grid,

@@ -26,6 +26,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from missionsim.outputs import atomic_save_figure  # noqa: E402
 from missionsim.report.figures import DPI  # noqa: E402
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -40,8 +41,7 @@ def prognosis_figure(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame,
                      path: Path) -> Path:
     """Draw :func:`draw_prognosis` into the PNG file ``path``."""
     fig = draw_prognosis(summary, steps, plans)
-    fig.savefig(path)
-    plt.close(fig)
+    atomic_save_figure(fig, path)
     return path
 
 
