@@ -11,7 +11,7 @@ import importlib
 import os
 from typing import TYPE_CHECKING, Any
 
-from missionsim.errors import ConfigError, MissionsimError
+from missionsim.errors import ConfigError, MissionsimError, ResultError
 
 if TYPE_CHECKING:  # pragma: no cover
     from missionsim.campaign import run_campaign
@@ -33,7 +33,7 @@ def load(directory: str | os.PathLike) -> Any:
     return _load(directory)
 
 
-__all__ = ["ConfigError", "MissionResult", "MissionsimError", "Scenario", "load",
+__all__ = ["ConfigError", "MissionResult", "MissionsimError", "ResultError", "Scenario", "load",
            "load_scenario", "run_campaign", "run_mission"]
 __version__ = "0.1.0"
 

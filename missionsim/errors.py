@@ -28,6 +28,11 @@ class ConfigError(MissionsimError):
         super().__init__(f"{where}: {message}")
 
 
+class ResultError(MissionsimError):
+    """A result file that missionsim did not write or that is broken (a foreign or truncated
+    ``runs.parquet``, a mission file that is not the one its summary names); names the file."""
+
+
 class PluginError(MissionsimError):
     """A plugin broke the contract (a key clash, a bad observer column); names the plugin."""
 

@@ -75,19 +75,25 @@ def _atomic(path: Path, write: Callable[[str], None],
 def _synced_digest(tmp: str) -> str:
     """Flush ``tmp`` to the disk and return the SHA-256 of its bytes (as the disk has them)."""
     digest = hashlib.sha256()
-    with open(tmp, "rb") as fh:
-        os.fsync(fh.fileno())
-        for block in iter(lambda: fh.read(1 << 20), b""):
+    fd = os.open(tmp, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+        for block in iter(lambda: os.read(fd, 1 << 20), b""):
             digest.update(block)
+    finally:
+        os.close(fd)
     return digest.hexdigest()
 
 
 def file_digest(path: Path) -> str:
     """The SHA-256 of a file's bytes."""
     digest = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        for block in iter(lambda: os.read(fd, 1 << 20), b""):
             digest.update(block)
+    finally:
+        os.close(fd)
     return digest.hexdigest()
 
 

@@ -141,6 +141,9 @@ COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
         "wall_time_s": ("wall time of the mission", "s"),
         "provenance": ("missionsim's and Python's versions and the plugin distributions "
                        "used", ""),
+        "files": ("the SHA-256 of steps.parquet and plans.parquet as this summary was "
+                  "written with them; missionsim.load, report and compare refuse a folder "
+                  "whose files differ", ""),
         "config": ("the resolved scenario exactly as run (--seed and --set included)", ""),
     },
     "steps.parquet": {

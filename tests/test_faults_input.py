@@ -336,7 +336,7 @@ def test_the_recorded_config_reproduces_the_mission(fault_inputs, tmp_path, caps
     assert summary["seed"] == summary["config"]["seed"] == 7
     assert summary["config"]["cost"]["w_time"] == 0.5
     again = missionsim.run_mission(missionsim.load_scenario(summary["config"]))
-    for key in set(summary) - {"wall_time_s", "config", "provenance"}:
+    for key in set(summary) - {"wall_time_s", "config", "provenance", "files"}:
         assert again.summary[key] == summary[key], key
     assert again.summary["config"] == summary["config"]
     pd.testing.assert_frame_equal(again.steps, pd.read_parquet(out / "steps.parquet"))

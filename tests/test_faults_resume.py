@@ -48,6 +48,16 @@ def _resume(capsys, fault_inputs, out):
     return cli(capsys, "campaign", fault_inputs, "--out", out, "--resume", "--quiet")
 
 
+@pytest.fixture
+def fault_plugins(monkeypatch):
+    """This process loads the fault-injection plugins too, as the campaigns started in a
+    subprocess with them do (the fingerprint names every plugin loaded)."""
+    monkeypatch.setenv("MISSIONSIM_PLUGINS", "missionsim_fault_plugins")
+    plugins.reset()
+    yield
+    plugins.reset()
+
+
 def _start_slow(path, out, workers, seconds):
     """The campaign in a subprocess, every mission slowed down by ``seconds``."""
     return subprocess.Popen([sys.executable, "-m", "missionsim", "campaign", str(path), "--out",
@@ -96,7 +106,7 @@ def test_sigkill_at_each_point_then_resume(fault_inputs, fault_reference, refere
         pd.testing.assert_frame_equal(pd.read_parquet(out / "steps"), reference_steps[1])
 
 
-def test_sigkill_of_one_worker_fails_its_run_and_resume_reruns_it(fault_inputs, fault_reference,
+def test_sigkill_of_one_worker_fails_its_run_and_resume_reruns_it(fault_plugins, fault_inputs, fault_reference,
                                                                   tmp_path, capsys):
     out = tmp_path / "out"
     proc = run_cli("campaign", str(fault_inputs), "--out", str(out), "--workers", "2", "--quiet",
@@ -112,7 +122,7 @@ def test_sigkill_of_one_worker_fails_its_run_and_resume_reruns_it(fault_inputs, 
     assert_same_table(out, fault_reference[1])
 
 
-def test_sigkill_frees_the_folder_while_its_workers_still_run(fault_inputs, fault_reference,
+def test_sigkill_frees_the_folder_while_its_workers_still_run(fault_plugins, fault_inputs, fault_reference,
                                                               tmp_path, capsys):
     """The workers close their copy of the lock: a resume need not wait for them."""
     out = tmp_path / "out"
@@ -145,7 +155,7 @@ def test_a_run_sent_to_a_worker_that_just_died_is_kept_for_the_supervisor(fault_
 
 # ---- concurrent writers -----------------------------------------------------------------------
 
-def test_a_second_writer_gets_exit_2_naming_the_holder(fault_inputs, fault_reference, tmp_path,
+def test_a_second_writer_gets_exit_2_naming_the_holder(fault_plugins, fault_inputs, fault_reference, tmp_path,
                                                        capsys):
     out = tmp_path / "out"
     first = _start_slow(fault_inputs, out, workers=1, seconds=0.3)

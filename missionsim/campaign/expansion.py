@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+from collections.abc import Iterable
 from pathlib import Path
 
 from missionsim.campaign import inputs, seeds
@@ -60,6 +61,17 @@ def expand(cases: tuple[Case, ...], sweep: dict[str, list], linked: dict[str, st
 def build_scenario(base: Scenario, spec: RunSpec) -> Scenario:
     """The scenario of one run: the base with the run's overrides (and seed) applied."""
     return base.replace(**{**spec.overrides, "seed": spec.seed})
+
+
+def one_per_component_choice(runs: Iterable[RunSpec]) -> list[RunSpec]:
+    """One run per distinct set of component choices (the scenarios differ only there)."""
+    from missionsim.provenance import CHOOSERS
+
+    keys = [f"{section}.{key}" for _, section, key in CHOOSERS]
+    seen: dict[tuple, RunSpec] = {}
+    for spec in runs:
+        seen.setdefault(tuple(repr(spec.overrides.get(k)) for k in keys), spec)
+    return list(seen.values())
 
 
 def validate_runs(runs: list[RunSpec], base: Scenario, cases: tuple[Case, ...],

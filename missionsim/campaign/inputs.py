@@ -1,8 +1,11 @@
-"""What a campaign reads, and its fingerprint: the base scenario, every run spec, and the
-content (SHA-256) of every input file.
+"""What a campaign reads, and its fingerprint: the base scenario, every run spec, the
+content (SHA-256) of every input file and the code that runs (:mod:`.code`).
 
 A resumed campaign folder must carry the same fingerprint: a changed map file, a changed
-plugin data file or an edited base scenario is a different campaign, however the paths read.
+plugin data file, an edited base scenario or an edited plugin is a different campaign,
+however the paths read.  Paths are fingerprinted by content: every string of the scenario
+that names an input file stands for that file's SHA-256, so a project folder that moved (with
+its inputs) still resumes.
 A component names the files it reads with an optional ``input_files(config)`` (config: its
 section of the scenario) returning paths, absolute or relative to the working directory.
 """
@@ -57,13 +60,42 @@ def input_hashes(scenario_file: Path, inputs: Iterable[Path]) -> dict[str, str]:
 
 
 def fingerprint(base: Mapping[str, Any], runs: Iterable[Mapping[str, Any]],
-                hashes: Mapping[str, str]) -> str:
-    """A hash of the base scenario, every run spec and the content of every input file."""
-    data = {"base": base, "runs": list(runs), "files": dict(hashes)}
+                hashes: Mapping[str, str], code: Mapping[str, str] | None = None) -> str:
+    """A hash of the base scenario, every run spec, the content of every input file (not its
+    path) and the ``code`` table."""
+    by_content = _content_names(hashes)
+    data = {"base": _by_content(base, by_content), "runs": _by_content(list(runs), by_content),
+            "files": sorted(hashes.values()), "code": dict(code or {})}
     text = json.dumps(data, sort_keys=True, default=json_default)
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def _content_names(hashes: Mapping[str, str]) -> dict[str, str]:
+    """Every spelling of an input file's path (as given, absolute, resolved) -> its content."""
+    names: dict[str, str] = {}
+    for path, sha in hashes.items():
+        p = Path(path)
+        for spelling in (path, str(p.absolute()), str(p.resolve())):
+            names[spelling] = f"sha256:{sha}"
+    return names
+
+
+def _by_content(value: Any, names: Mapping[str, str]) -> Any:
+    """``value`` with every string that names an input file replaced by its content hash."""
+    if isinstance(value, Mapping):
+        return {k: _by_content(v, names) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_by_content(v, names) for v in value]
+    if isinstance(value, (str, Path)) and str(value):
+        text = str(value)
+        return names.get(text) or names.get(str(Path(text).absolute()), value)
+    return value
+
+
 def changed_inputs(recorded: Mapping[str, str], now: Mapping[str, str]) -> list[str]:
-    """The input files whose content (or presence) differs between two hash tables."""
-    return [p for p in dict.fromkeys([*recorded, *now]) if recorded.get(p) != now.get(p)]
+    """The input files whose content (or presence) differs between two hash tables (matched
+    by path, and when the paths differ, as in a moved folder, by content)."""
+    changed = [p for p in dict.fromkeys([*recorded, *now]) if recorded.get(p) != now.get(p)]
+    if sorted(recorded.values()) == sorted(now.values()):
+        return []  # the same files at other paths: the folder moved
+    return [p for p in changed if p in now] or changed

@@ -87,7 +87,10 @@ class Campaign:
     #: path -> SHA-256 of the base scenario and of every file a run reads (map files, the
     #: files components name), as they were when the campaign was loaded
     input_hashes: dict[str, str] = field(default_factory=dict)
-    #: of the base scenario, every run spec and ``input_hashes`` (:mod:`.inputs`)
+    #: the plugins loaded and the source of every module that is not an installed release
+    #: (:mod:`.code`), as they were when the campaign was loaded
+    code: dict[str, str] = field(default_factory=dict)
+    #: of the base scenario, every run spec, ``input_hashes`` and ``code`` (:mod:`.inputs`)
     fingerprint: str = ""
 
     @property

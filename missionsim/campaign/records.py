@@ -5,9 +5,11 @@ fingerprint and a SHA-256 digest of its own content.  Before a resume counts a r
 it checks it against the run it claims to be: its file name, index and identity (case,
 replication, seed, run id), its keys and their types, the campaign it belongs to, its digest,
 and (with ``--steps``) the steps file of the run: readable parquet, the steps columns, one row
-per health tick of the run's summary, the run's index in its ``run`` column.  A record that
-fails is set aside (moved to ``set-aside/``) and its run runs again; a file that is no run's
-record (a stray) is set aside and not counted.
+per health tick of the run's summary, the run's index in its ``run`` column, and the SHA-256
+its record names (``steps``).  A record that fails is set aside (moved to ``set-aside/``) and
+its run runs again; a file that is no run's record (a stray, a symbolic link) is set aside and
+not counted.  Setting aside moves an entry within the campaign folder, a link as a link: no
+link is followed out of the folder.
 """
 
 from __future__ import annotations
@@ -24,12 +26,16 @@ from typing import Any
 from missionsim.campaign.model import Campaign, RunSpec
 from missionsim.kernel.mission import SUMMARY_SCALARS
 from missionsim.kernel.records import STEP_COLUMNS
+from missionsim.outputs import file_digest
 
 RUNS_DIR = "runs"
 STEPS_DIR = "steps"
 SET_ASIDE_DIR = "set-aside"
+#: The keys of a record; a reader also takes records of earlier formats, which had only the
+#: first :data:`READER_KEYS` (format 1: no seal; format 2: no ``steps``).
 RECORD_KEYS = ("index", "run_id", "case", "replication", "seed", "status", "error", "overrides",
-               "summary", "fingerprint", "digest")
+               "summary", "steps", "fingerprint", "digest")
+READER_KEYS = RECORD_KEYS[:9]
 STEPS_COLUMNS = ["run", "case", "replication", *STEP_COLUMNS]
 _RECORD = re.compile(r"^(\d+)\.json$")
 _STEPS = re.compile(r"^(\d+)\.parquet$")
@@ -84,8 +90,7 @@ def record_problem(data: Any, index: int, spec: RunSpec | None = None,
     if not isinstance(data, dict):
         what = "null" if data is None else f"a JSON {type(data).__name__}"
         return f"holds {what}, not a run record"
-    # a reader (no spec) also takes the records of format 1, which had no seal
-    required = RECORD_KEYS if spec is not None else RECORD_KEYS[:-2]
+    required = RECORD_KEYS if spec is not None else READER_KEYS
     missing = [k for k in required if k not in data]
     if missing:
         return f"has no {missing[0]!r}: not a whole run record"
@@ -118,6 +123,8 @@ def record_problem(data: Any, index: int, spec: RunSpec | None = None,
                 f"{sorted(spec.overrides)}")
     if not isinstance(data["summary"], dict):
         return f"its summary is {data['summary']!r}, not a table"
+    if not (data.get("steps") is None or isinstance(data.get("steps"), str)):
+        return f"its steps digest is {data['steps']!r}, not text"
     if status == "ok":
         problem = summary_problem(data["summary"])
         if problem:
@@ -133,7 +140,7 @@ def steps_problem(path: Path, index: int, record: dict[str, Any]) -> str | None:
     """Why ``path`` is not the whole steps file of the ``ok`` run ``record``, or None."""
     import pyarrow.parquet as pq
 
-    if not path.is_file():
+    if path.is_symlink() or not path.is_file():
         return f"has no steps file ({STEPS_DIR}/{path.name})"
     try:
         meta = pq.read_metadata(path)
@@ -149,6 +156,14 @@ def steps_problem(path: Path, index: int, record: dict[str, Any]) -> str | None:
         stats = meta.row_group(g).column(0).statistics
         if stats is not None and stats.has_min_max and not stats.min == stats.max == index:
             return f"has a steps file of another run (run {stats.min})"
+    if not isinstance(record.get("steps"), str):
+        return "names no digest of its steps file"
+    try:
+        if file_digest(path) != record["steps"]:
+            return ("has a steps file that is not the one it was written with (its SHA-256 "
+                    "differs from the record's)")
+    except OSError as e:
+        return f"has a steps file that cannot be read ({e.strerror or e})"
     return None
 
 
@@ -172,6 +187,9 @@ def scan(out: Path, campaign: Campaign, steps: bool) -> Scan:
     runs_dir, steps_dir = out / RUNS_DIR, out / STEPS_DIR
     for path in _entries(runs_dir):
         m = _RECORD.match(path.name)
+        if path.is_symlink():
+            found.set_aside.append(_set_aside(out, path, "a symbolic link, not a run record"))
+            continue
         if m is None or path.name != f"{int(m.group(1)):06d}.json":
             found.set_aside.append(_set_aside(out, path, "not named like a run record"))
             continue
@@ -195,7 +213,8 @@ def scan(out: Path, campaign: Campaign, steps: bool) -> Scan:
     for path in _entries(steps_dir):
         m = _STEPS.match(path.name)
         index = int(m.group(1)) if m else -1
-        if m is None or path.name != f"{index:06d}.parquet" or index >= n or path.is_dir():
+        if (m is None or path.name != f"{index:06d}.parquet" or index >= n or path.is_dir()
+                or path.is_symlink()):
             found.set_aside.append(_set_aside(out, path, "not the steps file of a run of this "
                                               "campaign"))
         elif index not in found.records:
@@ -236,6 +255,13 @@ def _set_aside(out: Path, path: Path, why: str, rerun: int | None = None) -> str
     line that says so."""
     rel = path.relative_to(out)
     target_dir = out / SET_ASIDE_DIR / rel.parent
+    for folder in (out / SET_ASIDE_DIR, target_dir):
+        if folder.is_symlink() or (folder.exists() and not folder.is_dir()):
+            from missionsim.errors import MissionsimError
+
+            raise MissionsimError(f"{folder}: is a link or a file, not a folder of the "
+                                  "campaign's; files are set aside only inside the campaign "
+                                  "folder: move it away and resume")
     target_dir.mkdir(parents=True, exist_ok=True)
     target = target_dir / path.name
     k = 1

@@ -73,7 +73,7 @@ def execute_campaign(path: str | os.PathLike, *, workers: int | None = None,
     try:
         with RunStore.open(out_dir, campaign, resume=resume, force=force, steps=steps,
                            what=f"missionsim campaign {path}") as store:
-            for line in store.set_aside:
+            for line in [*store.set_aside, *store.notes]:
                 alert(line)
             pending, done = store.pending()
             say(f"campaign {campaign.name}: {campaign.describe()} -> {out_dir}")

@@ -31,11 +31,19 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from missionsim.campaign import inputs
-from missionsim.campaign.expansion import build_scenario, check_run_count, expand, validate_runs
+from missionsim.campaign.code import code_hashes
+from missionsim.campaign.expansion import (
+    build_scenario,
+    check_run_count,
+    expand,
+    one_per_component_choice,
+    validate_runs,
+)
 from missionsim.campaign.model import DEFAULT_PAIRED, Campaign, Case, ReportSpec, RunSpec
 from missionsim.campaign.sampling import Distribution, parse_distribution
 from missionsim.config import Scenario, dir_name_problem, load_scenario
 from missionsim.errors import ConfigError, option
+from missionsim.provenance import chosen_components
 
 __all__ = ["MAX_RUNS", "REPORT_KEYS", "TOP_KEYS", "Campaign", "Case", "ReportSpec", "RunSpec",
            "build_scenario", "campaign_from_mapping", "load_campaign"]
@@ -107,12 +115,14 @@ def campaign_from_mapping(data: Mapping, file: str | os.PathLike,
     runs = expand(cases, sweep, linked, sample, replications, master, maps, crn)
     read = validate_runs(runs, base, cases, sweep, sample, maps, file)
     hashes = inputs.input_hashes(scenario_file, read)
-    fingerprint = inputs.fingerprint(base.to_dict(), (r.to_dict() for r in runs), hashes)
+    code = code_hashes(chosen_components(build_scenario(base, spec)
+                                         for spec in one_per_component_choice(runs)))
+    fingerprint = inputs.fingerprint(base.to_dict(), (r.to_dict() for r in runs), hashes, code)
     return Campaign(name=name, file=file.absolute(), scenario_file=scenario_file, base=base,
                     replications=replications, seed=master, maps=maps,
                     common_random_numbers=crn, cases=cases, sweep=sweep, sample=sample,
                     runs=tuple(runs), linked=linked, report=report, input_hashes=hashes,
-                    fingerprint=fingerprint)
+                    code=code, fingerprint=fingerprint)
 
 
 # ---- sections ---------------------------------------------------------------------------------

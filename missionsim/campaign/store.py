@@ -3,7 +3,10 @@ the folder's lock, resume and force, and the assembled ``runs.parquet``.
 
 Layout of ``DIR``::
 
-    campaign.json      manifest: what campaign made the folder (kind, fingerprint, input hashes)
+    .missionsim.json   written first: missionsim made this folder for a campaign (so --force
+                       may clear it even when its start never wrote campaign.json)
+    campaign.json      manifest: what campaign made the folder (kind, fingerprint, input hashes,
+                       the code it runs)
     campaign.toml      a copy of the campaign file, scenario.toml a copy of the base scenario
     runs/000042.json   one record per finished run, written atomically (temp file + rename)
     steps/000042.parquet  per-tick steps of the run (with --steps): one parquet dataset
@@ -14,8 +17,11 @@ Layout of ``DIR``::
 
 A run is done once its record file exists and checks out (:mod:`.records`); a campaign killed
 at any point (SIGKILL included) leaves whole records only, and ``--resume`` runs what is
-missing (and retries failed runs).  ``--force`` clears only a folder whose ``campaign.json`` is
-a campaign manifest, and never a file the campaign reads.
+missing (and retries failed runs).  ``--force`` clears only a folder that missionsim made for a
+campaign (its ``campaign.json`` or ``.missionsim.json``), never a file the campaign reads, and
+of the folder only what missionsim writes there (:func:`clear_owned`).  No symbolic link is
+ever followed out of the folder: a ``runs/``, ``steps/`` or ``set-aside/`` that is a link is
+refused on resume and unlinked (not followed) by ``--force``.
 """
 
 from __future__ import annotations
@@ -32,7 +38,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from missionsim.campaign.expansion import build_scenario
+from missionsim.campaign.code import changed_code
+from missionsim.campaign.expansion import build_scenario, one_per_component_choice
 from missionsim.campaign.inputs import changed_inputs
 from missionsim.campaign.model import Campaign, RunSpec
 from missionsim.campaign.records import (
@@ -47,10 +54,16 @@ from missionsim.campaign.records import (
 from missionsim.campaign.worker import RunRecord
 from missionsim.columns import IDENTITY as IDENTITY_COLUMNS
 from missionsim.columns import RUN
-from missionsim.errors import MissionsimError, option
+from missionsim.errors import MissionsimError, ResultError, option
 from missionsim.kernel.mission import SUMMARY_SCALARS as MISSION_SUMMARY_SCALARS
 from missionsim.lock import LOCK_NAME, FolderLock
-from missionsim.outputs import atomic_write_parquet, atomic_write_text, json_default
+from missionsim.outputs import (
+    CAMPAIGN_MARKER,
+    atomic_write_parquet,
+    atomic_write_text,
+    is_own_page,
+    json_default,
+)
 from missionsim.provenance import chosen_components, provenance
 
 __all__ = ["MANIFEST", "OWNED", "RUNS_DIR", "RUNS_TABLE", "STEPS_DIR", "SUMMARY_CSV", "RunStore",
@@ -60,11 +73,13 @@ MANIFEST = "campaign.json"
 RUNS_TABLE = "runs.parquet"
 SUMMARY_CSV = "summary.csv"
 KIND = "campaign"
-FORMAT = 2
+FORMAT = 3
+#: Written before anything else of a campaign's start (see the layout above).
+MARKER = CAMPAIGN_MARKER
 #: The names a copied map file takes in a campaign folder.
 ARCHIVED_MAPS = ("map.csv", "map.tif", "map.tiff")
 #: Everything a campaign writes into its folder; ``--force`` removes these and nothing else.
-OWNED = (MANIFEST, "campaign.toml", "scenario.toml", *ARCHIVED_MAPS, RUNS_DIR, STEPS_DIR,
+OWNED = (MARKER, MANIFEST, "campaign.toml", "scenario.toml", *ARCHIVED_MAPS, RUNS_DIR, STEPS_DIR,
          RUNS_TABLE, SUMMARY_CSV, "figures", "index.html", "paired.csv", SET_ASIDE_DIR)
 #: What a resume writes (the copies of the inputs stay as the campaign's start wrote them).
 RESUME_WRITES = (RUNS_DIR, STEPS_DIR, RUNS_TABLE, SUMMARY_CSV, SET_ASIDE_DIR)
@@ -100,15 +115,6 @@ def archive_inputs(campaign: Campaign, out: Path) -> None:
 
 #: The top-level ``scenario = "..."`` line of a campaign file (before its first table).
 _SCENARIO_LINE = re.compile(r"""^(\s*scenario\s*=\s*)("(?:[^"\\]|\\.)*"|'[^']*')""", re.M)
-def _one_per_override_set(runs):
-    """One run per distinct set of component choices (the scenarios differ only there)."""
-    from missionsim.provenance import CHOOSERS
-
-    keys = [f"{section}.{key}" for _, section, key in CHOOSERS]
-    seen: dict[tuple, RunSpec] = {}
-    for spec in runs:
-        seen.setdefault(tuple(repr(spec.overrides.get(k)) for k in keys), spec)
-    return list(seen.values())
 
 
 def is_campaign_manifest(data: Any) -> bool:
@@ -133,6 +139,8 @@ class RunStore:
         #: the records found on disk, by run index, and one line per file set aside
         self.found: dict[int, dict[str, Any]] = {}
         self.set_aside: list[str] = []
+        #: other lines a resume says (the [report] settings it took from the campaign file)
+        self.notes: list[str] = []
 
     # ---- opening ------------------------------------------------------------------------------
 
@@ -154,8 +162,7 @@ class RunStore:
             if resume and (out / MANIFEST).is_file():
                 store = cls._reopen(out, campaign)
             else:
-                for name in OWNED:
-                    _remove(out / name)
+                clear_owned(out)
                 store = cls(out, campaign, bool(steps))
                 store._create()
         except BaseException:
@@ -197,12 +204,16 @@ class RunStore:
         entries = sorted(e.name for e in out.iterdir() if e.name != LOCK_NAME) \
             if out.is_dir() else []
         if entries:
+            ours = _holds_campaign_manifest(out) or (out / MARKER).is_file()
+            if resume and ours:
+                raise MissionsimError(f"{out}: {option('resume')}: the campaign's start did not finish "
+                                      f"(no readable {MANIFEST}); start over with {option('force')}")
             if resume:
                 raise MissionsimError(f"{out}: {option('resume')}: not a campaign folder (no {MANIFEST})")
             if not force:
                 raise MissionsimError(f"{out}: exists; continue it with {option('resume')} or start over "
                                       f"with {option('force')}")
-            if not _holds_campaign_manifest(out):
+            if not ours:
                 raise MissionsimError(f"{out}: {option('force')} clears only a campaign folder, and this "
                                       f"one has no campaign manifest ({MANIFEST}) but holds "
                                       f"{entries[0]!r}; choose another {option('out')}")
@@ -210,7 +221,10 @@ class RunStore:
         return bool(steps)
 
     def _create(self) -> None:
-        self.runs_dir.mkdir(parents=True, exist_ok=True)
+        self.out.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(self.out / MARKER, json.dumps(
+            {"kind": KIND, "format": FORMAT, "writes": list(OWNED)}) + "\n")
+        self.runs_dir.mkdir(exist_ok=True)
         if self.steps:
             self.steps_dir.mkdir(exist_ok=True)
         c = self.campaign
@@ -218,7 +232,7 @@ class RunStore:
         manifest = {
             "kind": KIND, "format": FORMAT, "name": c.name, "campaign_file": str(c.file),
             "scenario_file": str(c.scenario_file), "fingerprint": c.fingerprint,
-            "inputs": c.input_hashes,
+            "inputs": c.input_hashes, "code": c.code,
             "runs": len(c.runs), "steps": self.steps, "override_keys": c.override_keys,
             "group_keys": c.group_keys, "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
             "base": c.base.to_dict(), "maps": c.maps, "sweep_axes": c.axes,
@@ -226,7 +240,7 @@ class RunStore:
             "cases": [{"name": case.name, "overrides": case.overrides} for case in c.cases],
             "sweep": c.sweep, "linked": c.linked, "replications": c.replications,
             "provenance": provenance(chosen_components(
-                build_scenario(c.base, spec) for spec in _one_per_override_set(c.runs))),
+                build_scenario(c.base, spec) for spec in one_per_component_choice(c.runs))),
         }
         atomic_write_text(self.out / MANIFEST, json.dumps(manifest, indent=2,
                                                           default=json_default) + "\n")
@@ -235,6 +249,12 @@ class RunStore:
     def _reopen(cls, out: Path, campaign: Campaign) -> RunStore:
         manifest = read_manifest(out)
         store = cls(out, campaign, bool(manifest.get("steps")))
+        for folder in [store.runs_dir, store.steps_dir, out / SET_ASIDE_DIR]:
+            if folder.is_symlink():
+                raise MissionsimError(f"{folder}: is a symbolic link; a campaign keeps its "
+                                      f"{folder.name} in a folder of its own and never follows "
+                                      f"a link out of it: remove the link and resume, or start "
+                                      f"over with {option('force')} (which removes the link only)")
         for folder in [store.runs_dir, *([store.steps_dir] if store.steps else [])]:
             if folder.exists() and not folder.is_dir():
                 raise MissionsimError(f"{folder}: is not a folder, and a campaign keeps its "
@@ -243,6 +263,13 @@ class RunStore:
             folder.mkdir(exist_ok=True)
         found = scan(out, campaign, store.steps)
         store.found, store.set_aside = found.records, found.set_aside
+        report = json.loads(json.dumps(campaign.report.to_dict(), default=json_default))
+        if manifest.get("report") != report:  # settings of the report, not of the runs
+            manifest["report"] = report
+            atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=2,
+                                                         default=json_default) + "\n")
+            store.notes.append(f"{out / MANIFEST}: [report] changed since the campaign was "
+                               "started; the report uses the new settings (they change no run)")
         return store
 
     # ---- runs ---------------------------------------------------------------------------------
@@ -255,14 +282,15 @@ class RunStore:
     def write(self, record: RunRecord) -> None:
         """Store one finished run: its steps first (if kept), then its record (the commit)."""
         name = f"{record.index:06d}"
+        steps_digest = None
         if self.steps and record.steps is not None:
             frame = record.steps.copy()
             frame.insert(0, "run", record.index)
             frame.insert(1, "case", record.case)
             frame.insert(2, "replication", record.replication)
-            atomic_write_parquet(frame, self.steps_dir / f"{name}.parquet")
-        sealed = seal(json.loads(json.dumps(record.to_json(), default=json_default)),
-                      self.campaign.fingerprint)
+            steps_digest = atomic_write_parquet(frame, self.steps_dir / f"{name}.parquet")
+        data = json.loads(json.dumps(record.to_json(), default=json_default))
+        sealed = seal({**data, "steps": steps_digest}, self.campaign.fingerprint)
         atomic_write_text(self.runs_dir / f"{name}.json",
                           json.dumps(sealed, default=json_default) + "\n")
 
@@ -299,14 +327,48 @@ class RunStore:
         return records
 
 
-def _remove(path: Path) -> None:
-    """Remove a file, a link (not what it points to) or a folder tree; nothing if absent."""
-    if path.is_symlink() or path.is_file():
-        path.unlink()
-    elif path.is_dir():
-        shutil.rmtree(path)
-    elif path.exists():  # a socket, a fifo
-        path.unlink()
+#: What missionsim writes inside its subfolders, by folder (``--force`` removes these only).
+_OWN_ENTRIES = {RUNS_DIR: re.compile(r"^\d{6}\.json$|^\..*\.tmp$"),
+                STEPS_DIR: re.compile(r"^\d{6}\.parquet$|^\..*\.tmp$"),
+                "figures": re.compile(r"^[\w.-]+\.png$|^\..*\.tmp$"),
+                SET_ASIDE_DIR: re.compile(r"^(runs|steps)$")}
+_SET_ASIDE_ENTRIES = re.compile(r"^\d{6}\.(json|parquet)(\.\d+)?$")
+
+
+def clear_owned(out: Path) -> None:
+    """Remove what missionsim writes in a campaign folder (:data:`OWNED`), nothing else: a
+    link is unlinked, never followed; in ``runs/``, ``steps/``, ``figures/`` and
+    ``set-aside/`` only the entries named as missionsim names them go (a folder is removed
+    once it is empty); ``index.html`` only when it is a page missionsim wrote."""
+    for name in OWNED:
+        path = out / name
+        if path.is_symlink():
+            path.unlink()
+        elif name in _OWN_ENTRIES and path.is_dir():
+            _clear_folder(path, _OWN_ENTRIES[name])
+        elif name == "index.html" and path.exists() and not is_own_page(path):
+            continue
+        elif path.is_dir():
+            shutil.rmtree(path)  # never follows a link inside
+        elif path.exists():
+            path.unlink()
+
+
+def _clear_folder(folder: Path, own: re.Pattern[str]) -> None:
+    for entry in os.scandir(folder):
+        path = Path(entry.path)
+        if not own.match(entry.name):
+            continue
+        if entry.is_symlink() or not entry.is_dir(follow_symlinks=False):
+            path.unlink()
+        elif folder.name == SET_ASIDE_DIR:  # set-aside/runs, set-aside/steps
+            _clear_folder(path, _SET_ASIDE_ENTRIES)
+        else:
+            shutil.rmtree(path)  # a folder in a record's place
+    try:
+        folder.rmdir()
+    except OSError:  # something of the user's is left in it: it stays
+        pass
 
 
 def _holds_campaign_manifest(out: Path) -> bool:
@@ -327,9 +389,11 @@ def _check_same_campaign(out: Path, found: dict[str, Any], campaign: Campaign) -
                "records cannot be checked")
     else:
         changed = changed_inputs(found.get("inputs") or {}, campaign.input_hashes)
+        code = changed_code(found.get("code") or {}, campaign.code)
         why = (f"holds another campaign: the input file {changed[0]} changed since it was "
-               "started" if changed else "holds another campaign (the campaign file or its "
-               "base scenario changed since it was started)")
+               "started" if changed else f"holds another campaign: {code}" if code
+               else "holds another campaign (the campaign file or its base scenario changed "
+               "since it was started)")
     raise MissionsimError(f"{out}: {option('resume')}: the folder {why}; start over with {option('force')} or "
                           f"choose another {option('out')}")
 
@@ -354,6 +418,32 @@ def read_manifest(out: str | os.PathLike) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise MissionsimError(f"{path}: not a campaign manifest (a JSON {type(data).__name__})")
     return data
+
+
+def read_runs_table(path: Path) -> pd.DataFrame:
+    """``runs.parquet`` read back and checked to be a runs table of missionsim's (the identity
+    columns and ``run``, statuses ``ok`` or ``failed``, distinct whole run indices).
+    :class:`~missionsim.errors.ResultError` (one line naming the file) otherwise."""
+    import pyarrow
+
+    def bad(why: str) -> ResultError:
+        return ResultError(f"{path}: {why}; not a runs table of missionsim's (a campaign "
+                           f"rewrites it with {option('resume')})")
+
+    try:
+        frame = pd.read_parquet(path)
+    except (OSError, ValueError, pyarrow.ArrowException) as e:
+        raise bad(f"cannot read it as parquet ({type(e).__name__}: {e})") from None
+    missing = [c for c in [*IDENTITY, RUN] if c not in frame.columns]
+    if missing:
+        raise bad(f"has no column {missing[0]!r}")
+    if not frame["status"].isin(["ok", "failed"]).all():
+        raise bad("has a status other than 'ok' or 'failed'")
+    if not pd.api.types.is_integer_dtype(frame[RUN]) or frame[RUN].duplicated().any():
+        raise bad(f"its {RUN!r} column is not distinct whole run indices")
+    if not frame["case"].map(lambda v: isinstance(v, str)).all():
+        raise bad("its 'case' column is not text")
+    return frame
 
 
 #: The summary columns of a runs table whose runs all failed (the seed has its own column)

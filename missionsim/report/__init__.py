@@ -70,6 +70,7 @@ def _campaign_report(out: Path) -> Report:
         STEPS_DIR,
         read_manifest,
         read_records,
+        read_runs_table,
         runs_frame,
     )
     from missionsim.campaign.summary import interval_caption, summarize
@@ -79,7 +80,7 @@ def _campaign_report(out: Path) -> Report:
     manifest = read_manifest(out)
     group_keys = manifest.get("group_keys", ["case"])
     if (out / RUNS_TABLE).is_file():
-        runs = _read_table(out / RUNS_TABLE)
+        runs = read_runs_table(out / RUNS_TABLE)
     else:  # an unfinished campaign: draw what is on disk
         runs = runs_frame(read_records(out), manifest.get("override_keys", []),
                           manifest.get("base", {}))

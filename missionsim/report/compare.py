@@ -102,14 +102,17 @@ def _missions(folders, labels, figures):
 # ---- campaigns ---------------------------------------------------------------------------------
 
 def _campaign_runs(folder: Path) -> tuple[pd.DataFrame, dict]:
-    from missionsim.campaign.store import RUNS_TABLE, read_manifest, read_records, runs_frame
+    from missionsim.campaign.store import (
+        RUNS_TABLE,
+        read_manifest,
+        read_records,
+        read_runs_table,
+        runs_frame,
+    )
 
     manifest = read_manifest(folder)
     if (folder / RUNS_TABLE).is_file():
-        try:
-            runs = pd.read_parquet(folder / RUNS_TABLE)
-        except (OSError, ValueError) as e:
-            raise MissionsimError(f"{folder / RUNS_TABLE}: cannot read: {e}") from None
+        runs = read_runs_table(folder / RUNS_TABLE)
     else:
         runs = runs_frame(read_records(folder), manifest.get("override_keys", []),
                           manifest.get("base", {}))
