@@ -123,8 +123,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="override a dotted scenario key, validated like the file "
                           "(repeatable), e.g. cost.w_time=0.5")
     run.add_argument("--out", type=Path, default=None,
-                     help="output folder (default reports/<name>/); an earlier mission's "
-                          "folder is overwritten, any other folder refused")
+                     help="output folder (default reports/<name>/): a new or empty folder, or "
+                          "an earlier mission's, whose files are replaced; any other folder "
+                          "(one holding files missionsim did not write) is refused")
     command("plugins", "list the installed plugins and what each registers",
             "List every registered plugin: where it comes from, the components it registers "
             "with the scenario key that chooses each and their own keys, and the observer "
@@ -161,7 +162,9 @@ def _parser() -> argparse.ArgumentParser:
                      "Draw the figures of a mission folder (the path on the map, fault, load, "
                      "speed, the prognosis at every replan) or of a campaign folder "
                      "(distributions per case, the sweeps, the [report] comparisons) into "
-                     "DIR/figures/ with DIR/index.html.")
+                     "DIR/figures/ with DIR/index.html.  DIR must be a folder missionsim made; "
+                     "an index.html it did not write, or a figures/ that is a link, is "
+                     "refused, never overwritten.")
     report.add_argument("dir", type=Path, help="a mission or campaign output folder")
     maps = command("map", "map files: export the map a scenario drives on",
                    "Map files.  'export' writes the true map of a scenario (its random draw or "
@@ -171,7 +174,9 @@ def _parser() -> argparse.ArgumentParser:
                                  parents=[debug], formatter_class=fmt, epilog=EXAMPLES["map"])
     export.add_argument("scenario", type=Path, help="the scenario file (TOML)")
     export.add_argument("out", type=Path, help="the map file to write: .csv, .tif or .tiff")
-    export.add_argument("--force", action="store_true", help="overwrite an existing file")
+    export.add_argument("--force", action="store_true",
+                        help="replace an existing file (atomically: the old file stays whole "
+                             "until the new one is written and read back)")
     comp = command("compare", "compare missions on one map, or campaigns side by side",
                    "Compare two or more mission folders (paths overlaid on one map, fault, load "
                    "and speed against time) or campaign folders (every case side by side, "
@@ -180,7 +185,8 @@ def _parser() -> argparse.ArgumentParser:
     comp.add_argument("dirs", type=Path, nargs="+", metavar="DIR",
                       help="two or more mission folders, or two or more campaign folders")
     comp.add_argument("--out", type=Path, default=None,
-                      help="output folder (default reports/compare-<first>-<second>...)")
+                      help="output folder (default reports/compare-<first>-<second>...): new, "
+                           "empty or an earlier comparison's; any other folder is refused")
     return p
 
 
@@ -319,7 +325,7 @@ def _cmd_map(args: argparse.Namespace, console: Console) -> ExitCode:
         raise MissionsimError(f"{args.out}: exists; pass --force to overwrite it")
     grid = grid_for(load_scenario(args.scenario))
     try:
-        write_map_file(grid, args.out)
+        write_map_file(grid, args.out)  # atomic, read back before it takes the name
     except OSError as e:
         raise MissionsimError(f"{args.out}: cannot write: {e.strerror or e}") from None
     console.print(f"wrote {args.out} ({grid.width} x {grid.height} cells)", soft_wrap=True)

@@ -93,6 +93,9 @@ def test_the_mission_report_has_the_prognosis_view(tmp_path, keep):
         plans = pd.read_parquet(folder / "plans.parquet")
         plans.drop(columns=["plan_fault_mean", "plan_fault_var"]).to_parquet(
             folder / "plans.parquet")
+        summary = json.loads((folder / "summary.json").read_text())
+        del summary["files"]  # which that version did not write either
+        (folder / "summary.json").write_text(json.dumps(summary))
     report = make_report(folder)
     assert folder / "figures" / "prognosis.png" in report.figures
     assert "prognosis.png" in (folder / "index.html").read_text()

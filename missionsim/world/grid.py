@@ -6,6 +6,7 @@ cell corners, integer (x, y) with 0 <= x <= W, 0 <= y <= H, and are numbered ``y
 
 from __future__ import annotations
 
+import errno
 import re
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
@@ -198,14 +199,38 @@ def write_csv_grid(grid: Grid, path: Path) -> None:
 
 def write_map_file(grid: Grid, path: str | Path) -> Path:
     """Write a grid as a map file that ``map.file`` reads back to the same terrain: a CSV (row
-    j = 0 first) or, for a ``.tif``/``.tiff`` name, a north-up GeoTIFF of terrain values."""
-    from missionsim.world.raster import is_geotiff, write_geotiff_grid
+    j = 0 first) or, for a ``.tif``/``.tiff`` name, a north-up GeoTIFF of terrain values.
+
+    The file is written atomically (a temp file beside it, fsync, rename) and read back before
+    it takes the name: a full disk, or a GeoTIFF that GDAL left short, is an OSError naming
+    ``path``, and the file that was there before stays as it was.
+    """
+    from missionsim.outputs import atomic_write_file
+    from missionsim.world.raster import is_geotiff, read_geotiff_terrain, write_geotiff_grid
 
     path = Path(path)
     if is_geotiff(path):
-        write_geotiff_grid(grid, path)
+        def write(tmp: str) -> None:
+            write_geotiff_grid(grid, Path(tmp))
+
+        def read(tmp: str) -> np.ndarray:
+            return read_geotiff_terrain(Path(tmp))
     else:
-        write_csv_grid(grid, path)
+        def write(tmp: str) -> None:
+            write_csv_grid(grid, Path(tmp))
+
+        def read(tmp: str) -> np.ndarray:
+            try:
+                return read_csv_grid(Path(tmp), grid.obstacle).terrain
+            except ConfigError as e:
+                raise OSError(errno.EIO, f"cannot read it back ({e.message})") from None
+
+    def check(tmp: str) -> None:
+        back = read(tmp)
+        if back.shape != grid.terrain.shape or not np.array_equal(back, grid.terrain):
+            raise OSError(errno.EIO, "the file written does not read back as the map (a full "
+                          "disk?)")
+    atomic_write_file(path, write, check)
     return path
 
 

@@ -18,6 +18,7 @@ Cells holding the raster's nodata value become obstacles.  rasterio is an option
 
 from __future__ import annotations
 
+import errno
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -121,7 +122,22 @@ def write_geotiff_grid(grid: Grid, path: Path) -> None:
     from rasterio.transform import Affine
 
     terrain = np.asarray(grid.terrain, dtype="float64")[::-1]
-    with rasterio.open(path, "w", driver="GTiff", height=terrain.shape[0],
-                       width=terrain.shape[1], count=1, dtype="float64",
-                       transform=Affine(1.0, 0.0, 0.0, 0.0, -1.0, float(grid.height))) as dst:
-        dst.write(terrain, 1)
+    try:
+        with rasterio.open(path, "w", driver="GTiff", height=terrain.shape[0],
+                           width=terrain.shape[1], count=1, dtype="float64",
+                           transform=Affine(1.0, 0.0, 0.0, 0.0, -1.0,
+                                            float(grid.height))) as dst:
+            dst.write(terrain, 1)
+    except rasterio.errors.RasterioError as e:  # GDAL's own writes: a full disk among them
+        raise OSError(errno.EIO, f"GDAL could not write the GeoTIFF ({e})", str(path)) from None
+
+
+def read_geotiff_terrain(path: Path) -> np.ndarray:
+    """The terrain of a GeoTIFF that :func:`write_geotiff_grid` wrote, in missionsim's
+    orientation; OSError when it cannot be read whole."""
+    rasterio = _rasterio(None, "OUT")
+    try:
+        with rasterio.open(path) as src:
+            return np.ascontiguousarray(src.read(1)[::-1])
+    except rasterio.errors.RasterioError as e:
+        raise OSError(errno.EIO, f"cannot read it back ({e})", str(path)) from None
