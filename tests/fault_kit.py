@@ -4,6 +4,7 @@ a failure is one line."""
 
 from __future__ import annotations
 
+import errno
 import os
 import shutil
 import subprocess
@@ -98,3 +99,25 @@ def copy_folder(src: Path, dst: Path) -> Path:
 def assert_same_table(out: Path, reference: pd.DataFrame) -> None:
     """``out/runs.parquet`` holds exactly the reference rows (wall times aside)."""
     assert_same_rows(pd.read_parquet(out / "runs.parquet"), reference)
+
+
+class FullDisk:
+    """``open`` for missionsim.outputs whose file writes fail with ENOSPC once ``after`` files
+    matching ``where`` were written."""
+
+    def __init__(self, where, after: int = 0) -> None:
+        self.where = where
+        self.left = after
+
+    def __call__(self, path, *args, **kwargs):
+        fh = open(path, *args, **kwargs)
+        if not self.where(Path(path)):
+            return fh
+        if self.left > 0:
+            self.left -= 1
+            return fh
+
+        def write(_data):
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        fh.write = write
+        return fh

@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 from fault_kit import (
     SCENARIO,
+    FullDisk,
     assert_same_table,
     cli,
     copy_folder,
@@ -218,28 +219,6 @@ def test_an_unwritable_folder_fails_before_the_mission(fault_inputs, tmp_path, c
 
 
 # ---- a full disk ------------------------------------------------------------------------------
-
-class FullDisk:
-    """``open`` for missionsim.outputs whose file writes fail with ENOSPC once ``after`` files
-    matching ``where`` were written."""
-
-    def __init__(self, where, after: int = 0) -> None:
-        self.where = where
-        self.left = after
-
-    def __call__(self, path, *args, **kwargs):
-        fh = open(path, *args, **kwargs)
-        if not self.where(Path(path)):
-            return fh
-        if self.left > 0:
-            self.left -= 1
-            return fh
-
-        def write(_data):
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-        fh.write = write
-        return fh
-
 
 def test_a_full_disk_during_a_campaign_then_resume(fault_reference, fault_inputs, tmp_path, capsys,
                                                    monkeypatch):

@@ -58,7 +58,8 @@ def code_hashes(components: Iterable[tuple[str, str]], registry: Any = None) -> 
 
 def changed_code(recorded: dict[str, str], now: dict[str, str]) -> str | None:
     """One phrase naming the first difference between two code tables, or None."""
-    for key in dict.fromkeys([*recorded, *now]):
+    keys = dict.fromkeys([*recorded, *now])
+    for key in sorted(keys, key=lambda k: (not k.startswith("plugin "), k)):  # plugins first
         before, after = recorded.get(key), now.get(key)
         if before == after:
             continue

@@ -193,8 +193,15 @@ class RunStore:
         if out.exists() and not out.is_dir():
             raise MissionsimError(f"{out}: exists and is not a folder; choose another {option('out')}")
         manifest = out / MANIFEST
+        unfinished = (f"{out}: {option('resume')}: its {MANIFEST} is missing or cannot be read (a "
+                      f"start that did not finish?); start over with {option('force')}")
         if resume and manifest.is_file():
-            found = read_manifest(out)
+            try:
+                found = read_manifest(out)
+            except MissionsimError:
+                if (out / MARKER).is_file():
+                    raise MissionsimError(unfinished) from None
+                raise
             _check_same_campaign(out, found, campaign)
             if steps and not found.get("steps"):
                 raise MissionsimError(f"{out}: {option('resume')} {option('steps')}: the campaign was started "
@@ -206,8 +213,7 @@ class RunStore:
         if entries:
             ours = _holds_campaign_manifest(out) or (out / MARKER).is_file()
             if resume and ours:
-                raise MissionsimError(f"{out}: {option('resume')}: the campaign's start did not finish "
-                                      f"(no readable {MANIFEST}); start over with {option('force')}")
+                raise MissionsimError(unfinished)
             if resume:
                 raise MissionsimError(f"{out}: {option('resume')}: not a campaign folder (no {MANIFEST})")
             if not force:
