@@ -259,6 +259,8 @@ def test_a_tampered_record_is_set_aside_and_its_run_runs_again(fault_reference, 
      "has a steps file that cannot be read"),
     (lambda p, other: p.write_bytes(other.read_bytes()), "has a steps file of"),
     (lambda p, other: p.unlink(), "has no steps file"),
+    (lambda p, other: pd.read_parquet(p).assign(fault_true=12345.0).to_parquet(p, index=False),
+     "has a steps file that is not the one it was written with"),  # forged: all else checks out
 ])
 def test_a_damaged_steps_file_reruns_its_run(fault_reference, reference_steps, fault_inputs,
                                              tmp_path, capsys, damage, says):
