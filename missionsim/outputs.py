@@ -251,8 +251,8 @@ def write_mission(result: Any, out_dir: str | os.PathLike) -> Path:
              "plans.parquet": atomic_write_parquet(result.plans, out / "plans.parquet")}
     summary = dict(result.summary)
     config = summary.pop("config")  # the provenance of the run goes before its config
-    summary["provenance"] = provenance(chosen_components([load_scenario(config)]))
     summary["files"] = files
+    summary["provenance"] = provenance(chosen_components([load_scenario(config)]))
     summary["config"] = config
     atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=float) + "\n")
     return out

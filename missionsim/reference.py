@@ -139,11 +139,11 @@ COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
                          "true map; 1 at the goal", "fraction"),
         "map_draws": ("draws a random map took to connect start and goal", ""),
         "wall_time_s": ("wall time of the mission", "s"),
-        "provenance": ("missionsim's and Python's versions and the plugin distributions "
-                       "used", ""),
         "files": ("the SHA-256 of steps.parquet and plans.parquet as this summary was "
                   "written with them; missionsim.load, report and compare refuse a folder "
                   "whose files differ", ""),
+        "provenance": ("missionsim's and Python's versions and the plugin distributions "
+                       "used", ""),
         "config": ("the resolved scenario exactly as run (--seed and --set included)", ""),
     },
     "steps.parquet": {
