@@ -345,8 +345,15 @@ def clear_owned(out: Path) -> None:
     """Remove what missionsim writes in a campaign folder (:data:`OWNED`), nothing else: a
     link is unlinked, never followed; in ``runs/``, ``steps/``, ``figures/`` and
     ``set-aside/`` only the entries named as missionsim names them go (a folder is removed
-    once it is empty); ``index.html`` only when it is a page missionsim wrote."""
-    for name in OWNED:
+    once it is empty); ``index.html`` only when it is a page missionsim wrote.  The names are
+    those the folder's ``.missionsim.json`` lists (all of :data:`OWNED` for a folder of an
+    earlier version, which has none)."""
+    try:
+        listed = json.loads((out / MARKER).read_text(encoding="utf-8"))["writes"]
+        names = [n for n in OWNED if n in listed or n == MARKER]
+    except (OSError, ValueError, KeyError, TypeError):
+        names = list(OWNED)
+    for name in names:
         path = out / name
         if path.is_symlink():
             path.unlink()
