@@ -58,6 +58,8 @@ class FaultModel(Protocol):
 
 # A fault model may also have ``params`` (dict[str, missionsim.params.Param], its own keys in
 # [fault]), a ``check_config`` and compiled kernels: the protocols of missionsim.health.protocols.
+# ``own_keys`` (a tuple of names) says which built-in [fault] keys are its own parameters (the
+# Paris law's p1, p2, p3); with its ``params`` they are the keys a scenario's [truth] may set.
 
 
 class FaultModelBase:
@@ -166,7 +168,11 @@ class Prediction:
       (particles that never reach the critical fault within the plan; for a Gaussian prognoser
       P(fault at the end < critical));
     - ``rul_samples``: (n, particles) first tick at which each particle reaches the critical
-      fault, -1 when it does not within the plan (censored, not dropped).
+      fault, -1 when it does not within the plan (censored, not dropped);
+    - ``samples``: (n, S) equally weighted draws of the fault at the end of each plan (the
+      particle prognoser's end-of-plan particles).  The calibration of the chosen plan
+      (:func:`missionsim.health.calibration.pit`) uses them when present, else the Gaussian of
+      ``mean`` and ``var``.
     """
 
     mean: np.ndarray
@@ -177,6 +183,7 @@ class Prediction:
     exceed: np.ndarray | None = None
     censored_fraction: np.ndarray | None = None
     rul_samples: np.ndarray | None = None
+    samples: np.ndarray | None = None
 
     @property
     def censored(self) -> np.ndarray:

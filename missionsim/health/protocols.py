@@ -128,6 +128,18 @@ class ChecksConfig(Protocol):
 
 
 @runtime_checkable
+class ChecksScenario(Protocol):
+    """A component (its factory) with a rule across sections, e.g. a prognoser that works
+    with one fault model only: ``check_scenario(scenario, registry)`` gives None, or ``(dotted
+    key, message)`` for the key that breaks it.  Checked when the scenario is read, with the
+    :class:`~missionsim.plugins.Registry` it is read against (to look up the other
+    components)."""
+
+    def check_scenario(self, scenario: Any, registry: Any) -> tuple[str, str] | None:
+        ...
+
+
+@runtime_checkable
 class SeededPrognoser(Protocol):
     """A prognoser that draws random numbers: the kernel calls ``seed(rng)`` once, before the
     first update, with a generator spawned from the mission's noise seed."""

@@ -7,6 +7,7 @@ files, summary.json) and the step and plan records, which become the steps and p
 from __future__ import annotations
 
 import dataclasses
+import operator
 import time
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -19,6 +20,8 @@ import simpy
 
 from missionsim import plugins
 from missionsim.errors import PluginError
+from missionsim.health import calibration
+from missionsim.health.calibration import REPLAN_FIELDS
 from missionsim.health.protocols import SeededPrognoser, implements
 from missionsim.kernel.processes import HealthMonitor, Navigator, Sensor, Vehicle
 from missionsim.kernel.records import (
@@ -40,12 +43,14 @@ if TYPE_CHECKING:
 
 #: ``Tick`` and ``Replan``, what observers see, are defined with the other records
 __all__ = ["SUMMARY_SCALARS", "STEP_COLUMNS", "PLAN_COLUMNS", "Tick", "Replan", "MissionContext",
-           "MissionResult", "build_fault_model", "build_components", "run_mission"]
+           "MissionResult", "build_fault_model", "build_components", "build_truth_model",
+           "run_mission"]
 
 #: The scalar entries of a mission's summary.json, in order (``config`` follows them).
 SUMMARY_SCALARS = ["name", "seed", "outcome", "path_length", "mission_time", "travel_steps",
                    "terrain_cost", "damage", "fault_eom_mean", "fault_eom_var", "fault_eom_true",
-                   "replans", "infeasible_replans", "accomplished", "map_draws", "wall_time_s"]
+                   "replans", "infeasible_replans", "accomplished", *calibration.SUMMARY_KEYS,
+                   "map_draws", "wall_time_s"]
 
 
 @dataclass
@@ -111,6 +116,14 @@ class MissionResult:
 
         return prognosis_figure(self)
 
+    def plot_calibration(self) -> Any:
+        """The calibration over the mission: the PIT of the true end fault and the share of
+        replans covered by FVaR, the sharpness, and at an end of life the predicted RUL in the
+        alpha-lambda cone (a matplotlib Figure)."""
+        from missionsim.report.notebook import calibration_figure
+
+        return calibration_figure(self)
+
     def save(self, directory: str | Path, figures: bool = True) -> Any:
         """Write summary.json, steps.parquet and plans.parquet into ``directory`` (and, with
         ``figures``, the report: figures/ and index.html); returns the folder."""
@@ -138,6 +151,15 @@ def build_fault_model(scenario: Scenario) -> Any:
                           "least value its fault can take: 0 for a crack, -inf for none; "
                           "see docs/plugins.md)")
     return fault_model
+
+
+def build_truth_model(scenario: Scenario) -> Any:
+    """The fault model of the ground truth: a second instance of the scenario's model built
+    from ``[truth]``'s parameters (:meth:`Scenario.truth_fault`); None without ``[truth]`` (the
+    truth is then the planner's and the prognoser's model itself)."""
+    if not scenario.truth.values:
+        return None
+    return plugins.registry().get("fault_model", scenario.fault.model)(scenario.truth_fault())
 
 
 def build_components(scenario: Scenario) -> tuple[Any, Any, Any, Any]:
@@ -171,10 +193,11 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
     env = simpy.Environment()
     done = env.event()
     belief = Belief(grid, estimator)
-    vehicle = Vehicle(env, grid, scenario.vehicle.start)
+    truth_model = build_truth_model(scenario)
+    vehicle = Vehicle(env, grid, scenario.vehicle.start, truth_model)
     sensor = Sensor(env, belief, scenario.vehicle.sensor_range)
     health = HealthMonitor(env, vehicle, fault_model, prognoser, scenario.health,
-                           scenario.limits.max_steps, rng_truth, rng_meas, done)
+                           scenario.limits.max_steps, rng_truth, rng_meas, done, truth_model)
     planner = Planner(grid, scenario, fault_model, prognoser, cost_fn, field=field)
     navigator = Navigator(env, vehicle, sensor, health, planner, fault_model,
                           scenario.vehicle.goal, done)
@@ -184,12 +207,14 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
                                  cost_fn, env, vehicle, health, navigator)
         _attach(observers, mission, health, navigator)
     env.run(until=done)
-    outcome = done.value
+    outcome = str(done.value)
 
     end_time = health.arrival if outcome == "goal_reached" and health.arrival is not None else env.now
     last = health.rows[-1]
     length, terrain, damage = vehicle.driven(env.now)
     end = scenario.vehicle.goal if outcome == "goal_reached" else vehicle.state_at(env.now)[:2]
+    plans, plan_columns = _calibrated(navigator, outcome, last.fault_true, float(end_time),
+                                      float(fault_model.critical))
     summary = {
         "name": scenario.name,
         "seed": seed,
@@ -205,6 +230,7 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
         "replans": len(navigator.plans),
         "infeasible_replans": navigator.infeasible,
         "accomplished": accomplished(grid, scenario.vehicle.start, scenario.vehicle.goal, end),
+        **calibration.mission_calibration(plan_columns, last.fault_true, outcome),
         "map_draws": grid.draws,
         "wall_time_s": time.perf_counter() - wall0,
         # the scenario this mission ran, its noise seed included: running it again repeats it
@@ -216,9 +242,31 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
         config = summary.pop("config")  # the resolved scenario stays the last entry
         summary.update(columns)
         summary["config"] = config
-    return MissionResult(summary=summary, steps=health.rows, plans=navigator.plans, grid=grid,
+    return MissionResult(summary=summary, steps=health.rows, plans=plans, grid=grid,
                          observed=belief.observed.copy(),
                          replan_timing=np.asarray(planner.timing, dtype=float).reshape(-1, 2))
+
+
+def _calibrated(navigator: Navigator, outcome: str, truth: float, end_time: float,
+                critical: float) -> tuple[list[PlanRow], dict[str, np.ndarray]]:
+    """The navigator's plan rows with their calibration against the mission's end
+    (:func:`missionsim.health.calibration.replan_calibration`), and the columns the summary's
+    calibration reads."""
+    rows = navigator.plans
+    if not rows:
+        return rows, {name: np.empty(0) for name in _CALIBRATION_INPUTS + REPLAN_FIELDS}
+    columns = dict(zip(_CALIBRATION_INPUTS, map(np.array, zip(*map(_inputs_of, rows)))))
+    fields = calibration.replan_calibration(columns, navigator.plan_samples, outcome, truth,
+                                            end_time, critical)
+    columns.update(fields)
+    by_row = zip(*(fields[name].tolist() for name in REPLAN_FIELDS))
+    return [row.calibrated(f) for row, f in zip(rows, by_row)], columns
+
+
+#: the plan row fields the calibration reads
+_CALIBRATION_INPUTS = ("t", "plan_fvar", "plan_fault_mean", "plan_fault_var", "plan_rul",
+                       "plan_rul_censored")
+_inputs_of = operator.itemgetter(*(PLAN_COLUMNS.index(c) for c in _CALIBRATION_INPUTS))
 
 
 def _frame(rows: pd.DataFrame | list, columns: list[str]) -> pd.DataFrame:
