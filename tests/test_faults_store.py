@@ -464,6 +464,24 @@ def test_the_code_table_names_each_module_that_is_not_a_release(edited_plugin):
     # missionsim itself is installed editable here: its component modules are hashed too,
     # an installed release (pluggy, numpy) is named by its version and never hashed
     assert all(not key.startswith(("module pluggy", "module numpy")) for key in code)
+    pm = plugins.registry().pm
+    for plugin, dist in pm.list_plugin_distinfo():  # entry points: distribution and version
+        assert code[f"plugin {pm.get_name(plugin)}"] == f"{dist.project_name} {dist.version}"
+
+
+def test_a_changed_code_table_is_named_in_one_phrase():
+    from missionsim.campaign.code import changed_code
+
+    start = {"module a": "1" * 64, "plugin a": "module", "plugin ukf": "missionsim-ukf 0.1.0"}
+    assert changed_code(start, dict(start)) is None
+    assert changed_code(start, {**start, "plugin ukf": "missionsim-ukf 0.2.0"}) == (
+        "the plugin ukf changed from missionsim-ukf 0.1.0 to missionsim-ukf 0.2.0")
+    assert changed_code(start, {**start, "plugin b": "module"}) == (
+        "the plugin b was not loaded when it was started")
+    dropped = {k: v for k, v in start.items() if not k.endswith(" a")}
+    assert changed_code(start, dropped) == "the plugin a is no longer loaded"  # plugins first
+    assert changed_code(start, {**start, "module a": "2" * 64}) == (
+        "the source of module a changed since it was started")
 
 
 def test_a_moved_project_folder_still_resumes(fault_reference, tmp_path, capsys):
