@@ -175,6 +175,9 @@ COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
                         "when none is or otherwise", "s"),
         "map_draws": ("draws a random map took to connect start and goal", ""),
         "wall_time_s": ("wall time of the mission", "s"),
+        "files": ("the SHA-256 of steps.parquet and plans.parquet as this summary was "
+                  "written with them; missionsim.load, report and compare refuse a folder "
+                  "whose files differ", ""),
         "provenance": ("missionsim's and Python's versions and the plugin distributions "
                        "used", ""),
         "config": ("the resolved scenario exactly as run (--seed and --set included)", ""),

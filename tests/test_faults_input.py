@@ -336,7 +336,7 @@ def test_the_recorded_config_reproduces_the_mission(fault_inputs, tmp_path, caps
     assert summary["seed"] == summary["config"]["seed"] == 7
     assert summary["config"]["cost"]["w_time"] == 0.5
     again = missionsim.run_mission(missionsim.load_scenario(summary["config"]))
-    for key in set(summary) - {"wall_time_s", "config", "provenance"}:
+    for key in set(summary) - {"wall_time_s", "config", "provenance", "files"}:
         same = again.summary[key] == summary[key] or (  # NaN: a calibration with no truth
             summary[key] != summary[key] and again.summary[key] != again.summary[key])
         assert same, key

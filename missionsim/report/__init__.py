@@ -27,27 +27,27 @@ class Report:
 def make_report(directory: str | os.PathLike) -> Report:
     """Draw the figures of a mission folder (summary.json, steps.parquet, plans.parquet) or of a
     campaign folder (campaign.json, runs), into ``DIR/figures/`` with ``DIR/index.html``."""
+    from missionsim.outputs import check_output_folder
+
     out = Path(directory)
     if (out / "campaign.json").is_file():
+        check_output_folder(out, ("campaign",), "missionsim report")
         return _campaign_report(out)
     if (out / "summary.json").is_file():
+        check_output_folder(out, ("mission",), "missionsim report")
         return _mission_report(out)
     raise MissionsimError(f"{out}: not a mission folder (summary.json) or a campaign folder "
                           "(campaign.json)")
 
 
 def _mission_report(out: Path) -> Report:
+    from missionsim.outputs import read_mission
     from missionsim.report.calibration import mission_calibration_figure, mission_has_calibration
     from missionsim.report.figures import grid_of, mission_figure
     from missionsim.report.html import write_index
     from missionsim.report.prognosis import prognosis_figure
 
-    try:
-        summary = json.loads((out / "summary.json").read_text())
-        steps = pd.read_parquet(out / "steps.parquet")
-        plans = pd.read_parquet(out / "plans.parquet")
-    except (OSError, ValueError) as e:
-        raise MissionsimError(f"{out}: cannot read the mission files: {e}") from None
+    summary, steps, plans = read_mission(out)
     figures = out / FIGURES_DIR
     figures.mkdir(exist_ok=True)
     path = mission_figure(summary, steps, plans, grid_of(summary["config"]),
@@ -76,6 +76,7 @@ def _campaign_report(out: Path) -> Report:
         STEPS_DIR,
         read_manifest,
         read_records,
+        read_runs_table,
         runs_frame,
     )
     from missionsim.campaign.summary import interval_caption, summarize
@@ -85,7 +86,7 @@ def _campaign_report(out: Path) -> Report:
     manifest = read_manifest(out)
     group_keys = manifest.get("group_keys", ["case"])
     if (out / RUNS_TABLE).is_file():
-        runs = _read_table(out / RUNS_TABLE)
+        runs = read_runs_table(out / RUNS_TABLE)
     else:  # an unfinished campaign: draw what is on disk
         runs = runs_frame(read_records(out), manifest.get("override_keys", []),
                           manifest.get("base", {}))
