@@ -1,6 +1,7 @@
 """The studies of docs/results.md (scenarios/studies/): each is a valid campaign anyone can
-rerun, study (b)'s p1 values are the rescaling its script computes, and study (f)'s script
-counts coverage as its definition says."""
+rerun, study (b)'s p1 values are the rescaling its script computes, studies (e)-(g) report on
+maps other than the tuning campaign's, and study (f)'s script counts coverage as its
+definition says."""
 
 from __future__ import annotations
 
@@ -14,7 +15,8 @@ from missionsim.campaign import load_campaign
 STUDIES = Path(__file__).resolve().parents[1] / "scenarios" / "studies"
 
 
-@pytest.mark.parametrize("name", ["table1", "payoff", "success", "knowledge", "mismatch"])
+@pytest.mark.parametrize("name", ["table1", "payoff", "success", "knowledge", "mismatch",
+                                  "calibration", "honesty"])
 def test_every_study_is_a_valid_campaign(name):
     camp = load_campaign(STUDIES / f"{name}.toml")
     assert camp.maps == 50 and camp.common_random_numbers
@@ -38,6 +40,18 @@ def _module(name):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+@pytest.mark.parametrize("name", ["calibration", "honesty"])
+def test_the_calibration_studies_draw_other_maps_and_use_the_calibrated_prognosis(name):
+    """Studies (e) and (g) report on maps of their own seed, not on scenarios/mc.toml's, and
+    each has a case with the conformal calibration and one with the paper's prognosis."""
+    camp = load_campaign(STUDIES / f"{name}.toml")
+    tuning = load_campaign(STUDIES.parent / "mc.toml")
+    assert not {r.overrides["map.seed"] for r in camp.runs} & {r.overrides["map.seed"]
+                                                              for r in tuning.runs}
+    modes = {r.overrides.get("prognosis.unseen_terrain", "belief") for r in camp.runs}
+    assert {"belief", "conformal"} <= modes
 
 
 def test_mismatch_draws_other_maps_than_the_tuning_campaign():
