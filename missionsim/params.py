@@ -38,7 +38,19 @@ def _scalar(what: str, accept: Callable[[Any], bool], cast: Callable[[Any], Any]
     return convert
 
 
-_int = _scalar("an integer", lambda v: isinstance(v, numbers.Integral), int, "integer")
+#: The range of a stored integer: the int64 columns of the parquet tables (and numpy's seeds)
+INT64_MIN, INT64_MAX = -(2 ** 63), 2 ** 63 - 1
+
+
+def _int(v: Any) -> int:
+    if isinstance(v, bool) or not isinstance(v, numbers.Integral):
+        raise Bad(f"expected an integer, got {_show(v)}")
+    if not INT64_MIN <= int(v) <= INT64_MAX:  # it could not be stored in a table's column
+        raise Bad(f"must be a 64-bit integer (at most {INT64_MAX}), got {int(v)}")
+    return int(v)
+
+
+_int.kind = "integer"  # type: ignore[attr-defined]
 _str = _scalar("a string", lambda v: isinstance(v, str), str, "string")
 _path = _scalar("a non-empty path string",
                 lambda v: isinstance(v, (str, os.PathLike)) and str(v) != "", Path, "path")
@@ -117,9 +129,17 @@ def rule_text(rule: Any) -> str:
     return getattr(rule, "text", "")
 
 
+def number_text(x: float) -> str:
+    """A number as a user wrote it: an integer as an integer (4194304, not 4.1943e+06), any
+    other number in the short ``g`` form."""
+    if isinstance(x, numbers.Integral) and not isinstance(x, bool):
+        return str(int(x))
+    return f"{x:g}"
+
+
 def _cmp(op: str, bound: float) -> Rule:
-    return _described(f"{op} {bound:g}", lambda x: None if _OPS[op](x, bound)
-                      else f"must be {op} {bound:g}, got {x:g}")
+    return _described(f"{op} {number_text(bound)}", lambda x: None if _OPS[op](x, bound)
+                      else f"must be {op} {number_text(bound)}, got {number_text(x)}")
 
 
 def _all(*rules: Rule) -> Rule:

@@ -19,23 +19,20 @@ from __future__ import annotations
 import difflib
 import numbers
 import os
-import sys
 import unicodedata
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 from missionsim.campaign import inputs
 from missionsim.campaign.expansion import build_scenario, check_run_count, expand, validate_runs
 from missionsim.campaign.model import DEFAULT_PAIRED, Campaign, Case, ReportSpec, RunSpec
 from missionsim.campaign.sampling import Distribution, parse_distribution
 from missionsim.config import Scenario, dir_name_problem, load_scenario
+from missionsim.config.loading import read_toml
 from missionsim.errors import ConfigError, option
+from missionsim.params import INT64_MAX, INT64_MIN
+from missionsim.reading import file_kind
 
 __all__ = ["MAX_RUNS", "REPORT_KEYS", "TOP_KEYS", "Campaign", "Case", "ReportSpec", "RunSpec",
            "build_scenario", "campaign_from_mapping", "load_campaign"]
@@ -54,15 +51,7 @@ def load_campaign(path: str | os.PathLike,
     ``overrides`` (dotted key -> value, the command line's ``--set``) change the base scenario
     of every run; a key that a case, the sweep or the sample varies cannot be overridden."""
     file = Path(path)
-    try:
-        data = tomllib.loads(file.read_bytes().decode("utf-8"))
-    except OSError as e:
-        raise ConfigError(file, None, f"cannot read campaign file: {e.strerror or e}") from None
-    except UnicodeDecodeError as e:
-        raise ConfigError(file, None, f"malformed TOML: not UTF-8 ({e.reason})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(file, None, f"malformed TOML: {e}") from None
-    return campaign_from_mapping(data, file, overrides)
+    return campaign_from_mapping(read_toml(file, "campaign file"), file, overrides)
 
 
 def campaign_from_mapping(data: Mapping, file: str | os.PathLike,
@@ -127,6 +116,8 @@ def _get(data: Mapping, file: Path, key: str, kind: type, default: Any) -> Any:
     if not ok:
         raise ConfigError(file, key, f"expected {'an integer' if kind is int else kind.__name__}, "
                           f"got {type(v).__name__} {v!r}")
+    if kind is int and not INT64_MIN <= v <= INT64_MAX:  # it could not be stored in a table
+        raise ConfigError(file, key, f"must be a 64-bit integer (at most {INT64_MAX}), got {v}")
     return int(v) if kind is int else v
 
 
@@ -138,8 +129,11 @@ def _base_scenario(data: Mapping, file: Path) -> tuple[Path, Scenario]:
     if not isinstance(raw, str) or not raw:
         raise ConfigError(file, "scenario", f"expected a path string, got {raw!r}")
     path = (file.parent / raw).absolute()
-    if not path.is_file():
+    kind = file_kind(path)
+    if kind == "missing":
         raise ConfigError(file, "scenario", f"base scenario not found: {path}")
+    if kind is not None:
+        raise ConfigError(file, "scenario", f"the base scenario {path} is {kind}, not a file")
     return path, load_scenario(path)  # an invalid base scenario names its own file and key
 
 

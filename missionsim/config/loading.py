@@ -5,7 +5,6 @@ from __future__ import annotations
 import os
 import sys
 from collections.abc import Mapping
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if sys.version_info >= (3, 11):
@@ -15,11 +14,12 @@ else:  # pragma: no cover
 
 from missionsim.config.scenario import Scenario, scenario_from_mapping
 from missionsim.errors import ConfigError
+from missionsim.reading import MAX_TEXT_BYTES, Unreadable, read_limited
 
 if TYPE_CHECKING:  # pragma: no cover
     from missionsim.plugins import Registry
 
-__all__ = ["load_scenario", "toml_value"]
+__all__ = ["load_scenario", "read_toml", "toml_value"]
 
 
 def load_scenario(source: str | os.PathLike | Mapping,
@@ -33,17 +33,23 @@ def load_scenario(source: str | os.PathLike | Mapping,
         return scenario_from_mapping(source, None, registry)
     if not isinstance(source, (str, os.PathLike)):
         raise TypeError(f"load_scenario expects a path or a mapping, got {type(source).__name__}")
+    return scenario_from_mapping(read_toml(source, "scenario file"), source, registry)
+
+
+def read_toml(source: str | os.PathLike, what: str) -> dict[str, Any]:
+    """The tables of a TOML file of at most :data:`~missionsim.reading.MAX_TEXT_BYTES` (a
+    leading UTF-8 byte-order mark is allowed); ConfigError naming the file otherwise.  A FIFO
+    or a device is refused without waiting or reading (:mod:`missionsim.reading`)."""
     try:
-        raw = Path(source).read_bytes()
-    except OSError as e:
-        raise ConfigError(source, None, f"cannot read scenario file: {e.strerror or e}") from None
+        raw = read_limited(source, MAX_TEXT_BYTES, what)
+    except Unreadable as e:
+        raise ConfigError(source, None, f"cannot read {what}: {e}") from None
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        return tomllib.loads(raw.decode("utf-8-sig"))
     except UnicodeDecodeError as e:
         raise ConfigError(source, None, f"malformed TOML: not UTF-8 ({e.reason})") from None
     except tomllib.TOMLDecodeError as e:
         raise ConfigError(source, None, f"malformed TOML: {e}") from None
-    return scenario_from_mapping(data, source, registry)
 
 
 def toml_value(text: str) -> Any:

@@ -28,6 +28,7 @@ from missionsim.config.schema import (
 )
 from missionsim.errors import ConfigError
 from missionsim.params import Bad, Param, Rule, _show
+from missionsim.reading import file_kind
 from missionsim.sections import (
     TRUTH_SHARED_KEYS,
     CostConfig,
@@ -323,8 +324,11 @@ def _resolve_map_file(sc: Scenario, file: Any) -> Scenario:
         return sc
     base = Path(file).parent if file is not None else Path.cwd()
     path = (base / sc.map.file).absolute()  # an absolute map.file stays as it is
-    if not path.is_file():
+    kind = file_kind(path)
+    if kind == "missing":
         raise ConfigError(file, "map.file", f"map file not found: {path}")
+    if kind is not None:  # /dev/zero, a FIFO, a folder: never opened
+        raise ConfigError(file, "map.file", f"{path} is {kind}, not a map file")
     return dataclasses.replace(sc, map=dataclasses.replace(sc.map, file=path))
 
 

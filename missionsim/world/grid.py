@@ -7,15 +7,17 @@ cell corners, integer (x, y) with 0 <= x <= W, 0 <= y <= H, and are numbered ``y
 from __future__ import annotations
 
 import re
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, BinaryIO
 
 import numpy as np
 from scipy import ndimage
 
 from missionsim.errors import ConfigError
+from missionsim.reading import Unreadable, open_regular
 
 if TYPE_CHECKING:  # pragma: no cover
     from missionsim.config import Scenario
@@ -143,40 +145,59 @@ def random_grid(width: int, height: int, seed: int, values: tuple[float, ...],
 _NUMBER = re.compile(r"\s*[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?\s*")
 
 
+#: Bytes a CSV map may take per cell (a number of 17 significant digits, its sign, exponent
+#: and separator, with room for blanks), over a fixed allowance for short maps.
+CSV_BYTES_PER_CELL, CSV_SLACK = 64, 1 << 20
+
+
 def read_csv_grid(path: Path, obstacle: float, scenario_file: str | Path | None = None,
                   max_cells: int | None = None) -> Grid:
     """Read a CSV map: H lines of W numbers, the first line is row j = 0 (y in [0, 1]).
 
-    UTF-8 text (a byte-order mark is allowed); reading stops with a ConfigError once the map
-    holds more than ``max_cells`` cells.
+    UTF-8 text (a byte-order mark is allowed).  The file is read a line at a time, never whole:
+    a file larger than ``max_cells`` cells can be (:data:`CSV_BYTES_PER_CELL` bytes a cell) is
+    refused from its size, and reading stops with a ConfigError as soon as the separators read
+    so far pass ``max_cells`` cells (a one-line file included).  A FIFO or a device is refused
+    without waiting (:mod:`missionsim.reading`).
     """
     def bad(message: str) -> ConfigError:
         return ConfigError(scenario_file, "map.file", f"{path}: {message}")
 
+    def too_many(lineno: int) -> ConfigError:
+        return bad(f"has more than limits.max_cells = {max_cells} cells (by line {lineno}); "
+                   "raise limits.max_cells to read it")
+
     try:
-        raw = Path(path).read_bytes()
-    except OSError as exc:
+        fh, size = open_regular(path)
+    except Unreadable as exc:
         raise ConfigError(scenario_file, "map.file",
-                          f"cannot read map file {path}: {exc.strerror}") from None
-    try:
-        text = raw.decode("utf-8-sig")
-    except UnicodeDecodeError as exc:
-        at = raw[:exc.start].count(b"\n") + 1
-        raise bad(f"not UTF-8 text (byte 0x{raw[exc.start]:02x} on line {at}); save it as "
-                  "UTF-8") from None
+                          f"cannot read map file {path}: {exc}") from None
     rows = []
     cells = 0
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        if not line.strip():
-            continue
-        tokens = line.split(",")
-        if not all(_NUMBER.fullmatch(tok) for tok in tokens):
-            raise bad(f"line {lineno}: not a comma-separated list of numbers")
-        rows.append([float(tok) for tok in tokens])
-        cells += len(tokens)
-        if max_cells is not None and cells > max_cells:
-            raise bad(f"has more than limits.max_cells = {max_cells} cells (by line {lineno}); "
-                      "raise limits.max_cells to read it")
+    with fh:
+        if max_cells is not None and size > max_cells * CSV_BYTES_PER_CELL + CSV_SLACK:
+            raise bad(f"is {size} bytes, more than a map of limits.max_cells = {max_cells} "
+                      f"cells can be; raise limits.max_cells to read it")
+        lineno = 0
+        for raw in _raw_lines(fh, lambda seps: max_cells is not None and cells + seps > max_cells,
+                              lambda: too_many(lineno + 1)):
+            try:
+                text = raw.decode("utf-8-sig" if lineno == 0 else "utf-8")
+            except UnicodeDecodeError as exc:
+                at = lineno + raw[:exc.start].count(b"\n") + 1
+                raise bad(f"not UTF-8 text (byte 0x{raw[exc.start]:02x} on line {at}); save it "
+                          "as UTF-8") from None
+            for line in text.splitlines():
+                lineno += 1
+                if not line.strip():
+                    continue
+                tokens = line.split(",")
+                if not all(_NUMBER.fullmatch(tok) for tok in tokens):
+                    raise bad(f"line {lineno}: not a comma-separated list of numbers")
+                rows.append(np.array([float(tok) for tok in tokens]))
+                cells += len(tokens)
+                if max_cells is not None and cells > max_cells:
+                    raise too_many(lineno)
     if not rows:
         raise bad("is empty")
     widths = {len(r) for r in rows}
@@ -188,6 +209,29 @@ def read_csv_grid(path: Path, obstacle: float, scenario_file: str | Path | None 
     if not np.all(np.isfinite(terrain)) or np.any(terrain < 0):
         raise bad("terrain values must be finite and >= 0")
     return Grid(terrain=terrain, obstacle=obstacle, draws=1)
+
+
+def _raw_lines(fh: BinaryIO, too_many: Callable[[int], bool],
+               refuse: Callable[[], Exception], piece: int = 1 << 20) -> Iterator[bytes]:
+    """The lines of a binary file, each read in pieces of at most ``piece`` bytes; ``refuse()``
+    is raised as soon as ``too_many(separators)`` holds for the cells a line's separators so far
+    make (its commas and one), before the line is whole."""
+    while True:
+        parts: list[bytes] = []
+        seps = 0
+        while True:
+            chunk = fh.readline(piece)
+            if not chunk:
+                break
+            parts.append(chunk)
+            seps += chunk.count(b",")
+            if seps and too_many(seps + 1):
+                raise refuse()
+            if chunk.endswith(b"\n"):
+                break
+        if not parts:
+            return
+        yield b"".join(parts)
 
 
 def write_csv_grid(grid: Grid, path: Path) -> None:

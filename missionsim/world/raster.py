@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from missionsim.errors import ConfigError
+from missionsim.reading import Unreadable, open_regular
 
 if TYPE_CHECKING:  # pragma: no cover
     from collections.abc import Sequence
@@ -73,6 +74,7 @@ def read_geotiff_grid(path: Path, map_cfg: MapConfig, scenario_file: Path | None
     from missionsim.world.grid import Grid
 
     rasterio = _rasterio(scenario_file)
+    check_file(path, max_cells, scenario_file)
     try:
         with rasterio.open(path) as src:
             check_cells(path, (src.height, src.width), max_cells, scenario_file)
@@ -103,6 +105,25 @@ def read_geotiff_grid(path: Path, map_cfg: MapConfig, scenario_file: Path | None
         raise ConfigError(scenario_file, "map.file",
                           f"{path}: terrain values must be finite and >= 0")
     return Grid(terrain=np.ascontiguousarray(terrain[::-1]), obstacle=map_cfg.obstacle, draws=1)
+
+
+#: Bytes a GeoTIFF map may take per cell (float64 cells and overviews), over a fixed allowance
+#: for its header and tags.
+TIFF_BYTES_PER_CELL, TIFF_SLACK = 16, 16 << 20
+
+
+def check_file(path: Path, max_cells: int | None, scenario_file: Path | None = None) -> None:
+    """A GeoTIFF map must be a regular file (a FIFO or a device is refused without waiting)
+    no larger than a raster of ``limits.max_cells`` cells can be, before GDAL opens it."""
+    try:
+        fh, size = open_regular(path)
+    except Unreadable as exc:
+        raise ConfigError(scenario_file, "map.file", f"cannot read GeoTIFF {path}: {exc}") from None
+    fh.close()
+    if max_cells is not None and size > max_cells * TIFF_BYTES_PER_CELL + TIFF_SLACK:
+        raise ConfigError(scenario_file, "map.file", f"{path} is {size} bytes, more than a "
+                          f"raster of limits.max_cells = {max_cells} cells can be; raise "
+                          "limits.max_cells to read it")
 
 
 def check_cells(path: Path, shape: tuple[int, int], max_cells: int | None,
