@@ -73,6 +73,7 @@ def check_size(scenario: Any, width: int, height: int,
                           f"{v:g} takes {d.plan_ticks:.3g} health ticks of health.dt = {dt:g} s, "
                           f"more than limits.max_plan_ticks = {lim.max_plan_ticks}; raise the "
                           "speed or health.dt, or limits.max_plan_ticks")
+    check_tick_distance(scenario, width, height, file)
     if d.replan_work > lim.max_replan_work:
         raise ConfigError(file, "vehicle.sensor_range", f"a replan scores {d.plans:.0f} plans "
                           f"(the candidates of the sensor window x {len(scenario.vehicle.speeds)} "
@@ -81,6 +82,31 @@ def check_size(scenario: Any, width: int, height: int,
                           f"{lim.max_replan_work}; lower vehicle.sensor_range or raise "
                           "limits.max_replan_work")
     return d
+
+
+def check_tick_distance(scenario: Any, width: int, height: int,
+                        file: str | os.PathLike | None = None) -> None:
+    """One health tick at the fastest speed may cover at most ``limits.max_tick_cells`` cells,
+    and at most the map's crossing (W + H cells): the health model integrates the load once a
+    tick, so a tick that spans the map (``health.dt = 1e300``, ``vehicle.speeds = [1e10]``) is
+    a one-step mission with no meaning.  The key named is the one further from its default
+    (by ratio): the tick or the speed."""
+    from missionsim.sections import HealthConfig, VehicleConfig
+
+    dt, v = scenario.health.dt, max(scenario.vehicle.speeds)
+    cells = v * dt
+    lim = scenario.limits.max_tick_cells
+    most = min(float(lim), float(width + height))
+    if cells <= most:
+        return
+    by_dt = dt / HealthConfig().dt >= v / max(VehicleConfig().speeds)
+    key, words = (("health.dt", "lower health.dt") if by_dt
+                  else ("vehicle.speeds", "lower the speeds"))
+    ceiling = (f"limits.max_tick_cells = {lim:g}" if lim <= width + height
+               else f"the {width + height} cells of a crossing of the {width}x{height} map")
+    raise ConfigError(file, key, f"one health tick of health.dt = {dt:g} s at the fastest speed "
+                      f"{v:g} cells/s covers {cells:.3g} cells, more than {ceiling}; {words}"
+                      + (" or raise limits.max_tick_cells" if lim <= width + height else ""))
 
 
 def check_bounds(scenario: Any, width: int, height: int,
@@ -140,3 +166,85 @@ def check_numbers(scenario: Any, file: str | os.PathLike | None = None,
                           f"{scenario.health.dt:g} s) at speed {v:g} on terrain {te:g} is not a "
                           "finite number (it overflows); the speeds, health.dt and the fault "
                           "model's parameters must keep it finite")
+    check_filter_numbers(scenario, model, float(np.max(drives)), file, factory)
+
+
+#: The largest magnitude of a filter's numbers: a Kalman filter squares them (variances,
+#: residuals, Jacobians), so a number beyond about 1.3e154 overflows on its first tick.
+FILTER_MAX = 1e150
+
+
+def check_filter_numbers(scenario: Any, model: Any, drive: float,
+                         file: str | os.PathLike | None = None, factory: Any = None) -> None:
+    """Raise ConfigError when the filter would overflow on its first tick: a fault or noise
+    number whose square is not finite (``fault.initial_mean = -1e300``), or one health tick of
+    the fault model at the heaviest drive from the initial state (``fault.p1 = 1e300``) whose
+    mean, Jacobian or variance passes :data:`FILTER_MAX`.  The key named is the scenario's own:
+    for a tick that overflows, the first of the fault model's parameters whose default makes it
+    finite again."""
+    f, h = scenario.fault, scenario.health
+    for key, value in (("fault.initial_mean", f.initial_mean), ("fault.initial_var", f.initial_var),
+                       ("fault.process_var", f.process_var), ("fault.critical", f.critical),
+                       ("health.measurement_var", h.measurement_var)):
+        if abs(value) > FILTER_MAX:
+            raise ConfigError(file, key, f"{value:g} is beyond the numbers a filter can square "
+                              f"(at most {FILTER_MAX:g} in magnitude); use a physical value")
+    if _tick_overflows(model, f.initial_mean, f.initial_var, f.process_var, drive):
+        key = (_culprit(scenario, factory) if factory is not None else None) or "fault"
+        raise ConfigError(file, key, f"one health tick of the filter overflows: at the heaviest "
+                          f"drive ({drive:.3g}, the fastest speed on terrain "
+                          f"{scenario.map.obstacle:g}) the fault's mean, Jacobian or variance "
+                          f"from fault.initial_mean = {f.initial_mean:g} passes {FILTER_MAX:g}; "
+                          "use physical fault parameters")
+
+
+def _tick_overflows(model: Any, mean: float, var: float, q: float, drive: float) -> bool:
+    """True when one prediction tick of the fault model from N(mean, var) at ``drive`` is not
+    a number a filter can carry."""
+    with np.errstate(all="ignore"):
+        try:
+            if hasattr(model, "linearize"):
+                x, jac = (float(np.asarray(a, dtype=float).reshape(-1)[0])
+                          for a in model.linearize(np.array([mean]), np.array([var]),
+                                                   np.array([drive])))
+                numbers = (x, jac, jac * jac * var + q)
+            else:
+                numbers = (float(np.asarray(model.mean_step(np.array([mean]), np.array([drive])),
+                                            dtype=float).reshape(-1)[0]),)
+        except (ArithmeticError, ValueError):
+            return True
+    return not all(math.isfinite(x) and abs(x) <= FILTER_MAX for x in numbers)
+
+
+def _culprit(scenario: Any, factory: Any) -> str | None:
+    """The first built-in fault parameter (``fault.<key>``) whose default makes the first tick
+    of the model that ``factory`` builds finite again, or None."""
+    import dataclasses
+
+    from missionsim.sections import FaultConfig
+
+    f = scenario.fault
+    defaults = FaultConfig()
+    numeric = [(k, getattr(defaults, k)) for k in ("p1", "p2", "p3", "initial_mean", "initial_var")
+               if getattr(f, k) != getattr(defaults, k)]
+    for key, default in numeric:
+        try:
+            model = factory(dataclasses.replace(f, **{key: default}))
+            again = _drive_of(scenario, model)
+        except Exception:  # a broken plugin: the mission reports it
+            continue
+        mean = default if key == "initial_mean" else f.initial_mean
+        var = default if key == "initial_var" else f.initial_var
+        if not _tick_overflows(model, mean, var, f.process_var, again):
+            return f"fault.{key}"
+    return None
+
+
+def _drive_of(scenario: Any, model: Any) -> float:
+    """The heaviest one-tick drive of ``model``: the fastest speed on the obstacle threshold."""
+    from missionsim.world.geometry import load
+
+    with np.errstate(all="ignore"):
+        loads = load(float(scenario.map.obstacle), np.asarray(scenario.vehicle.speeds, float))
+        return float(np.max(np.asarray(model.drive(loads, np.full_like(loads,
+                                                                       scenario.health.dt)))))

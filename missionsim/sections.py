@@ -117,6 +117,8 @@ class LimitsConfig:
     max_plan_ticks: int = 100_000  # health ticks of a plan that crosses the map at the slowest speed
     max_replan_work: int = 50_000_000  # plan-ticks of one replan: (candidate, speed) plans x ticks
     max_particle_states: int = 20_000_000  # particles x (plans + plan ticks) of one replan
+    max_tick_cells: float = 10.0  # cells one health tick covers at the fastest speed
+    run_seconds: float | None = None  # wall-clock seconds a mission may take (None: no limit)
 
 
 #: The keys every fault model shares that ``[truth]`` may set too: the real vehicle's process

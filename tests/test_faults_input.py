@@ -48,10 +48,32 @@ ABSURD = {  # scenario text -> (key named, words of the reason)
                   "health.dt = 1e-06 s, more than limits.max_plan_ticks"),
     "speeds = [1e-300]": (RANDOM + "[vehicle]\nspeeds = [1e-300]\n", "vehicle.speeds",
                           "takes 3.6e+301 health ticks"),
-    "speeds = [1e300]": (RANDOM + "[vehicle]\nspeeds = [1e300]\n", "fault",
-                         "at speed 1e+300 on terrain 1 is not a finite number"),
-    "speeds = [1e308]": (RANDOM + "[vehicle]\nspeeds = [1e308]\n", "vehicle.speeds",
-                         "speed 1e+308 gives a load that is not a finite number"),
+    "speeds = [1e300], dt = 1e-300": (RANDOM + "[vehicle]\nspeeds = [1e300]\n"
+                                      "[health]\ndt = 1e-300\n", "fault",
+                                      "at speed 1e+300 on terrain 1 is not a finite number"),
+    "speeds = [1e308], dt = 1e-308": (RANDOM + "[vehicle]\nspeeds = [1e308]\n"
+                                      "[health]\ndt = 1e-308\n", "vehicle.speeds",
+                                      "speed 1e+308 gives a load that is not a finite number"),
+    # physical bounds: a health tick may not span the map, a filter may not overflow
+    "dt = 1e300": (RANDOM + "[health]\ndt = 1e300\n", "health.dt",
+                   "covers 4e+299 cells, more than limits.max_tick_cells = 10"),
+    "speeds = [1e10]": (RANDOM + "[vehicle]\nspeeds = [1e10]\n", "vehicle.speeds",
+                        "covers 1e+10 cells, more than limits.max_tick_cells = 10"),
+    "speeds = [1e300]": (RANDOM + "[vehicle]\nspeeds = [1e300]\n", "vehicle.speeds",
+                         "covers 1e+300 cells"),
+    "a tick longer than the map's crossing": (
+        RANDOM + "[map]\nwidth = 3\nheight = 3\n[vehicle]\ngoal = [3, 3]\nspeeds = [1.0]\n"
+        "[health]\ndt = 7.0\n", "health.dt",
+        "covers 7 cells, more than the 6 cells of a crossing of the 3x3 map"),
+    "fault.p1 = 1e300": (RANDOM + "[fault]\np1 = 1e300\n", "fault.p1",
+                         "one health tick of the filter overflows"),
+    "fault.initial_mean = -1e300": (RANDOM + "[fault]\ninitial_mean = -1e300\n",
+                                    "fault.initial_mean",
+                                    "-1e+300 is beyond the numbers a filter can square"),
+    "limits.max_steps = 2**70": (RANDOM + f"[limits]\nmax_steps = {2 ** 70}\n",
+                                 "limits.max_steps", "must be a 64-bit integer"),
+    "an integer bound printed as an integer": (RANDOM + "[map]\nwidth = 4194304\n",
+                                               "map.width", "must be <= 100000, got 4194304"),
     "particles = 100000000": (RANDOM + '[prognosis]\nmethod = "particle"\n'
                               "particles = 100000000\n", "prognosis.particles",
                               "more than limits.max_particle_states = 20000000"),
@@ -82,7 +104,7 @@ def test_absurd_values_are_rejected_with_the_reason_in_under_a_second(tmp_path, 
 
 
 SIZE_ONLY = ["a 100000 x 100000 map", "speeds = [1e-9]", "dt = 1e-6", "speeds = [1e-300]",
-             "a sensor range of a million"]
+             "a sensor range of a million", "dt = 1e300", "speeds = [1e10]"]
 
 
 @pytest.mark.parametrize("case", SIZE_ONLY)

@@ -71,6 +71,14 @@ def dir_name_problem(s: str) -> str | None:
 
 _NODE = _list_of(_int, 2)
 
+
+def _unless_none(rule: Rule) -> Rule:
+    """``rule`` for a value that may be None (an optional key left unset)."""
+    def check(x: Any) -> str | None:
+        return None if x is None else rule(x)
+    check.text = rule_text(rule)  # type: ignore[attr-defined]
+    return check
+
 #: section -> key -> (converter, rule); the empty section "" holds the top-level scalars.
 SCHEMA: dict[str, tuple[type | None, dict[str, tuple[Callable, Rule]]]] = {
     "": (None, {"name": (_str, dir_name_problem), "seed": (_int, _cmp(">=", 0))}),
@@ -133,6 +141,8 @@ SCHEMA: dict[str, tuple[type | None, dict[str, tuple[Callable, Rule]]]] = {
         "max_plan_ticks": (_int, _cmp(">=", 1)),
         "max_replan_work": (_int, _cmp(">=", 1)),
         "max_particle_states": (_int, _cmp(">=", 1)),
+        "max_tick_cells": (_float, _cmp(">", 0)),
+        "run_seconds": (_optional(_float), _unless_none(_cmp(">", 0))),
     }),
 }
 
