@@ -14,7 +14,7 @@ import sys
 import traceback
 from enum import IntEnum
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from missionsim.errors import MissionsimError, command_line_spelling, describe, os_error_text
 
@@ -27,7 +27,15 @@ class ExitCode(IntEnum):
     OK = 0
     RUNS_FAILED = 1
     INVALID_INPUT = 2
-    INTERRUPTED = 130
+    INTERRUPTED = 130  # 128 + SIGINT
+    TERMINATED = 143  # 128 + SIGTERM
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with errors in one line: the message and where the usage is (exit 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"missionsim: error: {message} (usage: {self.prog} --help)\n")
 
 
 def _int(text: str) -> int:
@@ -99,10 +107,10 @@ def _version() -> str:
 
 def _parser() -> argparse.ArgumentParser:
     fmt = argparse.RawDescriptionHelpFormatter
-    p = argparse.ArgumentParser(prog="missionsim", description=DESCRIPTION, epilog=EXIT_CODES,
-                                formatter_class=fmt)
+    p = _Parser(prog="missionsim", description=DESCRIPTION, epilog=EXIT_CODES,
+                formatter_class=fmt)
     p.add_argument("--version", action="version", version=f"missionsim {_version()}")
-    debug = argparse.ArgumentParser(add_help=False)
+    debug = _Parser(add_help=False)
     debug.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                        help="show the traceback of a failure")
     p.add_argument("--debug", action="store_true", help="show the traceback of a failure")
@@ -282,11 +290,16 @@ def _cmd_campaign(args: argparse.Namespace, console: Console) -> ExitCode:
                                 scheduler=args.scheduler, steps=args.steps,
                                 progress="quiet" if args.quiet else "auto", log=log, warn=_say,
                                 overrides=overrides)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
+        from missionsim.interrupts import Terminated, stopped_by_code
+
+        if stopped_by_code(exc):  # plugin code, not Ctrl-C: its one line
+            raise
         where = f" --out {args.out}" if args.out else ""
-        _say(f"interrupted; the finished runs are kept: continue with "
+        stop = "terminated" if isinstance(exc, Terminated) else "interrupted"
+        _say(f"{stop}; the finished runs are kept: continue with "
              f"missionsim campaign {args.campaign}{where} --resume")
-        return ExitCode.INTERRUPTED
+        return ExitCode.TERMINATED if isinstance(exc, Terminated) else ExitCode.INTERRUPTED
     title = f"campaign {done.campaign.name}: {len(done.runs)} runs"
     width = console.width if console.is_terminal else None  # a pipe or file: every column
     print_table(summary_table(done.summary, done.campaign.group_keys, title, width=width),
@@ -342,6 +355,12 @@ COMMANDS = {"run": _cmd_run, "plugins": _cmd_plugins, "campaign": _cmd_campaign,
 
 def failure(exc: BaseException) -> tuple[ExitCode, str]:
     """The exit code and the one line of a failure: the one place that maps exceptions."""
+    from missionsim.interrupts import Terminated, plugin_stop, stopped_by_code
+
+    if isinstance(exc, (SystemExit, KeyboardInterrupt)) and stopped_by_code(exc):
+        exc = plugin_stop(exc)  # a hook's sys.exit(0) is its error, never a silent exit 0
+    if isinstance(exc, Terminated):
+        return ExitCode.TERMINATED, "terminated (SIGTERM)"
     if isinstance(exc, KeyboardInterrupt):
         return ExitCode.INTERRUPTED, "interrupted"
     if isinstance(exc, MissionsimError):
@@ -365,8 +384,16 @@ def _say(text: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    from missionsim.interrupts import install_handlers
+
+    install_handlers()  # Ctrl-C and SIGTERM: known to be signals, not plugin code
     try:
         args = _parser().parse_args(argv)
+    except SystemExit:  # argparse: its one line and exit 2; --help and --version exit 0
+        raise
+    except BaseException as exc:  # noqa: B036 - Ctrl-C while parsing
+        return _fail(exc, argv)
+    try:
         from rich.console import Console
 
         from missionsim.environment import check_environment
@@ -374,16 +401,19 @@ def main(argv: list[str] | None = None) -> int:
         check_environment()
         with command_line_spelling():  # messages name --resume, not resume=True
             return int(COMMANDS[args.command](args, Console()))
-    except SystemExit:  # argparse: its usage line and exit 2
-        raise
-    except BaseException as exc:  # noqa: B036 - Ctrl-C included: one line, never a traceback
-        code, text = failure(exc)
-        if "--debug" in argv:
-            traceback.print_exception(exc)
-        elif code == ExitCode.RUNS_FAILED:
-            text += " (--debug shows the traceback)"
-        _say(text)
-        return int(code)
+    except BaseException as exc:  # noqa: B036 - Ctrl-C, SIGTERM and a hook's sys.exit included
+        return _fail(exc, argv)
+
+
+def _fail(exc: BaseException, argv: list[str]) -> int:
+    """One line for a failure (the traceback too with ``--debug``); its exit code."""
+    code, text = failure(exc)
+    if "--debug" in argv:
+        traceback.print_exception(exc)
+    elif code == ExitCode.RUNS_FAILED:
+        text += " (--debug shows the traceback)"
+    _say(text)
+    return int(code)
 
 
 if __name__ == "__main__":  # pragma: no cover

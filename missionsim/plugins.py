@@ -19,6 +19,7 @@ import pluggy
 from missionsim import hookspecs
 from missionsim.columns import reserved_column
 from missionsim.errors import MissionsimError, PluginError
+from missionsim.interrupts import plugin_code
 from missionsim.errors import describe as describe_error
 from missionsim.kinds import KIND_TABLE
 from missionsim.params import Param
@@ -195,7 +196,8 @@ def collect(pm: pluggy.PluginManager) -> Registry:
         registry.components[kind.name] = table
         for owner, call in per_plugin(pm, kind.hook):
             try:
-                call(register=_registrar(registry, table, kind.name, owner))
+                with plugin_code():
+                    call(register=_registrar(registry, table, kind.name, owner))
             except PluginError:
                 raise
             except Exception as exc:  # a broken plugin: one line naming it, exit 2

@@ -29,6 +29,7 @@ from missionsim import plugins
 from missionsim.campaign.model import RunSpec
 from missionsim.campaign.worker import Job, RunRecord, execute, prepare, run_chunk
 from missionsim.errors import MissionsimError, describe
+from missionsim.interrupts import reset_in_worker
 
 #: Modules the fork server imports once, so that every worker forks with them loaded.
 PRELOAD = ("missionsim.campaign.worker", "missionsim.kernel.mission", *plugins.DEFAULT_PLUGINS)
@@ -64,7 +65,7 @@ _PARENT_ENDS: list[connection.Connection] = []
 
 def _worker_main(conn: connection.Connection, job: Job) -> None:
     """A worker process: prepare once, then run chunks and send one record per run."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C
+    reset_in_worker()  # the parent handles Ctrl-C; SIGTERM ends a worker
     for end in _PARENT_ENDS:
         end.close()
     try:

@@ -22,6 +22,7 @@ from missionsim import plugins
 from missionsim.errors import PluginError
 from missionsim.health import calibration
 from missionsim.health.calibration import REPLAN_FIELDS
+from missionsim.interrupts import plugin_code
 from missionsim.health.protocols import SeededPrognoser, implements
 from missionsim.kernel.processes import HealthMonitor, Navigator, Sensor, Vehicle
 from missionsim.kernel.records import (
@@ -179,6 +180,12 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
     ``field`` picks how the cost-to-go is computed: "incremental" (D* Lite repair), "dijkstra"
     (from scratch at every replan) or "auto" (by map size); all give identical missions.
     """
+    with plugin_code():  # a hook's SystemExit or KeyboardInterrupt is that plugin's error
+        return _run_mission(scenario, seed, grid, field)
+
+
+def _run_mission(scenario: Scenario, seed: int | None, grid: Grid | None,
+                 field: str) -> MissionResult:
     wall0 = time.perf_counter()
     seed = scenario.seed if seed is None else int(seed)
     grid = grid_for(scenario) if grid is None else grid
