@@ -23,3 +23,25 @@ def reserved_column(name: str) -> str | None:
     if "." in name:
         return "a dotted name is the column of an overridden scenario key in a campaign"
     return None
+
+
+def _kind(v: object) -> str | None:
+    """``"text"``, ``"number"`` (bool, int, float) or None (missing: None or NaN)."""
+    if v is None or (isinstance(v, float) and v != v):
+        return None
+    return "text" if isinstance(v, str) else "number"
+
+
+def one_kind(values: list) -> list:
+    """The values of one summary column across runs, of one kind so a parquet column holds
+    them: numbers and text in one column (an observer's int in some runs, str in others)
+    become text; bools among other numbers become numbers (1 and 0); missing stays missing.
+    Values of one kind are returned as they are."""
+    kinds = {_kind(v) for v in values} - {None}
+    if kinds == {"text", "number"}:
+        return [v if _kind(v) is None else str(v) for v in values]
+    if kinds == {"number"}:
+        types = {type(v) for v in values if _kind(v) is not None}
+        if bool in types and len(types) > 1:
+            return [int(v) if isinstance(v, bool) else v for v in values]
+    return values

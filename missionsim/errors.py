@@ -32,6 +32,11 @@ class PluginError(MissionsimError):
     """A plugin broke the contract (a key clash, a bad observer column); names the plugin."""
 
 
+class RunTimeout(Exception):
+    """A mission took longer than its ``limits.run_seconds``: the run failed (exit 1), its
+    input was not at fault."""
+
+
 class FolderInUse(MissionsimError):
     """Another missionsim process holds the lock of an output folder; names the holder."""
 

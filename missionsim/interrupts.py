@@ -23,10 +23,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from types import FrameType, TracebackType
 
-from missionsim.errors import PluginError
+from missionsim.errors import PluginError, RunTimeout
 
 __all__ = ["Interrupted", "Terminated", "install_handlers", "plugin_code", "plugin_stop",
-           "stopped_by_code"]
+           "stopped_by_code", "time_limit"]
 
 #: missionsim's own package folder: frames outside it (and outside the standard library and
 #: site-packages it runs on) are a plugin's
@@ -70,14 +70,19 @@ def reset_in_worker() -> None:
 def stopped_by_code(exc: BaseException) -> bool:
     """True when ``exc`` stops the process but no signal caused it: a ``SystemExit``, or a
     ``KeyboardInterrupt`` where none can come from the keyboard (Ctrl-C is ignored in this
-    process, handled by :func:`install_handlers`, or this is not the main thread)."""
+    process or this is not the main thread), or raised by a plugin's frame where Ctrl-C raises
+    :class:`Interrupted` (:func:`install_handlers`)."""
     if isinstance(exc, SystemExit):
         return True
     if not isinstance(exc, KeyboardInterrupt) or isinstance(exc, (Interrupted, Terminated)):
         return False
     if threading.current_thread() is not threading.main_thread():
         return True
-    return signal.getsignal(signal.SIGINT) in (signal.SIG_IGN, _on_sigint)
+    handler = signal.getsignal(signal.SIGINT)
+    if handler is signal.SIG_IGN:
+        return True
+    # Ctrl-C raises Interrupted here: a plain one raised by a plugin's frame is that plugin's
+    return handler is _on_sigint and _raiser(_innermost(exc).__traceback__) is not None
 
 
 def _is_plugin_file(filename: str) -> bool:
@@ -95,9 +100,8 @@ def _is_plugin_file(filename: str) -> bool:
 
 def _owner_of_file(filename: str) -> str | None:
     """The registered plugin whose module is ``filename``, if the plugin manager knows one."""
-    from missionsim import plugins
-
-    reg = plugins._REGISTRY  # never build a registry while reporting an error
+    plugins = sys.modules.get("missionsim.plugins")  # never import (or build) it here
+    reg = getattr(plugins, "_REGISTRY", None)
     if reg is None or reg.pm is None:
         return None
     target = Path(filename).resolve()
@@ -108,6 +112,14 @@ def _owner_of_file(filename: str) -> str | None:
         if file and Path(file).resolve() == target:
             return str(name)
     return None
+
+
+def _innermost(exc: BaseException) -> BaseException:
+    """The original exception: SimPy re-raises a process's exception from its own frame, with
+    the original as its cause."""
+    while exc.__cause__ is not None:
+        exc = exc.__cause__
+    return exc
 
 
 def _raiser(tb: TracebackType | None) -> tuple[str, str] | None:
@@ -125,8 +137,7 @@ def plugin_stop(exc: BaseException) -> PluginError:
     """The one-line error of a ``SystemExit`` or ``KeyboardInterrupt`` raised by code: names
     the plugin (the innermost frame outside missionsim and the libraries), or the frame."""
     what = f"{type(exc).__name__}({', '.join(map(repr, exc.args))})"
-    while exc.__cause__ is not None:  # SimPy re-raises a process's exception from its own frame
-        exc = exc.__cause__
+    exc = _innermost(exc)
     found = _raiser(exc.__traceback__)
     if found is None:
         frames = traceback.extract_tb(exc.__traceback__)
@@ -149,3 +160,34 @@ def plugin_code() -> Iterator[None]:
         if not stopped_by_code(exc):
             raise
         raise plugin_stop(exc) from None
+
+
+def timeout_text(seconds: float) -> str:
+    """The error of a run stopped by its ``limits.run_seconds``."""
+    return f"the mission took more than limits.run_seconds = {seconds:g} s"
+
+
+@contextmanager
+def time_limit(seconds: float | None) -> Iterator[None]:
+    """Raise :class:`~missionsim.errors.RunTimeout` inside once ``seconds`` of wall time have
+    passed (a real-time timer, SIGALRM: a hook that sleeps is woken).  Nothing when ``seconds``
+    is None, off the main thread, or when SIGALRM is someone else's; a campaign's supervisor
+    stops a worker that does not return (:class:`missionsim.campaign.executors.ProcessPool`)."""
+    usable = (seconds is not None and hasattr(signal, "setitimer")
+              and threading.current_thread() is threading.main_thread()
+              and signal.getsignal(signal.SIGALRM) in (signal.SIG_DFL, None))
+    if not usable:
+        yield
+        return
+    assert seconds is not None
+
+    def expired(signum: int, frame: FrameType | None) -> None:
+        raise RunTimeout(timeout_text(seconds))
+
+    signal.signal(signal.SIGALRM, expired)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, signal.SIG_DFL)

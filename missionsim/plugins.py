@@ -22,7 +22,7 @@ from missionsim.errors import MissionsimError, PluginError
 from missionsim.interrupts import plugin_code
 from missionsim.errors import describe as describe_error
 from missionsim.kinds import KIND_TABLE
-from missionsim.params import Param
+from missionsim.params import INT64_MAX, INT64_MIN, Param
 from missionsim.sections import builtin_keys
 
 #: Modules holding the built-in components; they register through the same hooks as any plugin.
@@ -299,6 +299,10 @@ def observer_columns(reg: Registry, mission: Any, summary: dict) -> dict[str, An
 def _scalar(owner: str, key: str, value: Any) -> Any:
     if hasattr(value, "item") and getattr(value, "shape", None) == ():  # numpy scalars
         value = value.item()
+    if isinstance(value, int) and not isinstance(value, bool) and \
+            not INT64_MIN <= value <= INT64_MAX:
+        raise PluginError(f"plugin {owner}: summary column {key!r} is {value}, beyond a 64-bit "
+                          "integer (a table column cannot store it); return a float or text")
     if value is None or isinstance(value, (str, bool, int, float)):
         return value
     raise PluginError(f"plugin {owner}: summary column {key!r} must be a scalar "

@@ -20,6 +20,7 @@ import multiprocessing as mp
 import signal
 import sys
 import threading
+import time
 from collections import deque
 from collections.abc import Iterator, Sequence
 from multiprocessing import connection
@@ -29,7 +30,7 @@ from missionsim import plugins
 from missionsim.campaign.model import RunSpec
 from missionsim.campaign.worker import Job, RunRecord, execute, prepare, run_chunk
 from missionsim.errors import MissionsimError, describe
-from missionsim.interrupts import reset_in_worker
+from missionsim.interrupts import reset_in_worker, timeout_text
 
 #: Modules the fork server imports once, so that every worker forks with them loaded.
 PRELOAD = ("missionsim.campaign.worker", "missionsim.kernel.mission", *plugins.DEFAULT_PLUGINS)
@@ -116,6 +117,7 @@ class _Slot:
         self.ready = False
         self.chunks: deque[list[RunSpec]] = deque()
         self.done = 0  # runs finished of the first chunk
+        self.since = math.inf  # when its current run started (monotonic seconds)
 
     def give(self, chunk: list[RunSpec]) -> None:
         self.chunks.append(chunk)
@@ -128,6 +130,11 @@ class _Slot:
         """The runs sent to this worker that it has not reported, in order."""
         runs = [spec for chunk in self.chunks for spec in chunk]
         return runs[self.done:]
+
+    def current(self) -> RunSpec | None:
+        """The run it is on (None before it is ready or with nothing left)."""
+        runs = self.unfinished() if self.ready else []
+        return runs[0] if runs else None
 
     def stop(self, timeout: float = 5.0) -> None:
         if self.proc.is_alive():
@@ -183,7 +190,7 @@ class ProcessPool:
                 for s in slots:
                     by_obj[s.conn] = s
                     by_obj[s.proc.sentinel] = s
-                for obj in connection.wait(list(by_obj)):
+                for obj in connection.wait(list(by_obj), timeout=self._next_deadline()):
                     slot = by_obj[obj]
                     if slot not in slots:
                         continue  # its pipe and its sentinel were both ready
@@ -206,8 +213,45 @@ class ProcessPool:
                                 yield from self._handle(slot, message, queue)
                         if slot in slots:
                             yield from self._lost(slot, queue)
+                yield from self._stop_overdue(queue)
         finally:
             self.close()
+
+    #: Seconds past a run's ``limits.run_seconds`` before its worker is killed: the mission's
+    #: own timer (:func:`missionsim.interrupts.time_limit`) fails it cleanly first
+    GRACE = 1.0
+
+    def _run_seconds(self, spec: RunSpec) -> float | None:
+        """The run's ``limits.run_seconds`` (a case or a sweep may set it)."""
+        value = spec.overrides.get("limits.run_seconds", self.job.base.limits.run_seconds)
+        return None if value is None else float(value)
+
+    def _deadline(self, slot: _Slot) -> float:
+        spec = slot.current()
+        limit = None if spec is None else self._run_seconds(spec)
+        return math.inf if limit is None else slot.since + limit + self.GRACE
+
+    def _next_deadline(self) -> float | None:
+        """Seconds to the first deadline of a running run (None: no run has one)."""
+        first = min((self._deadline(s) for s in self._slots), default=math.inf)
+        return None if first == math.inf else max(0.0, first - time.monotonic())
+
+    def _stop_overdue(self, queue: deque) -> Iterator[RunRecord]:
+        """Kill the worker of every run past its deadline, fail that run, replace the worker."""
+        now = time.monotonic()
+        for slot in [s for s in self._slots if self._deadline(s) <= now]:
+            while slot in self._slots and slot.conn.poll():  # it finished after all
+                try:
+                    message = slot.conn.recv()
+                except (EOFError, OSError):
+                    break
+                yield from self._handle(slot, message, queue)
+            if slot not in self._slots or self._deadline(slot) > now:
+                continue
+            spec = slot.current()
+            assert spec is not None
+            slot.proc.kill()
+            yield from self._lost(slot, queue, f"RunTimeout: {timeout_text(self._run_seconds(spec) or 0.0)}; its worker did not stop and was killed")
 
     def _start(self, queue: deque) -> None:
         slot = _Slot(self.job)
@@ -227,16 +271,19 @@ class ProcessPool:
             raise MissionsimError(f"a campaign worker could not start: {payload}")
         if kind == "ready":
             slot.ready = True
+            slot.since = time.monotonic()
             return
         slot.done += 1
+        slot.since = time.monotonic()
         if slot.done == len(slot.chunks[0]):
             slot.chunks.popleft()
             slot.done = 0
             self._top_up(slot, queue)
         yield payload
 
-    def _lost(self, slot: _Slot, queue: deque) -> Iterator[RunRecord]:
-        """A worker died: fail the run it was on, requeue the rest of its runs, replace it."""
+    def _lost(self, slot: _Slot, queue: deque, error: str | None = None) -> Iterator[RunRecord]:
+        """A worker died (or was killed: ``error`` says why): fail the run it was on, requeue
+        the rest of its runs, replace it."""
         slot.proc.join(5.0)
         code = slot.proc.exitcode
         self._slots.remove(slot)
@@ -247,7 +294,7 @@ class ProcessPool:
         if unfinished:
             if unfinished[1:]:
                 queue.appendleft(unfinished[1:])
-            yield RunRecord.failed(unfinished[0], died(code))
+            yield RunRecord.failed(unfinished[0], error or died(code))
         if queue and len(self._slots) < self.workers:
             self._start(queue)
 

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -114,13 +115,23 @@ class Campaign:
         linked key is fixed by the key it moves with)."""
         return ["case", *(k for k in self.axes if k != "seed")]
 
+    @property
+    def sweep_points(self) -> int:
+        """The points of the sweep: the product of its axes' lengths (1 with no sweep)."""
+        return math.prod(len(self.sweep[k]) for k in self.axes)
+
+    @property
+    def run_count(self) -> int:
+        """The runs the campaign expands to: cases x sweep points x replications (counted,
+        also when the runs were not expanded)."""
+        return len(self.cases) * self.sweep_points * self.replications
+
     def describe(self) -> str:
         parts = [f"{len(self.cases)} case{'s' * (len(self.cases) != 1)}"]
-        points = len(self.runs) // max(1, len(self.cases) * self.replications)
         if self.sweep:
-            parts.append(f"{points} sweep points")
+            parts.append(f"{self.sweep_points} sweep points")
         parts.append(f"{self.replications} replications")
         text = " x ".join(parts)
         if self.maps:
             text += f", {self.maps} random maps"
-        return f"{len(self.runs)} runs ({text})"
+        return f"{self.run_count} runs ({text})"

@@ -25,6 +25,7 @@ from missionsim.campaign.model import Campaign, RunSpec
 from missionsim.health.calibration import SUMMARY_KEYS as CALIBRATION_KEYS
 from missionsim.kernel.mission import SUMMARY_SCALARS
 from missionsim.kernel.records import STEP_COLUMNS
+from missionsim.params import INT64_MAX, INT64_MIN
 
 RUNS_DIR = "runs"
 STEPS_DIR = "steps"
@@ -80,6 +81,8 @@ def summary_problem(summary: dict[str, Any]) -> str | None:
     for key, v in summary.items():  # observer columns: scalars
         if not (v is None or isinstance(v, (str, bool, int, float))):
             return f"its summary's {key!r} is a {type(v).__name__}, not a scalar"
+        if _whole(v) and not INT64_MIN <= v <= INT64_MAX:
+            return f"its summary's {key!r} is {v}, beyond a 64-bit integer"
     return None
 
 

@@ -93,15 +93,31 @@ def execute_campaign(path: str | os.PathLike, *, workers: int | None = None,
     return CampaignOutcome(campaign, out_dir, runs, summary, len(pending))
 
 
+#: The most runs a dry run checks one by one (as a start would); beyond, it counts them
+DRY_RUN_CHECKED = 100_000
+#: The most values of a swept key a dry run lists; beyond, the first and the last
+DRY_RUN_VALUES = 20
+
+
 def dry_run(path: str | os.PathLike, out: str | os.PathLike | None = None,
             overrides: Mapping[str, Any] | None = None) -> list[str]:
     """What ``execute_campaign`` would run, as lines of text, writing nothing: the base
     scenario and its overrides, every case, the sweep and the sample, the number of runs and
-    the output folder (and whether it exists)."""
-    campaign = load_campaign(path, overrides)
+    the output folder (and whether it exists).
+
+    Up to :data:`DRY_RUN_CHECKED` runs, every run's scenario and map is checked as a real
+    start would; beyond, the runs are counted, not expanded (10^18 runs answer at once), and a
+    line says that they were not checked one by one."""
+    campaign = load_campaign(path, overrides, expand_runs=False)
+    many = campaign.run_count > DRY_RUN_CHECKED
+    if not many:
+        campaign = load_campaign(path, overrides)
     out_dir = Path(out) if out is not None else Path("reports") / campaign.name
     lines = [f"campaign {campaign.name}: {campaign.describe()}",
              f"base scenario: {campaign.scenario_file}"]
+    if many:
+        lines.append(f"more than {DRY_RUN_CHECKED} runs: counted, not checked one by one (the "
+                     "base scenario and the campaign's tables were checked)")
     for key, value in (overrides or {}).items():
         lines.append(f"  overridden: {key} = {value!r}")
     lines.append(f"replications: {campaign.replications} per case and sweep point"
@@ -111,7 +127,10 @@ def dry_run(path: str | os.PathLike, out: str | os.PathLike | None = None,
         lines.append(f"case {case.name}: {settings}")
     for key, values in campaign.sweep.items():
         moves = f" (with {campaign.linked[key]})" if key in campaign.linked else ""
-        lines.append(f"sweep {key}{moves}: {values}")
+        shown = (f"{values}" if len(values) <= DRY_RUN_VALUES else
+                 f"[{', '.join(map(repr, values[:3]))}, ..., {values[-1]!r}] "
+                 f"({len(values)} values)")
+        lines.append(f"sweep {key}{moves}: {shown}")
     for key, dist in campaign.sample.items():
         params = ", ".join(f"{k}={v:g}" for k, v in dist.params)
         lines.append(f"sample {key}: {dist.name}({params})")

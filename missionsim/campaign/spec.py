@@ -44,18 +44,21 @@ MAX_RUNS = 100_000
 REPORT_KEYS = ("baseline", "metrics", "x", "optimum")
 
 
-def load_campaign(path: str | os.PathLike,
-                  overrides: Mapping[str, Any] | None = None) -> Campaign:
+def load_campaign(path: str | os.PathLike, overrides: Mapping[str, Any] | None = None,
+                  expand_runs: bool = True) -> Campaign:
     """Read a campaign file, validate it and every run's scenario, and expand it into runs.
 
     ``overrides`` (dotted key -> value, the command line's ``--set``) change the base scenario
-    of every run; a key that a case, the sweep or the sample varies cannot be overridden."""
+    of every run; a key that a case, the sweep or the sample varies cannot be overridden.
+    ``expand_runs=False``: the tables and the base scenario only, with no runs (``runs`` is
+    empty; :attr:`Campaign.run_count` counts them): what a dry run of very many runs shows."""
     file = Path(path)
-    return campaign_from_mapping(read_toml(file, "campaign file"), file, overrides)
+    return campaign_from_mapping(read_toml(file, "campaign file"), file, overrides, expand_runs)
 
 
 def campaign_from_mapping(data: Mapping, file: str | os.PathLike,
-                          overrides: Mapping[str, Any] | None = None) -> Campaign:
+                          overrides: Mapping[str, Any] | None = None,
+                          expand_runs: bool = True) -> Campaign:
     """Validate parsed campaign data; ``file`` names errors and anchors ``scenario``;
     ``overrides`` change the base scenario (see :func:`load_campaign`)."""
     file = Path(file)
@@ -93,10 +96,12 @@ def campaign_from_mapping(data: Mapping, file: str | os.PathLike,
     _check_conflicts(cases, sweep, sample, maps, file)
     check_run_count(len(cases), [len(v) for k, v in sweep.items() if k not in linked],
                     replications, max_runs, file)
-    runs = expand(cases, sweep, linked, sample, replications, master, maps, crn)
-    read = validate_runs(runs, base, cases, sweep, sample, maps, file)
-    hashes = inputs.input_hashes(scenario_file, read)
-    fingerprint = inputs.fingerprint(base.to_dict(), (r.to_dict() for r in runs), hashes)
+    runs, hashes, fingerprint = [], {}, ""
+    if expand_runs:
+        runs = expand(cases, sweep, linked, sample, replications, master, maps, crn)
+        read = validate_runs(runs, base, cases, sweep, sample, maps, file)
+        hashes = inputs.input_hashes(scenario_file, read)
+        fingerprint = inputs.fingerprint(base.to_dict(), (r.to_dict() for r in runs), hashes)
     return Campaign(name=name, file=file.absolute(), scenario_file=scenario_file, base=base,
                     replications=replications, seed=master, maps=maps,
                     common_random_numbers=crn, cases=cases, sweep=sweep, sample=sample,

@@ -46,7 +46,7 @@ from missionsim.campaign.records import (
 )
 from missionsim.campaign.worker import RunRecord
 from missionsim.columns import IDENTITY as IDENTITY_COLUMNS
-from missionsim.columns import RUN
+from missionsim.columns import RUN, one_kind
 from missionsim.errors import MissionsimError, option
 from missionsim.kernel.mission import SUMMARY_SCALARS as MISSION_SUMMARY_SCALARS
 from missionsim.lock import LOCK_NAME, FolderLock
@@ -381,6 +381,9 @@ def runs_frame(records: dict[int, dict[str, Any]], override_keys: list[str],
         rows.append(row)
     frame = pd.DataFrame(rows, columns=[*IDENTITY, *override_keys, *metric_keys, RUN])
     frame["error"] = frame["error"].astype(pd.StringDtype())  # the same dtype with no failures
+    for k in metric_keys:  # a column of several kinds (int in some runs, text in others)
+        if frame[k].dtype == object:
+            frame[k] = pd.Series(one_kind(frame[k].tolist()), index=frame.index)
     for k in override_keys:  # list values (vehicle.speeds) as text, so every column is flat
         if frame[k].map(lambda v: isinstance(v, list)).any():
             frame[k] = frame[k].map(json.dumps)

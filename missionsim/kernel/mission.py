@@ -22,7 +22,7 @@ from missionsim import plugins
 from missionsim.errors import PluginError
 from missionsim.health import calibration
 from missionsim.health.calibration import REPLAN_FIELDS
-from missionsim.interrupts import plugin_code
+from missionsim.interrupts import plugin_code, time_limit
 from missionsim.health.protocols import SeededPrognoser, implements
 from missionsim.kernel.processes import HealthMonitor, Navigator, Sensor, Vehicle
 from missionsim.kernel.records import (
@@ -180,7 +180,8 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
     ``field`` picks how the cost-to-go is computed: "incremental" (D* Lite repair), "dijkstra"
     (from scratch at every replan) or "auto" (by map size); all give identical missions.
     """
-    with plugin_code():  # a hook's SystemExit or KeyboardInterrupt is that plugin's error
+    # a hook's SystemExit or KeyboardInterrupt is that plugin's error; limits.run_seconds
+    with plugin_code(), time_limit(scenario.limits.run_seconds):
         return _run_mission(scenario, seed, grid, field)
 
 
