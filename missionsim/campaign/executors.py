@@ -17,6 +17,7 @@ from __future__ import annotations
 import logging
 import math
 import multiprocessing as mp
+import os
 import signal
 import sys
 import threading
@@ -310,7 +311,8 @@ class DaskPool:
 
     name = "dask"
 
-    def __init__(self, workers: int, job: Job, address: str | None = None) -> None:
+    def __init__(self, workers: int, job: Job, address: str | None = None,
+                 runs: int | None = None) -> None:
         try:
             import distributed
         except ImportError:
@@ -330,6 +332,13 @@ class DaskPool:
         else:
             if workers < 1:
                 raise MissionsimError(f"--workers: must be >= 1, got {workers}")
+            most = local_dask_workers()
+            if workers > most:
+                raise MissionsimError(f"--workers: a local Dask cluster takes at most {most} "
+                                      f"workers here (the CPUs available, at least 2; each is "
+                                      f"a process of its own), got {workers}; use --workers "
+                                      f"{most} or a --scheduler")
+            workers = self.workers = max(1, min(workers, runs if runs is not None else workers))
             self.cluster = distributed.LocalCluster(
                 n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                 dashboard_address=None, silence_logs=logging.ERROR)
@@ -373,13 +382,25 @@ class DaskPool:
             self.cluster.close()
 
 
-def make_executor(kind: str, workers: int, job: Job, scheduler: str | None = None
-                  ) -> ProcessPool | DaskPool:
-    """The executor named ``kind`` (``process`` or ``dask``)."""
+def local_dask_workers() -> int:
+    """The most workers of a local Dask cluster: the CPUs this process may use, at least 2
+    (every worker is an interpreter of its own, a few hundred MB; more than the CPUs only
+    takes memory)."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover
+        cpus = os.cpu_count() or 1
+    return max(2, cpus)
+
+
+def make_executor(kind: str, workers: int, job: Job, scheduler: str | None = None,
+                  runs: int | None = None) -> ProcessPool | DaskPool:
+    """The executor named ``kind`` (``process`` or ``dask``); ``runs``: how many runs it will
+    get (a local Dask cluster starts no more workers than that)."""
     if scheduler and kind != "dask":
         raise MissionsimError("--scheduler needs --executor dask")
     if kind == "process":
         return ProcessPool(workers, job)
     if kind == "dask":
-        return DaskPool(workers, job, scheduler)
+        return DaskPool(workers, job, scheduler, runs)
     raise MissionsimError(f"--executor: must be process or dask, got {kind!r}")

@@ -67,7 +67,8 @@ def execute_campaign(path: str | os.PathLike, *, workers: int | None = None,
     keep_steps = RunStore.check(out_dir, campaign, resume=resume, force=force, steps=steps)
     # the executor starts before the folder is touched: a scheduler that cannot be reached
     # leaves nothing behind
-    pool = make_executor(executor, workers, Job.here(campaign.base, keep_steps), scheduler)
+    pool = make_executor(executor, workers, Job.here(campaign.base, keep_steps), scheduler,
+                         runs=len(campaign.runs))
     say = log or (lambda text: None)
     alert = warn or say
     try:
