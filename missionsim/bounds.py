@@ -207,7 +207,7 @@ def _tick_overflows(model: Any, mean: float, var: float, q: float, drive: float)
                 x, jac = (float(np.asarray(a, dtype=float).reshape(-1)[0])
                           for a in model.linearize(np.array([mean]), np.array([var]),
                                                    np.array([drive])))
-                numbers = (x, jac, jac * jac * var + q)
+                numbers: tuple[float, ...] = (x, jac, jac * jac * var + q)
             else:
                 numbers = (float(np.asarray(model.mean_step(np.array([mean]), np.array([drive])),
                                             dtype=float).reshape(-1)[0]),)

@@ -93,7 +93,7 @@ EXAMPLES = {
 }
 
 EXIT_CODES = """exit codes: 0 done (any mission outcome), 1 some runs failed, 2 invalid input or
-environment (one line on stderr naming the file and the key), 130 interrupted."""
+environment (one line on stderr naming the file and the key), 130 interrupted, 143 terminated."""
 
 
 def _version() -> str:

@@ -19,8 +19,8 @@ import pluggy
 from missionsim import hookspecs
 from missionsim.columns import reserved_column
 from missionsim.errors import MissionsimError, PluginError
-from missionsim.interrupts import plugin_code
 from missionsim.errors import describe as describe_error
+from missionsim.interrupts import plugin_code
 from missionsim.kinds import KIND_TABLE
 from missionsim.params import INT64_MAX, INT64_MIN, Param
 from missionsim.sections import builtin_keys

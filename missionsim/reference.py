@@ -85,6 +85,11 @@ SCENARIO_KEYS: dict[str, tuple[str, str]] = {
                               "ticks"),
     "limits.max_replan_work": ("the most plan-ticks one replan may score", "plan-ticks"),
     "limits.max_particle_states": ("the most particle states one replan may hold", ""),
+    "limits.max_tick_cells": ("the most cells one health tick may cover at the fastest speed "
+                              "(and never more than the map's W + H)", "cells"),
+    "limits.run_seconds": ("the wall time a mission may take; a run past it fails "
+                           "(RunTimeout) and a campaign's worker that does not stop is "
+                           "killed; absent: no limit", "s"),
 }
 
 #: Campaign file keys: key -> (type, default, meaning).
@@ -273,7 +278,8 @@ EXIT_CODES = [("0", "done: every mission outcome counts as done"),
               ("1", "some runs of a campaign failed, or a mission raised"),
               ("2", "invalid input or environment: one line on stderr naming the file and "
                     "the key, no traceback (--debug shows it)"),
-              ("130", "interrupted (Ctrl-C); a campaign continues with --resume")]
+              ("130", "interrupted (Ctrl-C); a campaign continues with --resume"),
+              ("143", "terminated (SIGTERM); a campaign continues with --resume")]
 
 
 # ---- the page ---------------------------------------------------------------------------------

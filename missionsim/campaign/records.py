@@ -81,7 +81,7 @@ def summary_problem(summary: dict[str, Any]) -> str | None:
     for key, v in summary.items():  # observer columns: scalars
         if not (v is None or isinstance(v, (str, bool, int, float))):
             return f"its summary's {key!r} is a {type(v).__name__}, not a scalar"
-        if _whole(v) and not INT64_MIN <= v <= INT64_MAX:
+        if isinstance(v, int) and not isinstance(v, bool) and not INT64_MIN <= v <= INT64_MAX:
             return f"its summary's {key!r} is {v}, beyond a 64-bit integer"
     return None
 

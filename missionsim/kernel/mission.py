@@ -22,8 +22,8 @@ from missionsim import plugins
 from missionsim.errors import PluginError
 from missionsim.health import calibration
 from missionsim.health.calibration import REPLAN_FIELDS
-from missionsim.interrupts import plugin_code, time_limit
 from missionsim.health.protocols import SeededPrognoser, implements
+from missionsim.interrupts import plugin_code, time_limit
 from missionsim.kernel.processes import HealthMonitor, Navigator, Sensor, Vehicle
 from missionsim.kernel.records import (
     PLAN_COLUMNS,

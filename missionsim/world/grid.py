@@ -7,7 +7,7 @@ cell corners, integer (x, y) with 0 <= x <= W, 0 <= y <= H, and are numbered ``y
 from __future__ import annotations
 
 import re
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from pathlib import Path
@@ -179,8 +179,15 @@ def read_csv_grid(path: Path, obstacle: float, scenario_file: str | Path | None 
             raise bad(f"is {size} bytes, more than a map of limits.max_cells = {max_cells} "
                       f"cells can be; raise limits.max_cells to read it")
         lineno = 0
-        for raw in _raw_lines(fh, lambda seps: max_cells is not None and cells + seps > max_cells,
-                              lambda: too_many(lineno + 1)):
+        left = [max_cells if max_cells is not None else -1]  # cells the map may still take
+        lines = _raw_lines(fh, left)
+        while True:
+            try:
+                raw = next(lines)
+            except StopIteration:
+                break
+            except _TooMany:
+                raise too_many(lineno + 1) from None
             try:
                 text = raw.decode("utf-8-sig" if lineno == 0 else "utf-8")
             except UnicodeDecodeError as exc:
@@ -198,6 +205,8 @@ def read_csv_grid(path: Path, obstacle: float, scenario_file: str | Path | None 
                 cells += len(tokens)
                 if max_cells is not None and cells > max_cells:
                     raise too_many(lineno)
+            if max_cells is not None:
+                left[0] = max_cells - cells
     if not rows:
         raise bad("is empty")
     widths = {len(r) for r in rows}
@@ -211,11 +220,15 @@ def read_csv_grid(path: Path, obstacle: float, scenario_file: str | Path | None 
     return Grid(terrain=terrain, obstacle=obstacle, draws=1)
 
 
-def _raw_lines(fh: BinaryIO, too_many: Callable[[int], bool],
-               refuse: Callable[[], Exception], piece: int = 1 << 20) -> Iterator[bytes]:
-    """The lines of a binary file, each read in pieces of at most ``piece`` bytes; ``refuse()``
-    is raised as soon as ``too_many(separators)`` holds for the cells a line's separators so far
-    make (its commas and one), before the line is whole."""
+class _TooMany(Exception):
+    """A line's separators so far make more cells than the map may still take."""
+
+
+def _raw_lines(fh: BinaryIO, left: list[int], piece: int = 1 << 20) -> Iterator[bytes]:
+    """The lines of a binary file, each read in pieces of at most ``piece`` bytes; raises
+    :class:`_TooMany` as soon as the cells a line's separators so far make (its commas and one)
+    pass ``left[0]``, the cells the map may still take (the caller updates it; < 0: no limit),
+    before the line is whole."""
     while True:
         parts: list[bytes] = []
         seps = 0
@@ -225,8 +238,8 @@ def _raw_lines(fh: BinaryIO, too_many: Callable[[int], bool],
                 break
             parts.append(chunk)
             seps += chunk.count(b",")
-            if seps and too_many(seps + 1):
-                raise refuse()
+            if seps and left[0] >= 0 and seps + 1 > left[0]:
+                raise _TooMany()
             if chunk.endswith(b"\n"):
                 break
         if not parts:
