@@ -169,33 +169,31 @@ def check_numbers(scenario: Any, file: str | os.PathLike | None = None,
     check_filter_numbers(scenario, model, float(np.max(drives)), file, factory)
 
 
-#: The largest magnitude of a filter's numbers: a Kalman filter squares them (variances,
-#: residuals, Jacobians), so a number beyond about 1.3e154 overflows on its first tick.
+#: The largest initial fault a filter takes: it squares the fault's distance to its floor (the
+#: moments of a held fault), and beyond about 1.3e154 the square overflows.
 FILTER_MAX = 1e150
 
 
 def check_filter_numbers(scenario: Any, model: Any, drive: float,
                          file: str | os.PathLike | None = None, factory: Any = None) -> None:
-    """Raise ConfigError when the filter would overflow on its first tick: a fault or noise
-    number whose square is not finite (``fault.initial_mean = -1e300``), or one health tick of
-    the fault model at the heaviest drive from the initial state (``fault.p1 = 1e300``) whose
-    mean, Jacobian or variance passes :data:`FILTER_MAX`.  The key named is the scenario's own:
-    for a tick that overflows, the first of the fault model's parameters whose default makes it
-    finite again."""
-    f, h = scenario.fault, scenario.health
-    for key, value in (("fault.initial_mean", f.initial_mean), ("fault.initial_var", f.initial_var),
-                       ("fault.process_var", f.process_var), ("fault.critical", f.critical),
-                       ("health.measurement_var", h.measurement_var)):
-        if abs(value) > FILTER_MAX:
-            raise ConfigError(file, key, f"{value:g} is beyond the numbers a filter can square "
-                              f"(at most {FILTER_MAX:g} in magnitude); use a physical value")
+    """Raise ConfigError when the filter would overflow on its first tick: an initial fault
+    whose square is not finite (``fault.initial_mean = -1e300``), or one health tick of the
+    fault model at the heaviest drive from the initial state (``fault.p1 = 1e300``) whose mean,
+    Jacobian or predicted variance is not a finite number.  The key named is the scenario's
+    own: for a tick that overflows, the first built-in fault key whose default makes it finite
+    again."""
+    f = scenario.fault
+    if abs(f.initial_mean) > FILTER_MAX:
+        raise ConfigError(file, "fault.initial_mean", f"{f.initial_mean:g} is beyond the numbers "
+                          f"a filter can square (at most {FILTER_MAX:g} in magnitude); use a "
+                          "physical value")
     if _tick_overflows(model, f.initial_mean, f.initial_var, f.process_var, drive):
         key = (_culprit(scenario, factory) if factory is not None else None) or "fault"
         raise ConfigError(file, key, f"one health tick of the filter overflows: at the heaviest "
                           f"drive ({drive:.3g}, the fastest speed on terrain "
                           f"{scenario.map.obstacle:g}) the fault's mean, Jacobian or variance "
-                          f"from fault.initial_mean = {f.initial_mean:g} passes {FILTER_MAX:g}; "
-                          "use physical fault parameters")
+                          f"from fault.initial_mean = {f.initial_mean:g} is not a finite "
+                          "number; use physical fault parameters")
 
 
 def _tick_overflows(model: Any, mean: float, var: float, q: float, drive: float) -> bool:
@@ -213,7 +211,7 @@ def _tick_overflows(model: Any, mean: float, var: float, q: float, drive: float)
                                             dtype=float).reshape(-1)[0]),)
         except (ArithmeticError, ValueError):
             return True
-    return not all(math.isfinite(x) and abs(x) <= FILTER_MAX for x in numbers)
+    return not all(math.isfinite(x) for x in numbers)
 
 
 def _culprit(scenario: Any, factory: Any) -> str | None:
