@@ -384,9 +384,13 @@ def _say(text: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    from missionsim.interrupts import install_handlers
+    from missionsim.interrupts import handlers
 
-    install_handlers()  # Ctrl-C and SIGTERM: known to be signals, not plugin code
+    with handlers():  # Ctrl-C and SIGTERM: known to be signals, not plugin code
+        return _main(argv)
+
+
+def _main(argv: list[str]) -> int:
     try:
         args = _parser().parse_args(argv)
     except SystemExit:  # argparse: its one line and exit 2; --help and --version exit 0

@@ -1,7 +1,7 @@
 """Who stopped missionsim: a signal (Ctrl-C, SIGTERM) or plugin code (``SystemExit``,
 ``KeyboardInterrupt`` raised by a hook or a component).
 
-The command line installs :func:`install_handlers` first thing: SIGINT raises
+The command line runs inside :func:`handlers`: SIGINT raises
 :class:`Interrupted` and SIGTERM :class:`Terminated`, both ``KeyboardInterrupt``, so every place
 that stops cleanly on Ctrl-C stops cleanly on SIGTERM too, and a plain ``KeyboardInterrupt`` is
 known to come from code, not from the keyboard.  :func:`plugin_code` turns a ``SystemExit`` (any
@@ -25,7 +25,7 @@ from types import FrameType, TracebackType
 
 from missionsim.errors import PluginError, RunTimeout
 
-__all__ = ["Interrupted", "Terminated", "install_handlers", "plugin_code", "plugin_stop",
+__all__ = ["Interrupted", "Terminated", "handlers", "plugin_code", "plugin_stop",
            "stopped_by_code", "time_limit"]
 
 #: missionsim's own package folder: frames outside it (and outside the standard library and
@@ -34,7 +34,7 @@ _PACKAGE = Path(__file__).resolve().parent
 
 
 class Interrupted(KeyboardInterrupt):
-    """Ctrl-C (SIGINT), raised by the handler :func:`install_handlers` installs."""
+    """Ctrl-C (SIGINT), raised by the handler that :func:`handlers` installs."""
 
 
 class Terminated(KeyboardInterrupt):
@@ -49,15 +49,23 @@ def _on_sigterm(signum: int, frame: FrameType | None) -> None:
     raise Terminated()
 
 
-def install_handlers() -> None:
-    """SIGINT raises :class:`Interrupted`, SIGTERM :class:`Terminated` (main thread only; a
-    signal the process ignores stays ignored)."""
+@contextmanager
+def handlers() -> Iterator[None]:
+    """Inside, SIGINT raises :class:`Interrupted` and SIGTERM :class:`Terminated` (main thread
+    only; a signal the process ignores stays ignored); the previous handlers come back after."""
     if threading.current_thread() is not threading.main_thread():
+        yield
         return
-    if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
-        signal.signal(signal.SIGINT, _on_sigint)
-    if signal.getsignal(signal.SIGTERM) is not signal.SIG_IGN:
-        signal.signal(signal.SIGTERM, _on_sigterm)
+    before = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    for sig, handler in ((signal.SIGINT, _on_sigint), (signal.SIGTERM, _on_sigterm)):
+        if before[sig] is not signal.SIG_IGN:
+            signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, handler in before.items():
+            if handler is not None:
+                signal.signal(sig, handler)
 
 
 def reset_in_worker() -> None:
@@ -71,7 +79,7 @@ def stopped_by_code(exc: BaseException) -> bool:
     """True when ``exc`` stops the process but no signal caused it: a ``SystemExit``, or a
     ``KeyboardInterrupt`` where none can come from the keyboard (Ctrl-C is ignored in this
     process or this is not the main thread), or raised by a plugin's frame where Ctrl-C raises
-    :class:`Interrupted` (:func:`install_handlers`)."""
+    :class:`Interrupted` (:func:`handlers`)."""
     if isinstance(exc, SystemExit):
         return True
     if not isinstance(exc, KeyboardInterrupt) or isinstance(exc, (Interrupted, Terminated)):

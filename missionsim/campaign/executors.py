@@ -252,7 +252,9 @@ class ProcessPool:
             spec = slot.current()
             assert spec is not None
             slot.proc.kill()
-            yield from self._lost(slot, queue, f"RunTimeout: {timeout_text(self._run_seconds(spec) or 0.0)}; its worker did not stop and was killed")
+            why = timeout_text(self._run_seconds(spec) or 0.0)
+            yield from self._lost(slot, queue, f"RunTimeout: {why}; its worker did not stop and "
+                                  "was killed")
 
     def _start(self, queue: deque) -> None:
         slot = _Slot(self.job)
