@@ -57,15 +57,15 @@ def handlers() -> Iterator[None]:
         yield
         return
     before = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    for sig, handler in ((signal.SIGINT, _on_sigint), (signal.SIGTERM, _on_sigterm)):
+    for sig, ours in ((signal.SIGINT, _on_sigint), (signal.SIGTERM, _on_sigterm)):
         if before[sig] is not signal.SIG_IGN:
-            signal.signal(sig, handler)
+            signal.signal(sig, ours)
     try:
         yield
     finally:
-        for sig, handler in before.items():
-            if handler is not None:
-                signal.signal(sig, handler)
+        for sig, old in before.items():
+            if old is not None:
+                signal.signal(sig, old)
 
 
 def reset_in_worker() -> None:
