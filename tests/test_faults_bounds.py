@@ -28,7 +28,7 @@ from missionsim.campaign.records import summary_problem
 from missionsim.cli import main
 from missionsim.errors import ConfigError, PluginError
 from missionsim.hookspecs import hookimpl
-from missionsim.world.grid import read_csv_grid
+from missionsim.world.grid import grid_for, read_csv_grid
 
 STOP = {"MISSIONSIM_PLUGINS": "missionsim_stop_plugins"}
 
@@ -157,6 +157,29 @@ def test_a_map_file_larger_than_max_cells_can_be_is_refused_from_its_size(tmp_pa
     assert one_line(err) == (f"missionsim: error: {path}: map.file: {tmp_path / 'map.csv'}: is "
                              f"{size} bytes, more than a map of limits.max_cells = 20 cells can "
                              "be; raise limits.max_cells to read it")
+
+
+def test_a_geotiff_larger_than_max_cells_can_be_is_refused_before_gdal_opens_it(tmp_path):
+    pytest.importorskip("rasterio")
+    from missionsim.world.raster import TIFF_BYTES_PER_CELL, TIFF_SLACK
+
+    size = 20 * TIFF_BYTES_PER_CELL + TIFF_SLACK + 1
+    with open(tmp_path / "map.tif", "wb") as fh:
+        fh.truncate(size)  # sparse, and no TIFF at all: GDAL would say so, were it asked
+    path = tmp_path / "s.toml"
+    path.write_text(SCENARIO.replace("map.csv", "map.tif") + "[limits]\nmax_cells = 20\n")
+    scenario = missionsim.load_scenario(path)  # a map file is read by grid_for
+    with pytest.raises(ConfigError, match=f"map.tif is {size} bytes, more than a raster of "
+                                          "limits.max_cells = 20 cells can be"):
+        grid_for(scenario)
+
+
+def test_a_seed_beyond_64_bits_on_the_command_line(fault_inputs, tmp_path, capsys):
+    code, _, err = cli(capsys, "run", fault_inputs.parent / "scenario.toml", "--seed", 2 ** 64,
+                       "--out", tmp_path / "out")
+    assert code == 2
+    assert one_line(err) == (f"missionsim: error: --seed: must be >= 0 and a 64-bit integer, got "
+                             f"{2 ** 64}")
 
 
 def test_a_byte_order_mark_at_the_start_of_a_toml_file_is_accepted(tmp_path):
