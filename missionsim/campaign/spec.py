@@ -19,16 +19,10 @@ from __future__ import annotations
 import difflib
 import numbers
 import os
-import sys
 import unicodedata
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
-
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
 
 from missionsim.campaign import inputs
 from missionsim.campaign.code import code_hashes
@@ -42,8 +36,11 @@ from missionsim.campaign.expansion import (
 from missionsim.campaign.model import DEFAULT_PAIRED, Campaign, Case, ReportSpec, RunSpec
 from missionsim.campaign.sampling import Distribution, parse_distribution
 from missionsim.config import Scenario, dir_name_problem, load_scenario
+from missionsim.config.loading import read_toml
 from missionsim.errors import ConfigError, option
 from missionsim.provenance import chosen_components
+from missionsim.params import INT64_MAX, INT64_MIN
+from missionsim.reading import file_kind
 
 __all__ = ["MAX_RUNS", "REPORT_KEYS", "TOP_KEYS", "Campaign", "Case", "ReportSpec", "RunSpec",
            "build_scenario", "campaign_from_mapping", "load_campaign"]
@@ -55,26 +52,21 @@ MAX_RUNS = 100_000
 REPORT_KEYS = ("baseline", "metrics", "x", "optimum")
 
 
-def load_campaign(path: str | os.PathLike,
-                  overrides: Mapping[str, Any] | None = None) -> Campaign:
+def load_campaign(path: str | os.PathLike, overrides: Mapping[str, Any] | None = None,
+                  expand_runs: bool = True) -> Campaign:
     """Read a campaign file, validate it and every run's scenario, and expand it into runs.
 
     ``overrides`` (dotted key -> value, the command line's ``--set``) change the base scenario
-    of every run; a key that a case, the sweep or the sample varies cannot be overridden."""
+    of every run; a key that a case, the sweep or the sample varies cannot be overridden.
+    ``expand_runs=False``: the tables and the base scenario only, with no runs (``runs`` is
+    empty; :attr:`Campaign.run_count` counts them): what a dry run of very many runs shows."""
     file = Path(path)
-    try:
-        data = tomllib.loads(file.read_bytes().decode("utf-8"))
-    except OSError as e:
-        raise ConfigError(file, None, f"cannot read campaign file: {e.strerror or e}") from None
-    except UnicodeDecodeError as e:
-        raise ConfigError(file, None, f"malformed TOML: not UTF-8 ({e.reason})") from None
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(file, None, f"malformed TOML: {e}") from None
-    return campaign_from_mapping(data, file, overrides)
+    return campaign_from_mapping(read_toml(file, "campaign file"), file, overrides, expand_runs)
 
 
 def campaign_from_mapping(data: Mapping, file: str | os.PathLike,
-                          overrides: Mapping[str, Any] | None = None) -> Campaign:
+                          overrides: Mapping[str, Any] | None = None,
+                          expand_runs: bool = True) -> Campaign:
     """Validate parsed campaign data; ``file`` names errors and anchors ``scenario``;
     ``overrides`` change the base scenario (see :func:`load_campaign`)."""
     file = Path(file)
@@ -112,12 +104,15 @@ def campaign_from_mapping(data: Mapping, file: str | os.PathLike,
     _check_conflicts(cases, sweep, sample, maps, file)
     check_run_count(len(cases), [len(v) for k, v in sweep.items() if k not in linked],
                     replications, max_runs, file)
-    runs = expand(cases, sweep, linked, sample, replications, master, maps, crn)
-    read = validate_runs(runs, base, cases, sweep, sample, maps, file)
-    hashes = inputs.input_hashes(scenario_file, read)
-    code = code_hashes(chosen_components(build_scenario(base, spec)
-                                         for spec in one_per_component_choice(runs)))
-    fingerprint = inputs.fingerprint(base.to_dict(), (r.to_dict() for r in runs), hashes, code)
+    runs, hashes, code, fingerprint = [], {}, {}, ""
+    if expand_runs:
+        runs = expand(cases, sweep, linked, sample, replications, master, maps, crn)
+        read = validate_runs(runs, base, cases, sweep, sample, maps, file)
+        hashes = inputs.input_hashes(scenario_file, read)
+        code = code_hashes(chosen_components(build_scenario(base, spec)
+                                             for spec in one_per_component_choice(runs)))
+        fingerprint = inputs.fingerprint(base.to_dict(), (r.to_dict() for r in runs), hashes,
+                                         code)
     return Campaign(name=name, file=file.absolute(), scenario_file=scenario_file, base=base,
                     replications=replications, seed=master, maps=maps,
                     common_random_numbers=crn, cases=cases, sweep=sweep, sample=sample,
@@ -137,6 +132,8 @@ def _get(data: Mapping, file: Path, key: str, kind: type, default: Any) -> Any:
     if not ok:
         raise ConfigError(file, key, f"expected {'an integer' if kind is int else kind.__name__}, "
                           f"got {type(v).__name__} {v!r}")
+    if kind is int and not INT64_MIN <= v <= INT64_MAX:  # it could not be stored in a table
+        raise ConfigError(file, key, f"must be a 64-bit integer (at most {INT64_MAX}), got {v}")
     return int(v) if kind is int else v
 
 
@@ -148,8 +145,11 @@ def _base_scenario(data: Mapping, file: Path) -> tuple[Path, Scenario]:
     if not isinstance(raw, str) or not raw:
         raise ConfigError(file, "scenario", f"expected a path string, got {raw!r}")
     path = (file.parent / raw).absolute()
-    if not path.is_file():
+    kind = file_kind(path)
+    if kind == "missing":
         raise ConfigError(file, "scenario", f"base scenario not found: {path}")
+    if kind is not None:
+        raise ConfigError(file, "scenario", f"the base scenario {path} is {kind}, not a file")
     return path, load_scenario(path)  # an invalid base scenario names its own file and key
 
 
