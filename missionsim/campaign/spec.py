@@ -38,8 +38,8 @@ from missionsim.campaign.sampling import Distribution, parse_distribution
 from missionsim.config import Scenario, dir_name_problem, load_scenario
 from missionsim.config.loading import read_toml
 from missionsim.errors import ConfigError, option
-from missionsim.provenance import chosen_components
 from missionsim.params import INT64_MAX, INT64_MIN
+from missionsim.provenance import chosen_components
 from missionsim.reading import file_kind
 
 __all__ = ["MAX_RUNS", "REPORT_KEYS", "TOP_KEYS", "Campaign", "Case", "ReportSpec", "RunSpec",
