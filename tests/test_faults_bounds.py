@@ -443,3 +443,20 @@ def test_a_usage_error_is_one_line(capsys, argv, says):
     assert stop.value.code == 2
     line = one_line(capsys.readouterr().err)
     assert line.startswith("missionsim: error: ") and says in line, line
+
+
+@pytest.mark.parametrize("where", ["csv", "random"])
+def test_an_elevation_raster_without_a_geotiff_is_refused(tmp_path, capsys, where):
+    """map.raster = "elevation" classes the heights of a GeoTIFF; on a CSV map or a random map
+    it would be ignored, so it is refused with one line naming the key."""
+    write_inputs(tmp_path)
+    text = (tmp_path / "scenario.toml").read_text()
+    if where == "random":
+        text = text.replace('file = "map.csv"', "width = 12\nheight = 10")
+    path = tmp_path / "s.toml"
+    path.write_text(text.replace("[map]\n", '[map]\nraster = "elevation"\n', 1))
+    code, _, err = cli(capsys, "run", path, "--out", tmp_path / "out")
+    assert code == 2
+    line = one_line(err)
+    assert f"{path}: map.raster: 'elevation' reads the heights of a GeoTIFF" in line
+    assert ("a CSV map (map.csv)" if where == "csv" else "a random map") in line

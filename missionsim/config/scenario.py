@@ -334,6 +334,12 @@ def _resolve_map_file(sc: Scenario, file: Any) -> Scenario:
 
 def _check_cross(reg: plugins.Registry, sc: Scenario, file: Any) -> None:
     m, v, c = sc.map, sc.vehicle, sc.cost
+    if m.raster == "elevation" and (m.file is None
+                                    or Path(m.file).suffix.lower() not in (".tif", ".tiff")):
+        what = "a random map" if m.file is None else f"a CSV map ({Path(m.file).name})"
+        raise ConfigError(file, "map.raster", "'elevation' reads the heights of a GeoTIFF "
+                          f"map.file and classes them by slope; {what} has none (drop "
+                          "map.raster, or give a .tif of heights)")
     if m.raster == "elevation" and len(m.slope_thresholds) != len(m.terrain_values) - 1:
         raise ConfigError(file, "map.slope_thresholds",
                           f"has {len(m.slope_thresholds)} thresholds; {len(m.terrain_values)} "
