@@ -347,7 +347,9 @@ def test_sigterm_stops_a_campaign_in_one_line_and_resume_completes(fault_inputs,
     assert proc.returncode == 143
     assert one_line(err) == (f"missionsim: terminated; the finished runs are kept: continue with "
                              f"missionsim campaign {fault_inputs} --out {out} --resume")
-    done = run_cli("campaign", str(fault_inputs), "--out", str(out), "--resume", "--quiet")
+    # the resume loads the plugins the start did (the fingerprint names them)
+    done = run_cli("campaign", str(fault_inputs), "--out", str(out), "--resume", "--quiet",
+                   MISSIONSIM_PLUGINS="missionsim_fault_plugins")
     assert done.returncode == 0, done.stderr
     assert_same_rows(pd.read_parquet(out / "runs.parquet"), fault_reference[1])
 
