@@ -345,3 +345,16 @@ def test_conformal_covers_95_percent_on_maps_it_was_not_calibrated_on(small):
     # the point-value prediction on the same missions misses the band (it covers 85 % at the
     # first replan and 72 % at the middle one)
     assert not all(0.90 <= c <= 0.99 for c in plain), plain
+
+
+def test_the_calibration_flies_the_planners_model_not_the_truths(small):
+    """A [truth] is what the vehicle meets: its calibration table is the one of the scenario
+    without it (the operator cannot simulate the truth's parameters)."""
+    sc = small(**{"prognosis.unseen_terrain": "conformal", "prognosis.calibration_missions": 20})
+    wrong = sc.replace(**{"truth.fault.p1": 3 * sc.fault.p1})
+    assert calibration_table(wrong) is calibration_table(sc)
+    from missionsim.kernel import conformal
+
+    fresh = conformal._calibrate(wrong)  # computed anew, with the truth's key in its scenario
+    for a, b in zip(fresh.scores, calibration_table(sc).scores):
+        np.testing.assert_array_equal(a, b)

@@ -7,12 +7,13 @@ like the scenario's (same size, terrain values and probabilities, start and goal
 noise, the maps' and the noise's seeds from ``prognosis.calibration_seed`` on a stream of their
 own (so they are none of the maps a scenario's ``map.seed`` or a campaign draws).  The calibration
 missions fly without a critical fault, so that every one reaches the goal and its true end fault
-is known.  Each of their replans gives one score (true end fault - m0) / (FVaR - m0), kept in the
+is known, and with the scenario's own model: a ``[truth]`` is what the vehicle meets, which its
+operator cannot simulate.  Each of their replans gives one score (true end fault - m0) / (FVaR - m0), kept in the
 bin of the mission's progress at the replan
 (:class:`~missionsim.planning.uncertainty.CalibrationTable`).
 
-A table depends on the scenario but for its name, its noise seed, its map seed and its
-critical fault; it is computed once per process for each such scenario (the replications of a
+A table depends on the scenario but for its name, its noise seed, its map seed, its
+critical fault and its ``[truth]``; it is computed once per process for each such scenario (the replications of a
 campaign case, and the points of a sweep over ``fault.critical``, share theirs).
 """
 
@@ -57,6 +58,7 @@ def calibration_table(scenario: Scenario) -> CalibrationTable:
         base.pop(key, None)
     base.get("map", {}).pop("seed", None)
     base.get("fault", {}).pop("critical", None)  # the calibration flies without one
+    base.pop("truth", None)  # nor with the truth's parameters
     key = json.dumps(base, sort_keys=True, default=str)
     table = _TABLES.get(key)
     if table is None:
@@ -75,8 +77,10 @@ def _calibrate(scenario: Scenario) -> CalibrationTable:
 
     p = scenario.prognosis
     fault = dataclasses.replace(scenario.fault, critical=NO_CRITICAL)
+    # the planner's own model throughout: a [truth] is what the vehicle meets, not what its
+    # operator can simulate
     base = dataclasses.replace(scenario, prognosis=dataclasses.replace(p, unseen_terrain="belief"),
-                               fault=fault)
+                               fault=fault, truth=type(scenario.truth)())
     (x0, y0), (x1, y1) = scenario.vehicle.start, scenario.vehicle.goal
     start, goal = (int(x0), int(y0)), (int(x1), int(y1))
     progress: list[np.ndarray] = []
