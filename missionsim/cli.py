@@ -216,7 +216,9 @@ def _cmd_run(args: argparse.Namespace, console: Console) -> ExitCode:
     grid = grid_for(scenario)  # a map file's errors before the folder is touched
     out = args.out or Path("reports") / scenario.name
     with mission_folder(out, f"missionsim run {args.scenario}"):  # before the mission runs
-        with console.status(f"running mission {scenario.name} ..."):
+        first = (f" (its prediction calibrated over {scenario.prognosis.calibration_missions} "
+                 "missions first)" if scenario.prognosis.unseen_terrain == "conformal" else "")
+        with console.status(f"running mission {scenario.name}{first} ..."):
             result = run_mission(scenario, seed=args.seed, grid=grid)
         write_mission(result, out)
     print_table(summary_table(result.summary), console)
