@@ -67,7 +67,8 @@ def test_mismatch_draws_other_maps_than_the_tuning_campaign():
 
 def test_mismatch_coverage_is_the_share_at_or_below_the_fvar_by_map():
     """A hand-made set of missions: coverage counts fault_eom_true <= FVaR95 (a tie covers), the
-    interval is over the per-map means, success counts goal_reached at the binding critical."""
+    intervals have the map as the unit, success counts goal_reached at the binding critical."""
+    import numpy as np
     import pandas as pd
 
     mismatch = _module("mismatch")
@@ -84,10 +85,13 @@ def test_mismatch_coverage_is_the_share_at_or_below_the_fvar_by_map():
     assert r["truth p1 / p1"] == 2.0 and r["missions"] == 4
     assert r["coverage first"][0] == 0.75  # 10 <= 10 covers, 20 > 10 does not
     assert r["coverage mid"][0] == 0.5
-    # per-map means of the middle coverage: map 0 0.5, map 1 0.5: no spread between maps
-    assert r["coverage mid"][1] == 0.0
-    # first: map 0 covers 1 of 2, map 1 both: sd of (0.5, 1) is 0.5 / sqrt 2, over sqrt 2 maps
-    assert r["coverage first"][1] == pytest.approx(1.96 * 0.25, rel=1e-12)
+    # the intervals are the campaign's, with the map as the unit (never a point)
+    from missionsim.campaign.intervals import mean_ci, proportion_ci
+
+    assert r["coverage first"][1:] == proportion_ci(np.array([1, 0, 1, 1], bool), [0, 0, 1, 1])
+    assert 0.0 <= r["coverage mid"][1] < 0.5 < r["coverage mid"][2] <= 1.0
+    end = mean_ci(np.array([10.0, 20.0, 30.0, 40.0]), np.array([0, 0, 1, 1]))
+    assert r["end fault"] == (end.mean, end.low, end.high)
     assert r["success"][0] == 0.5 and r["accomplished"][0] == 0.75
     assert r["median FVaR/true (mid)"] == pytest.approx(float(pd.Series(
         [0.5, 1.5, 35 / 30, 35 / 40]).median()))

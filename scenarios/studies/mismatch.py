@@ -7,8 +7,9 @@ through the Python API (:func:`missionsim.run_mission`) and reads every mission'
 replan and at the middle one (replan number n // 2 of n) and asks whether the true end fault
 (``fault_eom_true``) is at or below it.  Missions with the unreachable critical fault (1e6) give
 the coverage and the end fault; those with the binding one give the success rate (the share that
-reaches the goal) and ``accomplished``.  Intervals are +-1.96 standard errors over the maps (the
-unit of replication): the standard deviation of the per-map means over sqrt(maps).
+reaches the goal) and ``accomplished``.  Intervals have the map as the unit of replication
+(missionsim.campaign.intervals): Wilson's at the effective size for a share, cluster-robust t
+for a mean.
 
     python scenarios/studies/mismatch.py                # the campaign's maps (seed 1616)
     python scenarios/studies/mismatch.py --seed 2011    # other maps: scenarios/mc.toml's
@@ -25,7 +26,6 @@ reads them back instead of running the missions, ``--figure`` draws the coverage
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
@@ -39,6 +39,7 @@ import numpy as np
 import pandas as pd
 
 import missionsim
+from missionsim.campaign.intervals import mean_ci, proportion_ci
 from missionsim.campaign.spec import build_scenario, campaign_from_mapping
 from missionsim.config import toml_value
 from missionsim.outputs import _atomic, atomic_write_text
@@ -89,11 +90,19 @@ def mission_rows(camp, log=print) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def by_map(values: pd.Series, maps: pd.Series) -> tuple[float, float]:
-    """The mean and its 1.96 standard errors with the map as the cluster."""
-    per_map = values.groupby(maps.to_numpy()).mean()
-    half = 1.96 * per_map.std(ddof=1) / math.sqrt(len(per_map)) if len(per_map) > 1 else math.nan
-    return float(values.mean()), float(half)
+def by_map(values: pd.Series, maps: pd.Series) -> tuple[float, float, float]:
+    """The mean and its 95% interval with the map as the unit
+    (:mod:`missionsim.campaign.intervals`: cluster-robust t for a mean)."""
+    ci = mean_ci(values.to_numpy(dtype=float), maps.to_numpy())
+    return ci.mean, ci.low, ci.high
+
+
+def share_by_map(hits: pd.Series, maps: pd.Series) -> tuple[float, float, float]:
+    """The share of true ``hits`` and its 95% interval with the map as the unit (Wilson's at
+    the effective size: never a point, never outside [0, 1])."""
+    h = hits.to_numpy(dtype=bool)
+    low, high = proportion_ci(h, maps.to_numpy())
+    return float(h.mean()), low, high
 
 
 def study_table(rows: pd.DataFrame, p1: float) -> pd.DataFrame:
@@ -107,14 +116,13 @@ def study_table(rows: pd.DataFrame, p1: float) -> pd.DataFrame:
         entry = {"weights": weights, "truth p1 / p1": truth / p1, "prognosis": case,
                  "missions": len(free)}
         for when in ("first", "mid"):
-            entry[f"coverage {when}"] = by_map(
-                (free.fault_eom_true <= free[f"fvar_{when}"]).astype(float), free["map"])
+            entry[f"coverage {when}"] = share_by_map(
+                free.fault_eom_true <= free[f"fvar_{when}"], free["map"])
         entry["median FVaR/true (mid)"] = float((free.fvar_mid / free.fault_eom_true).median())
         entry["end fault"] = by_map(free.fault_eom_true, free["map"])
         if len(tight):
             entry["critical"] = float(tight.critical.iloc[0])
-            entry["success"] = by_map((tight.outcome == "goal_reached").astype(float),
-                                      tight["map"])
+            entry["success"] = share_by_map(tight.outcome == "goal_reached", tight["map"])
             entry["accomplished"] = by_map(tight.accomplished, tight["map"])
             entry["time [s]"] = by_map(tight.mission_time, tight["map"])
         out.append(entry)
@@ -129,8 +137,9 @@ def markdown(table: pd.DataFrame) -> str:
     """The table as Markdown: shares in percent, means with their +- over the maps."""
     def cell(v, pct=False):
         if isinstance(v, tuple):
-            m, h = v
-            return f"{100 * m:.0f} ± {100 * h:.0f} %" if pct else f"{m:.0f} ± {h:.0f}"
+            m, lo, hi = v
+            return (f"{100 * m:.0f} % [{100 * lo:.0f}, {100 * hi:.0f}]" if pct
+                    else f"{m:.0f} [{lo:.0f}, {hi:.0f}]")
         if isinstance(v, float):
             return f"{v:.2g}"
         return str(v)
@@ -140,7 +149,7 @@ def markdown(table: pd.DataFrame) -> str:
     lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for _, r in table.iterrows():
         lines.append("| " + " | ".join(cell(r[c], c in pct) if c != "accomplished"
-                                       else (f"{r[c][0]:.2f} ± {r[c][1]:.2f}"
+                                       else (f"{r[c][0]:.2f} [{r[c][1]:.2f}, {r[c][2]:.2f}]"
                                              if isinstance(r[c], tuple) else "")
                                        for c in cols) + " |")
     return "\n".join(lines)
@@ -159,9 +168,9 @@ def coverage_figure(table: pd.DataFrame):
             part = table[(table.weights == w) & (table.prognosis == case)]
             x = part["truth p1 / p1"].to_numpy()
             for when, style in (("mid", "-"), ("first", "--")):
-                m = np.array([v[0] for v in part[f"coverage {when}"]]) * 100
-                h = np.array([v[1] for v in part[f"coverage {when}"]]) * 100
-                ax.errorbar(x, m, yerr=h, fmt="o" + style, color=colour, capsize=3,
+                m, lo, hi = (np.array([v[k] for v in part[f"coverage {when}"]]) * 100
+                             for k in range(3))
+                ax.errorbar(x, m, yerr=[m - lo, hi - m], fmt="o" + style, color=colour, capsize=3,
                             label=f"{case}, {'middle' if when == 'mid' else 'first'} replan")
         ax.axhline(95, color="grey", lw=0.8, ls=":")
         ax.set_xscale("log")
