@@ -190,6 +190,14 @@ def test_a_byte_order_mark_at_the_start_of_a_toml_file_is_accepted(tmp_path):
     assert missionsim.load_scenario(tmp_path / "scenario.toml") == plain
     assert load_campaign(campaign).base == plain
 
+    # and the campaign runs, its archived copy read back (it crashed there)
+    small = campaign.with_name("small.toml")
+    small.write_bytes(b"\xef\xbb\xbf" + b'name = "bom"\nscenario = "scenario.toml"\n'
+                      b"replications = 2\n")
+    done = missionsim.run_campaign(small, workers=1, out=tmp_path / "out", progress="quiet")
+    assert len(done) == 2 and (done.status == "ok").all()
+    assert load_campaign(tmp_path / "out" / "campaign.toml").name == "bom"
+
 
 # ---- integers a table cannot store ------------------------------------------------------------
 

@@ -59,6 +59,7 @@ from missionsim.kernel.mission import SUMMARY_SCALARS as MISSION_SUMMARY_SCALARS
 from missionsim.lock import LOCK_NAME, FolderLock
 from missionsim.outputs import (
     CAMPAIGN_MARKER,
+    atomic_write_file,
     atomic_write_parquet,
     atomic_write_text,
     is_own_page,
@@ -97,16 +98,18 @@ def archive_inputs(campaign: Campaign, out: Path) -> None:
     base = campaign.base.to_dict()
     if campaign.base.map.file is not None:
         name = "map" + Path(campaign.base.map.file).suffix.lower()
-        shutil.copyfile(campaign.base.map.file, out / name)
+        source = campaign.base.map.file
+        atomic_write_file(out / name, lambda tmp: shutil.copyfile(source, tmp))
         base["map"]["file"] = name
     atomic_write_text(out / "scenario.toml", dumps(base, header=(
         f"The base scenario of campaign {campaign.name} as it ran, resolved from\n"
         f"{campaign.scenario_file}; campaign.toml beside it names this copy, so the two "
         "re-run as they are.")))
-    text = Path(campaign.file).read_text(encoding="utf-8")
+    # utf-8-sig: a byte-order mark, which the campaign's reader accepts, is dropped here too
+    text = Path(campaign.file).read_text(encoding="utf-8-sig")
     archived = _SCENARIO_LINE.sub(lambda m: f'{m.group(1)}"scenario.toml"', text, count=1)
-    expected = {**tomllib.loads(text), "scenario": "scenario.toml"}
     try:
+        expected = {**tomllib.loads(text), "scenario": "scenario.toml"}
         same = tomllib.loads(archived) == expected
     except tomllib.TOMLDecodeError:
         same = False
