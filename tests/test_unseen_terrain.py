@@ -358,3 +358,20 @@ def test_the_calibration_flies_the_planners_model_not_the_truths(small):
     fresh = conformal._calibrate(wrong)  # computed anew, with the truth's key in its scenario
     for a, b in zip(fresh.scores, calibration_table(sc).scores):
         np.testing.assert_array_equal(a, b)
+
+
+def test_the_calibration_is_no_missions_work(small):
+    """The table is computed once per process before the first mission that needs it, outside
+    that mission's limits.run_seconds and wall time: a limit far below the calibration's time
+    (150 missions) but above one mission's lets every mission finish."""
+    from missionsim.kernel import conformal
+
+    sc = small(**{"prognosis.unseen_terrain": "conformal", "prognosis.calibration_missions": 150,
+                  "prognosis.calibration_seed": 9, "limits.run_seconds": 0.5})
+    missionsim.run_mission(small())  # the compiled kernels loaded: a mission's own time
+    conformal._TABLES.clear()
+    t0 = __import__("time").perf_counter()
+    result = missionsim.run_mission(sc)
+    took = __import__("time").perf_counter() - t0
+    assert result.summary["outcome"] == "goal_reached"
+    assert result.summary["wall_time_s"] < 0.5 < took  # the 150 calibration missions took longer

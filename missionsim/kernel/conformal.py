@@ -131,6 +131,14 @@ def table_of(progress: np.ndarray, scores: np.ndarray, missions: int,
     return CalibrationTable(edges=edges, scores=tuple(out), missions=missions)
 
 
+def prepare_scenario(scenario: Scenario) -> None:
+    """Compute what the scenario's missions share before the first of them: its calibration
+    table (``unseen_terrain = "conformal"``), so that no mission's ``limits.run_seconds`` or
+    ``wall_time_s`` counts it."""
+    if scenario.prognosis.unseen_terrain == "conformal":
+        calibration_table(scenario)
+
+
 def planner_arguments(scenario: Scenario, rng: np.random.Generator) -> dict[str, Any]:
     """The Planner's keywords for the scenario's ``unseen_terrain``."""
     mode = scenario.prognosis.unseen_terrain

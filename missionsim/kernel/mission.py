@@ -24,7 +24,7 @@ from missionsim.health import calibration
 from missionsim.health.calibration import REPLAN_FIELDS
 from missionsim.health.protocols import SeededPrognoser, UsesTerrainValues, implements
 from missionsim.interrupts import plugin_code, time_limit
-from missionsim.kernel.conformal import planner_arguments
+from missionsim.kernel.conformal import planner_arguments, prepare_scenario
 from missionsim.kernel.processes import HealthMonitor, Navigator, Sensor, Vehicle
 from missionsim.kernel.records import (
     PLAN_COLUMNS,
@@ -184,8 +184,12 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
     (from scratch at every replan) or "auto" (by map size); all give identical missions.
     """
     # a hook's SystemExit or KeyboardInterrupt is that plugin's error; limits.run_seconds
-    with plugin_code(), time_limit(scenario.limits.run_seconds):
-        return _run_mission(scenario, seed, grid, field)
+    with plugin_code():
+        # what the scenario's missions share (the conformal calibration, once per process) is
+        # not this mission's work: outside its time limit and its wall time
+        prepare_scenario(scenario)
+        with time_limit(scenario.limits.run_seconds):
+            return _run_mission(scenario, seed, grid, field)
 
 
 def _run_mission(scenario: Scenario, seed: int | None, grid: Grid | None,
