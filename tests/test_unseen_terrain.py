@@ -375,3 +375,29 @@ def test_the_calibration_is_no_missions_work(small):
     took = __import__("time").perf_counter() - t0
     assert result.summary["outcome"] == "goal_reached"
     assert result.summary["wall_time_s"] < 0.5 < took  # the 150 calibration missions took longer
+
+
+def test_sampled_needs_an_estimator_with_a_distribution(missionsim_use, small):
+    """Refused when the scenario is read (one line naming the key), not mid-mission."""
+    from missionsim.hookspecs import hookimpl
+
+    class Sure:
+        name = "sure"
+
+        def __init__(self, config):
+            self.guess = 0.3
+
+        def estimate(self, terrain, observed, obstacle):
+            return self.guess
+
+    class Plugin:
+        @hookimpl
+        def missionsim_register_terrain_estimators(self, register):
+            register("sure", Sure)
+
+    missionsim_use(Plugin())
+    with pytest.raises(ConfigError, match="prognosis.unseen_terrain: 'sampled' draws the unseen "
+                                          "cells from the terrain estimator's distribution; "
+                                          "estimator 'sure' has none"):
+        small(**{"estimator.method": "sure", "prognosis.unseen_terrain": "sampled"})
+    small(**{"estimator.method": "sure"})  # fine without sampling

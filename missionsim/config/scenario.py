@@ -385,6 +385,13 @@ def _check_cross(reg: plugins.Registry, sc: Scenario, file: Any) -> None:
                 raise ConfigError(file, problem[0], problem[1])
     from missionsim import bounds  # on use: it imports numpy
 
+    if sc.prognosis.unseen_terrain == "sampled":
+        estimator = reg.component("terrain_estimator", sc.estimator.method)
+        if not callable(getattr(estimator, "distribution", None)):
+            raise ConfigError(file, "prognosis.unseen_terrain", "'sampled' draws the unseen "
+                              "cells from the terrain estimator's distribution; estimator "
+                              f"{sc.estimator.method!r} has none (docs/plugins.md, Terrain "
+                              "estimators)")
     bounds.check_numbers(sc, file, registry=reg)
     if sc.truth.values:  # the truth's drive must be a finite number too
         try:
