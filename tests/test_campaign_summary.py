@@ -66,7 +66,23 @@ def test_summarize_groups_rates_and_statistics():
     assert b.path_length_std == pytest.approx(ok_b.std(ddof=1))
     assert "cost.w_time_mean" not in summary and "replication_mean" not in summary
     text = _render(summary_table(summary, ["case"], "t"))
-    assert "b" in text and "75%" in text and "±" in text
+    lo, hi = wilson(9, 12)
+    assert "b" in text and f"75% [{100 * lo:.0f}, {100 * hi:.0f}]" in text and "±" in text
+
+
+def test_a_share_column_gets_a_proportions_interval_within_0_and_1():
+    """covered_* flags are 0/1 per mission: their interval is Wilson's (never above 1, never a
+    point with no misses), where a t interval would pass 1."""
+    runs = pd.DataFrame({"case": "c", "replication": range(20), "seed": range(20),
+                         "status": "ok", "error": None, "outcome": "goal_reached",
+                         "covered_last": [1.0] * 19 + [0.0], "replans": [3.0] * 19 + [4.0],
+                         "run": range(20)})
+    row = summarize(runs, ["case"]).iloc[0]
+    assert (row.covered_last_ci95_low, row.covered_last_ci95_high) == wilson(19, 20)
+    assert row.covered_last_ci95_high < 1.0
+    t = mean_ci(runs.replans.to_numpy())  # a count keeps its t interval
+    assert (row.replans_ci95_low, row.replans_ci95_high) == (t.low, t.high)
+    assert mean_ci(runs.covered_last.to_numpy()).high > 1.0  # what the t interval would say
 
 
 def _render(table) -> str:

@@ -69,12 +69,21 @@ def summarize(runs: pd.DataFrame, group_keys: list[str],
                    success_ci95_low=lo, success_ci95_high=hi,
                    failure_rate=failed / n if n else math.nan)
         for m in metrics:
-            _, mean, sd, low, high = mean_ci(ok[m].to_numpy(dtype=float, na_value=np.nan),
-                                             ok_units)
+            values = ok[m].to_numpy(dtype=float, na_value=np.nan)
+            _, mean, sd, low, high = mean_ci(values, ok_units)
+            if m in SHARES:
+                keep = np.isfinite(values)
+                low, high = proportion_ci(values[keep] > 0.5,
+                                          None if ok_units is None else ok_units[keep])
             row.update({f"{m}_mean": mean, f"{m}_std": sd, f"{m}_ci95_low": low,
                         f"{m}_ci95_high": high})
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+#: Per-mission 0/1 flags whose mean is a share (health.calibration): their interval is a
+#: proportion's, Wilson's with the map as the unit, never outside [0, 1].
+SHARES = ("covered_first", "covered_mid", "covered_last", "rul_alpha_lambda")
 
 
 def summary_table(summary: pd.DataFrame, group_keys: list[str], title: str,
@@ -113,6 +122,14 @@ def interval_caption(maps: Sequence[int]) -> str:
             "(Wilson, clustered likewise)")
 
 
+def _share(row: pd.Series) -> str:
+    """The success rate with its interval, e.g. ``95% [87, 98]``."""
+    rate, low, high = row["success_rate"], row.get("success_ci95_low"), row.get("success_ci95_high")
+    if low is None or not (np.isfinite(low) and np.isfinite(high)):
+        return f"{100 * rate:.0f}%"
+    return f"{100 * rate:.0f}% [{100 * low:.0f}, {100 * high:.0f}]"
+
+
 def _units(summary: pd.DataFrame) -> list[str]:
     """Each row's runs as maps × seeds (``maps`` is 1 in a summary written before it)."""
     maps = summary["maps"] if "maps" in summary else pd.Series(1, index=summary.index)
@@ -141,7 +158,7 @@ def _table(summary: pd.DataFrame, group_keys: list[str], title: str, shown: list
         cells: list = [Text(str(row[k])) for k in group_keys]
         if not uniform:
             cells.append(unit)
-        cells.append(f"{100 * row['success_rate']:.0f}%")
+        cells.append(_share(row))
         if failures:
             cells.append(f"[red]{row['failed']}[/]" if row["failed"] else "0")
         for m, _, f in shown:
