@@ -11,6 +11,7 @@ import importlib
 import os
 from typing import TYPE_CHECKING, Any
 
+from missionsim import presenters
 from missionsim.errors import ConfigError, MissionsimError, ResultError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -31,6 +32,21 @@ def load(directory: str | os.PathLike) -> Any:
     from missionsim.report.notebook import load as _load
 
     return _load(directory)
+
+
+def _report(name: str) -> Any:
+    """The report's function ``name``, imported when first called (it imports matplotlib)."""
+    def call(*args: Any) -> Any:
+        from missionsim.report import notebook
+
+        return getattr(notebook, name)(*args)
+    return call
+
+
+# A mission result draws and saves itself through the report; the kernel does not import it
+for _name in presenters.NAMES:
+    presenters.register(_name, _report(_name))
+del _name
 
 
 __all__ = ["ConfigError", "MissionResult", "MissionsimError", "ResultError", "Scenario", "load",

@@ -20,9 +20,8 @@ from typing import TYPE_CHECKING, Any
 
 import pluggy
 
-if TYPE_CHECKING:  # pragma: no cover - for the annotations only: this module imports no others
-    from missionsim.kernel.mission import MissionContext
-    from missionsim.kernel.records import Replan, Tick
+if TYPE_CHECKING:  # pragma: no cover - the annotations name the contract, the ground floor
+    from missionsim.contracts import MissionView, Replan, Tick
 
 PROJECT = "missionsim"
 hookspec = pluggy.HookspecMarker(PROJECT)
@@ -35,7 +34,7 @@ Register = Callable[[str, Any], None]
 def missionsim_register_fault_models(register: Register) -> None:
     """Register fault models: ``register(name, factory)``.
 
-    ``factory(config: FaultConfig) -> FaultModel`` (see :mod:`missionsim.health.base`).  Called
+    ``factory(config: FaultConfig) -> FaultModel`` (see :mod:`missionsim.contracts`).  Called
     once when the plugin manager is built.  The fault model gives the per-tick damage drive of a
     load history, its noisy truth transition, the EKF linearisation, and the additive damage
     proxy the cost-to-go field uses (docs/reference.md §2.5, §2.6).
@@ -46,7 +45,7 @@ def missionsim_register_fault_models(register: Register) -> None:
 def missionsim_register_prognosers(register: Register) -> None:
     """Register prognosers: ``register(name, factory)``.
 
-    ``factory(fault_model, config: Scenario) -> Prognoser`` (see :mod:`missionsim.health.base`).
+    ``factory(fault_model, config: Scenario) -> Prognoser`` (see :mod:`missionsim.contracts`).
     A prognoser estimates the fault online from one measurement per health tick and predicts,
     for a batch of candidate load profiles at once, FVaR at the end of the mission and the RUL.
     """
@@ -77,10 +76,10 @@ def missionsim_register_cost_functions(register: Register) -> None:
 # ---- observers (list hooks) -------------------------------------------------------------------
 
 @hookspec
-def missionsim_mission_started(mission: MissionContext) -> None:
+def missionsim_mission_started(mission: MissionView) -> None:
     """A mission is about to run.
 
-    ``mission`` (:class:`missionsim.kernel.mission.MissionContext`) holds the scenario, the noise
+    ``mission`` (:class:`missionsim.contracts.MissionView`) holds the scenario, the noise
     seed, the grid, the belief and the components (``fault_model``, ``prognoser``, ``estimator``,
     ``cost_fn``); ``mission.store`` is a dict for an observer's own per-mission state.  Called
     once, after the components are built and before the first health tick.  Returns nothing.
@@ -88,10 +87,10 @@ def missionsim_mission_started(mission: MissionContext) -> None:
 
 
 @hookspec
-def missionsim_tick(mission: MissionContext, tick: Tick) -> None:
+def missionsim_tick(mission: MissionView, tick: Tick) -> None:
     """A health tick was recorded (also the measurement at t = 0, before the first replan).
 
-    ``tick`` (:class:`missionsim.kernel.records.Tick`) holds the row of ``steps.parquet``
+    ``tick`` (:class:`missionsim.contracts.Tick`) holds the row of ``steps.parquet``
     (``t, x, y, speed, terrain, load, fault_true, measurement, fault_mean, fault_var``) plus
     ``number`` (ticks since the start) and ``drive`` (the fault model's drive of the tick).  Called
     once per tick, after the estimator's update.  Returns nothing.  Only missions with at least one
@@ -100,10 +99,10 @@ def missionsim_tick(mission: MissionContext, tick: Tick) -> None:
 
 
 @hookspec
-def missionsim_replanned(mission: MissionContext, plan: Replan) -> None:
+def missionsim_replanned(mission: MissionView, plan: Replan) -> None:
     """The planner decided, at a replanning point.
 
-    ``plan`` (:class:`missionsim.kernel.records.Replan`) holds ``number`` (the row of
+    ``plan`` (:class:`missionsim.contracts.Replan`) holds ``number`` (the row of
     ``plans.parquet``), ``t``, ``position`` and ``decision`` (a
     :class:`missionsim.planning.step.Decision`: target, speed, plan_fvar, plan_rul, ...).  Called
     after each successful replan, before the vehicle drives.  Returns nothing.
@@ -111,7 +110,7 @@ def missionsim_replanned(mission: MissionContext, plan: Replan) -> None:
 
 
 @hookspec
-def missionsim_mission_finished(mission: MissionContext,
+def missionsim_mission_finished(mission: MissionView,
                                 summary: dict[str, Any]) -> dict[str, Any] | None:
     """The mission ended; ``summary`` is its summary (docs/reference.md, Output files) so far, to
     read, not to change.

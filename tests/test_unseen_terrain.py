@@ -14,6 +14,7 @@ import missionsim
 from missionsim.config import EstimatorConfig
 from missionsim.errors import ConfigError
 from missionsim.kernel.conformal import calibration_seeds, calibration_table, table_of
+from missionsim.kernel.mission import run_mission
 from missionsim.planning.uncertainty import (
     conformal_quantile,
     first_crossing,
@@ -236,7 +237,7 @@ def test_conformal_rescales_the_point_prediction_and_keeps_the_decisions(small):
     the replan's progress bin: an increasing affine map, so the missions choose as 'belief'."""
     sc = small(**{"prognosis.unseen_terrain": "conformal",
                   "prognosis.calibration_missions": 20})
-    table = calibration_table(sc)
+    table = calibration_table(sc, run_mission)
     assert table.missions == 20
     conf = missionsim.run_mission(sc)
     plain = missionsim.run_mission(sc.replace(**{"prognosis.unseen_terrain": "belief"}))
@@ -256,7 +257,7 @@ def test_calibration_scores_are_the_calibration_missions_own(small):
     maps and noise of calibration_seeds with no critical fault."""
     sc = small(**{"prognosis.unseen_terrain": "conformal", "prognosis.calibration_missions": 20,
                   "prognosis.calibration_seed": 5})
-    table = calibration_table(sc)
+    table = calibration_table(sc, run_mission)
     scores = []
     i = 0
     while len(scores) < 20:
@@ -352,9 +353,9 @@ def test_the_calibration_flies_the_planners_model_not_the_truths(small):
     without it (the operator cannot simulate the truth's parameters)."""
     sc = small(**{"prognosis.unseen_terrain": "conformal", "prognosis.calibration_missions": 20})
     wrong = sc.replace(**{"truth.fault.p1": 3 * sc.fault.p1})
-    assert calibration_table(wrong) is calibration_table(sc)
+    assert calibration_table(wrong, run_mission) is calibration_table(sc, run_mission)
     from missionsim.kernel import conformal
 
-    fresh = conformal._calibrate(wrong)  # computed anew, with the truth's key in its scenario
-    for a, b in zip(fresh.scores, calibration_table(sc).scores):
+    fresh = conformal._calibrate(wrong, run_mission)  # computed anew, with the truth's key in its scenario
+    for a, b in zip(fresh.scores, calibration_table(sc, run_mission).scores):
         np.testing.assert_array_equal(a, b)

@@ -11,49 +11,26 @@ unbounded equation, for reproduction only).
 A *prognoser* estimates the fault online (one measurement per tick) and predicts, for a batch of
 candidate plans at once, the fault at the end of each plan: its mean, variance, FVaR_alpha, and the
 tick at which the alpha-quantile first reaches the critical fault (the RUL).
+
+The two protocols and the :class:`Prediction` are defined in :mod:`missionsim.contracts` (what
+plugins receive, imported by nothing of the kernel) and named here too; this module holds the
+shared code of the built-in models.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any
 
 import numba
 import numpy as np
 from scipy.special import ndtr, ndtri
 
+# the component protocols and the prediction are part of the contract (missionsim.contracts)
+from missionsim.contracts import FaultModel, Prediction, Prognoser
 
-class FaultModel(Protocol):
-    """What the engine asks of a fault model; arrays broadcast elementwise."""
-
-    name: str
-    process_var: float
-    critical: float
-    initial_mean: float
-    initial_var: float
-    #: the least value the fault can take (0 for a crack or a fade; -inf when unbounded)
-    floor: float
-
-    def drive(self, load: np.ndarray, duration: np.ndarray) -> np.ndarray:
-        """Damage drive of applying ``load`` for ``duration`` seconds; additive over pieces."""
-
-    def proxy(self, load: np.ndarray, duration: np.ndarray) -> np.ndarray:
-        """Additive damage proxy of a piece for the cost-to-go edge weights (docs/reference.md
-        §2.6)."""
-
-    def mean_step(self, fault: np.ndarray, drive: np.ndarray) -> np.ndarray:
-        """Noise-free transition of one tick under ``drive``."""
-
-    def truth_step(self, fault: np.ndarray, drive: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Ground-truth transition of one tick: ``mean_step`` plus N(0, ``process_var``) noise,
-        held at ``floor``: max(floor, mean_step(f, K) + w).
-
-        Prognosers rely on this form (the particle prognoser draws the noise itself, shared by
-        all candidate plans)."""
-
-    def linearize(self, mean: np.ndarray, var: np.ndarray, drive: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """EKF prediction of one tick: the predicted mean and the (guarded) Jacobian dF/df."""
+__all__ = ["FaultModel", "FaultModelBase", "Prediction", "Prognoser", "censor1", "censored_moments",
+           "gaussian_extras", "hold", "model_floor", "power_load_drive"]
 
 
 # A fault model may also have ``params`` (dict[str, missionsim.params.Param], its own keys in
@@ -150,48 +127,6 @@ def power_load_drive(rate: float, load: Any, reference_load: float, exponent: fl
     return rate * (load / reference_load) ** exponent * np.asarray(duration, dtype=float)
 
 
-@dataclass(frozen=True)
-class Prediction:
-    """Prognosis of a batch of plans at the end of each plan.
-
-    ``mean``, ``var`` and ``fvar`` (the alpha-quantile, alpha = ``prognosis.risk``) of the fault at
-    the end of each plan.  ``rul_ticks[k]`` is the number of ticks from the current tick boundary
-    until the predicted alpha-quantile of plan k first reaches the critical fault; -1 when it never
-    does within the plan (censored at the plan's horizon).
-
-    Optional extras (None when a prognoser does not provide them; risk-averse cost functions say
-    which they need):
-
-    - ``cvar``: CVaR_alpha of the end-of-plan fault, the mean of its worst (1 - alpha) tail;
-    - ``exceed``: P(fault at the end of the plan >= critical);
-    - ``censored_fraction``: the mass of the RUL distribution censored at the plan's horizon
-      (particles that never reach the critical fault within the plan; for a Gaussian prognoser
-      P(fault at the end < critical));
-    - ``rul_samples``: (n, particles) first tick at which each particle reaches the critical
-      fault, -1 when it does not within the plan (censored, not dropped);
-    - ``samples``: (n, S) equally weighted draws of the fault at the end of each plan (the
-      particle prognoser's end-of-plan particles; a mixture's quantile points; a calibrated
-      prediction's draws over its scores).  The calibration of the chosen plan
-      (:func:`missionsim.health.calibration.pit`) uses them when present, else the Gaussian of
-      ``mean`` and ``var``.
-    """
-
-    mean: np.ndarray
-    var: np.ndarray
-    fvar: np.ndarray
-    rul_ticks: np.ndarray
-    cvar: np.ndarray | None = None
-    exceed: np.ndarray | None = None
-    censored_fraction: np.ndarray | None = None
-    rul_samples: np.ndarray | None = None
-    samples: np.ndarray | None = None
-
-    @property
-    def censored(self) -> np.ndarray:
-        """Whether each plan's RUL is censored at its horizon."""
-        return self.rul_ticks < 0
-
-
 def gaussian_extras(mean: np.ndarray, var: np.ndarray, risk: float, critical: float) -> dict:
     """``cvar``, ``exceed`` and ``censored_fraction`` of Gaussian end-of-plan faults N(mean, var).
 
@@ -223,33 +158,3 @@ def _gaussian_tails(mean, var, tail, critical):  # pragma: no cover - compiled
         else:
             below[k] = 1.0 if mean[k] < critical else 0.0
     return cvar, below
-
-
-class Prognoser(Protocol):
-    """What the engine asks of a prognoser.
-
-    A prognoser that draws random numbers (a particle filter) may also implement
-    ``seed(rng: numpy.random.Generator)``
-    (:class:`~missionsim.health.protocols.SeededPrognoser`); the kernel calls it once, before the
-    first update, with a generator spawned from the mission's noise seed, so that a mission is
-    reproducible.
-    """
-
-    name: str
-
-    @property
-    def mean(self) -> float:
-        """Current estimate of the fault (after the last update)."""
-
-    @property
-    def var(self) -> float:
-        """Variance of the current estimate."""
-
-    def predict_tick(self, drive: float) -> None:
-        """Propagate the estimate over one health tick under the measured load drive."""
-
-    def update(self, measurement: float) -> None:
-        """Correct the estimate with one health measurement."""
-
-    def predict(self, drives: np.ndarray, n_ticks: np.ndarray) -> Prediction:
-        """Predict every plan: ``drives[k, t]`` is plan k's drive in future tick t (t < n_ticks[k])."""

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -30,6 +31,11 @@ from missionsim.planning.uncertainty import CalibrationTable, progress_of
 
 if TYPE_CHECKING:
     from missionsim.config import Scenario
+
+#: how a calibration mission is run: ``run(scenario, seed=...)`` gives a result with ``summary``
+#: and ``plans`` (:func:`missionsim.kernel.mission.run_mission`, which hands itself in: this
+#: module, which it imports, does not import it back)
+RunMission = Callable[..., Any]
 
 #: progress bins of a table, and the fewest scores a bin is left with (pooling its neighbours)
 BINS = 20
@@ -47,8 +53,9 @@ def calibration_seeds(seed: int, index: int) -> tuple[int, int]:
     return int(a), int(b)
 
 
-def calibration_table(scenario: Scenario) -> CalibrationTable:
-    """The table of ``scenario`` (computed once per process for its settings)."""
+def calibration_table(scenario: Scenario, run: RunMission) -> CalibrationTable:
+    """The table of ``scenario`` (computed once per process for its settings), its missions
+    flown by ``run``."""
     if scenario.map.file is not None:
         raise ConfigError(scenario.source, "prognosis.unseen_terrain",
                           "'conformal' calibrates on random maps drawn like the scenario's; a "
@@ -64,7 +71,7 @@ def calibration_table(scenario: Scenario) -> CalibrationTable:
     if table is None:
         if len(_TABLES) >= 32:  # the oldest goes
             _TABLES.pop(next(iter(_TABLES)))
-        table = _TABLES[key] = _calibrate(scenario)
+        table = _TABLES[key] = _calibrate(scenario, run)
     return table
 
 
@@ -72,9 +79,7 @@ def calibration_table(scenario: Scenario) -> CalibrationTable:
 _TABLES: dict[str, CalibrationTable] = {}
 
 
-def _calibrate(scenario: Scenario) -> CalibrationTable:
-    from missionsim.kernel.mission import run_mission
-
+def _calibrate(scenario: Scenario, run_mission: RunMission) -> CalibrationTable:
     p = scenario.prognosis
     fault = dataclasses.replace(scenario.fault, critical=NO_CRITICAL)
     # the planner's own model throughout: a [truth] is what the vehicle meets, not what its
@@ -131,11 +136,13 @@ def table_of(progress: np.ndarray, scores: np.ndarray, missions: int,
     return CalibrationTable(edges=edges, scores=tuple(out), missions=missions)
 
 
-def planner_arguments(scenario: Scenario, rng: np.random.Generator) -> dict[str, Any]:
-    """The Planner's keywords for the scenario's ``unseen_terrain``."""
+def planner_arguments(scenario: Scenario, rng: np.random.Generator,
+                      run: RunMission) -> dict[str, Any]:
+    """The Planner's keywords for the scenario's ``unseen_terrain`` (a calibration's missions
+    flown by ``run``)."""
     mode = scenario.prognosis.unseen_terrain
     if mode == "sampled":
         return {"rng": rng}
     if mode == "conformal":
-        return {"calibration": calibration_table(scenario)}
+        return {"calibration": calibration_table(scenario, run)}
     return {}

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 import simpy
 
-from missionsim import plugins
+from missionsim import plugins, presenters
 from missionsim.errors import PluginError
 from missionsim.health import calibration
 from missionsim.health.calibration import REPLAN_FIELDS
@@ -57,7 +57,8 @@ SUMMARY_SCALARS = ["name", "seed", "outcome", "path_length", "mission_time", "tr
 
 @dataclass
 class MissionContext:
-    """What observers see of a running mission; ``store`` is theirs for per-mission state."""
+    """What observers see of a running mission (a :class:`missionsim.contracts.MissionView`);
+    ``store`` is theirs for per-mission state."""
 
     scenario: Any
     seed: int
@@ -81,6 +82,9 @@ class MissionResult:
     ``steps`` and ``plans`` are DataFrames, or the mission's lists of records (step rows and
     plan rows of :mod:`missionsim.kernel.records`), which become DataFrames on first access (a
     campaign that keeps only the summaries never pays for them).
+
+    Drawing and saving are the report's (:mod:`missionsim.report.notebook`): the methods that
+    do them ask :mod:`missionsim.presenters`, so that the kernel does not import the report.
     """
 
     def __init__(self, summary: dict, steps: pd.DataFrame | list[StepRow],
@@ -107,36 +111,26 @@ class MissionResult:
     def plot(self) -> Any:
         """The mission's four panels (path on the map, fault, load, speed): a matplotlib
         Figure."""
-        from missionsim.report.notebook import mission_figure
-
-        return mission_figure(self)
+        return presenters.present("mission_figure", self)
 
     def plot_prognosis(self) -> Any:
         """The prognosis view: predicted end-of-mission fault and RUL at every replan against
         the truth and the critical fault (a matplotlib Figure)."""
-        from missionsim.report.notebook import prognosis_figure
-
-        return prognosis_figure(self)
+        return presenters.present("prognosis_figure", self)
 
     def plot_calibration(self) -> Any:
         """The calibration over the mission: the PIT of the true end fault and the share of
         replans covered by FVaR, the sharpness, and at an end of life the predicted RUL in the
         alpha-lambda cone (a matplotlib Figure)."""
-        from missionsim.report.notebook import calibration_figure
-
-        return calibration_figure(self)
+        return presenters.present("calibration_figure", self)
 
     def save(self, directory: str | Path, figures: bool = True) -> Any:
         """Write summary.json, steps.parquet and plans.parquet into ``directory`` (and, with
         ``figures``, the report: figures/ and index.html); returns the folder."""
-        from missionsim.report.notebook import save_mission
-
-        return save_mission(self, directory, figures)
+        return presenters.present("save_mission", self, directory, figures)
 
     def _repr_html_(self) -> str:
-        from missionsim.report.notebook import mission_html
-
-        return mission_html(self)
+        return presenters.present("mission_html", self)
 
     def __repr__(self) -> str:
         s = self.summary
@@ -211,7 +205,7 @@ def _run_mission(scenario: Scenario, seed: int | None, grid: Grid | None,
     health = HealthMonitor(env, vehicle, fault_model, prognoser, scenario.health,
                            scenario.limits.max_steps, rng_truth, rng_meas, done, truth_model)
     planner = Planner(grid, scenario, fault_model, prognoser, cost_fn, field=field,
-                      **planner_arguments(scenario, rng_terrain))
+                      **planner_arguments(scenario, rng_terrain, run_mission))
     navigator = Navigator(env, vehicle, sensor, health, planner, fault_model,
                           scenario.vehicle.goal, done)
     mission = None

@@ -12,7 +12,13 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Any, NamedTuple, get_type_hints
+from typing import Any, NamedTuple
+
+# what observers receive is part of the contract (missionsim.contracts), named here too
+from missionsim.contracts import Replan, StepRow, Tick, tick_of
+
+__all__ = ["LEG_COLUMNS", "PLAN_COLUMNS", "STEP_COLUMNS", "Leg", "PlanRow", "Replan", "StepRow",
+           "Tick", "new_leg", "new_step_row", "tick_of"]
 
 
 class Leg(NamedTuple):
@@ -28,21 +34,6 @@ class Leg(NamedTuple):
     terrain: float
     load: float  # the load it applies
     drive: float  # the damage drive of the piece (additive over pieces)
-
-
-class StepRow(NamedTuple):
-    """One health tick: a row of steps.parquet."""
-
-    t: float
-    x: float
-    y: float
-    speed: float
-    terrain: float
-    load: float  # the load averaged over the tick
-    fault_true: float
-    measurement: float
-    fault_mean: float
-    fault_var: float
 
 
 class PlanRow(NamedTuple):
@@ -105,30 +96,3 @@ _new_plan_row = functools.partial(tuple.__new__, PlanRow)
 LEG_COLUMNS: list[str] = list(Leg._fields)
 STEP_COLUMNS: list[str] = list(StepRow._fields)
 PLAN_COLUMNS: list[str] = list(PlanRow._fields)
-
-#: where a tick's ``drive`` goes among the step row's fields: after the ``load``
-_DRIVE_AT = StepRow._fields.index("load") + 1
-_STEP_TYPES = list(get_type_hints(StepRow).items())
-
-#: One health tick, as an observer sees it (``missionsim_tick``): ``number`` (ticks since the
-#: start; 0 is the measurement at t = 0), the fields of its :class:`StepRow`, and after ``load``
-#: the tick's ``drive``.
-Tick: Any = NamedTuple("Tick", [("number", int), *_STEP_TYPES[:_DRIVE_AT],  # type: ignore[misc]
-                                ("drive", float), *_STEP_TYPES[_DRIVE_AT:]])
-Tick.__doc__ = ("One health tick, as an observer sees it: its number, the steps.parquet row "
-                "and, after the load, the tick's drive.")
-Tick.__module__ = __name__
-
-
-def tick_of(number: int, row: StepRow, drive: float) -> Any:
-    """The :class:`Tick` of tick ``number`` with step row ``row`` and drive ``drive``."""
-    return Tick._make((number, *row[:_DRIVE_AT], drive, *row[_DRIVE_AT:]))
-
-
-class Replan(NamedTuple):
-    """One replan, as an observer sees it: its plans.parquet row number, time, position, decision."""
-
-    number: int  # its row in plans.parquet
-    t: float
-    position: tuple[float, float]
-    decision: Any

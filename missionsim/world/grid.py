@@ -307,13 +307,14 @@ def grid_for(scenario: Scenario) -> Grid:
     """
     from missionsim.bounds import check_bounds
     from missionsim.config import check_endpoints
-    from missionsim.world.raster import is_geotiff, read_geotiff_grid
+    from missionsim.world.raster import is_geotiff, read_geotiff_map
 
     m, v = scenario.map, scenario.vehicle
     file = scenario.source
     if m.file is not None:
         if is_geotiff(m.file):
-            grid = read_geotiff_grid(m.file, m, file, scenario.limits.max_cells)
+            grid = Grid(terrain=read_geotiff_map(m.file, m, file, scenario.limits.max_cells),
+                        obstacle=m.obstacle, draws=1)
         else:
             grid = read_csv_grid(m.file, m.obstacle, file, scenario.limits.max_cells)
         check_endpoints(scenario, grid.width, grid.height, file)

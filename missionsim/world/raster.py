@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import errno
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -31,9 +31,15 @@ if TYPE_CHECKING:  # pragma: no cover
     from collections.abc import Sequence
 
     from missionsim.sections import MapConfig
-    from missionsim.world.grid import Grid
 
 SUFFIXES = (".tif", ".tiff")
+
+
+class Terrain(Protocol):
+    """What a GeoTIFF is written from: a map's terrain values, row j = 0 at the bottom (a
+    :class:`missionsim.world.grid.Grid`, which this module leaves to its caller to build)."""
+
+    terrain: np.ndarray
 
 
 def is_geotiff(path: str | Path) -> bool:
@@ -68,12 +74,10 @@ def slope_terrain(slope: np.ndarray, thresholds: Sequence[float], values: Sequen
                                                            slope, side="right")]
 
 
-def read_geotiff_grid(path: Path, map_cfg: MapConfig, scenario_file: Path | None = None,
-                      max_cells: int | None = None) -> Grid:
-    """The terrain of a GeoTIFF map file, in missionsim's orientation (row j = 0 at the bottom);
-    at most ``max_cells`` cells."""
-    from missionsim.world.grid import Grid
-
+def read_geotiff_map(path: Path, map_cfg: MapConfig, scenario_file: Path | None = None,
+                     max_cells: int | None = None) -> np.ndarray:
+    """The terrain values of a GeoTIFF map file, in missionsim's orientation (row j = 0 at the
+    bottom; nodata cells are ``map_cfg.obstacle``); at most ``max_cells`` cells."""
     rasterio = _rasterio(scenario_file)
     check_file(path, max_cells, scenario_file)
     try:
@@ -105,7 +109,7 @@ def read_geotiff_grid(path: Path, map_cfg: MapConfig, scenario_file: Path | None
     if not np.all(np.isfinite(terrain)) or np.any(terrain < 0):
         raise ConfigError(scenario_file, "map.file",
                           f"{path}: terrain values must be finite and >= 0")
-    return Grid(terrain=np.ascontiguousarray(terrain[::-1]), obstacle=map_cfg.obstacle, draws=1)
+    return np.ascontiguousarray(terrain[::-1])
 
 
 #: Bytes a GeoTIFF map may take per cell (float64 cells and overviews), over a fixed allowance
@@ -136,7 +140,7 @@ def check_cells(path: Path, shape: tuple[int, int], max_cells: int | None,
                           "read it")
 
 
-def write_geotiff_grid(grid: Grid, path: Path) -> None:
+def write_geotiff_grid(grid: Terrain, path: Path) -> None:
     """Write a grid's terrain as a single-band float GeoTIFF, north-up, cells of unit size with
     the map's origin (0, 0) at the bottom-left corner."""
     rasterio = _rasterio(None, "OUT")
@@ -147,7 +151,7 @@ def write_geotiff_grid(grid: Grid, path: Path) -> None:
         with rasterio.open(path, "w", driver="GTiff", height=terrain.shape[0],
                            width=terrain.shape[1], count=1, dtype="float64",
                            transform=Affine(1.0, 0.0, 0.0, 0.0, -1.0,
-                                            float(grid.height))) as dst:
+                                            float(terrain.shape[0]))) as dst:
             dst.write(terrain, 1)
     except rasterio.errors.RasterioError as e:  # GDAL's own writes: a full disk among them
         raise OSError(errno.EIO, f"GDAL could not write the GeoTIFF ({e})", str(path)) from None
