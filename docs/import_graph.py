@@ -2,11 +2,15 @@
 
     python docs/import_graph.py            # the Mermaid diagram of docs/architecture.md
     python docs/import_graph.py --write    # rewrite that diagram in docs/architecture.md
+    python docs/import_graph.py --cycles   # the circles of modules (networkx), import and run time
 
-Only imports that run when a module is imported count: those at module level, in a ``try``
-or an ``if`` there, but not under ``if TYPE_CHECKING:`` and not inside a function (an import
-on demand, which is how the command line stays fast and how the report reaches the engine).
-tests/test_import_graph.py checks that this graph has no cycle and that the diagram in
+Two graphs are read.  The *import-time* graph counts the imports that run when a module is
+imported: those at module level, in a ``try`` or an ``if`` there, but not under
+``if TYPE_CHECKING:`` and not inside a function.  The *run-time* graph counts every import a
+module names, wherever it is: inside a function too (an import on demand, which is how the
+command line stays fast) and under ``if TYPE_CHECKING:`` (a type the code is written against).
+It is the layering that holds when the code runs, and the one the diagram draws.
+tests/test_import_graph.py checks that neither graph has a cycle and that the diagram in
 docs/architecture.md is the one this script draws.
 """
 
@@ -53,12 +57,22 @@ def _import_time_statements(body: list[ast.stmt]):
             yield from _import_time_statements(node.body)
 
 
-def imports_of(path: Path, modules: set[str], root: Path = ROOT) -> set[str]:
-    """The modules among ``modules`` that importing ``path`` imports."""
+def _all_statements(body: list[ast.stmt]):
+    """Every import statement of ``body``, wherever it is (functions, ``if TYPE_CHECKING:``)."""
+    for node in ast.walk(ast.Module(body=body, type_ignores=[])):
+        if isinstance(node, (ast.Import, ast.ImportFrom)):
+            yield node
+
+
+def imports_of(path: Path, modules: set[str], root: Path = ROOT,
+               run_time: bool = False) -> set[str]:
+    """The modules among ``modules`` that importing ``path`` imports (with ``run_time``: that
+    ``path`` names anywhere, in its functions and its type-only imports too)."""
     name = module_name(path, root)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
     found: set[str] = set()
-    for node in _import_time_statements(ast.parse(path.read_text(encoding="utf-8")).body):
+    statements = _all_statements if run_time else _import_time_statements
+    for node in statements(ast.parse(path.read_text(encoding="utf-8")).body):
         if isinstance(node, ast.Import):
             targets = [a.name for a in node.names]
         else:
@@ -77,12 +91,13 @@ def imports_of(path: Path, modules: set[str], root: Path = ROOT) -> set[str]:
     return found
 
 
-def graph(package: Path = PACKAGE) -> dict[str, set[str]]:
-    """Module -> the modules of the same package it imports at import time."""
+def graph(package: Path = PACKAGE, run_time: bool = False) -> dict[str, set[str]]:
+    """Module -> the modules of the same package it imports at import time (with
+    ``run_time``: that it imports anywhere, :func:`imports_of`)."""
     root = package.parent
     paths = sorted(package.rglob("*.py"))
     modules = {module_name(p, root) for p in paths}
-    return {module_name(p, root): imports_of(p, modules, root) for p in paths}
+    return {module_name(p, root): imports_of(p, modules, root, run_time) for p in paths}
 
 
 def cycles(edges: dict[str, set[str]]) -> list[list[str]]:
@@ -141,8 +156,9 @@ def package_edges(edges: dict[str, set[str]]) -> dict[str, set[str]]:
 
 
 def mermaid() -> str:
-    """The diagram: subpackages and top-level modules, an arrow where one imports the other."""
-    edges = package_edges(graph())
+    """The diagram: subpackages and top-level modules, an arrow where one imports the other
+    at run time (the run-time graph: on demand and type-only imports too)."""
+    edges = package_edges(graph(run_time=True))
     lines = [BEGIN, "flowchart LR"]
     for source in sorted(edges):
         for target in sorted(edges[source]):
@@ -158,8 +174,25 @@ def replace_diagram(text: str, diagram: str) -> str:
     return text[:start] + diagram + text[end:]
 
 
+def print_cycles() -> None:
+    """The strongly connected components of more than one module (networkx), of both graphs."""
+    import networkx as nx
+
+    for label, run_time in (("import time", False), ("run time", True)):
+        edges = graph(run_time=run_time)
+        g = nx.DiGraph([(a, b) for a, targets in edges.items() for b in targets])
+        circles = sorted((sorted(c) for c in nx.strongly_connected_components(g) if len(c) > 1),
+                         key=len, reverse=True)
+        print(f"{label}: {len(edges)} modules, {len(circles)} circle(s) "
+              f"{[len(c) for c in circles]}")
+        for circle in circles:
+            print("  " + " ".join(circle))
+
+
 if __name__ == "__main__":
-    if sys.argv[1:] == ["--write"]:
+    if sys.argv[1:] == ["--cycles"]:
+        print_cycles()
+    elif sys.argv[1:] == ["--write"]:
         page = ROOT / "docs" / "architecture.md"
         page.write_text(replace_diagram(page.read_text(encoding="utf-8"), mermaid()),
                         encoding="utf-8")

@@ -209,7 +209,8 @@ def _cmd_run(args: argparse.Namespace, console: Console) -> ExitCode:
     if args.seed is not None and not 0 <= args.seed < 2 ** 63:  # a 64-bit column's range
         raise MissionsimError(f"--seed: must be >= 0 and a 64-bit integer, got {args.seed}")
     from missionsim.kernel.mission import run_mission  # the engine, once the input is good
-    from missionsim.outputs import mission_folder, write_mission
+    from missionsim.mission_files import write_mission
+    from missionsim.outputs import mission_folder
     from missionsim.tables import print_table
     from missionsim.world.grid import grid_for
 

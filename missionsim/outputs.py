@@ -3,9 +3,9 @@ and the one rule of the folders missionsim writes.
 
 Every file is written to a temp file in its folder, flushed to disk (``fsync``) and renamed
 over its name, so a reader sees all of a file or nothing.  A mission's ``summary.json``,
-written last, names the SHA-256 of the ``steps.parquet`` and ``plans.parquet`` beside it; a
-reader (:func:`read_mission`) verifies them, so a folder whose overwrite failed half-way is an
-error, never a mixed result.
+written last, names the SHA-256 of the ``steps.parquet`` and ``plans.parquet`` beside it; its
+reader verifies them, so a folder whose overwrite failed half-way is an error, never a mixed
+result (the mission folder's writer and reader: :mod:`missionsim.mission_files`).
 
 The folder rule (:func:`check_output_folder`), the same for ``run``, ``report`` and
 ``compare``: missionsim writes into a folder that is absent, empty, or one it made (a mission's
@@ -236,59 +236,3 @@ def mission_folder(out: str | os.PathLike, what: str = "missionsim run") -> Iter
     with FolderLock.acquire(out, what):
         check_mission_folder(out)  # again, now that nobody else writes it
         yield out
-
-
-def write_mission(result: Any, out_dir: str | os.PathLike) -> Path:
-    """Write summary.json (with the run's ``provenance`` before its ``config``), steps.parquet
-    and plans.parquet of a mission into ``out_dir`` (summary.json last: a folder with it holds
-    the whole mission)."""
-    from missionsim.config import load_scenario
-    from missionsim.provenance import chosen_components, provenance
-
-    out = Path(out_dir)
-    make_folder(out)
-    files = {"steps.parquet": atomic_write_parquet(result.steps, out / "steps.parquet"),
-             "plans.parquet": atomic_write_parquet(result.plans, out / "plans.parquet")}
-    summary = dict(result.summary)
-    config = summary.pop("config")  # the provenance of the run goes before its config
-    summary["files"] = files
-    summary["provenance"] = provenance(chosen_components([load_scenario(config)]))
-    summary["config"] = config
-    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2, default=float) + "\n")
-    return out
-
-
-def read_mission(out: Path) -> tuple[dict[str, Any], pd.DataFrame, pd.DataFrame]:
-    """The summary (without ``files``), steps and plans of a mission folder, each file checked
-    against the SHA-256 its ``summary.json`` names (a summary of an earlier version names
-    none).  MissionsimError (one line) for a file that is missing, unreadable or not the one
-    the summary was written with (an overwrite that failed half-way)."""
-    import pyarrow
-
-    try:
-        summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError) as e:
-        raise MissionsimError(f"{out / 'summary.json'}: cannot read the mission summary: "
-                              f"{e}") from None
-    if not isinstance(summary, dict) or not isinstance(summary.get("config"), dict):
-        raise MissionsimError(f"{out / 'summary.json'}: not a mission summary")
-    files = summary.pop("files", None) or {}
-    for name in ("steps.parquet", "plans.parquet"):
-        want = files.get(name) if isinstance(files, dict) else None
-        if want is None:
-            continue
-        try:
-            got = file_digest(out / name)
-        except OSError as e:
-            raise MissionsimError(f"{out / name}: cannot read it ({e.strerror or e}); "
-                                  "run the mission again") from None
-        if got != want:
-            raise MissionsimError(f"{out / name}: is not the file summary.json was written with "
-                                  "(its SHA-256 differs: an overwrite that failed half-way?); "
-                                  "run the mission again")
-    try:
-        steps = pd.read_parquet(out / "steps.parquet")
-        plans = pd.read_parquet(out / "plans.parquet")
-    except (OSError, ValueError, pyarrow.ArrowException) as e:
-        raise MissionsimError(f"{out}: cannot read the mission files: {e}") from None
-    return summary, steps, plans

@@ -10,7 +10,7 @@ import pytest
 import missionsim
 from missionsim.errors import PluginError
 from missionsim.hookspecs import hookimpl
-from missionsim.outputs import write_mission
+from missionsim.mission_files import write_mission
 
 
 class MaxSpeed:

@@ -9,7 +9,10 @@ import sys
 import pytest
 
 LEAVES = {"missionsim.hookspecs": set(), "missionsim.params": set(), "missionsim.kinds": set(),
-          "missionsim.sections": set()}
+          "missionsim.sections": set(), "missionsim.contracts": set(),
+          "missionsim.presenters": set()}
+#: what importing the package itself loads: its __init__, the errors and the presenter table
+ROOT = {"missionsim", "missionsim.errors", "missionsim.presenters"}
 
 
 def _loaded_after(module: str) -> set[str]:
@@ -27,7 +30,7 @@ def test_plugins_do_not_import_the_scenario_loader():
 
 @pytest.mark.parametrize("module", sorted(LEAVES))
 def test_leaf_modules_import_nothing_of_missionsim(module):
-    loaded = _loaded_after(module) - {"missionsim", module, "missionsim.errors"}
+    loaded = _loaded_after(module) - ROOT - {module}
     assert loaded == LEAVES[module], sorted(loaded)
 
 

@@ -1,7 +1,8 @@
-"""The package's imports run one way: the import-time graph has no cycle (checked against
-networkx on the real package, and shown able to find one on a package written here), the
-configuration layers import in the documented direction, and docs/architecture.md shows the
-diagram the script draws."""
+"""The package's imports run one way, when it is imported and when it runs: neither the
+import-time graph nor the run-time one (imports inside functions and type-only imports too) has
+a cycle (checked against networkx on the real package, and shown able to find one on a package
+written here), the contract is the ground floor, and docs/architecture.md shows the diagram the
+script draws."""
 
 from __future__ import annotations
 
@@ -31,10 +32,44 @@ def edges():
     return import_graph.graph()
 
 
+@pytest.fixture(scope="module")
+def run_edges():
+    return import_graph.graph(run_time=True)
+
+
+def _circles(edges: dict[str, set[str]]) -> list[set[str]]:
+    g = nx.DiGraph([(a, b) for a, targets in edges.items() for b in targets])
+    return [c for c in nx.strongly_connected_components(g) if len(c) > 1]
+
+
 def test_the_package_has_no_import_cycle(edges):
     assert import_graph.cycles(edges) == []
+    assert _circles(edges) == []
+
+
+def test_the_package_has_no_cycle_when_it_runs(run_edges):
+    """Imports on demand and type-only imports count: still no circle of modules."""
+    assert _circles(run_edges) == [], _circles(run_edges)
+    assert import_graph.cycles(run_edges) == []
+
+
+def _reach(edges: dict[str, set[str]], module: str) -> set[str]:
     g = nx.DiGraph([(a, b) for a, targets in edges.items() for b in targets])
-    assert nx.is_directed_acyclic_graph(g), list(nx.simple_cycles(g))[:3]
+    g.add_node(module)
+    return nx.descendants(g, module)
+
+
+def test_the_contract_is_the_ground_floor(run_edges):
+    """What hooks and plugins receive imports only leaves; the hooks' specs only the contract;
+    the kernel never reaches the report, nor the map the configuration, even on demand."""
+    leaves = {"missionsim.errors", "missionsim.params"}
+    assert run_edges["missionsim.contracts"] <= leaves
+    assert _reach(run_edges, "missionsim.hookspecs") <= leaves | {"missionsim.contracts"}
+    assert run_edges["missionsim.presenters"] == set()
+    for module in ("missionsim.kernel.mission", "missionsim.kernel.conformal"):
+        assert not {m for m in _reach(run_edges, module) if m.startswith("missionsim.report")}
+    assert "missionsim.kernel.mission" not in _reach(run_edges, "missionsim.kernel.conformal")
+    assert "missionsim.world.grid" not in _reach(run_edges, "missionsim.world.raster")
 
 
 def test_the_walk_sees_the_imports_that_run(edges):
@@ -42,6 +77,18 @@ def test_the_walk_sees_the_imports_that_run(edges):
     assert "missionsim.config.schema" in edges["missionsim.config"]
     assert "missionsim.errors" in edges["missionsim.config.scenario"]
     assert len(edges) >= 60  # every module of the package
+
+
+def test_the_run_time_walk_sees_imports_on_demand_and_for_types(edges, run_edges):
+    # missionsim/__init__.py registers the report's drawing functions, imported when called
+    assert "missionsim.report.notebook" in run_edges["missionsim"]
+    assert "missionsim.report.notebook" not in edges["missionsim"]
+    # campaign.expansion builds a mission's map on demand; hookspecs names the contract's types
+    assert "missionsim.world.grid" in run_edges["missionsim.campaign.expansion"] - \
+        edges["missionsim.campaign.expansion"]
+    assert run_edges["missionsim.hookspecs"] == {"missionsim.contracts"}
+    for module, targets in edges.items():  # the run-time graph holds the import-time one
+        assert targets <= run_edges[module], module
 
 
 def _package(tmp_path: Path, files: dict[str, str]) -> Path:
@@ -70,6 +117,10 @@ def test_a_cycle_is_found_and_lazy_or_typing_imports_are_not_counted(tmp_path):
     assert edges["pkg.sub.d"] == {"pkg.a"}
     assert edges["pkg.a"] == {"pkg.b"}
     assert import_graph.cycles(edges) == [["pkg.a", "pkg.b", "pkg.sub.d"]]
+    run = import_graph.graph(package, run_time=True)  # the function's and the type's import count
+    assert run["pkg.b"] == {"pkg.c", "pkg.sub.d"}
+    assert import_graph.cycles(run) == [["pkg.a", "pkg.b", "pkg.c", "pkg.sub.d"]]
+    assert sorted(map(sorted, _circles(run))) == [["pkg.a", "pkg.b", "pkg.c", "pkg.sub.d"]]
 
 
 def test_the_architecture_page_shows_the_current_diagram():

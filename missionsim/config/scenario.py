@@ -87,6 +87,17 @@ class Scenario:
             out["truth"] = apply_overrides({}, dict(self.truth.values))
         return out
 
+    def check_map(self, width: int, height: int, file: str | os.PathLike | None = None) -> None:
+        """Raise ConfigError unless a mission of this scenario can fly the ``width`` x
+        ``height`` map it has just read (a ``map.file``): start and goal on it
+        (:func:`check_endpoints`), no ``[limits]`` ceiling passed
+        (:func:`missionsim.bounds.check_bounds`).  The map module asks the scenario
+        (:func:`missionsim.world.grid.grid_for`), so that it does not import the configuration."""
+        from missionsim import bounds  # on use: it imports numpy
+
+        check_endpoints(self, width, height, file)
+        bounds.check_bounds(self, width, height, file)
+
     def truth_fault(self) -> FaultConfig:
         """The ``[fault]`` section of the ground truth: the scenario's, with ``[truth]``'s
         values of the fault model's parameters (the scenario's own ``fault`` when none)."""

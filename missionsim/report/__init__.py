@@ -41,7 +41,7 @@ def make_report(directory: str | os.PathLike) -> Report:
 
 
 def _mission_report(out: Path) -> Report:
-    from missionsim.outputs import read_mission
+    from missionsim.mission_files import read_mission
     from missionsim.report.calibration import mission_calibration_figure, mission_has_calibration
     from missionsim.report.figures import grid_of, mission_figure
     from missionsim.report.html import write_index

@@ -80,7 +80,7 @@ def compare(dirs: Sequence[str | Path], out: str | Path) -> Report:
 # ---- missions ----------------------------------------------------------------------------------
 
 def _missions(folders, labels, figures):
-    from missionsim.outputs import read_mission
+    from missionsim.mission_files import read_mission
     from missionsim.report.figures import grid_of, missions_figure
 
     loaded = []

@@ -84,7 +84,8 @@ def mission_html(result: MissionResult) -> str:
 
 def save_mission(result: MissionResult, directory: str | Path, figures: bool = True) -> Path:
     """summary.json, steps.parquet, plans.parquet (and the report's figures and index.html)."""
-    from missionsim.outputs import mission_folder, write_mission
+    from missionsim.mission_files import write_mission
+    from missionsim.outputs import mission_folder
     from missionsim.report import make_report
 
     with mission_folder(directory, "MissionResult.save") as out:  # never another's files
@@ -163,7 +164,7 @@ def load(directory: str | os.PathLike) -> MissionResult | CampaignResult:
         runs, manifest = _campaign_runs(out)
         return CampaignResult(out, runs, manifest)
     if (out / "summary.json").is_file():
-        from missionsim.outputs import read_mission
+        from missionsim.mission_files import read_mission
 
         summary, steps, plans = read_mission(out)
         summary.pop("provenance", None)

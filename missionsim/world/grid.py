@@ -12,7 +12,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
 from pathlib import Path
-from typing import TYPE_CHECKING, BinaryIO
+from typing import Any, BinaryIO, Protocol
 
 import numpy as np
 from scipy import ndimage
@@ -20,8 +20,22 @@ from scipy import ndimage
 from missionsim.errors import ConfigError
 from missionsim.reading import Unreadable, open_regular
 
-if TYPE_CHECKING:  # pragma: no cover
-    from missionsim.config import Scenario
+
+class MapScenario(Protocol):
+    """What :func:`grid_for` reads of a scenario (a :class:`missionsim.config.Scenario`): its
+    ``[map]``, ``[vehicle]`` and ``[limits]``, its file, and its check of a map it has read.
+    The map module names no more of the configuration, which is above it."""
+
+    @property
+    def map(self) -> Any: ...
+    @property
+    def vehicle(self) -> Any: ...
+    @property
+    def limits(self) -> Any: ...
+    @property
+    def source(self) -> Any: ...
+
+    def check_map(self, width: int, height: int, file: Any = None) -> None: ...
 
 #: How many derived-seed draws a random map may take before the map settings are judged hopeless.
 MAX_MAP_DRAWS = 1000
@@ -300,13 +314,11 @@ def node_is_locked(grid: Grid, node: tuple[int, int]) -> bool:
     return True
 
 
-def grid_for(scenario: Scenario) -> Grid:
+def grid_for(scenario: MapScenario) -> Grid:
     """The true map of a scenario: its map file (CSV or GeoTIFF), or its seeded random draw.
 
     Raises ConfigError for a bad map file, an off-map start or goal, or one walled in by obstacles.
     """
-    from missionsim.bounds import check_bounds
-    from missionsim.config import check_endpoints
     from missionsim.world.raster import is_geotiff, read_geotiff_map
 
     m, v = scenario.map, scenario.vehicle
@@ -317,8 +329,7 @@ def grid_for(scenario: Scenario) -> Grid:
                         obstacle=m.obstacle, draws=1)
         else:
             grid = read_csv_grid(m.file, m.obstacle, file, scenario.limits.max_cells)
-        check_endpoints(scenario, grid.width, grid.height, file)
-        check_bounds(scenario, grid.width, grid.height, file)
+        scenario.check_map(grid.width, grid.height, file)
         for key in ("start", "goal"):
             if node_is_locked(grid, getattr(v, key)):
                 raise ConfigError(file, f"vehicle.{key}", f"{list(getattr(v, key))} is walled in by obstacles on {m.file}")

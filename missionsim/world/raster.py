@@ -39,7 +39,8 @@ class Terrain(Protocol):
     """What a GeoTIFF is written from: a map's terrain values, row j = 0 at the bottom (a
     :class:`missionsim.world.grid.Grid`, which this module leaves to its caller to build)."""
 
-    terrain: np.ndarray
+    @property
+    def terrain(self) -> np.ndarray: ...
 
 
 def is_geotiff(path: str | Path) -> bool:
