@@ -99,7 +99,10 @@ def archive_inputs(campaign: Campaign, out: Path) -> None:
     if campaign.base.map.file is not None:
         name = "map" + Path(campaign.base.map.file).suffix.lower()
         source = campaign.base.map.file
-        atomic_write_file(out / name, lambda tmp: shutil.copyfile(source, tmp))
+        def copy(tmp: str) -> None:
+            shutil.copyfile(source, tmp)
+
+        atomic_write_file(out / name, copy)
         base["map"]["file"] = name
     atomic_write_text(out / "scenario.toml", dumps(base, header=(
         f"The base scenario of campaign {campaign.name} as it ran, resolved from\n"

@@ -124,8 +124,10 @@ def interval_caption(maps: Sequence[int]) -> str:
 
 def _share(row: pd.Series) -> str:
     """The success rate with its interval, e.g. ``95% [87, 98]``."""
-    rate, low, high = row["success_rate"], row.get("success_ci95_low"), row.get("success_ci95_high")
-    if low is None or not (np.isfinite(low) and np.isfinite(high)):
+    rate = float(row["success_rate"])
+    low = float(row.get("success_ci95_low", math.nan))
+    high = float(row.get("success_ci95_high", math.nan))
+    if not (math.isfinite(low) and math.isfinite(high)):
         return f"{100 * rate:.0f}%"
     return f"{100 * rate:.0f}% [{100 * low:.0f}, {100 * high:.0f}]"
 
