@@ -69,7 +69,43 @@ def _atomic(path: Path, write: Callable[[str], None],
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+    _enter(path, digest)
     return digest
+
+
+def _enter(path: Path, digest: str) -> None:
+    """Enter a file just written in a campaign folder (or its ``figures/``) in the folder's
+    ``.missionsim.json``, under ``files``: its name and SHA-256.  ``--force`` removes a file
+    there only while it is listed with the digest it has, so never one missionsim did not
+    write, nor one a user changed since.  The run records and steps (``runs/``, ``steps/``)
+    are told apart by their names and are not entered."""
+    folder, rel = path.parent, path.name
+    if folder.name == "figures":
+        folder, rel = folder.parent, f"figures/{path.name}"
+    marker = folder / CAMPAIGN_MARKER
+    if path.name == CAMPAIGN_MARKER or marker.is_symlink() or not marker.is_file():
+        return
+    try:
+        data = json.loads(marker.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return
+    if not isinstance(data, dict):
+        return
+    files = data.setdefault("files", {})
+    if isinstance(files, dict):
+        files[rel] = digest
+        atomic_write_text(marker, json.dumps(data) + "\n")
+
+
+def entered_files(folder: Path) -> dict[str, str] | None:
+    """The files a campaign folder's ``.missionsim.json`` lists as written (name -> SHA-256),
+    or None for a marker of an earlier version (no ``files``) or none."""
+    try:
+        data = json.loads((folder / CAMPAIGN_MARKER).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    files = data.get("files") if isinstance(data, dict) else None
+    return dict(files) if isinstance(files, dict) else None
 
 
 def _synced_digest(tmp: str) -> str:

@@ -104,19 +104,35 @@ def test_set_aside_never_leaves_the_folder(fault_reference, fault_inputs, tmp_pa
 
 def test_force_removes_only_what_missionsim_wrote(fault_reference, fault_inputs, tmp_path,
                                                   capsys):
+    """--force removes a file only while .missionsim.json lists it with the digest it has: what
+    missionsim wrote there, not a user's file of a name missionsim might write (before: a
+    user's map.csv beside a random-map campaign and any figures/*.png went)."""
     out = copy_folder(fault_reference[0], tmp_path / "out")
+    code, _, err = cli(capsys, "report", out)
+    assert code == 0, err
+    written = sorted(p.name for p in (out / "figures").iterdir())
+    assert "campaign.png" in written
     (out / "runs" / "notes.txt").write_text("mine")
-    (out / "figures").mkdir()
     (out / "figures" / "sketch.jpg").write_bytes(b"mine")
-    (out / "figures" / "campaign.png").write_bytes(b"an old figure")
-    (out / "index.html").write_text("<p>my page</p>")
+    (out / "figures" / "my.png").write_bytes(b"my own figure")
+    (out / "map.tif").write_bytes(b"my map, a name missionsim might archive")
     code, _, err = cli(capsys, "campaign", fault_inputs, "--out", out, "--force", "--quiet")
     assert code == 0, err
     assert (out / "runs" / "notes.txt").read_text() == "mine"
     assert (out / "figures" / "sketch.jpg").read_bytes() == b"mine"
-    assert not (out / "figures" / "campaign.png").exists()
-    assert (out / "index.html").read_text() == "<p>my page</p>"
+    assert (out / "figures" / "my.png").read_bytes() == b"my own figure"
+    assert (out / "map.tif").read_bytes() == b"my map, a name missionsim might archive"
+    assert not (out / "figures" / "campaign.png").exists()  # the report's: missionsim's own
     assert_same_table(out, fault_reference[1])
+
+
+def test_force_keeps_a_page_that_is_not_missionsims(fault_reference, fault_inputs, tmp_path,
+                                                   capsys):
+    out = copy_folder(fault_reference[0], tmp_path / "out")
+    (out / "index.html").write_text("<p>my page</p>")
+    code, _, err = cli(capsys, "campaign", fault_inputs, "--out", out, "--force", "--quiet")
+    assert code == 0, err
+    assert (out / "index.html").read_text() == "<p>my page</p>"
 
 
 # ---- an unfinished start -----------------------------------------------------------------------

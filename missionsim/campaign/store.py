@@ -62,6 +62,8 @@ from missionsim.outputs import (
     atomic_write_file,
     atomic_write_parquet,
     atomic_write_text,
+    entered_files,
+    file_digest,
     is_own_page,
     json_default,
 )
@@ -359,18 +361,44 @@ def clear_owned(out: Path) -> None:
         names = [n for n in OWNED if n in listed or n == MARKER]
     except (OSError, ValueError, KeyError, TypeError):
         names = list(OWNED)
+    entered = entered_files(out)  # None: a folder of an earlier version, by names alone
     for name in names:
         path = out / name
         if path.is_symlink():
             path.unlink()
+        elif name == "figures" and path.is_dir() and entered is not None:
+            _clear_entered(path, entered)
         elif name in _OWN_ENTRIES and path.is_dir():
             _clear_folder(path, _OWN_ENTRIES[name])
         elif name == "index.html" and path.exists() and not is_own_page(path):
             continue
         elif path.is_dir():
             shutil.rmtree(path)  # never follows a link inside
-        elif path.exists():
+        elif path.exists() and (entered is None or name == MARKER
+                                or _is_entered(path, name, entered)):
             path.unlink()
+
+
+def _is_entered(path: Path, rel: str, entered: dict[str, str]) -> bool:
+    """Whether ``path`` is a file missionsim wrote and nobody changed since: listed in the
+    marker as ``rel`` with the digest it has."""
+    return entered.get(rel) is not None and file_digest(path) == entered[rel]
+
+
+def _clear_entered(folder: Path, entered: dict[str, str]) -> None:
+    """``figures/``: remove the entered files (and temp files), keep anything else."""
+    for entry in os.scandir(folder):
+        path = Path(entry.path)
+        if entry.is_symlink():
+            path.unlink()
+        elif entry.is_file(follow_symlinks=False) and (
+                re.match(r"^\..*\.tmp$", entry.name)
+                or _is_entered(path, f"figures/{entry.name}", entered)):
+            path.unlink()
+    try:
+        folder.rmdir()
+    except OSError:  # something of the user's is left in it: it stays
+        pass
 
 
 def _clear_folder(folder: Path, own: re.Pattern[str]) -> None:
