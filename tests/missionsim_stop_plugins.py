@@ -17,6 +17,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from pathlib import Path
 
 from missionsim.hookspecs import hookimpl
 
@@ -39,6 +40,9 @@ def missionsim_tick(mission, tick):
 def missionsim_mission_started(mission):
     critical = mission.scenario.fault.critical
     if _mode() == "sleep" or _mode() == "stuck" and critical == 10002.0:
+        asleep = os.environ.get("MISSIONSIM_TEST_ASLEEP")  # a file that says it sleeps now
+        if asleep:
+            Path(asleep).touch()
         time.sleep(3600)
     if _mode() == "stuck" and critical == 10001.0:
         while True:

@@ -332,9 +332,9 @@ def test_sigterm_is_one_line_and_exit_143(fault_inputs, tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "missionsim", "run",
                              str(fault_inputs.parent / "scenario.toml"), "--out", str(out)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            env=env(**STOP, MISSIONSIM_TEST_STOP="sleep"))
-    _wait_for(out / ".missionsim.lock", proc)  # the folder is locked: the mission is starting
-    time.sleep(0.5)
+                            env=env(**STOP, MISSIONSIM_TEST_STOP="sleep",
+                                    MISSIONSIM_TEST_ASLEEP=str(tmp_path / "asleep")))
+    _wait_for(tmp_path / "asleep", proc)  # the mission runs, in a hook that sleeps
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 143
