@@ -219,8 +219,10 @@ def _cmd_run(args: argparse.Namespace, console: Console) -> ExitCode:
     with mission_folder(out, f"missionsim run {args.scenario}"):  # before the mission runs
         first = (f" (its prediction calibrated over {scenario.prognosis.calibration_missions} "
                  "missions first)" if scenario.prognosis.unseen_terrain == "conformal" else "")
-        with console.status(f"running mission {scenario.name}{first} ..."):
-            result = run_mission(scenario, seed=args.seed, grid=grid)
+        # a line, not a spinner: rich's refresh thread and its lock would be in the way of a
+        # Ctrl-C or SIGTERM raised in the main thread (a mission takes a second or less)
+        console.print(f"running mission {scenario.name}{first} ...", style="dim")
+        result = run_mission(scenario, seed=args.seed, grid=grid)
         write_mission(result, out)
     print_table(summary_table(result.summary), console)
     console.print(f"wrote {out}/summary.json, steps.parquet, plans.parquet")
