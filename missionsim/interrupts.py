@@ -42,11 +42,42 @@ class Terminated(KeyboardInterrupt):
 
 
 def _on_sigint(signum: int, frame: FrameType | None) -> None:
+    if _swallowed_at(frame):
+        _once_more(signum)
+        return
     raise Interrupted()
 
 
 def _on_sigterm(signum: int, frame: FrameType | None) -> None:
+    if _swallowed_at(frame):
+        _once_more(signum)
+        return
     raise Terminated()
+
+
+#: How long a signal that arrived where its exception would be lost waits to come again.
+RETRY_SECONDS = 0.05
+
+
+def _swallowed_at(frame: FrameType | None) -> bool:
+    """Whether an exception raised at ``frame`` would be printed and dropped: Python runs a
+    handler between any two bytecodes, a finaliser's (``__del__``) and a weak reference's
+    callback included (importlib's module locks have one), and an exception there is
+    "ignored".  A SIGTERM was once lost that way at the start of a run."""
+    if frame is None:
+        return False
+    code = frame.f_code
+    return code.co_name == "__del__" or code.co_filename.startswith("<frozen importlib")
+
+
+def _once_more(signum: int) -> None:
+    """Deliver ``signum`` to this process again shortly, from a thread: the main thread is
+    then past the finaliser, and the handler raises."""
+    import os
+
+    timer = threading.Timer(RETRY_SECONDS, os.kill, (os.getpid(), signum))
+    timer.daemon = True
+    timer.start()
 
 
 @contextmanager

@@ -470,3 +470,29 @@ def test_an_elevation_raster_without_a_geotiff_is_refused(tmp_path, capsys, wher
     line = one_line(err)
     assert f"{path}: map.raster: 'elevation' reads the heights of a GeoTIFF" in line
     assert ("a CSV map (map.csv)" if where == "csv" else "a random map") in line
+
+
+def test_a_signal_that_lands_in_a_finaliser_comes_again(monkeypatch):
+    """Python runs a handler between any two bytecodes, a __del__ or a weak reference's callback
+    included, where the raised exception is printed and dropped: there the handler has the
+    signal delivered once more instead (a SIGTERM was once lost at a run's start, inside
+    importlib's module-lock callback)."""
+    from missionsim import interrupts
+
+    sent = []
+    monkeypatch.setattr(os, "kill", lambda pid, sig: sent.append((pid, sig)))
+    monkeypatch.setattr(interrupts, "RETRY_SECONDS", 0.0)
+
+    def __del__():  # a finaliser's frame (called here, not by the garbage collector)
+        interrupts._on_sigterm(signal.SIGTERM, sys._getframe())  # must not raise here
+
+    __del__()
+    for _ in range(100):
+        if sent:
+            break
+        time.sleep(0.01)
+    assert sent == [(os.getpid(), signal.SIGTERM)]
+    with pytest.raises(interrupts.Terminated):  # in plain code it raises at once
+        interrupts._on_sigterm(signal.SIGTERM, sys._getframe())
+    with pytest.raises(interrupts.Interrupted):
+        interrupts._on_sigint(signal.SIGINT, sys._getframe())
