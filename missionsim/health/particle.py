@@ -71,6 +71,13 @@ def particle_predict_reference(model: Any, particles: np.ndarray, drives: np.nda
     return out_f, out_first
 
 
+def sample_cvar(samples: np.ndarray, fvar: np.ndarray, risk: float) -> np.ndarray:
+    """CVaR_risk of equally weighted draws (n, S) with their risk-quantile ``fvar`` (n,):
+    FVaR + E[(f - FVaR)+] / (1 - risk) (Rockafellar-Uryasev, exact for the empirical
+    distribution)."""
+    return fvar + np.maximum(samples - fvar[:, None], 0.0).mean(axis=1) / (1.0 - risk)
+
+
 def particle_statistics(f_end: np.ndarray, first: np.ndarray, risk: float,
                         critical: float) -> Prediction:
     """The :class:`Prediction` of equally weighted end-of-plan particles (n, N).
@@ -83,7 +90,7 @@ def particle_statistics(f_end: np.ndarray, first: np.ndarray, risk: float,
     n_particles = f_end.shape[1]
     k = min(max(math.ceil(risk * n_particles - 1e-9), 1), n_particles) - 1
     fvar = np.partition(f_end, k, axis=1)[:, k]
-    cvar = fvar + np.maximum(f_end - fvar[:, None], 0.0).mean(axis=1) / (1.0 - risk)
+    cvar = sample_cvar(f_end, fvar, risk)
     censored = first < 0
     j = n_particles - (k + 1)  # index of the (N - ceil(risk N) + 1)-th earliest failure
     never = np.iinfo(np.int64).max

@@ -38,7 +38,7 @@ import numpy as np
 from scipy.special import ndtr, ndtri
 
 from missionsim.health.base import Prediction
-from missionsim.health.particle import particle_statistics
+from missionsim.health.particle import particle_statistics, sample_cvar
 from missionsim.health.protocols import TerrainDistributionMember, implements
 from missionsim.planning.fields.base import CostToGo
 from missionsim.planning.profiles import FirstPieces
@@ -212,7 +212,7 @@ def mixture_prediction(means: np.ndarray, sds: np.ndarray, fvar: np.ndarray, rul
     safe = np.where(sds > 0, sds, 1.0)
     below = np.where(sds > 0, ndtr((critical - means) / safe),
                      (means < critical).astype(float)).mean(axis=0)
-    cvar = fvar + np.maximum(samples - fvar[:, None], 0.0).mean(axis=1) / (1.0 - risk)
+    cvar = sample_cvar(samples, fvar, risk)
     return Prediction(mean=mean, var=np.maximum(var, 0.0), fvar=fvar, rul_ticks=rul, cvar=cvar,
                       exceed=1.0 - below, censored_fraction=below, samples=samples)
 
@@ -276,7 +276,7 @@ class ConformalCalibration:
 
         rul = first_crossing(quantile_at, fvar, n_ticks, self.critical)
         exceed = (samples >= self.critical).mean(axis=1)
-        cvar = fvar + np.maximum(samples - fvar[:, None], 0.0).mean(axis=1) / (1.0 - self.risk)
+        cvar = sample_cvar(samples, fvar, self.risk)
         return Prediction(mean=m0 + scale * float(scores.mean()),
                           var=scale * scale * float(scores.var()), fvar=fvar, rul_ticks=rul,
                           cvar=cvar, exceed=exceed, censored_fraction=1.0 - exceed,
