@@ -136,21 +136,22 @@ def table_of(progress: np.ndarray, scores: np.ndarray, missions: int,
     return CalibrationTable(edges=edges, scores=tuple(out), missions=missions)
 
 
-def prepare_scenario(scenario: Scenario, run: RunMission) -> None:
-    """Compute what the scenario's missions share before the first of them: its calibration
-    table (``unseen_terrain = "conformal"``, its missions flown by ``run``), so that no
-    mission's ``limits.run_seconds`` or ``wall_time_s`` counts it."""
+def prepare_scenario(scenario: Scenario, run: RunMission) -> CalibrationTable | None:
+    """What the scenario's missions share, computed before the first of them: its calibration
+    table (``unseen_terrain = "conformal"``, its missions flown by ``run``; None otherwise), so
+    that no mission's ``limits.run_seconds`` or ``wall_time_s`` counts it."""
     if scenario.prognosis.unseen_terrain == "conformal":
-        calibration_table(scenario, run)
+        return calibration_table(scenario, run)
+    return None
 
 
 def planner_arguments(scenario: Scenario, rng: np.random.Generator,
-                      run: RunMission) -> dict[str, Any]:
-    """The Planner's keywords for the scenario's ``unseen_terrain`` (a calibration's missions
-    flown by ``run``)."""
+                      calibration: CalibrationTable | None) -> dict[str, Any]:
+    """The Planner's keywords for the scenario's ``unseen_terrain``: the mission's generator
+    of terrain draws, or the table :func:`prepare_scenario` gave."""
     mode = scenario.prognosis.unseen_terrain
     if mode == "sampled":
         return {"rng": rng}
     if mode == "conformal":
-        return {"calibration": calibration_table(scenario, run)}
+        return {"calibration": calibration}
     return {}

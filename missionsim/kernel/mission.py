@@ -42,6 +42,7 @@ from missionsim.world.sensing import Belief
 
 if TYPE_CHECKING:
     from missionsim.config import Scenario
+    from missionsim.planning.uncertainty import CalibrationTable
 
 #: ``Tick`` and ``Replan``, what observers see, are defined with the other records
 __all__ = ["SUMMARY_SCALARS", "STEP_COLUMNS", "PLAN_COLUMNS", "Tick", "Replan", "MissionContext",
@@ -181,13 +182,13 @@ def run_mission(scenario: Scenario, seed: int | None = None, grid: Grid | None =
     with plugin_code():
         # what the scenario's missions share (the conformal calibration, once per process) is
         # not this mission's work: outside its time limit and its wall time
-        prepare_scenario(scenario, run_mission)
+        table = prepare_scenario(scenario, run_mission)  # the conformal calibration's
         with time_limit(scenario.limits.run_seconds):
-            return _run_mission(scenario, seed, grid, field)
+            return _run_mission(scenario, seed, grid, field, table)
 
 
 def _run_mission(scenario: Scenario, seed: int | None, grid: Grid | None,
-                 field: str) -> MissionResult:
+                 field: str, table: CalibrationTable | None) -> MissionResult:
     wall0 = time.perf_counter()
     seed = scenario.seed if seed is None else int(seed)
     grid = grid_for(scenario) if grid is None else grid
@@ -209,7 +210,7 @@ def _run_mission(scenario: Scenario, seed: int | None, grid: Grid | None,
     health = HealthMonitor(env, vehicle, fault_model, prognoser, scenario.health,
                            scenario.limits.max_steps, rng_truth, rng_meas, done, truth_model)
     planner = Planner(grid, scenario, fault_model, prognoser, cost_fn, field=field,
-                      **planner_arguments(scenario, rng_terrain, run_mission))
+                      **planner_arguments(scenario, rng_terrain, table))
     navigator = Navigator(env, vehicle, sensor, health, planner, fault_model,
                           scenario.vehicle.goal, done)
     mission = None
