@@ -24,7 +24,7 @@ from typing import Any, NamedTuple, Protocol, get_type_hints
 
 import numpy as np
 
-__all__ = ["FaultModel", "MissionView", "Prediction", "Prognoser", "Replan", "StepRow", "Tick",
+__all__ = ["FaultModel", "HealthModel", "MissionView", "Prediction", "Prognoser", "Replan", "StepRow", "Tick",
            "tick_of"]
 
 
@@ -60,6 +60,72 @@ class FaultModel(Protocol):
 
     def linearize(self, mean: np.ndarray, var: np.ndarray, drive: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """EKF prediction of one tick: the predicted mean and the (guarded) Jacobian dF/df."""
+
+
+class HealthModel(Protocol):
+    """A health model as its equations, the way NASA's ProgPy describes one
+    (``PrognosticsModel``): named states, inputs, outputs and events, a state transition, an
+    output equation, event states and thresholds; plus the scalar *health indicator* the
+    planner's cost uses and its critical value (docs/architecture.md, Health models).
+
+    States, inputs and outputs are arrays whose last axis follows :attr:`states`,
+    :attr:`inputs` and :attr:`outputs`; every leading axis (plans, particles) broadcasts.  A
+    scalar fault model (:class:`FaultModel`, e.g. the Paris law) is the one-state case:
+    state ``fault``, input ``drive``, output ``fault``, event ``failure``, health = the fault
+    (:class:`missionsim.health.base.FaultModelBase` derives these equations from its
+    ``mean_step``).
+
+    What the vehicle does reaches the model through its *drive*: ``drive(load, duration)`` of
+    a piece, additive over the pieces of a health tick (a crack's stress-weighted time, a
+    battery's charge), and ``tick_inputs(drive, dt)`` maps a tick's drive to the model's
+    inputs (the crack's drive itself; a battery's mean current, charge / dt).
+    """
+
+    name: str
+    states: tuple[str, ...]
+    inputs: tuple[str, ...]
+    outputs: tuple[str, ...]
+    events: tuple[str, ...]
+    #: the health indicator at which the vehicle fails (``health(x) >= critical``)
+    critical: float
+
+    def initialize(self) -> tuple[np.ndarray, np.ndarray]:
+        """The initial state's mean (n_x,) and covariance (n_x, n_x)."""
+
+    def drive(self, load: np.ndarray, duration: np.ndarray) -> np.ndarray:
+        """Drive of applying ``load`` for ``duration`` seconds; additive over pieces."""
+
+    def proxy(self, load: np.ndarray, duration: np.ndarray) -> np.ndarray:
+        """Additive damage proxy of a piece for the cost-to-go edge weights."""
+
+    def tick_inputs(self, drive: np.ndarray, dt: float) -> np.ndarray:
+        """The inputs (..., n_u) of a health tick of ``dt`` seconds under ``drive``."""
+
+    def next_state(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """Noise-free state transition of one tick of ``dt`` seconds, limits applied."""
+
+    def process_cov(self, dt: float) -> np.ndarray:
+        """Covariance (n_x, n_x) of one tick's additive process noise."""
+
+    def apply_limits(self, x: np.ndarray) -> np.ndarray:
+        """The state held within its physical limits (a crack at 0, a charge in range)."""
+
+    def truth_step(self, x: np.ndarray, u: np.ndarray, dt: float,
+                   rng: np.random.Generator) -> np.ndarray:
+        """Ground-truth transition: ``next_state`` plus the model's process noise drawn from
+        ``rng``, limits applied."""
+
+    def output(self, x: np.ndarray) -> np.ndarray:
+        """What the health monitor measures (..., n_z), before measurement noise."""
+
+    def event_state(self, x: np.ndarray) -> np.ndarray:
+        """Event states (..., n_e): 1 healthy, 0 at the event."""
+
+    def threshold_met(self, x: np.ndarray) -> np.ndarray:
+        """Whether each event's threshold is met (..., n_e)."""
+
+    def health(self, x: np.ndarray) -> np.ndarray:
+        """The scalar health indicator (...) the planner predicts and scores."""
 
 
 class Prognoser(Protocol):

@@ -20,6 +20,7 @@ import numba
 import numpy as np
 
 from missionsim.health.base import censor1
+from missionsim.health.filter_kernels import LINEARIZE, STEP
 
 #: Below this expected positive part the fault is taken to sit at its fixed point f <= 0; the
 #: standard deviation is floored to keep mu / sd finite.
@@ -154,3 +155,29 @@ def _ekf_chunk(mean, var, rul, drives, n_ticks, lo, hi, last, p2, q, critical, z
                     hit = gap <= 0.0 and gap * gap >= za2 * v
                 if hit:
                     rul[k] = t + 1
+
+
+# ---- the law's compiled equations, for the filters' loops (missionsim.health.filter_kernels) --
+
+@numba.njit(STEP, cache=True, error_model="numpy")
+def mean_step_equation(f, K, params):  # pragma: no cover - compiled
+    """f <- f + K max(f, 0)^p2 for every particle (params = [p2]); a square root for
+    p2 = 0.5 (the paper's), which vectorises."""
+    p2 = params[0]
+    if p2 == 0.5:
+        for i in range(f.size):
+            x = f[i]
+            f[i] = x + K * math.sqrt(max(x, 0.0))
+    else:
+        for i in range(f.size):
+            x = f[i]
+            g = x ** p2 if x > 0.0 else 0.0
+            f[i] = x + K * g
+
+
+@numba.njit(LINEARIZE, cache=True)
+def linearize_equation(m, v, K, params):  # pragma: no cover - compiled
+    """:meth:`ParisLaw.linearize <missionsim.health.paris.ParisLaw.linearize>` of one state
+    (params = [p2])."""
+    p2 = params[0]
+    return _rectified(m, v, K, p2, p2 == 0.5)

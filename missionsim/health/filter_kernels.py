@@ -1,0 +1,141 @@
+"""The filters' compiled loops, one per filter, for any scalar model that declares compiled
+equations (:class:`~missionsim.health.protocols.CompiledEquations`).
+
+A model's compiled equations are numba functions of one scalar state with the signatures
+below, taking the model's parameters as a float64 array; the loops here receive them as
+first-class functions (numba ``FunctionType``), so one compiled loop serves every model, and
+the loops are compiled with explicit signatures, so that numba's cache keeps them between
+processes:
+
+- ``mean_step(f, K, params)``: the noise-free transition of one tick of an array of
+  particles, in place (:data:`STEP`);
+- ``linearize(m, v, K, params) -> (m', jac)``: the EKF's prediction of one tick from
+  N(m, v) and its Jacobian (:data:`LINEARIZE`).
+
+- :func:`ekf_predict` / :func:`ekf_predict_threads`: the EKF prediction of every plan, held at
+  the floor (the numbers of :func:`missionsim.health.ekf.ekf_predict_reference`);
+- :func:`ekf_tick`: one tick of the estimator's prediction;
+- :func:`particle_predict`: every particle along every plan with common process noise (the
+  numbers of :func:`missionsim.health.particle.particle_predict_reference`).
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+from numba import types
+
+from missionsim.health.base import censor1
+
+#: ``mean_step(f, K, params)``: the noise-free transition of one tick of every particle of
+#: ``f`` (in place) under the drive K
+STEP = types.void(types.float64[::1], types.float64, types.float64[::1])
+#: ``linearize(m, v, K, params) -> (m', jac)`` of a compiled scalar model
+LINEARIZE = types.UniTuple(types.float64, 2)(types.float64, types.float64, types.float64,
+                                             types.float64[::1])
+
+_step_fn = types.FunctionType(STEP)
+_linearize_fn = types.FunctionType(LINEARIZE)
+_f8, _i8 = types.float64, types.int64
+_vec, _mat = types.float64[::1], types.float64[:, ::1]
+_ivec, _imat = types.int64[::1], types.int64[:, ::1]
+
+
+@numba.njit(types.Tuple((_mat, _imat))(_step_fn, _vec, _vec, _mat, _ivec, _mat, _f8, _f8),
+            cache=True, error_model="numpy")
+def particle_predict(step, params, particles, drives, n_ticks, noise, critical,
+                     floor):  # pragma: no cover - compiled
+    """f <- max(floor, mean_step(f, K) + w) for every plan and particle, ``noise[t]`` shared
+    by all plans; the end-of-plan faults (n, N) and the first tick at which each particle
+    reaches ``critical`` (-1: never).  ``step`` moves one plan's particles at once (its loop
+    over the particles vectorises)."""
+    n = drives.shape[0]
+    m = particles.size
+    f_end = np.empty((n, m))
+    first = np.full((n, m), -1, dtype=np.int64)
+    for k in range(n):
+        f = f_end[k]
+        hit = first[k]
+        f[:] = particles
+        for t in range(min(n_ticks[k], drives.shape[1])):
+            step(f, drives[k, t], params)
+            w = noise[t]
+            tick = t + 1
+            for i in range(m):
+                x = max(f[i] + w[i], floor)
+                f[i] = x
+                hit[i] = tick if (x >= critical and hit[i] < 0) else hit[i]
+    return f_end, first
+
+
+@numba.njit(types.UniTuple(_f8, 2)(_linearize_fn, _vec, _f8, _f8, _f8), cache=True)
+def ekf_tick(linearize, params, mean, var, drive):  # pragma: no cover - compiled
+    """``linearize`` of one tick of the estimator (no arrays)."""
+    return linearize(mean, var, drive, params)
+
+
+@numba.njit(cache=True, inline="always")
+def _ekf_start(mean0, var0, drives, n_ticks):  # pragma: no cover - compiled
+    """Every plan's state at the current tick, and the longest horizon any plan runs."""
+    n, horizon = drives.shape
+    mean = np.full(n, mean0)
+    var = np.full(n, var0)
+    rul = np.full(n, -1, dtype=np.int64)
+    last = 0
+    for k in range(n):
+        last = max(last, min(n_ticks[k], horizon))
+    return mean, var, rul, last
+
+
+@numba.njit(inline="always")
+def _ekf_chunk(linearize, params, mean, var, rul, drives, n_ticks, lo, hi, last, q, critical,
+               z_alpha, floor):  # pragma: no cover - compiled
+    bounded = floor > -np.inf
+    za2 = z_alpha * z_alpha
+    for t in range(last):
+        for k in range(lo, hi):
+            if t >= n_ticks[k]:
+                continue
+            m, jac = linearize(mean[k], var[k], drives[k, t], params)
+            v = jac * jac * var[k] + q
+            if bounded:  # loop-invariant: the unbounded model skips the hold entirely
+                m, v = censor1(m, v, floor)
+            mean[k] = m
+            var[k] = v
+            if rul[k] < 0:  # m + z_alpha sqrt(v) >= critical, without the square root
+                gap = critical - m
+                if z_alpha >= 0.0:
+                    hit = gap <= 0.0 or gap * gap <= za2 * v
+                else:
+                    hit = gap <= 0.0 and gap * gap >= za2 * v
+                if hit:
+                    rul[k] = t + 1
+
+
+_EKF_OUT = types.Tuple((_vec, _vec, _ivec))
+
+
+@numba.njit(_EKF_OUT(_linearize_fn, _vec, _f8, _f8, _mat, _ivec, _f8, _f8, _f8, _f8),
+            cache=True)
+def ekf_predict(linearize, params, mean0, var0, drives, n_ticks, q, critical, z_alpha,
+                floor):  # pragma: no cover - compiled
+    """The EKF prediction of every plan, held at the floor (:func:`censor1`), tick by tick for
+    all plans at once: end-of-plan means and variances, and the first tick at which
+    mean + z_alpha sd reaches ``critical`` (-1: never)."""
+    mean, var, rul, last = _ekf_start(mean0, var0, drives, n_ticks)
+    _ekf_chunk(linearize, params, mean, var, rul, drives, n_ticks, 0, mean.size, last, q,
+               critical, z_alpha, floor)
+    return mean, var, rul
+
+
+@numba.njit(_EKF_OUT(_linearize_fn, _vec, _f8, _f8, _mat, _ivec, _f8, _f8, _f8, _f8, _i8),
+            cache=True, parallel=True)
+def ekf_predict_threads(linearize, params, mean0, var0, drives, n_ticks, q, critical, z_alpha,
+                        floor, threads):  # pragma: no cover - compiled
+    """:func:`ekf_predict` with the plans split over ``threads`` threads (same numbers)."""
+    mean, var, rul, last = _ekf_start(mean0, var0, drives, n_ticks)
+    n = mean.size
+    for ch in numba.prange(threads):
+        _ekf_chunk(linearize, params, mean, var, rul, drives, n_ticks, ch * n // threads,
+                   (ch + 1) * n // threads, last, q, critical, z_alpha, floor)
+    return mean, var, rul
