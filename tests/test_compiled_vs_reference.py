@@ -170,17 +170,22 @@ def test_dijkstra_stopped_at_targets_reads_the_same_paths(map_seed):
 
 
 def test_threaded_kernels_give_the_serial_numbers():
-    from missionsim.health import paris_kernels
+    from missionsim.health import filter_kernels, paris_kernels
 
     model = ParisLaw(FaultConfig(critical=300.0))
     rng = np.random.default_rng(3)
     drives = rng.uniform(0.0, 2.5, size=(101, 400))
     n_ticks = rng.integers(0, 401, size=101)
-    args = (0.0, 0.01, drives, n_ticks, model.p2, model.process_var, model.critical, 1.645,
-            model.floor)
-    serial = paris_kernels.ekf_predict(*args)
-    threaded = paris_kernels.ekf_predict_threads(*args, 2)
+    args = (0.0, 0.01, drives, n_ticks.astype(np.int64), model.process_var, model.critical,
+            1.645, model.floor)
+    params = model.equation_parameters()
+    serial = paris_kernels.EQUATIONS.bindings.ekf_predict(params, *args)
+    threaded = paris_kernels.EQUATIONS.bindings.ekf_predict_threads(params, *args, 2)
     for a, b in zip(serial, threaded):
+        np.testing.assert_array_equal(a, b)
+    # the bindings are the filter's loops over the law's equation, and so are the unbound calls
+    for a, b in zip(serial, filter_kernels.ekf_predict(paris_kernels.linearize_equation, params,
+                                                       *args)):
         np.testing.assert_array_equal(a, b)
     # binning: the same plans split over two threads
     planner, belief = _planner(3, (0.2, 0.3, 0.5))
@@ -245,11 +250,15 @@ def test_memoised_rates_equal_direct_rates():
 
 @pytest.mark.parametrize("p2", [0.5, 0.3])
 def test_scalar_tick_paths_equal_array_paths(p2):
+    from missionsim.health.ekf import tick_linearizer
+
     model = ParisLaw(FaultConfig(p2=p2, critical=300.0))
+    tick = tick_linearizer(model)
+    assert tick != model.linearize  # the compiled equation
     rng = np.random.default_rng(11)
     for mean, var, drive in zip(rng.normal(0.0, 2.0, 200), rng.uniform(1e-6, 1.0, 200),
                                 rng.uniform(0.0, 3.0, 200)):
-        m, j = model.linearize_tick(mean, var, drive)
+        m, j = tick(mean, var, drive)
         m0, j0 = model.linearize(np.array([mean]), np.array([var]), np.array([drive]))
         assert m == pytest.approx(float(m0[0]), rel=1e-13, abs=1e-15)
         assert j == pytest.approx(float(j0[0]), rel=1e-13)

@@ -16,6 +16,7 @@ from filterpy.monte_carlo import resampling
 
 import missionsim
 from missionsim import plugins, testing
+from missionsim.health import filter_kernels
 from missionsim.health.adaptive import AdaptivePrognoser
 from missionsim.health.base import Prediction
 from missionsim.health.battery import CapacityFade
@@ -69,7 +70,9 @@ def test_compiled_particle_kernel_equals_the_numpy_reference(model, keys):
     n_ticks = np.array([50, 1, 2, 49, 13, 50, 30, 7, 25])
     start = rng.normal(0.5, 1.0, 400)
     noise = 0.1 * rng.standard_normal((50, 400))
-    f, first = m.particle_predict(start, drives, n_ticks, noise, 20.0)
+    f, first = filter_kernels.run_particle_predict(
+        m.compiled_equations, m.equation_parameters(), start, drives, n_ticks.astype(np.int64),
+        noise, 20.0, float(m.floor))
     f_ref, first_ref = particle_predict_reference(m, start, drives, n_ticks, noise, 20.0)
     np.testing.assert_allclose(f, f_ref, rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(first, first_ref)
@@ -126,7 +129,8 @@ def test_rul_is_where_the_particle_quantile_reaches_critical():
     start = rng.normal(5.0, 0.3, 1000)
     drives = np.full(40, testing._drives(model, [testing.paper_load(0.55, 0.25)])[0])
     noise = 0.1 * rng.standard_normal((40, 1000))
-    f, first = model.particle_predict(start, drives[None, :], np.array([40]), noise, 60.0)
+    f, first = particle_predict_reference(model, start, drives[None, :], np.array([40]), noise,
+                                          60.0)
     pred = particle_statistics(f, first, 0.95, 60.0)
     x = start.copy()
     expect = -1

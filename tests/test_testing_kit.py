@@ -4,22 +4,26 @@ in a plugin author's own test session."""
 from __future__ import annotations
 
 import importlib.metadata as md
+import math
 import os
 import subprocess
 import sys
 import textwrap
 from pathlib import Path
 
+import numba
 import numpy as np
 import pytest
 
 import missionsim
 from missionsim import testing
+from missionsim.health import paris_kernels
 from missionsim.health.base import censored_moments
 from missionsim.health.ekf import EKFPrognoser
+from missionsim.health.filter_kernels import LINEARIZE, STEP, Equations
 from missionsim.health.paris import ParisLaw
 from missionsim.health.particle import ParticlePrognoser
-from missionsim.health.protocols import uses_kernel
+from missionsim.health.protocols import compiled_equation
 from missionsim.planning.costs import WeightedCost
 from missionsim.world.estimators import FixedGuess
 
@@ -49,9 +53,24 @@ class FlatJacobian(ParisLaw):
         return m, np.ones_like(m)
 
 
+@numba.njit(STEP)
+def _faster_step(f, K, params):  # pragma: no cover - compiled
+    for i in range(f.size):
+        x = f[i]
+        f[i] = x + 1.01 * K * math.sqrt(max(x, 0.0))
+
+
+@numba.njit(LINEARIZE)
+def _off_linearize(m, v, K, params):  # pragma: no cover - compiled
+    mean, jac = paris_kernels.linearize_equation(m, v, K, params)
+    return mean * (1.0 + 1e-6), jac
+
+
 class NoisyKernel(ParisLaw):
-    def particle_predict(self, particles, drives, n_ticks, noise, critical):
-        return super().particle_predict(particles, drives, n_ticks, 0.0 * noise, critical)
+    """Its compiled mean_step is not its mean_step."""
+
+    compiled_equations = Equations(mean_step=_faster_step,
+                                   linearize=paris_kernels.linearize_equation)
 
 
 class GrowsStandingStill(ParisLaw):
@@ -60,9 +79,10 @@ class GrowsStandingStill(ParisLaw):
 
 
 class OffTick(ParisLaw):
-    def linearize_tick(self, mean, var, drive):
-        m, jac = super().linearize_tick(mean, var, drive)
-        return m * (1.0 + 1e-6), jac
+    """Its compiled linearize is off its linearize by 1e-6."""
+
+    compiled_equations = Equations(mean_step=paris_kernels.mean_step_equation,
+                                   linearize=_off_linearize)
 
 
 class TwiceTheGrowth(ParisLaw):
@@ -79,9 +99,9 @@ def test_a_subclass_gets_the_generic_paths_for_the_methods_it_replaces():
     from missionsim.health.ekf import EKFPrognoser
 
     model = testing.check_fault_model(TwiceTheGrowth)
-    for kernel in ("linearize_tick", "ekf_predict", "particle_predict"):
-        assert not uses_kernel(model, kernel), kernel
-        assert uses_kernel(ParisLaw(testing.fault_config(ParisLaw)), kernel), kernel
+    for equation in ("mean_step", "linearize"):
+        assert compiled_equation(model, equation) is None, equation
+        assert compiled_equation(ParisLaw(testing.fault_config(ParisLaw)), equation), equation
     assert not ParticlePrognoser(model, missionsim.load_scenario({"name": "sub"})).compiled
     # a mission's scalar truth follows the subclass's mean_step: twice the Paris growth
     plain = ParisLaw(testing.fault_config(ParisLaw))

@@ -6,8 +6,10 @@ per-tick drives without updates, vectorised over the plans.  Both respect the fa
 floor: after every prediction and update the Gaussian is replaced by the moments of the fault
 held at the floor (:func:`~missionsim.health.base.censored_moments`), as the truth is.
 
-A fault model's compiled ``linearize_tick`` and ``ekf_predict``
-(:mod:`missionsim.health.protocols`) replace the plain numpy steps when they apply to it.
+A fault model's compiled ``linearize`` (:class:`~missionsim.health.protocols.CompiledEquations`)
+replaces the plain numpy step when it applies to the model: the estimator's tick calls it, and
+the prediction runs the filter's compiled loop over it
+(:func:`missionsim.health.filter_kernels.ekf_predict`).
 """
 
 from __future__ import annotations
@@ -19,14 +21,18 @@ from typing import Any
 import numpy as np
 from scipy.special import ndtr, ndtri
 
+from missionsim.health import filter_kernels as loops
 from missionsim.health.base import Prediction, censor1, censored_moments, gaussian_extras
+from missionsim.health.equations import warn_old_name
 from missionsim.health.protocols import (
     CompiledEKF,
     CompiledLinearizeTick,
+    compiled_equation,
     implements,
     uses_kernel,
 )
 from missionsim.hookspecs import hookimpl
+from missionsim.threads import work_threads
 
 _H = np.array([[1.0]])
 _H.setflags(write=False)
@@ -59,11 +65,21 @@ def _fault_ekf_class() -> type:
 
 def tick_linearizer(fault_model: Any) -> Any:
     """The model's ``linearize`` of one scalar state, for a filter's health tick: its compiled
-    ``linearize_tick`` when that applies to the model (the same numbers)."""
+    equation when that applies to the model (the same numbers)."""
+    equation = compiled_equation(fault_model, "linearize")
+    if equation is not None:
+        params = np.ascontiguousarray(fault_model.equation_parameters(), dtype=np.float64)
+        return functools.partial(_tick, equation, params)
     if implements(fault_model, CompiledLinearizeTick) and uses_kernel(fault_model,
                                                                      "linearize_tick"):
+        warn_old_name(fault_model, "linearize_tick", "declare compiled_equations instead")
         return fault_model.linearize_tick
     return fault_model.linearize
+
+
+def _tick(equation: Any, params: np.ndarray, mean: float, var: float,
+          drive: float) -> tuple[float, float]:
+    return equation(float(mean), float(var), float(drive), params)
 
 
 class EKFPrognoser:
@@ -126,14 +142,23 @@ def ekf_predict(model: Any, mean0: float, var0: float, drives: np.ndarray, n_tic
 
     ``drives`` is (n, T); plan k uses its first ``n_ticks[k]`` columns.  Returns the moments and
     the Gaussian alpha-quantile mu + z_alpha sigma at each plan's end, and the first tick at which
-    that quantile reaches the critical fault.  The model's compiled ``ekf_predict`` runs when
-    it applies to the model (:func:`~missionsim.health.protocols.uses_kernel`), else
-    :func:`ekf_predict_reference`.
+    that quantile reaches the critical fault.  The filter's compiled loop runs over the model's
+    compiled ``linearize`` when it applies to the model
+    (:func:`~missionsim.health.protocols.compiled_equation`), else :func:`ekf_predict_reference`.
     """
     drives = np.atleast_2d(np.asarray(drives, dtype=float))
     n_ticks = np.asarray(n_ticks)
     critical = model.critical
-    if implements(model, CompiledEKF) and uses_kernel(model, "ekf_predict"):  # once per class
+    if compiled_equation(model, "linearize") is not None:  # decided once per class
+        args = (float(mean0), float(var0), np.ascontiguousarray(drives, dtype=np.float64),
+                np.ascontiguousarray(n_ticks, dtype=np.int64), float(model.process_var),
+                float(critical), float(z_alpha), float(model.floor))
+        params = np.ascontiguousarray(model.equation_parameters(), dtype=np.float64)
+        mean, var, rul = loops.run_ekf_predict(model.compiled_equations, params,
+                                               work_threads(drives.size), *args)
+        return gaussian_prediction(mean, var, rul, z_alpha, critical)
+    if implements(model, CompiledEKF) and uses_kernel(model, "ekf_predict"):  # deprecated
+        warn_old_name(model, "ekf_predict", "declare compiled_equations instead")
         mean, var, rul = model.ekf_predict(mean0, var0, drives, n_ticks, z_alpha)
         return gaussian_prediction(mean, var, rul, z_alpha, critical)
     return ekf_predict_reference(model, mean0, var0, drives, n_ticks, z_alpha)
@@ -153,7 +178,8 @@ def ekf_predict_reference(model: Any, mean0: float, var0: float, drives: np.ndar
     """The plain version of :func:`ekf_predict` for any fault model: one numpy step per tick,
     each held at the model's floor.
 
-    Fault models may bring a compiled ``ekf_predict`` with the same results (tests compare them).
+    The compiled loop over a model's compiled ``linearize`` gives the same results (tests
+    compare them).
     """
     drives = np.atleast_2d(np.asarray(drives, dtype=float))
     n, horizon = drives.shape

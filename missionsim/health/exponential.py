@@ -48,8 +48,8 @@ class ExponentialDegradation(FaultModelBase):
         "reference_load": Param(25.0, "load L_ref that drives growth at `rate` per second", gt=0.0),
         "offset": Param(1.0, "level c from which growth starts: f + c grows", gt=0.0),
     }
-    #: the compiled kernel and the equation it computes (see health.protocols)
-    kernel_equations: ClassVar[dict[str, tuple[str, ...]]] = {"particle_predict": ("mean_step",)}
+    #: the compiled ``mean_step`` the particle filter's loop calls (health.protocols)
+    compiled_equations: ClassVar[Any] = kernels.EQUATIONS
 
     def __init__(self, config: Any) -> None:
         super().__init__(config)
@@ -88,15 +88,9 @@ class ExponentialDegradation(FaultModelBase):
         growth = np.expm1(drive)
         return mean + growth * g, 1.0 + growth * cdf
 
-    def particle_predict(self, particles: np.ndarray, drives: np.ndarray, n_ticks: np.ndarray,
-                         noise: np.ndarray, critical: float) -> tuple[np.ndarray, np.ndarray]:
-        """Compiled particle prediction (:mod:`missionsim.health.exponential_kernels`); same
-        numbers as the numpy reference."""
-        return kernels.particle_predict(np.ascontiguousarray(particles, dtype=np.float64),
-                                        np.ascontiguousarray(drives, dtype=np.float64),
-                                        np.ascontiguousarray(n_ticks, dtype=np.int64),
-                                        np.ascontiguousarray(noise, dtype=np.float64),
-                                        float(critical), self.offset, self.floor)
+    def equation_parameters(self) -> np.ndarray:
+        """[offset c], for the compiled equation."""
+        return np.array([self.offset])
 
 
 @hookimpl

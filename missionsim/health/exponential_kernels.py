@@ -1,5 +1,6 @@
-"""The compiled prognosis kernel of the exponential degradation model
-(:mod:`missionsim.health.exponential`): every particle along every plan, with the numbers of
+"""The compiled equation of the exponential degradation model
+(:mod:`missionsim.health.exponential`), which the particle filter's compiled loop
+(:func:`missionsim.health.filter_kernels.particle_predict`) calls: the numbers of
 :func:`missionsim.health.particle.particle_predict_reference` run on the model's ``mean_step``
 (tests compare them).
 """
@@ -7,30 +8,36 @@
 from __future__ import annotations
 
 import math
+import sys
 
 import numba
-import numpy as np
+
+from missionsim.health import filter_kernels as loops
+from missionsim.health.filter_kernels import STEP
 
 
-@numba.njit(cache=True, error_model="numpy")
-def particle_predict(particles: np.ndarray, drives: np.ndarray, n_ticks: np.ndarray, noise: np.ndarray, critical: float,
-                     c: float, floor: float) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
-    """f <- max(floor, f + (exp(K) - 1) max(f + c, 0) + w) for every plan and particle."""
-    n = drives.shape[0]
-    m = particles.size
-    f_end = np.empty((n, m))
-    first = np.full((n, m), -1, dtype=np.int64)
-    for k in range(n):
-        f = f_end[k]
-        hit = first[k]
-        f[:] = particles
-        for t in range(min(n_ticks[k], drives.shape[1])):
-            g = math.expm1(drives[k, t])
-            w = noise[t]
-            tick = t + 1
-            for i in range(m):
-                x = f[i]
-                x = max(x + g * max(x + c, 0.0) + w[i], floor)
-                f[i] = x
-                hit[i] = tick if (x >= critical and hit[i] < 0) else hit[i]
-    return f_end, first
+@numba.njit(STEP, cache=True, error_model="numpy")
+def mean_step_equation(f, K, params):  # pragma: no cover - compiled
+    """f <- f + (exp(K) - 1) max(f + c, 0) for every particle (params = [c])."""
+    c = params[0]
+    g = math.expm1(K)
+    for i in range(f.size):
+        x = f[i]
+        f[i] = x + g * max(x + c, 0.0)
+
+
+#: this module, through which the bindings name the equations: numba caches a function that
+#: passes another as ``module.function``, not one that passes a bare global
+_here = sys.modules[__name__]
+
+
+@numba.njit(cache=True)
+def _particle_predict(params, particles, drives, n_ticks, noise, critical,
+                      floor):  # pragma: no cover - compiled
+    return loops.particle_predict(_here.mean_step_equation, params, particles, drives, n_ticks,
+                                  noise, critical, floor)
+
+
+#: the model's compiled equation and its binding (ExponentialDegradation.compiled_equations)
+EQUATIONS = loops.Equations(mean_step=mean_step_equation,
+                            bindings=loops.Bindings(particle_predict=_particle_predict))

@@ -21,6 +21,8 @@ processes:
 
 from __future__ import annotations
 
+from typing import Any, NamedTuple
+
 import numba
 import numpy as np
 from numba import types
@@ -33,6 +35,50 @@ STEP = types.void(types.float64[::1], types.float64, types.float64[::1])
 #: ``linearize(m, v, K, params) -> (m', jac)`` of a compiled scalar model
 LINEARIZE = types.UniTuple(types.float64, 2)(types.float64, types.float64, types.float64,
                                              types.float64[::1])
+
+
+
+class Bindings(NamedTuple):
+    """A model's cached numba functions that pass its compiled equations to the loops below
+    (each is one line: ``return filter_kernels.ekf_predict(linearize, params, ...)``, with the
+    loop's arguments after ``params``); None where the model has no such equation."""
+
+    ekf_predict: Any = None
+    ekf_predict_threads: Any = None
+    particle_predict: Any = None
+
+
+class Equations(NamedTuple):
+    """A scalar model's compiled equations (:data:`STEP`, :data:`LINEARIZE`; None where it has
+    none) and their :class:`Bindings`."""
+
+    mean_step: Any = None
+    linearize: Any = None
+    bindings: Bindings = Bindings()
+
+
+def run_ekf_predict(equations: Equations, params: np.ndarray, threads: int, *args: Any
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`ekf_predict` (``threads`` > 1: :func:`ekf_predict_threads`) of a model's
+    ``linearize``, through its binding when it has one; ``args`` from ``mean0`` to ``floor``."""
+    b = equations.bindings
+    if threads > 1:
+        if b.ekf_predict_threads is not None:
+            return b.ekf_predict_threads(params, *args, threads)
+        return ekf_predict_threads(equations.linearize, params, *args, threads)
+    if b.ekf_predict is not None:
+        return b.ekf_predict(params, *args)
+    return ekf_predict(equations.linearize, params, *args)
+
+
+def run_particle_predict(equations: Equations, params: np.ndarray, *args: Any
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`particle_predict` of a model's ``mean_step``, through its binding when it has
+    one; ``args`` from ``particles`` to ``floor``."""
+    if equations.bindings.particle_predict is not None:
+        return equations.bindings.particle_predict(params, *args)
+    return particle_predict(equations.mean_step, params, *args)
+
 
 _step_fn = types.FunctionType(STEP)
 _linearize_fn = types.FunctionType(LINEARIZE)

@@ -7,9 +7,9 @@ outer max, the paper's literal equation).
 For p2 < 1 the deterministic part is additive in u = f^(1-p2): du/dt = (1 - p2) * p1 * L^p3, so the
 drive K itself is an exact additive proxy of the end-of-mission fault (docs/reference.md §2.6).
 
-The model's compiled EKF and particle predictions are in :mod:`missionsim.health.paris_kernels`;
-``kernel_equations`` says which of its equations each implements, so that a subclass that
-replaces one of them runs the plain paths (see :mod:`missionsim.health.protocols`).
+The law's compiled equations are in :mod:`missionsim.health.paris_kernels`; the filters' loops
+call them (:mod:`missionsim.health.filter_kernels`), and a subclass that replaces ``mean_step``
+or ``linearize`` runs the plain paths with its own (see :mod:`missionsim.health.protocols`).
 """
 
 from __future__ import annotations
@@ -24,7 +24,6 @@ from missionsim.health import paris_kernels as kernels
 from missionsim.health.base import FaultModelBase, hold
 from missionsim.health.paris_kernels import F_FLOOR, SD_FLOOR, SQRT_2PI
 from missionsim.hookspecs import hookimpl
-from missionsim.threads import work_threads
 
 
 class ParisLaw(FaultModelBase):
@@ -33,11 +32,9 @@ class ParisLaw(FaultModelBase):
     name = "paris"
     #: the built-in [fault] keys that are this model's own parameters ([truth] may set them)
     own_keys = ("p1", "p2", "p3")
-    #: the compiled kernels and the equations each computes: a subclass that replaces one of
-    #: them runs the plain path until it brings a kernel of its own (health.protocols)
-    kernel_equations: ClassVar[dict[str, tuple[str, ...]]] = {
-        "linearize_tick": ("linearize",), "ekf_predict": ("linearize",),
-        "particle_predict": ("mean_step",)}
+    #: the compiled ``mean_step`` and ``linearize`` the filters' loops call: a subclass that
+    #: replaces one of them runs the plain path with its own (health.protocols)
+    compiled_equations: ClassVar[Any] = kernels.EQUATIONS
 
     def __init__(self, config: Any) -> None:
         super().__init__(config)
@@ -83,30 +80,9 @@ class ParisLaw(FaultModelBase):
         jac = np.where(alive, 1.0 + drive * self.p2 * (pw / safe) * cdf, 1.0)
         return mean + growth, jac
 
-    def linearize_tick(self, mean: float, var: float, drive: float) -> tuple[float, float]:
-        """:meth:`linearize` of one scalar state, compiled (the numbers of :meth:`ekf_predict`)."""
-        return kernels.linearize1(float(mean), float(var), float(drive), self.p2)
-
-    def ekf_predict(self, mean0: float, var0: float, drives: np.ndarray, n_ticks: np.ndarray,
-                    z_alpha: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Compiled EKF prediction along many plans; same numbers as the generic numpy loop."""
-        args = (float(mean0), float(var0), np.ascontiguousarray(drives, dtype=np.float64),
-                np.ascontiguousarray(n_ticks, dtype=np.int64), self.p2, self.process_var,
-                self.critical, float(z_alpha), self.floor)
-        threads = work_threads(drives.size)
-        if threads > 1:
-            return kernels.ekf_predict_threads(*args, threads)
-        return kernels.ekf_predict(*args)
-
-    def particle_predict(self, particles: np.ndarray, drives: np.ndarray, n_ticks: np.ndarray,
-                         noise: np.ndarray, critical: float) -> tuple[np.ndarray, np.ndarray]:
-        """Compiled particle prediction along many plans; same numbers as the numpy reference
-        :func:`missionsim.health.particle.particle_predict_reference`."""
-        args = (np.ascontiguousarray(particles, dtype=np.float64),
-                np.ascontiguousarray(drives, dtype=np.float64),
-                np.ascontiguousarray(n_ticks, dtype=np.int64),
-                np.ascontiguousarray(noise, dtype=np.float64), float(critical))
-        return kernels.particle_predict(*args, self.p2, self.floor)
+    def equation_parameters(self) -> np.ndarray:
+        """[p2], for the compiled equations."""
+        return np.array([self.p2])
 
 
 @hookimpl

@@ -21,8 +21,15 @@ from typing import Any
 
 import numpy as np
 
+from missionsim.health import filter_kernels as loops
 from missionsim.health.base import Prediction, hold
-from missionsim.health.protocols import CompiledParticles, implements, uses_kernel
+from missionsim.health.equations import warn_old_name
+from missionsim.health.protocols import (
+    CompiledParticles,
+    compiled_equation,
+    implements,
+    uses_kernel,
+)
 from missionsim.hookspecs import hookimpl
 from missionsim.params import Param, param_values
 
@@ -116,9 +123,13 @@ class ParticlePrognoser:
 
     def __init__(self, fault_model: Any, scenario: Any) -> None:
         self.model = fault_model
-        #: the model's compiled particle prediction runs when it applies to the model
-        self.compiled = (implements(fault_model, CompiledParticles)
-                         and uses_kernel(fault_model, "particle_predict"))
+        #: the filter's compiled loop runs over the model's compiled mean_step when it applies
+        #: to the model; a model's own particle_predict (deprecated) when it has one
+        self.compiled = compiled_equation(fault_model, "mean_step") is not None
+        self.old_kernel = (not self.compiled and implements(fault_model, CompiledParticles)
+                           and uses_kernel(fault_model, "particle_predict"))
+        if self.old_kernel:
+            warn_old_name(fault_model, "particle_predict", "declare compiled_equations instead")
         self.n = int(scenario.prognosis.particles)
         self.risk = float(scenario.prognosis.risk)
         self.measurement_var = float(scenario.health.measurement_var)
@@ -177,6 +188,11 @@ class ParticlePrognoser:
         noise = math.sqrt(self.model.process_var) * self.rng.standard_normal((horizon, self.n))
         critical = float(self.model.critical)
         if self.compiled:
+            params = np.ascontiguousarray(self.model.equation_parameters(), dtype=np.float64)
+            f_end, first = loops.run_particle_predict(
+                self.model.compiled_equations, params, start, drives, n_ticks,
+                np.ascontiguousarray(noise), critical, float(self.model.floor))
+        elif self.old_kernel:
             f_end, first = self.model.particle_predict(start, drives, n_ticks, noise, critical)
         else:
             f_end, first = particle_predict_reference(self.model, start, drives, n_ticks, noise,

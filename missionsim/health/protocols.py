@@ -177,3 +177,66 @@ class UsesTerrainValues(Protocol):
 
     def bind_terrain_values(self, values: tuple[float, ...]) -> None:
         ...
+
+
+# ---- health models as equations (missionsim.contracts.HealthModel) ----------------------------
+
+@runtime_checkable
+class StateJacobian(Protocol):
+    """A health model that gives the Jacobian of its transition (else the filters take it by
+    central differences, :func:`missionsim.health.equations.numeric_jacobian`)."""
+
+    def state_jacobian(self, x: np.ndarray, u: np.ndarray, dt: float) -> np.ndarray:
+        """d next_state / dx, (..., n_x, n_x)."""
+        ...
+
+
+@runtime_checkable
+class OutputJacobian(Protocol):
+    """A health model that gives the Jacobian of its output equation."""
+
+    def output_jacobian(self, x: np.ndarray) -> np.ndarray:
+        """d output / dx, (..., n_z, n_x)."""
+        ...
+
+
+@runtime_checkable
+class CompiledEquations(Protocol):
+    """A scalar model whose equations are compiled: the filters' compiled loops
+    (:mod:`missionsim.health.filter_kernels`) call them.
+
+    ``compiled_equations`` is a :class:`missionsim.health.filter_kernels.Equations`: numba
+    functions for some of the model's equations (``mean_step``, ``linearize``) with the
+    signatures of that module, and optionally its *bindings*, cached numba functions that pass
+    them to the filters' loops (a Python call of a loop with a function argument costs tens of
+    microseconds; a binding, a few).  ``equation_parameters()`` gives the float64 array the
+    compiled equations take.  A filter calls a compiled equation only when the class that
+    declares ``compiled_equations`` (or one below it) also defines the Python method of that
+    name: a subclass that replaces ``mean_step`` runs the plain path with its own, until it
+    declares compiled equations of its own (:func:`compiled_equation`)."""
+
+    compiled_equations: ClassVar[Any]
+
+    def equation_parameters(self) -> np.ndarray:
+        ...
+
+
+def compiled_equation(model: Any, name: str) -> Any:
+    """The compiled equation ``name`` ("mean_step" or "linearize") a filter calls for
+    ``model``, or None: the model declares it, and no class below the declaring one replaces
+    the Python method of that name."""
+    return _compiled_equation(type(model), name)
+
+
+@functools.cache
+def _compiled_equation(cls: Any, name: str) -> Any:
+    mro = cls.__mro__
+    owner = next((i for i, c in enumerate(mro) if "compiled_equations" in vars(c)), None)
+    if owner is None:
+        return None
+    equations = vars(mro[owner])["compiled_equations"]
+    fn = getattr(equations, name, None)
+    if fn is None:
+        return None
+    defined = next((i for i, c in enumerate(mro) if name in vars(c)), None)
+    return fn if defined is not None and defined >= owner else None

@@ -9,10 +9,13 @@ from typing import Any
 import numpy as np
 import pytest
 
+from missionsim.health import filter_kernels as loops
+from missionsim.health.ekf import tick_linearizer
 from missionsim.health.protocols import (
     CompiledEKF,
     CompiledLinearizeTick,
     CompiledParticles,
+    compiled_equation,
     undeclared_kernels,
     uses_kernel,
 )
@@ -27,8 +30,41 @@ from missionsim.testing.common import (
 
 
 def _runs(model: Any, protocol: type, kernel: str) -> bool:
-    """Whether a filter runs the model's compiled ``kernel`` (declared by ``protocol``)."""
+    """Whether a filter runs the model's own compiled ``kernel`` (declared by ``protocol``;
+    the deprecated filter loops on a model)."""
     return isinstance(model, protocol) and uses_kernel(model, kernel)
+
+
+def _compiled_ekf(model: Any) -> Callable[..., Any] | None:
+    """The compiled EKF prediction a filter runs for ``model`` (the filter's loop over its
+    compiled ``linearize``, or its own deprecated ``ekf_predict``), or None."""
+    if compiled_equation(model, "linearize") is not None:
+        def run(mean0: float, var0: float, drives: np.ndarray, n_ticks: np.ndarray,
+                z: float) -> Any:
+            params = np.ascontiguousarray(model.equation_parameters(), dtype=np.float64)
+            return loops.run_ekf_predict(
+                model.compiled_equations, params, 1, float(mean0), float(var0),
+                np.ascontiguousarray(drives, dtype=np.float64),
+                np.ascontiguousarray(n_ticks, dtype=np.int64), float(model.process_var),
+                float(model.critical), float(z), float(model.floor))
+        return run
+    return model.ekf_predict if _runs(model, CompiledEKF, "ekf_predict") else None
+
+
+def _compiled_particles(model: Any) -> Callable[..., Any] | None:
+    """The compiled particle prediction a filter runs for ``model``, or None."""
+    if compiled_equation(model, "mean_step") is not None:
+        def run(start: np.ndarray, drives: np.ndarray, n_ticks: np.ndarray, noise: np.ndarray,
+                critical: float) -> Any:
+            params = np.ascontiguousarray(model.equation_parameters(), dtype=np.float64)
+            return loops.run_particle_predict(
+                model.compiled_equations, params, np.ascontiguousarray(start, dtype=np.float64),
+                np.ascontiguousarray(drives, dtype=np.float64),
+                np.ascontiguousarray(n_ticks, dtype=np.int64),
+                np.ascontiguousarray(noise, dtype=np.float64), float(critical),
+                float(model.floor))
+        return run
+    return model.particle_predict if _runs(model, CompiledParticles, "particle_predict") else None
 
 
 def check_fault_model(factory: Callable[[Any], Any], config: Any = None, *,
@@ -45,9 +81,10 @@ def check_fault_model(factory: Callable[[Any], Any], config: Any = None, *,
     summed proxy (the proxy ranks plans as the model does, docs/reference.md §2.6);
     ``mean_step`` broadcasts, grows with the drive and matches ``truth_step`` on average with
     variance ``process_var``; ``linearize`` is finite near zero and equals ``mean_step`` and its
-    derivative when clear of zero; every compiled kernel is declared in ``kernel_equations`` and,
-    where it applies to the model (:func:`missionsim.health.protocols.uses_kernel`), equals its
-    numpy reference.  Returns the model.
+    derivative when clear of zero; the filters' compiled loops over the model's compiled
+    equations (:func:`missionsim.health.protocols.compiled_equation`; or the deprecated
+    compiled kernels a model declares in ``kernel_equations``), where they apply to the model,
+    equal their numpy references.  Returns the model.
     """
     config = fault_config(factory) if config is None else _with_defaults(config, factory)
     model = factory(config)
@@ -171,8 +208,9 @@ def _check_scalar_paths(model: Any, clear: float, seed: int) -> None:
         b = model.truth_step(np.array(f), float(k), np.random.default_rng(seed))
         assert float(a) == _approx(float(b)), \
             f"truth_step of a float ({float(a)}) != of an array ({float(b)})"
-    if _runs(model, CompiledLinearizeTick, "linearize_tick"):
-        tick = model.linearize_tick
+    if (compiled_equation(model, "linearize") is not None
+            or _runs(model, CompiledLinearizeTick, "linearize_tick")):
+        tick = tick_linearizer(model)
         for mean, var in ((0.0, 0.01), (-0.5, 0.01), (0.5 * clear, 0.1), (clear, 1e-8)):
             m, jac = tick(mean, var, float(k))
             m0, jac0 = model.linearize(np.array([mean]), np.array([var]), np.array([k]))
@@ -196,20 +234,22 @@ def _check_compiled(model: Any, clear: float, seed: int) -> None:
                        size=(6, 40))
     drives = _drives(model, loads.ravel()).reshape(loads.shape)
     n_ticks = np.array([40, 1, 17, 33, 40, 25])
-    if _runs(model, CompiledEKF, "ekf_predict"):
+    ekf = _compiled_ekf(model)
+    if ekf is not None:
         for mean0, var0 in ((0.0, 0.01), (clear, 0.1)):
-            mean, var, rul = model.ekf_predict(mean0, var0, drives, n_ticks, 1.6448536269514722)
+            mean, var, rul = ekf(mean0, var0, drives, n_ticks, 1.6448536269514722)
             ref = ekf_predict_reference(model, mean0, var0, drives, n_ticks, 1.6448536269514722)
             np.testing.assert_allclose(mean, ref.mean, rtol=1e-9, atol=1e-9,
                                        err_msg="compiled ekf_predict mean != reference")
             np.testing.assert_allclose(var, ref.var, rtol=1e-9, atol=1e-12,
                                        err_msg="compiled ekf_predict var != reference")
             np.testing.assert_array_equal(rul, ref.rul_ticks, "compiled ekf_predict RUL != reference")
-    if _runs(model, CompiledParticles, "particle_predict"):
+    particles = _compiled_particles(model)
+    if particles is not None:
         start = rng.normal(0.5 * clear, 0.5 * clear, 300)
         noise = math.sqrt(model.process_var) * rng.standard_normal((40, 300))
         critical = float(np.median(start)) * 3.0
-        f, first = model.particle_predict(start, drives, n_ticks, noise, critical)
+        f, first = particles(start, drives, n_ticks, noise, critical)
         f_ref, first_ref = particle_predict_reference(model, start, drives, n_ticks, noise, critical)
         np.testing.assert_allclose(f, f_ref, rtol=1e-9, atol=1e-9,
                                    err_msg="compiled particle_predict != reference")
@@ -217,7 +257,7 @@ def _check_compiled(model: Any, clear: float, seed: int) -> None:
                                       "passage != reference")
         if model.floor > -math.inf:  # particles at the floor, pushed down by noise
             near = float(model.floor) + 0.01 * rng.random(300)
-            f, first = model.particle_predict(near, 0.0 * drives, n_ticks, noise, critical)
+            f, first = particles(near, 0.0 * drives, n_ticks, noise, critical)
             f_ref, _ = particle_predict_reference(model, near, 0.0 * drives, n_ticks, noise,
                                                   critical)
             assert np.all(f >= model.floor), "compiled particle_predict must hold particles " \
