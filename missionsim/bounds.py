@@ -199,13 +199,22 @@ def check_filter_numbers(scenario: Any, model: Any, drive: float,
 def _tick_overflows(model: Any, mean: float, var: float, q: float, drive: float) -> bool:
     """True when one prediction tick of the fault model from N(mean, var) at ``drive`` is not
     a number a filter can carry."""
+    from missionsim.health.equations import has_states
+
+    numbers: tuple[float, ...]
     with np.errstate(all="ignore"):
         try:
-            if hasattr(model, "linearize"):
+            if has_states(model):  # a model given as its equations: one tick of its state
+                x0, _ = model.initialize()
+                dt = 1.0
+                x1 = model.next_state(np.asarray(x0, dtype=float),
+                                      np.asarray(model.tick_inputs(np.asarray(drive), dt)), dt)
+                numbers = tuple(np.asarray(x1, dtype=float).reshape(-1).tolist())
+            elif hasattr(model, "linearize"):
                 x, jac = (float(np.asarray(a, dtype=float).reshape(-1)[0])
                           for a in model.linearize(np.array([mean]), np.array([var]),
                                                    np.array([drive])))
-                numbers: tuple[float, ...] = (x, jac, jac * jac * var + q)
+                numbers = (x, jac, jac * jac * var + q)
             else:
                 numbers = (float(np.asarray(model.mean_step(np.array([mean]), np.array([drive])),
                                             dtype=float).reshape(-1)[0]),)

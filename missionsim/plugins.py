@@ -30,6 +30,7 @@ DEFAULT_PLUGINS: tuple[str, ...] = (
     "missionsim.health.paris",
     "missionsim.health.exponential",
     "missionsim.health.battery",
+    "missionsim.health.rc_battery",
     "missionsim.health.ekf",
     "missionsim.health.particle",
     "missionsim.health.adaptive",

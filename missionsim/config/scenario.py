@@ -395,7 +395,13 @@ def _check_cross(reg: plugins.Registry, sc: Scenario, file: Any) -> None:
             if problem:
                 raise ConfigError(file, problem[0], problem[1])
     from missionsim import bounds  # on use: it imports numpy
+    from missionsim.health.equations import has_states
 
+    if sc.health.measurement == "paper" and has_states(reg.component("fault_model",
+                                                                     sc.fault.model)):
+        raise ConfigError(file, "health.measurement", f"'paper' draws a measurement of a scalar "
+                          f"fault around its estimate; fault model {sc.fault.model!r} is measured "
+                          "through its outputs: use 'gaussian'")
     if sc.prognosis.unseen_terrain == "sampled":
         estimator = reg.component("terrain_estimator", sc.estimator.method)
         if not callable(getattr(estimator, "distribution", None)):

@@ -28,6 +28,7 @@ from scipy.special import ndtr, ndtri
 
 # the component protocols and the prediction are part of the contract (missionsim.contracts)
 from missionsim.contracts import FaultModel, Prediction, Prognoser
+from missionsim.health.equations import OneStateEquations
 
 __all__ = ["FaultModel", "FaultModelBase", "Prediction", "Prognoser", "censor1", "censored_moments",
            "gaussian_extras", "hold", "model_floor", "power_load_drive"]
@@ -39,11 +40,14 @@ __all__ = ["FaultModel", "FaultModelBase", "Prediction", "Prognoser", "censor1",
 # Paris law's p1, p2, p3); with its ``params`` they are the keys a scenario's [truth] may set.
 
 
-class FaultModelBase:
+class FaultModelBase(OneStateEquations):
     """The settings of the ``[fault]`` section every fault model shares; models may extend it.
 
     Subclasses call ``super().__init__(config)`` and add their own parameters.  A model whose
-    fault has another physical floor than 0 sets the class attribute ``physical_floor``.
+    fault has another physical floor than 0 sets the class attribute ``physical_floor``.  A
+    scalar model is the one-state case of a health model given as its equations
+    (:class:`~missionsim.health.equations.OneStateEquations`: state, input and output
+    ``fault``/``drive``/``fault``, derived from its ``mean_step``).
     """
 
     physical_floor = 0.0

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from scipy.special import ndtr, ndtri
 
+from missionsim.health import equations
 from missionsim.health import filter_kernels as loops
 from missionsim.health.base import Prediction, censor1, censored_moments, gaussian_extras
 from missionsim.health.equations import warn_old_name
@@ -86,6 +87,12 @@ class EKFPrognoser:
     """EKF estimator and EKF prognosis (the paper's choice)."""
 
     name = "ekf"
+
+    def __new__(cls, fault_model: Any, scenario: Any) -> Any:
+        """A model given as its equations (several states) gets the :class:`StateEKF`."""
+        if cls is EKFPrognoser and equations.has_states(fault_model):
+            return StateEKF(fault_model, scenario)
+        return super().__new__(cls)
 
     def __init__(self, fault_model: Any, scenario: Any) -> None:
         self.model = fault_model
@@ -203,3 +210,104 @@ def ekf_predict_reference(model: Any, mean0: float, var0: float, drives: np.ndar
 @hookimpl
 def missionsim_register_prognosers(register: Any) -> None:
     register("ekf", EKFPrognoser)
+
+
+class StateEKF:
+    """The extended Kalman filter of a health model given as its equations (several states
+    measured through outputs, :class:`missionsim.contracts.HealthModel`).
+
+    Estimation: x' = next_state(x, u, dt), P' = F P F' + Q with F the transition's Jacobian
+    (the model's, or by central differences); the update with the outputs' Jacobian H and the
+    measurement noise R (Joseph form), the state then held within the model's limits.
+    Prognosis: the same prediction step along every plan at once (states (n, n_x),
+    covariances (n, n_x, n_x)); the health indicator h(x) of each plan is Gaussian by the
+    delta method, mean h(x) and variance g P g' (g = dh/dx), FVaR = mean + z_alpha sd, and the
+    RUL the first tick at which that quantile reaches the model's critical value.
+    """
+
+    name = "ekf"
+
+    def __init__(self, model: Any, scenario: Any) -> None:
+        self.model = model
+        self.dt = float(scenario.health.dt)
+        self.z_alpha = float(ndtri(scenario.prognosis.risk))
+        mean, cov = model.initialize()
+        self.x = np.array(mean, dtype=float).reshape(-1)
+        self.P = np.array(cov, dtype=float).reshape(self.x.size, self.x.size)
+        self.Q = np.atleast_2d(np.asarray(model.process_cov(self.dt), dtype=float))
+        self.R = np.diag(equations.measurement_variances(model, scenario.health))
+        self.scale = equations.state_scale(model)
+
+    @property
+    def state_mean(self) -> np.ndarray:
+        return self.x
+
+    @property
+    def state_cov(self) -> np.ndarray:
+        return self.P
+
+    @property
+    def mean(self) -> float:
+        return float(self.model.health(self.x))
+
+    @property
+    def var(self) -> float:
+        g = equations.health_gradient(self.model, self.x, self.scale)
+        return float(max(g @ self.P @ g, 0.0))
+
+    def predict_tick(self, drive: float) -> None:
+        u = np.asarray(self.model.tick_inputs(np.asarray(float(drive)), self.dt), dtype=float)
+        F = equations.transition_jacobian(self.model, self.x, u, self.dt, self.scale)
+        self.x = np.asarray(self.model.next_state(self.x, u, self.dt), dtype=float)
+        self.P = F @ self.P @ F.T + self.Q
+
+    def update(self, measurement: Any) -> None:
+        z = np.atleast_1d(np.asarray(measurement, dtype=float))
+        H = equations.output_jacobian(self.model, self.x, self.scale)
+        y = z - np.asarray(self.model.output(self.x), dtype=float)
+        S = H @ self.P @ H.T + self.R
+        K = np.linalg.solve(S, H @ self.P).T  # P H' S^-1 (S and P symmetric)
+        self.x = np.asarray(self.model.apply_limits(self.x + K @ y), dtype=float)
+        A = np.eye(self.x.size) - K @ H
+        self.P = A @ self.P @ A.T + K @ self.R @ K.T
+
+    def predict(self, drives: np.ndarray, n_ticks: np.ndarray) -> Prediction:
+        return state_ekf_predict(self.model, self.x, self.P, drives, n_ticks, self.dt,
+                                 self.z_alpha, self.scale)
+
+
+def state_ekf_predict(model: Any, x0: np.ndarray, P0: np.ndarray, drives: np.ndarray,
+                      n_ticks: np.ndarray, dt: float, z_alpha: float,
+                      scale: np.ndarray | None = None) -> Prediction:
+    """The EKF prediction of every plan for a model given as its equations: ``drives`` (n, T)
+    and ``n_ticks`` (n,) as in :meth:`Prognoser.predict`; a :class:`Prediction` of the health
+    indicator at each plan's end."""
+    drives = np.atleast_2d(np.asarray(drives, dtype=float))
+    n_ticks = np.asarray(n_ticks)
+    n, horizon = drives.shape
+    critical = float(model.critical)
+    Q = np.atleast_2d(np.asarray(model.process_cov(dt), dtype=float))
+    x = np.repeat(np.asarray(x0, dtype=float)[None, :], n, axis=0)
+    P = np.repeat(np.asarray(P0, dtype=float)[None, :, :], n, axis=0)
+    rul = np.full(n, -1, dtype=np.int64)
+    h, vh = _health_moments(model, x, P, scale)
+    for t in range(min(horizon, int(n_ticks.max(initial=0)))):
+        active = t < n_ticks
+        rows = np.flatnonzero(active)
+        xs = x[rows]
+        u = np.asarray(model.tick_inputs(drives[rows, t], dt), dtype=float)
+        F = equations.transition_jacobian(model, xs, u, dt, scale)
+        x[rows] = np.asarray(model.next_state(xs, u, dt), dtype=float)
+        P[rows] = F @ P[rows] @ np.swapaxes(F, -1, -2) + Q
+        h[rows], vh[rows] = _health_moments(model, x[rows], P[rows], scale)
+        hit = active & (rul < 0) & (h + z_alpha * np.sqrt(vh) >= critical)
+        rul[hit] = t + 1
+    return gaussian_prediction(h, vh, rul, z_alpha, critical)
+
+
+def _health_moments(model: Any, x: np.ndarray, P: np.ndarray,
+                    scale: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    """Mean and variance of the health indicator of N(x, P), row by row (delta method)."""
+    g = equations.health_gradient(model, x, scale)
+    var = np.einsum("ni,nij,nj->n", g, P, g)
+    return np.asarray(model.health(x), dtype=float), np.maximum(var, 0.0)

@@ -65,7 +65,8 @@ def run_ekf_predict(equations: Equations, params: np.ndarray, threads: int, *arg
     if threads > 1:
         if b.ekf_predict_threads is not None:
             return b.ekf_predict_threads(params, *args, threads)
-        return ekf_predict_threads(equations.linearize, params, *args, threads)
+        loop: Any = ekf_predict_threads  # a numba dispatcher: its signature is numba's
+        return loop(equations.linearize, params, *args, threads)
     if b.ekf_predict is not None:
         return b.ekf_predict(params, *args)
     return ekf_predict(equations.linearize, params, *args)

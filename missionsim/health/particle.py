@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from missionsim.health import equations
 from missionsim.health import filter_kernels as loops
 from missionsim.health.base import Prediction, hold
 from missionsim.health.equations import warn_old_name
@@ -121,6 +122,12 @@ class ParticlePrognoser:
                                     "this fraction of the particles", gt=0.0, le=1.0),
     }
 
+    def __new__(cls, fault_model: Any, scenario: Any) -> Any:
+        """A model given as its equations (several states) gets the :class:`StateParticles`."""
+        if cls is ParticlePrognoser and equations.has_states(fault_model):
+            return StateParticles(fault_model, scenario)
+        return super().__new__(cls)
+
     def __init__(self, fault_model: Any, scenario: Any) -> None:
         self.model = fault_model
         #: the filter's compiled loop runs over the model's compiled mean_step when it applies
@@ -203,3 +210,123 @@ class ParticlePrognoser:
 @hookimpl
 def missionsim_register_prognosers(register: Any) -> None:
     register("particle", ParticlePrognoser)
+
+
+class StateParticles:
+    """The bootstrap particle filter of a health model given as its equations (several states
+    measured through outputs, :class:`missionsim.contracts.HealthModel`).
+
+    Estimation: every particle (a state vector) moves by the model's noisy step; a
+    measurement z of the outputs reweights them by N(z; output(x), R), R diagonal
+    (the outputs' measurement variances); systematic resampling below the effective-size
+    threshold.  Prognosis: every particle along every plan at once (n, N, n_x), with common
+    random numbers (tick t's noise of particle i is shared by every plan); the health
+    indicator's end-of-plan particles give FVaR, CVaR and the RUL exactly as for a scalar fault
+    (:func:`particle_statistics`).  With a model that draws its own noise (``noisy_step``),
+    the plans are moved by it with the filter's generator, plan by plan of the same draws.
+    """
+
+    name = "particle"
+    uses_particles = True
+    params = ParticlePrognoser.params
+
+    def __init__(self, model: Any, scenario: Any) -> None:
+        self.model = model
+        self.dt = float(scenario.health.dt)
+        self.n = int(scenario.prognosis.particles)
+        self.risk = float(scenario.prognosis.risk)
+        self.R = equations.measurement_variances(model, scenario.health)
+        self.threshold = float(param_values(scenario.prognosis, self.params)["resample_threshold"])
+        self.resamples = 0
+        self.chol = equations.process_cholesky(model, self.dt)
+        self.seed(np.random.default_rng(np.random.SeedSequence([int(scenario.seed), 2])))
+
+    def seed(self, rng: np.random.Generator) -> None:
+        """Take ``rng`` for every draw and start from the model's initial distribution."""
+        self.rng = rng
+        mean, cov = self.model.initialize()
+        mean = np.asarray(mean, dtype=float).reshape(-1)
+        root = np.linalg.cholesky(np.asarray(cov, dtype=float) + 1e-300 * np.eye(mean.size)) \
+            if np.any(cov) else np.zeros((mean.size, mean.size))
+        draws = mean + rng.standard_normal((self.n, mean.size)) @ root.T
+        self.particles = np.asarray(self.model.apply_limits(draws), dtype=float)
+        self.weights = np.full(self.n, 1.0 / self.n)
+        self._uniform = True
+
+    @property
+    def state_mean(self) -> np.ndarray:
+        return self.weights @ self.particles
+
+    @property
+    def mean(self) -> float:
+        return float(self.weights @ np.asarray(self.model.health(self.particles), dtype=float))
+
+    @property
+    def var(self) -> float:
+        h = np.asarray(self.model.health(self.particles), dtype=float)
+        d = h - self.weights @ h
+        return float(self.weights @ (d * d))
+
+    def predict_tick(self, drive: float) -> None:
+        u = np.asarray(self.model.tick_inputs(np.asarray(float(drive)), self.dt), dtype=float)
+        self.particles = equations.noisy_step(self.model, self.particles,
+                                              np.broadcast_to(u, (self.n, u.size)), self.dt,
+                                              self.rng)
+
+    def update(self, measurement: Any) -> None:
+        z = np.atleast_1d(np.asarray(measurement, dtype=float))
+        r = np.asarray(self.model.output(self.particles), dtype=float) - z
+        logw = np.log(np.maximum(self.weights, 1e-300)) - 0.5 * (r * r / self.R).sum(axis=1)
+        w = np.exp(logw - logw.max())
+        w /= w.sum()
+        if 1.0 / float(w @ w) < self.threshold * self.n:
+            self.particles = self.particles[systematic_resample(w, self.rng)]
+            w = np.full(self.n, 1.0 / self.n)
+            self.resamples += 1
+            self._uniform = True
+        else:
+            self._uniform = False
+        self.weights = w
+
+    def equal_weight_particles(self) -> np.ndarray:
+        if self._uniform:
+            return self.particles
+        return self.particles[systematic_resample(self.weights, self.rng)]
+
+    def predict(self, drives: np.ndarray, n_ticks: np.ndarray) -> Prediction:
+        drives = np.atleast_2d(np.asarray(drives, dtype=float))
+        n_ticks = np.asarray(n_ticks, dtype=np.int64)
+        start = self.equal_weight_particles()
+        horizon = max(int(n_ticks.max(initial=0)), 1)
+        noise = self.rng.standard_normal((horizon, self.n, start.shape[1])) @ self.chol.T
+        h_end, first = state_particle_predict(self.model, start, drives, n_ticks, noise,
+                                              self.dt)
+        return particle_statistics(h_end, first, self.risk, float(self.model.critical))
+
+
+def state_particle_predict(model: Any, particles: np.ndarray, drives: np.ndarray,
+                           n_ticks: np.ndarray, noise: np.ndarray, dt: float
+                           ) -> tuple[np.ndarray, np.ndarray]:
+    """Every particle (N, n_x) along every plan, ``noise`` (T, N, n_x) the additive process
+    noise of each tick and particle, common to all plans: the end-of-plan health indicators
+    (n, N) and the first tick (1-based) at which each reaches the model's critical value
+    (-1: never)."""
+    n, horizon = drives.shape
+    critical = float(model.critical)
+    order = np.argsort(-n_ticks, kind="stable")  # the plans still running form a prefix
+    counts = n_ticks[order]
+    d = drives[order]
+    x = np.repeat(np.asarray(particles, dtype=float)[None, :, :], n, axis=0)
+    first = np.full(x.shape[:2], -1, dtype=np.int64)
+    for t in range(min(horizon, int(counts.max(initial=0)))):
+        m = int(np.searchsorted(-counts, -t, side="left"))  # plans with n_ticks > t
+        u = np.asarray(model.tick_inputs(d[:m, t], dt), dtype=float)[:, None, :]
+        x[:m] = model.apply_limits(model.next_state(x[:m], u, dt) + noise[t][None])
+        hit = (first[:m] < 0) & (np.asarray(model.health(x[:m]), dtype=float) >= critical)
+        first[:m][hit] = t + 1
+    h = np.asarray(model.health(x), dtype=float)
+    out_h = np.empty_like(h)
+    out_first = np.empty_like(first)
+    out_h[order] = h
+    out_first[order] = first
+    return out_h, out_first

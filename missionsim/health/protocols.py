@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 import numpy as np
 
 if TYPE_CHECKING:
-    from missionsim.health.base import Prediction
+    from missionsim.contracts import Prediction
 
 #: the optional compiled members of a fault model
 KERNELS = ("linearize_tick", "ekf_predict", "particle_predict")
@@ -225,7 +225,8 @@ def compiled_equation(model: Any, name: str) -> Any:
     """The compiled equation ``name`` ("mean_step" or "linearize") a filter calls for
     ``model``, or None: the model declares it, and no class below the declaring one replaces
     the Python method of that name."""
-    return _compiled_equation(type(model), name)
+    cls: Any = type(model)
+    return _compiled_equation(cls, name)
 
 
 @functools.cache

@@ -22,10 +22,11 @@ from missionsim import plugins, presenters
 from missionsim.errors import PluginError
 from missionsim.health import calibration
 from missionsim.health.calibration import REPLAN_FIELDS
+from missionsim.health.equations import has_states
 from missionsim.health.protocols import SeededPrognoser, UsesTerrainValues, implements
 from missionsim.interrupts import plugin_code, time_limit
 from missionsim.kernel.conformal import planner_arguments, prepare_scenario
-from missionsim.kernel.processes import HealthMonitor, Navigator, Sensor, Vehicle
+from missionsim.kernel.processes import HealthMonitor, Navigator, Sensor, StateMonitor, Vehicle
 from missionsim.kernel.records import (
     PLAN_COLUMNS,
     STEP_COLUMNS,
@@ -90,8 +91,11 @@ class MissionResult:
 
     def __init__(self, summary: dict, steps: pd.DataFrame | list[StepRow],
                  plans: pd.DataFrame | list[PlanRow], grid: Grid, observed: np.ndarray | None,
-                 replan_timing: np.ndarray | None = None) -> None:
+                 replan_timing: np.ndarray | None = None,
+                 step_extras: tuple[list[str], list[tuple]] | None = None) -> None:
         self.summary = summary
+        #: a state model's columns of steps (state.*, input.*, output.*) and their rows
+        self._step_extras = step_extras
         self._rows: dict[str, tuple[pd.DataFrame | list, list[str]]] = {
             "steps": (steps, STEP_COLUMNS), "plans": (plans, PLAN_COLUMNS)}
         self.grid = grid
@@ -101,8 +105,15 @@ class MissionResult:
 
     @cached_property
     def steps(self) -> pd.DataFrame:
-        """One row per health tick (docs/reference.md, Output files: steps.parquet)."""
-        return _frame(*self._rows["steps"])
+        """One row per health tick (docs/reference.md, Output files: steps.parquet); a model
+        given as its equations adds its ``state.*``, ``input.*`` and ``output.*`` columns."""
+        frame = _frame(*self._rows["steps"])
+        if self._step_extras is not None:
+            columns, rows = self._step_extras
+            values = np.array(rows, dtype=float).reshape(len(rows), len(columns))
+            for k, name in enumerate(columns):
+                frame[name] = values[:, k]
+        return frame
 
     @cached_property
     def plans(self) -> pd.DataFrame:
@@ -207,8 +218,10 @@ def _run_mission(scenario: Scenario, seed: int | None, grid: Grid | None,
     truth_model = build_truth_model(scenario)
     vehicle = Vehicle(env, grid, scenario.vehicle.start, truth_model)
     sensor = Sensor(env, belief, scenario.vehicle.sensor_range)
-    health = HealthMonitor(env, vehicle, fault_model, prognoser, scenario.health,
-                           scenario.limits.max_steps, rng_truth, rng_meas, done, truth_model)
+    # a model given as its equations (several states, outputs) has the state monitor
+    monitor = StateMonitor if has_states(fault_model) else HealthMonitor
+    health = monitor(env, vehicle, fault_model, prognoser, scenario.health,
+                     scenario.limits.max_steps, rng_truth, rng_meas, done, truth_model)
     planner = Planner(grid, scenario, fault_model, prognoser, cost_fn, field=field,
                       **planner_arguments(scenario, rng_terrain, table))
     navigator = Navigator(env, vehicle, sensor, health, planner, fault_model,
@@ -254,9 +267,12 @@ def _run_mission(scenario: Scenario, seed: int | None, grid: Grid | None,
         config = summary.pop("config")  # the resolved scenario stays the last entry
         summary.update(columns)
         summary["config"] = config
+    extras = ((health.extra_columns, health.extra_rows) if isinstance(health, StateMonitor)
+              else None)
     return MissionResult(summary=summary, steps=health.rows, plans=plans, grid=grid,
                          observed=belief.observed.copy(),
-                         replan_timing=np.asarray(planner.timing, dtype=float).reshape(-1, 2))
+                         replan_timing=np.asarray(planner.timing, dtype=float).reshape(-1, 2),
+                         step_extras=extras)
 
 
 def _calibrated(navigator: Navigator, outcome: str, truth: float, end_time: float,

@@ -192,16 +192,31 @@ class HealthMonitor:
         self.done = done
         self.ticks = 0
         self._arrival: float | None = None  # when the final leg ends (expect_arrival)
-        truth = self.truth_model
-        self.truth = max(float(truth.initial_mean + math.sqrt(truth.initial_var)
-                               * rng_truth.standard_normal()), float(truth.floor))
+        self.truth = self._initial_truth()
         self.rows: list[StepRow] = []
         # set when an observer watches the ticks: called with (number, row, drive)
         self.on_tick: Callable[[int, StepRow, float], None] | None = None
         self.ready = env.event()
         env.process(self._run())
 
-    def _measure(self) -> float:
+    def _initial_truth(self) -> float:
+        truth = self.truth_model
+        return max(float(truth.initial_mean + math.sqrt(truth.initial_var)
+                         * self.rng_truth.standard_normal()), float(truth.floor))
+
+    def _advance_truth(self, now: float, drive: float) -> None:
+        """The truth's transition over the tick that ends at ``now`` under ``drive``."""
+        if self.truth_model is self.model:
+            self.truth = float(self.model.truth_step(self.truth, drive, self.rng_truth))
+        else:  # [truth]: the truth's own drive and transition
+            true_drive = self.vehicle.truth_drive_between(now - self.dt, now)
+            self.truth = float(self.truth_model.truth_step(self.truth, true_drive,
+                                                           self.rng_truth))
+
+    def _failed(self) -> bool:
+        return self.truth >= self.model.critical
+
+    def _measure(self) -> Any:
         if self.mode == "paper":  # uniform over mu +- 2 sigma of the current estimate (paper VII.C)
             sd = math.sqrt(max(self.prognoser.var, 0.0))
             return float(self.rng_meas.uniform(self.prognoser.mean - 2 * sd, self.prognoser.mean + 2 * sd))
@@ -236,7 +251,7 @@ class HealthMonitor:
         z = self._measure()
         self.prognoser.update(z)
         self._record(z, 0.0, 0.0)
-        if self.truth >= self.model.critical:  # the fault was past critical from the start
+        if self._failed():  # the fault was past critical from the start
             self.done.succeed("end_of_life")
         self.ready.succeed()
         if self.done.triggered:
@@ -247,19 +262,14 @@ class HealthMonitor:
             self.ticks += 1
             now = self.env.now
             drive, load_time = self.vehicle.drive_between(now - self.dt, now)
-            if self.truth_model is self.model:
-                self.truth = float(self.model.truth_step(self.truth, drive, self.rng_truth))
-            else:  # [truth]: the truth's own drive and transition
-                true_drive = self.vehicle.truth_drive_between(now - self.dt, now)
-                self.truth = float(self.truth_model.truth_step(self.truth, true_drive,
-                                                               self.rng_truth))
+            self._advance_truth(now, drive)
             self.prognoser.predict_tick(drive)
             z = self._measure()
             self.prognoser.update(z)
             self._record(z, load_time, drive)
             if self.done.triggered:
                 return
-            if self.truth >= self.model.critical:
+            if self._failed():
                 self.done.succeed("end_of_life")
             elif self._arrival is not None and self._arrival <= now + TIME_EPS:
                 self.done.succeed("goal_reached")
@@ -267,6 +277,69 @@ class HealthMonitor:
                 self.done.succeed("step_limit")
             if self.done.triggered:
                 return
+
+
+class StateMonitor(HealthMonitor):
+    """The health monitor of a model given as its equations (several states measured
+    through outputs, :class:`missionsim.contracts.HealthModel`).
+
+    The true state moves by the model's noisy step (``noisy_step`` when the model draws its
+    own noise) under the tick's inputs, ``tick_inputs(drive, dt)``; the measurement is the
+    outputs plus N(0, the outputs' measurement variances); the prognoser is updated with the
+    output vector.  The step row's ``fault_true`` is the true health indicator and its
+    ``measurement`` NaN; :attr:`extra_columns` (``state.*`` at the end of each tick, the
+    tick's ``input.*`` and the measured ``output.*``) come with every row in
+    :attr:`extra_rows`.  The mission fails when the health indicator reaches the model's
+    critical value or an event's threshold is met.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        from missionsim.health import equations
+
+        self._equations = equations
+        model = args[2]
+        health_cfg = args[4]
+        self.state_names = tuple(model.states)
+        self.input_names = tuple(model.inputs)
+        self.output_names = tuple(model.outputs)
+        self.extra_columns = ([f"state.{n}" for n in self.state_names]
+                              + [f"input.{n}" for n in self.input_names]
+                              + [f"output.{n}" for n in self.output_names])
+        self.extra_rows: list[tuple[float, ...]] = []
+        self._meas_sd = np.sqrt(equations.measurement_variances(model, health_cfg))
+        self._u = np.zeros(len(self.input_names))
+        self._z = np.zeros(len(self.output_names))
+        super().__init__(*args, **kwargs)
+
+    def _initial_truth(self) -> float:
+        mean, cov = self.truth_model.initialize()
+        mean = np.asarray(mean, dtype=float).reshape(-1)
+        cov = np.asarray(cov, dtype=float)
+        draw = mean + (np.linalg.cholesky(cov + 1e-300 * np.eye(mean.size)) @
+                       self.rng_truth.standard_normal(mean.size) if np.any(cov) else 0.0)
+        self.x = np.asarray(self.truth_model.apply_limits(draw), dtype=float)
+        return float(self.truth_model.health(self.x))
+
+    def _advance_truth(self, now: float, drive: float) -> None:
+        if self.truth_model is not self.model:  # [truth]: the truth's own drive
+            drive = self.vehicle.truth_drive_between(now - self.dt, now)
+        model = self.truth_model
+        self._u = np.asarray(model.tick_inputs(np.asarray(float(drive)), self.dt), dtype=float)
+        self.x = self._equations.noisy_step(model, self.x, self._u, self.dt, self.rng_truth)
+        self.truth = float(model.health(self.x))
+
+    def _failed(self) -> bool:
+        return bool(self.truth >= self.model.critical
+                    or np.any(self.truth_model.threshold_met(self.x)))
+
+    def _measure(self) -> Any:
+        out = np.asarray(self.truth_model.output(self.x), dtype=float).reshape(-1)
+        self._z = out + self._meas_sd * self.rng_meas.standard_normal(out.size)
+        return self._z
+
+    def _record(self, z: Any, load_time: float, drive: float) -> None:
+        super()._record(math.nan, load_time, drive)
+        self.extra_rows.append((*self.x.tolist(), *self._u.tolist(), *self._z.tolist()))
 
 
 class Navigator:

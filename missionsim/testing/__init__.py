@@ -7,10 +7,13 @@ terrain estimators), :mod:`~missionsim.testing.observers` and :mod:`~missionsim.
 
 Call the checks from your own tests with your component::
 
-    from missionsim.testing import check_fault_model, check_prognoser
+    from missionsim.testing import check_fault_model, check_health_model, check_prognoser
 
     def test_my_fault_model_keeps_the_contract():
         check_fault_model(MyLaw)
+
+    def test_my_several_state_model_keeps_the_contract():
+        check_health_model(MyBattery)
 
     def test_my_prognoser_matches_monte_carlo():
         check_prognoser(MyPrognoser)
@@ -42,11 +45,12 @@ from missionsim.testing.common import (
 )
 from missionsim.testing.components import check_cost_function, check_terrain_estimator
 from missionsim.testing.faults import check_fault_model
+from missionsim.testing.health_models import check_health_model
 from missionsim.testing.fixtures import missionsim_small_scenario, missionsim_use
 from missionsim.testing.observers import FirstReplanObserver
 from missionsim.testing.prognosers import check_prognoser
 
 __all__ = ["PAPER_SPEEDS", "PAPER_TERRAINS", "REFERENCE_LOADS", "FirstReplanObserver",
-           "check_cost_function", "check_fault_model", "check_prognoser",
+           "check_cost_function", "check_fault_model", "check_health_model", "check_prognoser",
            "check_terrain_estimator", "fault_config", "missionsim_small_scenario",
            "missionsim_use", "monte_carlo", "paper_load", "scenario_for"]
