@@ -45,8 +45,8 @@ from missionsim.testing.common import (
 )
 from missionsim.testing.components import check_cost_function, check_terrain_estimator
 from missionsim.testing.faults import check_fault_model
-from missionsim.testing.health_models import check_health_model
 from missionsim.testing.fixtures import missionsim_small_scenario, missionsim_use
+from missionsim.testing.health_models import check_health_model
 from missionsim.testing.observers import FirstReplanObserver
 from missionsim.testing.prognosers import check_prognoser
 

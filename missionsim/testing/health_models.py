@@ -156,15 +156,17 @@ def _check_jacobians(model: Any, x: np.ndarray, u: np.ndarray, dt: float,
     from missionsim.health import equations
     from missionsim.health.protocols import OutputJacobian, StateJacobian
 
+    step = model.next_state
     if isinstance(model, StateJacobian):
         own = np.asarray(model.state_jacobian(x, u, dt), dtype=float)
-        numeric = equations.numeric_jacobian(lambda y: model.next_state(y, u, dt), x, scale)
+        numeric = equations.numeric_jacobian(lambda y: step(y, u, dt), x, scale)
         np.testing.assert_allclose(own, numeric, rtol=1e-5, atol=1e-7,
                                    err_msg="state_jacobian != central differences of "
                                            "next_state")
+    output = model.output
     if isinstance(model, OutputJacobian):
         own = np.asarray(model.output_jacobian(x), dtype=float)
-        numeric = equations.numeric_jacobian(model.output, x, scale)
+        numeric = equations.numeric_jacobian(output, x, scale)
         np.testing.assert_allclose(own, numeric, rtol=1e-5, atol=1e-7,
                                    err_msg="output_jacobian != central differences of output")
 
