@@ -500,3 +500,26 @@ def test_filter_noise_free_fault_at_zero_stays_at_zero():
         ekf.predict_tick(K_MID)
         ekf.update(0.1 * rng.standard_normal())  # truth 0 plus sensor noise
     assert abs(ekf.mean) < 0.5
+
+
+@pytest.mark.parametrize("p2,start", [(0.5, 0.0), (0.5, 30.0), (0.3, 5.0)])
+def test_the_scalar_ekf_tick_gives_filterpy_s_numbers(p2, start):
+    """The estimator's tick in floats against filterpy's ExtendedKalmanFilter (the reference,
+    prognosis.implementation = "filterpy") on random drives and measurements, near the floor
+    and clear of it: the same numbers to 1e-12."""
+    sc = missionsim.load_scenario({"name": "e", "fault": {"p2": p2, "initial_mean": start}})
+    ref = missionsim.load_scenario({"name": "e", "fault": {"p2": p2, "initial_mean": start},
+                                    "prognosis": {"implementation": "filterpy"}})
+    model = ParisLaw(sc.fault)
+    fast, slow = EKFPrognoser(model, sc), EKFPrognoser(model, ref)
+    assert fast.filter is None and slow.filter is not None
+    rng = np.random.default_rng(int(start) + 7)
+    for _ in range(300):
+        drive = float(rng.uniform(0.0, 2.0))
+        fast.predict_tick(drive)
+        slow.predict_tick(drive)
+        z = fast.mean + float(rng.normal(0.0, 0.3))
+        fast.update(z)
+        slow.update(z)
+        assert fast.mean == pytest.approx(slow.mean, rel=1e-12, abs=1e-12)
+        assert fast.var == pytest.approx(slow.var, rel=1e-12, abs=1e-15)

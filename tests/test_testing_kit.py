@@ -146,8 +146,7 @@ class PlainEKF(EKFPrognoser):
 
     def __init__(self, fault_model, scenario):
         super().__init__(fault_model, scenario)
-        self.filter.x = np.array([[fault_model.initial_mean]])
-        self.filter.P = np.array([[fault_model.initial_var]])
+        self._set(float(fault_model.initial_mean), float(fault_model.initial_var))
 
     def predict(self, drives, n_ticks):
         from missionsim.health.ekf import gaussian_prediction

@@ -33,6 +33,7 @@ from missionsim.health.protocols import (
     uses_kernel,
 )
 from missionsim.hookspecs import hookimpl
+from missionsim.params import Param
 from missionsim.threads import work_threads
 
 _H = np.array([[1.0]])
@@ -84,9 +85,19 @@ def _tick(equation: Any, params: np.ndarray, mean: float, var: float,
 
 
 class EKFPrognoser:
-    """EKF estimator and EKF prognosis (the paper's choice)."""
+    """EKF estimator and EKF prognosis (the paper's choice).
+
+    The estimator's tick runs the scalar EKF in floats (``prognosis.implementation =
+    "compiled"``, the default: the model's compiled ``linearize`` and no arrays), or filterpy's
+    :class:`~filterpy.kalman.ExtendedKalmanFilter` (``"filterpy"``, the reference: the same
+    numbers in the same order of operations; tests compare the two)."""
 
     name = "ekf"
+    params = {
+        "implementation": Param("compiled", "how the estimator's tick runs: the scalar EKF in "
+                                "floats, or filterpy's ExtendedKalmanFilter (the reference)",
+                                choices=("compiled", "filterpy")),
+    }
 
     def __new__(cls, fault_model: Any, scenario: Any) -> Any:
         """A model given as its equations (several states) gets the :class:`StateEKF`."""
@@ -100,44 +111,63 @@ class EKFPrognoser:
         self.z_alpha = float(ndtri(scenario.prognosis.risk))  # the Gaussian alpha-quantile
         self.measurement_var = float(scenario.health.measurement_var)
         self.floor = float(fault_model.floor)
-        self.filter = _fault_ekf_class()()
-        self.filter.x = np.array([[float(fault_model.initial_mean)]])
-        self.filter.P = np.array([[float(fault_model.initial_var)]])
-        self._hold()
-        self.filter.Q = np.array([[fault_model.process_var]])
-        self.filter.R = np.array([[self.measurement_var]])
+        self.q = float(fault_model.process_var)
+        implementation = dict(getattr(scenario.prognosis, "params", ()) or ()).get(
+            "implementation", "compiled")
+        self.filter: Any = None
+        if implementation == "filterpy":
+            self.filter = _fault_ekf_class()()
+            self.filter.Q = np.array([[self.q]])
+            self.filter.R = np.array([[self.measurement_var]])
+        self._set(*self._held(float(fault_model.initial_mean), float(fault_model.initial_var)))
+
+    def _set(self, mean: float, var: float) -> None:
+        self._m, self._v = mean, var
+        if self.filter is not None:
+            self.filter.x = np.array([[mean]])
+            self.filter.P = np.array([[var]])
 
     @property
     def mean(self) -> float:
-        return float(self.filter.x[0, 0])
+        return self._m
 
     @property
     def var(self) -> float:
-        return float(self.filter.P[0, 0])
+        return self._v
 
     def predict_tick(self, drive: float) -> None:
-        x_next, jac = self._linearize(self.mean, self.var, drive)
-        self.filter._x_next = float(x_next)
-        self.filter.F = np.array([[float(jac)]])
-        self.filter.predict()
-        self._hold()
+        x_next, jac = self._linearize(self._m, self._v, drive)
+        x_next, jac = float(x_next), float(jac)
+        if self.filter is not None:
+            self.filter._x_next = x_next
+            self.filter.F = np.array([[jac]])
+            self.filter.predict()
+            mean, var = float(self.filter.x[0, 0]), float(self.filter.P[0, 0])
+        else:  # filterpy's P = F P F' + Q, in its order
+            mean, var = x_next, jac * self._v * jac + self.q
+        self._set(*self._held(mean, var))
 
     def update(self, measurement: float) -> None:
-        self.filter.update(np.array([[measurement]]), _h_jacobian, _hx)
-        self._hold()
+        if self.filter is not None:
+            self.filter.update(np.array([[measurement]]), _h_jacobian, _hx)
+            mean, var = float(self.filter.x[0, 0]), float(self.filter.P[0, 0])
+        else:  # filterpy's update with H = 1, in its order (Joseph form)
+            m, v, r = self._m, self._v, self.measurement_var
+            gain = v * (1.0 / (v + r))
+            mean = m + gain * (float(measurement) - m)
+            keep = 1.0 - gain
+            var = keep * v * keep + gain * r * gain
+        self._set(*self._held(mean, var))
 
-    def _hold(self) -> None:
-        """Replace the estimate by the moments of itself held at the fault model's floor
-        (nothing to do while it is more than 9 standard deviations above the floor)."""
+    def _held(self, mean: float, var: float) -> tuple[float, float]:
+        """The moments of the estimate held at the fault model's floor (itself while it is
+        more than 9 standard deviations above the floor)."""
         if self.floor == -math.inf:
-            return
-        gap = float(self.filter.x[0, 0]) - self.floor
-        var = max(float(self.filter.P[0, 0]), 0.0)
-        if gap > 0.0 and gap * gap > 81.0 * var:
-            return
-        mean, var = censor1(gap + self.floor, var, self.floor)
-        self.filter.x = np.array([[mean]])
-        self.filter.P = np.array([[var]])
+            return mean, var
+        gap = mean - self.floor
+        if gap > 0.0 and gap * gap > 81.0 * max(var, 0.0):
+            return mean, var
+        return censor1(gap + self.floor, max(var, 0.0), self.floor)
 
     def predict(self, drives: np.ndarray, n_ticks: np.ndarray) -> Prediction:
         return ekf_predict(self.model, self.mean, self.var, drives, n_ticks, self.z_alpha)
