@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 
 import missionsim
+from missionsim.health import filter_kernels as loops
 from missionsim.health import particle as particle_mod
 from missionsim.health.particle import ParticlePrognoser, particle_predict_reference
 
@@ -93,7 +94,10 @@ def main() -> None:
     rows = [
         ("prognoser.predict", steps, best(lambda: prog.predict(drives, n_ticks), args.repeat)),
         ("kernel only", steps,
-         best(lambda: model.particle_predict(start, drives, n_ticks, noise, crit), args.repeat)),
+         best(lambda: loops.run_particle_predict(model.compiled_equations,
+                                                 model.equation_parameters(), start, drives,
+                                                 n_ticks.astype(np.int64), noise, crit,
+                                                 float(model.floor)), args.repeat)),
         ("numpy reference", steps,
          best(lambda: particle_predict_reference(model, start, drives, n_ticks, noise, crit),
               max(2, args.repeat // 3))),
