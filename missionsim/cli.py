@@ -246,7 +246,17 @@ def summary_table(summary: dict) -> Table:
             table.add_row(key, f.format(summary[key]))
     table.add_row("fault_eom (estimate)",
                   f"N({summary['fault_eom_mean']:.3f}, {summary['fault_eom_var']:.4f})")
+    for key, value in observer_entries(summary).items():  # the observers' columns, last
+        table.add_row(key, f"{value:.6g}" if isinstance(value, float) else str(value))
     return table
+
+
+def observer_entries(summary: dict) -> dict:
+    """The entries of a mission summary that observers added (not built-in keys)."""
+    from missionsim.kernel.mission import SUMMARY_SCALARS
+
+    builtin = {*SUMMARY_SCALARS, "config", "files", "provenance"}
+    return {k: v for k, v in summary.items() if k not in builtin}
 
 
 def _cmd_plugins(args: argparse.Namespace, console: Console) -> ExitCode:

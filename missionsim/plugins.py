@@ -78,15 +78,47 @@ class Registry:
         """The scenario keys a component declares (``params``: key -> Param); {} when none."""
         return dict(getattr(self.component(kind, name), "params", None) or {})
 
-    def observers(self) -> dict[str, Any]:
-        """The observer hooks that some plugin implements: hook name -> hook caller.
+    def observers(self, use: tuple[str, ...] | None = None) -> dict[str, Any]:
+        """The observer hooks that some plugin implements: hook name -> hook caller; with
+        ``use`` (a scenario's ``observers.use``), of those plugins only.
 
         Looked up once per mission, so a mission without observers pays nothing per tick.
         """
         if self.pm is None:
             return {}
-        return {name: getattr(self.pm.hook, name) for name in OBSERVER_HOOKS
-                if getattr(self.pm.hook, name).get_hookimpls()}
+        pm = self.pm
+        left_out = ([] if use is None else
+                    [p for name, p in observer_plugins(self).items() if name not in use])
+        out = {}
+        for name in OBSERVER_HOOKS:
+            if not any(impl.plugin not in left_out for impl in _implementations(pm, name)):
+                continue
+            out[name] = (pm.subset_hook_caller(name, remove_plugins=left_out) if left_out
+                         else getattr(pm.hook, name))
+        return out
+
+
+def _implementations(pm: pluggy.PluginManager, hook_name: str) -> list[Any]:
+    """The ordinary (not wrapper) implementations of a hook."""
+    return [impl for impl in getattr(pm.hook, hook_name).get_hookimpls()
+            if not (impl.hookwrapper or impl.wrapper)]
+
+
+def observer_plugins(reg: Registry) -> dict[str, Any]:
+    """The registered plugins that implement an observer hook: plugin name -> plugin, in the
+    order of registration (the names a scenario's ``observers.use`` chooses from)."""
+    pm = reg.pm
+    if pm is None:
+        return {}
+    watching = {id(impl.plugin) for hook in OBSERVER_HOOKS
+                for impl in _implementations(pm, hook)}
+    return {str(name): plugin for name, plugin in pm.list_name_plugin()
+            if plugin is not None and id(plugin) in watching}
+
+
+def observer_names(reg: Registry) -> list[str]:
+    """The names of the observer plugins, sorted."""
+    return sorted(observer_plugins(reg))
 
 
 def blocked_names() -> list[str]:
@@ -255,8 +287,63 @@ def reset() -> None:
     _REGISTRY = None
 
 
-def observer_columns(reg: Registry, mission: Any, summary: dict) -> dict[str, Any]:
-    """Call ``missionsim_mission_finished`` on every observer; their merged scalar columns.
+def register(plugin: Any, name: str | None = None) -> str:
+    """Register a plugin (a module, a class or an object with hook implementations) in this
+    process's registry, e.g. an observer defined in a notebook; returns its name (default: its
+    ``__name__``, else its class's), the name a scenario's ``observers.use`` chooses it by.
+
+    A campaign carries it into its workers (:func:`run_time_plugins`): a module by its name, an
+    object as a copy (cloudpickle).  :func:`reset` forgets it with the rest of the registry."""
+    pm = registry().pm
+    assert pm is not None
+    name = name or getattr(plugin, "__name__", None) or type(plugin).__name__
+    other = pm.get_plugin(name)
+    if other is plugin:
+        return name
+    if other is not None or pm.is_registered(plugin):
+        what = (f"plugin {name!r} is registered already" if other is not None
+                else f"this plugin is registered already as {pm.get_name(plugin)!r}")
+        raise PluginError(f"cannot register {plugin!r}: {what} (pass another name=, or "
+                          "missionsim.plugins.unregister it first)")
+    try:
+        pm.register(plugin, name=name)
+    except (ValueError, pluggy.PluginValidationError) as exc:
+        raise PluginError(f"plugin {name}: cannot register it: {exc}") from None
+    try:
+        use(pm)
+    except BaseException:  # its registration hook broke: the registry stays as it was
+        pm.unregister(name=name)
+        raise
+    return name
+
+
+def unregister(name: str) -> None:
+    """Take the plugin registered as ``name`` out of this process's registry."""
+    pm = registry().pm
+    assert pm is not None
+    if pm.get_plugin(name) is None:
+        raise PluginError(f"no plugin is registered as {name!r}")
+    pm.unregister(name=name)
+    use(pm)
+
+
+def run_time_plugins(reg: Registry) -> list[tuple[str, Any]]:
+    """The plugins of ``reg`` that a fresh process would not load by itself (neither a
+    built-in, nor an entry point, nor a ``MISSIONSIM_PLUGINS`` module): ``(name, plugin)`` in the
+    order of registration.  A campaign carries them into its workers."""
+    pm = reg.pm
+    if pm is None:
+        return []
+    dists = {id(plugin) for plugin, _ in pm.list_plugin_distinfo()}
+    own = {*DEFAULT_PLUGINS, *extra_plugin_modules()}
+    return [(str(name), plugin) for name, plugin in pm.list_name_plugin()
+            if plugin is not None and name not in own and id(plugin) not in dists]
+
+
+def observer_columns(reg: Registry, mission: Any, summary: dict,
+                     use: tuple[str, ...] | None = None) -> dict[str, Any]:
+    """Call ``missionsim_mission_finished`` on every observer (with ``use``, a scenario's
+    ``observers.use``: on those plugins only); their merged scalar columns.
 
     A column must not repeat a key of ``summary`` or another observer's column, nor take a name
     that a campaign's runs table reserves (:func:`missionsim.columns.reserved_column`), and its
@@ -270,6 +357,8 @@ def observer_columns(reg: Registry, mission: Any, summary: dict) -> dict[str, An
     view = dict(summary)
     hook = "missionsim_mission_finished"
     for owner, call in reversed(per_plugin(reg.pm, hook)):  # pluggy's order: last registered first
+        if use is not None and owner not in use:
+            continue
         results = call(mission=mission, summary=view)
         if not results:  # the implementation returned None
             continue

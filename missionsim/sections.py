@@ -1,5 +1,6 @@
 """The sections of a scenario as frozen dataclasses: ``[map]``, ``[vehicle]``, ``[fault]``,
-``[health]``, ``[prognosis]``, ``[estimator]``, ``[cost]``, ``[planner]`` and ``[limits]``.
+``[health]``, ``[prognosis]``, ``[estimator]``, ``[cost]``, ``[planner]``, ``[limits]`` and
+``[observers]``.
 
 The defaults are those of docs/reference.md, Scenario file.  A plugin section (``fault``,
 ``prognosis``, ``estimator``, ``cost``) keeps its component's own keys in ``params``.  This
@@ -15,7 +16,8 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["CostConfig", "EstimatorConfig", "FaultConfig", "HealthConfig", "LimitsConfig",
-           "MapConfig", "PlannerConfig", "PrognosisConfig", "SECTIONS", "TRUTH_SHARED_KEYS",
+           "MapConfig", "ObserversConfig", "PlannerConfig", "PrognosisConfig", "SECTIONS",
+           "TRUTH_SHARED_KEYS",
            "TruthConfig", "VehicleConfig", "builtin_keys"]
 
 
@@ -128,6 +130,14 @@ class LimitsConfig:
     run_seconds: float | None = None  # wall-clock seconds a mission may take (None: no limit)
 
 
+@dataclass(frozen=True)
+class ObserversConfig:
+    """Which observer plugins watch the scenario's missions: ``use``, their plugin names (as
+    ``missionsim plugins`` lists them); None (the default): every registered observer, an empty
+    list: none."""
+    use: tuple[str, ...] | None = None
+
+
 #: The keys every fault model shares that ``[truth]`` may set too: the real vehicle's process
 #: noise and initial fault (``model``, ``critical`` and ``bounded`` stay the scenario's).
 TRUTH_SHARED_KEYS = ("initial_mean", "initial_var", "process_var")
@@ -145,7 +155,7 @@ class TruthConfig:
 SECTIONS: dict[str, type] = {
     "map": MapConfig, "vehicle": VehicleConfig, "fault": FaultConfig, "health": HealthConfig,
     "prognosis": PrognosisConfig, "estimator": EstimatorConfig, "cost": CostConfig,
-    "planner": PlannerConfig, "limits": LimitsConfig,
+    "planner": PlannerConfig, "limits": LimitsConfig, "observers": ObserversConfig,
 }
 
 

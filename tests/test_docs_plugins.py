@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import os
 import re
+import site
 import subprocess
 import sys
 import textwrap
@@ -62,16 +63,50 @@ def test_the_tutorial_plugin_passes_its_tests_and_runs_its_scenario(tmp_path):
     assert "4 passed" in run.stdout
 
 
+def venv_seeing_this_one(path: Path) -> Path:
+    """A fresh virtual environment at ``path`` that also sees every package this interpreter
+    sees (its site folders, added by a .pth file, with their own .pth files: editable installs
+    included); returns its python.  What is installed there stays there.
+
+    Not ``python -m venv --system-site-packages``: from inside a virtual environment that sees
+    the base interpreter's packages, not this environment's (issue 19: the README's test
+    command then failed in a venv with ``No module named 'rich'``)."""
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(path)], check=True,
+                   timeout=120)
+    python = path / "bin" / "python"
+    purelib = subprocess.run([str(python), "-c", "import sysconfig; "
+                              "print(sysconfig.get_paths()['purelib'])"], check=True,
+                             capture_output=True, text=True, timeout=60).stdout.strip()
+    here = [*site.getsitepackages(), *([site.getusersitepackages()] if site.ENABLE_USER_SITE
+                                        else [])]
+    lines = [f"import site; site.addsitedir({d!r})" for d in here if os.path.isdir(d)]
+    (Path(purelib) / "_the_parent_environment.pth").write_text("\n".join(lines) + "\n")
+    return python
+
+
+def test_a_venv_seeing_this_one_imports_what_this_one_does(tmp_path):
+    python = venv_seeing_this_one(tmp_path / "venv")
+    probe = ("import sys, rich, pluggy, missionsim; "
+             "print(sys.prefix); print(missionsim.__file__)")
+    out = subprocess.run([str(python), "-c", probe], capture_output=True, text=True,
+                         timeout=120, env={k: v for k, v in os.environ.items()
+                                           if k != "PYTHONPATH"}, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    prefix, module = out.stdout.split()
+    assert Path(prefix) == tmp_path / "venv"  # installs go there, not here
+    import missionsim
+
+    if "PYTHONPATH" not in os.environ:  # the missionsim this interpreter has installed
+        assert Path(module) == Path(missionsim.__file__)
+
+
 def test_the_tutorial_in_its_own_order_the_tests_pass_once_the_package_is_installed(tmp_path):
     """The tutorial's order: write the test, install the package (its entry point now registers
     the plugin), run the test, whose missionsim_use(missionsim_wear) then finds it registered.
     In a virtual environment of its own that sees this one's packages, so nothing here is
     installed for the other tests."""
     pkg = _tutorial_package(tmp_path)
-    venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)],
-                   check=True, timeout=120)
-    python = venv / "bin" / "python"
+    python = venv_seeing_this_one(tmp_path / "venv")
     install = subprocess.run([str(python), "-m", "pip", "install", "-q", "--no-deps", "-e",
                               str(pkg)],
                              capture_output=True, text=True, timeout=300)

@@ -29,7 +29,14 @@ from typing import Any
 
 from missionsim import plugins
 from missionsim.campaign.model import RunSpec
-from missionsim.campaign.worker import Job, RunRecord, execute, prepare, run_chunk
+from missionsim.campaign.worker import (
+    Job,
+    RunRecord,
+    WorkerStartError,
+    execute,
+    prepare,
+    run_chunk,
+)
 from missionsim.errors import MissionsimError, describe
 from missionsim.interrupts import reset_in_worker, timeout_text
 
@@ -73,7 +80,7 @@ def _worker_main(conn: connection.Connection, job: Job) -> None:
     try:
         prepare(job)
     except BaseException as exc:
-        conn.send(("init_error", describe(exc)))
+        conn.send(("init_error", str(exc) if isinstance(exc, MissionsimError) else describe(exc)))
         return
     conn.send(("ready", None))
     while True:
@@ -363,6 +370,8 @@ class DaskPool:
                 chunk = pending.pop(future)
                 try:
                     records = future.result()
+                except WorkerStartError as e:  # every worker would fail alike: stop here
+                    raise MissionsimError(f"a campaign worker could not start: {e}") from None
                 except d.KilledWorker as e:
                     if len(chunk) > 1:  # find the culprit: one run per task
                         for spec in chunk:

@@ -2,12 +2,22 @@
 
 A run never raises out of here: an exception becomes a ``failed`` record with its type and
 message.  The same functions serve the process pool and Dask workers.
+
+A worker builds its plugin registry afresh (the built-ins, the entry points, the
+``MISSIONSIM_PLUGINS`` modules of the campaign's process) and adds the plugins that the
+campaign's process registered at run time (:func:`missionsim.plugins.register`, the
+``missionsim_use`` fixture, ``plugins.use(pm)``): a module by its name, any other object as a
+copy pickled with cloudpickle.  One that can be neither is refused before the first run
+(:func:`carried_plugins`), never left out.
 """
 
 from __future__ import annotations
 
+import importlib
+import importlib.machinery
 import os
 import sys
+import types
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -17,7 +27,7 @@ from missionsim import plugins
 from missionsim.campaign.expansion import build_scenario
 from missionsim.campaign.model import RunSpec
 from missionsim.config import Scenario
-from missionsim.errors import describe
+from missionsim.errors import MissionsimError, describe
 
 #: Environment variables a worker takes over from the process that started the campaign
 #: (``MISSIONSIM_PLUGINS`` and any other ``MISSIONSIM_*`` setting of the plugin manager).
@@ -32,12 +42,56 @@ class Job:
     steps: bool = False  # return the per-tick steps of every run
     env: tuple[tuple[str, str], ...] = ()
     sys_path: tuple[str, ...] = ()
+    #: the plugins this process registered at run time: (name, "module", module name) or
+    #: (name, "pickle", cloudpickle bytes), in the order of registration
+    plugins: tuple[tuple[str, str, Any], ...] = ()
 
     @classmethod
     def here(cls, base: Scenario, steps: bool = False) -> Job:
-        """A job carrying this process's ``MISSIONSIM_*`` environment and import path."""
+        """A job carrying this process's ``MISSIONSIM_*`` environment, import path and the
+        plugins it registered at run time (MissionsimError for one that cannot be carried)."""
         env = tuple(sorted((k, v) for k, v in os.environ.items() if k.startswith(ENV_PREFIX)))
-        return cls(base=base, steps=steps, env=env, sys_path=tuple(sys.path))
+        return cls(base=base, steps=steps, env=env, sys_path=tuple(sys.path),
+                   plugins=carried_plugins(plugins.registry()))
+
+
+class WorkerStartError(MissionsimError):
+    """A worker could not build the campaign's plugin registry (a carried plugin that does not
+    import or unpickle there, a broken ``MISSIONSIM_PLUGINS`` module)."""
+
+
+def carried_plugins(reg: plugins.Registry) -> tuple[tuple[str, str, Any], ...]:
+    """How each plugin registered at run time (:func:`missionsim.plugins.run_time_plugins`)
+    travels to a worker: a module that imports by its name, by that name; any other object
+    pickled with cloudpickle (which takes a class defined in a notebook or ``__main__`` by
+    value).  MissionsimError, naming the plugin, for one that can be neither."""
+    out: list[tuple[str, str, Any]] = []
+    for name, plugin in plugins.run_time_plugins(reg):
+        if isinstance(plugin, types.ModuleType):
+            module = plugin.__name__
+            top = module.partition(".")[0]
+            if sys.modules.get(module) is not plugin or (
+                    importlib.machinery.PathFinder.find_spec(top, sys.path) is None
+                    and top not in sys.builtin_module_names):
+                raise MissionsimError(
+                    f"plugin {name}: the module {module!r}, registered in this process, cannot "
+                    "be imported by its name in the campaign's workers (it is not on the import "
+                    "path); put its folder on PYTHONPATH or name it in MISSIONSIM_PLUGINS")
+            out.append((name, "module", module))
+            continue
+        import cloudpickle
+
+        try:
+            data = cloudpickle.dumps(plugin)
+        except Exception as exc:  # a lock, an open file, a generator: one line, exit 2
+            raise MissionsimError(
+                f"plugin {name}: registered in this process, it cannot be carried to the "
+                f"campaign's workers: pickling it failed ({type(exc).__name__}: {exc}); keep "
+                "what cannot be pickled out of the plugin object (per-mission state belongs in "
+                "mission.store), or register it from a module named in MISSIONSIM_PLUGINS"
+            ) from None
+        out.append((name, "pickle", data))
+    return tuple(out)
 
 
 @dataclass
@@ -72,7 +126,7 @@ _APPLIED: tuple | None = None
 def prepare(job: Job) -> None:
     """Make this process's plugin registry match the campaign's (once per distinct setting)."""
     global _APPLIED
-    fingerprint = (job.env, job.sys_path)
+    fingerprint = (job.env, job.sys_path, job.plugins)
     if _APPLIED == fingerprint:
         return
     for k in [k for k in os.environ if k.startswith(ENV_PREFIX)]:
@@ -82,7 +136,21 @@ def prepare(job: Job) -> None:
     os.environ.setdefault("MISSIONSIM_THREADS", "1")
     sys.path.extend(p for p in job.sys_path if p not in sys.path)
     plugins.reset()
-    plugins.registry()
+    pm = plugins.get_plugin_manager()
+    for name, how, what in job.plugins:
+        try:
+            if how == "module":
+                plugin = importlib.import_module(what)
+            else:
+                import pickle
+
+                plugin = pickle.loads(what)
+        except Exception as exc:
+            raise WorkerStartError(f"plugin {name}, registered in the campaign's process, "
+                                   f"cannot be loaded in a worker: {describe(exc)}") from None
+        if pm.get_plugin(name) is None:
+            pm.register(plugin, name=name)
+    plugins.use(pm)
     _APPLIED = fingerprint
 
 
@@ -114,13 +182,23 @@ def execute(spec: RunSpec, job: Job) -> RunRecord:
 
 
 def run_chunk(specs: list[RunSpec], job: Job) -> list[RunRecord]:
-    """Run several specs in order (the unit of work of a Dask task)."""
-    prepare(job)
+    """Run several specs in order (the unit of work of a Dask task); WorkerStartError when
+    the worker cannot build the campaign's registry."""
+    try:
+        prepare(job)
+    except WorkerStartError:
+        raise
+    except Exception as exc:
+        raise WorkerStartError(describe(exc)) from None
     return [execute(spec, job) for spec in specs]
 
 
 def _dotted(data: dict[str, Any], key: str) -> Any:
+    """The value of a dotted key; None when the run's scenario has no such key (a fault
+    model's p1 that the model does not use)."""
     node: Any = data
     for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
         node = node[part]
     return node

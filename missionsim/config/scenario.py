@@ -37,6 +37,7 @@ from missionsim.sections import (
     HealthConfig,
     LimitsConfig,
     MapConfig,
+    ObserversConfig,
     PlannerConfig,
     PrognosisConfig,
     TruthConfig,
@@ -48,6 +49,9 @@ __all__ = ["Scenario", "apply_overrides", "check_endpoints", "scenario_from_mapp
 
 #: the built-in fields of ``[fault]``
 _FAULT_FIELDS = frozenset(f.name for f in dataclasses.fields(FaultConfig)) - {"params"}
+#: the built-in ``[fault]`` keys that are the Paris law's coefficients: the resolved scenario
+#: lists them for a model that names them in ``own_keys`` or declares no ``own_keys``
+_PARIS_KEYS = ("p1", "p2", "p3")
 
 
 @dataclass(frozen=True)
@@ -64,11 +68,32 @@ class Scenario:
     cost: CostConfig = field(default_factory=CostConfig)
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
+    observers: ObserversConfig = field(default_factory=ObserversConfig)
     truth: TruthConfig = field(default_factory=TruthConfig)
     source: Path | None = field(default=None, compare=False)
 
     def to_dict(self) -> dict[str, Any]:
-        """The resolved scenario as plain JSON data (lists, str paths, None kept); no ``source``."""
+        """The resolved scenario as plain JSON data (lists, str paths, None kept); no ``source``.
+
+        Only the keys that hold for this scenario: a map file's size and terrain are the
+        file's, a fault model that does not name p1, p2, p3 among its ``own_keys`` does not use
+        them, and ``[observers]`` is left out when it chooses none (every observer watches)."""
+        out = self._data()
+        if self.map.file is not None:  # a map file's size and terrain are the file's
+            for k in random_only_keys(self.map.raster):
+                del out["map"][k]
+        own = getattr(plugins.registry().component("fault_model", self.fault.model),
+                      "own_keys", None)
+        if own is not None:  # None: a model that does not say which it uses keeps them all
+            for k in _PARIS_KEYS:
+                if k not in own:
+                    del out["fault"][k]
+        if self.observers.use is None:
+            del out["observers"]
+        return out
+
+    def _data(self) -> dict[str, Any]:
+        """Every key of the scenario as plain JSON data (what :meth:`replace` starts from)."""
         def plain(v: Any) -> Any:
             if isinstance(v, tuple):
                 return [plain(x) for x in v]
@@ -80,9 +105,6 @@ class Scenario:
                 out[section] = {f.name: plain(getattr(cfg, f.name))
                                 for f in dataclasses.fields(cfg) if f.name != "params"}
                 out[section].update((k, plain(v)) for k, v in getattr(cfg, "params", ()))
-        if self.map.file is not None:  # a map file's size and terrain are the file's
-            for k in random_only_keys(self.map.raster):
-                del out["map"][k]
         if self.truth.values:  # nested like the dotted keys: {"truth": {"fault": {"p1": ...}}}
             out["truth"] = apply_overrides({}, dict(self.truth.values))
         return out
@@ -112,7 +134,10 @@ class Scenario:
         """A copy with dotted keys (``{"cost.w_time": 0.5}``, ``{"truth.fault.p1": 1e-4}``)
         changed, validated like a file (against the default registry,
         :func:`missionsim.plugins.registry`)."""
-        base = self.to_dict()
+        base = self._data()
+        if self.map.file is not None:  # a map file's size and terrain are the file's
+            for k in random_only_keys(self.map.raster):
+                del base["map"][k]
         for section, kind in PLUGIN_SECTIONS.items():
             key = kind.key
             new = dotted.get(f"{section}.{key}")
@@ -343,6 +368,19 @@ def _resolve_map_file(sc: Scenario, file: Any) -> Scenario:
     return dataclasses.replace(sc, map=dataclasses.replace(sc.map, file=path))
 
 
+def _check_observers(reg: plugins.Registry, sc: Scenario, file: Any) -> None:
+    """Every name in ``observers.use`` must be a registered plugin that implements an observer
+    hook."""
+    if sc.observers.use is None:
+        return
+    known = plugins.observer_names(reg)
+    for i, name in enumerate(sc.observers.use):
+        if name not in known:
+            raise ConfigError(file, "observers.use", f"item {i + 1}: no observer plugin is named "
+                              f"{name!r} (the observers: {', '.join(known) or 'none'}; "
+                              "missionsim plugins lists them)")
+
+
 def _check_cross(reg: plugins.Registry, sc: Scenario, file: Any) -> None:
     m, v, c = sc.map, sc.vehicle, sc.cost
     if m.raster == "elevation" and (m.file is None
@@ -371,6 +409,7 @@ def _check_cross(reg: plugins.Registry, sc: Scenario, file: Any) -> None:
         check_endpoints(sc, m.width, m.height, file)
     if v.start == v.goal:
         raise ConfigError(file, "vehicle.goal", f"equals vehicle.start {list(v.start)}")
+    _check_observers(reg, sc, file)
     total = c.w_time + c.w_terrain + c.w_prognosis
     if abs(total - 1.0) > 1e-9:
         raise ConfigError(file, "cost", f"w_time + w_terrain + w_prognosis must sum to 1, "

@@ -40,6 +40,7 @@ from missionsim.sections import (
     HealthConfig,
     LimitsConfig,
     MapConfig,
+    ObserversConfig,
     PlannerConfig,
     PrognosisConfig,
     VehicleConfig,
@@ -70,6 +71,14 @@ def dir_name_problem(s: str) -> str | None:
 
 
 _NODE = _list_of(_int, 2)
+
+
+def _names(v: Any) -> tuple[str, ...]:
+    """A list of names, which may be empty (``[observers] use = []``: none)."""
+    return () if isinstance(v, (list, tuple)) and not v else _list_of(_str)(v)
+
+
+_names.kind = "list of strings"  # type: ignore[attr-defined]
 
 
 def _unless_none(rule: Rule) -> Rule:
@@ -147,6 +156,9 @@ SCHEMA: dict[str, tuple[type | None, dict[str, tuple[Callable, Rule]]]] = {
         "max_particle_states": (_int, _cmp(">=", 1)),
         "max_tick_cells": (_float, _cmp(">", 0)),
         "run_seconds": (_optional(_float), _unless_none(_cmp(">", 0))),
+    }),
+    "observers": (ObserversConfig, {
+        "use": (_optional(_names), _unless_none(_distinct)),
     }),
 }
 

@@ -44,6 +44,8 @@ class CapacityFade(FaultModelBase):
     """Power-law capacity fade driven by stress-weighted charge throughput."""
 
     name = "battery"
+    #: none of the built-in [fault] keys is its own: p1, p2, p3 are not listed in its config
+    own_keys: tuple[str, ...] = ()
     params = {
         "fade_coefficient": Param(0.5, "fade B (percent) after one unit of throughput", gt=0.0),
         "fade_exponent": Param(0.55, "power-law exponent z of the fade in throughput",

@@ -42,6 +42,8 @@ class ExponentialDegradation(FaultModelBase):
     """Load-driven exponential growth of f + c."""
 
     name = "exponential"
+    #: none of the built-in [fault] keys is its own: p1, p2, p3 are not listed in its config
+    own_keys: tuple[str, ...] = ()
     params = {
         "rate": Param(0.05, "growth of log(f + offset) per unit of normalised load-time", gt=0.0),
         "load_exponent": Param(2.0, "exponent m of the normalised load (L / L_ref)^m", gt=0.0),

@@ -25,6 +25,7 @@ from missionsim.health.calibration import REPLAN_FIELDS
 from missionsim.health.protocols import SeededPrognoser, UsesTerrainValues, implements
 from missionsim.interrupts import plugin_code, time_limit
 from missionsim.kernel.conformal import planner_arguments, prepare_scenario
+from missionsim.kernel.observing import MissionObservers
 from missionsim.kernel.processes import HealthMonitor, Navigator, Sensor, Vehicle
 from missionsim.kernel.records import (
     PLAN_COLUMNS,
@@ -33,7 +34,6 @@ from missionsim.kernel.records import (
     Replan,
     StepRow,
     Tick,
-    tick_of,
 )
 from missionsim.planning.progress import accomplished
 from missionsim.planning.step import Planner
@@ -82,7 +82,8 @@ class MissionResult:
 
     ``steps`` and ``plans`` are DataFrames, or the mission's lists of records (step rows and
     plan rows of :mod:`missionsim.kernel.records`), which become DataFrames on first access (a
-    campaign that keeps only the summaries never pays for them).
+    campaign that keeps only the summaries never pays for them).  ``tick_columns`` are the
+    observers' per-tick columns (name -> one value per step row), after the built-in ones.
 
     Drawing and saving are the report's (:mod:`missionsim.report.notebook`): the methods that
     do them ask :mod:`missionsim.presenters`, so that the kernel does not import the report.
@@ -90,8 +91,10 @@ class MissionResult:
 
     def __init__(self, summary: dict, steps: pd.DataFrame | list[StepRow],
                  plans: pd.DataFrame | list[PlanRow], grid: Grid, observed: np.ndarray | None,
-                 replan_timing: np.ndarray | None = None) -> None:
+                 replan_timing: np.ndarray | None = None,
+                 tick_columns: dict[str, np.ndarray] | None = None) -> None:
         self.summary = summary
+        self._tick_columns = tick_columns or {}
         self._rows: dict[str, tuple[pd.DataFrame | list, list[str]]] = {
             "steps": (steps, STEP_COLUMNS), "plans": (plans, PLAN_COLUMNS)}
         self.grid = grid
@@ -101,8 +104,12 @@ class MissionResult:
 
     @cached_property
     def steps(self) -> pd.DataFrame:
-        """One row per health tick (docs/reference.md, Output files: steps.parquet)."""
-        return _frame(*self._rows["steps"])
+        """One row per health tick (docs/reference.md, Output files: steps.parquet), with the
+        observers' tick columns last."""
+        frame = _frame(*self._rows["steps"])
+        for name, values in self._tick_columns.items():
+            frame[name] = values
+        return frame
 
     @cached_property
     def plans(self) -> pd.DataFrame:
@@ -199,7 +206,7 @@ def _run_mission(scenario: Scenario, seed: int | None, grid: Grid | None,
         np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(4))
     if implements(prognoser, SeededPrognoser):
         prognoser.seed(rng_prog)
-    observers = plugins.registry().observers()
+    observers = MissionObservers(plugins.registry(), scenario.observers.use)
 
     env = simpy.Environment()
     done = env.event()
@@ -217,7 +224,7 @@ def _run_mission(scenario: Scenario, seed: int | None, grid: Grid | None,
     if observers:
         mission = MissionContext(scenario, seed, grid, belief, fault_model, prognoser, estimator,
                                  cost_fn, env, vehicle, health, navigator)
-        _attach(observers, mission, health, navigator)
+        observers.attach(mission, health, navigator)
     env.run(until=done)
     outcome = str(done.value)
 
@@ -249,14 +256,15 @@ def _run_mission(scenario: Scenario, seed: int | None, grid: Grid | None,
         "config": (scenario if seed == scenario.seed
                    else dataclasses.replace(scenario, seed=seed)).to_dict(),
     }
-    if "missionsim_mission_finished" in observers:
-        columns = plugins.observer_columns(plugins.registry(), mission, summary)
+    columns = observers.finished(mission, summary) if observers else {}
+    if columns:
         config = summary.pop("config")  # the resolved scenario stays the last entry
         summary.update(columns)
         summary["config"] = config
     return MissionResult(summary=summary, steps=health.rows, plans=plans, grid=grid,
                          observed=belief.observed.copy(),
-                         replan_timing=np.asarray(planner.timing, dtype=float).reshape(-1, 2))
+                         replan_timing=np.asarray(planner.timing, dtype=float).reshape(-1, 2),
+                         tick_columns=observers.tick_columns())
 
 
 def _calibrated(navigator: Navigator, outcome: str, truth: float, end_time: float,
@@ -291,16 +299,3 @@ def _frame(rows: pd.DataFrame | list, columns: list[str]) -> pd.DataFrame:
     return pd.DataFrame({name: np.array(col) for name, col in zip(columns, zip(*rows))},
                         columns=columns)
 
-
-def _attach(observers: dict, mission: MissionContext, health: HealthMonitor,
-            navigator: Navigator) -> None:
-    """Wire the observer hooks that some plugin implements; the others cost nothing."""
-    if "missionsim_mission_started" in observers:
-        observers["missionsim_mission_started"](mission=mission)
-    if "missionsim_tick" in observers:
-        hook = observers["missionsim_tick"]
-        health.on_tick = lambda n, row, drive: hook(mission=mission, tick=tick_of(n, row, drive))
-    if "missionsim_replanned" in observers:
-        hook_r = observers["missionsim_replanned"]
-        navigator.on_replan = lambda i, t, pos, d: hook_r(mission=mission,
-                                                           plan=Replan(i, t, pos, d))

@@ -31,6 +31,8 @@ class FormanLaw:
     """Forman-type crack growth: the Paris rate divided by (1 - f / fracture)."""
 
     name = "forman"
+    #: the built-in [fault] keys it uses (the Paris coefficients): [truth] may set them
+    own_keys = ("p1", "p2", "p3")
     params = {
         "fracture": Param(1000.0, "fracture threshold f_c; fault.critical must be below it",
                           gt=0.0),
