@@ -54,10 +54,21 @@ __all__ = ["ConfigError", "MissionResult", "MissionsimError", "ResultError", "Sc
 __version__ = "0.1.0"
 
 
+#: Submodules of the public API, imported on first use too (``missionsim.plugins.register``).
+_SUBMODULES = ("plugins",)
+
+
 def __getattr__(name: str) -> Any:
+    if name in _SUBMODULES:
+        return importlib.import_module(f"missionsim.{name}")
     module = _LAZY.get(name)
     if module is None:
         raise AttributeError(f"module 'missionsim' has no attribute {name!r}")
     value = getattr(importlib.import_module(module), name)
     globals()[name] = value
     return value
+
+
+def __dir__() -> list[str]:
+    """The public API (the lazily imported names included), not this module's helpers."""
+    return sorted({*__all__, *_SUBMODULES, "__version__"})

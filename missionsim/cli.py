@@ -136,8 +136,10 @@ def _parser() -> argparse.ArgumentParser:
                           "(one holding files missionsim did not write) is refused")
     command("plugins", "list the installed plugins and what each registers",
             "List every registered plugin: where it comes from, the components it registers "
-            "with the scenario key that chooses each and their own keys, and the observer "
-            "hooks it implements.")
+            "with the scenario key that chooses each, and the observer hooks it implements "
+            "(with its tick columns); then the components' own keys with their defaults, "
+            "bounds and meanings.  On a terminal, and in a pipe when COLUMNS is set, the tables "
+            "fit the width, their cells wrapped, never cut.")
     camp = command("campaign", "run a Monte-Carlo campaign",
                    "Run a campaign file: every case, sweep point and replication of its base "
                    "scenario, on a process pool or Dask.  Progress on stderr, the summary per "
@@ -263,22 +265,40 @@ def _cmd_plugins(args: argparse.Namespace, console: Console) -> ExitCode:
     from rich.table import Table
 
     from missionsim import plugins
+    from missionsim.kernel.observing import declared_tick_columns
+    from missionsim.params import value_text
     from missionsim.tables import print_table
 
+    reg = plugins.registry()
+    infos = plugins.describe(reg)
     table = Table(title="missionsim plugins")
-    for column in ("plugin", "from", "kind", "name", "chosen by", "own keys", "observes"):
+    for column in ("plugin", "from", "chosen by", "observes"):
         table.add_column(column)
-    for info in plugins.describe():
+    keys = Table(title="their own keys (set in the section of the key that chooses them)")
+    for column in ("chosen by", "key", "default", "bounds", "meaning"):
+        keys.add_column(column)
+    for info in infos:
         source = " ".join(x for x in (info.distribution, info.version) if x) or info.origin
         if info.distribution and info.origin != "built-in":
             source = f"{source} ({info.origin})"
         observes = ", ".join(h.removeprefix("missionsim_") for h in info.observers)
+        ticks = declared_tick_columns(reg.pm.get_plugin(info.name), info.name) if (
+            info.observers and reg.pm is not None) else {}
+        if ticks:
+            observes += f"; tick columns: {', '.join(ticks)}"
         rows = info.components or (("observer", "", "", ()),)
-        for i, (kind, name, key, own) in enumerate(rows):
+        for i, (kind, name, key, _own) in enumerate(rows):
             first = i == 0
-            table.add_row(info.name if first else "", source if first else "", kind, name, key,
-                          ", ".join(own), observes if first else "")
+            table.add_row(info.name if first else "", source if first else "", key,
+                          observes if first else "")
+            section = key.partition(".")[0]
+            for j, (own_key, param) in enumerate(reg.params(kind, name).items()):
+                keys.add_row(key if j == 0 else "", f"{section}.{own_key}",
+                             value_text(param.default), param.bounds or "–", param.doc)
     print_table(table, console)
+    if keys.rows:
+        console.print()
+        print_table(keys, console)
     blocked = plugins.blocked_names()
     if blocked:
         console.print(f"blocked by {plugins.BLOCK_ENV}: {', '.join(blocked)}", soft_wrap=True)

@@ -10,7 +10,10 @@ keys in the component's section.  How to write a plugin: docs/plugins.md.
 
 Observers are *list* hooks: every implementation is called, in pluggy's order, during each
 mission (``missionsim_mission_started``, ``missionsim_tick``, ``missionsim_replanned``,
-``missionsim_mission_finished``); the last may add scalar columns to the mission summary.
+``missionsim_mission_finished``); the last may add scalar columns to the mission summary, and an
+observer that declares ``tick_columns`` may add per-tick columns to its steps from
+``missionsim_tick``.  A scenario chooses its observers by plugin name (``[observers] use``;
+default: every registered one).
 """
 
 from __future__ import annotations
@@ -87,14 +90,20 @@ def missionsim_mission_started(mission: MissionView) -> None:
 
 
 @hookspec
-def missionsim_tick(mission: MissionView, tick: Tick) -> None:
+def missionsim_tick(mission: MissionView, tick: Tick) -> dict[str, float] | None:
     """A health tick was recorded (also the measurement at t = 0, before the first replan).
 
     ``tick`` (:class:`missionsim.contracts.Tick`) holds the row of ``steps.parquet``
     (``t, x, y, speed, terrain, load, fault_true, measurement, fault_mean, fault_var``) plus
     ``number`` (ticks since the start) and ``drive`` (the fault model's drive of the tick).  Called
-    once per tick, after the estimator's update.  Returns nothing.  Only missions with at least one
-    implementation pay for building ``tick``.
+    once per tick, after the estimator's update.  Returns None; or, from a plugin that declares
+    ``tick_columns`` (a list of names, or a mapping name -> meaning), a dict of numbers (or None)
+    for some or all of them: each is a float column of the mission's steps (steps.parquet, a
+    campaign's steps dataset), NaN where not given.  A tick column that repeats a steps column,
+    ``run``, ``case``, ``replication`` or another plugin's, an undeclared key, a value that is
+    not a number, or a value returned without ``tick_columns``, is a
+    :class:`missionsim.errors.PluginError`.  Only missions with at least one implementation pay
+    for building ``tick``.
     """
 
 

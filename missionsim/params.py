@@ -129,6 +129,23 @@ def rule_text(rule: Any) -> str:
     return getattr(rule, "text", "")
 
 
+def value_text(value: Any) -> str:
+    """A key's value as the reference page and ``missionsim plugins`` show it: TOML's spelling
+    (``true``, ``"fast"``, ``[0.2, 0.4]``), numbers in the short ``g`` form, None as
+    ``absent``."""
+    if value is None:
+        return "absent"
+    if isinstance(value, (tuple, list)):
+        return "[" + ", ".join(value_text(v) for v in value) + "]"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value)
+
+
 def number_text(x: float) -> str:
     """A number as a user wrote it: an integer as an integer (4194304, not 4.1943e+06), any
     other number in the short ``g`` form."""
@@ -191,6 +208,15 @@ class Param:
     lt: float | None = None
     le: float | None = None
     choices: tuple[Any, ...] | None = None
+
+    @property
+    def bounds(self) -> str:
+        """Its bounds in words (``> 0, <= 1``, ``one of fast, slow``; "" for none)."""
+        if self.choices:
+            return "one of " + ", ".join(map(str, self.choices))
+        return ", ".join(f"{op} {number_text(b)}" for op, b in
+                         ((">", self.gt), (">=", self.ge), ("<", self.lt), ("<=", self.le))
+                         if b is not None)
 
     def convert(self, value: Any) -> Any:
         """The typed, checked value; raises ValueError with a one-line reason."""

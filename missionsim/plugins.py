@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import sys
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -178,11 +179,33 @@ def extra_plugin_modules() -> list[str]:
 
 
 def _import_extra(module_name: str) -> Any:
+    """Import a ``MISSIONSIM_PLUGINS`` module.  One that is not on the import path but in the
+    current folder (``./mine.py``, ``./mine/``) is imported from there, as ``python -m`` would:
+    the folder is appended to ``sys.path`` (behind every other entry, so it shadows nothing),
+    and a campaign's workers take it over with the rest of the path."""
     try:
-        return importlib.import_module(module_name)
+        try:
+            return importlib.import_module(module_name)
+        except ModuleNotFoundError as e:
+            top = module_name.partition(".")[0]
+            here = os.getcwd()
+            if e.name != top or here in sys.path or not _in_folder(here, top):
+                raise
+            sys.path.append(here)
+            return importlib.import_module(module_name)
     except Exception as e:  # not found, or raising on import: one line, exit 2
+        hint = ""
+        if isinstance(e, ModuleNotFoundError) and e.name == module_name.partition(".")[0]:
+            hint = (f" (looked on the import path and in the current folder {os.getcwd()}; "
+                    "put the module's folder on PYTHONPATH, or run from that folder)")
         raise MissionsimError(f"{PLUGINS_ENV}: cannot import plugin module {module_name!r}: "
-                              f"{type(e).__name__}: {e}") from None
+                              f"{type(e).__name__}: {e}{hint}") from None
+
+
+def _in_folder(folder: str, top: str) -> bool:
+    """Whether ``folder`` holds the module or package ``top``."""
+    return (os.path.isfile(os.path.join(folder, f"{top}.py"))
+            or os.path.isdir(os.path.join(folder, top)))
 
 
 def _broken_entry_point(pm: pluggy.PluginManager) -> str:

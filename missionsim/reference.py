@@ -104,6 +104,9 @@ SCENARIO_KEYS: dict[str, tuple[str, str]] = {
     "limits.run_seconds": ("the wall time a mission may take; a run past it fails "
                            "(RunTimeout) and a campaign's worker that does not stop is "
                            "killed; absent: no limit", "s"),
+    "observers.use": ("the observer plugins that watch the scenario's missions, by plugin name "
+                      "(missionsim plugins lists them); absent: every registered observer; []: "
+                      "none", ""),
 }
 
 #: Campaign file keys: key -> (type, default, meaning).
@@ -180,6 +183,8 @@ COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
                         "when none is or otherwise", "s"),
         "map_draws": ("draws a random map took to connect start and goal", ""),
         "wall_time_s": ("wall time of the mission", "s"),
+        "<observer column>": ("a scalar an observer adds (missionsim_mission_finished; "
+                              "docs/plugins.md), after the built-in ones", "the observer's"),
         "files": ("the SHA-256 of steps.parquet and plans.parquet as this summary was "
                   "written with them; missionsim.load, report and compare refuse a folder "
                   "whose files differ", ""),
@@ -197,6 +202,9 @@ COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
         "measurement": ("the health measurement z", "fault units"),
         "fault_mean": ("the estimate after the update", "fault units"),
         "fault_var": ("its variance", "fault units^2"),
+        "<tick column>": ("one float column per tick column an observer declares "
+                          "(tick_columns; docs/plugins.md): its value at the tick, NaN where it "
+                          "gave none", "the observer's"),
     },
     "plans.parquet": {
         "t": ("time of the replan", "s"),
@@ -286,7 +294,8 @@ COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
 
 ENVIRONMENT = {
     "MISSIONSIM_PLUGINS": "extra plugin modules (pkg.mod,other.mod) registered in every "
-                          "process, campaign workers included",
+                          "process, campaign workers included; imported from the import path, "
+                          "else from the current folder",
     "MISSIONSIM_BLOCK_PLUGINS": "plugin names (module or entry-point names) to leave out",
     "MISSIONSIM_THREADS": "the most numba threads a large replan may use (workers use 1)",
     "MISSIONSIM_CHROMIUM": "the Chromium the browser test drives (default /usr/bin/chromium)",
@@ -312,17 +321,9 @@ def _row(*cells: Any) -> str:
 
 
 def _default(value: Any) -> str:
-    if value is None:
-        return "absent"
-    if isinstance(value, tuple):
-        return "[" + ", ".join(_default(v) for v in value) + "]"
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return f'"{value}"'
-    if isinstance(value, float):
-        return f"{value:g}"
-    return str(value)
+    from missionsim.params import value_text
+
+    return value_text(value)
 
 
 def scenario_tables() -> list[str]:
@@ -381,14 +382,9 @@ def component_tables() -> list[str]:
                 lines.append(_row(kind, f"`{name}`", f'`{key} = "{name}"`', "–", "", "", "",
                                   ""))
             for own, p in params.items():
-                bounds = ", ".join(f"{op} {b:g}" for op, b in
-                                   ((">", p.gt), (">=", p.ge), ("<", p.lt), ("<=", p.le))
-                                   if b is not None)
-                if p.choices:
-                    bounds = "one of " + ", ".join(map(str, p.choices))
                 lines.append(_row(kind, f"`{name}`", f'`{key} = "{name}"`',
                                   f"`{key.split('.')[0]}.{own}`", type(p.default).__name__,
-                                  _default(p.default), bounds or "–", p.doc))
+                                  _default(p.default), p.bounds or "–", p.doc))
     return lines
 
 

@@ -283,3 +283,25 @@ def test_register_names_and_refuses_a_second_plugin_of_one_name(registered):
         registered(Counter())
     plugins.unregister("Counter")
     assert "Counter" not in plugins.observer_names(plugins.registry())
+
+
+def test_observer_columns_in_the_campaigns_terminal_summary(monkeypatch, tmp_path, capsys):
+    from missionsim.cli import main
+
+    monkeypatch.setenv("MISSIONSIM_PLUGINS", "missionsim_observer_plugin")
+    monkeypatch.setenv("COLUMNS", "400")
+    plugins.reset()
+    try:
+        path = write_campaign(tmp_path / "camp", '[[case]]\nname = "time"\n'
+                              '"cost.w_time" = 1.0\n', replications=2, maps=None)
+        assert main(["campaign", str(path), "--out", str(tmp_path / "out"), "--workers", "1",
+                     "--quiet"]) == 0
+    finally:
+        plugins.reset()
+    out = capsys.readouterr().out
+    head = next(line for line in out.splitlines() if "case" in line and "success" in line)
+    assert head.index("top_speed") < head.index("fault at end")  # the fault at end stays last
+    row = next(line for line in out.splitlines() if line.strip("| ").startswith("time "))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    heads = [c.strip() for c in head.strip("|").split("|")]
+    assert cells[heads.index("top_speed")] == "0.4 ± 0"  # the time-optimal top speed

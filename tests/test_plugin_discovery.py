@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import importlib.metadata as md
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -128,9 +129,28 @@ def test_cli_lists_plugins_and_what_they_register(throwaway, capsys, monkeypatch
     assert main(["plugins"]) == 0
     out = capsys.readouterr().out
     for text in ("throwaway_plugin", "throwaway-plugin 0.3 (entry point)", 'cost.method = "slowest"',
-                 "mission_finished", "missionsim.health.particle", "resample_threshold",
-                 'fault.model = "exponential"', "rate, load_exponent, reference_load, offset"):
+                 "mission_finished", "missionsim.health.particle", "prognosis.resample_threshold",
+                 'fault.model = "exponential"'):
         assert text in out, text
+    # every own key with its default, bounds and meaning
+    assert re.search(r"\| fault\.offset +\| 1 +\| > 0 +\| level c from which growth starts",
+                     out), out
+    assert re.search(r"\| prognosis\.resample_threshold +\| 0\.5 +\| > 0, <= 1 +\| resample when",
+                     out)
+
+
+def test_cli_plugins_fits_the_width_columns_asks_for(throwaway, capsys, monkeypatch):
+    """In a pipe (a notebook's !missionsim plugins) too; cells are folded, never cut."""
+    monkeypatch.setenv("COLUMNS", "90")
+    assert main(["plugins"]) == 0
+    out = capsys.readouterr().out
+    assert max(map(len, out.splitlines())) <= 90
+    assert "throwaway_plugin" in out and "| default |" in out
+    monkeypatch.delenv("COLUMNS")
+    assert main(["plugins"]) == 0
+    wide = capsys.readouterr().out
+    assert max(map(len, wide.splitlines())) > 90  # its natural width: every name whole
+    assert "missionsim.health.particle" in wide
 
 
 def test_a_mission_runs_with_the_package_in_a_fresh_process(tmp_path):
@@ -220,3 +240,32 @@ def test_a_broken_entry_point_is_one_line_exit_2(tmp_path, monkeypatch, capsys):
         assert main(["plugins"]) == 0
     finally:
         plugins.reset()
+
+
+def test_a_missionsim_plugins_module_in_the_current_folder_needs_no_pythonpath(tmp_path):
+    """The console script's import path does not hold the current folder; the lookup adds it."""
+    (tmp_path / "here_observer.py").write_text(
+        "from missionsim.hookspecs import hookimpl\n\n@hookimpl\n"
+        "def missionsim_mission_finished(mission, summary):\n    return {'seen_here': True}\n")
+    scenario = tmp_path / "s.toml"
+    scenario.write_text('[map]\nwidth = 10\nheight = 8\n[vehicle]\nstart = [1, 1]\n'
+                        'goal = [9, 7]\n')
+    # as the console script runs: sys.path[0] is its bin folder, not the current folder
+    code = ("import sys; sys.path[0] = sys.prefix; from missionsim.cli import main; "
+            "sys.exit(main(sys.argv[1:]))")
+    env = {**os.environ, "MISSIONSIM_PLUGINS": "here_observer", "PYTHONPATH": str(ROOT)}
+    run = subprocess.run([sys.executable, "-c", code, "run", str(scenario), "--out",
+                          str(tmp_path / "out")], capture_output=True, text=True, env=env,
+                         cwd=tmp_path, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert '"seen_here": true' in (tmp_path / "out" / "summary.json").read_text()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    run = subprocess.run([sys.executable, "-c", code, "plugins"], capture_output=True,
+                         text=True, env=env, cwd=elsewhere, timeout=120)
+    assert run.returncode == 2
+    assert run.stderr.strip().endswith(
+        f"MISSIONSIM_PLUGINS: cannot import plugin module 'here_observer': "
+        f"ModuleNotFoundError: No module named 'here_observer' (looked on the import path "
+        f"and in the current folder {elsewhere}; put the module's folder on PYTHONPATH, or "
+        f"run from that folder)"), run.stderr

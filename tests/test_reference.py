@@ -71,12 +71,17 @@ def mission(tmp_path_factory):
 @pytest.mark.parametrize("file", ["steps.parquet", "plans.parquet"])
 def test_a_missions_parquet_columns_are_exactly_the_documented_ones(mission, file):
     written = list(pd.read_parquet(mission / file).columns)
-    assert written == list(reference.COLUMNS[file])
+    assert written == documented(file)  # with no observer: its columns are placeholders
+
+
+def documented(file: str) -> list[str]:
+    """The page's columns of ``file``, without the placeholders of observers' columns."""
+    return [c for c in reference.COLUMNS[file] if not c.startswith("<")]
 
 
 def test_a_missions_summary_keys_are_exactly_the_documented_ones(mission):
     written = json.loads((mission / "summary.json").read_text())
-    assert list(written) == list(reference.COLUMNS["summary.json"])
+    assert list(written) == documented("summary.json")
 
 
 def test_every_column_of_a_campaign_is_documented(tmp_path):

@@ -8,6 +8,7 @@ import itertools
 import math
 from collections.abc import Iterable
 from pathlib import Path
+from typing import Any
 
 from missionsim.campaign import inputs, seeds
 from missionsim.campaign.model import Case, RunSpec
@@ -15,7 +16,7 @@ from missionsim.campaign.sampling import Distribution
 from missionsim.config import Scenario
 from missionsim.errors import ConfigError, PluginError
 
-__all__ = ["build_scenario", "check_run_count", "expand", "validate_runs"]
+__all__ = ["build_scenario", "check_run_count", "expand", "unset_value", "validate_runs"]
 
 
 def check_run_count(cases: int, axes: list[int], replications: int, most: int,
@@ -56,6 +57,46 @@ def expand(cases: tuple[Case, ...], sweep: dict[str, list], linked: dict[str, st
                     seeds.noise_seed(master, identity)
                 runs.append(RunSpec(len(runs), case.name, p, r, seed, overrides))
     return runs
+
+
+def unset_value(key: str, overrides: dict[str, Any], base: dict[str, Any]) -> Any:
+    """The value of the dotted ``key`` in a run that does not override it, from its other
+    ``overrides`` and the base scenario (``Scenario.to_dict()``): the base's, unless the run
+    chooses another component for the key's section (``cost.method``), of which it is then the
+    default of that component's own key, or None where the component has no such key (a
+    cost function without ``margin``, a fault model that does not use ``p1``)."""
+    from missionsim import plugins
+    from missionsim.config.schema import PLUGIN_SECTIONS
+    from missionsim.sections import builtin_keys
+
+    section, _, leaf = key.partition(".")
+    base_value = _dotted_or_none(base, key)
+    kind = PLUGIN_SECTIONS.get(section)
+    chooser = f"{section}.{kind.key}" if kind is not None else None
+    if kind is None or chooser not in overrides or overrides[chooser] == _dotted_or_none(
+            base, chooser):
+        return base_value
+    reg = plugins.registry()
+    factory = reg.component(kind.name, overrides[chooser])
+    if leaf in builtin_keys(section):
+        own = getattr(factory, "own_keys", None)
+        return None if own is not None and leaf in _PARIS_KEYS and leaf not in own \
+            else base_value
+    params = reg.params(kind.name, overrides[chooser])
+    return params[leaf].default if leaf in params else None
+
+
+#: the built-in [fault] keys a fault model uses only when it names them in ``own_keys``
+_PARIS_KEYS = ("p1", "p2", "p3")
+
+
+def _dotted_or_none(data: dict[str, Any], key: str) -> Any:
+    node: Any = data
+    for part in key.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return None
+        node = node[part]
+    return node
 
 
 def build_scenario(base: Scenario, spec: RunSpec) -> Scenario:

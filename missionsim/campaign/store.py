@@ -39,7 +39,7 @@ import numpy as np
 import pandas as pd
 
 from missionsim.campaign.code import changed_code
-from missionsim.campaign.expansion import build_scenario, one_per_component_choice
+from missionsim.campaign.expansion import build_scenario, one_per_component_choice, unset_value
 from missionsim.campaign.inputs import changed_inputs
 from missionsim.campaign.model import Campaign, RunSpec
 from missionsim.campaign.records import (
@@ -505,14 +505,15 @@ def runs_frame(records: dict[int, dict[str, Any]], override_keys: list[str],
         summary_keys.update(dict.fromkeys(records[i].get("summary", {})))
     taken = {"seed", *override_keys}  # the seed column; an overridden top-level key (``name``)
     metric_keys = [k for k in (list(summary_keys) or SUMMARY_SCALARS) if k not in taken]
-    defaults = {k: _dotted(base, k) for k in override_keys}
     rows = []
     for i in sorted(records):
         r = records[i]
         overrides = r.get("overrides", {})
         summary = r.get("summary", {})
         row = [r["case"], r["replication"], r["seed"], r["status"], r.get("error")]
-        row += [overrides.get(k, defaults[k]) for k in override_keys]
+        # a key the run does not set: the base's value, unless the run's component has none
+        row += [overrides[k] if k in overrides else unset_value(k, overrides, base)
+                for k in override_keys]
         row += [summary.get(k, np.nan) for k in metric_keys]
         row.append(i)
         rows.append(row)
@@ -526,11 +527,3 @@ def runs_frame(records: dict[int, dict[str, Any]], override_keys: list[str],
             frame[k] = frame[k].map(json.dumps)
     return frame
 
-
-def _dotted(data: dict[str, Any], key: str) -> Any:
-    node: Any = data
-    for part in key.split("."):
-        if not isinstance(node, dict) or part not in node:
-            return None
-        node = node[part]
-    return node

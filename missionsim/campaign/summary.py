@@ -95,6 +95,8 @@ def summary_table(summary: pd.DataFrame, group_keys: list[str], title: str,
     caption says which; summary.csv has them all.
     """
     every = [(m, h, f) for m, h, f in DISPLAY if f"{m}_mean" in summary]
+    # the observers' numeric columns, before the fault at end (the first to go when narrow)
+    every[-1:-1] = [(m, m, "{:.4g}") for m in observer_metrics(summary)]
     shown = list(every)
     while True:
         left_out = [h for m, h, f in every if (m, h, f) not in shown]
@@ -105,6 +107,16 @@ def summary_table(summary: pd.DataFrame, group_keys: list[str], title: str,
         if Measurement.get(console, console.options, table).maximum <= width:
             return table
         shown = shown[:-2] + shown[-1:]
+
+
+def observer_metrics(summary: pd.DataFrame) -> list[str]:
+    """The metrics of a summary that no built-in summary key gives: observers' columns."""
+    from missionsim.kernel.mission import SUMMARY_SCALARS
+
+    builtin = set(SUMMARY_SCALARS)
+    return [c[:-len("_mean")] for c in summary.columns
+            if c.endswith("_mean") and c[:-len("_mean")] not in builtin
+            and "." not in c]  # an overridden key is an input, not a metric
 
 
 def interval_caption(maps: Sequence[int]) -> str:
