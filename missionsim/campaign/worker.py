@@ -148,7 +148,7 @@ def prepare(job: Job) -> None:
         except Exception as exc:
             raise WorkerStartError(f"plugin {name}, registered in the campaign's process, "
                                    f"cannot be loaded in a worker: {describe(exc)}") from None
-        if pm.get_plugin(name) is None:
+        if pm.get_plugin(name) is None and not pm.is_registered(plugin):
             pm.register(plugin, name=name)
     plugins.use(pm)
     _APPLIED = fingerprint
