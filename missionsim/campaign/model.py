@@ -6,10 +6,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from missionsim.campaign.sampling import Distribution
 from missionsim.config import Scenario
+
+if TYPE_CHECKING:
+    from missionsim.campaign.design import Design
 
 __all__ = ["DEFAULT_PAIRED", "Campaign", "Case", "ReportSpec", "RunSpec"]
 
@@ -93,6 +96,21 @@ class Campaign:
     code: dict[str, str] = field(default_factory=dict)
     #: of the base scenario, every run spec, ``input_hashes`` and ``code`` (:mod:`.inputs`)
     fingerprint: str = ""
+    #: the ``[design]`` whose points the cases are (:mod:`.design`), and the cases of the file
+    #: the points were made for (``base`` without [[case]] tables)
+    design: Design | None = None
+    design_cases: tuple[str, ...] = ()
+
+    def design_manifest(self) -> dict[str, Any] | None:
+        """What ``missionsim report`` needs of the design: the table, the cases the points
+        were made for, the number of points and (for Morris) the points in the unit cube."""
+        if self.design is None:
+            return None
+        out = {**self.design.to_dict(), "seed": self.seed, "cases": list(self.design_cases),
+               "points": len(self.cases) // max(1, len(self.design_cases))}
+        if self.design.method == "morris":
+            out["unit"] = self.design.unit_sample(self.seed).tolist()
+        return out
 
     @property
     def axes(self) -> list[str]:
@@ -131,6 +149,10 @@ class Campaign:
 
     def describe(self) -> str:
         parts = [f"{len(self.cases)} case{'s' * (len(self.cases) != 1)}"]
+        if self.design is not None:
+            points = len(self.cases) // max(1, len(self.design_cases))
+            parts[0] += (f" ({len(self.design_cases)} x {points} {self.design.method} design "
+                         "points)")
         if self.sweep:
             parts.append(f"{self.sweep_points} sweep points")
         parts.append(f"{self.replications} replications")

@@ -123,6 +123,11 @@ def dry_run(path: str | os.PathLike, out: str | os.PathLike | None = None,
         lines.append(f"  overridden: {key} = {value!r}")
     lines.append(f"replications: {campaign.replications} per case and sweep point"
                  + (f", on {campaign.maps} random maps" if campaign.maps else ""))
+    if campaign.design is not None:
+        d = campaign.design.to_dict()
+        extra = ", ".join(f"{k} = {d[k]}" for k in d if k not in ("method", "keys"))
+        lines.append(f"design {d['method']} ({extra}) over {', '.join(campaign.design.names)}: "
+                     f"each point a case, listed below")
     for case in campaign.cases:
         settings = ", ".join(f"{k} = {v!r}" for k, v in case.overrides.items()) or "the base"
         lines.append(f"case {case.name}: {settings}")

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 #: Stream tags of the spawn key: what a seed is for.
-NOISE, MAP, SAMPLE = 0, 1, 2
+NOISE, MAP, SAMPLE, DESIGN = 0, 1, 2, 3
 
 
 def stable_key(value: Any) -> int:
@@ -46,3 +46,9 @@ def map_seed(master: int, map_index: int) -> int:
 def sample_rng(master: int, dotted_key: str, identity: tuple[int, ...]) -> np.random.Generator:
     """The generator a ``[sample]`` key draws its value from, for a run identity."""
     return np.random.default_rng(_sequence(master, SAMPLE, stable_key(dotted_key), *identity))
+
+
+def design_seed(master: int) -> int:
+    """The seed of a campaign design's sample (the scrambling of Sobol' and Latin hypercube
+    points, Morris's trajectories)."""
+    return _seed(_sequence(master, DESIGN))

@@ -26,6 +26,7 @@ from typing import Any
 
 from missionsim.campaign import inputs
 from missionsim.campaign.code import code_hashes
+from missionsim.campaign.design import Design, parse_design, point_name, point_width
 from missionsim.campaign.expansion import (
     build_scenario,
     check_run_count,
@@ -46,7 +47,7 @@ __all__ = ["MAX_RUNS", "REPORT_KEYS", "TOP_KEYS", "Campaign", "Case", "ReportSpe
            "build_scenario", "campaign_from_mapping", "load_campaign"]
 
 TOP_KEYS = ("name", "scenario", "replications", "seed", "maps", "common_random_numbers",
-            "case", "sweep", "sample", "report", "max_runs")
+            "case", "sweep", "sample", "design", "report", "max_runs")
 #: The most runs a campaign may expand to unless its ``max_runs`` key says more.
 MAX_RUNS = 100_000
 REPORT_KEYS = ("baseline", "metrics", "x", "optimum")
@@ -97,10 +98,15 @@ def campaign_from_mapping(data: Mapping, file: str | os.PathLike,
     cases = _cases(data.get("case"), file)
     sweep, linked = _sweep(data.get("sweep"), file)
     sample = _sample(data.get("sample"), file)
+    design = None
+    if "design" in data:
+        design = parse_design(data["design"], file)
+        cases = _design_cases(design, cases, "case" not in data, sweep, sample, base, master,
+                              max_runs, replications, file)
     if overrides:
         _check_overrides(overrides, cases, sweep, sample, maps)
         base = base.replace(**dict(overrides))
-    report = _report(data.get("report"), cases, sweep, linked, file)
+    report = _report(data.get("report"), cases, sweep, linked, file, design)
     _check_conflicts(cases, sweep, sample, maps, file)
     check_run_count(len(cases), [len(v) for k, v in sweep.items() if k not in linked],
                     replications, max_runs, file)
@@ -117,7 +123,8 @@ def campaign_from_mapping(data: Mapping, file: str | os.PathLike,
                     replications=replications, seed=master, maps=maps,
                     common_random_numbers=crn, cases=cases, sweep=sweep, sample=sample,
                     runs=tuple(runs), linked=linked, report=report, input_hashes=hashes,
-                    code=code, fingerprint=fingerprint)
+                    code=code, fingerprint=fingerprint, design=design,
+                    design_cases=_base_names(data, cases, design))
 
 
 # ---- sections ---------------------------------------------------------------------------------
@@ -255,9 +262,10 @@ def _sweep(raw: Any, file: Path) -> tuple[dict[str, list], dict[str, str]]:
 
 
 def _report(raw: Any, cases: tuple[Case, ...], sweep: dict[str, list], linked: dict[str, str],
-            file: Path) -> ReportSpec:
+            file: Path, design: Design | None = None) -> ReportSpec:
+    simplex = design is not None and design.method == "simplex"
     if raw is None:
-        return ReportSpec()
+        return ReportSpec(metrics=SIMPLEX_METRICS) if simplex else ReportSpec()
     if not isinstance(raw, Mapping):
         raise ConfigError(file, "report", "must be a table")
     for k in raw:
@@ -268,11 +276,14 @@ def _report(raw: Any, cases: tuple[Case, ...], sweep: dict[str, list], linked: d
     if baseline is not None and baseline not in names:
         raise ConfigError(file, "report.baseline", f"names no case: {baseline!r} (cases: "
                           f"{', '.join(names)})")
-    metrics = raw.get("metrics", list(DEFAULT_PAIRED))
+    metrics = raw.get("metrics", list(SIMPLEX_METRICS if simplex else DEFAULT_PAIRED))
     if (not isinstance(metrics, list) or not metrics
             or not all(isinstance(m, str) and m for m in metrics)):
         raise ConfigError(file, "report.metrics", f"expected a list of summary metric names, "
                           f"got {metrics!r}")
+    if simplex and (len(metrics) != 2 or metrics[0] == metrics[1]):
+        raise ConfigError(file, "report.metrics", f"a simplex design trades off two outputs: "
+                          f"name two metrics, got {metrics!r}")
     x = raw.get("x")
     axes = [k for k in sweep if k not in linked]
     if x is not None and x not in axes:
@@ -282,6 +293,52 @@ def _report(raw: Any, cases: tuple[Case, ...], sweep: dict[str, list], linked: d
     if not isinstance(optimum, bool):
         raise ConfigError(file, "report.optimum", f"expected true or false, got {optimum!r}")
     return ReportSpec(baseline=baseline, metrics=tuple(metrics), x=x, optimum=optimum)
+
+
+#: The two outputs a simplex design trades off unless ``[report] metrics`` names others.
+SIMPLEX_METRICS = ("mission_time", "fault_eom_true")
+
+
+def _design_cases(design: Design, cases: tuple[Case, ...], implicit: bool,
+                  sweep: dict[str, list], sample: dict[str, Distribution], base: Scenario,
+                  master: int, max_runs: int, replications: int,
+                  file: Path) -> tuple[Case, ...]:
+    """Every (case, design point) as a case: the case's overrides with the point's values
+    (named ``d007``, or ``s4:d007`` when the file has ``[[case]]`` tables)."""
+    if sweep:
+        raise ConfigError(file, "sweep", "a campaign with [design] takes no [sweep]: put the "
+                          "swept keys in the design, or the values in [[case]] tables")
+    for key in design.names:
+        if key in sample:
+            raise ConfigError(file, f"sample.{key}", "is also a design key; vary a key in one "
+                              "place only")
+        for case in cases:
+            if key in case.overrides:
+                raise ConfigError(file, f"design.keys.{key}" if design.method != "simplex"
+                                  else "design.keys", f"{key} is also set by case "
+                                  f"{case.name!r}; vary a key in one place only")
+    check_run_count(len(cases) * design.size, [], replications, max_runs, file)
+    points = design.points(master)
+    try:
+        base.replace(**{**cases[0].overrides, **points[0]})
+    except ConfigError as err:  # a key the scenario does not have, or a bad value
+        bad = next((k for k in design.names if err.key == k or (err.key or "").startswith(
+            f"{k}.") or k.startswith(f"{err.key}.")), None)
+        if bad is not None:  # the rest is checked (and blamed) run by run
+            where = f"design.keys.{bad}" if design.method != "simplex" else "design.keys"
+            raise ConfigError(file, where, f"{err.key}: {err.message}") from None
+    width = point_width(len(points))
+    return tuple(Case(point_name(None if implicit else case.name, i, width),
+                      {**case.overrides, **point})
+                 for case in cases for i, point in enumerate(points))
+
+
+def _base_names(data: Mapping, cases: tuple[Case, ...], design: Design | None) -> tuple[str, ...]:
+    """The cases a design's points were made for (``base`` when the file has no [[case]])."""
+    if design is None:
+        return ()
+    return tuple(dict.fromkeys(c.name.rsplit(":", 1)[0] if "case" in data else "base"
+                               for c in cases))
 
 
 def _sample(raw: Any, file: Path) -> dict[str, Distribution]:

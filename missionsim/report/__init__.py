@@ -95,10 +95,17 @@ def _campaign_report(out: Path) -> Report:
     title = f"campaign {manifest.get('name', out.name)}"
     figures = out / FIGURES_DIR
     figures.mkdir(exist_ok=True)
-    made = campaign_figures(runs, group_keys, title, figures)
-    made += calibration_figures(runs, group_keys, title, manifest, figures)
+    design = manifest.get("design")
+    notes: list[str] = []
+    if design:  # the points are many cases: the design's own figures instead of per case
+        from missionsim.report.design import design_report
+
+        made, notes = design_report(out, runs, manifest, title, figures)
+    else:
+        made = campaign_figures(runs, group_keys, title, figures)
+        made += calibration_figures(runs, group_keys, title, manifest, figures)
     steps_dir = out / STEPS_DIR
-    if steps_dir.is_dir() and any(steps_dir.glob("*.parquet")):
+    if not design and steps_dir.is_dir() and any(steps_dir.glob("*.parquet")):
         steps = _read_table(steps_dir, columns=["run", "t", "fault_true"])
         made.append((fault_trajectories(steps, runs, group_keys, title,
                                         figures / "fault_trajectories.png"),
@@ -108,12 +115,21 @@ def _campaign_report(out: Path) -> Report:
         runs = with_damage_optimum(runs, manifest)
     summary = summarize(runs, group_keys, manifest.get("override_keys", []))
     made += comparison_figures(out, runs, summary, manifest, title, figures)
-    note = (f"{len(runs)} runs of {manifest.get('runs', len(runs))}; full tables: runs.parquet, "
-            "summary.csv" + (", paired.csv." if spec.get("baseline") else ".")
-            + f"  Summary: {interval_caption(list(summary.maps))}.")
+    tables = ["runs.parquet", "summary.csv", *(["paired.csv"] if spec.get("baseline") else []),
+              *(design_tables(out) if design else [])]
+    note = (f"{len(runs)} runs of {manifest.get('runs', len(runs))}; full tables: "
+            f"{', '.join(tables)}.  Summary: {interval_caption(list(summary.maps))}."
+            + "".join(f"  {n}." for n in notes))
     index = write_index(out, title, made, compact_summary(summary, group_keys), note,
                         settings=case_settings(manifest))
     return Report(index, [p for p, _ in made])
+
+
+def design_tables(out: Path) -> list[str]:
+    """The design analysis' tables in a campaign folder."""
+    from missionsim.report.design import PARETO_CSV, SENSITIVITY_CSV
+
+    return [name for name in (SENSITIVITY_CSV, PARETO_CSV) if (out / name).is_file()]
 
 
 def calibration_figures(runs: pd.DataFrame, group_keys: list[str], title: str, manifest: dict,
