@@ -124,17 +124,40 @@ CAMPAIGN_KEYS: dict[str, tuple[str, str, str]] = {
               "{ with = KEY, values = [...] } moves a key with another"),
     "sample": ("table", "absent", "dotted keys -> { dist = scipy.stats name, parameters }: a "
                "draw per run"),
+    "design": ("table", "absent", "a campaign design (below): every point a case, sharing "
+               "maps and noise"),
     "report": ("table", "absent", "how missionsim report compares the cases (below)"),
     "max_runs": ("integer >= 1", "100000", "the most runs the campaign may expand to"),
 }
 REPORT_TABLE: dict[str, tuple[str, str, str]] = {
     "baseline": ("string", "absent", "the case every other case is paired against (same "
                  "sweep point and replication): paired.csv and the paired figures"),
-    "metrics": ("list of strings", '["fault_eom_true", "damage"]', "the summary metrics "
-                "compared"),
+    "metrics": ("list of strings", '["fault_eom_true", "damage"]; a simplex: '
+                '["mission_time", "fault_eom_true"]', "the summary metrics compared; of a "
+                "design, the outputs analysed (success_rate too); a simplex trades off two"),
     "x": ("string", "the first swept key", "the swept key on the sweep figures' x axis"),
     "optimum": ("boolean", "false", "also the full-knowledge damage optimum of each run and "
                 "damage / optimum"),
+}
+
+#: ``[design]`` keys: key -> (type, default, meaning).
+DESIGN_TABLE: dict[str, tuple[str, str, str]] = {
+    "method": ("string", "required", "sobol (Saltelli's scheme on a scrambled Sobol' sequence, "
+               "SALib), morris (SALib), lhs (scrambled Latin hypercube, scipy.stats.qmc) or "
+               "simplex (the grid of weights summing to 1)"),
+    "keys": ("table; simplex: list", 'simplex: ["cost.w_time", "cost.w_terrain", '
+             '"cost.w_prognosis"]', 'dotted key -> [low, high], { bounds = [low, high], log = '
+             'true } (log scale, low > 0), { bounds = [low, high], integer = true } or '
+             '{ dist = scipy.stats name, parameters } (its quantiles); a simplex: the weight keys'),
+    "N": ("integer, a power of 2", "required (sobol)", "Sobol' base sample: N (d + 2) points, "
+          "N (2d + 2) with second_order"),
+    "second_order": ("boolean", "false", "sobol: also the second-order indices S2"),
+    "trajectories": ("integer >= 2", "required (morris)", "Morris trajectories: "
+                     "trajectories (d + 1) points"),
+    "levels": ("even integer >= 2", "4", "morris: the grid levels per key"),
+    "samples": ("integer >= 1", "required (lhs)", "lhs: the points"),
+    "step": ("number dividing 1, in (0, 0.5]", "required (simplex)", "simplex: the grid step "
+             "(66 triples at 0.1)"),
 }
 
 #: Output columns: file -> column -> (meaning, unit).
@@ -264,6 +287,34 @@ COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
         "<metric>_ci95_low": ("95% interval of the mean: t over the maps, cluster-robust "
                               "(per run on one map)", "the metric's"),
         "<metric>_ci95_high": ("", "the metric's"),
+    },
+    "sensitivity.csv": {
+        "case": ("the case of the file the design points were made for (base without "
+                 "[[case]])", ""),
+        "metric": ("the output (report.metrics): per design point, the mean over its ok "
+                   "runs; success_rate the share that reached the goal", ""),
+        "index": ("sobol: S1 (first order), ST (total), S2 (second order); morris: mu, "
+                  "mu_star, sigma", ""),
+        "key": ("the design key (S2: 'key_a x key_b')", ""),
+        "value": ("the index (SALib; Morris per the key's whole range)", "sobol: -; morris: "
+                  "the metric's"),
+        "conf": ("half-width of SALib's 95% bootstrap interval (NaN: none)", "as value"),
+    },
+    "pareto.csv": {
+        "case": ("the case of the file the weights were flown for", ""),
+        "point": ("the design point's case name", ""),
+        "<weight key>": ("the point's weights (summing to 1)", ""),
+        "runs": ("runs of the point", ""),
+        "<metric>_mean": ("mean of each of the two outputs over the ok runs", "the metric's"),
+        "<metric>_ci95_low": ("95% interval by map (t over the maps, cluster-robust)",
+                              "the metric's"),
+        "<metric>_ci95_high": ("", "the metric's"),
+        "success_rate": ("runs that reached the goal / runs", "fraction"),
+        "success_ci95_low": ("Wilson at the effective size over the maps", "fraction"),
+        "success_ci95_high": ("", "fraction"),
+        "front": ("true: no other point dominates it (paired differences by map, "
+                  "docs/design.md)", ""),
+        "dominated_by": ("the points that dominate it, space-separated", ""),
     },
     "paired.csv": {
         "<swept key>": ("the sweep point", ""),
@@ -398,6 +449,14 @@ def campaign_tables() -> list[str]:
     lines += ["", "`[report]`:", "", _row("key", "type", "default", "meaning"),
               "|---|---|---|---|"]
     lines += [_row(f"`report.{k}`", t, d, m) for k, (t, d, m) in REPORT_TABLE.items()]
+    lines += ["", "`[design]` (docs/design.md, *Campaign designs*): every design point is a "
+              "case (`d007`, or `s4:d007` for the point of case s4), so it composes with "
+              "replications, maps, --resume, the workers and Dask as cases do; a design takes "
+              "no [sweep].  Sobol' and Morris need SALib (`pip install 'missionsim[design]'`).  "
+              "`missionsim report` writes sensitivity.csv (sobol, morris) or pareto.csv "
+              "(simplex) with their figures.", "", _row("key", "type", "default", "meaning"),
+              "|---|---|---|---|"]
+    lines += [_row(f"`design.{k}`", t, d, m) for k, (t, d, m) in DESIGN_TABLE.items()]
     return lines
 
 
@@ -465,7 +524,8 @@ def page() -> str:
         "folder campaign.json (the manifest), runs/ (one record per run), runs.parquet, "
         "summary.csv, steps/ (with --steps: the steps of every run, one parquet dataset with "
         "`run`, `case` and `replication` first), copies of its inputs, and the report's "
-        "figures/, index.html and paired.csv.", *column_tables(), "",
+        "figures/, index.html and paired.csv (a design: sensitivity.csv or pareto.csv).",
+        *column_tables(), "",
         "## Map files", "",
         "- CSV: H lines of W comma-separated terrain values; the first line is row j = 0, the "
         "cells y in [0, 1], at the bottom of the map.",

@@ -20,14 +20,15 @@ import numbers
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeGuard
 
 import numpy as np
 
 from missionsim.campaign.sampling import Distribution, parse_distribution
 from missionsim.errors import ConfigError, MissionsimError
 
-__all__ = ["METHODS", "Design", "DesignKey", "parse_design", "point_name", "point_width"]
+__all__ = ["METHODS", "Design", "DesignKey", "parse_design", "point_name", "point_width",
+           "require_salib"]
 
 METHODS = ("sobol", "morris", "lhs", "simplex")
 #: The keys of ``[design]`` per method (besides ``method`` and ``keys``).
@@ -121,7 +122,7 @@ class Design:
 
             return qmc.LatinHypercube(d=len(self.keys), scramble=True,
                                       rng=np.random.default_rng(seed)).random(self.samples)
-        _salib(self.method)
+        require_salib(self.method)
         if self.method == "sobol":
             from SALib.sample import sobol
 
@@ -146,7 +147,7 @@ class Design:
         return out
 
 
-def _salib(method: str) -> Any:
+def require_salib(method: str) -> Any:
     """SALib, or a one-line error saying how to install it."""
     try:
         import SALib
@@ -215,14 +216,14 @@ def parse_design(raw: Any, file: str | os.PathLike) -> Design:
                               f"{second!r}")
         if len(keys) < 2:
             raise ConfigError(file, "design.keys", "a Sobol design needs at least two keys")
-        _salib(method)
+        require_salib(method)
         return Design(method, keys, N=n, second_order=second)
     if method == "morris":
         levels = _int(raw, file, "levels", 4, 2)
         if levels % 2:
             raise ConfigError(file, "design.levels", f"must be even (Morris's step is "
                               f"levels / (2 (levels - 1))), got {levels}")
-        _salib(method)
+        require_salib(method)
         return Design(method, keys, trajectories=_int(raw, file, "trajectories", None, 2),
                       levels=levels)
     return Design(method, keys, samples=_int(raw, file, "samples", None, 1))
@@ -242,7 +243,7 @@ def _int(raw: Mapping, file: str | os.PathLike, key: str, default: int | None,
     return int(v)
 
 
-def _number(v: Any) -> bool:
+def _number(v: Any) -> TypeGuard[float]:
     return not isinstance(v, bool) and isinstance(v, numbers.Real) and math.isfinite(v)
 
 
@@ -315,11 +316,13 @@ def _simplex(raw: Mapping, file: str | os.PathLike) -> Design:
                           f"keys (the weights), got {keys!r}")
     if len(set(keys)) != len(keys):
         raise ConfigError(file, "design.keys", f"names a key twice: {keys!r}")
-    step = raw.get("step")
-    if not _number(step) or not 0 < step <= 0.5:
-        raise ConfigError(file, "design.step", f"expected a number in (0, 0.5], got {step!r}")
+    raw_step = raw.get("step")
+    if not _number(raw_step) or not 0 < raw_step <= 0.5:
+        raise ConfigError(file, "design.step", f"expected a number in (0, 0.5], got "
+                          f"{raw_step!r}")
+    step = float(raw_step)
     n = 1 / step
     if abs(n - round(n)) > 1e-9 * n:
         raise ConfigError(file, "design.step", f"must divide 1 into whole steps (0.1, 0.05, "
                           f"0.25, ...), got {step}")
-    return Design("simplex", tuple(DesignKey(k, (0.0, 1.0)) for k in keys), step=float(step))
+    return Design("simplex", tuple(DesignKey(k, (0.0, 1.0)) for k in keys), step=step)

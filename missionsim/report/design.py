@@ -98,6 +98,9 @@ def sensitivity_table(runs: pd.DataFrame, groups: dict[str, list[str]], design: 
                       metrics: Sequence[str], seed: int) -> tuple[pd.DataFrame, list[str]]:
     """Long table: case, metric, index (S1, ST, S2; mu, mu_star, sigma), key, value, conf (the
     half-width of the 95% interval SALib gives, NaN where it gives none)."""
+    from missionsim.campaign.design import require_salib
+
+    require_salib(design["method"])
     from SALib.analyze import morris, sobol
 
     keys = list(design["keys"])
