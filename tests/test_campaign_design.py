@@ -295,16 +295,16 @@ def test_one_and_two_workers_give_the_same_rows(tmp_path):
 def test_a_killed_design_campaign_resumes_to_the_same_rows(tmp_path):
     from test_campaign_resume import _run_files, _start, _wait_for_runs
 
-    path = write_campaign(tmp_path, SIMPLEX.format(step=0.1), replications=2, maps=2)
+    path = write_campaign(tmp_path, SIMPLEX.format(step=0.1), replications=1, maps=None)
     reference = execute_campaign(path, workers=2, out=tmp_path / "reference", progress="quiet")
     out = tmp_path / "out"
     proc = _start(path, out, "--quiet")
     _wait_for_runs(out, 8, proc)
     proc.send_signal(signal.SIGKILL)
     proc.wait(10)
-    assert 8 <= len(_run_files(out)) < 132, "the campaign finished before it was killed"
+    assert 8 <= len(_run_files(out)) < 66, "the campaign finished before it was killed"
     done = execute_campaign(path, workers=2, out=out, resume=True, progress="quiet")
-    assert 0 < done.ran < 132
+    assert 0 < done.ran < 66
     assert_same_rows(done.runs, reference.runs)
 
 

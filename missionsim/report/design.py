@@ -222,18 +222,15 @@ def _better(metric: str, d: float) -> float:
     return -d if metric in HIGHER_IS_BETTER else d
 
 
-def paired_difference(a: pd.Series, b: pd.Series,
-                      maps: int | None) -> tuple[float, float, float]:
-    """The mean paired difference a - b of two points' values (indexed by replication) over
-    the replications both ran (same map, same noise under common random numbers) with its 95%
-    interval, the map as the unit (t over the maps, cluster-robust; over the pairs without
-    ``maps``)."""
-    common = a.index.intersection(b.index)
-    d = a.loc[common].to_numpy(dtype=float) - b.loc[common].to_numpy(dtype=float)
+def paired_difference(a: np.ndarray, b: np.ndarray,
+                      units: np.ndarray | None) -> tuple[float, float, float]:
+    """The mean paired difference a - b of two points' values (aligned by replication, NaN
+    where a run is missing or not ok) over the replications both ran (same map, same noise
+    under common random numbers) with its 95% interval, the map ``units`` as clusters (t over
+    the maps, cluster-robust; every pair its own unit without them)."""
+    d = a - b
     keep = np.isfinite(d)
-    reps = np.asarray(common)[keep]
-    units = reps % maps if maps and maps > 1 else None
-    _, mean, _, low, high = mean_ci(d[keep], units)
+    _, mean, _, low, high = mean_ci(d[keep], None if units is None else units[keep])
     return mean, low, high
 
 
@@ -261,14 +258,16 @@ def dominates(diffs: Sequence[tuple[str, float, float, float]]) -> bool:
 def pareto_front(runs: pd.DataFrame, names: Sequence[str], metrics: Sequence[str],
                  maps: int | None) -> dict[str, list[str]]:
     """Point -> the points that dominate it (:func:`dominates`); the front is those with none."""
-    by = {n: {m: _values(g, m) for m in metrics}
+    reps = np.unique(runs.replication.to_numpy())
+    units = reps % maps if maps and maps > 1 else None
+    by = {n: {m: _values(g, m).reindex(reps).to_numpy(dtype=float) for m in metrics}
           for n, g in runs.groupby("case", sort=False) if n in set(names)}
     dominated: dict[str, list[str]] = {n: [] for n in names}
     for a in names:
         for b in names:
             if a == b or a not in by or b not in by:
                 continue
-            diffs = [(m, *paired_difference(by[a][m], by[b][m], maps)) for m in metrics]
+            diffs = [(m, *paired_difference(by[a][m], by[b][m], units)) for m in metrics]
             if dominates(diffs):
                 dominated[b].append(a)
     return dominated
@@ -393,11 +392,18 @@ def tradeoff_figure(table: pd.DataFrame, keys: list[str], metrics: Sequence[str]
                 s[[f"{b}_ci95_low", f"{b}_ci95_high"]].to_numpy().T - s[cb].to_numpy())
             ax.errorbar(s[ca], s[cb], xerr=xerr, yerr=yerr, fmt="o", lw=0.6, capsize=0,
                         label="non-dominated" if front else "dominated", **style)
-            if front:
+            if front and len(s) <= 12:  # more would hide each other: pareto.csv has them
                 for _, row in s.iterrows():
-                    ax.annotate("(" + ", ".join(f"{row[k]:.1f}" for k in keys) + ")",
+                    ax.annotate("(" + ", ".join(f"{row[k]:g}" for k in keys) + ")",
                                 (row[ca], row[cb]), fontsize=6, xytext=(3, 3),
                                 textcoords="offset points")
+        if tuple(keys) == WEIGHTS:  # the paper's weight sets
+            for name, w in PAPER.items():
+                at = np.all(np.isclose(t[list(keys)].to_numpy(), w), axis=1)
+                if at.any():
+                    row = t[at].iloc[0]
+                    ax.annotate(name, (row[_column(t, a)], row[_column(t, b)]), fontsize=9,
+                                weight="bold", xytext=(6, -12), textcoords="offset points")
         ax.set_xlabel(label(a))
         ax.set_ylabel(label(b))
         ax.set_title(f"{case}: weights ({', '.join(k.split('.')[-1] for k in keys)})",
