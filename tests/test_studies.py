@@ -95,3 +95,24 @@ def test_mismatch_coverage_is_the_share_at_or_below_the_fvar_by_map():
     assert r["success"][0] == 0.5 and r["accomplished"][0] == 0.75
     assert r["median FVaR/true (mid)"] == pytest.approx(float(pd.Series(
         [0.5, 1.5, 35 / 30, 35 / 40]).median()))
+
+
+def test_the_design_studies_fly_their_designs_on_untuned_maps():
+    """Studies (h) and (i): the weight simplex at 0.1 with and without a binding critical
+    fault, and the Sobol' design over five keys for s3 and s4 (the full file and the smaller
+    one docs/results.md reports, the same but for N and the maps); on maps of their own seeds,
+    none of the tuning campaigns' (2011, 1616)."""
+    from missionsim.campaign.seeds import map_seed
+
+    weights = load_campaign(STUDIES / "weights.toml", expand_runs=False)
+    assert weights.design.method == "simplex" and weights.design.step == 0.1
+    assert weights.design_cases == ("no-limit", "critical-150") and len(weights.cases) == 132
+    full = load_campaign(STUDIES / "sensitivity.toml", expand_runs=False)
+    small = load_campaign(STUDIES / "sensitivity_small.toml", expand_runs=False)
+    assert full.design_cases == small.design_cases == ("s3", "s4")
+    assert full.design.keys == small.design.keys and len(full.design.keys) == 5
+    assert (full.design.N, small.design.N) == (256, 64)
+    tuned = {map_seed(m, i) for m in (2011, 1616) for i in range(50)}
+    for camp in (weights, full, small):
+        assert camp.common_random_numbers and camp.maps
+        assert not {map_seed(camp.seed, i) for i in range(camp.maps)} & tuned
