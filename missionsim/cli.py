@@ -275,6 +275,10 @@ def _cmd_plugins(args: argparse.Namespace, console: Console) -> ExitCode:
     return ExitCode.OK
 
 
+#: A design with more points than this prints one line after the campaign, not a table.
+DESIGN_TABLE_ROWS = 40
+
+
 def _cmd_campaign(args: argparse.Namespace, console: Console) -> ExitCode:
     from rich.console import Console
 
@@ -313,8 +317,12 @@ def _cmd_campaign(args: argparse.Namespace, console: Console) -> ExitCode:
         return ExitCode.TERMINATED if isinstance(exc, Terminated) else ExitCode.INTERRUPTED
     title = f"campaign {done.campaign.name}: {len(done.runs)} runs"
     width = console.width if console.is_terminal else None  # a pipe or file: every column
-    print_table(summary_table(done.summary, done.campaign.group_keys, title, width=width),
-                console)
+    if done.campaign.design is not None and len(done.summary) > DESIGN_TABLE_ROWS:
+        console.print(f"{title}: {len(done.summary)} design points (one row each in "
+                      "summary.csv); missionsim report analyses the design", soft_wrap=True)
+    else:
+        print_table(summary_table(done.summary, done.campaign.group_keys, title, width=width),
+                    console)
     console.print(f"wrote {done.out}/runs.parquet, summary.csv ({done.ran} runs run now); "
                   f"figures: missionsim report {done.out}", soft_wrap=True)
     if done.failed:

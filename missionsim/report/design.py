@@ -171,7 +171,7 @@ def sensitivity_figure(table: pd.DataFrame, metric: str, method: str, title: str
                        label={"S1": "first order S1", "ST": "total ST"}[index])
             ax.set_xticks(x, [k.split(".")[-1] for k in keys], rotation=20)
             ax.set_xlabel("design key (section.key) [-]")
-            ax.set_ylabel(f"Sobol' index of {metric} [-] (95% bootstrap interval)")
+            ax.set_ylabel("Sobol' index [-], 95% bootstrap interval")
             ax.axhline(0, color="0.5", lw=0.6)
             ax.legend(fontsize=8)
         else:
