@@ -162,6 +162,21 @@ def test_morris_effects_of_a_linear_function_are_its_slopes(tmp_path):
     assert ranges <= {2, 3, 4, 5} and all(isinstance(v, int) for v in ranges)
 
 
+def test_morris_through_missions_and_the_report(tmp_path):
+    """The report's Morris effects of real missions are SALib's of the same per-point means at
+    the points the manifest kept (the unit cube through campaign.json and back)."""
+    path = write_campaign(tmp_path, MORRIS.replace("trajectories = 12", "trajectories = 2")
+                          + '[report]\nmetrics = ["fault_eom_true"]\n', replications=1, maps=None)
+    done = execute_campaign(path, workers=1, out=tmp_path / "out", progress="quiet")
+    make_report(done.out)
+    table = pd.read_csv(done.out / "sensitivity.csv")
+    direct, _ = sensitivity_table(done.runs, {"base": [c.name for c in done.campaign.cases]},
+                                  done.campaign.design_manifest(), ["fault_eom_true"], seed=11)
+    pd.testing.assert_frame_equal(table, direct, check_exact=False, rtol=1e-9)
+    assert set(table["index"]) == {"mu", "mu_star", "sigma"} and len(table) == 9
+    assert (done.out / "figures" / "sensitivity_fault_eom_true.png").is_file()
+
+
 def test_latin_hypercube_is_stratified_seeded_and_scaled(tmp_path):
     body = """[design]
 method = "lhs"

@@ -205,6 +205,8 @@ def lhs_figures(runs: pd.DataFrame, groups: dict[str, list[str]], design: dict,
             for ax, k in zip(axes[0], keys):
                 ax.plot(first.loc[names, k].to_numpy(dtype=float), y, "o", ms=3, label=case)
         for ax, k in zip(axes[0], keys):
+            if design["keys"][k].get("log"):
+                ax.set_xscale("log")
             ax.set_xlabel(key_label(k), fontsize=8)
             ax.set_ylabel(f"{label(metric)}, mean per point", fontsize=8)
         axes[0][0].legend(fontsize=7)
