@@ -349,7 +349,8 @@ def ternary_figure(table: pd.DataFrame, keys: list[str], metric: str, title: str
         z = t[_column(t, metric)].to_numpy(dtype=float)
         keep = np.isfinite(z)
         tri = Triangulation(x[keep], y[keep])
-        art = ax.tripcolor(tri, z[keep], shading="gouraud", cmap="viridis")
+        scale = {"vmin": 0.0, "vmax": 1.0} if metric in HIGHER_IS_BETTER else {}
+        art = ax.tripcolor(tri, z[keep], shading="gouraud", cmap="viridis", **scale)
         ax.scatter(x, y, c="w", s=6)
         front = t.front.to_numpy(dtype=bool)
         ax.scatter(x[front], y[front], s=70, facecolors="none", edgecolors="red", lw=1.4,
