@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import itertools
 import signal
+import sys
 from types import SimpleNamespace
 
 import numpy as np
@@ -372,3 +373,16 @@ def test_a_design_key_set_elsewhere_or_a_sweep_is_refused(tmp_path, capsys):
     path = write_campaign(tmp_path, body, replications=1, maps=None)
     assert main(["campaign", str(path), "--dry-run"]) == 2
     assert "report.metrics: a simplex design trades off two outputs" in capsys.readouterr().err
+
+
+def test_without_salib_a_sobol_design_says_how_to_install_it(tmp_path, capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "SALib", None)  # import SALib raises ImportError
+    body = '[design]\nmethod = "sobol"\nN = 4\n[design.keys]\n"fault.p3" = [2, 4]\n' \
+           '"fault.p1" = [1e-5, 1e-4]\n'
+    path = write_campaign(tmp_path, body, replications=1, maps=None)
+    assert main(["campaign", str(path), "--dry-run"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "pip install 'missionsim[design]'" in err
+    # the simplex and the Latin hypercube need no SALib
+    path = write_campaign(tmp_path, SIMPLEX.format(step=0.5), replications=1, maps=None)
+    assert main(["campaign", str(path), "--dry-run"]) == 0

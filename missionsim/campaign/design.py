@@ -151,7 +151,7 @@ def require_salib(method: str) -> Any:
     """SALib, or a one-line error saying how to install it."""
     try:
         import SALib
-    except ImportError:  # pragma: no cover - SALib is in the design and test extras
+    except ImportError:  # SALib is in the design and test extras
         raise MissionsimError(f"[design] method = \"{method}\" needs SALib: "
                               "pip install 'missionsim[design]'") from None
     return SALib
