@@ -229,23 +229,35 @@ def _cmd_run(args: argparse.Namespace, console: Console) -> ExitCode:
     return ExitCode.OK
 
 
+#: The rows of a mission's terminal summary, besides the outcome, the estimate and the
+#: metrics a plugin declares for the tables: their formats and units are the metrics' own.
+MISSION_ROWS = ("path_length", "mission_time", "travel_steps", "terrain_cost", "fault_eom_true",
+                "replans", "infeasible_replans", "map_draws", "wall_time_s")
+
+
 def summary_table(summary: dict) -> Table:
-    """A rich table of a mission summary."""
+    """A rich table of a mission summary: each metric in its declared format and unit."""
     from rich.table import Table
+    from rich.text import Text
+
+    from missionsim import plugins
 
     table = Table(title=f"mission {summary['name']} (seed {summary['seed']})", show_header=False)
     table.add_column("metric", style="bold")
     table.add_column("value", justify="right")
-    fmt = {
-        "outcome": "{}", "path_length": "{:.3f}", "mission_time": "{:.2f} s",
-        "travel_steps": "{}", "terrain_cost": "{:.3f}", "fault_eom_true": "{:.3f}",
-        "replans": "{}", "infeasible_replans": "{}", "map_draws": "{}", "wall_time_s": "{:.3f} s",
-    }
-    for key, f in fmt.items():
+    table.add_row("outcome", str(summary.get("outcome")))
+    reg = plugins.registry()
+    extra = [m.name for m in reg.metrics.values() if m.table and m.name not in MISSION_ROWS]
+    for key in (*MISSION_ROWS, *extra):
         if key in summary:
-            table.add_row(key, f.format(summary[key]))
+            metric = reg.metric(key)
+            unit = f" {metric.unit}" if metric.unit else ""
+            table.add_row(key, Text(f"{metric.text(summary[key])}{unit}"))  # not markup
+    estimate = reg.metric("fault_eom_mean")
     table.add_row("fault_eom (estimate)",
-                  f"N({summary['fault_eom_mean']:.3f}, {summary['fault_eom_var']:.4f})")
+                  f"N({estimate.text(summary['fault_eom_mean'])}, "
+                  f"{reg.metric('fault_eom_var').text(summary['fault_eom_var'])})"
+                  + (f" {estimate.unit}" if estimate.unit else ""))
     return table
 
 
@@ -263,7 +275,9 @@ def _cmd_plugins(args: argparse.Namespace, console: Console) -> ExitCode:
         if info.distribution and info.origin != "built-in":
             source = f"{source} ({info.origin})"
         observes = ", ".join(h.removeprefix("missionsim_") for h in info.observers)
-        rows = info.components or (("observer", "", "", ()),)
+        rows = (*info.components,
+                *((("metrics", ", ".join(info.metrics), "", ()),) if info.metrics else ()))
+        rows = rows or (("observer", "", "", ()),)
         for i, (kind, name, key, own) in enumerate(rows):
             first = i == 0
             table.add_row(info.name if first else "", source if first else "", kind, name, key,

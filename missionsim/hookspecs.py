@@ -73,6 +73,21 @@ def missionsim_register_cost_functions(register: Register) -> None:
     """
 
 
+@hookspec
+def missionsim_register_metrics(register: Callable[..., None]) -> None:
+    """Declare output metrics: ``register(name, *, label, unit="", direction="lower",
+    format="{:.4g}", doc="", share=False, table=True)``.
+
+    ``name`` is a numeric summary column (one an observer's ``missionsim_mission_finished``
+    returns); ``direction`` is ``"lower"`` or ``"higher"`` (which values are better) or None
+    (neither: no win rate); ``format`` a :meth:`str.format` pattern for one value; ``share`` a
+    0/1 flag per mission (its interval is a proportion's); ``table`` shows it in the terminal
+    tables.  The terminal tables, summary.csv's readers, the report, ``missionsim compare`` and
+    the paired win rates use the declaration (:class:`missionsim.metrics.Metric`).  Called once
+    when the plugin registry is built; a name declared twice is a PluginError.  Returns nothing.
+    """
+
+
 # ---- observers (list hooks) -------------------------------------------------------------------
 
 @hookspec

@@ -9,16 +9,18 @@ of missionsim, so a plugin, the plugin manager and the scenario schema can all u
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 import operator
 import os
+import unicodedata
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-__all__ = ["Param", "converter_kind", "param_values", "rule_text"]
+__all__ = ["KeyDoc", "Param", "converter_kind", "key", "key_doc", "param_values", "rule_text"]
 
 
 class Bad(Exception):
@@ -170,6 +172,61 @@ def _increasing(xs: tuple) -> str | None:
 _distinct.text = "no value twice"  # type: ignore[attr-defined]
 _increasing.text = "increasing"  # type: ignore[attr-defined]
 _ok: Rule = lambda x: None  # noqa: E731
+
+
+#: The longest folder name common file systems take (NAME_MAX, in bytes of UTF-8).
+NAME_MAX = 255
+
+
+def dir_name_problem(s: str) -> str | None:
+    """Why ``s`` cannot be a folder name (a scenario's or campaign's ``name`` becomes
+    reports/<name>/), or None."""
+    if not s.strip():
+        return "must be a non-empty string"
+    if "/" in s or "\\" in s or s in (".", ".."):
+        return f"must not contain a path separator or be '.'/'..', got {s!r}"
+    control = next((c for c in s if unicodedata.category(c) == "Cc"), None)
+    if control is not None:  # NUL, a newline, a tab: no folder should carry them
+        return f"must not contain a control character ({control!r}), got {s!r}"
+    size = len(s.encode("utf-8", "surrogatepass"))
+    if size > NAME_MAX:
+        return f"must be at most {NAME_MAX} bytes long (it becomes a folder name), got {size}"
+    return None
+
+
+def _unless_none(rule: Rule) -> Rule:
+    """``rule`` for a value that may be None (an optional key left unset)."""
+    def check(x: Any) -> str | None:
+        return None if x is None else rule(x)
+    check.text = rule_text(rule)  # type: ignore[attr-defined]
+    return check
+
+
+# ---- a built-in scenario key: one declaration ------------------------------------------------
+
+@dataclass(frozen=True)
+class KeyDoc:
+    """What a built-in scenario key is, besides its default: its converter and rule (the
+    schema), its meaning and unit (docs/reference.md), and a short label for figure axes."""
+
+    convert: Callable[[Any], Any]
+    rule: Rule
+    meaning: str
+    unit: str = ""
+    label: str = ""
+
+
+def key(default: Any, convert: Callable[[Any], Any], rule: Rule, meaning: str, unit: str = "",
+        label: str = "") -> Any:
+    """A field of a scenario section's dataclass that declares its key once: default,
+    converter, rule, meaning, unit and label (read back with :func:`key_doc`)."""
+    return dataclasses.field(default=default, metadata={
+        "key": KeyDoc(convert, rule, meaning, unit, label)})
+
+
+def key_doc(f: dataclasses.Field) -> KeyDoc:
+    """The declaration of a section field made with :func:`key`."""
+    return f.metadata["key"]
 
 
 # ---- a component's own keys ------------------------------------------------------------------

@@ -22,6 +22,7 @@ from missionsim.errors import MissionsimError, PluginError
 from missionsim.errors import describe as describe_error
 from missionsim.interrupts import plugin_code
 from missionsim.kinds import KIND_TABLE
+from missionsim.metrics import Metric, metric_problem, undeclared
 from missionsim.params import INT64_MAX, INT64_MIN, Param
 from missionsim.sections import builtin_keys
 
@@ -36,6 +37,7 @@ DEFAULT_PLUGINS: tuple[str, ...] = (
     "missionsim.world.estimators",
     "missionsim.planning.costs",
     "missionsim.planning.risk",
+    "missionsim.metrics",
 )
 
 #: Plugin names (as registered: module or entry-point names) to leave out, comma-separated.
@@ -61,6 +63,14 @@ class Registry:
     components: dict[str, dict[str, Any]] = field(default_factory=dict)
     owners: dict[tuple[str, str], str] = field(default_factory=dict)
     pm: pluggy.PluginManager | None = None
+    #: the declared output metrics (``missionsim_register_metrics``), by name, and who declared
+    metrics: dict[str, Metric] = field(default_factory=dict)
+    metric_owners: dict[str, str] = field(default_factory=dict)
+
+    def metric(self, name: str) -> Metric:
+        """The declaration of the metric ``name``; an undeclared one
+        (:func:`missionsim.metrics.undeclared`) when nobody declared it."""
+        return self.metrics.get(name) or undeclared(name)
 
     def names(self, kind: str) -> list[str]:
         """The names registered for a component kind, sorted."""
@@ -203,7 +213,41 @@ def collect(pm: pluggy.PluginManager) -> Registry:
             except Exception as exc:  # a broken plugin: one line naming it, exit 2
                 raise PluginError(f"plugin {owner}: {kind.hook} raised "
                                   f"{describe_error(exc)}") from None
+    _collect_metrics(pm, registry)
     return registry
+
+
+METRICS_HOOK = "missionsim_register_metrics"
+
+
+def _collect_metrics(pm: pluggy.PluginManager, registry: Registry) -> None:
+    """Call ``missionsim_register_metrics`` on every plugin; a bad or repeated declaration is a
+    PluginError naming the plugin."""
+    for owner, call in per_plugin(pm, METRICS_HOOK):
+        def register(name: str, *, label: str, unit: str = "", direction: str | None = "lower",
+                     format: str = "{:.4g}", doc: str = "", share: bool = False,
+                     table: bool = True, _owner: str = owner) -> None:
+            metric = Metric(name, label, unit, direction, format, doc, bool(share),
+                            bool(table))
+            problem = metric_problem(metric)
+            if problem:
+                raise PluginError(f"plugin {_owner}: metric {name!r}: {problem}")
+            reserved = reserved_column(name)
+            if reserved:
+                raise PluginError(f"plugin {_owner}: metric {name!r} is reserved: {reserved}")
+            if name in registry.metrics:
+                raise PluginError(f"plugin {_owner}: metric {name!r} is already declared by "
+                                  f"plugin {registry.metric_owners[name]}")
+            registry.metrics[name] = metric
+            registry.metric_owners[name] = _owner
+        try:
+            with plugin_code():
+                call(register=register)
+        except PluginError:
+            raise
+        except Exception as exc:  # a broken plugin: one line naming it, exit 2
+            raise PluginError(f"plugin {owner}: {METRICS_HOOK} raised "
+                              f"{describe_error(exc)}") from None
 
 
 def _registrar(registry: Registry, table: dict[str, Any], kind: str,
@@ -319,6 +363,7 @@ class PluginInfo:
     version: str | None
     components: tuple[tuple[str, str, str, tuple[str, ...]], ...]  # kind, name, key, own keys
     observers: tuple[str, ...]  # observer hooks it implements
+    metrics: tuple[str, ...] = ()  # output metrics it declares (missionsim_register_metrics)
 
 
 def describe(reg: Registry | None = None) -> list[PluginInfo]:
@@ -354,7 +399,8 @@ def describe(reg: Registry | None = None) -> list[PluginInfo]:
         observers = tuple(h for h in OBSERVER_HOOKS
                           if any(impl.plugin is plugin
                                  for impl in getattr(pm.hook, h).get_hookimpls()))
-        out.append(PluginInfo(name, origin, dist_name, version, comps, observers))
+        metrics = tuple(m for m, owner in reg.metric_owners.items() if owner == name)
+        out.append(PluginInfo(name, origin, dist_name, version, comps, observers, metrics))
     return out
 
 
@@ -368,6 +414,12 @@ def component(kind: str, name: str) -> Any:
     """The factory registered as ``name`` for ``kind`` in the default registry; None when there
     is none."""
     return registry().component(kind, name)
+
+
+def metric(name: str) -> Metric:
+    """The declaration of the output metric ``name`` (label, unit, direction, format) in the
+    default registry: the one place every table and figure looks a metric up."""
+    return registry().metric(name)
 
 
 def component_params(kind: str, name: str) -> dict[str, Any]:

@@ -17,94 +17,21 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
+from missionsim.metrics import BUILTIN, MISSION_METRICS
+
 # ---- meanings and units -----------------------------------------------------------------------
 
-#: Scenario keys: dotted key -> (meaning, unit).  "fault units": the fault model's own (a crack
-#: length for the Paris law, percent of capacity for the battery model); lengths are in cells.
-SCENARIO_KEYS: dict[str, tuple[str, str]] = {
-    "name": ("the mission's name; its output folder is reports/<name>/ (default: the file's "
-             "stem)", ""),
-    "seed": ("noise seed of the mission: truth, measurements and a prognoser's draws", ""),
-    "map.width": ("random map: cells along x", "cells"),
-    "map.height": ("random map: cells along y", "cells"),
-    "map.seed": ("random map: its seed (draw k uses SeedSequence([seed, k]) until start and "
-                 "goal connect)", ""),
-    "map.terrain_values": ("the terrain values a random map draws from; with an elevation "
-                           "raster, the value of each slope class", "terrain"),
-    "map.probabilities": ("random map: the probability of each terrain value (absent: "
-                          "uniform)", ""),
-    "map.obstacle": ("terrain at or above this is an obstacle: no path enters its interior",
-                     "terrain"),
-    "map.file": ("a map file instead of a random map: CSV (first line y = 0) or GeoTIFF "
-                 "(north-up), relative to the scenario file", ""),
-    "map.raster": ("what a GeoTIFF's band holds: terrain values, or elevation classed by "
-                   "slope", ""),
-    "map.slope_thresholds": ("elevation raster: slope class boundaries (one fewer than "
-                             "terrain_values)", "degrees"),
-    "vehicle.start": ("start node [x, y]", "cells"),
-    "vehicle.goal": ("goal node [x, y]", "cells"),
-    "vehicle.speeds": ("the speeds a plan may drive at, in tie-break order", "cells/s"),
-    "vehicle.sensor_range": ("the sensor sees every cell whose centre is within this "
-                             "(Chebyshev) of the vehicle", "cells"),
-    "fault.model": ("the fault model, by name (missionsim plugins lists them)", ""),
-    "fault.p1": ("Paris law coefficient: K = p1 sum L^p3 dt", ""),
-    "fault.p2": ("Paris law crack exponent: growth K max(f, 0)^p2", ""),
-    "fault.p3": ("Paris law load exponent", ""),
-    "fault.initial_mean": ("mean of the initial fault", "fault units"),
-    "fault.initial_var": ("variance of the initial fault", "fault units^2"),
-    "fault.process_var": ("variance of the process noise of one health tick", "fault units^2"),
-    "fault.critical": ("the critical fault: end of life, and the feasibility bound of the "
-                       "predicted FVaR", "fault units"),
-    "fault.bounded": ("hold the fault at its physical floor (0); false runs the literal "
-                      "unbounded equation, for reproduction only", ""),
-    "health.dt": ("the health tick", "s"),
-    "health.measurement": ("gaussian: z = f + N(0, measurement_var); paper: z uniform over "
-                           "mu +- 2 sigma of the estimate", ""),
-    "health.measurement_var": ("measurement noise variance (and the filters' R)",
-                               "fault units^2"),
-    "prognosis.method": ("the prognoser, by name", ""),
-    "prognosis.risk": ("alpha of FVaR_alpha, the predicted fault's alpha-quantile", ""),
-    "prognosis.particles": ("particles of a particle prognoser", ""),
-    "prognosis.unseen_terrain": ("how a plan's prediction treats the unseen cells it crosses: "
-                                 "belief (every one at the estimator's point value, the paper's), "
-                                 "sampled (drawn from the estimator's distribution, "
-                                 "prognosis.terrain_samples maps a replan), or conformal (the "
-                                 "point-value prediction calibrated over "
-                                 "prognosis.calibration_missions missions on maps drawn like the "
-                                 "scenario's; needs a random map); §2.5", ""),
-    "prognosis.terrain_samples": ("draws of the unseen cells per replan (unseen_terrain = "
-                                  "sampled)", ""),
-    "prognosis.calibration_missions": ("missions simulated on random maps to calibrate the "
-                                       "prediction (unseen_terrain = conformal)", ""),
-    "prognosis.calibration_seed": ("seed of the calibration missions' maps and noise "
-                                   "(unseen_terrain = conformal); distinct from every map seed "
-                                   "a scenario or campaign draws", ""),
-    "estimator.method": ("the terrain estimator of unobserved cells, by name", ""),
-    "estimator.guess": ("the fixed guess for unobserved cells (and the first value of the "
-                        "others)", "terrain"),
-    "cost.method": ("the cost function, by name", ""),
-    "cost.w_time": ("weight of the travel time in J", ""),
-    "cost.w_terrain": ("weight of the terrain cost in J", ""),
-    "cost.w_prognosis": ("weight of the prognosis term (FVaR) in J; the three weights sum "
-                         "to 1", ""),
-    "planner.cost_to_go": ("the cost-to-go field: the 8-connected corner graph, or the Field "
-                           "D* interpolation", ""),
-    "planner.when_infeasible": ("when no plan is feasible: the least predicted remaining "
-                                "length at failure (accomplish), the least FVaR (survive), or "
-                                "every plan on J (least_cost)", ""),
-    "limits.max_steps": ("a mission ends with step_limit after this many health ticks",
-                         "ticks"),
-    "limits.max_cells": ("the largest map a scenario may ask for", "cells"),
-    "limits.max_plan_ticks": ("the longest plan (across the map at the slowest speed)",
-                              "ticks"),
-    "limits.max_replan_work": ("the most plan-ticks one replan may score", "plan-ticks"),
-    "limits.max_particle_states": ("the most particle states one replan may hold", ""),
-    "limits.max_tick_cells": ("the most cells one health tick may cover at the fastest speed "
-                              "(and never more than the map's W + H)", "cells"),
-    "limits.run_seconds": ("the wall time a mission may take; a run past it fails "
-                           "(RunTimeout) and a campaign's worker that does not stop is "
-                           "killed; absent: no limit", "s"),
-}
+def scenario_keys() -> dict[str, tuple[str, str]]:
+    """Scenario keys: dotted key -> (meaning, unit), read from each key's declaration (its field
+    in :mod:`missionsim.sections`).  "fault units": the fault model's own (a crack length for
+    the Paris law, percent of capacity for the battery model); lengths are in cells."""
+    from missionsim.sections import key_declarations
+
+    return {k: (d.meaning, d.unit) for k, d in key_declarations().items()}
+
+
+#: Scenario keys: dotted key -> (meaning, unit)
+SCENARIO_KEYS: dict[str, tuple[str, str]] = scenario_keys()
 
 #: Campaign file keys: key -> (type, default, meaning).
 CAMPAIGN_KEYS: dict[str, tuple[str, str, str]] = {
@@ -144,42 +71,7 @@ COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
         "seed": ("the noise seed the mission ran with", ""),
         "outcome": ("goal_reached, no_route, end_of_life (the true fault reached critical) or "
                     "step_limit", ""),
-        "path_length": ("length driven", "cells"),
-        "mission_time": ("arrival time (or the end time when the goal was not reached)", "s"),
-        "travel_steps": ("health ticks", "ticks"),
-        "terrain_cost": ("sum of terrain x length driven", "terrain x cells"),
-        "damage": ("the fault model's damage drive applied (Paris: p1 sum L^p3 dt)", ""),
-        "fault_eom_mean": ("the estimate of the fault at the end", "fault units"),
-        "fault_eom_var": ("its variance", "fault units^2"),
-        "fault_eom_true": ("the true fault at the end", "fault units"),
-        "replans": ("replanning points", ""),
-        "infeasible_replans": ("replans where no plan was feasible", ""),
-        "accomplished": ("1 - d(end)/d(start), d the corner-graph distance to the goal on the "
-                         "true map; 1 at the goal", "fraction"),
-        "coverage": ("share of the mission's replans whose FVaR_alpha (plan_fvar) covered the "
-                     "true end fault, among those where it is known (plans.parquet covered)",
-                     "fraction"),
-        "pit_first": ("PIT of the true end fault at the first replan (plans.parquet pit)", ""),
-        "pit_mid": ("PIT at the middle replan (row replans // 2)", ""),
-        "pit_last": ("PIT at the last replan", ""),
-        "covered_first": ("covered at the first replan: 1 or 0, NaN when unknown", ""),
-        "covered_mid": ("covered at the middle replan (row replans // 2)", ""),
-        "covered_last": ("covered at the last replan", ""),
-        "sharpness_first": ("plan_fvar at the first replan / the true end fault (goal_reached "
-                            "and a positive truth, else NaN); 1 is the sharpest that covers",
-                            ""),
-        "rul_coverage": ("end_of_life: share of replans whose true RUL was at or after the "
-                         "predicted plan_rul (plans.parquet rul_covered); else NaN",
-                         "fraction"),
-        "rul_alpha_lambda": ("end_of_life: ProgPy's alpha-lambda accuracy (alpha = 0.2, lambda "
-                             "= 0.5): 1 when plan_rul at the first replan at or after t_lambda "
-                             "= t_first + lambda (t_eol - t_first) is within +-alpha rul_true, "
-                             "else 0; NaN otherwise", ""),
-        "rul_horizon": ("end_of_life: ProgPy's prognostic horizon, t_eol - t of the first "
-                        "replan whose plan_rul is within +-alpha rul_true (alpha = 0.2); NaN "
-                        "when none is or otherwise", "s"),
-        "map_draws": ("draws a random map took to connect start and goal", ""),
-        "wall_time_s": ("wall time of the mission", "s"),
+        **{name: (m.doc, m.unit) for name, m in BUILTIN.items() if name in MISSION_METRICS},
         "files": ("the SHA-256 of steps.parquet and plans.parquet as this summary was "
                   "written with them; missionsim.load, report and compare refuse a folder "
                   "whose files differ", ""),
@@ -270,17 +162,22 @@ COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
         "case": ("the case paired against the baseline", ""),
         "baseline": ("the baseline case", ""),
         "metric": ("the summary metric compared", ""),
+        "better": ("the metric's declared direction: lower or higher (is better), or not "
+                   "ranked (no win rate)", ""),
         "pairs": ("pairs (same sweep point and replication, both ok)", ""),
         "units": ("independent units: maps (with maps) or pairs", ""),
         "mean_diff": ("mean paired difference case - baseline (over units)", "the metric's"),
         "diff_ci95_low": ("its 95% interval (t over units, cluster-robust)", "the metric's"),
         "diff_ci95_high": ("", "the metric's"),
-        "win_rate": ("fraction of pairs where the case is lower", "fraction"),
+        "win_rate": ("fraction of pairs where the case is better: lower or higher as the "
+                     "metric's direction (better) says; NaN when not ranked", "fraction"),
         "win_ci95_low": ("its 95% interval (Wilson, at the effective size over maps); never "
                          "a point", "fraction"),
         "win_ci95_high": ("", "fraction"),
         "tie_rate": ("fraction of pairs with equal values", "fraction"),
-        "median_ratio": ("median of baseline / case", ""),
+        "median_ratio": ("median ratio, above 1 favouring the case: baseline / case where "
+                         "lower is better, case / baseline where higher is (and where not "
+                         "ranked); over the pairs where both are positive", ""),
     },
 }
 
@@ -327,11 +224,11 @@ def _default(value: Any) -> str:
 
 def scenario_tables() -> list[str]:
     from missionsim.config import SCHEMA, converter_kind, rule_text
+    from missionsim.sections import TopLevel
 
     lines = []
     for section, (cls, keys) in SCHEMA.items():
-        defaults = ({f.name: f.default for f in dataclasses.fields(cls)} if cls is not None
-                    else {"name": None, "seed": 1})
+        defaults = {f.name: f.default for f in dataclasses.fields(cls or TopLevel)}
         lines += ["", f"### {'[' + section + ']' if section else 'Top level'}", "",
                   _row("key", "type", "default", "bounds", "meaning", "unit"),
                   "|---|---|---|---|---|---|"]
@@ -401,6 +298,23 @@ def campaign_tables() -> list[str]:
     return lines
 
 
+def metric_table() -> list[str]:
+    """Every built-in metric's declaration (a plugin declares its own the same way)."""
+    lines = ["", "### Metrics", "",
+             "The numeric columns that the terminal tables, the report, `missionsim compare` "
+             "and the paired comparisons read, each with its label, unit, the direction in which "
+             "it is better (a paired win counts in it; `–`: not ranked, no win rate) and the "
+             "format of a value; `table`: shown in the terminal and report tables.  A plugin "
+             "declares its summary columns the same way (docs/plugins.md, "
+             "`missionsim_register_metrics`).", "",
+             _row("metric", "label", "unit", "better", "format", "table"),
+             "|---|---|---|---|---|---|"]
+    lines += [_row(f"`{m.name}`", m.label, m.unit or "–", m.direction or "–",
+                   f"`{m.format}`", "yes" if m.table else "")
+              for m in BUILTIN.values()]
+    return lines
+
+
 def column_tables() -> list[str]:
     lines = []
     for file, columns in COLUMNS.items():
@@ -465,7 +379,7 @@ def page() -> str:
         "folder campaign.json (the manifest), runs/ (one record per run), runs.parquet, "
         "summary.csv, steps/ (with --steps: the steps of every run, one parquet dataset with "
         "`run`, `case` and `replication` first), copies of its inputs, and the report's "
-        "figures/, index.html and paired.csv.", *column_tables(), "",
+        "figures/, index.html and paired.csv.", *column_tables(), *metric_table(), "",
         "## Map files", "",
         "- CSV: H lines of W comma-separated terrain values; the first line is row j = 0, the "
         "cells y in [0, 1], at the bottom of the map.",

@@ -19,7 +19,7 @@ def hook_names() -> list[str]:
 
 def test_the_specs_are_found():
     names = hook_names()
-    assert len(names) == 8
+    assert len(names) == 9
     assert set(plugins.OBSERVER_HOOKS) <= set(names)
     assert {hook for hook, _ in plugins.KINDS.values()} <= set(names)
 

@@ -1,5 +1,5 @@
 """Imports run one way: config -> plugins -> hookspecs, and the leaf modules import nothing of
-missionsim (but errors)."""
+missionsim (but errors; the sections declare their keys with the params' converters and rules)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import sys
 import pytest
 
 LEAVES = {"missionsim.hookspecs": set(), "missionsim.params": set(), "missionsim.kinds": set(),
-          "missionsim.sections": set(), "missionsim.contracts": set(),
+          "missionsim.sections": {"missionsim.params"}, "missionsim.contracts": set(),
           "missionsim.presenters": set()}
 #: what importing the package itself loads: its __init__, the errors and the presenter table
 ROOT = {"missionsim", "missionsim.errors", "missionsim.presenters"}

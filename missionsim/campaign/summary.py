@@ -11,17 +11,19 @@ from __future__ import annotations
 
 import io
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import pandas as pd
 from pandas.api.types import is_bool_dtype, is_numeric_dtype
 from rich import box
 from rich.console import Console
+from rich.markup import escape
 from rich.measure import Measurement
 from rich.table import Table
 from rich.text import Text
 
+from missionsim import plugins
 from missionsim.campaign.intervals import (
     MAP_PREFIX,
     count_units,
@@ -30,11 +32,17 @@ from missionsim.campaign.intervals import (
     proportion_ci,
     unit_text,
 )
+from missionsim.metrics import Metric
 
-#: The columns of the terminal table: (metric, heading, format of mean and half-width).
-DISPLAY = [("path_length", "path length", "{:.2f}"), ("travel_steps", "travel steps", "{:.1f}"),
-           ("mission_time", "mission time [s]", "{:.1f}"),
-           ("terrain_cost", "terrain cost", "{:.2f}"), ("fault_eom_true", "fault at end", "{:.1f}")]
+#: The metric a narrowed terminal table keeps to the last (the paper's last column).
+KEPT = "fault_eom_true"
+
+
+def table_metrics(has: Callable[[str], bool]) -> list[Metric]:
+    """The declared metrics shown in the terminal table and the report's summary table (their
+    ``table`` flag: the built-ins' main ones, then every plugin's), those ``has`` says are
+    there, in declaration order."""
+    return [m for m in plugins.registry().metrics.values() if m.table and has(m.name)]
 
 
 def metric_columns(runs: pd.DataFrame, exclude: Sequence[str]) -> list[str]:
@@ -50,6 +58,7 @@ def summarize(runs: pd.DataFrame, group_keys: list[str],
     """One row per group (case and sweep point, in run order) with rates and statistics; the
     ``maps`` a group's runs lie on are the unit of its intervals."""
     metrics = metric_columns(runs, [*group_keys, *exclude])
+    reg = plugins.registry()
     rows = []
     for key, group in runs.groupby(group_keys, sort=False, dropna=False):
         key = key if isinstance(key, tuple) else (key,)
@@ -71,7 +80,7 @@ def summarize(runs: pd.DataFrame, group_keys: list[str],
         for m in metrics:
             values = ok[m].to_numpy(dtype=float, na_value=np.nan)
             _, mean, sd, low, high = mean_ci(values, ok_units)
-            if m in SHARES:
+            if reg.metric(m).share:  # a 0/1 flag: a proportion's interval
                 keep = np.isfinite(values)
                 low, high = proportion_ci(values[keep] > 0.5,
                                           None if ok_units is None else ok_units[keep])
@@ -79,11 +88,6 @@ def summarize(runs: pd.DataFrame, group_keys: list[str],
                         f"{m}_ci95_high": high})
         rows.append(row)
     return pd.DataFrame(rows)
-
-
-#: Per-mission 0/1 flags whose mean is a share (health.calibration): their interval is a
-#: proportion's, Wilson's with the map as the unit, never outside [0, 1].
-SHARES = ("covered_first", "covered_mid", "covered_last", "rul_alpha_lambda")
 
 
 def summary_table(summary: pd.DataFrame, group_keys: list[str], title: str,
@@ -94,17 +98,18 @@ def summary_table(summary: pd.DataFrame, group_keys: list[str], title: str,
     without wrapping a number (the fault at end, the paper's last column, stays), and the
     caption says which; summary.csv has them all.
     """
-    every = [(m, h, f) for m, h, f in DISPLAY if f"{m}_mean" in summary]
+    every = table_metrics(lambda m: f"{m}_mean" in summary)
     shown = list(every)
     while True:
-        left_out = [h for m, h, f in every if (m, h, f) not in shown]
+        left_out = [m.heading for m in every if m not in shown]
         table = _table(summary, group_keys, title, shown, left_out)
-        if width is None or len(shown) <= 1:
+        droppable = [m for m in shown if m.name != KEPT]
+        if width is None or len(shown) <= 1 or not droppable:
             return table
         console = Console(width=10_000, file=io.StringIO())
         if Measurement.get(console, console.options, table).maximum <= width:
             return table
-        shown = shown[:-2] + shown[-1:]
+        shown.remove(droppable[-1])
 
 
 def interval_caption(maps: Sequence[int]) -> str:
@@ -138,7 +143,7 @@ def _units(summary: pd.DataFrame) -> list[str]:
     return [unit_text(int(r), int(m)) for r, m in zip(summary["runs"], maps)]
 
 
-def _table(summary: pd.DataFrame, group_keys: list[str], title: str, shown: list,
+def _table(summary: pd.DataFrame, group_keys: list[str], title: str, shown: list[Metric],
            left_out: list[str] | None = None) -> Table:
     units = _units(summary)
     uniform = len(set(units)) == 1
@@ -146,7 +151,8 @@ def _table(summary: pd.DataFrame, group_keys: list[str], title: str, shown: list
     per = f", {summary['runs'].iloc[0]} runs each: {units[0]}" if uniform and units else ""
     caption = interval_caption(list(summary["maps"]) if "maps" in summary else [1] * len(units))
     if left_out:
-        caption += f"; left out to fit the terminal: {', '.join(left_out)} (summary.csv has them)"
+        caption += (f"; left out to fit the terminal: {escape(', '.join(left_out))} "
+                    "(summary.csv has them)")
     table = Table(title=f"{title}{per}", box=box.SIMPLE_HEAD, caption=caption)
     for k in group_keys:
         table.add_column(k, style="bold", no_wrap=True)
@@ -154,8 +160,8 @@ def _table(summary: pd.DataFrame, group_keys: list[str], title: str, shown: list
                 *(["failed"] if failures else [])]
     for heading in headings:
         table.add_column(heading, justify="right", no_wrap=True)
-    for _, heading, _ in shown:
-        table.add_column(heading, justify="right", no_wrap=True)
+    for metric in shown:
+        table.add_column(Text(metric.heading), justify="right", no_wrap=True)  # not markup
     for (_, row), unit in zip(summary.iterrows(), units):
         cells: list = [Text(str(row[k])) for k in group_keys]
         if not uniform:
@@ -163,13 +169,14 @@ def _table(summary: pd.DataFrame, group_keys: list[str], title: str, shown: list
         cells.append(_share(row))
         if failures:
             cells.append(f"[red]{row['failed']}[/]" if row["failed"] else "0")
-        for m, _, f in shown:
+        for metric in shown:
+            m = metric.name
             mean, low, high = row[f"{m}_mean"], row[f"{m}_ci95_low"], row[f"{m}_ci95_high"]
             if not np.isfinite(mean):
                 cells.append("–")
             elif np.isfinite(low):
-                cells.append(f"{f.format(mean)} ± {f.format((high - low) / 2)}")
+                cells.append(f"{metric.text(mean)} ± {metric.text((high - low) / 2)}")
             else:
-                cells.append(f.format(mean))
+                cells.append(metric.text(mean))
         table.add_row(*cells)
     return table

@@ -31,6 +31,7 @@ from missionsim.config.schema import (
     SCHEMA,
     converter_kind,
     dir_name_problem,
+    key_label,
     random_only_keys,
     rule_text,
 )
@@ -51,6 +52,6 @@ __all__ = [
     "NAME_MAX", "PLUGIN_KEYS", "RANDOM_MAP_KEYS", "SCHEMA", "CostConfig", "EstimatorConfig",
     "FaultConfig", "HealthConfig", "LimitsConfig", "MapConfig", "Param", "PlannerConfig",
     "PrognosisConfig", "Scenario", "VehicleConfig", "apply_overrides", "check_endpoints",
-    "converter_kind", "dir_name_problem", "load_scenario", "param_values", "random_only_keys",
+    "converter_kind", "dir_name_problem", "key_label", "load_scenario", "param_values", "random_only_keys",
     "rule_text", "scenario_from_mapping", "toml_value",
 ]

@@ -6,11 +6,14 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
 from missionsim.errors import MissionsimError
+
+if TYPE_CHECKING:  # pragma: no cover
+    from missionsim.metrics import Metric
 
 FIGURES_DIR = "figures"
 PAIRED_CSV = "paired.csv"
@@ -247,22 +250,21 @@ def _rate(row: pd.Series) -> str:
     return text if pd.isna(low) else f"{text} [{100 * low:.1f}, {100 * high:.1f}]"
 
 
-#: The metrics of the report's summary table: (column, heading).
-TABLE_METRICS = [("path_length", "path length"), ("travel_steps", "travel steps"),
-                 ("mission_time", "mission time [s]"), ("terrain_cost", "terrain cost"),
-                 ("fault_eom_true", "fault at end (true)")]
-
-
 def compact_summary(summary: pd.DataFrame, group_keys: list[str]) -> pd.DataFrame:
     """One row per case: runs as maps × seeds, rates with the success rate's interval, and
-    ``mean [95% interval]`` of the main metrics (as text)."""
+    ``mean [95% interval]`` of the metrics of the terminal table (those declared with
+    ``table``, a plugin's too; :func:`missionsim.campaign.summary.table_metrics`), each headed
+    by its label and unit and written in its format (as text)."""
     from missionsim.campaign.intervals import unit_text
+    from missionsim.campaign.summary import table_metrics
 
-    def cell(row: pd.Series, m: str) -> str:
-        mean, low, high = row[f"{m}_mean"], row[f"{m}_ci95_low"], row[f"{m}_ci95_high"]
+    def cell(row: pd.Series, m: Metric) -> str:
+        n = m.name
+        mean, low, high = row[f"{n}_mean"], row[f"{n}_ci95_low"], row[f"{n}_ci95_high"]
         if pd.isna(mean):
             return "–"
-        return f"{mean:.4g}" if pd.isna(low) else f"{mean:.4g} [{low:.4g}, {high:.4g}]"
+        return m.text(mean) if pd.isna(low) else \
+            f"{m.text(mean)} [{m.text(low)}, {m.text(high)}]"
 
     rows = []
     for _, row in summary.iterrows():
@@ -270,8 +272,7 @@ def compact_summary(summary: pd.DataFrame, group_keys: list[str]) -> pd.DataFram
         out.update({"runs": row["runs"], "maps × seeds": unit_text(int(row["runs"]),
                                                                     int(row["maps"])),
                     "success": _rate(row), "failed": row["failed"]})
-        for m, heading in TABLE_METRICS:
-            if f"{m}_mean" in summary:
-                out[heading] = cell(row, m)
+        for m in table_metrics(lambda name: f"{name}_mean" in summary):
+            out[m.heading] = cell(row, m)
         rows.append(out)
     return pd.DataFrame(rows)

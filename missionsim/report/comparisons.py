@@ -17,47 +17,28 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from missionsim import plugins  # noqa: E402
 from missionsim.outputs import atomic_save_figure  # noqa: E402
 
 DPI = 110
 
-#: Axis labels with units of the summary metrics (the fault is in the fault model's own unit:
-#: a crack length for the Paris law, percent of capacity for the battery model).
-LABELS = {
-    "fault_eom_true": "true fault at end [fault units]",
-    "fault_eom_mean": "estimated fault at end [fault units]",
-    "damage": "damage drive K [-]",
-    "path_length": "path length [cells]",
-    "mission_time": "mission time [s]",
-    "travel_steps": "travel steps [ticks]",
-    "terrain_cost": "terrain cost [terrain x cells]",
-    "accomplished": "mission accomplished [fraction]",
-    "success_rate": "success rate (goal reached) [fraction]",
-    "damage_ratio": "damage / full-knowledge optimum [-]",
-}
-
-
-#: Axis labels with units of the scenario keys campaigns sweep most.
-KEY_LABELS = {
-    "fault.critical": "fault.critical: critical fault [fault units]",
-    "fault.p1": "fault.p1: Paris coefficient [-]",
-    "fault.p2": "fault.p2: Paris crack exponent [-]",
-    "fault.p3": "fault.p3: Paris load exponent [-]",
-    "vehicle.sensor_range": "vehicle.sensor_range: sensor range [cells]",
-    "estimator.guess": "estimator.guess: terrain of unseen cells [terrain]",
-    "cost.w_time": "cost.w_time [-]", "cost.w_terrain": "cost.w_terrain [-]",
-    "cost.w_prognosis": "cost.w_prognosis [-]",
-    "health.measurement_var": "health.measurement_var [fault units^2]",
-    "fault.process_var": "fault.process_var [fault units^2]",
-}
-
-
 def label(metric: str) -> str:
-    return LABELS.get(metric, metric)
+    """A metric's axis label with its unit, from its declaration
+    (:func:`missionsim.plugins.metric`)."""
+    return plugins.metric(metric).heading
+
+
+def better(metric: str) -> str:
+    """What a better value of ``metric`` is, in words: lower, higher or not ranked."""
+    return plugins.metric(metric).better
 
 
 def key_label(key: str) -> str:
-    return KEY_LABELS.get(key, key)
+    """A scenario key's axis label: the key with its label and unit where it declares them
+    (:func:`missionsim.config.key_label`)."""
+    from missionsim.config import key_label as scenario_key_label
+
+    return scenario_key_label(key)
 
 
 def _x_scale(ax, values: pd.Series) -> None:
@@ -189,16 +170,23 @@ def paired_figure(table: pd.DataFrame, metric: str, x: str | None, facet_keys: S
     ax_d.axhline(0.0, color="0.3", lw=0.8)
     ax_w.axhline(0.5, color="0.3", lw=0.8, ls="--")
     ax_r.axhline(1.0, color="0.3", lw=0.8)
-    ax_r.set_ylabel(f"median of {baseline} / case [-]")
-    ax_r.set_title(f"median ratio of {metric}, {baseline} over the case", fontsize=9)
+    direction = better(metric)
+    ratio = "case / " + baseline if direction != "lower" else f"{baseline} / case"
+    ax_r.set_ylabel(f"median of {ratio} [-]")
+    ax_r.set_title(f"median ratio of {metric}, {ratio}"
+                   + (" (above 1: the case is better)" if direction != "not ranked" else ""),
+                   fontsize=9)
     symlog = x is None and ax_d.get_yscale() == "symlog"
     ax_d.set_ylabel(f"case - {baseline}: {label(metric)}"
                     + ("\n(symmetric log scale)" if symlog else ""))
-    ax_w.set_ylabel(f"win rate: less {metric} than {baseline} [fraction]")
+    ax_w.set_ylabel(f"win rate: {direction} {metric} than {baseline} [fraction]"
+                    if direction != "not ranked" else
+                    f"win rate: none ({metric} declares no better direction)")
     ax_w.set_ylim(0, 1.12)
     over = " over the maps" if len(t) and bool((t.units < t.pairs).any()) else ""
     ax_d.set_title("paired mean difference, 95% interval" + over, fontsize=9)
-    ax_w.set_title(f"fraction of pairs where the case is lower, 95% interval{over}", fontsize=9)
+    ax_w.set_title(f"fraction of pairs where the case is {direction}, 95% interval{over}"
+                   if direction != "not ranked" else "no win rate: not ranked", fontsize=9)
     for ax in (ax_d, ax_w, ax_r):
         ax.grid(alpha=0.3)
     fig.suptitle(f"{title}: {metric} paired against {baseline} (same map and noise)",

@@ -22,6 +22,7 @@ from matplotlib import cbook  # noqa: E402
 from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
+from missionsim import plugins  # noqa: E402
 from missionsim.campaign.intervals import (  # noqa: E402
     Z95,
     count_units,
@@ -227,10 +228,21 @@ def missions_figure(missions: Sequence[tuple], path: Path) -> Path:
 #: How the success rate's interval is computed (:func:`missionsim.campaign.intervals.proportion_ci`).
 SUCCESS_INTERVAL = "Wilson, over the maps where runs share them"
 
-#: The campaign metrics that get a distribution figure: (column, axis label with its unit).
-METRICS = [("fault_eom_true", "true fault at end of mission [fault units]"),
-           ("terrain_cost", "terrain cost [terrain x cells]"),
-           ("path_length", "path length [cells]"), ("mission_time", "mission time [s]")]
+#: The metrics of the overview's distribution panels; their labels and units are their
+#: declarations' (:func:`missionsim.plugins.metric`).
+METRICS = ("fault_eom_true", "terrain_cost", "path_length", "mission_time")
+
+
+def metric_label(metric: str) -> str:
+    """A metric's axis label with its unit, from its declaration."""
+    return plugins.metric(metric).heading
+
+
+def plugins_builtin() -> tuple[str, ...]:
+    """The names of the built-in metrics."""
+    from missionsim.metrics import BUILTIN
+
+    return tuple(BUILTIN)
 
 
 def group_labels(runs: pd.DataFrame, group_keys: list[str]) -> tuple[pd.Series, list[str]]:
@@ -324,7 +336,7 @@ def _success(ax, runs: pd.DataFrame, labels: pd.Series, names: list[str]) -> Non
                     va="center", fontsize=8)
     ax.set_ylim(0, 1.08)
     _ticks(ax, names)
-    ax.set_ylabel("success rate (goal reached) [fraction]")
+    ax.set_ylabel(metric_label("success_rate"))
     ax.grid(axis="y", alpha=0.3)
 
 
@@ -333,7 +345,7 @@ def draw_campaign(runs: pd.DataFrame, group_keys: list[str], title: str) -> Figu
     point), the success rate and the fraction accomplished.  Returns the Figure."""
     labels, names = group_labels(runs, group_keys)
     ok = runs.status == "ok"
-    metrics = [(m, label) for m, label in METRICS if m in runs]
+    metrics = [(m, metric_label(m)) for m in METRICS if m in runs]
     units = {unit_text(int((labels == n).sum()), count_units(map_units(runs[labels == n])))
              for n in names}
     per = f"{len(runs) // max(1, len(names))} per case"
@@ -353,7 +365,7 @@ def draw_campaign(runs: pd.DataFrame, group_keys: list[str], title: str) -> Figu
     if "accomplished" in runs:
         values = [runs.loc[ok & (labels == n), "accomplished"].to_numpy(dtype=float)
                   for n in names]
-        _distribution(axes.flat[5], values, names, "mission accomplished [fraction]",
+        _distribution(axes.flat[5], values, names, metric_label("accomplished"),
                       np.random.default_rng(0))
         axes.flat[5].set_title("fraction of the mission accomplished", fontsize=10)
     else:
@@ -369,7 +381,9 @@ def campaign_figures(runs: pd.DataFrame, group_keys: list[str], title: str,
     labels, names = group_labels(runs, group_keys)
     ok = runs.status == "ok"
     made: list[tuple[Path, str]] = []
-    metrics = [(m, label) for m, label in METRICS if m in runs]
+    declared = [m.name for m in plugins.registry().metrics.values()
+                if m.table and m.name not in plugins_builtin()]  # a plugin's metrics too
+    metrics = [(m, metric_label(m)) for m in dict.fromkeys([*METRICS, *declared]) if m in runs]
     fig = draw_campaign(runs, group_keys, title)
     made.append((out / "campaign.png", "Overview: distributions per case and success rate"))
     atomic_save_figure(fig, made[-1][0])

@@ -3,8 +3,12 @@
 Under common random numbers (the default) every case of replication r drives the same map with
 the same noise seed, so a case and the baseline form *pairs*: same sweep point, same
 replication.  For each metric the table gives the mean paired difference (case - baseline)
-with a 95% interval, the win rate (the fraction of pairs where the case is lower: less fault,
-damage, time; ties counted apart) with its interval, and the median ratio baseline / case.
+with a 95% interval, the win rate (the fraction of pairs where the case is *better* in the
+metric's declared direction, :class:`missionsim.metrics.Metric`: lower fault, damage, time;
+higher success or accomplishment; ties counted apart) with its interval, and the median ratio
+oriented so that above 1 favours the case (baseline / case where lower is better, case /
+baseline where higher is).  A metric declared with no direction gets no win rate (NaN) and the
+ratio case / baseline.
 
 Replications that share a map (``maps`` < replications) are not independent, so the unit of
 the statistics is the map (:mod:`missionsim.campaign.intervals`): the interval of the mean
@@ -22,11 +26,14 @@ from collections.abc import Sequence
 import numpy as np
 import pandas as pd
 
+from missionsim import plugins
 from missionsim.campaign.intervals import mean_ci, proportion_ci
 
-COLUMNS = ["case", "baseline", "metric", "pairs", "units", "mean_diff", "diff_ci95_low",
-           "diff_ci95_high", "win_rate", "win_ci95_low", "win_ci95_high", "tie_rate",
-           "median_ratio"]
+COLUMNS = ["case", "baseline", "metric", "better", "pairs", "units", "mean_diff",
+           "diff_ci95_low", "diff_ci95_high", "win_rate", "win_ci95_low", "win_ci95_high",
+           "tie_rate", "median_ratio"]
+#: the columns of the statistics of one (case, metric), NaN where there are no pairs
+STATS = COLUMNS[COLUMNS.index("mean_diff"):]
 
 
 def paired_differences(runs: pd.DataFrame, baseline: str, metrics: Sequence[str],
@@ -39,6 +46,7 @@ def paired_differences(runs: pd.DataFrame, baseline: str, metrics: Sequence[str]
     1) every pair is its own unit and the intervals are about that map.
     """
     clustered = maps is not None and maps > 1
+    reg = plugins.registry()
     ok = runs[runs.status == "ok"]
     keys = list(point_keys)
     base = ok[ok.case == baseline]
@@ -61,25 +69,31 @@ def paired_differences(runs: pd.DataFrame, baseline: str, metrics: Sequence[str]
                 y = b.loc[common, metric].to_numpy(dtype=float)
                 keep = np.isfinite(x) & np.isfinite(y)
                 unit = np.asarray(common) % maps if clustered else np.asarray(common)
-                stats = _pair_stats(x[keep], y[keep], unit[keep], clustered)
+                direction = reg.metric(metric).direction
+                stats = _pair_stats(x[keep], y[keep], unit[keep], clustered, direction)
                 rows.append({**dict(zip(keys, point)), "case": case, "baseline": baseline,
-                             "metric": metric, **stats})
+                             "metric": metric, "better": reg.metric(metric).better, **stats})
     return pd.DataFrame(rows, columns=[*keys, *COLUMNS])
 
 
-def _pair_stats(x: np.ndarray, y: np.ndarray, unit: np.ndarray, clustered: bool) -> dict:
+def _pair_stats(x: np.ndarray, y: np.ndarray, unit: np.ndarray, clustered: bool,
+                direction: str | None = "lower") -> dict:
+    """The statistics of the pairs (case ``x``, baseline ``y``); a win is a better case value
+    in ``direction`` ("lower", "higher"; None: no win rate)."""
     d = x - y
     n = d.size
     out = {"pairs": n, "units": int(np.unique(unit).size) if n else 0}
     if n == 0:
-        return {**out, **dict.fromkeys(COLUMNS[5:], math.nan)}
-    win, tie = d < 0, d == 0
+        return {**out, **dict.fromkeys(STATS, math.nan)}
+    win, tie = (d > 0 if direction == "higher" else d < 0), d == 0
     clusters = unit if clustered else None
     _, mean, _, low, high = mean_ci(d, clusters)
-    w_low, w_high = proportion_ci(win, clusters)
+    w_low, w_high = proportion_ci(win, clusters) if direction else (math.nan, math.nan)
     pos = (x > 0) & (y > 0)
-    ratio = float(np.median(y[pos] / x[pos])) if pos.any() else math.nan
+    top, bottom = (y, x) if direction == "lower" else (x, y)  # above 1 favours the case
+    ratio = float(np.median(top[pos] / bottom[pos])) if pos.any() else math.nan
     return {**out, "mean_diff": mean,
-            "diff_ci95_low": low, "diff_ci95_high": high, "win_rate": float(win.mean()),
+            "diff_ci95_low": low, "diff_ci95_high": high,
+            "win_rate": float(win.mean()) if direction else math.nan,
             "win_ci95_low": w_low, "win_ci95_high": w_high, "tie_rate": float(tie.mean()),
             "median_ratio": ratio}
