@@ -101,7 +101,7 @@ def test_campaign_report_and_steps_dataset(campaign_dir, capsys):
     shown = _index_images(campaign_dir / "index.html")
     assert sorted(shown) == sorted(f"figures/{n}" for n in names)
     html = (campaign_dir / "index.html").read_text()
-    assert "prognosis" in html and "fault at end (true)" in html  # the summary table
+    assert "prognosis" in html and "true fault at end [fault units]" in html  # the summary table
     assert "<h2>Cases</h2>" in html  # what each case is
     assert "cost.w_prognosis = 1.0" in html and "cost.w_time = 1.0" in html
     steps = pd.read_parquet(campaign_dir / "steps")  # one parquet dataset
