@@ -77,6 +77,8 @@ EXAMPLES = {
   missionsim campaign scenarios/mc.toml --dry-run                  # what it would run
   missionsim campaign scenarios/mc.toml --workers 2 --steps --out reports/mc
   missionsim campaign scenarios/mc.toml --out reports/mc --resume  # after a crash or Ctrl-C
+  missionsim campaign scenarios/mc.toml --set replications=4 --set maps=2 --dry-run
+  missionsim campaign scenarios/mc.toml --set 'case[s2-terrain].cost.w_terrain=0.8' --set seed=7
   missionsim campaign scenarios/studies/payoff.toml --set prognosis.method=particle""",
     "report": """examples:
   missionsim report reports/mc-table1
@@ -150,11 +152,14 @@ def _parser() -> argparse.ArgumentParser:
     camp.add_argument("--out", type=Path, default=None,
                       help="output folder (default reports/<name>/)")
     camp.add_argument("--set", type=_assignment, action="append", default=[], metavar="KEY=VALUE",
-                      help="override a dotted key of the base scenario for every run "
-                           "(repeatable), e.g. prognosis.method=particle")
+                      help="set a key of the campaign file (replications=4, maps=2, seed=5, "
+                           "report.baseline=time, sweep.fault.p1=[1e-5,2e-5], a case's key "
+                           "case[NAME].cost.w_time=0.5) or override a dotted key of the base "
+                           "scenario for every run (prognosis.method=particle); repeatable")
     camp.add_argument("--dry-run", action="store_true",
-                      help="print the cases, sweeps, number of runs and output folder, and "
-                           "write nothing")
+                      help="print the cases, sweeps, number of runs, an estimate of the wall "
+                           "time (from up to 3 missions timed here, spread over --workers) and "
+                           "the output folder, and write nothing")
     camp.add_argument("--resume", action="store_true",
                       help="continue the campaign in --out (and retry its failed runs)")
     camp.add_argument("--force", action="store_true",
@@ -306,7 +311,7 @@ def _cmd_campaign(args: argparse.Namespace, console: Console) -> ExitCode:
     if args.dry_run:
         from missionsim.campaign.runner import dry_run
 
-        for line in dry_run(args.campaign, args.out, overrides):
+        for line in dry_run(args.campaign, args.out, overrides, workers=args.workers):
             console.print(line, markup=False, highlight=False, soft_wrap=True)
         return ExitCode.OK
     try:

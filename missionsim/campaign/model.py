@@ -93,6 +93,9 @@ class Campaign:
     code: dict[str, str] = field(default_factory=dict)
     #: of the base scenario, every run spec, ``input_hashes`` and ``code`` (:mod:`.inputs`)
     fingerprint: str = ""
+    #: the ``--set`` assignments it was loaded with, as given (campaign keys and base scenario
+    #: keys alike: :func:`missionsim.campaign.spec.split_settings`)
+    settings: dict[str, Any] = field(default_factory=dict)
 
     @property
     def axes(self) -> list[str]:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import statistics
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -11,12 +13,12 @@ from typing import Any
 import pandas as pd
 
 from missionsim.campaign.executors import make_executor
-from missionsim.campaign.model import Campaign
+from missionsim.campaign.model import Campaign, RunSpec
 from missionsim.campaign.progress import CampaignProgress
-from missionsim.campaign.spec import load_campaign
+from missionsim.campaign.spec import load_campaign, split_settings
 from missionsim.campaign.store import SUMMARY_CSV, RunStore
 from missionsim.campaign.summary import summarize
-from missionsim.campaign.worker import Job
+from missionsim.campaign.worker import Job, execute
 from missionsim.environment import check_environment
 from missionsim.outputs import atomic_write_text
 
@@ -100,15 +102,24 @@ DRY_RUN_CHECKED = 100_000
 DRY_RUN_VALUES = 20
 
 
+#: How many missions a dry run times for its estimate of the wall time, at most, and the
+#: seconds of timing after which it stops early (one mission is always timed)
+DRY_RUN_TIMED = 3
+DRY_RUN_BUDGET = 20.0
+
+
 def dry_run(path: str | os.PathLike, out: str | os.PathLike | None = None,
-            overrides: Mapping[str, Any] | None = None) -> list[str]:
+            overrides: Mapping[str, Any] | None = None, workers: int | None = None,
+            timed: int = DRY_RUN_TIMED) -> list[str]:
     """What ``execute_campaign`` would run, as lines of text, writing nothing: the base
-    scenario and its overrides, every case, the sweep and the sample, the number of runs and
-    the output folder (and whether it exists).
+    scenario and its overrides, every case, the sweep and the sample, the number of runs, an
+    estimate of the wall time and the output folder (and whether it exists).
 
     Up to :data:`DRY_RUN_CHECKED` runs, every run's scenario and map is checked as a real
     start would; beyond, the runs are counted, not expanded (10^18 runs answer at once), and a
-    line says that they were not checked one by one."""
+    line says that they were not checked one by one.  The estimate (:func:`time_estimate`)
+    runs up to ``timed`` of the campaign's missions here, in this process, and writes nothing
+    of them; ``timed=0`` skips it."""
     campaign = load_campaign(path, overrides, expand_runs=False)
     many = campaign.run_count > DRY_RUN_CHECKED
     if not many:
@@ -119,7 +130,10 @@ def dry_run(path: str | os.PathLike, out: str | os.PathLike | None = None,
     if many:
         lines.append(f"more than {DRY_RUN_CHECKED} runs: counted, not checked one by one (the "
                      "base scenario and the campaign's tables were checked)")
-    for key, value in (overrides or {}).items():
+    in_file, base = split_settings(overrides or {})
+    for key, value in in_file.items():
+        lines.append(f"  set in the campaign: {key} = {value!r}")
+    for key, value in base.items():
         lines.append(f"  overridden: {key} = {value!r}")
     lines.append(f"replications: {campaign.replications} per case and sweep point"
                  + (f", on {campaign.maps} random maps" if campaign.maps else ""))
@@ -135,9 +149,76 @@ def dry_run(path: str | os.PathLike, out: str | os.PathLike | None = None,
     for key, dist in campaign.sample.items():
         params = ", ".join(f"{k}={v:g}" for k, v in dist.params)
         lines.append(f"sample {key}: {dist.name}({params})")
+    if timed > 0:
+        lines += time_estimate(campaign, default_workers() if workers is None else workers,
+                               timed)
     state = "exists" if out_dir.exists() else "new"
     lines.append(f"output folder: {out_dir} ({state}); nothing was written")
     return lines
+
+
+def timed_specs(campaign: Campaign, timed: int) -> list[RunSpec]:
+    """The runs a dry run times: ``timed`` of them spread evenly over the run order (which is
+    case by case, so the first and the last case are among them); with runs not expanded, the
+    first replication of each case at the first sweep point, without the sample's draws."""
+    if campaign.runs:
+        n = len(campaign.runs)
+        picks = sorted({round(i * (n - 1) / max(1, timed - 1)) for i in range(timed)})
+        return [campaign.runs[i] for i in picks[:timed]]
+    first = {k: v[0] for k, v in campaign.sweep.items()}
+    return [RunSpec(i, case.name, 0, 0, campaign.seed, {**case.overrides, **first})
+            for i, case in enumerate(campaign.cases[:timed])]
+
+
+def time_estimate(campaign: Campaign, workers: int, timed: int = DRY_RUN_TIMED,
+                  clock: Callable[[], float] = time.perf_counter) -> list[str]:
+    """Lines estimating the campaign's wall time from a few of its missions, timed here.
+
+    Up to ``timed`` runs (:func:`timed_specs`) are executed one after the other in this
+    process, as a worker executes them (nothing is written), stopping early once
+    :data:`DRY_RUN_BUDGET` seconds are spent.  The estimate is a start-up plus runs x the
+    median time of a mission / the workers that share them (min(workers, runs)): the runs are
+    spread over the workers, each running one mission at a time, and every worker pays the
+    start-up once, at the same time as the others.  The start-up is what the first timed
+    mission took beyond the median (this process's first imports and compiled kernels, as a
+    fresh worker's), 0 when it was not slower.  Not in it: the variation between missions
+    beyond what the timed ones show (their range is printed) and an uneven last round of
+    runs."""
+    job = Job.here(campaign.base, False)
+    times: list[float] = []
+    failed: list[str] = []
+    spent = 0.0
+    for spec in timed_specs(campaign, timed):
+        start = clock()
+        record = execute(spec, job)
+        took = clock() - start
+        spent += took
+        times.append(took)
+        if record.status != "ok":
+            failed.append(f"{spec.run_id}: {record.error}")
+        if spent > DRY_RUN_BUDGET:
+            break
+    runs = campaign.run_count
+    share = max(1, min(int(workers), runs))
+    per = statistics.median(times)
+    startup = max(0.0, times[0] - per) if len(times) > 1 else 0.0
+    total = startup + runs * per / share
+    lines = [f"estimated wall time: {_duration(total)} ({runs} runs x {per:.3g} s a mission, "
+             f"the median of {len(times)} timed here ({min(times):.3g}-{max(times):.3g} s), / "
+             f"{share} worker{'s' * (share != 1)}, + {startup:.3g} s start-up of a worker)"]
+    lines += [f"  a timed mission failed: {line}" for line in failed]
+    return lines
+
+
+def _duration(seconds: float) -> str:
+    """A wall time in words: 42 s, 3.5 min, 2.1 h, 3.2 days."""
+    if seconds < 90:
+        return f"{seconds:.3g} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.3g} min"
+    if seconds < 172_800:
+        return f"{seconds / 3600:.3g} h"
+    return f"{seconds / 86_400:.3g} days"
 
 
 def run_campaign(path: str | os.PathLike, workers: int | None = None,

@@ -16,6 +16,7 @@ and :mod:`missionsim.campaign.expansion` expands them into runs and checks every
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import numbers
 import os
@@ -56,12 +57,130 @@ def load_campaign(path: str | os.PathLike, overrides: Mapping[str, Any] | None =
                   expand_runs: bool = True) -> Campaign:
     """Read a campaign file, validate it and every run's scenario, and expand it into runs.
 
-    ``overrides`` (dotted key -> value, the command line's ``--set``) change the base scenario
-    of every run; a key that a case, the sweep or the sample varies cannot be overridden.
-    ``expand_runs=False``: the tables and the base scenario only, with no runs (``runs`` is
-    empty; :attr:`Campaign.run_count` counts them): what a dry run of very many runs shows."""
+    ``overrides`` (dotted key -> value, the command line's ``--set``) set keys of the campaign
+    file or of its base scenario (:func:`split_settings` tells which): a campaign key
+    (``replications``, ``maps``, ``seed``, ``report.baseline``, ``sweep.fault.p1``, a case's
+    key ``case[s2].cost.w_time`` ...) is set in the file's tables before they are read, as if
+    the file said so; any other key changes the base scenario of every run, and may not be one
+    that a case, the sweep or the sample varies.  ``expand_runs=False``: the tables and the base
+    scenario only, with no runs (``runs`` is empty; :attr:`Campaign.run_count` counts them):
+    what a dry run of very many runs shows."""
     file = Path(path)
-    return campaign_from_mapping(read_toml(file, "campaign file"), file, overrides, expand_runs)
+    data = read_toml(file, "campaign file")
+    settings = dict(overrides or {})
+    in_file, base = split_settings(settings)
+    if in_file:
+        data = set_campaign_keys(data, in_file, file)
+    try:
+        campaign = campaign_from_mapping(data, file, base, expand_runs)
+    except ConfigError as e:
+        source = _set_source(e.key, in_file)
+        if source is None:
+            raise
+        raise ConfigError(file, e.key, f"{e.message} (set by {option('set')} {source})") \
+            from None
+    return dataclasses.replace(campaign, settings=settings)
+
+
+# ---- --set of campaign keys -------------------------------------------------------------------
+
+def split_settings(settings: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The ``--set`` assignments of a campaign split into those of the campaign file and those
+    of its base scenario.
+
+    A key belongs to the campaign file when its first dotted part is one of the file's own keys
+    (:data:`TOP_KEYS`: ``name``, ``seed``, ``replications``, ``maps``, ``case``, ``sweep``,
+    ``sample``, ``report``, ...) or it starts with ``case[NAME]``; every other key is the base
+    scenario's.  ``name`` and ``seed`` are therefore the campaign's (its folder and master
+    seed): in a campaign the base scenario's own name and seed are not used, every run's seed
+    derives from the master seed."""
+    in_file: dict[str, Any] = {}
+    base: dict[str, Any] = {}
+    for key, value in settings.items():
+        head = key.split(".", 1)[0]
+        (in_file if head in TOP_KEYS or key.startswith("case[") else base)[key] = value
+    return in_file, base
+
+
+def set_campaign_keys(data: Mapping, settings: Mapping[str, Any], file: Path) -> dict:
+    """A copy of the campaign file's tables with ``settings`` (dotted campaign keys, see
+    :func:`split_settings`) set in them.
+
+    ``case[NAME].KEY`` (or ``case.NAME.KEY`` for a name without a dot) sets ``KEY`` in the
+    case named NAME; another dotted key is set in the tables it names, in whichever spelling the
+    file used (``[sweep.fault] p1 = ...`` or ``[sweep] "fault.p1" = ...``), or created."""
+    import copy
+
+    out = copy.deepcopy(dict(data))
+    for key, value in settings.items():
+        if key.startswith("case[") or key.startswith("case."):
+            name, rest = _case_key(key, out.get("case"), file)
+            table = _case_table(out, name)
+            _set_in(table, rest.split("."), value, key)
+        else:
+            _set_in(out, key.split("."), value, key)
+    return out
+
+
+def _case_key(key: str, cases: Any, file: Path) -> tuple[str, str]:
+    """The case name and the key within it of ``case[NAME].KEY`` or ``case.NAME.KEY``."""
+    names = [c.get("name", f"case{i}") for i, c in enumerate(cases or [], 1)
+             if isinstance(c, Mapping)]
+    if key.startswith("case["):
+        name, sep, rest = key[len("case["):].partition("].")
+    else:  # case.NAME.KEY: the longest case name that fits (a name may hold a dot)
+        body = key[len("case."):]
+        fits = [n for n in names if isinstance(n, str) and body.startswith(n + ".")]
+        name = max(fits, key=len) if fits else body.split(".", 1)[0]
+        sep, rest = ".", body[len(name) + 1:]
+    if not sep or not rest:
+        raise ConfigError(f"{option('set')} {key}", None, "expected case[NAME].KEY=VALUE (or "
+                          "case.NAME.KEY=VALUE), a dotted key of the case named NAME")
+    if name not in names:
+        raise ConfigError(f"{option('set')} {key}", None, f"names no case of {file}: "
+                          f"{name!r} (cases: {', '.join(map(str, names)) or 'none'})")
+    return name, rest
+
+
+def _case_table(data: dict, name: str) -> dict:
+    for i, table in enumerate(data["case"], 1):
+        if isinstance(table, Mapping) and table.get("name", f"case{i}") == name:
+            return table  # type: ignore[return-value]  # a dict of the deep copy
+    raise AssertionError(name)  # pragma: no cover - _case_key found it
+
+
+def _set_in(table: dict, parts: list[str], value: Any, key: str) -> None:
+    """Set the dotted ``parts`` in ``table``: where a level already holds the rest as one
+    quoted dotted key, there; else one table per part (made where missing)."""
+    for i in range(len(parts) - 1):
+        rest = ".".join(parts[i:])
+        if rest in table:
+            table[rest] = value
+            return
+        node = table.get(parts[i])
+        if node is None:
+            node = table[parts[i]] = {}
+        if not isinstance(node, dict):
+            raise ConfigError(f"{option('set')} {key}", None, f"{'.'.join(parts[:i + 1])} is "
+                              f"not a table in the campaign file (it is {node!r})")
+        table = node
+    table[parts[-1]] = value
+
+
+def _set_source(error_key: str | None, settings: Mapping[str, Any]) -> str | None:
+    """The ``--set`` assignment an error's key came from (the key itself, a table above or
+    below it, or the case it sets a key of), or None."""
+    if not error_key:
+        return None
+    for key, value in settings.items():
+        spelled = ("case[" + key[len("case."):].replace(".", "].", 1)
+                   if key.startswith("case.") else key)
+        case = spelled.split("].", 1)[0] + "]" if spelled.startswith("case[") else None
+        for k in (key, spelled):
+            if (error_key == k or error_key.startswith(k + ".") or k.startswith(error_key + ".")
+                    or (case is not None and error_key.startswith(case))):
+                return f"{key}={value!r}"
+    return None
 
 
 def campaign_from_mapping(data: Mapping, file: str | os.PathLike,

@@ -253,6 +253,7 @@ class RunStore:
             "report": c.report.to_dict(),
             "cases": [{"name": case.name, "overrides": case.overrides} for case in c.cases],
             "sweep": c.sweep, "linked": c.linked, "replications": c.replications,
+            "set": c.settings,  # the --set assignments, campaign and base scenario keys alike
             "provenance": provenance(chosen_components(
                 build_scenario(c.base, spec) for spec in one_per_component_choice(c.runs))),
         }
