@@ -1,9 +1,19 @@
 """The building blocks of the contract checks: the paper's loads, components built the way
-the engine builds them, and the Monte Carlo oracle."""
+the engine builds them, the one convention for a check's keys, and the Monte Carlo oracle.
+
+The convention: a check takes the keys of a scenario section as a dict, under the section's
+name (``fault={"p1": 1e-4, "fracture": 2000.0}``, ``prognosis={...}``, ``cost={...}``,
+``estimator={...}``), the built-in keys and the component's own alike, as a scenario file writes
+them.  A section's config object (``FaultConfig``, ``CostConfig``, ``EstimatorConfig``) is
+accepted for one release with a DeprecationWarning (:func:`section_keys`).
+"""
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import warnings
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -33,17 +43,55 @@ def _with_defaults(config: Any, factory: Any) -> Any:
     return dataclasses.replace(config, params=values) if declared else config
 
 
+def section_config(section: str, factory: Any = None, **keys: Any) -> Any:
+    """The config object of a scenario section (``fault``: a FaultConfig, ...) with ``keys``
+    set, built-in or the component's own (``params``), the component's other own keys at
+    their declared defaults."""
+    from missionsim.sections import SECTIONS
+
+    cls = SECTIONS[section]
+    builtin = {f.name for f in dataclasses.fields(cls)} - {"params"}
+    own = {k: v for k, v in keys.items() if k not in builtin}
+    if own and "params" not in {f.name for f in dataclasses.fields(cls)}:
+        raise TypeError(f"[{section}] has no key {next(iter(own))!r}")
+    cfg = cls(**{k: v for k, v in keys.items() if k in builtin},
+              **({"params": tuple(own.items())} if own else {}))
+    return _with_defaults(cfg, factory)
+
+
 def fault_config(factory: Any = None, **keys: Any) -> Any:
     """A :class:`~missionsim.config.FaultConfig` with ``keys`` set (built-in or the model's own)."""
-    import dataclasses
+    return section_config("fault", factory, **keys)
 
-    from missionsim.config import FaultConfig
 
-    builtin = {f.name for f in dataclasses.fields(FaultConfig)}
-    own = {k: v for k, v in keys.items() if k not in builtin}
-    cfg = FaultConfig(**{k: v for k, v in keys.items() if k in builtin},
-                      params=tuple(own.items()))
-    return _with_defaults(cfg, factory)
+def config_keys(config: Any) -> dict[str, Any]:
+    """A section's config object as the dict of its keys: the built-in fields and the
+    component's own (``params``)."""
+    keys = {f.name: getattr(config, f.name) for f in dataclasses.fields(config)
+            if f.name != "params"}
+    keys.update(dict(getattr(config, "params", ()) or ()))
+    return keys
+
+
+def section_keys(value: Any, section: str, check: str, stacklevel: int = 3) -> dict[str, Any]:
+    """The keys of a scenario section that the check ``check`` was given: a dict as it is; the
+    section's config object (a FaultConfig for ``fault``), the older convention, converted with
+    a DeprecationWarning; None as no keys.  Anything else is a TypeError saying what to pass."""
+    from missionsim.sections import SECTIONS
+
+    if value is None:
+        return {}
+    if isinstance(value, Mapping):
+        return dict(value)
+    cls = SECTIONS[section]
+    if isinstance(value, cls):
+        warnings.warn(f"{check}: pass the [{section}] keys as a dict, {section}={{...}} (the "
+                      f"built-in keys and the component's own); a config object "
+                      f"({cls.__name__}) is deprecated and will be refused in the next release",
+                      DeprecationWarning, stacklevel=stacklevel)
+        return config_keys(value)
+    raise TypeError(f"{check}: {section} must be a dict of [{section}] keys (e.g. "
+                    f"{section}={{...}}), got {type(value).__name__}")
 
 
 def scenario_for(fault: Any, prognoser: Any = None, **dotted: Any) -> Any:

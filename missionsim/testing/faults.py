@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -16,13 +17,15 @@ from missionsim.health.protocols import (
     undeclared_kernels,
     uses_kernel,
 )
+from missionsim.sections import FaultConfig
 from missionsim.testing.common import (
     PAPER_SPEEDS,
     PAPER_TERRAINS,
     _drives,
-    _with_defaults,
-    fault_config,
+    config_keys,
     paper_load,
+    section_config,
+    section_keys,
 )
 
 
@@ -31,13 +34,15 @@ def _runs(model: Any, protocol: type, kernel: str) -> bool:
     return isinstance(model, protocol) and uses_kernel(model, kernel)
 
 
-def check_fault_model(factory: Callable[[Any], Any], config: Any = None, *,
+def check_fault_model(factory: Callable[[Any], Any], fault: Mapping[str, Any] | None = None, *,
                       clear_of_zero: float = 20.0, static_without_load: bool = True,
-                      seed: int = 0) -> Any:
+                      seed: int = 0, config: Any = None) -> Any:
     """Check a fault model against the :class:`~missionsim.health.base.FaultModel` contract.
 
-    ``factory(config)`` builds the model (``config``: a FaultConfig, by default the built-in
-    defaults with the model's declared keys).  ``clear_of_zero`` is a fault level at which the
+    ``factory(config)`` builds the model from the FaultConfig of ``fault``, a dict of
+    ``[fault]`` keys (built-in or the model's own, as check_prognoser takes them; the rest at
+    their defaults).  A FaultConfig, as ``fault`` or as the older ``config=``, is accepted for
+    one release with a DeprecationWarning.  ``clear_of_zero`` is a fault level at which the
     model is smooth (finite differences and the EKF are checked there).  Pass
     ``static_without_load=False`` for a model that changes while the vehicle stands still.
     Checks: the drive and the damage proxy are finite, >= 0, zero for no time, additive over
@@ -49,8 +54,14 @@ def check_fault_model(factory: Callable[[Any], Any], config: Any = None, *,
     where it applies to the model (:func:`missionsim.health.protocols.uses_kernel`), equals its
     numpy reference.  Returns the model.
     """
-    config = fault_config(factory) if config is None else _with_defaults(config, factory)
-    model = factory(config)
+    if config is not None:
+        warnings.warn("check_fault_model: config= is deprecated; pass the [fault] keys as a "
+                      "dict, fault={...}", DeprecationWarning, stacklevel=2)
+        if fault is not None:
+            raise TypeError("check_fault_model: pass fault= only (config= is its old name)")
+        fault = config_keys(config) if isinstance(config, FaultConfig) else config
+    keys = section_keys(fault, "fault", "check_fault_model")
+    model = factory(section_config("fault", factory, **keys))
     for attr in ("name", "process_var", "critical", "initial_mean", "initial_var", "floor"):
         assert hasattr(model, attr), f"fault model lacks attribute {attr!r}"
     undeclared = undeclared_kernels(model)
@@ -65,13 +76,20 @@ def check_fault_model(factory: Callable[[Any], Any], config: Any = None, *,
     for what in ("drive", "proxy"):
         fn = getattr(model, what)
         out = np.asarray(fn(L, D), dtype=float)
-        assert out.shape == L.shape, f"{what} must broadcast elementwise: shape {out.shape}"
-        assert np.all(np.isfinite(out)) and np.all(out >= 0), f"{what} must be finite and >= 0"
-        assert np.allclose(fn(loads, np.zeros_like(loads)), 0.0), f"{what} of no time must be 0"
-        assert np.all(np.diff(out, axis=0) >= -1e-12 * np.abs(out[1:])), \
-            f"{what} must not decrease with the load"
-        assert np.all(np.diff(out, axis=1) >= -1e-12 * np.abs(out[:, 1:])), \
-            f"{what} must not decrease with the duration"
+        assert out.shape == L.shape, \
+            f"{what} must broadcast elementwise: loads and durations {L.shape}, got {out.shape}"
+        bad = ~(np.isfinite(out) & (out >= 0))
+        assert not bad.any(), (f"{what} must be finite and >= 0: {what}({_at(L, D, bad)}) = "
+                               f"{float(out[bad][0])!r}")
+        none = np.asarray(fn(loads, np.zeros_like(loads)), dtype=float)
+        assert np.allclose(none, 0.0), \
+            f"{what} of no time must be 0: {what}(loads, 0) = {_first(none, none != 0)}"
+        for axis, words in ((0, "load"), (1, "duration")):
+            step = np.diff(out, axis=axis)
+            later = out[1:] if axis == 0 else out[:, 1:]
+            down = step < -1e-12 * np.abs(later)
+            assert not down.any(), (
+                f"{what} must not decrease with the {words}: {_decrease(out, L, D, axis, down)}")
         np.testing.assert_allclose(fn(loads, 0.3) + fn(loads, 0.7), fn(loads, 1.0), rtol=1e-9,
                                    atol=1e-300, err_msg=f"{what} must be additive over pieces")
     _check_floor(model, seed)
@@ -81,6 +99,27 @@ def check_fault_model(factory: Callable[[Any], Any], config: Any = None, *,
     _check_scalar_paths(model, clear_of_zero, seed)
     _check_compiled(model, clear_of_zero, seed)
     return model
+
+
+def _at(L: np.ndarray, D: np.ndarray, where: np.ndarray) -> str:
+    """The first (load, duration) where ``where`` holds, as text."""
+    i = tuple(int(x[0]) for x in np.nonzero(where))
+    return f"load {L[i]:.4g}, duration {D[i]:.4g}"
+
+
+def _first(values: np.ndarray, where: np.ndarray) -> str:
+    """The first value where ``where`` holds, with its index."""
+    i = int(np.flatnonzero(where)[0])
+    return f"{float(values.ravel()[i])!r} (entry {i})"
+
+
+def _decrease(out: np.ndarray, L: np.ndarray, D: np.ndarray, axis: int,
+              down: np.ndarray) -> str:
+    """The first pair of grid points where the values decrease along ``axis``, as text."""
+    i, j = (int(x[0]) for x in np.nonzero(down))
+    a, b = (i, j), ((i + 1, j) if axis == 0 else (i, j + 1))
+    return (f"{float(out[a])!r} at load {L[a]:.4g}, duration {D[a]:.4g} but "
+            f"{float(out[b])!r} at load {L[b]:.4g}, duration {D[b]:.4g}")
 
 
 def _check_floor(model: Any, seed: int) -> None:
@@ -96,11 +135,13 @@ def _check_floor(model: Any, seed: int) -> None:
     for k in (0.0, float(_drives(model, [paper_load(0.75, 0.4)])[0])):
         out = np.asarray(model.truth_step(starts, k, rng), dtype=float)
         assert out.shape == starts.shape and np.all(out >= floor), \
-            f"truth_step must hold the fault at its floor {floor:g}: min {out.min():.4g}"
+            (f"truth_step must hold the fault at its floor {floor:g}: from starts at and near "
+             f"it with drive {k:.4g}, min {out.min():.6g} (shape {out.shape}, in {starts.shape})")
         for f in (floor, floor + 0.1 * sd):
             for _ in range(200):
                 x = float(model.truth_step(float(f), k, rng))
-                assert x >= floor, f"truth_step of a float went below the floor {floor:g}: {x}"
+                assert x >= floor, (f"truth_step of a float went below the floor {floor:g}: "
+                                    f"{x!r} from {f:g} with drive {k:.4g}")
 
 
 def _check_proxy_ranks_plans(model: Any, seed: int) -> None:
@@ -116,33 +157,41 @@ def _check_proxy_ranks_plans(model: Any, seed: int) -> None:
         ends.append(float(f))
     rank = lambda x: np.argsort(np.argsort(x))  # noqa: E731
     rho = np.corrcoef(rank(proxies), rank(ends))[0, 1]
-    assert rho > 0.95, f"the summed damage proxy must rank plans like the noise-free end fault " \
-                       f"(Spearman {rho:.3f})"
+    assert rho > 0.95, ("the summed damage proxy must rank plans like the noise-free end fault: "
+                        f"Spearman correlation {rho:.3f} over 40 random plans, expected > 0.95")
 
 
 def _check_steps(model: Any, clear: float, static: bool, seed: int) -> None:
     f = np.array([0.0, 0.5 * clear, clear, 2.0 * clear])
     k = _drives(model, [paper_load(0.55, 0.25)])[0]
     out = np.asarray(model.mean_step(f[None, :], np.array([[k], [2.0 * k]])))
-    assert out.shape == (2, 4), f"mean_step must broadcast (2, 1) drives over (1, 4) faults: {out.shape}"
-    assert np.all(np.isfinite(out)), "mean_step must be finite"
+    assert out.shape == (2, 4), \
+        f"mean_step must broadcast (2, 1) drives over (1, 4) faults to (2, 4), got {out.shape}"
+    assert np.all(np.isfinite(out)), f"mean_step must be finite: mean_step({f}, {k:.4g}) = {out}"
     assert np.all(out[1] >= out[0]) and np.all(out[0] >= f - 1e-12), \
-        "mean_step must not decrease with the drive"
+        (f"mean_step must not decrease with the drive: from faults {f.tolist()}, drive "
+         f"{k:.4g} gives {out[0].tolist()} and drive {2 * k:.4g} gives {out[1].tolist()}")
     if static:
         np.testing.assert_allclose(model.mean_step(f, 0.0), f, rtol=1e-12, atol=1e-12,
-                                   err_msg="with no drive the noise-free fault must not change")
+                                   err_msg="with no drive the noise-free fault must not change "
+                                           "(actual: mean_step(f, 0), desired: f)")
     rng = np.random.default_rng(seed)
     n = 200_000
     start = np.full(n, clear)
     samples = np.asarray(model.truth_step(start, k, rng), dtype=float)
-    assert samples.shape == (n,), "truth_step must keep the shape of the faults"
+    assert samples.shape == (n,), \
+        f"truth_step must keep the shape of the faults: ({n},) in, {samples.shape} out"
     expect = float(model.mean_step(np.array(clear), k))
     sd = math.sqrt(model.process_var)
-    assert abs(samples.mean() - expect) < 5 * sd / math.sqrt(n) + 1e-12, \
-        "truth_step must be mean_step plus zero-mean noise"
+    bound = 5 * sd / math.sqrt(n) + 1e-12
+    assert abs(samples.mean() - expect) < bound, \
+        (f"truth_step must be mean_step plus zero-mean noise: from {clear:g} with drive {k:.4g}, "
+         f"the mean of {n} truth steps is {samples.mean():.6g}, mean_step gives {expect:.6g} "
+         f"(allowed difference {bound:.3g}: 5 standard errors)")
     if model.process_var > 0:
         assert abs(samples.var() / model.process_var - 1.0) < 0.02, \
-            "truth_step noise must have variance process_var"
+            (f"truth_step noise must have variance process_var: {samples.var():.6g} over {n} "
+             f"steps, process_var {model.process_var:.6g} (allowed: within 2 %)")
 
 
 def _check_linearize(model: Any, clear: float) -> None:
@@ -150,16 +199,18 @@ def _check_linearize(model: Any, clear: float) -> None:
     for mean, var in ((0.0, 0.01), (0.0, 0.0), (-0.5, 0.01), (1e-6, 1e-8)):
         m, jac = model.linearize(np.array([mean]), np.array([var]), np.array([k]))
         assert np.all(np.isfinite(m)) and np.all(np.isfinite(jac)), \
-            f"linearize must be finite near zero (mean {mean}, var {var})"
+            (f"linearize must be finite near zero: linearize(mean {mean}, var {var}, drive "
+             f"{k:.4g}) = ({m}, {jac})")
     f = np.array([clear, 2.0 * clear])
     m, jac = model.linearize(f, np.full(2, 1e-10), np.full(2, k))
     np.testing.assert_allclose(m, model.mean_step(f, k), rtol=1e-6,
                                err_msg="clear of zero with no spread, linearize's mean must be "
-                                       "mean_step")
+                                       "mean_step (actual: linearize, desired: mean_step)")
     h = 1e-4 * clear
     numeric = (model.mean_step(f + h, k) - model.mean_step(f - h, k)) / (2 * h)
     np.testing.assert_allclose(jac, numeric, rtol=1e-4,
-                               err_msg="clear of zero, linearize's Jacobian must be d mean_step/df")
+                               err_msg="clear of zero, linearize's Jacobian must be d mean_step/df "
+                                       "(actual: the Jacobian, desired: central differences)")
 
 
 def _check_scalar_paths(model: Any, clear: float, seed: int) -> None:
@@ -170,7 +221,8 @@ def _check_scalar_paths(model: Any, clear: float, seed: int) -> None:
         a = model.truth_step(float(f), float(k), np.random.default_rng(seed))
         b = model.truth_step(np.array(f), float(k), np.random.default_rng(seed))
         assert float(a) == _approx(float(b)), \
-            f"truth_step of a float ({float(a)}) != of an array ({float(b)})"
+            (f"truth_step of a float ({float(a)!r}) != of an array ({float(b)!r}) from {f:g} "
+             f"with drive {float(k):.4g} and the same generator")
     if _runs(model, CompiledLinearizeTick, "linearize_tick"):
         tick = model.linearize_tick
         for mean, var in ((0.0, 0.01), (-0.5, 0.01), (0.5 * clear, 0.1), (clear, 1e-8)):
@@ -178,7 +230,9 @@ def _check_scalar_paths(model: Any, clear: float, seed: int) -> None:
             m0, jac0 = model.linearize(np.array([mean]), np.array([var]), np.array([k]))
             np.testing.assert_allclose([m, jac], [float(np.ravel(m0)[0]), float(np.ravel(jac0)[0])],
                                        rtol=1e-12, atol=1e-15,
-                                       err_msg="linearize_tick != linearize")
+                                       err_msg=f"linearize_tick != linearize at mean {mean}, "
+                                               f"var {var} (actual: linearize_tick, desired: "
+                                               "linearize)")
 
 
 def _approx(value: float) -> Any:
@@ -220,8 +274,9 @@ def _check_compiled(model: Any, clear: float, seed: int) -> None:
             f, first = model.particle_predict(near, 0.0 * drives, n_ticks, noise, critical)
             f_ref, _ = particle_predict_reference(model, near, 0.0 * drives, n_ticks, noise,
                                                   critical)
-            assert np.all(f >= model.floor), "compiled particle_predict must hold particles " \
-                                             "at the floor"
+            assert np.all(f >= model.floor), \
+                (f"compiled particle_predict must hold particles at the floor "
+                 f"{float(model.floor):g}: min {float(np.min(f)):.6g}")
             np.testing.assert_allclose(f, f_ref, rtol=1e-9, atol=1e-12,
                                        err_msg="compiled particle_predict != reference at the "
                                                "floor")
