@@ -251,17 +251,17 @@ def summary_table(summary: dict) -> Table:
     table.add_column("metric", style="bold")
     table.add_column("value", justify="right")
     table.add_row("outcome", str(summary.get("outcome")))
-    reg = plugins.registry()
-    extra = [m.name for m in reg.metrics.values() if m.table and m.name not in MISSION_ROWS]
+    extra = [m.name for m in plugins.declared_metrics()
+             if m.table and m.name not in MISSION_ROWS]
     for key in (*MISSION_ROWS, *extra):
         if key in summary:
-            metric = reg.metric(key)
+            metric = plugins.metric(key)
             unit = f" {metric.unit}" if metric.unit else ""
             table.add_row(key, Text(f"{metric.text(summary[key])}{unit}"))  # not markup
-    estimate = reg.metric("fault_eom_mean")
+    estimate = plugins.metric("fault_eom_mean")
     table.add_row("fault_eom (estimate)",
                   f"N({estimate.text(summary['fault_eom_mean'])}, "
-                  f"{reg.metric('fault_eom_var').text(summary['fault_eom_var'])})"
+                  f"{plugins.metric('fault_eom_var').text(summary['fault_eom_var'])})"
                   + (f" {estimate.unit}" if estimate.unit else ""))
     return table
 
@@ -280,8 +280,9 @@ def _cmd_plugins(args: argparse.Namespace, console: Console) -> ExitCode:
         if info.distribution and info.origin != "built-in":
             source = f"{source} ({info.origin})"
         observes = ", ".join(h.removeprefix("missionsim_") for h in info.observers)
-        rows = (*info.components,
-                *((("metrics", ", ".join(info.metrics), "", ()),) if info.metrics else ()))
+        declared = ", ".join(info.metrics[:4]) + (f", ... ({len(info.metrics)} in all)"
+                                                  if len(info.metrics) > 4 else "")
+        rows = (*info.components, *((("metrics", declared, "", ()),) if info.metrics else ()))
         rows = rows or (("observer", "", "", ()),)
         for i, (kind, name, key, own) in enumerate(rows):
             first = i == 0

@@ -9,6 +9,7 @@ answered), so ``pm.trace``, ``pm.add_hookcall_monitoring`` and hookwrappers see 
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import os
 from dataclasses import dataclass, field
@@ -416,10 +417,49 @@ def component(kind: str, name: str) -> Any:
     return registry().component(kind, name)
 
 
+#: Metric declarations read from a result folder (its campaign.json), for the metrics that no
+#: plugin of this process declares: a report drawn where the plugin is not installed
+_RECORDED: dict[str, Metric] = {}
+
+
 def metric(name: str) -> Metric:
-    """The declaration of the output metric ``name`` (label, unit, direction, format) in the
-    default registry: the one place every table and figure looks a metric up."""
-    return registry().metric(name)
+    """The declaration of the output metric ``name`` (label, unit, direction, format): the
+    default registry's, else one recorded with the results being read
+    (:func:`record_metrics`), else :func:`missionsim.metrics.undeclared`.  The one place every
+    table and figure looks a metric up."""
+    return registry().metrics.get(name) or _RECORDED.get(name) or undeclared(name)
+
+
+def declared_metrics() -> list[Metric]:
+    """Every declared metric, in declaration order: the registry's, then the recorded ones no
+    plugin of this process declares."""
+    known = registry().metrics
+    return [*known.values(), *(m for n, m in _RECORDED.items() if n not in known)]
+
+
+def plugin_metrics() -> dict[str, dict[str, Any]]:
+    """The metrics the plugins (not the built-ins) of this process declare, as plain data for a
+    result folder's manifest (:func:`record_metrics` reads them back)."""
+    reg = registry()
+    return {name: {k: v for k, v in dataclasses.asdict(m).items() if k not in ("name", "declared")}
+            for name, m in reg.metrics.items() if reg.metric_owners.get(name) != "missionsim.metrics"}
+
+
+def record_metrics(declarations: dict[str, dict[str, Any]] | None) -> None:
+    """Make :func:`metric` also know ``declarations`` (a result folder's manifest's
+    :func:`plugin_metrics`), for the rest of the process: fallbacks only, a plugin's own
+    declaration wins, and the first recorded one of a name stays.  A declaration that is not
+    valid is left out."""
+    for name, fields in (declarations or {}).items():
+        try:
+            m = Metric(name, **{k: v for k, v in fields.items() if k in _METRIC_FIELDS})
+        except TypeError:
+            continue
+        if metric_problem(m) is None:
+            _RECORDED.setdefault(name, m)
+
+
+_METRIC_FIELDS = ("label", "unit", "direction", "format", "doc", "share", "table")
 
 
 def component_params(kind: str, name: str) -> dict[str, Any]:

@@ -6,6 +6,7 @@ Oracles: win rates and ratios counted by hand on small paired tables."""
 from __future__ import annotations
 
 import io
+import json
 
 import numpy as np
 import pandas as pd
@@ -156,3 +157,42 @@ def test_missionsim_plugins_lists_what_a_plugin_declares(missionsim_use):
     mine = [i for i in plugins.describe(reg) if "phm_coverage95" in i.metrics]
     assert mine and mine[0].metrics == ("phm_coverage95", "phm_spread")
     assert info.name in ("missionsim.metrics", mine[0].name)
+
+
+def test_a_campaign_compares_a_plugin_metric_in_its_direction_and_records_it(monkeypatch,
+                                                                            tmp_path, capsys):
+    """End to end, the plugin in every process (MISSIONSIM_PLUGINS): the paired win rate of a
+    higher-is-better metric counts the pairs where the case is higher (counted here from
+    runs.parquet), its label and unit reach the terminal table and the report, and
+    campaign.json keeps the declaration for a report drawn where the plugin is not loaded."""
+    from campaign_kit import TWO_CASES, write_campaign
+
+    from missionsim.cli import main
+    from missionsim.report import make_report
+
+    body = TWO_CASES + '[report]\nbaseline = "prognosis"\nmetrics = ["avg_speed"]\n'
+    path = write_campaign(tmp_path / "camp", body, replications=2, maps=2)
+    out = tmp_path / "out"
+    monkeypatch.setenv("MISSIONSIM_PLUGINS", "missionsim_metric_plugin")
+    plugins.reset()
+    try:
+        assert main(["campaign", str(path), "--out", str(out), "--workers", "1",
+                     "--quiet"]) == 0
+        assert "average speed [cells/s]" in capsys.readouterr().out  # the terminal table
+    finally:
+        plugins.reset()
+    # the report, drawn where the plugin is not loaded: campaign.json has the declaration
+    monkeypatch.delenv("MISSIONSIM_PLUGINS")
+    monkeypatch.setattr(plugins, "_RECORDED", {})
+    assert plugins.metric("avg_speed").declared is False
+    make_report(out)
+    runs = pd.read_parquet(out / "runs.parquet").set_index("replication")
+    case, base = runs[runs.case == "time"].avg_speed, runs[runs.case == "prognosis"].avg_speed
+    higher, lower = int((case > base).sum()), int((case < base).sum())
+    assert higher != lower  # the two directions give different win rates here
+    row = pd.read_csv(out / "paired.csv").iloc[0]
+    assert (row.metric, row.better) == ("avg_speed", "higher")
+    assert row.win_rate == pytest.approx(higher / 2)
+    assert "average speed [cells/s]" in (out / "index.html").read_text()
+    declared = json.loads((out / "campaign.json").read_text())["metrics"]
+    assert declared["avg_speed"]["direction"] == "higher"

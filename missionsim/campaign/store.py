@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from missionsim import plugins
 from missionsim.campaign.code import changed_code
 from missionsim.campaign.expansion import build_scenario, one_per_component_choice
 from missionsim.campaign.inputs import changed_inputs
@@ -254,6 +255,7 @@ class RunStore:
             "cases": [{"name": case.name, "overrides": case.overrides} for case in c.cases],
             "sweep": c.sweep, "linked": c.linked, "replications": c.replications,
             "set": c.settings,  # the --set assignments, campaign and base scenario keys alike
+            "metrics": plugins.plugin_metrics(),  # what the plugins' metrics are, for a report
             "provenance": provenance(chosen_components(
                 build_scenario(c.base, spec) for spec in one_per_component_choice(c.runs))),
         }

@@ -42,7 +42,7 @@ def table_metrics(has: Callable[[str], bool]) -> list[Metric]:
     """The declared metrics shown in the terminal table and the report's summary table (their
     ``table`` flag: the built-ins' main ones, then every plugin's), those ``has`` says are
     there, in declaration order."""
-    return [m for m in plugins.registry().metrics.values() if m.table and has(m.name)]
+    return [m for m in plugins.declared_metrics() if m.table and has(m.name)]
 
 
 def metric_columns(runs: pd.DataFrame, exclude: Sequence[str]) -> list[str]:
@@ -58,7 +58,6 @@ def summarize(runs: pd.DataFrame, group_keys: list[str],
     """One row per group (case and sweep point, in run order) with rates and statistics; the
     ``maps`` a group's runs lie on are the unit of its intervals."""
     metrics = metric_columns(runs, [*group_keys, *exclude])
-    reg = plugins.registry()
     rows = []
     for key, group in runs.groupby(group_keys, sort=False, dropna=False):
         key = key if isinstance(key, tuple) else (key,)
@@ -80,7 +79,7 @@ def summarize(runs: pd.DataFrame, group_keys: list[str],
         for m in metrics:
             values = ok[m].to_numpy(dtype=float, na_value=np.nan)
             _, mean, sd, low, high = mean_ci(values, ok_units)
-            if reg.metric(m).share:  # a 0/1 flag: a proportion's interval
+            if plugins.metric(m).share:  # a 0/1 flag: a proportion's interval
                 keep = np.isfinite(values)
                 low, high = proportion_ci(values[keep] > 0.5,
                                           None if ok_units is None else ok_units[keep])

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import pandas as pd
 
+from missionsim import plugins
 from missionsim.errors import MissionsimError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -87,6 +88,7 @@ def _campaign_report(out: Path) -> Report:
     from missionsim.report.html import write_index
 
     manifest = read_manifest(out)
+    plugins.record_metrics(manifest.get("metrics"))  # a plugin's metrics, also uninstalled
     group_keys = manifest.get("group_keys", ["case"])
     if (out / RUNS_TABLE).is_file():
         runs = read_runs_table(out / RUNS_TABLE)

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pandas as pd
 
+from missionsim import plugins
 from missionsim.errors import MissionsimError
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -160,6 +161,8 @@ def _campaigns(folders, labels, out, figures):
     from missionsim.report.figures import campaign_figures
 
     loaded = [_campaign_runs(f) for f in folders]
+    for _, manifest in loaded:  # a plugin's metrics, also where it is not installed
+        plugins.record_metrics(manifest.get("metrics"))
     group_sets = [m.get("group_keys", ["case"]) for _, m in loaded]
     point_keys = [k for k in group_sets[0][1:] if all(k in g for g in group_sets)]
     combined = pd.concat([r.assign(case=label + ": " + r.case.astype(str))

@@ -381,7 +381,7 @@ def campaign_figures(runs: pd.DataFrame, group_keys: list[str], title: str,
     labels, names = group_labels(runs, group_keys)
     ok = runs.status == "ok"
     made: list[tuple[Path, str]] = []
-    declared = [m.name for m in plugins.registry().metrics.values()
+    declared = [m.name for m in plugins.declared_metrics()
                 if m.table and m.name not in plugins_builtin()]  # a plugin's metrics too
     metrics = [(m, metric_label(m)) for m in dict.fromkeys([*METRICS, *declared]) if m in runs]
     fig = draw_campaign(runs, group_keys, title)

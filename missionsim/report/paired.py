@@ -46,7 +46,6 @@ def paired_differences(runs: pd.DataFrame, baseline: str, metrics: Sequence[str]
     1) every pair is its own unit and the intervals are about that map.
     """
     clustered = maps is not None and maps > 1
-    reg = plugins.registry()
     ok = runs[runs.status == "ok"]
     keys = list(point_keys)
     base = ok[ok.case == baseline]
@@ -69,10 +68,11 @@ def paired_differences(runs: pd.DataFrame, baseline: str, metrics: Sequence[str]
                 y = b.loc[common, metric].to_numpy(dtype=float)
                 keep = np.isfinite(x) & np.isfinite(y)
                 unit = np.asarray(common) % maps if clustered else np.asarray(common)
-                direction = reg.metric(metric).direction
+                declared = plugins.metric(metric)
+                direction = declared.direction
                 stats = _pair_stats(x[keep], y[keep], unit[keep], clustered, direction)
                 rows.append({**dict(zip(keys, point)), "case": case, "baseline": baseline,
-                             "metric": metric, "better": reg.metric(metric).better, **stats})
+                             "metric": metric, "better": declared.better, **stats})
     return pd.DataFrame(rows, columns=[*keys, *COLUMNS])
 
 
