@@ -373,7 +373,14 @@ def page() -> str:
         "A component's own keys live in its section (`fault`, `prognosis`, `estimator`, "
         "`cost`) and are accepted only when the scenario chooses that component.",
         *component_tables(), "",
-        "## Campaign file (TOML)", "", *campaign_tables(), "",
+        "## Campaign file (TOML)", "",
+        "Every key below can also be set from the command line, `missionsim campaign FILE "
+        "--set KEY=VALUE`, as if the file said so: `replications=4`, `maps=2`, `seed=7`, "
+        "`report.baseline=s1-time`, `sweep.fault.p1=[1e-5, 2e-5]`, and a case's key as "
+        "`case[NAME].KEY=VALUE` (or `case.NAME.KEY=VALUE` for a name without a dot).  Any other "
+        "key overrides the base scenario of every run.  `name` and `seed` are the campaign's "
+        "(a run's seed derives from the master seed; the base scenario's own are not used).",
+        *campaign_tables(), "",
         "## Output files", "",
         "A mission folder holds summary.json, steps.parquet and plans.parquet; a campaign "
         "folder campaign.json (the manifest), runs/ (one record per run), runs.parquet, "
