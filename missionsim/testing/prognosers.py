@@ -152,11 +152,22 @@ def _paris() -> Any:
     return ParisLaw
 
 
+def _online_critical(build: Callable, start: tuple[float, float], seed: int) -> float:
+    """The critical fault out of reach of the online checks' profile (40 ticks at no load,
+    then the reference loads), from a Monte Carlo of the model ``build`` makes."""
+    model, _ = build(*start, math.inf)  # for the drives and the truth only
+    drives = _drives(model, [0.0] * 40 + list(REFERENCE_LOADS))
+    return out_of_reach(monte_carlo(model, *start, drives, n=20_000, seed=seed + 3))
+
+
 def _check_floor_tracking(build: Callable, near_zero: tuple[float, float], seed: int,
-                          critical: float) -> None:
+                          critical: float | None = None) -> None:
     """From near the floor, with no load for a while (the truth at the floor, measurements
     below it half the time) and then the reference loads, the estimate is never below the floor
-    after a prediction or an update (the critical fault out of reach, ``critical``)."""
+    after a prediction or an update (the critical fault out of reach: ``critical``, by default
+    :func:`out_of_reach` of the profile)."""
+    if critical is None:
+        critical = _online_critical(build, near_zero, seed)
     model, prog = build(*near_zero, critical)
     floor = float(model.floor)
     rng = np.random.default_rng(seed + 13)
@@ -200,7 +211,11 @@ def _check_rul(build: Callable, clear: tuple[float, float], loads: list, tol: fl
 
 
 def _check_tracking(build: Callable, clear: tuple[float, float], seed: int,
-                    critical: float) -> None:
+                    critical: float | None = None) -> None:
+    """The online estimate follows a simulated truth along the reference loads (the critical
+    fault out of reach: ``critical``, by default :func:`out_of_reach` of the profile)."""
+    if critical is None:
+        critical = _online_critical(build, clear, seed)
     mean0, var0 = clear
     model, prog = build(mean0, var0, critical)
     rng = np.random.default_rng(seed + 11)
