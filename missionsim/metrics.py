@@ -59,6 +59,14 @@ class Metric:
         label."""
         return f"{self.label} [{self.unit}]" if self.unit else self.label
 
+    @property
+    def axis(self) -> str:
+        """The label of a figure's axis: the heading, ``[-]`` for a declared pure number (every
+        axis carries its unit)."""
+        if self.unit or not self.declared:
+            return self.heading
+        return f"{self.label} [-]"
+
     def text(self, value: Any) -> str:
         """One value in the metric's format (``–`` for a missing one)."""
         try:

@@ -129,6 +129,8 @@ def test_the_built_in_metrics_come_through_the_same_hook():
     assert set(reg.metric_owners[m] for m in BUILTIN) == {"missionsim.metrics"}
     assert reg.metric("accomplished").direction == "higher"
     assert reg.metric("fault_eom_true").heading == "true fault at end [fault units]"
+    assert reg.metric("damage").heading == "damage drive K"  # a table heading
+    assert reg.metric("damage").axis == "damage drive K [-]"  # every axis has its unit
     unknown = reg.metric("nobody_declared_me")
     assert not unknown.declared and unknown.label == "nobody_declared_me"
 

@@ -42,13 +42,14 @@ SCHEMA: dict[str, tuple[type | None, dict[str, tuple[Callable, Rule]]]] = {
 
 def key_label(dotted: str) -> str:
     """A scenario key as a figure's axis names it: the key, its short label where it declares
-    one, and its unit (``fault.critical: critical fault [fault units]``); a ``[truth]`` key as
+    one, and its unit (``fault.critical: critical fault [fault units]``, ``[-]`` for a pure
+    number); a ``[truth]`` key as
     the ``[fault]`` key it replaces; any other key (a component's own) as it is."""
     doc = key_declarations().get(dotted.removeprefix("truth."))
     if doc is None:
         return dotted
     text = f"{dotted}: {doc.label}" if doc.label else dotted
-    return f"{text} [{doc.unit}]" if doc.unit else text
+    return f"{text} [{doc.unit or '-'}]"
 
 
 #: The [map] keys of a random map: a map file gives the size and the terrain itself.

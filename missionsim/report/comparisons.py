@@ -25,7 +25,7 @@ DPI = 110
 def label(metric: str) -> str:
     """A metric's axis label with its unit, from its declaration
     (:func:`missionsim.plugins.metric`)."""
-    return plugins.metric(metric).heading
+    return plugins.metric(metric).axis
 
 
 def better(metric: str) -> str:

@@ -235,7 +235,7 @@ METRICS = ("fault_eom_true", "terrain_cost", "path_length", "mission_time")
 
 def metric_label(metric: str) -> str:
     """A metric's axis label with its unit, from its declaration."""
-    return plugins.metric(metric).heading
+    return plugins.metric(metric).axis
 
 
 def plugins_builtin() -> tuple[str, ...]:
