@@ -120,7 +120,7 @@ BUILTIN: dict[str, Metric] = {m.name: m for m in (
     _m("path_length", "path length", "cells", "lower", "{:.2f}", "length driven", table=True),
     _m("mission_time", "mission time", "s", "lower", "{:.1f}",
        "arrival time (or the end time when the goal was not reached)", table=True),
-    _m("travel_steps", "travel steps", "ticks", "lower", "{:.4g}", "health ticks", table=True),
+    _m("travel_steps", "travel steps", "ticks", "lower", "{:.1f}", "health ticks", table=True),
     _m("terrain_cost", "terrain cost", "terrain x cells", "lower", "{:.2f}",
        "sum of terrain x length driven", table=True),
     _m("damage", "damage drive K", "", "lower", "{:.4g}",
