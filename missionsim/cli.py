@@ -77,6 +77,8 @@ EXAMPLES = {
   missionsim campaign scenarios/mc.toml --dry-run                  # what it would run
   missionsim campaign scenarios/mc.toml --workers 2 --steps --out reports/mc
   missionsim campaign scenarios/mc.toml --out reports/mc --resume  # after a crash or Ctrl-C
+  missionsim campaign scenarios/mc.toml --set replications=4 --set maps=2 --dry-run
+  missionsim campaign scenarios/mc.toml --set 'case[s2-terrain].cost.w_terrain=0.8' --set seed=7
   missionsim campaign scenarios/studies/payoff.toml --set prognosis.method=particle""",
     "report": """examples:
   missionsim report reports/mc-table1
@@ -152,11 +154,14 @@ def _parser() -> argparse.ArgumentParser:
     camp.add_argument("--out", type=Path, default=None,
                       help="output folder (default reports/<name>/)")
     camp.add_argument("--set", type=_assignment, action="append", default=[], metavar="KEY=VALUE",
-                      help="override a dotted key of the base scenario for every run "
-                           "(repeatable), e.g. prognosis.method=particle")
+                      help="set a key of the campaign file (replications=4, maps=2, seed=5, "
+                           "report.baseline=time, sweep.fault.p1=[1e-5,2e-5], a case's key "
+                           "case[NAME].cost.w_time=0.5) or override a dotted key of the base "
+                           "scenario for every run (prognosis.method=particle); repeatable")
     camp.add_argument("--dry-run", action="store_true",
-                      help="print the cases, sweeps, number of runs and output folder, and "
-                           "write nothing")
+                      help="print the cases, sweeps, number of runs, an estimate of the wall "
+                           "time (from up to 3 missions timed here, spread over --workers) and "
+                           "the output folder, and write nothing")
     camp.add_argument("--resume", action="store_true",
                       help="continue the campaign in --out (and retry its failed runs)")
     camp.add_argument("--force", action="store_true",
@@ -231,23 +236,35 @@ def _cmd_run(args: argparse.Namespace, console: Console) -> ExitCode:
     return ExitCode.OK
 
 
+#: The rows of a mission's terminal summary, besides the outcome, the estimate and the
+#: metrics a plugin declares for the tables: their formats and units are the metrics' own.
+MISSION_ROWS = ("path_length", "mission_time", "travel_steps", "terrain_cost", "fault_eom_true",
+                "replans", "infeasible_replans", "map_draws", "wall_time_s")
+
+
 def summary_table(summary: dict) -> Table:
-    """A rich table of a mission summary."""
+    """A rich table of a mission summary: each metric in its declared format and unit."""
     from rich.table import Table
+    from rich.text import Text
+
+    from missionsim import plugins
 
     table = Table(title=f"mission {summary['name']} (seed {summary['seed']})", show_header=False)
     table.add_column("metric", style="bold")
     table.add_column("value", justify="right")
-    fmt = {
-        "outcome": "{}", "path_length": "{:.3f}", "mission_time": "{:.2f} s",
-        "travel_steps": "{}", "terrain_cost": "{:.3f}", "fault_eom_true": "{:.3f}",
-        "replans": "{}", "infeasible_replans": "{}", "map_draws": "{}", "wall_time_s": "{:.3f} s",
-    }
-    for key, f in fmt.items():
+    table.add_row("outcome", str(summary.get("outcome")))
+    extra = [m.name for m in plugins.declared_metrics()
+             if m.table and m.name not in MISSION_ROWS]
+    for key in (*MISSION_ROWS, *extra):
         if key in summary:
-            table.add_row(key, f.format(summary[key]))
+            metric = plugins.metric(key)
+            unit = f" {metric.unit}" if metric.unit else ""
+            table.add_row(key, Text(f"{metric.text(summary[key])}{unit}"))  # not markup
+    estimate = plugins.metric("fault_eom_mean")
     table.add_row("fault_eom (estimate)",
-                  f"N({summary['fault_eom_mean']:.3f}, {summary['fault_eom_var']:.4f})")
+                  f"N({estimate.text(summary['fault_eom_mean'])}, "
+                  f"{plugins.metric('fault_eom_var').text(summary['fault_eom_var'])})"
+                  + (f" {estimate.unit}" if estimate.unit else ""))
     for key, value in observer_entries(summary).items():  # the observers' columns, last
         table.add_row(key, f"{value:.6g}" if isinstance(value, float) else str(value))
     return table
@@ -286,11 +303,17 @@ def _cmd_plugins(args: argparse.Namespace, console: Console) -> ExitCode:
             info.observers and reg.pm is not None) else {}
         if ticks:
             observes += f"; tick columns: {', '.join(ticks)}"
-        rows = info.components or (("observer", "", "", ()),)
+        declared = ", ".join(info.metrics[:4]) + (f", ... ({len(info.metrics)} in all)"
+                                                  if len(info.metrics) > 4 else "")
+        rows = (*info.components, *((("metrics", declared, "", ()),) if info.metrics else ()))
+        rows = rows or (("observer", "", "", ()),)
         for i, (kind, name, key, _own) in enumerate(rows):
             first = i == 0
-            table.add_row(info.name if first else "", source if first else "", key,
+            shown = f"metrics: {name}" if kind == "metrics" else key
+            table.add_row(info.name if first else "", source if first else "", shown,
                           observes if first else "")
+            if kind == "metrics":
+                continue
             section = key.partition(".")[0]
             for j, (own_key, param) in enumerate(reg.params(kind, name).items()):
                 keys.add_row(key if j == 0 else "", f"{section}.{own_key}",
@@ -326,7 +349,7 @@ def _cmd_campaign(args: argparse.Namespace, console: Console) -> ExitCode:
     if args.dry_run:
         from missionsim.campaign.runner import dry_run
 
-        for line in dry_run(args.campaign, args.out, overrides):
+        for line in dry_run(args.campaign, args.out, overrides, workers=args.workers):
             console.print(line, markup=False, highlight=False, soft_wrap=True)
         return ExitCode.OK
     try:

@@ -9,6 +9,7 @@ answered), so ``pm.trace``, ``pm.add_hookcall_monitoring`` and hookwrappers see 
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import os
 import sys
@@ -23,6 +24,7 @@ from missionsim.errors import MissionsimError, PluginError
 from missionsim.errors import describe as describe_error
 from missionsim.interrupts import plugin_code
 from missionsim.kinds import KIND_TABLE
+from missionsim.metrics import Metric, metric_problem, undeclared
 from missionsim.params import INT64_MAX, INT64_MIN, Param
 from missionsim.sections import builtin_keys
 
@@ -38,6 +40,7 @@ DEFAULT_PLUGINS: tuple[str, ...] = (
     "missionsim.world.estimators",
     "missionsim.planning.costs",
     "missionsim.planning.risk",
+    "missionsim.metrics",
 )
 
 #: Plugin names (as registered: module or entry-point names) to leave out, comma-separated.
@@ -63,6 +66,14 @@ class Registry:
     components: dict[str, dict[str, Any]] = field(default_factory=dict)
     owners: dict[tuple[str, str], str] = field(default_factory=dict)
     pm: pluggy.PluginManager | None = None
+    #: the declared output metrics (``missionsim_register_metrics``), by name, and who declared
+    metrics: dict[str, Metric] = field(default_factory=dict)
+    metric_owners: dict[str, str] = field(default_factory=dict)
+
+    def metric(self, name: str) -> Metric:
+        """The declaration of the metric ``name``; an undeclared one
+        (:func:`missionsim.metrics.undeclared`) when nobody declared it."""
+        return self.metrics.get(name) or undeclared(name)
 
     def names(self, kind: str) -> list[str]:
         """The names registered for a component kind, sorted."""
@@ -259,7 +270,41 @@ def collect(pm: pluggy.PluginManager) -> Registry:
             except Exception as exc:  # a broken plugin: one line naming it, exit 2
                 raise PluginError(f"plugin {owner}: {kind.hook} raised "
                                   f"{describe_error(exc)}") from None
+    _collect_metrics(pm, registry)
     return registry
+
+
+METRICS_HOOK = "missionsim_register_metrics"
+
+
+def _collect_metrics(pm: pluggy.PluginManager, registry: Registry) -> None:
+    """Call ``missionsim_register_metrics`` on every plugin; a bad or repeated declaration is a
+    PluginError naming the plugin."""
+    for owner, call in per_plugin(pm, METRICS_HOOK):
+        def register(name: str, *, label: str, unit: str = "", direction: str | None = "lower",
+                     format: str = "{:.4g}", doc: str = "", share: bool = False,
+                     table: bool = True, _owner: str = owner) -> None:
+            metric = Metric(name, label, unit, direction, format, doc, bool(share),
+                            bool(table))
+            problem = metric_problem(metric)
+            if problem:
+                raise PluginError(f"plugin {_owner}: metric {name!r}: {problem}")
+            reserved = reserved_column(name)
+            if reserved:
+                raise PluginError(f"plugin {_owner}: metric {name!r} is reserved: {reserved}")
+            if name in registry.metrics:
+                raise PluginError(f"plugin {_owner}: metric {name!r} is already declared by "
+                                  f"plugin {registry.metric_owners[name]}")
+            registry.metrics[name] = metric
+            registry.metric_owners[name] = _owner
+        try:
+            with plugin_code():
+                call(register=register)
+        except PluginError:
+            raise
+        except Exception as exc:  # a broken plugin: one line naming it, exit 2
+            raise PluginError(f"plugin {owner}: {METRICS_HOOK} raised "
+                              f"{describe_error(exc)}") from None
 
 
 def _registrar(registry: Registry, table: dict[str, Any], kind: str,
@@ -432,6 +477,7 @@ class PluginInfo:
     version: str | None
     components: tuple[tuple[str, str, str, tuple[str, ...]], ...]  # kind, name, key, own keys
     observers: tuple[str, ...]  # observer hooks it implements
+    metrics: tuple[str, ...] = ()  # output metrics it declares (missionsim_register_metrics)
 
 
 def describe(reg: Registry | None = None) -> list[PluginInfo]:
@@ -467,7 +513,8 @@ def describe(reg: Registry | None = None) -> list[PluginInfo]:
         observers = tuple(h for h in OBSERVER_HOOKS
                           if any(impl.plugin is plugin
                                  for impl in getattr(pm.hook, h).get_hookimpls()))
-        out.append(PluginInfo(name, origin, dist_name, version, comps, observers))
+        metrics = tuple(m for m, owner in reg.metric_owners.items() if owner == name)
+        out.append(PluginInfo(name, origin, dist_name, version, comps, observers, metrics))
     return out
 
 
@@ -481,6 +528,51 @@ def component(kind: str, name: str) -> Any:
     """The factory registered as ``name`` for ``kind`` in the default registry; None when there
     is none."""
     return registry().component(kind, name)
+
+
+#: Metric declarations read from a result folder (its campaign.json), for the metrics that no
+#: plugin of this process declares: a report drawn where the plugin is not installed
+_RECORDED: dict[str, Metric] = {}
+
+
+def metric(name: str) -> Metric:
+    """The declaration of the output metric ``name`` (label, unit, direction, format): the
+    default registry's, else one recorded with the results being read
+    (:func:`record_metrics`), else :func:`missionsim.metrics.undeclared`.  The one place every
+    table and figure looks a metric up."""
+    return registry().metrics.get(name) or _RECORDED.get(name) or undeclared(name)
+
+
+def declared_metrics() -> list[Metric]:
+    """Every declared metric, in declaration order: the registry's, then the recorded ones no
+    plugin of this process declares."""
+    known = registry().metrics
+    return [*known.values(), *(m for n, m in _RECORDED.items() if n not in known)]
+
+
+def plugin_metrics() -> dict[str, dict[str, Any]]:
+    """The metrics the plugins (not the built-ins) of this process declare, as plain data for a
+    result folder's manifest (:func:`record_metrics` reads them back)."""
+    reg = registry()
+    return {name: {k: v for k, v in dataclasses.asdict(m).items() if k not in ("name", "declared")}
+            for name, m in reg.metrics.items() if reg.metric_owners.get(name) != "missionsim.metrics"}
+
+
+def record_metrics(declarations: dict[str, dict[str, Any]] | None) -> None:
+    """Make :func:`metric` also know ``declarations`` (a result folder's manifest's
+    :func:`plugin_metrics`), for the rest of the process: fallbacks only, a plugin's own
+    declaration wins, and the first recorded one of a name stays.  A declaration that is not
+    valid is left out."""
+    for name, fields in (declarations or {}).items():
+        try:
+            m = Metric(name, **{k: v for k, v in fields.items() if k in _METRIC_FIELDS})
+        except TypeError:
+            continue
+        if metric_problem(m) is None:
+            _RECORDED.setdefault(name, m)
+
+
+_METRIC_FIELDS = ("label", "unit", "direction", "format", "doc", "share", "table")
 
 
 def component_params(kind: str, name: str) -> dict[str, Any]:

@@ -111,6 +111,9 @@ class Campaign:
         if self.design.method == "morris":
             out["unit"] = self.design.unit_sample(self.seed).tolist()
         return out
+    #: the ``--set`` assignments it was loaded with, as given (campaign keys and base scenario
+    #: keys alike: :func:`missionsim.campaign.spec.split_settings`)
+    settings: dict[str, Any] = field(default_factory=dict)
 
     @property
     def axes(self) -> list[str]:
