@@ -199,6 +199,8 @@ def check_filter_numbers(scenario: Any, model: Any, drive: float,
 def _tick_overflows(model: Any, mean: float, var: float, q: float, drive: float) -> bool:
     """True when one prediction tick of the fault model from N(mean, var) at ``drive`` is not
     a number a filter can carry."""
+    if not hasattr(model, "linearize") and not callable(getattr(model, "mean_step", None)):
+        return False  # a model given as its state equations checks its own numbers
     with np.errstate(all="ignore"):
         try:
             if hasattr(model, "linearize"):

@@ -13,12 +13,12 @@ import math
 import numbers
 import operator
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-__all__ = ["Param", "converter_kind", "param_values", "rule_text"]
+__all__ = ["Param", "Table", "converter_kind", "param_values", "plain", "rule_text"]
 
 
 class Bad(Exception):
@@ -55,6 +55,82 @@ _str = _scalar("a string", lambda v: isinstance(v, str), str, "string")
 _path = _scalar("a non-empty path string",
                 lambda v: isinstance(v, (str, os.PathLike)) and str(v) != "", Path, "path")
 _number = _scalar("a number", lambda v: isinstance(v, numbers.Real), float, "number")
+
+
+class Table(Mapping):
+    """A table-valued key's value: a read-only, hashable mapping of names to TOML values
+    (numbers, strings, booleans, lists as tuples, tables as Tables), so that the frozen
+    sections stay hashable and compare by value.  :func:`plain` gives it back as a dict."""
+
+    __slots__ = ("_data", "_hash")
+
+    def __init__(self, data: Mapping[str, Any] = ()) -> None:
+        self._data = {k: _frozen(v) for k, v in dict(data).items()}
+        self._hash: int | None = None
+
+    def __getitem__(self, key: str) -> Any:
+        return self._data[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._data)
+
+    def __len__(self) -> int:
+        return len(self._data)
+
+    def __hash__(self) -> int:
+        if self._hash is None:
+            self._hash = hash(tuple(sorted(self._data.items(), key=lambda kv: kv[0])))
+        return self._hash
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, Mapping) and dict(self.items()) == dict(other.items())
+
+    def __repr__(self) -> str:
+        return f"Table({self._data!r})"
+
+
+def _frozen(v: Any) -> Any:
+    if isinstance(v, Mapping):
+        return v if isinstance(v, Table) else Table(v)
+    if isinstance(v, list):
+        return tuple(_frozen(x) for x in v)
+    return v
+
+
+def plain(v: Any) -> Any:
+    """A value as plain data: a :class:`Table` (or any mapping) as a dict, a tuple as a list,
+    recursively."""
+    if isinstance(v, Mapping):
+        return {k: plain(x) for k, x in v.items()}
+    if isinstance(v, (tuple, list)):
+        return [plain(x) for x in v]
+    return v
+
+
+def _table_value(v: Any, where: str) -> None:
+    """Bad unless ``v`` is a value a TOML table can hold (tables, lists, scalars)."""
+    if isinstance(v, Mapping):
+        for k, x in v.items():
+            if not isinstance(k, str) or not k:
+                raise Bad(f"{where}key {k!r} must be a non-empty string")
+            _table_value(x, f"{where}{k}: ")
+    elif isinstance(v, (list, tuple)):
+        for i, x in enumerate(v):
+            _table_value(x, f"{where}item {i + 1}: ")
+    elif isinstance(v, float) and not math.isfinite(v):
+        raise Bad(f"{where}must be finite, got {v}")
+    elif not isinstance(v, (str, bool, numbers.Real)):
+        raise Bad(f"{where}expected a number, string, boolean, list or table, got {_show(v)}")
+
+
+def _table(v: Any) -> Table:
+    if not isinstance(v, Mapping):
+        raise Bad(f"expected a table, got {_show(v)}")
+    _table_value(v, "")
+    return Table(v)
+
+
+_table.kind = "table"  # type: ignore[attr-defined]
 
 
 def converter_kind(conv: Any) -> str:
@@ -181,7 +257,11 @@ class Param:
     A component factory declares its keys in a ``params`` attribute, e.g.
     ``params = {"rate": Param(0.05, "growth per unit drive", gt=0)}``; the scenario then accepts
     exactly these keys (besides the built-in ones) in the component's section, validated like
-    any other key.  The type follows the default: bool, int, float, str, or a list of numbers.
+    any other key.  The type follows the default: bool, int, float, str, a list of numbers, or
+    a dict: a table (``[fault.parameters]``) of TOML values, kept as a read-only
+    :class:`Table` and handed to the component as it is.  ``by_name = True`` also accepts a
+    table of such values by name (``process_noise = { tb = 0.01, qb = 0.5 }``), each checked
+    by the bounds; the component checks the names.
     """
 
     default: Any
@@ -191,30 +271,53 @@ class Param:
     lt: float | None = None
     le: float | None = None
     choices: tuple[Any, ...] | None = None
+    by_name: bool = False
+
+    def __post_init__(self) -> None:
+        if isinstance(self.default, Mapping):  # frozen, so that the sections stay hashable
+            object.__setattr__(self, "default", Table(self.default))
+
+    @property
+    def kind(self) -> str:
+        """What the key accepts, in words (the reference page's type column)."""
+        kind = converter_kind(self._converter())
+        return f"{kind}, or a table of {kind}s by name" if self.by_name else kind
 
     def convert(self, value: Any) -> Any:
         """The typed, checked value; raises ValueError with a one-line reason."""
         try:
+            if self.by_name and isinstance(value, Mapping):
+                out = {}
+                for name, item in value.items():
+                    try:
+                        out[name] = self._convert(item)
+                    except Bad as e:
+                        raise Bad(f"{name}: {e}") from None
+                return Table(out)
             return self._convert(value)
         except Bad as e:
             raise ValueError(str(e)) from None
 
-    def _convert(self, value: Any) -> Any:
+    def _converter(self) -> Callable[[Any], Any]:
         d = self.default
-        conv: Callable[[Any], Any]
         if isinstance(d, bool):
-            conv = _bool
-        elif isinstance(d, numbers.Integral):
-            conv = _int
-        elif isinstance(d, numbers.Real):
-            conv = _float
-        elif isinstance(d, str):
-            conv = _str
-        elif isinstance(d, (list, tuple)):
-            conv = _list_of(_float)
-        else:
-            raise Bad(f"unsupported parameter type {type(d).__name__}")
-        v = conv(value)
+            return _bool
+        if isinstance(d, numbers.Integral):
+            return _int
+        if isinstance(d, numbers.Real):
+            return _float
+        if isinstance(d, str):
+            return _str
+        if isinstance(d, (list, tuple)):
+            return _list_of(_float)
+        if isinstance(d, Mapping):
+            return _table
+        raise Bad(f"unsupported parameter type {type(d).__name__}")
+
+    def _convert(self, value: Any) -> Any:
+        v = self._converter()(value)
+        if isinstance(v, Table):
+            return v
         rules = [_cmp(op, b) for op, b in ((">", self.gt), (">=", self.ge), ("<", self.lt),
                                              ("<=", self.le)) if b is not None]
         if self.choices is not None:

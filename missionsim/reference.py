@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -316,6 +317,8 @@ def _default(value: Any) -> str:
         return "absent"
     if isinstance(value, tuple):
         return "[" + ", ".join(_default(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        return "{" + ", ".join(f"{k} = {_default(v)}" for k, v in value.items()) + "}"
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
@@ -387,9 +390,16 @@ def component_tables() -> list[str]:
                 if p.choices:
                     bounds = "one of " + ", ".join(map(str, p.choices))
                 lines.append(_row(kind, f"`{name}`", f'`{key} = "{name}"`',
-                                  f"`{key.split('.')[0]}.{own}`", type(p.default).__name__,
+                                  f"`{key.split('.')[0]}.{own}`", _param_type(p),
                                   _default(p.default), bounds or "–", p.doc))
     return lines
+
+
+def _param_type(p: Any) -> str:
+    """The type column of a component's own key: the default's type; "table" for a
+    table-valued key, and "... or table" for a key that also takes one by name."""
+    kind = "table" if isinstance(p.default, Mapping) else type(p.default).__name__
+    return f"{kind} or table" if getattr(p, "by_name", False) else kind
 
 
 def campaign_tables() -> list[str]:

@@ -522,7 +522,7 @@ def runs_frame(records: dict[int, dict[str, Any]], override_keys: list[str],
         if frame[k].dtype == object:
             frame[k] = pd.Series(one_kind(frame[k].tolist()), index=frame.index)
     for k in override_keys:  # list values (vehicle.speeds) as text, so every column is flat
-        if frame[k].map(lambda v: isinstance(v, list)).any():
+        if frame[k].map(lambda v: isinstance(v, (list, dict))).any():
             frame[k] = frame[k].map(json.dumps)
     return frame
 

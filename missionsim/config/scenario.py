@@ -72,6 +72,8 @@ class Scenario:
         def plain(v: Any) -> Any:
             if isinstance(v, tuple):
                 return [plain(x) for x in v]
+            if isinstance(v, Mapping):  # a table-valued key (a Table)
+                return {k: plain(x) for k, x in v.items()}
             return str(v) if isinstance(v, Path) else v
         out: dict[str, Any] = {"name": self.name, "seed": self.seed}
         for section in SCHEMA:
