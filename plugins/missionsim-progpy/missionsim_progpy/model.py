@@ -4,8 +4,8 @@
 model: its states, inputs, outputs and events are the ProgPy model's; ``initialize`` is its
 ``initialize()`` (with a spread of ``fault.initial_noise``); ``next_state`` is its
 ``next_state`` followed by its ``state_limits``; ``output``, ``event_state`` and
-``threshold_met`` are its own; the health indicator is 1 - the event state of the failure event
-(``fault.progpy_event``), critical at 1.
+``threshold_met`` are its own (the event states held within [0, 1]); the health indicator is
+1 - the event state of the failure event (``fault.progpy_event``), critical at 1.
 
 Every array is (..., n) with the names on the last axis; the leading axes (plans, particles)
 are flattened into one ProgPy container of shape (n, M), which a vectorised ProgPy model
@@ -170,6 +170,8 @@ class ProgPyModel:
 
     #: the health indicator's critical value: the event state reaches 0
     critical = 1.0
+    #: the health indicator 1 - event state is never below 0
+    floor = 0.0
 
     def __init__(self, config: Any) -> None:
         p = param_values(config, self.params)
@@ -287,6 +289,12 @@ class ProgPyModel:
         return out.reshape(shape[:-1] + (len(self.outputs),))
 
     def event_state(self, x: Any) -> np.ndarray:
+        """ProgPy's event states, held within [0, 1] (ProgPy's own go below 0 past an event,
+        and a BatteryCircuit charged above qMax - CMax + CMax above 1)."""
+        return np.clip(self.progpy_event_state(x), 0.0, 1.0)
+
+    def progpy_event_state(self, x: Any) -> np.ndarray:
+        """ProgPy's own event states (..., n_e), unclipped."""
         x, shape = self._flat_x(x)
         if self.kernels is not None:
             k, p = self.kernels

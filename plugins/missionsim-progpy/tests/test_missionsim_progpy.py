@@ -57,18 +57,27 @@ def test_equations_equal_progpys_own(compiled):
     assert (m.kernels is not None) == compiled
     pm = BatteryCircuit()
     rng = np.random.default_rng(4)
-    x = states_around(m, rng)
+    past = np.array([[300.0, 150.0, 5.0, 60.0], [295.0, 90.0, 2.0, 10.0]])  # past EOD
+    x = np.concatenate([states_around(m, rng), past])
     u = rng.uniform(0.0, 8.0, size=(x.shape[0], 1))
     for dt in (0.1, 1.0):
         np.testing.assert_allclose(m.next_state(x, u, dt), progpy_next(pm, x, u, dt),
                                    rtol=1e-12, atol=1e-12)
     c = pm.StateContainer(x.T.copy())
     np.testing.assert_allclose(m.output(x), pm.output(c).matrix.T, rtol=1e-12)
-    np.testing.assert_allclose(m.event_state(x)[:, 0], pm.event_state(c)["EOD"], rtol=1e-12,
+    es = pm.event_state(c)["EOD"]
+    assert (es < 0).any()  # some states past the event
+    np.testing.assert_allclose(m.progpy_event_state(x)[:, 0], es, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(m.event_state(x)[:, 0], np.clip(es, 0, 1), rtol=1e-12,
                                atol=1e-12)
     np.testing.assert_array_equal(m.threshold_met(x)[:, 0], pm.threshold_met(c)["EOD"])
-    np.testing.assert_allclose(m.health(x), 1.0 - pm.event_state(c)["EOD"], rtol=1e-12,
-                               atol=1e-12)
+    np.testing.assert_allclose(m.health(x), 1.0 - np.clip(es, 0, 1), rtol=1e-12, atol=1e-12)
+
+
+def test_the_contract_kit_checks_it():
+    testing.check_health_model(mp.ProgPyModel, {"process_noise": NOISE,
+                                                "measurement_noise": {"t": 0.1, "v": 0.01}},
+                               samples=2000)
 
 
 def test_leading_axes_broadcast_and_limits_hold():
