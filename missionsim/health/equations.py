@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from missionsim.health.protocols import OutputJacobian, StateJacobian, implements
+from missionsim.health.protocols import HealthGradient, OutputJacobian, StateJacobian, implements
 
 #: the relative step of the central differences (cube root of the machine epsilon)
 DIFF_STEP = 6e-6
@@ -82,8 +82,11 @@ def output_jacobian(model: Any, x: np.ndarray, scale: np.ndarray | None = None) 
 
 
 def health_gradient(model: Any, x: np.ndarray, scale: np.ndarray | None = None) -> np.ndarray:
-    """d health / dx (..., n_x), by central differences (the health indicator of a state
-    model is often a clipped function of an output, e.g. 1 - a battery's event state)."""
+    """d health / dx (..., n_x): the model's own, or by central differences (the health
+    indicator of a state model is often a clipped function of an output, e.g. 1 - a
+    battery's event state)."""
+    if implements(model, HealthGradient):
+        return np.asarray(model.health_gradient(x), dtype=float)
     return numeric_jacobian(lambda y: np.asarray(model.health(y), dtype=float)[..., None], x,
                             scale)[..., 0, :]
 

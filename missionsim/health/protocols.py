@@ -201,6 +201,16 @@ class OutputJacobian(Protocol):
 
 
 @runtime_checkable
+class HealthGradient(Protocol):
+    """A health model that gives the gradient of its health indicator (else the filters take
+    it by central differences, :func:`missionsim.health.equations.health_gradient`)."""
+
+    def health_gradient(self, x: np.ndarray) -> np.ndarray:
+        """d health / dx, (..., n_x)."""
+        ...
+
+
+@runtime_checkable
 class CompiledEquations(Protocol):
     """A scalar model whose equations are compiled: the filters' compiled loops
     (:mod:`missionsim.health.filter_kernels`) call them.

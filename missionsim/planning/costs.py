@@ -89,8 +89,12 @@ class WeightedCost:
                 + self.w_prognosis * damage / scales.damage)
 
     def feasible(self, prediction: Prediction, critical: float) -> np.ndarray:
-        """A plan is feasible when its FVaR at the end of the mission is below the critical fault."""
-        return prediction.fvar < critical
+        """A plan is feasible when its FVaR at the end of the mission is below the critical
+        fault and its predicted RUL is censored at the plan's end (the FVaR never reached the
+        critical fault along the plan).  For a fault that only grows the second follows from
+        the first; a health indicator that recovers when the load drops (a battery's voltage
+        sag) can pass critical mid-plan and end below it (docs/design.md)."""
+        return (prediction.fvar < critical) & (prediction.rul_ticks < 0)
 
     def score(self, time: np.ndarray, terrain: np.ndarray, prognosis: np.ndarray) -> np.ndarray:
         """J of each competing pair, each term min-max normalised over the pairs (compiled: the

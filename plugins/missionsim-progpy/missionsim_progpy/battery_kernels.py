@@ -97,3 +97,92 @@ def threshold_met(p, x, out):  # pragma: no cover - compiled
     for k in range(x.shape[0]):
         v, _ = _voltage(p, x[k, 1], x[k, 2], x[k, 3])
         out[k] = v < p[_VEOD]
+
+
+@numba.njit(cache=True)
+def state_jacobian(p, x, i, dt, out):  # pragma: no cover - compiled
+    """d next_state / dx of every row (M, 4, 4) into ``out``: I + dt d(dx)/dx, by hand from
+    ProgPy's dx; a row held at a state limit (tb or qb at 0) is 0 there."""
+    rs = p[_RS]
+    cs, ccp, cmax, rp = p[_CS], p[_CCP], p[_CMAX], p[_RP]
+    for k in range(x.shape[0]):
+        tb, qb, qcp, qcs = x[k, 0], x[k, 1], x[k, 2], x[k, 3]
+        vcs = qcs / cs
+        vcp = qcp / ccp
+        soc = (cmax - p[_QMAX] + qb) / cmax
+        cb = p[_CBP0] * soc ** 3 + p[_CBP1] * soc ** 2 + p[_CBP2] * soc + p[_CBP3]
+        dcb = (3.0 * p[_CBP0] * soc ** 2 + 2.0 * p[_CBP1] * soc + p[_CBP2]) / cmax
+        grow = p[_RCP1] * math.exp(p[_RCP2] * (-soc + 1))
+        rcp = p[_RCP0] + grow
+        drcp = -p[_RCP2] * grow / cmax
+        vb = qb / cb
+        dvb = 1.0 / cb - qb * dcb / (cb * cb)
+        jt = p[_JT]
+        # dTb/dt = ha (Ta - tb) / Jt + vcs^2 hcs / (Jt Rs) + vcp^2 hcp / (Jt Rcp)
+        t_tb = -p[_HA] / jt
+        t_qb = -vcp * vcp * p[_HCP] * drcp / (jt * rcp * rcp)
+        t_qcp = 2.0 * vcp * p[_HCP] / (jt * rcp * ccp)
+        t_qcs = 2.0 * vcs * p[_HCS] / (jt * rs * cs)
+        # ib = i + (vb - vcp - vcs) / Rp
+        b_qb = dvb / rp
+        b_qcp = -1.0 / (ccp * rp)
+        b_qcs = -1.0 / (cs * rp)
+        rows = ((t_tb, t_qb, t_qcp, t_qcs),
+                (0.0, -b_qb, -b_qcp, -b_qcs),
+                (0.0, b_qb + vcp * drcp / (rcp * rcp), b_qcp - 1.0 / (ccp * rcp), b_qcs),
+                (0.0, b_qb, b_qcp, b_qcs - 1.0 / (cs * rs)))
+        for r in range(4):
+            for c in range(4):
+                out[k, r, c] = (1.0 if r == c else 0.0) + dt * rows[r][c]
+        ib = i[k] + (vb - vcp - vcs) / rp
+        tbdot = (rcp * rs * p[_HA] * (p[_TA] - tb) + rcp * vcs ** 2 * p[_HCS]
+                 + rs * vcp ** 2 * p[_HCP]) / (jt * rcp * rs)
+        if tb + tbdot * dt < 0.0:
+            out[k, 0, :] = 0.0
+        if qb + -ib * dt < 0.0:
+            out[k, 1, :] = 0.0
+
+
+@numba.njit(cache=True)
+def output_jacobian(p, x, out):  # pragma: no cover - compiled
+    """d (t, v) / dx of every row (M, 2, 4) into ``out``."""
+    cmax = p[_CMAX]
+    for k in range(x.shape[0]):
+        qb = x[k, 1]
+        soc = (cmax - p[_QMAX] + qb) / cmax
+        cb = p[_CBP0] * soc ** 3 + p[_CBP1] * soc ** 2 + p[_CBP2] * soc + p[_CBP3]
+        dcb = (3.0 * p[_CBP0] * soc ** 2 + 2.0 * p[_CBP1] * soc + p[_CBP2]) / cmax
+        out[k, 0, 0] = 1.0
+        out[k, 0, 1] = 0.0
+        out[k, 0, 2] = 0.0
+        out[k, 0, 3] = 0.0
+        out[k, 1, 0] = 0.0
+        out[k, 1, 1] = 1.0 / cb - qb * dcb / (cb * cb)
+        out[k, 1, 2] = -1.0 / p[_CCP]
+        out[k, 1, 3] = -1.0 / p[_CS]
+
+
+@numba.njit(cache=True)
+def health_gradient(p, x, out):  # pragma: no cover - compiled
+    """d (1 - clip(EOD's event state, 0, 1)) / dx of every row (M, 4) into ``out``: the
+    state of charge's or the voltage's, whichever is the event state; 0 where it is clipped."""
+    cmax = p[_CMAX]
+    for k in range(x.shape[0]):
+        qb = x[k, 1]
+        v, soc = _voltage(p, qb, x[k, 2], x[k, 3])
+        volt = (v - p[_VEOD]) / p[_VDROP]
+        es = min(soc, volt)
+        out[k, 0] = 0.0
+        out[k, 1] = 0.0
+        out[k, 2] = 0.0
+        out[k, 3] = 0.0
+        if es <= 0.0 or es >= 1.0:
+            continue
+        if soc <= volt:
+            out[k, 1] = -1.0 / cmax
+        else:
+            cb = p[_CBP0] * soc ** 3 + p[_CBP1] * soc ** 2 + p[_CBP2] * soc + p[_CBP3]
+            dcb = (3.0 * p[_CBP0] * soc ** 2 + 2.0 * p[_CBP1] * soc + p[_CBP2]) / cmax
+            out[k, 1] = -(1.0 / cb - qb * dcb / (cb * cb)) / p[_VDROP]
+            out[k, 2] = 1.0 / (p[_CCP] * p[_VDROP])
+            out[k, 3] = 1.0 / (p[_CS] * p[_VDROP])

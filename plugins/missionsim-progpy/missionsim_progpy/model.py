@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from missionsim.health import equations
 from missionsim.params import Param, Table, param_values, plain
 
 #: the parameters every ProgPy model takes besides its own ``default_parameters``
@@ -260,6 +261,11 @@ class ProgPyModel:
 
     def next_state(self, x: Any, u: Any, dt: float) -> np.ndarray:
         x, u, shape = self._flat(x, u)
+        if self.kernels is not None:  # the kernel applies BatteryCircuit's limits itself
+            k, p = self.kernels
+            out = np.empty_like(x)
+            k.next_state(p, x, u[:, 0].copy(), float(dt), True, out)
+            return out.reshape(shape)
         return self.apply_limits(self._unlimited(x, u, dt)).reshape(shape)
 
     def noisy_step(self, x: Any, u: Any, dt: float, rng: np.random.Generator) -> np.ndarray:
@@ -291,7 +297,8 @@ class ProgPyModel:
     def event_state(self, x: Any) -> np.ndarray:
         """ProgPy's event states, held within [0, 1] (ProgPy's own go below 0 past an event,
         and a BatteryCircuit charged above qMax - CMax + CMax above 1)."""
-        return np.clip(self.progpy_event_state(x), 0.0, 1.0)
+        es = self.progpy_event_state(x)
+        return np.minimum(np.maximum(es, 0.0), 1.0)
 
     def progpy_event_state(self, x: Any) -> np.ndarray:
         """ProgPy's own event states (..., n_e), unclipped."""
@@ -314,6 +321,41 @@ class ProgPyModel:
             out = self._progpy_call(self.progpy.threshold_met, x, self.events).astype(bool)
         return out.reshape(shape[:-1] + (len(self.events),))
 
+    def state_jacobian(self, x: Any, u: Any, dt: float) -> np.ndarray:
+        """d next_state / dx (..., n_x, n_x): BatteryCircuit's by hand, any other model's by
+        central differences."""
+        if self.kernels is None:
+            return equations.numeric_jacobian(lambda y: self.next_state(y, u, dt),
+                                              np.asarray(x, dtype=float), self.state_scale)
+        x, u, shape = self._flat(x, u)
+        k, p = self.kernels
+        out = np.empty((x.shape[0], x.shape[1], x.shape[1]))
+        k.state_jacobian(p, x, np.ascontiguousarray(u[:, 0]), float(dt), out)
+        return out.reshape(shape + (shape[-1],))
+
+    def output_jacobian(self, x: Any) -> np.ndarray:
+        """d output / dx (..., n_z, n_x)."""
+        if self.kernels is None:
+            return equations.numeric_jacobian(self.output, np.asarray(x, dtype=float),
+                                              self.state_scale)
+        x, shape = self._flat_x(x)
+        k, p = self.kernels
+        out = np.empty((x.shape[0], len(self.outputs), x.shape[1]))
+        k.output_jacobian(p, x, out)
+        return out.reshape(shape[:-1] + out.shape[1:])
+
+    def health_gradient(self, x: Any) -> np.ndarray:
+        """d health / dx (..., n_x)."""
+        if self.kernels is None:
+            return equations.numeric_jacobian(lambda y: self.health(y)[..., None],
+                                              np.asarray(x, dtype=float),
+                                              self.state_scale)[..., 0, :]
+        x, shape = self._flat_x(x)
+        k, p = self.kernels
+        out = np.empty_like(x)
+        k.health_gradient(p, x, out)
+        return out.reshape(shape)
+
     def health(self, x: Any) -> np.ndarray:
         """1 - the failure event's state: 0 fresh, 1 at the event (critical)."""
         return 1.0 - self.event_state(x)[..., self.event_index]
@@ -323,6 +365,9 @@ class ProgPyModel:
     def _flat(self, x: Any, u: Any) -> tuple[np.ndarray, np.ndarray, tuple[int, ...]]:
         x = np.asarray(x, dtype=float)
         u = np.asarray(u, dtype=float)
+        if x.shape[:-1] == u.shape[:-1]:  # the filters' case: no broadcasting
+            return (np.ascontiguousarray(x.reshape(-1, x.shape[-1])),
+                    np.ascontiguousarray(u.reshape(-1, u.shape[-1])), x.shape)
         shape = np.broadcast_shapes(x.shape[:-1], u.shape[:-1]) + (x.shape[-1],)
         xs = np.ascontiguousarray(np.broadcast_to(x, shape).reshape(-1, shape[-1]))
         us = np.ascontiguousarray(np.broadcast_to(u, shape[:-1] + (u.shape[-1],))

@@ -114,8 +114,9 @@ def test_noisy_step_draws_progpys_normal_noise_from_the_given_generator():
     np.testing.assert_allclose(theirs.std(axis=0), sd, rtol=0.03)
 
 
-def test_numeric_jacobians_of_the_equations():
-    """The filters' central differences of next_state match ProgPy's Euler step by hand."""
+def test_jacobians_of_the_equations():
+    """The Jacobian of next_state (the model's, by hand; the kit checks it against central
+    differences) has the entries of ProgPy's Euler step worked out by hand."""
     m = model()
     x = states_around(m, np.random.default_rng(6), 3)
     u = np.full((3, 1), 3.0)
@@ -130,6 +131,15 @@ def test_numeric_jacobians_of_the_equations():
     np.testing.assert_allclose(jac[:, 2, 2], 1.0 - (1.0 / p["Rp"] + 1.0 / rcp) / p["Ccp"],
                                rtol=1e-6)
     np.testing.assert_allclose(jac[:, 0, 0], 1.0 - p["ha"] / p["Jt"], rtol=1e-6)
+    # the health gradient by hand (state of charge or voltage, whichever is the event state)
+    # against central differences of the health indicator
+    numeric = equations.numeric_jacobian(lambda y: m.health(y)[..., None], x,
+                                         m.state_scale)[..., 0, :]
+    np.testing.assert_allclose(m.health_gradient(x), numeric, rtol=1e-5, atol=1e-9)
+    low = np.array([[300.0, 1000.0, 5.0, 75.2]])  # v = 3.005 V: the voltage's gradient
+    assert m.health_gradient(low)[0, 2] > 0
+    np.testing.assert_allclose(m.health_gradient(low), equations.numeric_jacobian(
+        lambda y: m.health(y)[..., None], low, m.state_scale)[..., 0, :], rtol=1e-5)
 
 
 def test_any_progpy_model_through_progpys_own_path():
