@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -238,3 +240,32 @@ def test_progpys_estimators_track_the_truth(prognoser):
     grow = pred.mean - est.mean
     np.testing.assert_allclose(grow, np.array([40.0, 80.0]) / 7777.0, rtol=0.1)
     assert pred.samples.shape == (2, 40) and (pred.rul_ticks == -1).all()
+
+
+# ---- a rover mission -----------------------------------------------------------------------
+
+ROVER = Path(__file__).resolve().parents[3] / "scenarios" / "rover" / "rover.toml"
+
+
+def test_a_noise_free_rover_mission_is_progpys_own_model_stepped(use_plugin):
+    """With fault.process_noise = 0 the true states of a rover mission are ProgPy's model,
+    built from the recorded progpy_model and parameters, from its initialize(), stepped with
+    next_state under the recorded input.i at health.dt (1e-9 relative)."""
+    sc = missionsim.load_scenario(ROVER).replace(**{"fault.process_noise": 0.0,
+                                                    "fault.parameters.x0.qb": 450.0})
+    result = missionsim.run_mission(sc)
+    config = result.summary["config"]
+    fault = config["fault"]
+    assert fault["progpy_model"] == "BatteryCircuit" and fault["process_noise"] == 0.0
+    assert fault["parameters"]["x0"]["qb"] == 450.0 and fault["idle_current"] == 0.5
+    steps = result.steps
+    pm = getattr(progpy.models, fault["progpy_model"])(**fault["parameters"])
+    x = pm.initialize()
+    dt = config["health"]["dt"]
+    names = [f"state.{s}" for s in pm.states]
+    np.testing.assert_allclose(steps[names].iloc[0], [x[s] for s in pm.states], rtol=1e-12)
+    for k in range(1, len(steps)):
+        x = pm.next_state(x, pm.InputContainer({"i": steps["input.i"].iloc[k]}), dt)
+        np.testing.assert_allclose(steps[names].iloc[k], [x[s] for s in pm.states], rtol=1e-9,
+                                   err_msg=f"tick {k}")
+    assert len(steps) > 20
