@@ -64,8 +64,8 @@ class Table(Mapping):
 
     __slots__ = ("_data", "_hash")
 
-    def __init__(self, data: Mapping[str, Any] = ()) -> None:
-        self._data = {k: _frozen(v) for k, v in dict(data).items()}
+    def __init__(self, data: Mapping[str, Any] | None = None) -> None:
+        self._data = {k: _frozen(v) for k, v in dict(data or {}).items()}
         self._hash: int | None = None
 
     def __getitem__(self, key: str) -> Any:

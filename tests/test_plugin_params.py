@@ -138,3 +138,59 @@ def test_cli_exit_2_on_a_bad_plugin_key(tmp_path, capsys):
     assert main(["run", str(path)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "fault.rate" in err and "s.toml" in err
+
+
+class Tabled(FixedGuess):
+    """An estimator with a table-valued key and a key that takes a table by name."""
+
+    name = "tabled"
+    params = {
+        "settings": Param({"depth": 2}, "a table, handed over as it is"),
+        "noise": Param(0.0, "a number, or a table of numbers by name", ge=0.0, by_name=True),
+    }
+
+
+class TabledPlugin:
+    @hookimpl
+    def missionsim_register_terrain_estimators(self, register):
+        register("tabled", Tabled)
+
+
+def test_a_table_valued_key_is_read_frozen_recorded_and_reached_by_dotted_keys(
+        missionsim_use, tmp_path):
+    from missionsim.params import Table, plain
+
+    missionsim_use(TabledPlugin())
+    sc = load(tmp_path, '[estimator]\nmethod = "tabled"\nnoise = { a = 0.5, b = 1 }\n'
+                        '[estimator.settings]\ndepth = 3\nname = "x"\nx0 = { q = 1.5 }\n'
+                        'levels = [1, 2]\n')
+    values = param_values(sc.estimator, Tabled.params)
+    assert isinstance(values["settings"], Table) and isinstance(values["noise"], Table)
+    assert plain(values["settings"]) == {"depth": 3, "name": "x", "x0": {"q": 1.5},
+                                         "levels": [1, 2]}
+    assert dict(values["noise"]) == {"a": 0.5, "b": 1.0}
+    same = load(tmp_path, '[estimator]\nmethod = "tabled"\nnoise = { b = 1, a = 0.5 }\n'
+                          '[estimator.settings]\ndepth = 3\nname = "x"\nx0 = { q = 1.5 }\n'
+                          'levels = [1, 2]\n')
+    assert same == sc and hash(same) == hash(sc)  # frozen: compared and hashed by value
+    d = sc.to_dict()["estimator"]
+    assert d["settings"]["x0"] == {"q": 1.5} and d["noise"] == {"a": 0.5, "b": 1.0}
+    # the default is a Table too; a dotted key reaches inside the table
+    assert param_values(load(tmp_path, '[estimator]\nmethod = "tabled"\n').estimator,
+                        Tabled.params)["settings"] == {"depth": 2}
+    again = sc.replace(**{"estimator.settings.x0.q": 2.5})
+    assert param_values(again.estimator, Tabled.params)["settings"]["x0"]["q"] == 2.5
+
+
+@pytest.mark.parametrize("line,message", [
+    ("settings = 3", "estimator.settings: expected a table, got int 3"),
+    ("settings = { depth = inf }", "estimator.settings: depth: must be finite"),
+    ("noise = -1.0", "estimator.noise: must be >= 0"),
+    ("noise = { a = -1.0 }", "estimator.noise: a: must be >= 0"),
+    ('noise = { a = "x" }', "estimator.noise: a: expected a number"),
+])
+def test_bad_tables_are_one_line_errors(missionsim_use, tmp_path, line, message):
+    missionsim_use(TabledPlugin())
+    with pytest.raises(ConfigError) as err:
+        load(tmp_path, f'[estimator]\nmethod = "tabled"\n{line}\n')
+    assert message in str(err.value) and "\n" not in str(err.value)
