@@ -294,7 +294,7 @@ def _cmd_plugins(args: argparse.Namespace, console: Console) -> ExitCode:
             section = key.partition(".")[0]
             for j, (own_key, param) in enumerate(reg.params(kind, name).items()):
                 keys.add_row(key if j == 0 else "", f"{section}.{own_key}",
-                             value_text(param.default), param.bounds or "–", param.doc)
+                             value_text(param.default), param.bounds or "-", param.doc)
     print_table(table, console)
     if keys.rows:
         console.print()
