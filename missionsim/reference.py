@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -328,9 +329,16 @@ def component_tables() -> list[str]:
                                   ""))
             for own, p in params.items():
                 lines.append(_row(kind, f"`{name}`", f'`{key} = "{name}"`',
-                                  f"`{key.split('.')[0]}.{own}`", type(p.default).__name__,
+                                  f"`{key.split('.')[0]}.{own}`", _param_type(p),
                                   _default(p.default), p.bounds or "–", p.doc))
     return lines
+
+
+def _param_type(p: Any) -> str:
+    """The type column of a component's own key: the default's type; "table" for a
+    table-valued key, and "... or table" for a key that also takes one by name."""
+    kind = "table" if isinstance(p.default, Mapping) else type(p.default).__name__
+    return f"{kind} or table" if getattr(p, "by_name", False) else kind
 
 
 def campaign_tables() -> list[str]:

@@ -14,7 +14,7 @@ from missionsim.planning.costs import WeightedCost
 
 def test_builtins_register_through_the_hooks():
     reg = plugins.collect(plugins.get_plugin_manager(load_entry_points=False))
-    assert reg.names("fault_model") == ["battery", "exponential", "paris"]
+    assert reg.names("fault_model") == ["battery", "exponential", "paris", "rc_battery"]
     assert reg.names("prognoser") == ["adaptive", "ekf", "particle"]
     assert reg.names("terrain_estimator") == ["expected_rate", "fixed", "frequencies",
                                             "running_average"]
