@@ -13,15 +13,16 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Any
-
-import pandas as pd
+from typing import TYPE_CHECKING, Any
 
 from missionsim.config import load_scenario
 from missionsim.errors import MissionsimError
 from missionsim.lock import make_folder
 from missionsim.outputs import atomic_write_parquet, atomic_write_text, file_digest
 from missionsim.provenance import chosen_components, provenance
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 __all__ = ["read_mission", "write_mission"]
 
@@ -32,8 +33,9 @@ def write_mission(result: Any, out_dir: str | os.PathLike) -> Path:
     the whole mission)."""
     out = Path(out_dir)
     make_folder(out)
-    files = {"steps.parquet": atomic_write_parquet(result.steps, out / "steps.parquet"),
-             "plans.parquet": atomic_write_parquet(result.plans, out / "plans.parquet")}
+    files = {name: atomic_write_parquet(_table(result, name), out / f"{name}.parquet")
+             for name in ("steps", "plans")}
+    files = {f"{name}.parquet": digest for name, digest in files.items()}
     summary = dict(result.summary)
     config = summary.pop("config")  # the provenance of the run goes before its config
     summary["files"] = files
@@ -43,11 +45,19 @@ def write_mission(result: Any, out_dir: str | os.PathLike) -> Path:
     return out
 
 
+def _table(result: Any, name: str) -> Any:
+    """A mission result's ``steps`` or ``plans`` as a pyarrow Table when it can give one (a
+    :class:`~missionsim.kernel.mission.MissionResult`: no pandas import), else its DataFrame."""
+    table = getattr(result, "table", None)
+    return table(name) if callable(table) else getattr(result, name)
+
+
 def read_mission(out: Path) -> tuple[dict[str, Any], pd.DataFrame, pd.DataFrame]:
     """The summary (without ``files``), steps and plans of a mission folder, each file checked
     against the SHA-256 its ``summary.json`` names (a summary of an earlier version names
     none).  MissionsimError (one line) for a file that is missing, unreadable or not the one
     the summary was written with (an overwrite that failed half-way)."""
+    import pandas as pd
     import pyarrow
 
     try:

@@ -23,13 +23,16 @@ import tempfile
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from missionsim.errors import MissionsimError, option
 from missionsim.lock import LOCK_NAME, FolderLock, make_folder
+
+if TYPE_CHECKING:
+    import pandas as pd
+    import pyarrow as pa
 
 #: The files a mission writes; ``summary.json`` (with its ``config`` and ``outcome``) marks a
 #: mission folder, the only kind whose files a mission overwrites.
@@ -155,10 +158,41 @@ def atomic_write_text(path: Path, text: str) -> str:
     return _atomic(path, write)
 
 
-def atomic_write_parquet(frame: pd.DataFrame, path: Path) -> str:
-    """Write a DataFrame to parquet atomically (a reader never sees half a file); the SHA-256
-    of the file."""
-    return _atomic(path, lambda tmp: frame.to_parquet(tmp, index=False))
+def atomic_write_parquet(frame: pd.DataFrame | pa.Table, path: Path) -> str:
+    """Write a DataFrame or a pyarrow Table to parquet atomically (a reader never sees half a
+    file); the SHA-256 of the file.  A Table is written by pyarrow alone (no pandas import)."""
+    if hasattr(frame, "to_parquet"):
+        return _atomic(path, lambda tmp: frame.to_parquet(tmp, index=False))
+    import pyarrow.parquet as pq
+
+    return _atomic(path, lambda tmp: pq.write_table(frame, tmp))
+
+
+def arrow_table(columns: dict[str, np.ndarray]) -> pa.Table:
+    """A pyarrow Table of numpy columns (float, integer, bool, str), built from their buffers:
+    ``pyarrow.array`` imports all of pandas on first use (~0.5 s), this does not.  A column of
+    another kind goes through ``pyarrow.array``."""
+    import pyarrow as pa
+
+    arrays = []
+    for values in columns.values():
+        values = np.ascontiguousarray(values)
+        n, kind = len(values), values.dtype.kind
+        if kind in "fiu":
+            arrays.append(pa.Array.from_buffers(pa.from_numpy_dtype(values.dtype), n,
+                                                [None, pa.py_buffer(values)]))
+        elif kind == "b":
+            bits = np.packbits(values, bitorder="little")
+            arrays.append(pa.Array.from_buffers(pa.bool_(), n, [None, pa.py_buffer(bits)]))
+        elif kind == "U":
+            encoded = [v.encode() for v in values.tolist()]
+            offsets = np.zeros(n + 1, dtype=np.int64)
+            np.cumsum([len(e) for e in encoded], out=offsets[1:])
+            arrays.append(pa.Array.from_buffers(pa.large_string(), n, [
+                None, pa.py_buffer(offsets), pa.py_buffer(b"".join(encoded))]))
+        else:
+            arrays.append(pa.array(values))
+    return pa.Table.from_arrays(arrays, names=list(columns))
 
 
 def atomic_save_figure(fig: Any, path: Path) -> Path:

@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 import simpy
 
 from missionsim import plugins, presenters
@@ -41,6 +40,9 @@ from missionsim.world.grid import Grid, grid_for
 from missionsim.world.sensing import Belief
 
 if TYPE_CHECKING:
+    import pandas as pd
+    import pyarrow as pa
+
     from missionsim.config import Scenario
     from missionsim.planning.uncertainty import CalibrationTable
 
@@ -108,6 +110,16 @@ class MissionResult:
     def plans(self) -> pd.DataFrame:
         """One row per replan (docs/reference.md, Output files: plans.parquet)."""
         return _frame(*self._rows["plans"])
+
+    def table(self, name: str) -> pa.Table:
+        """The ``steps`` or ``plans`` records as a pyarrow Table, the columns of the DataFrame
+        without importing pandas (what write_mission writes; a DataFrame once built is used)."""
+        rows, columns = self._rows[name]
+        if name in self.__dict__ or not isinstance(rows, list) or not rows:
+            import pyarrow as pa
+
+            return pa.Table.from_pandas(getattr(self, name), preserve_index=False)
+        return _arrow(rows, columns)
 
     def plot(self) -> Any:
         """The mission's four panels (path on the map, fault, load, speed): a matplotlib
@@ -284,12 +296,22 @@ _inputs_of = operator.itemgetter(*(PLAN_COLUMNS.index(c) for c in _CALIBRATION_I
 def _frame(rows: pd.DataFrame | list, columns: list[str]) -> pd.DataFrame:
     """The DataFrame of a list of records, built column by column (the dtypes of
     ``DataFrame.from_records``, at a fraction of its cost); a DataFrame as it is."""
-    if isinstance(rows, pd.DataFrame):
+    if not isinstance(rows, list):
         return rows
+    import pandas as pd  # on demand: a run that only writes its files never imports pandas
+
     if not rows:
         return pd.DataFrame.from_records(rows, columns=columns)
     return pd.DataFrame({name: np.array(col) for name, col in zip(columns, zip(*rows))},
                         columns=columns)
+
+
+def _arrow(rows: list, columns: list[str]) -> pa.Table:
+    """The pyarrow Table of a non-empty list of records, column by column through the numpy
+    arrays :func:`_frame` makes (so the same column types as the DataFrame's parquet file)."""
+    from missionsim.outputs import arrow_table
+
+    return arrow_table({name: np.array(col) for name, col in zip(columns, zip(*rows))})
 
 
 def _attach(observers: dict, mission: MissionContext, health: HealthMonitor,

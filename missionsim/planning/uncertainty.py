@@ -35,7 +35,6 @@ from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy.special import ndtr, ndtri
 
 from missionsim.health.base import Prediction
 from missionsim.health.particle import particle_statistics, sample_cvar
@@ -48,7 +47,6 @@ from missionsim.planning.rates import CellArrays, CellRates
 MODES = ("belief", "sampled", "conformal")
 #: standard-normal quantile points per mixture component in a Gaussian mixture's ``samples``
 MIXTURE_POINTS = 32
-_MIX_Z = ndtri((np.arange(MIXTURE_POINTS) + 0.5) / MIXTURE_POINTS)
 
 
 class Replan(NamedTuple):
@@ -186,6 +184,8 @@ def mixture_quantile(means: np.ndarray, sds: np.ndarray, risk: float, iterations
     """The ``risk``-quantile of the equal-weight mixture of N(means[r], sds[r]^2), (R, n) ->
     (n,), by bisection between the smallest and the largest component quantile (where the
     mixture's CDF is at most and at least ``risk``)."""
+    from scipy.special import ndtr, ndtri  # on demand: the sampled mode only
+
     z = float(ndtri(risk))
     q = means + z * sds
     lo, hi = q.min(axis=0), q.max(axis=0)
@@ -205,9 +205,12 @@ def mixture_prediction(means: np.ndarray, sds: np.ndarray, fvar: np.ndarray, rul
     """The :class:`Prediction` of equal-weight Gaussian mixtures (R, n): moments, the given
     quantile and RUL, the tail extras, and ``samples`` of :data:`MIXTURE_POINTS` quantile points
     per component (their empirical CDF is the mixture's to 1 / (2 MIXTURE_POINTS))."""
+    from scipy.special import ndtr, ndtri  # on demand: the sampled mode only
+
     mean = means.mean(axis=0)
     var = (sds * sds + means * means).mean(axis=0) - mean * mean
-    points = (means[:, :, None] + sds[:, :, None] * _MIX_Z[None, None, :])  # (R, n, P)
+    mix_z = ndtri((np.arange(MIXTURE_POINTS) + 0.5) / MIXTURE_POINTS)
+    points = (means[:, :, None] + sds[:, :, None] * mix_z[None, None, :])  # (R, n, P)
     samples = np.ascontiguousarray(points.transpose(1, 0, 2).reshape(means.shape[1], -1))
     safe = np.where(sds > 0, sds, 1.0)
     below = np.where(sds > 0, ndtr((critical - means) / safe),

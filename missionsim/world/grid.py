@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Any, BinaryIO, Protocol
 
 import numpy as np
-from scipy import ndimage
 
 from missionsim.errors import ConfigError
 from missionsim.reading import Unreadable, open_regular
@@ -121,6 +120,8 @@ def nodes_connected(terrain: np.ndarray, obstacle: float, start: tuple[int, int]
     are joined by its sides and diagonals, so two nodes are connected exactly when they touch
     free cells of one 8-connected component of free cells.
     """
+    from scipy import ndimage  # on demand: random maps only (~0.1 s of import)
+
     labels, _ = ndimage.label(terrain < obstacle, structure=np.ones((3, 3), dtype=bool))
 
     def touching(node: tuple[int, int]) -> set[int]:

@@ -16,8 +16,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from missionsim.planning.costs import Scales
 from missionsim.planning.fields.base import CostToGo, FieldSpec
@@ -68,6 +66,8 @@ class CornerGraph:
         self.edge_id[self.u, (vy - uy + 1) * 3 + (vx - ux + 1)] = ids
         self.edge_id[self.v, (uy - vy + 1) * 3 + (ux - vx + 1)] = ids
         # one directed CSR matrix holding both directions of every edge; only its data changes
+        from scipy.sparse import csr_matrix  # the reference only: scipy.sparse on demand
+
         rows = np.concatenate([self.u, self.v])
         cols = np.concatenate([self.v, self.u])
         self._csr_edge = np.concatenate([ids, ids])
@@ -129,6 +129,8 @@ class CornerGraph:
     def reference_distances(self, qweight: np.ndarray, goal: int) -> np.ndarray:
         """Exact integer distances to the goal by scipy's Dijkstra (integers below 2^53 are
         exact in float64)."""
+        from scipy.sparse.csgraph import dijkstra
+
         data = qweight[self._csr_edge].astype(float)
         data[data >= float(Q_INF)] = np.inf
         self._csr.data[:] = data

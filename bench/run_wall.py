@@ -1,0 +1,76 @@
+"""Wall time of a warm ``missionsim run`` of a paper scenario, as a fresh process each time.
+
+    python bench/run_wall.py [SCENARIO] [--repeat N] [--importtime]
+
+Runs ``python -m missionsim run SCENARIO --out TMP`` once to warm the compiled cache, then N
+times (default 7), and prints the median and the range of the wall times (interpreter start-up,
+imports, the mission and its files) and the median CPU time.  ``--importtime`` also prints the heaviest top-level
+imports of one more run (``python -X importtime``).  The tree run is the one ``python -m
+missionsim`` imports (``PYTHONPATH`` selects it).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("scenario", nargs="?", default=str(ROOT / "scenarios/paper/s4_weighted.toml"))
+    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--importtime", action="store_true")
+    args = ap.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        def run(i: int, *flags: str) -> subprocess.CompletedProcess:
+            cmd = [sys.executable, *flags, "-m", "missionsim", "run", args.scenario,
+                   "--out", os.path.join(tmp, f"m{i}")]
+            return subprocess.run(cmd, check=True, capture_output=True, text=True)
+
+        run(0)  # warm-up: the compiled cache
+        times, cpu = [], []
+        for i in range(args.repeat):
+            c0 = _child_cpu()
+            t0 = time.perf_counter()
+            run(i + 1)
+            times.append(time.perf_counter() - t0)
+            cpu.append(_child_cpu() - c0)
+        print(f"missionsim run {Path(args.scenario).name}: median {statistics.median(times):.2f} s,"
+              f" {min(times):.2f}-{max(times):.2f} s wall over {args.repeat} runs; CPU (user +"
+              f" system) median {statistics.median(cpu):.2f} s")
+        if args.importtime:
+            _print_imports(run(args.repeat + 1, "-X", "importtime").stderr)
+
+
+def _child_cpu() -> float:
+    """CPU seconds (user + system) of the finished child processes so far: on a loaded machine
+    it moves less than the wall time."""
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _print_imports(stderr: str, top: int = 12) -> None:
+    """The heaviest imports made at the top level (not by another import), cumulative."""
+    rows = []
+    for line in stderr.splitlines():
+        if not line.startswith("import time:") or "self [us]" in line:
+            continue
+        _, cum, name = line.split(":", 1)[1].split("|")
+        if not name.startswith(" ") or name.startswith("  "):
+            continue  # only the imports at depth 0
+        rows.append((int(cum), name.strip()))
+    for cum, name in sorted(rows, reverse=True)[:top]:
+        print(f"  {cum / 1000:7.0f} ms  {name}")
+
+
+if __name__ == "__main__":
+    main()
