@@ -1,15 +1,60 @@
 """The kit's fixtures (missionsim.testing) come from missionsim's ``pytest11`` entry point once
-missionsim is installed; from a bare source tree this registers them instead."""
+missionsim is installed; from a bare source tree this registers them instead.
+
+The suite runs on pytest-xdist workers (``-n 2`` in pyproject's ``addopts``; ``-n 0`` runs it in
+one process).  Before the workers start, the controller warms numba's on-disk cache once with
+small missions of the common kernels, so that the workers load them instead of both compiling
+the same ones at once.
+"""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
 import pytest
+
+#: Small missions whose kernels most tests use: the default (corner graph, EKF), Field D*, the
+#: particle filter, sampled unseen terrain.
+_WARM_UP = textwrap.dedent("""
+    from missionsim.config import scenario_from_mapping
+    from missionsim.kernel.mission import run_mission
+    base = {"name": "warm", "seed": 1, "map": {"width": 10, "height": 8, "seed": 3},
+            "vehicle": {"start": [0, 0], "goal": [9, 7], "sensor_range": 3},
+            "fault": {"critical": 10000.0}}
+    for extra in ({}, {"planner": {"cost_to_go": "field_dstar"}},
+                  {"prognosis": {"method": "particle"}},
+                  {"prognosis": {"unseen_terrain": "sampled"}}):
+        run_mission(scenario_from_mapping({**base, **extra}, "warm-up"))
+""")
 
 
 def pytest_configure(config):
     pm = config.pluginmanager
     if not any(getattr(p, "__name__", None) == "missionsim.testing" for p in pm.get_plugins()):
         pm.import_plugin("missionsim.testing")
+    if _is_xdist_controller(config):
+        _warm_compiled_cache()
+
+
+def _is_xdist_controller(config) -> bool:
+    """Whether this process hands tests out to xdist workers (and runs none itself)."""
+    if hasattr(config, "workerinput"):
+        return False
+    n = getattr(config.option, "numprocesses", None)
+    return bool(n) and getattr(config.option, "dist", "no") != "no"
+
+
+def _warm_compiled_cache() -> None:
+    """Compile (or load) the common kernels in one subprocess of this checkout, once; a failure
+    here is left to the tests to report."""
+    root = str(Path(__file__).resolve().parents[1])
+    path = os.pathsep.join(p for p in (os.environ.get("PYTHONPATH"), root) if p)
+    subprocess.run([sys.executable, "-c", _WARM_UP], env={**os.environ, "PYTHONPATH": path},
+                   capture_output=True, timeout=600, check=False)
 
 
 @pytest.fixture(scope="session")

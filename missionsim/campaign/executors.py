@@ -161,9 +161,10 @@ class _Slot:
 class ProcessPool:
     """``workers`` supervised processes on this machine.
 
-    Each worker has up to :attr:`AHEAD` chunks in its pipe, so it never waits for the next;
-    a chunk is one run by default (a message per run costs microseconds, and small chunks keep
-    both workers busy to the end).
+    Each worker has up to :attr:`AHEAD` chunks in its pipe, so it never waits for the next.
+    A chunk is a batch of runs (:func:`chunked`: at least sixteen chunks per worker, at most
+    eight runs each, so that both workers stay busy to the end); a worker still reports every
+    run as it finishes, so a worker that dies fails the one run it was on.
     Workers are forked from this process while it has a single thread (the engine and the
     plugins are already loaded), else from a fork server that preloads them.
     """
@@ -176,12 +177,13 @@ class ProcessPool:
             raise MissionsimError(f"--workers: must be >= 1, got {workers}")
         self.workers = workers
         self.job = job
-        self.chunk = chunk or 1  # runs per chunk
+        self.chunk = chunk  # runs per chunk; None: chosen by the number of runs
         self._slots: list[_Slot] = []
 
     def run(self, specs: Sequence[RunSpec]) -> Iterator[RunRecord]:
-        queue: deque[list[RunSpec]] = deque(
-            list(specs[i:i + self.chunk]) for i in range(0, len(specs), self.chunk))
+        chunks = (chunked(specs, self.workers) if self.chunk is None else
+                  [list(specs[i:i + self.chunk]) for i in range(0, len(specs), self.chunk)])
+        queue: deque[list[RunSpec]] = deque(chunks)
         slots = self._slots
         try:
             for _ in range(min(self.workers, len(queue))):
