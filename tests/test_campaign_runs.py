@@ -159,3 +159,16 @@ def test_the_raising_plugin_fails_in_process_too(test_plugins):
     sc = missionsim.load_scenario({"name": "p", "cost": {"method": "raise_in_run"}})
     with pytest.raises(RuntimeError, match="boom from the raise_in_run"):
         missionsim.run_mission(sc)
+
+
+def test_a_worker_validates_a_scenario_once_per_run_overrides_and_gets_the_same(tmp_path):
+    """run_scenario sets the seeds of runs that differ only there on the scenario validated
+    for the first: every one equals build_scenario's, ``source`` included."""
+    from missionsim.campaign.expansion import build_scenario
+    from missionsim.campaign.worker import run_scenario
+
+    camp = load_campaign(write_campaign(tmp_path, TWO_CASES, replications=4, maps=3, seed=8))
+    for spec in [*camp.runs, *camp.runs]:  # the second pass from the memo only
+        got, want = run_scenario(camp.base, spec), build_scenario(camp.base, spec)
+        assert got == want and got.source == want.source
+        assert (got.seed, got.map.seed) == (spec.seed, spec.overrides["map.seed"])

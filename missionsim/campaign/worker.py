@@ -6,6 +6,7 @@ message.  The same functions serve the process pool and Dask workers.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import sys
 from dataclasses import dataclass, field
@@ -102,7 +103,7 @@ def execute(spec: RunSpec, job: Job) -> RunRecord:
     from missionsim.kernel.mission import run_mission
 
     try:
-        scenario = build_scenario(job.base, spec)
+        scenario = run_scenario(job.base, spec)
         resolved = scenario.to_dict()
         overrides = {k: _dotted(resolved, k) for k in spec.overrides}
         result = run_mission(scenario)
@@ -111,6 +112,34 @@ def execute(spec: RunSpec, job: Job) -> RunRecord:
     steps = result.steps if job.steps else None
     return RunRecord(spec.index, spec.run_id, spec.case, spec.replication, spec.seed, "ok", None,
                      overrides, scalars(result.summary), steps)
+
+
+#: (id of a base scenario, a run's overrides but its seeds) -> (that base, the scenario)
+_VALIDATED: dict[tuple[int, str], tuple[Scenario, Scenario]] = {}
+#: the overrides a campaign derives per run (valid by construction), set without validation
+_DERIVED = frozenset({"map.seed"})
+
+
+def run_scenario(base: Scenario, spec: RunSpec) -> Scenario:
+    """:func:`~missionsim.campaign.expansion.build_scenario` of a run, validated once per
+    process for the runs that differ only in their seeds: the noise seed and a derived
+    ``map.seed`` are then set on the validated scenario, as the campaign's own check of every
+    run does (:func:`~missionsim.campaign.expansion.validate_runs`).  The same scenario as
+    ``build_scenario``'s (tests/test_campaign_runs.py)."""
+    key = (id(base), repr(sorted((k, repr(v)) for k, v in spec.overrides.items()
+                                 if k not in _DERIVED)))
+    known = _VALIDATED.get(key)
+    if known is None or known[0] is not base:
+        scenario = build_scenario(base, spec)
+        if len(_VALIDATED) > 256:
+            _VALIDATED.clear()
+        _VALIDATED[key] = (base, scenario)
+        return scenario
+    scenario = dataclasses.replace(known[1], seed=spec.seed)
+    if "map.seed" in spec.overrides:
+        scenario = dataclasses.replace(scenario, map=dataclasses.replace(
+            scenario.map, seed=spec.overrides["map.seed"]))
+    return scenario
 
 
 def run_chunk(specs: list[RunSpec], job: Job) -> list[RunRecord]:
