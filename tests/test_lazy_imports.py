@@ -54,3 +54,12 @@ def test_a_mission_written_without_pandas_reads_back_as_its_frames(tmp_path):
     _, steps, plans = read_mission(tmp_path / "out")
     pd.testing.assert_frame_equal(steps, result.steps)
     pd.testing.assert_frame_equal(plans, result.plans)
+
+
+def test_every_cost_to_go_strategy_is_found_by_name():
+    from missionsim.planning.fields.base import CostToGo
+    from missionsim.planning.step import STRATEGIES, strategy_class
+
+    classes = {key: strategy_class(*key) for key in STRATEGIES}
+    assert all(issubclass(c, CostToGo) for c in classes.values())
+    assert len(set(classes.values())) == len(STRATEGIES) == 6

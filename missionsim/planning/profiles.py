@@ -20,8 +20,6 @@ import numba
 import numpy as np
 
 from missionsim.planning.fields.corner_graph import SQRT2, next_hop
-from missionsim.planning.fields.field_dstar_paths import extract_paths
-from missionsim.planning.fields.interpolation import INF, cell_costs
 from missionsim.threads import work_threads
 from missionsim.world.geometry import traverse
 
@@ -108,7 +106,7 @@ def _bin_rows(duration, drive, phase, partial, dt, n_ticks):  # pragma: no cover
     out = np.zeros((duration.shape[0], n_ticks.max()))
     for r in range(duration.shape[0]):
         row = out[r, : n_ticks[r]]
-        tick = 0
+        tick = np.int64(0)  # not the literal 0: one compiled _bin, not two
         tau = phase
         acc = partial
         for j in range(duration.shape[1]):
@@ -283,7 +281,7 @@ def _bin_pairs_threads(drives, T, n_ticks, n, cand_nodes, first_len, first_drive
 def _bin_pairs(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate,
                memo, phase, partial, dt):  # pragma: no cover - compiled
     _bin_range(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds, drive_rate,
-               memo, phase, partial, dt, 0, T.size)
+               memo, phase, partial, dt, np.int64(0), T.size)  # the threads' signature
 
 
 @numba.njit(cache=True)
@@ -298,7 +296,7 @@ def _bin_range(drives, T, n_ticks, n, cand_nodes, first_len, first_drive, speeds
         s = p // n
         c = p % n
         row = drives[p, : n_ticks[p]]
-        tick = 0
+        tick = np.int64(0)  # not the literal 0: one compiled _bin, not two
         tau = phase
         acc = partial
         for m in range(m1):
@@ -340,6 +338,10 @@ def field_dstar_profiles(g: np.ndarray, width: int, height: int, terrain: np.nda
     the drives are binned by :func:`tick_drives`.  ``goal`` defaults to the node where g = 0,
     ``max_points`` to 4 (W + H).
     """
+    # Field D*'s kernels on demand: a corner-graph mission does not import them
+    from missionsim.planning.fields.field_dstar_paths import extract_paths
+    from missionsim.planning.fields.interpolation import INF, cell_costs
+
     g = np.atleast_2d(np.asarray(g, dtype=float))
     te = np.asarray(terrain, dtype=float).ravel()
     speeds, cand = np.asarray(speeds, dtype=float), np.asarray(cand_nodes, dtype=np.int64)

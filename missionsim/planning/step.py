@@ -24,6 +24,7 @@ At position s, with the belief already updated by the sensor sweep:
 
 from __future__ import annotations
 
+import importlib
 import math
 import time
 from dataclasses import dataclass
@@ -35,12 +36,7 @@ from missionsim.health.protocols import PrognosisTerm, implements
 from missionsim.planning.costs import Scales
 from missionsim.planning.execution import exit_point
 from missionsim.planning.fields.base import CostToGo, FieldSpec
-from missionsim.planning.fields.corner_dijkstra import CornerDijkstra
 from missionsim.planning.fields.corner_graph import quantum_for
-from missionsim.planning.fields.dstar_lite import CornerDStarLite
-from missionsim.planning.fields.field_dstar import FieldDStar
-from missionsim.planning.fields.field_dstar_repair import FieldDStarRepair
-from missionsim.planning.fields.reference import CornerReference, FieldDStarReference
 from missionsim.planning.profiles import PlanProfiles
 from missionsim.planning.rates import CellRates
 from missionsim.planning.selection import choose, remaining_at_failure
@@ -64,15 +60,23 @@ from missionsim.world.grid import Grid
 #: the compiled path is tested against).
 FIELDS = ("auto", "incremental", "dijkstra", "reference")
 AUTO_INCREMENTAL = 4096
-#: The strategy of each (``planner.cost_to_go`` graph, ``field=`` algorithm).
-STRATEGIES: dict[tuple[str, str], type[CostToGo]] = {
-    ("corner", "dijkstra"): CornerDijkstra,
-    ("corner", "incremental"): CornerDStarLite,
-    ("corner", "reference"): CornerReference,
-    ("field_dstar", "dijkstra"): FieldDStar,
-    ("field_dstar", "incremental"): FieldDStarRepair,
-    ("field_dstar", "reference"): FieldDStarReference,
+#: The strategy of each (``planner.cost_to_go`` graph, ``field=`` algorithm), as
+#: ``module:class`` in :mod:`missionsim.planning.fields`: a planner imports the one it uses
+#: (:func:`strategy_class`; each module's compiled kernels cost import time).
+STRATEGIES: dict[tuple[str, str], str] = {
+    ("corner", "dijkstra"): "corner_dijkstra:CornerDijkstra",
+    ("corner", "incremental"): "dstar_lite:CornerDStarLite",
+    ("corner", "reference"): "reference:CornerReference",
+    ("field_dstar", "dijkstra"): "field_dstar:FieldDStar",
+    ("field_dstar", "incremental"): "field_dstar_repair:FieldDStarRepair",
+    ("field_dstar", "reference"): "reference:FieldDStarReference",
 }
+
+
+def strategy_class(graph: str, field: str) -> type[CostToGo]:
+    """The cost-to-go strategy class of ``(graph, field)`` (:data:`STRATEGIES`), imported."""
+    module, _, name = STRATEGIES[graph, field].partition(":")
+    return getattr(importlib.import_module(f"missionsim.planning.fields.{module}"), name)
 
 
 @dataclass(frozen=True)
@@ -146,7 +150,7 @@ class Planner:
         spec = FieldSpec(grid.width, grid.height, float(grid.obstacle), self.goal_index,
                          self.speeds, self.dt, self.sensor_range)
         #: the cost-to-go strategy (:mod:`missionsim.planning.fields`)
-        self.strategy: CostToGo = STRATEGIES[graph, field](spec)
+        self.strategy: CostToGo = strategy_class(graph, field)(spec)
         #: the candidates, first pieces and cell rates: compiled, or plain with the oracles
         self.window: CompiledWindow | ReferenceWindow = (
             ReferenceWindow(grid.width, grid.height, self.sensor_range)

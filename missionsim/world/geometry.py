@@ -68,8 +68,10 @@ def traverse(p0: np.ndarray, p1: np.ndarray, width: int, height: int) -> Travers
     ``p0`` and ``p1`` are (n, 2) arrays (``p0`` may be a single (2,) point shared by all).  Points
     must lie inside the map, [0, W] x [0, H].  Same numbers as :func:`traverse_reference`.
     """
-    p1 = np.ascontiguousarray(np.atleast_2d(np.asarray(p1, dtype=float)))
-    p0 = np.ascontiguousarray(np.broadcast_to(np.asarray(p0, dtype=float), p1.shape))
+    # contiguous and writable, whatever was given (a read-only view would compile a second
+    # signature of the kernel)
+    p1 = np.require(np.atleast_2d(np.asarray(p1, dtype=float)), requirements=["C", "W"])
+    p0 = np.require(np.broadcast_to(np.asarray(p0, dtype=float), p1.shape), requirements=["C", "W"])
     length, cell_a, cell_b = traverse_kernel(p0, p1, width, height, MIN_PIECE, ON_LINE)
     return Traversal(length=length, cell_a=cell_a, cell_b=cell_b)
 
