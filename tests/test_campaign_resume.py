@@ -72,7 +72,8 @@ def test_sigkill_then_resume_equals_an_uninterrupted_campaign(slow_campaign, tmp
     stdout, stderr = resumed.communicate(timeout=120)
     assert resumed.returncode == 0, stderr
     assert "resuming:" in stderr and f"{N_RUNS}/{N_RUNS} runs" in stderr  # plain progress lines
-    assert "weighted" in stdout and "runs.parquet" in stdout  # the summary table
+    # the summary table (a long folder path wraps: an xdist worker's tmp_path is longer)
+    assert "weighted" in stdout and "runs.parquet" in stdout.replace("\n", "")
     files = _run_files(out)
     assert files == [f"{i:06d}.json" for i in range(N_RUNS)]  # every run once, no temp files
     runs = pd.read_parquet(out / "runs.parquet")

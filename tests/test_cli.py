@@ -41,7 +41,7 @@ def test_run_writes_the_three_files(tmp_path, capsys):
     assert (plans.x.iloc[1:].to_numpy() == plans.exec_x.iloc[:-1].to_numpy()).all()
     assert (plans.y.iloc[1:].to_numpy() == plans.exec_y.iloc[:-1].to_numpy()).all()
     assert (plans.exec_x.iloc[-1], plans.exec_y.iloc[-1]) == (18.0, 15.0)
-    out = capsys.readouterr().out
+    out = capsys.readouterr().out.replace("\n", "")  # a long folder path wraps
     assert "goal_reached" in out and "summary.json" in out
 
 

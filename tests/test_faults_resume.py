@@ -98,7 +98,7 @@ def test_sigkill_at_each_point_then_resume(fault_inputs, fault_reference, refere
     code, stdout, err = _resume(capsys, fault_inputs, out)
     assert code == 0, err
     assert err == ""  # the temp file and the uncommitted steps file go without a word
-    assert "runs.parquet" in stdout
+    assert "runs.parquet" in stdout.replace("\n", "")  # a long folder path wraps
     assert _records(out) == [f"{i:06d}.json" for i in range(N_RUNS)]
     assert not (out / ".missionsim.lock").exists() and not (out / "set-aside").exists()
     assert_same_table(out, fault_reference[1])
