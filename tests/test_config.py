@@ -12,6 +12,7 @@ import missionsim.plugins
 from missionsim.config import (
     CostConfig,
     MapConfig,
+    PrognosisConfig,
     Scenario,
     VehicleConfig,
     apply_overrides,
@@ -105,7 +106,9 @@ def test_defaults_equal_spec():
 def test_empty_file_gives_defaults_and_stem_name(tmp_path):
     s = load_scenario(write(tmp_path, "", "my-run.toml"))
     assert s.name == "my-run"
-    assert s == Scenario(name="my-run")
+    # the defaults, with the default prognoser's own key at its default
+    assert s == Scenario(name="my-run",
+                         prognosis=PrognosisConfig(params=(("implementation", "compiled"),)))
     assert s.source == (tmp_path / "my-run.toml").absolute()
     assert load_scenario({}).name == "scenario"
 
@@ -114,7 +117,9 @@ def test_full_file_matches_defaults_and_round_trips(tmp_path):
     s = load_scenario(write(tmp_path, FULL))
     assert s.name == "paper-s1-time"
     assert s.map.probabilities == (0.2,) * 5
-    assert s == Scenario(name="paper-s1-time", map=MapConfig(probabilities=(0.2,) * 5))
+    # the EKF's own key at its default (prognosis.implementation)
+    assert s == Scenario(name="paper-s1-time", map=MapConfig(probabilities=(0.2,) * 5),
+                         prognosis=PrognosisConfig(params=(("implementation", "compiled"),)))
     d = s.to_dict()
     assert "source" not in d
     assert json.loads(json.dumps(d)) == d

@@ -145,7 +145,7 @@ def test_cli_plugins_fits_the_width_columns_asks_for(throwaway, capsys, monkeypa
     assert main(["plugins"]) == 0
     out = capsys.readouterr().out
     assert max(map(len, out.splitlines())) <= 90
-    assert "throwaway_plugin" in out and "| default |" in out
+    assert "throwaway_plugin" in out and re.search(r"\| default +\|", out)
     monkeypatch.delenv("COLUMNS")
     assert main(["plugins"]) == 0
     wide = capsys.readouterr().out

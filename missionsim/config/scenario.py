@@ -190,7 +190,13 @@ def _read_section(reg: plugins.Registry | None, data: Mapping, section: str,
                   values: dict[str, Any], file: Any) -> None:
     """Validate ``data[section]`` into ``values[section]`` (a registry for a plugin section)."""
     cls, keys = SCHEMA[section]
-    if cls is None or section not in data:
+    if cls is None:
+        return
+    if section not in data:  # the defaults, with the chosen component's own keys at theirs
+        declared = (_declared_params(reg, section, {}, keys, file)
+                    if reg is not None and "params" in builtin_keys_of(cls) else {})
+        if declared:
+            values[section] = cls(params=tuple((k, p.default) for k, p in declared.items()))
         return
     raw = data[section]
     if not isinstance(raw, Mapping):
@@ -205,6 +211,11 @@ def _read_section(reg: plugins.Registry | None, data: Mapping, section: str,
             (k, _param_value(file, f"{section}.{k}", raw[k], p) if k in raw else p.default)
             for k, p in declared.items())
     values[section] = cls(**kwargs)
+
+
+def builtin_keys_of(cls: type) -> set[str]:
+    """The field names of a section's dataclass."""
+    return {f.name for f in dataclasses.fields(cls)}
 
 
 def truth_keys(reg: plugins.Registry, model: str) -> tuple[str, ...]:
