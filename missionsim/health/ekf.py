@@ -313,26 +313,30 @@ def state_ekf_predict(model: Any, x0: np.ndarray, P0: np.ndarray, drives: np.nda
     and ``n_ticks`` (n,) as in :meth:`Prognoser.predict`; a :class:`Prediction` of the health
     indicator at each plan's end."""
     drives = np.atleast_2d(np.asarray(drives, dtype=float))
-    n_ticks = np.asarray(n_ticks)
+    n_ticks = np.asarray(n_ticks, dtype=np.int64)
     n, horizon = drives.shape
     critical = float(model.critical)
     Q = np.atleast_2d(np.asarray(model.process_cov(dt), dtype=float))
+    order = np.argsort(-n_ticks, kind="stable")  # the plans still running form a prefix
+    counts = n_ticks[order]
+    d = drives[order]
     x = np.repeat(np.asarray(x0, dtype=float)[None, :], n, axis=0)
     P = np.repeat(np.asarray(P0, dtype=float)[None, :, :], n, axis=0)
     rul = np.full(n, -1, dtype=np.int64)
     h, vh = _health_moments(model, x, P, scale)
-    for t in range(min(horizon, int(n_ticks.max(initial=0)))):
-        active = t < n_ticks
-        rows = np.flatnonzero(active)
-        xs = x[rows]
-        u = np.asarray(model.tick_inputs(drives[rows, t], dt), dtype=float)
+    for t in range(min(horizon, int(counts.max(initial=0)))):
+        m = int(np.searchsorted(-counts, -t, side="left"))  # plans with n_ticks > t
+        xs, Ps = x[:m], P[:m]
+        u = np.asarray(model.tick_inputs(d[:m, t], dt), dtype=float)
         F = equations.transition_jacobian(model, xs, u, dt, scale)
-        x[rows] = np.asarray(model.next_state(xs, u, dt), dtype=float)
-        P[rows] = F @ P[rows] @ np.swapaxes(F, -1, -2) + Q
-        h[rows], vh[rows] = _health_moments(model, x[rows], P[rows], scale)
-        hit = active & (rul < 0) & (h + z_alpha * np.sqrt(vh) >= critical)
-        rul[hit] = t + 1
-    return gaussian_prediction(h, vh, rul, z_alpha, critical)
+        xs[:] = np.asarray(model.next_state(xs, u, dt), dtype=float)
+        Ps[:] = F @ Ps @ np.swapaxes(F, -1, -2) + Q
+        h[:m], vh[:m] = _health_moments(model, xs, Ps, scale)
+        hit = (rul[:m] < 0) & (h[:m] + z_alpha * np.sqrt(vh[:m]) >= critical)
+        rul[:m][hit] = t + 1
+    out = np.empty_like(order)
+    out[order] = np.arange(n)  # the sorted row of each plan
+    return gaussian_prediction(h[out], vh[out], rul[out], z_alpha, critical)
 
 
 def _health_moments(model: Any, x: np.ndarray, P: np.ndarray,
