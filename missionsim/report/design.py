@@ -18,24 +18,19 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+from matplotlib.tri import Triangulation
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib.tri import Triangulation  # noqa: E402
-
-from missionsim.campaign.intervals import mean_ci, proportion_ci  # noqa: E402
-from missionsim.outputs import atomic_save_figure, atomic_write_text  # noqa: E402
-from missionsim.report.comparisons import key_label, label  # noqa: E402
+from missionsim import plugins
+from missionsim.campaign.intervals import mean_ci, proportion_ci
+from missionsim.outputs import atomic_save_figure, atomic_write_text
+from missionsim.report.comparisons import key_label, label
 
 DPI = 110
 SENSITIVITY_CSV = "sensitivity.csv"
 PARETO_CSV = "pareto.csv"
-#: Outputs where more is better (every other metric: less is better).
-HIGHER_IS_BETTER = ("success_rate", "accomplished")
 #: The bootstrap resamples of SALib's intervals.
 RESAMPLES = 1000
 #: The paper's four weight sets (w_time, w_terrain, w_prognosis), marked on simplex figures.
@@ -158,8 +153,8 @@ def sensitivity_figure(table: pd.DataFrame, metric: str, method: str, title: str
     μ*'s interval (Morris)."""
     t = table[table.metric == metric]
     cases = list(dict.fromkeys(t.case))
-    fig, axes = plt.subplots(1, len(cases), figsize=(5.2 * len(cases), 4.4), dpi=DPI,
-                             layout="constrained", squeeze=False)
+    fig = Figure(figsize=(5.2 * len(cases), 4.4), dpi=DPI, layout="constrained")
+    axes = fig.subplots(1, len(cases), squeeze=False)
     for ax, case in zip(axes[0], cases):
         c = t[t.case == case]
         if method == "sobol":
@@ -197,8 +192,8 @@ def lhs_figures(runs: pd.DataFrame, groups: dict[str, list[str]], design: dict,
     for metric in metrics:
         if metric != "success_rate" and metric not in runs:
             continue
-        fig, axes = plt.subplots(1, len(keys), figsize=(3.6 * len(keys), 3.6), dpi=DPI,
-                                 layout="constrained", squeeze=False)
+        fig = Figure(figsize=(3.6 * len(keys), 3.6), dpi=DPI, layout="constrained")
+        axes = fig.subplots(1, len(keys), squeeze=False)
         for case, names in groups.items():
             y = per_point(runs, names, metric)
             first = runs.drop_duplicates("case").set_index("case")
@@ -221,7 +216,7 @@ def lhs_figures(runs: pd.DataFrame, groups: dict[str, list[str]], design: dict,
 
 def _better(metric: str, d: float) -> float:
     """A paired difference a - b turned so that negative means ``a`` is better."""
-    return -d if metric in HIGHER_IS_BETTER else d
+    return -d if plugins.metric(metric).direction == "higher" else d
 
 
 def paired_difference(a: np.ndarray, b: np.ndarray,
@@ -341,15 +336,16 @@ def _column(table: pd.DataFrame, metric: str) -> str:
 def ternary_figure(table: pd.DataFrame, keys: list[str], metric: str, title: str,
                    path: Path) -> Path:
     cases = list(dict.fromkeys(table.case))
-    fig, axes = plt.subplots(1, len(cases), figsize=(5.6 * len(cases), 4.8), dpi=DPI,
-                             layout="constrained", squeeze=False)
+    fig = Figure(figsize=(5.6 * len(cases), 4.8), dpi=DPI, layout="constrained")
+    axes = fig.subplots(1, len(cases), squeeze=False)
     for ax, case in zip(axes[0], cases):
         t = table[table.case == case]
         x, y = ternary_xy(t[keys].to_numpy())
         z = t[_column(t, metric)].to_numpy(dtype=float)
         keep = np.isfinite(z)
         tri = Triangulation(x[keep], y[keep])
-        scale = {"vmin": 0.0, "vmax": 1.0} if metric in HIGHER_IS_BETTER else {}
+        scale = ({"vmin": 0.0, "vmax": 1.0} if plugins.metric(metric).unit == "fraction"
+                 else {})
         art = ax.tripcolor(tri, z[keep], shading="gouraud", cmap="viridis", **scale)
         ax.scatter(x, y, c="w", s=6)
         front = t.front.to_numpy(dtype=bool)
@@ -381,8 +377,8 @@ def tradeoff_figure(table: pd.DataFrame, keys: list[str], metrics: Sequence[str]
                     path: Path) -> Path:
     a, b = metrics[:2]
     cases = list(dict.fromkeys(table.case))
-    fig, axes = plt.subplots(1, len(cases), figsize=(5.6 * len(cases), 4.6), dpi=DPI,
-                             layout="constrained", squeeze=False)
+    fig = Figure(figsize=(5.6 * len(cases), 4.6), dpi=DPI, layout="constrained")
+    axes = fig.subplots(1, len(cases), squeeze=False)
     for ax, case in zip(axes[0], cases):
         t = table[table.case == case]
         for front, style in ((False, dict(color="0.6", ms=3)), (True, dict(color="tab:red",
