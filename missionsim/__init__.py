@@ -36,10 +36,10 @@ def load(directory: str | os.PathLike) -> Any:
 
 def _report(name: str) -> Any:
     """The report's function ``name``, imported when first called (it imports matplotlib)."""
-    def call(*args: Any) -> Any:
+    def call(*args: Any, **kwargs: Any) -> Any:
         from missionsim.report import notebook
 
-        return getattr(notebook, name)(*args)
+        return getattr(notebook, name)(*args, **kwargs)
     return call
 
 

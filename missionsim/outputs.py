@@ -163,14 +163,10 @@ def atomic_write_parquet(frame: pd.DataFrame, path: Path) -> str:
 
 def atomic_save_figure(fig: Any, path: Path) -> Path:
     """Save a matplotlib figure atomically (a full disk leaves no partial image; the OSError
-    names ``path``) and close it."""
-    import matplotlib.pyplot as plt
-
+    names ``path``).  The report's figures are not pyplot's (:mod:`missionsim.report.canvas`):
+    there is nothing to close, the figure goes when its last reference does."""
     fmt = path.suffix.lstrip(".").lower() or "png"
-    try:
-        _atomic(path, lambda tmp: fig.savefig(tmp, format=fmt))
-    finally:
-        plt.close(fig)
+    _atomic(path, lambda tmp: fig.savefig(tmp, format=fmt))
     return path
 
 

@@ -15,8 +15,8 @@ from collections.abc import Callable
 from typing import Any
 
 #: what a result can be asked for, by the report function that does it
-NAMES = ("mission_figure", "prognosis_figure", "calibration_figure", "save_mission",
-         "mission_html")
+NAMES = ("mission_figure", "prognosis_figure", "calibration_figure", "path_axes", "fault_axes",
+         "save_mission", "mission_html")
 
 _TABLE: dict[str, Callable[..., Any]] = {}
 
@@ -28,6 +28,6 @@ def register(name: str, function: Callable[..., Any]) -> None:
     _TABLE[name] = function
 
 
-def present(name: str, *args: Any) -> Any:
-    """Call the function registered for ``name`` with ``args``."""
-    return _TABLE[name](*args)
+def present(name: str, *args: Any, **kwargs: Any) -> Any:
+    """Call the function registered for ``name`` with ``args`` and ``kwargs``."""
+    return _TABLE[name](*args, **kwargs)

@@ -12,6 +12,7 @@ from campaign_kit import TINY_SCENARIO, TWO_CASES, write_campaign
 
 import missionsim
 from missionsim.cli import main
+from missionsim.report.prognosis import band_is_thin
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +30,8 @@ def test_a_mission_shows_its_summary_and_figure(mission):
     fig = mission.plot()
     assert isinstance(fig, matplotlib.figure.Figure) and len(fig.axes) >= 4
     view = mission.plot_prognosis()
-    assert isinstance(view, matplotlib.figure.Figure) and len(view.axes) == 2
+    thin = band_is_thin(mission.summary, mission.steps, mission.plans)
+    assert isinstance(view, matplotlib.figure.Figure) and len(view.axes) == 2 + thin
 
 
 def test_a_mission_saves_what_run_writes_and_loads_back(mission, tmp_path):

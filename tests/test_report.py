@@ -61,10 +61,14 @@ def test_mission_panels_show_the_mission_files(mission_dir):
     image = terrain_map.get_images()[0].get_array()
     assert np.array_equal(np.asarray(image), grid.terrain)  # the true map, row j=0 at the bottom
     windows = [p for p in terrain_map.patches if isinstance(p, Rectangle)]
-    assert len(windows) == len(plans)  # one observation window per replan
+    # 13 replans, at most 12 windows: one replan in ceil(12 / 11) = 2, the last one included
+    assert len(plans) == 13
+    shown = [0, 2, 4, 6, 8, 10, 12]
     reach = summary["config"]["vehicle"]["sensor_range"]
-    first = windows[0]
-    assert first.get_x() == max(0, plans.x[0] - reach) and first.get_y() == max(0, plans.y[0] - reach)
+    assert [(w.get_x(), w.get_y()) for w in windows] == [
+        (max(0, plans.x[i] - reach), max(0, plans.y[i] - reach)) for i in shown]
+    legend = [t.get_text() for t in terrain_map.get_legend().get_texts()]
+    assert any("one replan in 2 (7 of 13)" in t for t in legend)
     path = next(line for line in terrain_map.get_lines() if line.get_label() == "path")
     assert list(path.get_xdata()[:-1]) == list(plans.x) and path.get_xdata()[-1] == plans.exec_x.iloc[-1]
     start = next(line for line in terrain_map.get_lines() if line.get_label() == "start")
@@ -151,3 +155,17 @@ def test_box_whiskers_are_computed_on_the_axis_scale():
     linear_hi = v[v <= np.percentile(v, 75) + 1.5 * np.subtract(*np.percentile(v, [75, 25]))].max()
     assert s["whishi"] != pytest.approx(linear_hi)  # the old, linear whisker differs here
     plt.close(fig)
+
+
+@pytest.mark.parametrize("n", [0, 1, 5, 12, 13, 23, 24, 100, 1001])
+def test_a_long_mission_shows_at_most_a_dozen_windows_evenly_spaced(n):
+    from missionsim.report.figures import WINDOWS_SHOWN, shown_windows
+
+    chosen, k = shown_windows(n)
+    if n == 0:
+        assert chosen.size == 0
+        return
+    assert chosen.size <= WINDOWS_SHOWN and chosen[0] == 0 and chosen[-1] == n - 1
+    assert (k == 1) == (n <= WINDOWS_SHOWN)
+    inner = np.diff(chosen[:-1])
+    assert (inner == k).all() and 0 < chosen[-1] - chosen[-2] <= k if n > 1 else True

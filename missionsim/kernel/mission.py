@@ -109,21 +109,32 @@ class MissionResult:
         """One row per replan (docs/reference.md, Output files: plans.parquet)."""
         return _frame(*self._rows["plans"])
 
-    def plot(self) -> Any:
+    def plot(self, fig: Any = None) -> Any:
         """The mission's four panels (path on the map, fault, load, speed): a matplotlib
-        Figure."""
-        return presenters.present("mission_figure", self)
+        Figure that pyplot does not own (shown in a notebook as it is returned), or drawn into
+        ``fig`` (a Figure or SubFigure)."""
+        return presenters.present("mission_figure", self, fig=fig)
 
-    def plot_prognosis(self) -> Any:
+    def plot_path(self, ax: Any = None, **style: Any) -> Any:
+        """The path over the true terrain map with the observation windows, on ``ax`` or on a
+        new figure; ``style`` goes to the path's line.  Returns the Axes."""
+        return presenters.present("path_axes", self, ax=ax, **style)
+
+    def plot_fault(self, ax: Any = None, **style: Any) -> Any:
+        """The fault estimate (mean, 95% band) and the truth against time, on ``ax`` or on a
+        new figure; ``style`` goes to the estimate's line.  Returns the Axes."""
+        return presenters.present("fault_axes", self, ax=ax, **style)
+
+    def plot_prognosis(self, fig: Any = None) -> Any:
         """The prognosis view: predicted end-of-mission fault and RUL at every replan against
-        the truth and the critical fault (a matplotlib Figure)."""
-        return presenters.present("prognosis_figure", self)
+        the truth and the critical fault (a matplotlib Figure, or drawn into ``fig``)."""
+        return presenters.present("prognosis_figure", self, fig=fig)
 
-    def plot_calibration(self) -> Any:
+    def plot_calibration(self, fig: Any = None) -> Any:
         """The calibration over the mission: the PIT of the true end fault and the share of
         replans covered by FVaR, the sharpness, and at an end of life the predicted RUL in the
-        alpha-lambda cone (a matplotlib Figure)."""
-        return presenters.present("calibration_figure", self)
+        alpha-lambda cone (a matplotlib Figure, or drawn into ``fig``)."""
+        return presenters.present("calibration_figure", self, fig=fig)
 
     def save(self, directory: str | Path, figures: bool = True) -> Any:
         """Write summary.json, steps.parquet and plans.parquet into ``directory`` (and, with

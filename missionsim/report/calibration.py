@@ -16,16 +16,15 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 from scipy.stats import binom
 
 from missionsim.campaign.intervals import map_units, proportion_ci
 from missionsim.health.calibration import RUL_ALPHA, RUL_LAMBDA
-
-# figures creates its figures as this module does (and chooses how they are drawn)
-from missionsim.report.figures import DPI, group_labels
+from missionsim.outputs import atomic_save_figure
+from missionsim.report.canvas import case_colours, figure_or_new
+from missionsim.report.figures import group_labels
 
 if TYPE_CHECKING:  # pragma: no cover
     from matplotlib.figure import Figure
@@ -50,7 +49,7 @@ def binomial_band(n: int, levels: np.ndarray = LEVELS) -> tuple[np.ndarray, np.n
 
 
 def draw_campaign_calibration(runs: pd.DataFrame, group_keys: list[str], title: str,
-                              risk: float) -> Figure:
+                              risk: float, fig: Any = None) -> Figure:
     """Reliability diagrams (top) and PIT histograms (bottom) at the first, middle and last
     replan, one line per case (and sweep point).  ``risk`` is the nominal alpha of FVaR_alpha
     (``prognosis.risk``), where each case's FVaR coverage is marked.  Returns the Figure."""
@@ -58,8 +57,8 @@ def draw_campaign_calibration(runs: pd.DataFrame, group_keys: list[str], title: 
     labels, names = group_labels(ok, group_keys)
     colours = case_colours(len(names))
     rows = math.ceil(len(names) / 4)  # the cases' legend below the panels, four a row
-    fig, axes = plt.subplots(2, 3, figsize=(15.0, 9.0 + 0.22 * rows), dpi=DPI,
-                             layout="constrained")
+    fig = figure_or_new(fig, (15.0, 9.0 + 0.22 * rows))
+    axes = fig.subplots(2, 3)
     cases: dict[str, Any] = {}  # the cases' lines, for the figure's legend
     for j, (where, heading) in enumerate(WHERE):
         ax, hist = axes[0, j], axes[1, j]
@@ -111,15 +110,6 @@ def draw_campaign_calibration(runs: pd.DataFrame, group_keys: list[str], title: 
     return fig
 
 
-def case_colours(n: int) -> np.ndarray:
-    """One colour per case: tab10 up to 10 cases, tab20 up to 20, then a continuous map."""
-    if n <= 10:
-        return plt.get_cmap("tab10")(np.arange(n))
-    if n <= 20:
-        return plt.get_cmap("tab20")(np.arange(n))
-    return plt.get_cmap("turbo")(np.linspace(0.05, 0.95, n))
-
-
 def _with_units(group: pd.DataFrame, column: str) -> tuple[np.ndarray, np.ndarray | None]:
     """The finite values of a 0/1 ``column`` and the map of each (None: one map), so that
     their interval has the map as the unit (:func:`~missionsim.campaign.intervals.proportion_ci`)."""
@@ -133,8 +123,7 @@ def campaign_calibration(runs: pd.DataFrame, group_keys: list[str], title: str, 
                          path: Path) -> Path:
     """Draw :func:`draw_campaign_calibration` into the PNG file ``path``."""
     fig = draw_campaign_calibration(runs, group_keys, title, risk)
-    fig.savefig(path)
-    plt.close(fig)
+    atomic_save_figure(fig, path)
     return path
 
 
@@ -143,15 +132,16 @@ def has_rul_calibration(runs: pd.DataFrame) -> bool:
     return "rul_coverage" in runs and bool(runs["rul_coverage"].notna().any())
 
 
-def draw_rul_calibration(runs: pd.DataFrame, group_keys: list[str], title: str) -> Figure:
+def draw_rul_calibration(runs: pd.DataFrame, group_keys: list[str], title: str,
+                         fig: Any = None) -> Figure:
     """Where the RUL constraint bound (missions that ended at end of life), per case: the
     share meeting the alpha-lambda accuracy (Wilson 95%), the share of replans whose true RUL
     was at or after the predicted one, and the prognostic horizon.  Returns the Figure."""
     ok = runs[runs.status == "ok"] if "status" in runs else runs
     labels, names = group_labels(ok, group_keys)
-    colours = plt.get_cmap("tab10")(np.arange(len(names)) % 10)
-    fig, (ax_al, ax_cov, ax_ph) = plt.subplots(1, 3, figsize=(max(14.0, 1.2 * len(names)), 5.0),
-                                               dpi=DPI, layout="constrained")
+    colours = case_colours(len(names))
+    fig = figure_or_new(fig, (max(14.0, 1.2 * len(names)), 5.0))
+    ax_al, ax_cov, ax_ph = fig.subplots(1, 3)
     rng = np.random.default_rng(0)
     for i, (name, c) in enumerate(zip(names, colours)):
         group = ok[labels == name]
@@ -196,8 +186,7 @@ def draw_rul_calibration(runs: pd.DataFrame, group_keys: list[str], title: str) 
 def rul_calibration(runs: pd.DataFrame, group_keys: list[str], title: str, path: Path) -> Path:
     """Draw :func:`draw_rul_calibration` into the PNG file ``path``."""
     fig = draw_rul_calibration(runs, group_keys, title)
-    fig.savefig(path)
-    plt.close(fig)
+    atomic_save_figure(fig, path)
     return path
 
 
@@ -208,7 +197,8 @@ def mission_has_calibration(plans: pd.DataFrame) -> bool:
     return bool(cols) and bool(plans[cols].notna().to_numpy().any())
 
 
-def draw_mission_calibration(summary: dict, plans: pd.DataFrame) -> Figure:
+def draw_mission_calibration(summary: dict, plans: pd.DataFrame,
+                             fig: Any = None) -> Figure:
     """The calibration of one mission over its replans: PIT and running coverage, sharpness,
     and (end of life) the predicted RUL against the true one.  Returns the Figure."""
     risk = float(summary["config"]["prognosis"]["risk"])
@@ -216,8 +206,8 @@ def draw_mission_calibration(summary: dict, plans: pd.DataFrame) -> Figure:
     eol = bool("rul_true" in plans and plans.rul_true.notna().any())
     sharp = summary["outcome"] == "goal_reached" and truth > 0
     n = 1 + int(sharp) + int(eol)
-    fig, axes = plt.subplots(n, 1, figsize=(9.0, 1.0 + 3.0 * n), dpi=DPI, sharex=True,
-                             layout="constrained", squeeze=False)
+    fig = figure_or_new(fig, (9.0, 1.0 + 3.0 * n))
+    axes = fig.subplots(n, 1, sharex=True, squeeze=False)
     axes = axes[:, 0]
     t = plans.t.to_numpy(dtype=float)
     covered = plans.covered.to_numpy(dtype=float)
@@ -290,6 +280,5 @@ def draw_mission_calibration(summary: dict, plans: pd.DataFrame) -> Figure:
 def mission_calibration_figure(summary: dict, plans: pd.DataFrame, path: Path) -> Path:
     """Draw :func:`draw_mission_calibration` into the PNG file ``path``."""
     fig = draw_mission_calibration(summary, plans)
-    fig.savefig(path)
-    plt.close(fig)
+    atomic_save_figure(fig, path)
     return path

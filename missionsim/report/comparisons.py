@@ -9,17 +9,11 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import pandas as pd
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-
-from missionsim.outputs import atomic_save_figure  # noqa: E402
-
-DPI = 110
+from missionsim.outputs import atomic_save_figure
+from missionsim.report.canvas import colormap, new_figure
 
 #: Axis labels with units of the summary metrics (the fault is in the fault model's own unit:
 #: a crack length for the Paris law, percent of capacity for the battery model).
@@ -91,9 +85,9 @@ def sweep_figure(summary: pd.DataFrame, metric: str, x: str, facet_keys: Sequenc
     else:
         cols = (f"{metric}_mean", f"{metric}_ci95_low", f"{metric}_ci95_high")
     panels = _facets(summary, facet_keys)
-    fig, axes = plt.subplots(1, len(panels), figsize=(max(8.0, min(5.2 * len(panels), 16)), 4.6),
-                             dpi=DPI, layout="constrained", squeeze=False, sharey=True)
-    colours = plt.get_cmap("tab10")
+    fig = new_figure((max(8.0, min(5.2 * len(panels), 16)), 4.6))
+    axes = fig.subplots(1, len(panels), squeeze=False, sharey=True)
+    colours = colormap("tab10")
     cases = list(dict.fromkeys(summary.case))
     numeric = _numeric(summary[x])
     for ax, (name, part) in zip(axes[0], panels):
@@ -130,9 +124,9 @@ def paired_figure(table: pd.DataFrame, metric: str, x: str | None, facet_keys: S
     t = table[table.metric == metric]
     baseline = t.baseline.iloc[0] if len(t) else "baseline"
     cases = list(dict.fromkeys(t.case))
-    colours = plt.get_cmap("tab10")
-    fig, (ax_d, ax_w, ax_r) = plt.subplots(1, 3, figsize=(16, 4.6), dpi=DPI,
-                                           layout="constrained")
+    colours = colormap("tab10")
+    fig = new_figure((16.0, 4.6))
+    ax_d, ax_w, ax_r = fig.subplots(1, 3)
     if x is None:
         pos = np.arange(len(cases))
         means = np.abs(t.mean_diff.to_numpy(dtype=float))
@@ -212,8 +206,8 @@ def optimum_figure(runs: pd.DataFrame, group_keys: Sequence[str], title: str,
     """The executed damage over the full-knowledge optimum (``damage_ratio``) per group."""
     ok = runs[(runs.status == "ok") & np.isfinite(runs.damage_ratio)]
     groups = list(ok.groupby(list(group_keys), sort=False))
-    fig, ax = plt.subplots(figsize=(max(7.0, 0.55 * len(groups) + 3), 4.8), dpi=DPI,
-                           layout="constrained")
+    fig = new_figure((max(7.0, 0.55 * len(groups) + 3), 4.8))
+    ax = fig.subplots()
     values = [g.damage_ratio.to_numpy() for _, g in groups]
     names = [" ".join(str(v) for v in (k if isinstance(k, tuple) else (k,))) for k, _ in groups]
     ax.boxplot(values, positions=range(len(values)), widths=0.55, showfliers=False)

@@ -1,7 +1,9 @@
-"""Figures (matplotlib, Agg): the paper's four panels of a mission, distributions of a campaign.
+"""Figures: the paper's four panels of a mission, distributions of a campaign.
 
-Every function takes plain tables (DataFrames) and writes one PNG; none reads files itself
-except through :func:`grid_of`, which rebuilds a mission's terrain map from its resolved config.
+Every function takes plain tables (DataFrames) and draws on figures pyplot does not own
+(:mod:`missionsim.report.canvas`); one panel takes ``ax=None``, several ``fig=None``.  None reads
+files itself except through :func:`grid_of`, which rebuilds a mission's terrain map from its
+resolved config.
 """
 
 from __future__ import annotations
@@ -9,35 +11,40 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
+import numpy as np
+import pandas as pd
+from matplotlib import cbook
+from matplotlib.colors import BoundaryNorm, ListedColormap
+from matplotlib.patches import Rectangle
 
-matplotlib.use("Agg")
-
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
-from matplotlib import cbook  # noqa: E402
-from matplotlib.colors import BoundaryNorm, ListedColormap  # noqa: E402
-from matplotlib.patches import Rectangle  # noqa: E402
-
-from missionsim.campaign.intervals import (  # noqa: E402
+from missionsim.campaign.intervals import (
     Z95,
     count_units,
     map_units,
     proportion_ci,
     unit_text,
 )
-from missionsim.outputs import atomic_save_figure  # noqa: E402
+from missionsim.outputs import atomic_save_figure
+from missionsim.report.canvas import (
+    DPI,
+    axes_or_new,
+    case_colours,
+    colormap,
+    figure_or_new,
+    new_figure,
+)
 
 if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
     from matplotlib.transforms import Transform
 
     from missionsim.world.grid import Grid
 
-DPI = 110
+__all__ = ["DPI", "draw_mission", "plot_path", "plot_fault", "plot_load", "plot_speed",
+           "draw_campaign", "plot_metric"]
 WINDOW = (0.1, 0.3, 0.95, 0.55)  # observation window outline
 
 
@@ -53,7 +60,7 @@ def _terrain_cmap(values: Sequence[float] | np.ndarray, obstacle: float):
     """A light-to-dark brown map for the terrain values, black for obstacles."""
     levels = sorted(set(float(v) for v in values))
     free = [v for v in levels if v < obstacle]
-    browns = plt.get_cmap("YlOrBr")(np.linspace(0.08, 0.75, max(1, len(free))))
+    browns = colormap("YlOrBr")(np.linspace(0.08, 0.75, max(1, len(free))))
     colours = [*browns[: len(free)], *([(0.12, 0.12, 0.12, 1.0)] * (len(levels) - len(free)))]
     edges = [levels[0] - 0.5] + [(a + b) / 2 for a, b in zip(levels, levels[1:])] + \
         [levels[-1] + 0.5]
@@ -68,84 +75,144 @@ def mission_figure(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid
     return path
 
 
-def draw_mission(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid: Grid) -> Figure:
+#: At most this many observation windows on the map; a longer mission shows every k-th replan's.
+WINDOWS_SHOWN = 12
+
+
+def shown_windows(n: int) -> tuple[np.ndarray, int]:
+    """The replans whose observation windows the map draws, and the step k between them: every
+    replan's up to :data:`WINDOWS_SHOWN`, else every k-th (the first and the last included)."""
+    if n <= WINDOWS_SHOWN:
+        return np.arange(n), 1
+    k = math.ceil((n - 1) / (WINDOWS_SHOWN - 1))
+    return np.unique(np.r_[np.arange(0, n, k), n - 1]), k
+
+
+def draw_mission(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid: Grid,
+                 fig: Any = None) -> Figure:
     """The paper's four panels: path on the map with the observation windows, fault estimate
-    with its 95% band and the truth, load profile, speed profile.  Returns the Figure."""
-    cfg = summary["config"]
-    start, goal = cfg["vehicle"]["start"], cfg["vehicle"]["goal"]
-    reach = cfg["vehicle"]["sensor_range"]
-    terrain = grid.terrain
-    h, w = terrain.shape
-    fig = plt.figure(figsize=(12.5, 7.4), dpi=DPI, layout="constrained")
+    with its 95% band and the truth, load profile, speed profile.  Draws into ``fig`` (a
+    Figure or SubFigure) or a new figure; returns it."""
+    fig = figure_or_new(fig, (12.5, 7.4))
     gs = fig.add_gridspec(3, 2, width_ratios=[1.25, 1.0])
     ax_map = fig.add_subplot(gs[:, 0])
     ax_fault = fig.add_subplot(gs[0, 1])
     ax_load = fig.add_subplot(gs[1, 1], sharex=ax_fault)
     ax_speed = fig.add_subplot(gs[2, 1], sharex=ax_fault)
+    plot_path(summary, steps, plans, grid, ax=ax_map)
+    plot_fault(summary, steps, ax=ax_fault)
+    plot_load(steps, ax=ax_load)
+    plot_speed(summary, steps, plans, ax=ax_speed)
+    for ax in (ax_fault, ax_load):
+        ax.tick_params(labelbottom=False)
+        ax.set_xlabel("")
+    return fig
 
+
+def plot_path(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid: Grid,
+              ax: Axes | None = None, **style: Any) -> Axes:
+    """The executed path over the true terrain map with the observation windows (every k-th
+    replan's on a long mission, :func:`shown_windows`), the start and the goal.  ``style``
+    goes to the path's line (``color``, ``lw``, ...).  Returns the Axes."""
+    ax = axes_or_new(ax, (7.0, 6.4))
+    fig = ax.figure
+    cfg = summary["config"]
+    start, goal = cfg["vehicle"]["start"], cfg["vehicle"]["goal"]
+    reach = cfg["vehicle"]["sensor_range"]
+    terrain = grid.terrain
+    h, w = terrain.shape
     cmap, norm, levels = _terrain_cmap(np.unique(terrain), grid.obstacle)
-    image = ax_map.imshow(terrain, origin="lower", extent=(0, w, 0, h), cmap=cmap, norm=norm,
-                          interpolation="nearest")
-    bar = fig.colorbar(image, ax=ax_map, ticks=levels, shrink=0.7, pad=0.02)
+    image = ax.imshow(terrain, origin="lower", extent=(0, w, 0, h), cmap=cmap, norm=norm,
+                      interpolation="nearest")
+    bar = fig.colorbar(image, ax=ax, ticks=levels if len(levels) <= 12 else None, shrink=0.7,
+                       pad=0.02)
     bar.set_label(f"terrain [-] (≥ {grid.obstacle:g}: obstacle)")
-    for x, y in zip(plans.x, plans.y):
+    chosen, k = shown_windows(len(plans))
+    for x, y in zip(plans.x.to_numpy()[chosen], plans.y.to_numpy()[chosen]):
         x0, x1 = max(0.0, x - reach), min(float(w), x + reach)
         y0, y1 = max(0.0, y - reach), min(float(h), y + reach)
-        ax_map.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, lw=1.0, ls="--",
-                                   ec=WINDOW))
-    px = np.r_[plans.x.to_numpy(), plans.exec_x.to_numpy()[-1:]] if len(plans) else steps.x
-    py = np.r_[plans.y.to_numpy(), plans.exec_y.to_numpy()[-1:]] if len(plans) else steps.y
-    ax_map.plot(px, py, "-", color="#0b3d91", lw=2.2, label="path")
-    ax_map.plot(px, py, "o", color="#0b3d91", ms=2.5)
-    ax_map.plot(*start, "o", ms=11, mfc="#2ca02c", mec="white", mew=1.5, label="start")
-    ax_map.plot(*goal, "*", ms=17, mfc="#d62728", mec="white", mew=1.2, label="goal")
-    ax_map.plot([], [], "s", ms=9, mfc="none", mec=WINDOW, mew=1.2,
-                label=f"observation window at each replan (R = {reach})")
-    ax_map.set_xlim(0, w)
-    ax_map.set_ylim(0, h)
-    ax_map.set_aspect("equal")
-    ax_map.set_xticks(range(0, w + 1, 2))
-    ax_map.set_yticks(range(0, h + 1, 2))
-    ax_map.set_xlabel("x [cells]")
-    ax_map.set_ylabel("y [cells]")
-    ax_map.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, fontsize=8,
-                  frameon=False)
-    ax_map.set_title(f"{summary['name']} (seed {summary['seed']}): {summary['outcome']}, "
-                     f"path {summary['path_length']:.2f}, {summary['travel_steps']} steps",
-                     fontsize=10)
+        ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, lw=0.9, ls="--",
+                               ec=WINDOW))
+    px, py = _path_points(plans, steps)
+    line = {"color": "#0b3d91", "lw": 2.2, "label": "path", **style}
+    ax.plot(px, py, "-", **line)
+    ax.plot(px, py, "o", color=line["color"], ms=2.5)
+    ax.plot(*start, "o", ms=11, mfc="#2ca02c", mec="white", mew=1.5, label="start")
+    ax.plot(*goal, "*", ms=17, mfc="#d62728", mec="white", mew=1.2, label="goal")
+    which = "each replan" if k == 1 else f"one replan in {k} ({len(chosen)} of {len(plans)})"
+    ax.plot([], [], "s", ms=9, mfc="none", mec=WINDOW, mew=1.2,
+            label=f"observation window at {which} (R = {reach})")
+    ax.set_xlim(0, w)
+    ax.set_ylim(0, h)
+    ax.set_aspect("equal")
+    step = max(1, math.ceil(max(w, h) / 12))  # about a dozen ticks whatever the map's size
+    ax.set_xticks(range(0, w + 1, step))
+    ax.set_yticks(range(0, h + 1, step))
+    ax.set_xlabel("x [cells]")
+    ax.set_ylabel("y [cells]")
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.07), ncol=2, fontsize=8,
+              frameon=False)
+    ax.set_title(f"{summary['name']} (seed {summary['seed']}): {summary['outcome']}, "
+                 f"path {summary['path_length']:.2f}, {summary['travel_steps']} steps",
+                 fontsize=10)
+    return ax
 
+
+def plot_fault(summary: dict, steps: pd.DataFrame, ax: Axes | None = None,
+               **style: Any) -> Axes:
+    """The fault estimate (mean and 95% band) and the true fault against time.  ``style``
+    goes to the estimate's line.  Returns the Axes."""
+    ax = axes_or_new(ax)
     t = steps.t.to_numpy()
     mean = steps.fault_mean.to_numpy()
     sd = np.sqrt(np.maximum(steps.fault_var.to_numpy(), 0.0))
-    ax_fault.fill_between(t, mean - Z95 * sd, mean + Z95 * sd, color="#1f77b4", alpha=0.25,
-                          lw=0, label="estimate 95% band")
-    ax_fault.plot(t, mean, color="#1f77b4", lw=1.5, label="estimate (mean)")
-    ax_fault.plot(t, steps.fault_true, color="#d62728", lw=1.0, ls="--", label="truth")
-    ax_fault.set_ylabel("fault [fault units]")
-    ax_fault.set_title(f"fault at end: estimate N({summary['fault_eom_mean']:.2f}, "
-                       f"{summary['fault_eom_var']:.3f}), truth {summary['fault_eom_true']:.2f}",
-                       fontsize=10)
-    ax_fault.legend(loc="upper left", fontsize=8)
-    ax_load.step(t, steps.load, where="pre", color="#8c564b", lw=1.2)
-    ax_load.set_ylabel("load L [-]")
-    ax_load.set_title("load profile (per health tick)", fontsize=10)
+    line = {"color": "#1f77b4", "lw": 1.5, "label": "estimate (mean)", **style}
+    ax.fill_between(t, mean - Z95 * sd, mean + Z95 * sd, color=line["color"], alpha=0.25,
+                    lw=0, label="estimate 95% band")
+    ax.plot(t, mean, **line)
+    ax.plot(t, steps.fault_true, color="#d62728", lw=1.0, ls="--", label="truth")
+    ax.set_ylabel("fault [fault units]")
+    ax.set_xlabel("time [s]")
+    ax.set_title(f"fault at end: estimate N({summary['fault_eom_mean']:.2f}, "
+                 f"{summary['fault_eom_var']:.3f}), truth {summary['fault_eom_true']:.2f}",
+                 fontsize=10)
+    ax.legend(loc="upper left", fontsize=8)
+    ax.grid(alpha=0.3)
+    return ax
+
+
+def plot_load(steps: pd.DataFrame, ax: Axes | None = None, **style: Any) -> Axes:
+    """The load profile per health tick.  ``style`` goes to its line.  Returns the Axes."""
+    ax = axes_or_new(ax)
+    ax.step(steps.t.to_numpy(), steps.load, where="pre", **{"color": "#8c564b", "lw": 1.2,
+                                                            **style})
+    ax.set_ylabel("load L [-]")
+    ax.set_xlabel("time [s]")
+    ax.set_title("load profile (per health tick)", fontsize=10)
+    ax.grid(alpha=0.3)
+    return ax
+
+
+def plot_speed(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame,
+               ax: Axes | None = None, **style: Any) -> Axes:
+    """The speed of every leg, from replan to replan.  ``style`` goes to its line.  Returns
+    the Axes."""
+    ax = axes_or_new(ax)
+    line = {"color": "#2ca02c", "lw": 1.4, **style}
     if len(plans):  # the speed of every leg, from replan to replan (exact, not per tick)
         end = max(float(summary["mission_time"]), float(plans.t.iloc[-1]))
-        ax_speed.step(np.r_[plans.t.to_numpy(), end], np.r_[plans.speed.to_numpy(),
-                      plans.speed.to_numpy()[-1:]], where="post", color="#2ca02c", lw=1.4)
+        ax.step(np.r_[plans.t.to_numpy(), end], np.r_[plans.speed.to_numpy(),
+                plans.speed.to_numpy()[-1:]], where="post", **line)
     else:
-        ax_speed.step(t, steps.speed, where="pre", color="#2ca02c", lw=1.4)
-    ax_speed.set_ylabel("speed [cells/s]")
-    ax_speed.set_xlabel("time [s]")
-    ax_speed.set_title("speed profile (speed of each leg)", fontsize=10)
-    speeds = cfg["vehicle"]["speeds"]
-    ax_speed.set_yticks(sorted(set([0.0, *speeds])))
-    ax_speed.set_ylim(-0.02, max(speeds) * 1.15)
-    for ax in (ax_fault, ax_load, ax_speed):
-        ax.grid(alpha=0.3)
-    for ax in (ax_fault, ax_load):
-        ax.tick_params(labelbottom=False)
-    return fig
+        ax.step(steps.t.to_numpy(), steps.speed, where="pre", **line)
+    ax.set_ylabel("speed [cells/s]")
+    ax.set_xlabel("time [s]")
+    ax.set_title("speed profile (speed of each leg)", fontsize=10)
+    speeds = summary["config"]["vehicle"]["speeds"]
+    ax.set_yticks(sorted(set([0.0, *speeds])))
+    ax.set_ylim(-0.02, max(speeds) * 1.15)
+    ax.grid(alpha=0.3)
+    return ax
 
 
 def _path_points(plans: pd.DataFrame, steps: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
@@ -164,7 +231,7 @@ def missions_figure(missions: Sequence[tuple], path: Path) -> Path:
     for *_, grid in missions:
         if not any(np.array_equal(grid.terrain, g.terrain) for g in maps):
             maps.append(grid)
-    fig = plt.figure(figsize=(13.5, max(7.4, 4.6 * len(maps))), dpi=DPI, layout="constrained")
+    fig = new_figure((13.5, max(7.4, 4.6 * len(maps))))
     gs = fig.add_gridspec(max(3, len(maps)), 2, width_ratios=[1.2, 1.0])
     map_axes = [fig.add_subplot(gs[k * max(3, len(maps)) // len(maps):
                                    (k + 1) * max(3, len(maps)) // len(maps), 0])
@@ -172,7 +239,7 @@ def missions_figure(missions: Sequence[tuple], path: Path) -> Path:
     ax_fault = fig.add_subplot(gs[0, 1])
     ax_load = fig.add_subplot(gs[1, 1], sharex=ax_fault)
     ax_speed = fig.add_subplot(gs[2, 1], sharex=ax_fault)
-    colours = plt.get_cmap("tab10")
+    colours = colormap("tab10")
     for ax, grid in zip(map_axes, maps):
         h, w = grid.terrain.shape
         cmap, norm, levels = _terrain_cmap(np.unique(grid.terrain), grid.obstacle)
@@ -262,8 +329,8 @@ def box_stats(values: list[np.ndarray], transform: Transform) -> list[dict]:
 
 
 def _distribution(ax, values: list[np.ndarray], names: list[str], ylabel: str,
-                  rng: np.random.Generator) -> None:
-    colours = plt.get_cmap("tab10")(np.arange(len(names)) % 10)
+                  rng: np.random.Generator, colours: Sequence | None = None) -> None:
+    shown: Any = case_colours(len(names)) if colours is None else colours
     kept = [v[np.isfinite(v)] for v in values]
     medians = [abs(float(np.median(v))) for v in kept if v.size]
     if medians and max(medians) > 8 * max(min(medians), 1.0):  # cases orders of magnitude apart
@@ -278,10 +345,10 @@ def _distribution(ax, values: list[np.ndarray], names: list[str], ylabel: str,
     parts = ax.bxp(box_stats(kept, ax.yaxis.get_transform()), positions=range(len(names)),
                    widths=0.55, showfliers=False, patch_artist=True,
                    medianprops={"color": "black", "lw": 1.5})
-    for patch, c in zip(parts["boxes"], colours):
+    for patch, c in zip(parts["boxes"], shown):
         patch.set_facecolor((*c[:3], 0.25))
         patch.set_edgecolor(c)
-    for i, (v, c) in enumerate(zip(kept, colours)):
+    for i, (v, c) in enumerate(zip(kept, shown)):
         jitter = rng.uniform(-0.18, 0.18, v.size)
         ax.scatter(i + jitter, v, s=7, color=c, alpha=0.55, lw=0)
         if v.size:
@@ -289,22 +356,33 @@ def _distribution(ax, values: list[np.ndarray], names: list[str], ylabel: str,
         else:
             ax.text(i, 0.5, "no ok runs", transform=ax.get_xaxis_transform(), ha="center",
                     va="center", fontsize=8, color="0.4")
-    _ticks(ax, names)
+    tick_labels(ax, names)
     ax.grid(axis="y", alpha=0.3)
 
 
-def _ticks(ax, names: list[str]) -> None:
-    """Group names under the boxes: two lines each for a few groups, one slanted line each
-    for many."""
-    if len(names) <= 8:
-        ax.set_xticks(range(len(names)), names, fontsize=8)
-    else:
-        ax.set_xticks(range(len(names)), [n.replace("\n", " ") for n in names], fontsize=6,
-                      rotation=60, ha="right", rotation_mode="anchor")
+def tick_labels(ax, names: Sequence[str], fontsize: float = 8.0) -> None:
+    """Group names under the boxes, laid out so that they never overlap: as they are (a line
+    per part) where each fits the width a group has, else on one line slanted 35 degrees, else
+    at 90 degrees (smaller where even that is too tight).  The width of a label is estimated
+    from its characters (0.62 em each: wider than the mean of the default sans-serif)."""
+    width = ax.bbox.width / ax.figure.dpi * 72 / max(1, len(names))  # points per group
+    longest = max((len(part) for n in names for part in str(n).split("\n")), default=0)
+    if longest * 0.62 * fontsize <= 0.92 * width:
+        ax.set_xticks(range(len(names)), list(names), fontsize=fontsize)
+        return
+    flat = [str(n).replace("\n", " ") for n in names]
+    if 1.25 * fontsize / np.sin(np.radians(35)) <= width:  # slanted lines a line-height apart
+        ax.set_xticks(range(len(names)), flat, fontsize=fontsize, rotation=35, ha="right",
+                      rotation_mode="anchor")
+        return
+    size = min(fontsize, max(4.0, width / 1.25))
+    ax.set_xticks(range(len(names)), flat, fontsize=size, rotation=90, ha="right",
+                  va="center", rotation_mode="anchor")
 
 
-def _success(ax, runs: pd.DataFrame, labels: pd.Series, names: list[str]) -> None:
-    colours = plt.get_cmap("tab10")(np.arange(len(names)) % 10)
+def _success(ax, runs: pd.DataFrame, labels: pd.Series, names: list[str],
+             colours: Sequence | None = None) -> None:
+    shown: Any = case_colours(len(names)) if colours is None else colours
     for i, name in enumerate(names):
         group = runs[labels == name]
         n = len(group)
@@ -314,7 +392,7 @@ def _success(ax, runs: pd.DataFrame, labels: pd.Series, names: list[str]) -> Non
         failed = int((group.status == "failed").sum())
         rate = goal / n if n else math.nan
         lo, hi = proportion_ci(hit, map_units(group))
-        ax.bar(i, rate, width=0.6, color=(*colours[i][:3], 0.6), ec=colours[i])
+        ax.bar(i, rate, width=0.6, color=(*shown[i][:3], 0.6), ec=shown[i])
         if n:
             ax.errorbar(i, rate, yerr=[[max(0.0, rate - lo)], [max(0.0, hi - rate)]],
                         color="black", capsize=5, lw=1.2)
@@ -323,38 +401,68 @@ def _success(ax, runs: pd.DataFrame, labels: pd.Series, names: list[str]) -> Non
             ax.text(i, min(rate, 1.0) / 2 if rate > 0.25 else rate + 0.08, text, ha="center",
                     va="center", fontsize=8)
     ax.set_ylim(0, 1.08)
-    _ticks(ax, names)
+    tick_labels(ax, names)
     ax.set_ylabel("success rate (goal reached) [fraction]")
     ax.grid(axis="y", alpha=0.3)
 
 
-def draw_campaign(runs: pd.DataFrame, group_keys: list[str], title: str) -> Figure:
+def _colours_of(names: list[str], colours: dict | None) -> Sequence | None:
+    """The colour of each group name from a mapping (groups it does not name: grey)."""
+    if colours is None:
+        return None
+    return [colours.get(n, (0.5, 0.5, 0.5, 1.0)) for n in names]
+
+
+def metric_label(metric: str) -> str:
+    """The axis label with its unit of a campaign metric."""
+    return dict(METRICS).get(metric) or {"accomplished": "mission accomplished [fraction]"}.get(
+        metric, metric)
+
+
+def plot_metric(runs: pd.DataFrame, metric: str, group_keys: Sequence[str] = ("case",),
+                ax: Axes | None = None, colours: dict | None = None, **style: Any) -> Axes:
+    """The distribution of ``metric`` over the ok runs, one box per case (and sweep point),
+    with the runs as dots and the mean as a diamond; ``metric = "success_rate"`` draws the
+    success rate with its interval instead.  ``colours``: a colour per group label; ``style``
+    goes to the title (``fontsize``, ...).  Returns the Axes."""
+    labels, names = group_labels(runs, list(group_keys))
+    ax = axes_or_new(ax, (max(7.5, 0.4 * len(names)), 4.8))
+    shown = _colours_of(names, colours)
+    if metric == "success_rate":
+        _success(ax, runs, labels, names, shown)
+        title = f"success rate, 95% interval ({SUCCESS_INTERVAL})"
+    else:
+        if metric not in runs:
+            raise KeyError(f"no column {metric!r} in the runs table")
+        ok = runs.status == "ok"
+        values = [runs.loc[ok & (labels == n), metric].to_numpy(dtype=float) for n in names]
+        _distribution(ax, values, names, metric_label(metric), np.random.default_rng(0), shown)
+        title = metric_label(metric)
+    ax.set_title(title, **{"fontsize": 10, **style})
+    return ax
+
+
+def draw_campaign(runs: pd.DataFrame, group_keys: list[str], title: str,
+                  fig: Any = None, colours: dict | None = None) -> Figure:
     """The overview of a campaign: the distributions of the main metrics per case (and sweep
-    point), the success rate and the fraction accomplished.  Returns the Figure."""
+    point), the success rate and the fraction accomplished.  Draws into ``fig`` or a new
+    figure; ``colours`` gives a group label its colour.  Returns the figure."""
     labels, names = group_labels(runs, group_keys)
-    ok = runs.status == "ok"
-    metrics = [(m, label) for m, label in METRICS if m in runs]
+    metrics = [m for m, _ in METRICS if m in runs]
     units = {unit_text(int((labels == n).sum()), count_units(map_units(runs[labels == n])))
              for n in names}
     per = f"{len(runs) // max(1, len(names))} per case"
     per += f": {units.pop()}" if len(units) == 1 else ""
     many = len(names) > 12  # two wide panels a row, else three
-    fig, axes = plt.subplots(3 if many else 2, 2 if many else 3,
-                             figsize=(max(16.0, 0.55 * len(names)), 12.6 if many else 8.4),
-                             dpi=DPI, layout="constrained")
-    for ax, (m, label) in zip(axes.flat, metrics):
-        values = [runs.loc[ok & (labels == n), m].to_numpy(dtype=float) for n in names]
-        _distribution(ax, values, names, label, np.random.default_rng(0))
-        ax.set_title(label, fontsize=10)
+    fig = figure_or_new(fig, (max(16.0, 0.55 * len(names)), 12.6 if many else 8.4))
+    axes = fig.subplots(3 if many else 2, 2 if many else 3)
+    for ax, m in zip(axes.flat, metrics):
+        plot_metric(runs, m, group_keys, ax=ax, colours=colours)
     for ax in axes.flat[len(metrics):4]:
         ax.set_visible(False)
-    _success(axes.flat[4], runs, labels, names)
-    axes.flat[4].set_title(f"success rate, 95% interval ({SUCCESS_INTERVAL})", fontsize=10)
+    plot_metric(runs, "success_rate", group_keys, ax=axes.flat[4], colours=colours)
     if "accomplished" in runs:
-        values = [runs.loc[ok & (labels == n), "accomplished"].to_numpy(dtype=float)
-                  for n in names]
-        _distribution(axes.flat[5], values, names, "mission accomplished [fraction]",
-                      np.random.default_rng(0))
+        plot_metric(runs, "accomplished", group_keys, ax=axes.flat[5], colours=colours)
         axes.flat[5].set_title("fraction of the mission accomplished", fontsize=10)
     else:
         axes.flat[5].set_visible(False)
@@ -364,31 +472,24 @@ def draw_campaign(runs: pd.DataFrame, group_keys: list[str], title: str) -> Figu
 
 
 def campaign_figures(runs: pd.DataFrame, group_keys: list[str], title: str,
-                     out: Path) -> list[tuple[Path, str]]:
+                     out: Path, colours: dict | None = None) -> list[tuple[Path, str]]:
     """The overview (:func:`draw_campaign`) and one figure per metric and for the success rate."""
-    labels, names = group_labels(runs, group_keys)
-    ok = runs.status == "ok"
     made: list[tuple[Path, str]] = []
-    metrics = [(m, label) for m, label in METRICS if m in runs]
-    fig = draw_campaign(runs, group_keys, title)
+    fig = draw_campaign(runs, group_keys, title, colours=colours)
     made.append((out / "campaign.png", "Overview: distributions per case and success rate"))
     atomic_save_figure(fig, made[-1][0])
-
-    for m, label in metrics:
-        fig, ax = plt.subplots(figsize=(max(7.5, 0.4 * len(names)), 4.8), dpi=DPI,
-                               layout="constrained")
-        values = [runs.loc[ok & (labels == n), m].to_numpy(dtype=float) for n in names]
-        _distribution(ax, values, names, label, np.random.default_rng(0))
+    for m, label in METRICS:
+        if m not in runs:
+            continue
+        ax = plot_metric(runs, m, group_keys, colours=colours)
         ax.set_title(f"{title}: {label} per case", fontsize=10)
         made.append((out / f"{m}.png", f"Distribution of {label} per case"))
-        atomic_save_figure(fig, made[-1][0])
-    fig, ax = plt.subplots(figsize=(max(7.5, 0.4 * len(names)), 4.8), dpi=DPI,
-                           layout="constrained")
-    _success(ax, runs, labels, names)
+        atomic_save_figure(ax.figure, made[-1][0])
+    ax = plot_metric(runs, "success_rate", group_keys, colours=colours)
     ax.set_title(f"{title}: success rate per case (95% interval, {SUCCESS_INTERVAL})",
                  fontsize=10)
     made.append((out / "success_rate.png", "Success rate per case"))
-    atomic_save_figure(fig, made[-1][0])
+    atomic_save_figure(ax.figure, made[-1][0])
     return made
 
 
@@ -397,8 +498,9 @@ def fault_trajectories(steps: pd.DataFrame, runs: pd.DataFrame, group_keys: list
     """True fault against time per case: median and 5-95% band over the runs (with --steps)."""
     labels, names = group_labels(runs, group_keys)
     by_run = dict(zip(runs.run, labels))
-    colours = plt.get_cmap("tab10")(np.arange(len(names)) % 10)
-    fig, ax = plt.subplots(figsize=(8, 5), dpi=DPI, layout="constrained")
+    colours = case_colours(len(names))
+    ax = new_figure((8.0, 5.0)).subplots()
+    fig = ax.figure
     steps = steps.assign(group=steps.run.map(by_run))
     peaks = steps.groupby("group").fault_true.max().abs()
     if len(peaks) > 1 and peaks.max() > 8 * max(peaks.min(), 1.0):  # orders of magnitude apart

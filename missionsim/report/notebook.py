@@ -22,18 +22,16 @@ import pandas as pd
 from missionsim.errors import MissionsimError
 
 if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
     from missionsim.kernel.mission import MissionResult
 
 
 def figure_html(fig: Figure) -> str:
-    """A matplotlib Figure as an inline PNG <img> (the figure is closed)."""
-    import matplotlib.pyplot as plt
-
+    """A matplotlib Figure as an inline PNG <img>."""
     buf = io.BytesIO()
     fig.savefig(buf, format="png")
-    plt.close(fig)
     data = base64.b64encode(buf.getvalue()).decode("ascii")
     return f"<img src='data:image/png;base64,{data}' style='max-width: 100%'>"
 
@@ -51,26 +49,40 @@ def _fmt(v: Any) -> str:
 
 # ---- missions ----------------------------------------------------------------------------------
 
-def mission_figure(result: MissionResult) -> Figure:
+def mission_figure(result: MissionResult, fig: Any = None) -> Figure:
     """The mission's four panels (:func:`missionsim.report.figures.draw_mission`)."""
     from missionsim.report.figures import draw_mission
 
-    return draw_mission(result.summary, result.steps, result.plans, result.grid)
+    return draw_mission(result.summary, result.steps, result.plans, result.grid, fig=fig)
 
 
-def prognosis_figure(result: MissionResult) -> Figure:
+def path_axes(result: MissionResult, ax: Any = None, **style: Any) -> Axes:
+    """The path on the map (:func:`missionsim.report.figures.plot_path`)."""
+    from missionsim.report.figures import plot_path
+
+    return plot_path(result.summary, result.steps, result.plans, result.grid, ax=ax, **style)
+
+
+def fault_axes(result: MissionResult, ax: Any = None, **style: Any) -> Axes:
+    """The fault against time (:func:`missionsim.report.figures.plot_fault`)."""
+    from missionsim.report.figures import plot_fault
+
+    return plot_fault(result.summary, result.steps, ax=ax, **style)
+
+
+def prognosis_figure(result: MissionResult, fig: Any = None) -> Figure:
     """The prognosis view (:func:`missionsim.report.prognosis.draw_prognosis`)."""
     from missionsim.report.prognosis import draw_prognosis
 
-    return draw_prognosis(result.summary, result.steps, result.plans)
+    return draw_prognosis(result.summary, result.steps, result.plans, fig=fig)
 
 
-def calibration_figure(result: MissionResult) -> Figure:
+def calibration_figure(result: MissionResult, fig: Any = None) -> Figure:
     """The calibration over the mission
     (:func:`missionsim.report.calibration.draw_mission_calibration`)."""
     from missionsim.report.calibration import draw_mission_calibration
 
-    return draw_mission_calibration(result.summary, result.plans)
+    return draw_mission_calibration(result.summary, result.plans, fig=fig)
 
 
 def mission_html(result: MissionResult) -> str:
@@ -116,11 +128,19 @@ class CampaignResult:
 
         return summarize(self.runs, self.group_keys, self.manifest.get("override_keys", []))
 
-    def plot(self) -> Figure:
-        """The overview figure: distributions per case and the success rate."""
+    def plot(self, fig: Any = None) -> Figure:
+        """The overview figure: distributions per case and the success rate (a Figure that
+        pyplot does not own, or drawn into ``fig``, a Figure or SubFigure)."""
         from missionsim.report.figures import draw_campaign
 
-        return draw_campaign(self.runs, self.group_keys, self.title)
+        return draw_campaign(self.runs, self.group_keys, self.title, fig=fig)
+
+    def plot_metric(self, metric: str, ax: Any = None, **style: Any) -> Axes:
+        """The distribution of one metric per case (``"success_rate"``: the success rate), on
+        ``ax`` or on a new figure; ``style`` goes to the title.  Returns the Axes."""
+        from missionsim.report.figures import plot_metric
+
+        return plot_metric(self.runs, metric, self.group_keys, ax=ax, **style)
 
     @property
     def title(self) -> str:
