@@ -3,7 +3,9 @@ the figure draws exactly the recorded predictions against the truth and the crit
 
 from __future__ import annotations
 
+import html
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -99,3 +101,67 @@ def test_the_mission_report_has_the_prognosis_view(tmp_path, keep):
     report = make_report(folder)
     assert folder / "figures" / "prognosis.png" in report.figures
     assert "prognosis.png" in (folder / "index.html").read_text()
+
+
+def legend_texts(ax) -> list[str]:
+    legend = ax.get_legend()
+    return [t.get_text() for t in legend.get_texts()] if legend is not None else []
+
+
+def test_the_legends_sit_beside_the_panels_never_over_a_prediction(tmp_path):
+    summary, steps, plans = read(mission_folder(tmp_path))
+    fig = draw_prognosis(summary, steps, plans)
+    fig.draw_without_rendering()
+    for ax in fig.axes:
+        box, panel = ax.get_legend().get_window_extent(), ax.get_window_extent()
+        assert box.x0 >= panel.x1, ax.get_title()  # wholly right of the data area
+        assert box.x1 <= fig.bbox.x1 + 1, "and inside the figure"
+
+
+def test_no_legend_entry_for_what_never_appears(tmp_path):
+    summary, steps, plans = read(mission_folder(tmp_path))
+    assert (plans["mode"] == "feasible").all()
+    every = plans.assign(plan_rul_censored=True)
+    rul = draw_prognosis(summary, steps, every).axes[-1]
+    texts = legend_texts(rul)
+    assert any(t.startswith("censored") for t in texts)
+    assert not any(t.startswith("predicted RUL") for t in texts), "no filled marker shown"
+    none = draw_prognosis(summary, steps, plans.assign(plan_rul_censored=False)).axes[-1]
+    assert not any(t.startswith("censored") for t in legend_texts(none))
+    fault = draw_prognosis(summary, steps, plans).axes[0]
+    assert not any("no feasible" in t for t in legend_texts(fault))
+
+
+def test_a_thin_band_gets_a_panel_of_its_own_and_a_wide_one_does_not(tmp_path):
+    from missionsim.report.prognosis import THIN, band_is_thin
+
+    summary, steps, plans = read(mission_folder(tmp_path))
+    span = max(plans.plan_fvar.max(), steps.fault_true.max()) * 1.15  # the panel's y range
+    for width, thin in ((0.2 * THIN * span, True), (3 * THIN * span, False)):
+        wide = plans.assign(plan_fvar=plans.plan_fault_mean + width)
+        assert band_is_thin(summary, steps, wide) == thin
+        fig = draw_prognosis(summary, steps, wide)
+        assert len(fig.axes) == 2 + thin
+        if thin:
+            drawn = line(fig, "FVaR95 −").get_ydata()
+            np.testing.assert_allclose(drawn, wide.plan_fvar - wide.plan_fault_mean)
+            assert "[fault units]" in fig.axes[1].get_ylabel()
+            assert fig.axes[1].get_ylim()[1] >= width  # seen at its own scale
+
+
+def test_the_mission_page_has_units_full_precision_and_provenance_as_rows(tmp_path):
+    folder = mission_folder(tmp_path)
+    summary = json.loads((folder / "summary.json").read_text())
+    make_report(folder)
+    page = (folder / "index.html").read_text()
+    part = page.split("<h2>Summary</h2>")[1]
+    cells = [[html.unescape(c) for c in re.findall(r"<td>(.*?)</td>", tr, re.S)]
+             for tr in re.findall(r"<tr>(.*?)</tr>", part, re.S)]
+    rows = {c[0]: (c[1], c[2]) for c in cells if len(c) == 3}
+    assert rows["fault_eom_true"] == (repr(summary["fault_eom_true"]), "fault units")
+    assert float(rows["mission_time"][0]) == summary["mission_time"]  # reads back exactly
+    assert rows["mission_time"][1] == "s" and rows["path_length"][1] == "cells"
+    assert rows["provenance: missionsim"][0] == summary["provenance"]["missionsim"]
+    for name, dist in summary["provenance"]["plugins"].items():
+        assert rows[f"provenance: plugins: {name}"][0] == dist
+    assert "{" not in page.split("<h2>Summary</h2>")[1], "no Python dict printed"

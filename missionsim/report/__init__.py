@@ -44,7 +44,7 @@ def _mission_report(out: Path) -> Report:
     from missionsim.mission_files import read_mission
     from missionsim.report.calibration import mission_calibration_figure, mission_has_calibration
     from missionsim.report.figures import grid_of, mission_figure
-    from missionsim.report.html import write_index
+    from missionsim.report.html import summary_table, write_index
     from missionsim.report.prognosis import prognosis_figure
 
     summary, steps, plans = read_mission(out)
@@ -64,9 +64,7 @@ def _mission_report(out: Path) -> Report:
                      "Calibration over the mission: where the true end fault fell in each "
                      "replan's prediction (PIT), the share of replans covered by FVaR, the "
                      "sharpness, and at an end of life the predicted RUL in the α-λ cone"))
-    table = pd.DataFrame([(k, v) for k, v in summary.items() if k != "config"],
-                         columns=["summary", "value"])
-    index = write_index(out, f"mission {summary['name']}", made, table)
+    index = write_index(out, f"mission {summary['name']}", made, summary_table(summary))
     return Report(index, [p for p, _ in made])
 
 

@@ -20,6 +20,41 @@ th { background: #f3f3f3; }
 """
 
 
+def summary_table(summary: dict) -> pd.DataFrame:
+    """A mission summary as rows of (summary, value, unit): every value at full precision (a
+    float as Python writes it back, ``repr``), the unit of each from the reference
+    (:data:`missionsim.reference.COLUMNS`), and a nested entry (``provenance``, ``files``) as
+    one row per leaf, ``provenance: plugins: name``.  ``config`` is left out."""
+    from missionsim.reference import COLUMNS
+
+    units = {k: unit for k, (_, unit) in COLUMNS["summary.json"].items()}
+    rows: list[tuple[str, str, str]] = []
+
+    def add(name: str, value: object, unit: str) -> None:
+        if isinstance(value, dict):
+            if not value:
+                rows.append((name, "–", unit))
+            for k, v in value.items():
+                add(f"{name}: {k}", v, unit)
+        else:
+            rows.append((name, _full(value), unit or "–"))
+    for key, value in summary.items():
+        if key != "config":
+            add(key, value, units.get(key, ""))
+    return pd.DataFrame(rows, columns=["summary", "value", "unit"])
+
+
+def _full(value: object) -> str:
+    """A value as text at full precision: a float's shortest repr that reads back exactly."""
+    if isinstance(value, bool) or value is None:
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)
+    if hasattr(value, "item"):  # a numpy scalar
+        return _full(value.item())  # type: ignore[attr-defined]
+    return str(value)
+
+
 def write_index(out: Path, title: str, figures: Sequence[tuple[Path, str]],
                 table: pd.DataFrame | None = None, note: str = "",
                 settings: pd.DataFrame | None = None) -> Path:

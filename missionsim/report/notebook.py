@@ -37,14 +37,14 @@ def figure_html(fig: Figure) -> str:
 
 
 def summary_html(summary: dict) -> str:
-    rows = "".join(f"<tr><th style='text-align: left'>{html.escape(str(k))}</th>"
-                   f"<td>{html.escape(_fmt(v))}</td></tr>"
-                   for k, v in summary.items() if k != "config")
-    return f"<table>{rows}</table>"
+    """The summary as a table of (summary, value, unit) at full precision
+    (:func:`missionsim.report.html.summary_table`)."""
+    from missionsim.report.html import summary_table
 
-
-def _fmt(v: Any) -> str:
-    return f"{v:.6g}" if isinstance(v, float) else str(v)
+    rows = "".join(f"<tr><th style='text-align: left'>{html.escape(k)}</th>"
+                   f"<td>{html.escape(v)}</td><td>{html.escape(u)}</td></tr>"
+                   for k, v, u in summary_table(summary).itertuples(index=False))
+    return f"<table><tr><th>summary</th><th>value</th><th>unit</th></tr>{rows}</table>"
 
 
 # ---- missions ----------------------------------------------------------------------------------
