@@ -34,6 +34,16 @@ def load(directory: str | os.PathLike) -> Any:
     return _load(directory)
 
 
+def compare(dirs: Any, out: str | os.PathLike | None = None) -> Any:
+    """Mission folders or campaign folders compared: a
+    :class:`missionsim.report.compare.Comparison` with ``settings`` (what differs in their
+    scenarios, ``--set``s and plugins), ``summary``, ``paired`` (campaigns: the shared cases
+    paired on the same map and noise seed) and ``plot()``; written to ``out`` when given."""
+    from missionsim.report.compare import compare as _compare
+
+    return _compare(dirs, out)
+
+
 def _report(name: str) -> Any:
     """The report's function ``name``, imported when first called (it imports matplotlib)."""
     def call(*args: Any, **kwargs: Any) -> Any:
@@ -49,7 +59,8 @@ for _name in presenters.NAMES:
 del _name
 
 
-__all__ = ["ConfigError", "MissionResult", "MissionsimError", "ResultError", "Scenario", "load",
+__all__ = ["ConfigError", "MissionResult", "MissionsimError", "ResultError", "Scenario",
+           "compare", "load",
            "load_scenario", "run_campaign", "run_mission"]
 __version__ = "0.1.0"
 

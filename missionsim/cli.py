@@ -351,10 +351,17 @@ def _cmd_map(args: argparse.Namespace, console: Console) -> ExitCode:
 
 
 def _cmd_compare(args: argparse.Namespace, console: Console) -> ExitCode:
-    from missionsim.report.compare import compare
+    from missionsim.report.compare import compare, rich_tables
+    from missionsim.tables import print_table
 
     out = args.out or Path("reports") / ("compare-" + "-".join(d.name for d in args.dirs))
-    report = compare(args.dirs, out)
+    comparison = compare(args.dirs)
+    report = comparison.save(out)
+    for table in rich_tables(comparison):
+        print_table(table, console)
+    if comparison.settings.empty:
+        console.print("their settings are the same", soft_wrap=True)
+    console.print(comparison.note, soft_wrap=True)
     console.print(f"wrote {report.index} and {len(report.figures)} figures in "
                   f"{report.figures[0].parent}", soft_wrap=True)
     return ExitCode.OK

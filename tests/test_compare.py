@@ -82,3 +82,136 @@ def test_campaigns_side_by_side_are_paired_on_shared_maps_and_seeds(tmp_path):
     assert not (out2 / "paired.csv").exists()
     assert "share no map and noise seed" in (out2 / "index.html").read_text()
     assert np.isfinite(row.diff_ci95_low)
+
+
+@pytest.fixture(scope="module")
+def campaigns(tmp_path_factory):
+    """Three campaigns on the same maps and noise: ``a``; ``b``, whose base scenario guesses
+    another terrain for unseen cells; ``a-set``, ``a`` run with ``--set`` of the sensor range;
+    under folder names long enough to crowd the figures' x axes."""
+    folder = tmp_path_factory.mktemp("campaigns")
+    a = _campaign(folder / "a", 0.55, seed=11)
+    b = _campaign(folder / "b", 0.35, seed=11)
+    path = write_campaign(folder / "s", TWO_CASES, replications=4, maps=2, seed=11,
+                          scenario=TINY_SCENARIO + "[estimator]\nguess = 0.55\n")
+    s = folder / "s" / "out"
+    assert main(["campaign", str(path), "--out", str(s), "--workers", "1", "--quiet",
+                 "--set", "vehicle.sensor_range=2"]) == 0
+    named = {}
+    for name, out in (("a-long-campaign-name-one", a), ("b-long-campaign-name-two", b),
+                      ("a-with-a-shorter-sensor-range", s)):
+        named[name] = out.rename(folder / name)
+    return named
+
+
+def test_the_settings_diff_says_what_differs_and_nothing_else(campaigns):
+    import missionsim
+
+    a, b, s = campaigns.values()
+    c = missionsim.compare([a, b])
+    assert c.settings.setting.tolist() == ["scenario: estimator.guess"]
+    assert c.settings.iloc[0].tolist() == ["scenario: estimator.guess", "0.55", "0.35"]
+    d = missionsim.compare([a, s])
+    assert d.settings.setting.tolist() == ["scenario: vehicle.sensor_range"]
+    assert d.settings.iloc[0, 1:].tolist() == ["3", "2"]  # TINY_SCENARIO's, the --set's
+    assert missionsim.compare([a, a.parent / a.name]).settings.empty
+
+
+def test_the_terminal_shows_the_diff_and_the_paired_table_that_paired_csv_has(
+        campaigns, tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("COLUMNS", "400")
+    a, b, _ = campaigns.values()
+    out = tmp_path / "cmp"
+    capsys.readouterr()
+    assert main(["compare", str(a), str(b), "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "what differs" in text and "scenario: estimator.guess" in text
+    assert "paired differences against a-long-campaign-name-one" in text
+    paired = pd.read_csv(out / "paired.csv")
+    lines = [line for line in text.splitlines() if "true fault at end" in line]
+    assert len(lines) == (paired.metric == "fault_eom_true").sum() == 2
+    for case, line in zip(("time", "prognosis"), lines):
+        row = paired[(paired.metric == "fault_eom_true")
+                     & (paired["compared case"] == case)].iloc[0]
+        assert case in line and f"{row.mean_diff:.4g} [{row.diff_ci95_low:.4g}, " in line
+    settings = pd.read_csv(out / "settings.csv", dtype=str)
+    assert settings.setting.tolist() == ["scenario: estimator.guess"]
+    assert "What differs" in (out / "index.html").read_text()
+
+
+def test_python_compare_and_load_give_the_tables_the_folder_has(campaigns, tmp_path):
+    import missionsim
+
+    a, b, _ = campaigns.values()
+    out = tmp_path / "cmp"
+    c = missionsim.compare([a, b], out=out)
+    pd.testing.assert_frame_equal(c.paired.reset_index(drop=True),
+                                  pd.read_csv(out / "paired.csv"), check_dtype=False)
+    again = missionsim.load(out)
+    assert type(again) is type(c) and again.labels == c.labels
+    pd.testing.assert_frame_equal(again.paired, c.paired)
+    pd.testing.assert_frame_equal(again.settings, c.settings)
+    assert "Paired differences" in again._repr_html_()
+
+
+def test_load_of_a_comparison_whose_folder_is_gone_is_one_clear_error(campaigns, tmp_path):
+    import shutil
+
+    import missionsim
+
+    a, b, _ = campaigns.values()
+    copy = tmp_path / "b-copy"
+    shutil.copytree(b, copy)
+    out = tmp_path / "cmp"
+    missionsim.compare([a, copy], out=out)
+    shutil.rmtree(copy)
+    with pytest.raises(missionsim.MissionsimError, match="no longer a mission or a campaign"):
+        missionsim.load(out)
+
+
+def test_a_case_has_one_colour_in_every_campaign(campaigns):
+    import missionsim
+
+    c = missionsim.compare(list(campaigns.values()))
+    colours = c.colours
+    names = list(colours)
+    assert len(names) == 6
+    by_case: dict = {}
+    for n in names:
+        by_case.setdefault(n.split(": ", 1)[1], set()).add(tuple(colours[n]))
+    assert set(by_case) == {"time", "prognosis"}
+    assert all(len(v) == 1 for v in by_case.values())  # one colour per case ...
+    assert by_case["time"] != by_case["prognosis"]  # ... and cases apart
+    fig = c.plot()
+    ax = fig.axes[0]
+    faces = [tuple(p.get_edgecolor()) for p in ax.patches]
+    ticks = [t.get_text().split(": ", 1)[1] for t in ax.get_xticklabels()]
+    assert ticks[:2] == ["time", "time"], "a case's campaigns side by side"
+    assert [tuple(colours[n]) for n in [t.get_text() for t in ax.get_xticklabels()]] == faces
+
+
+def test_no_two_x_labels_of_the_comparison_overlap(campaigns):
+    """Level labels: their boxes do not overlap.  Slanted ones (parallel lines of text whose
+    boxes overlap by nature): the distance between two neighbours' lines, the tick spacing
+    times the sine of the angle, is at least the text's height."""
+    import math
+
+    import missionsim
+
+    fig = missionsim.compare(list(campaigns.values())).plot()
+    fig.draw_without_rendering()
+    checked = 0
+    for ax in fig.axes:
+        if not ax.get_visible():
+            continue
+        labels = [t for t in ax.get_xticklabels() if t.get_text()]
+        ticks = ax.transData.transform([(x, 0) for x in ax.get_xticks()])[:, 0]
+        for (left, right), (x0, x1) in zip(zip(labels, labels[1:]), zip(ticks, ticks[1:])):
+            angle = math.radians(left.get_rotation())
+            if angle == 0:
+                assert not left.get_window_extent().overlaps(right.get_window_extent())
+            else:
+                height = left.get_fontsize() * fig.dpi / 72
+                assert (x1 - x0) * math.sin(angle) >= height, ax.get_title()
+            checked += 1
+    assert checked >= 5 * 5

@@ -224,14 +224,20 @@ def _path_points(plans: pd.DataFrame, steps: pd.DataFrame) -> tuple[np.ndarray, 
 
 
 def missions_figure(missions: Sequence[tuple], path: Path) -> Path:
+    """Draw :func:`draw_missions` into the PNG file ``path``."""
+    atomic_save_figure(draw_missions(missions), path)
+    return path
+
+
+def draw_missions(missions: Sequence[tuple], fig: Any = None) -> Figure:
     """Several missions overlaid: their paths on the map (one panel per distinct map), true and
     estimated fault, load and speed against time.  ``missions``: (name, summary, steps, plans,
-    grid) each.  Writes the PNG ``path``."""
+    grid) each.  Draws into ``fig`` or a new figure; returns it."""
     maps: list = []
     for *_, grid in missions:
         if not any(np.array_equal(grid.terrain, g.terrain) for g in maps):
             maps.append(grid)
-    fig = new_figure((13.5, max(7.4, 4.6 * len(maps))))
+    fig = figure_or_new(fig, (13.5, max(7.4, 4.6 * len(maps))))
     gs = fig.add_gridspec(max(3, len(maps)), 2, width_ratios=[1.2, 1.0])
     map_axes = [fig.add_subplot(gs[k * max(3, len(maps)) // len(maps):
                                    (k + 1) * max(3, len(maps)) // len(maps), 0])
@@ -285,8 +291,7 @@ def missions_figure(missions: Sequence[tuple], path: Path) -> Path:
     ax_speed.set_xlabel("time [s]")
     for ax in (ax_fault, ax_load, ax_speed):
         ax.grid(alpha=0.3)
-    atomic_save_figure(fig, path)
-    return path
+    return fig
 
 
 # ---- campaigns --------------------------------------------------------------------------------

@@ -57,7 +57,7 @@ def _full(value: object) -> str:
 
 def write_index(out: Path, title: str, figures: Sequence[tuple[Path, str]],
                 table: pd.DataFrame | None = None, note: str = "",
-                settings: pd.DataFrame | None = None) -> Path:
+                settings: pd.DataFrame | None = None, settings_title: str = "Cases") -> Path:
     """Write ``out/index.html`` showing ``figures`` (paths under ``out``) with captions, the
     ``settings`` table (what each case is) before them and the summary ``table`` after."""
     parts = [f"<!doctype html>\n<html><head><meta charset='utf-8'><title>{html.escape(title)}"
@@ -66,7 +66,7 @@ def write_index(out: Path, title: str, figures: Sequence[tuple[Path, str]],
     if note:
         parts.append(f"<p>{html.escape(note)}</p>")
     if settings is not None and not settings.empty:
-        parts.append("<h2>Cases</h2>")
+        parts.append(f"<h2>{html.escape(settings_title)}</h2>")
         parts.append(settings.to_html(index=False, border=0, na_rep="–"))
     for path, caption in figures:
         rel = Path(path).relative_to(out).as_posix()

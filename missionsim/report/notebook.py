@@ -172,8 +172,10 @@ class CampaignResult:
         return f"CampaignResult({str(self.out)!r}, runs={len(self.runs)})"
 
 
-def load(directory: str | os.PathLike) -> MissionResult | CampaignResult:
-    """A mission folder as a MissionResult, a campaign folder as a :class:`CampaignResult`."""
+def load(directory: str | os.PathLike) -> Any:
+    """A mission folder as a MissionResult, a campaign folder as a :class:`CampaignResult`, a
+    comparison's folder as its :class:`~missionsim.report.compare.Comparison` (the folders it
+    names, compared again)."""
     from missionsim.kernel.mission import MissionResult
     from missionsim.report.figures import grid_of
 
@@ -183,6 +185,10 @@ def load(directory: str | os.PathLike) -> MissionResult | CampaignResult:
 
         runs, manifest = _campaign_runs(out)
         return CampaignResult(out, runs, manifest)
+    if (out / "compare.json").is_file():
+        from missionsim.report.compare import load_comparison
+
+        return load_comparison(out)
     if (out / "summary.json").is_file():
         from missionsim.mission_files import read_mission
 
@@ -191,5 +197,5 @@ def load(directory: str | os.PathLike) -> MissionResult | CampaignResult:
         grid = grid_of(summary["config"])
         return MissionResult(summary=summary, steps=steps, plans=plans, grid=grid,
                              observed=None)
-    raise MissionsimError(f"{out}: not a mission folder (summary.json) or a campaign folder "
-                          "(campaign.json)")
+    raise MissionsimError(f"{out}: not a mission folder (summary.json), a campaign folder "
+                          "(campaign.json) or a comparison's (compare.json)")
