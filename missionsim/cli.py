@@ -89,7 +89,8 @@ EXAMPLES = {
   MISSIONSIM_BLOCK_PLUGINS=missionsim_ukf missionsim plugins""",
     "map": """examples:
   missionsim map export scenarios/paper/s1_time.toml paper-map.csv
-  missionsim map export scenarios/paper/s1_time.toml paper-map.tif""",
+  missionsim map export scenarios/paper/s1_time.toml paper-map.tif
+  missionsim map path reports/paper-s1-time paper-s1-path.geojson""",
 }
 
 EXIT_CODES = """exit codes: 0 done (any mission outcome), 1 some runs failed, 2 invalid input or
@@ -174,9 +175,12 @@ def _parser() -> argparse.ArgumentParser:
                      "an index.html it did not write, or a figures/ that is a link, is "
                      "refused, never overwritten.")
     report.add_argument("dir", type=Path, help="a mission or campaign output folder")
-    maps = command("map", "map files: export the map a scenario drives on",
+    maps = command("map", "map files: export the map a scenario drives on, or a mission's path",
                    "Map files.  'export' writes the true map of a scenario (its random draw or "
-                   "its map file) as a CSV (first line y = 0) or a north-up GeoTIFF.")
+                   "its map file) as a CSV (first line y = 0) or a north-up GeoTIFF with the "
+                   "map's CRS and geotransform (map.crs, map.transform, else the GeoTIFF map "
+                   "file's own); 'path' writes a mission folder's executed path, start and goal "
+                   "as GeoJSON in the map's coordinates.")
     maps_sub = maps.add_subparsers(dest="map_command", required=True, metavar="ACTION")
     export = maps_sub.add_parser("export", help="write the map a scenario drives on",
                                  parents=[debug], formatter_class=fmt, epilog=EXAMPLES["map"])
@@ -185,6 +189,11 @@ def _parser() -> argparse.ArgumentParser:
     export.add_argument("--force", action="store_true",
                         help="replace an existing file (atomically: the old file stays whole "
                              "until the new one is written and read back)")
+    route = maps_sub.add_parser("path", help="write a mission's executed path as GeoJSON",
+                                parents=[debug], formatter_class=fmt, epilog=EXAMPLES["map"])
+    route.add_argument("mission", type=Path, help="a mission folder (missionsim run --out)")
+    route.add_argument("out", type=Path, help="the GeoJSON file to write (.geojson or .json)")
+    route.add_argument("--force", action="store_true", help="replace an existing file")
     comp = command("compare", "compare missions on one map, or campaigns side by side",
                    "Compare two or more mission folders (paths overlaid on one map, fault, load "
                    "and speed against time) or campaign folders (every case side by side, "
@@ -335,18 +344,54 @@ def _cmd_report(args: argparse.Namespace, console: Console) -> ExitCode:
 
 def _cmd_map(args: argparse.Namespace, console: Console) -> ExitCode:
     from missionsim.config import load_scenario
+    from missionsim.world.georef import georef_of
     from missionsim.world.grid import grid_for, write_map_file
 
+    if args.map_command == "path":
+        return _cmd_map_path(args, console)
     if args.out.suffix.lower() not in (".csv", ".tif", ".tiff"):
         raise MissionsimError(f"{args.out}: the map file must end in .csv, .tif or .tiff")
     if args.out.exists() and not args.force:
         raise MissionsimError(f"{args.out}: exists; pass --force to overwrite it")
-    grid = grid_for(load_scenario(args.scenario))
+    scenario = load_scenario(args.scenario)
+    grid = grid_for(scenario)
+    georef = georef_of(scenario.map, grid.height, scenario.source)
     try:
-        write_map_file(grid, args.out)  # atomic, read back before it takes the name
+        write_map_file(grid, args.out, georef)  # atomic, read back before it takes the name
     except OSError as e:
         raise MissionsimError(f"{args.out}: cannot write: {e.strerror or e}") from None
-    console.print(f"wrote {args.out} ({grid.width} x {grid.height} cells)", soft_wrap=True)
+    where = f", {georef.crs}" if georef.crs and args.out.suffix.lower() != ".csv" else ""
+    console.print(f"wrote {args.out} ({grid.width} x {grid.height} cells{where})",
+                  soft_wrap=True)
+    return ExitCode.OK
+
+
+def _cmd_map_path(args: argparse.Namespace, console: Console) -> ExitCode:
+    from missionsim.config import scenario_from_mapping
+    from missionsim.mission_files import read_mission
+    from missionsim.outputs import atomic_write_text
+    from missionsim.report.figures import path_points
+    from missionsim.world.georef import georef_of, path_geojson
+    from missionsim.world.grid import grid_for
+
+    if args.out.suffix.lower() not in (".geojson", ".json"):
+        raise MissionsimError(f"{args.out}: the path file must end in .geojson or .json")
+    if args.out.exists() and not args.force:
+        raise MissionsimError(f"{args.out}: exists; pass --force to overwrite it")
+    summary, steps, plans = read_mission(args.mission)
+    scenario = scenario_from_mapping(summary["config"])
+    grid = grid_for(scenario)
+    xs, ys = path_points(plans, steps)
+    v = summary["config"]["vehicle"]
+    props = {k: summary.get(k) for k in ("name", "seed", "outcome", "path_length",
+                                          "mission_time")}
+    text = path_geojson(list(zip(xs, ys)), v["start"], v["goal"],
+                        georef_of(scenario.map, grid.height), props)
+    try:
+        atomic_write_text(args.out, text)
+    except OSError as e:
+        raise MissionsimError(f"{args.out}: cannot write: {e.strerror or e}") from None
+    console.print(f"wrote {args.out} ({len(xs)} points)", soft_wrap=True)
     return ExitCode.OK
 
 

@@ -17,6 +17,8 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
+from missionsim.summary_columns import SUMMARY_COLUMNS
+
 # ---- meanings and units -----------------------------------------------------------------------
 
 #: Scenario keys: dotted key -> (meaning, unit).  "fault units": the fault model's own (a crack
@@ -41,8 +43,15 @@ SCENARIO_KEYS: dict[str, tuple[str, str]] = {
                    "slope", ""),
     "map.slope_thresholds": ("elevation raster: slope class boundaries (one fewer than "
                              "terrain_values)", "degrees"),
-    "vehicle.start": ("start node [x, y]", "cells"),
-    "vehicle.goal": ("goal node [x, y]", "cells"),
+    "map.crs": ("the map's coordinate reference system (EPSG:32633, or WKT), written by map "
+                "export and map path; unset: a GeoTIFF map file's own, else none", ""),
+    "map.transform": ("the geotransform [a, b, c, d, e, f] of the north-up raster: X = a col + "
+                      "b row + c, Y = d col + e row + f (row 0 at the top); unset: a GeoTIFF "
+                      "map file's own, else unit cells with node (0, 0) at (0, 0)",
+                      "map units"),
+    "vehicle.start": ("start node [x, y], or a point in map coordinates {x = X, y = Y} (the "
+                      "node nearest to it, through map.transform)", "cells"),
+    "vehicle.goal": ("goal node [x, y], or a point {x = X, y = Y} like start", "cells"),
     "vehicle.speeds": ("the speeds a plan may drive at, in tie-break order", "cells/s"),
     "vehicle.sensor_range": ("the sensor sees every cell whose centre is within this "
                              "(Chebyshev) of the vehicle", "cells"),
@@ -139,54 +148,7 @@ REPORT_TABLE: dict[str, tuple[str, str, str]] = {
 
 #: Output columns: file -> column -> (meaning, unit).
 COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
-    "summary.json": {
-        "name": ("the scenario's name", ""),
-        "seed": ("the noise seed the mission ran with", ""),
-        "outcome": ("goal_reached, no_route, end_of_life (the true fault reached critical) or "
-                    "step_limit", ""),
-        "path_length": ("length driven", "cells"),
-        "mission_time": ("arrival time (or the end time when the goal was not reached)", "s"),
-        "travel_steps": ("health ticks", "ticks"),
-        "terrain_cost": ("sum of terrain x length driven", "terrain x cells"),
-        "damage": ("the fault model's damage drive applied (Paris: p1 sum L^p3 dt)", ""),
-        "fault_eom_mean": ("the estimate of the fault at the end", "fault units"),
-        "fault_eom_var": ("its variance", "fault units^2"),
-        "fault_eom_true": ("the true fault at the end", "fault units"),
-        "replans": ("replanning points", ""),
-        "infeasible_replans": ("replans where no plan was feasible", ""),
-        "accomplished": ("1 - d(end)/d(start), d the corner-graph distance to the goal on the "
-                         "true map; 1 at the goal", "fraction"),
-        "coverage": ("share of the mission's replans whose FVaR_alpha (plan_fvar) covered the "
-                     "true end fault, among those where it is known (plans.parquet covered)",
-                     "fraction"),
-        "pit_first": ("PIT of the true end fault at the first replan (plans.parquet pit)", ""),
-        "pit_mid": ("PIT at the middle replan (row replans // 2)", ""),
-        "pit_last": ("PIT at the last replan", ""),
-        "covered_first": ("covered at the first replan: 1 or 0, NaN when unknown", ""),
-        "covered_mid": ("covered at the middle replan (row replans // 2)", ""),
-        "covered_last": ("covered at the last replan", ""),
-        "sharpness_first": ("plan_fvar at the first replan / the true end fault (goal_reached "
-                            "and a positive truth, else NaN); 1 is the sharpest that covers",
-                            ""),
-        "rul_coverage": ("end_of_life: share of replans whose true RUL was at or after the "
-                         "predicted plan_rul (plans.parquet rul_covered); else NaN",
-                         "fraction"),
-        "rul_alpha_lambda": ("end_of_life: ProgPy's alpha-lambda accuracy (alpha = 0.2, lambda "
-                             "= 0.5): 1 when plan_rul at the first replan at or after t_lambda "
-                             "= t_first + lambda (t_eol - t_first) is within +-alpha rul_true, "
-                             "else 0; NaN otherwise", ""),
-        "rul_horizon": ("end_of_life: ProgPy's prognostic horizon, t_eol - t of the first "
-                        "replan whose plan_rul is within +-alpha rul_true (alpha = 0.2); NaN "
-                        "when none is or otherwise", "s"),
-        "map_draws": ("draws a random map took to connect start and goal", ""),
-        "wall_time_s": ("wall time of the mission", "s"),
-        "files": ("the SHA-256 of steps.parquet and plans.parquet as this summary was "
-                  "written with them; missionsim.load, report and compare refuse a folder "
-                  "whose files differ", ""),
-        "provenance": ("missionsim's and Python's versions and the plugin distributions "
-                       "used", ""),
-        "config": ("the resolved scenario exactly as run (--seed and --set included)", ""),
-    },
+    "summary.json": SUMMARY_COLUMNS,
     "steps.parquet": {
         "t": ("time of the health tick", "s"),
         "x": ("position", "cells"), "y": ("position", "cells"),
@@ -281,6 +243,15 @@ COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
         "win_ci95_high": ("", "fraction"),
         "tie_rate": ("fraction of pairs with equal values", "fraction"),
         "median_ratio": ("median of baseline / case", ""),
+        "compared case": ("missionsim compare of campaigns: the case the campaigns share; "
+                          "`case` is then a campaign, `baseline` the first", ""),
+    },
+    "settings.csv": {
+        "setting": ("missionsim compare: a setting that is not the same in every folder: "
+                    "`scenario: <key>` (the scenario as it ran, --set included), `campaign: "
+                    "<key>` (the campaign file's own keys), `case <name>: <key>` (a case's "
+                    "overrides), `plugin <name>`, `version of missionsim`", ""),
+        "<folder>": ("its value in that folder, as JSON; – where the folder has none", ""),
     },
 }
 
@@ -465,7 +436,9 @@ def page() -> str:
         "folder campaign.json (the manifest), runs/ (one record per run), runs.parquet, "
         "summary.csv, steps/ (with --steps: the steps of every run, one parquet dataset with "
         "`run`, `case` and `replication` first), copies of its inputs, and the report's "
-        "figures/, index.html and paired.csv.", *column_tables(), "",
+        "figures/, index.html and paired.csv; a comparison's folder (missionsim compare) "
+        "compare.json (the folders compared), settings.csv, paired.csv (campaigns that share "
+        "maps and noise seeds), figures/ and index.html.", *column_tables(), "",
         "## Map files", "",
         "- CSV: H lines of W comma-separated terrain values; the first line is row j = 0, the "
         "cells y in [0, 1], at the bottom of the map.",

@@ -33,6 +33,8 @@ class MapConfig:
     file: Path | None = None  # absolute once loaded
     raster: str = "terrain"
     slope_thresholds: tuple[float, ...] = (5.0, 15.0, 25.0, 35.0)  # degrees
+    crs: str | None = None  # None: a GeoTIFF map file's own, else none
+    transform: tuple[float, ...] | None = None  # a, b, c, d, e, f; None: the file's or unit
 
 
 @dataclass(frozen=True)

@@ -143,6 +143,8 @@ def scenario_from_mapping(data: Mapping, file: str | os.PathLike | None = None,
     values.setdefault("name", Path(file).stem if file is not None else "scenario")
     core = [s for s in SCHEMA if s and s not in PLUGIN_SECTIONS]
     for section in core:
+        if section == "vehicle":
+            data = _points_to_nodes(data, values.get("map", MapConfig()), file)
         _read_section(None, data, section, values, file)
     _check_size_early(values, file)
     reg = plugins.registry() if registry is None else registry
@@ -157,6 +159,28 @@ def scenario_from_mapping(data: Mapping, file: str | os.PathLike | None = None,
     scenario = _resolve_map_file(scenario, file)
     _check_cross(reg, scenario, file)
     return scenario
+
+
+def _points_to_nodes(data: Mapping, m: MapConfig, file: Any) -> Mapping:
+    """``data`` with a start or goal given as a point in map coordinates (``{x = X, y = Y}``)
+    replaced by the node nearest to it (:mod:`missionsim.world.georef`)."""
+    raw = data.get("vehicle")
+    if not isinstance(raw, Mapping) or not any(isinstance(raw.get(k), Mapping)
+                                               for k in ("start", "goal")):
+        return data
+    from missionsim.world.georef import node_of_point, unloaded_georef
+
+    path = None
+    if m.file is not None:
+        path = ((Path(file).parent if file is not None else Path.cwd()) / m.file).absolute()
+        if file_kind(path) is not None:
+            return data  # the map file's own error comes first, when it is resolved
+    georef, width = unloaded_georef(m, path, file)
+    vehicle = dict(raw)
+    for key in ("start", "goal"):
+        if isinstance(vehicle.get(key), Mapping):
+            vehicle[key] = node_of_point(vehicle[key], georef, width, f"vehicle.{key}", file)
+    return {**data, "vehicle": vehicle}
 
 
 def _read_section(reg: plugins.Registry | None, data: Mapping, section: str,

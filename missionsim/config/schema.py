@@ -79,6 +79,23 @@ def _unless_none(rule: Rule) -> Rule:
     check.text = rule_text(rule)  # type: ignore[attr-defined]
     return check
 
+def _nonempty(s: Any) -> str | None:
+    return None if str(s).strip() else "must be a non-empty string (EPSG:32633, or WKT)"
+_nonempty.text = "non-empty"  # type: ignore[attr-defined]
+
+
+def _invertible(t: Any) -> str | None:
+    """A geotransform [a, b, c, d, e, f] must be finite and map cells to an area (a e - b d)."""
+    import math
+
+    if not all(math.isfinite(v) for v in t):
+        return f"must be finite, got {list(t)}"
+    if t[0] * t[4] - t[1] * t[3] == 0:
+        return f"maps the cells onto a line or a point (a e - b d = 0), got {list(t)}"
+    return None
+_invertible.text = "invertible"  # type: ignore[attr-defined]
+
+
 #: section -> key -> (converter, rule); the empty section "" holds the top-level scalars.
 SCHEMA: dict[str, tuple[type | None, dict[str, tuple[Callable, Rule]]]] = {
     "": (None, {"name": (_str, dir_name_problem), "seed": (_int, _cmp(">=", 0))}),
@@ -93,6 +110,8 @@ SCHEMA: dict[str, tuple[type | None, dict[str, tuple[Callable, Rule]]]] = {
         "raster": (_str, _one_of("terrain", "elevation")),
         "slope_thresholds": (_list_of(_float), _all(_each(_cmp(">", 0)), _each(_cmp("<", 90)),
                                                      _increasing)),
+        "crs": (_optional(_str), _unless_none(_nonempty)),
+        "transform": (_optional(_list_of(_float, 6)), _unless_none(_invertible)),
     }),
     "vehicle": (VehicleConfig, {
         "start": (_NODE, _each(_cmp(">=", 0))),

@@ -54,6 +54,16 @@ def colormap(name: str) -> Any:
     return matplotlib.colormaps[name]
 
 
+def figure_html(fig: Figure) -> str:
+    """A matplotlib Figure as an inline PNG <img>."""
+    import base64
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    data = base64.b64encode(buf.getvalue()).decode("ascii")
+    return f"<img src='data:image/png;base64,{data}' style='max-width: 100%'>"
+
+
 def case_colours(n: int) -> np.ndarray:
     """One colour per case: tab10 up to 10 cases, tab20 up to 20, then a continuous map."""
     if n <= 10:

@@ -94,7 +94,7 @@ class Comparison:
         return _save(self, Path(out))
 
     def _repr_html_(self) -> str:
-        from missionsim.report.notebook import figure_html
+        from missionsim.report.canvas import figure_html
 
         parts = [f"<div><h3>{html.escape('compare ' + ', '.join(self.labels))}</h3>"
                  f"<p>{html.escape(self.note)}</p>"]

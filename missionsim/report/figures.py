@@ -133,7 +133,7 @@ def plot_path(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame, grid: Gri
         y0, y1 = max(0.0, y - reach), min(float(h), y + reach)
         ax.add_patch(Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, lw=0.9, ls="--",
                                ec=WINDOW))
-    px, py = _path_points(plans, steps)
+    px, py = path_points(plans, steps)
     line = {"color": "#0b3d91", "lw": 2.2, "label": "path", **style}
     ax.plot(px, py, "-", **line)
     ax.plot(px, py, "o", color=line["color"], ms=2.5)
@@ -215,7 +215,7 @@ def plot_speed(summary: dict, steps: pd.DataFrame, plans: pd.DataFrame,
     return ax
 
 
-def _path_points(plans: pd.DataFrame, steps: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+def path_points(plans: pd.DataFrame, steps: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     """The executed path: every replanning point, then the last leg's end."""
     if len(plans):
         return (np.r_[plans.x.to_numpy(), plans.exec_x.to_numpy()[-1:]],
@@ -262,7 +262,7 @@ def draw_missions(missions: Sequence[tuple], fig: Any = None) -> Figure:
         c = colours(i % 10)
         ax = map_axes[next(k for k, g in enumerate(maps) if np.array_equal(g.terrain,
                                                                           grid.terrain))]
-        px, py = _path_points(plans, steps)
+        px, py = path_points(plans, steps)
         ax.plot(px, py, "-", color=c, lw=2.0, label=f"{name}: {summary['outcome']}, path "
                 f"{summary['path_length']:.2f}")
         cfg = summary["config"]["vehicle"]

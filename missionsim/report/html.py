@@ -23,11 +23,11 @@ th { background: #f3f3f3; }
 def summary_table(summary: dict) -> pd.DataFrame:
     """A mission summary as rows of (summary, value, unit): every value at full precision (a
     float as Python writes it back, ``repr``), the unit of each from the reference
-    (:data:`missionsim.reference.COLUMNS`), and a nested entry (``provenance``, ``files``) as
+    (:data:`missionsim.summary_columns.SUMMARY_COLUMNS`), and a nested entry (``provenance``, ``files``) as
     one row per leaf, ``provenance: plugins: name``.  ``config`` is left out."""
-    from missionsim.reference import COLUMNS
+    from missionsim.summary_columns import SUMMARY_COLUMNS
 
-    units = {k: unit for k, (_, unit) in COLUMNS["summary.json"].items()}
+    units = {k: unit for k, (_, unit) in SUMMARY_COLUMNS.items()}
     rows: list[tuple[str, str, str]] = []
 
     def add(name: str, value: object, unit: str) -> None:

@@ -8,9 +8,7 @@ figure as a matplotlib Figure, and the result's files written to a folder.
 
 from __future__ import annotations
 
-import base64
 import html
-import io
 import json
 import os
 from dataclasses import dataclass
@@ -29,11 +27,11 @@ if TYPE_CHECKING:  # pragma: no cover
 
 
 def figure_html(fig: Figure) -> str:
-    """A matplotlib Figure as an inline PNG <img>."""
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    data = base64.b64encode(buf.getvalue()).decode("ascii")
-    return f"<img src='data:image/png;base64,{data}' style='max-width: 100%'>"
+    """A matplotlib Figure as an inline PNG <img> (:func:`missionsim.report.canvas.figure_html`,
+    imported on use: it imports matplotlib)."""
+    from missionsim.report.canvas import figure_html as html_of
+
+    return html_of(fig)
 
 
 def summary_html(summary: dict) -> str:

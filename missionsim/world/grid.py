@@ -268,13 +268,15 @@ def write_csv_grid(grid: Grid, path: Path) -> None:
     Path(path).write_text("\n".join(lines) + "\n")
 
 
-def write_map_file(grid: Grid, path: str | Path) -> Path:
+def write_map_file(grid: Grid, path: str | Path, georef: Any = None) -> Path:
     """Write a grid as a map file that ``map.file`` reads back to the same terrain: a CSV (row
     j = 0 first) or, for a ``.tif``/``.tiff`` name, a north-up GeoTIFF of terrain values.
 
     The file is written atomically (a temp file beside it, fsync, rename) and read back before
     it takes the name: a full disk, or a GeoTIFF that GDAL left short, is an OSError naming
-    ``path``, and the file that was there before stays as it was.
+    ``path``, and the file that was there before stays as it was.  A GeoTIFF carries
+    ``georef``'s CRS and geotransform (:class:`missionsim.world.georef.Georef`; None: unit
+    cells, no CRS).
     """
     from missionsim.outputs import atomic_write_file
     from missionsim.world.raster import is_geotiff, read_geotiff_terrain, write_geotiff_grid
@@ -282,7 +284,7 @@ def write_map_file(grid: Grid, path: str | Path) -> Path:
     path = Path(path)
     if is_geotiff(path):
         def write(tmp: str) -> None:
-            write_geotiff_grid(grid, Path(tmp))
+            write_geotiff_grid(grid, Path(tmp), georef)
 
         def read(tmp: str) -> np.ndarray:
             return read_geotiff_terrain(Path(tmp))

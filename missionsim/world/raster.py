@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import errno
 from pathlib import Path
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -141,18 +141,22 @@ def check_cells(path: Path, shape: tuple[int, int], max_cells: int | None,
                           "read it")
 
 
-def write_geotiff_grid(grid: Terrain, path: Path) -> None:
-    """Write a grid's terrain as a single-band float GeoTIFF, north-up, cells of unit size with
-    the map's origin (0, 0) at the bottom-left corner."""
+def write_geotiff_grid(grid: Terrain, path: Path, georef: Any = None) -> None:
+    """Write a grid's terrain as a single-band float GeoTIFF, north-up, with ``georef``'s CRS
+    and geotransform (:class:`missionsim.world.georef.Georef`), or (None) cells of unit size
+    with the map's origin (0, 0) at the bottom-left corner and no CRS."""
     rasterio = _rasterio(None, "OUT")
     from rasterio.transform import Affine
 
     terrain = np.asarray(grid.terrain, dtype="float64")[::-1]
+    if georef is None:
+        transform, crs = Affine(1.0, 0.0, 0.0, 0.0, -1.0, float(terrain.shape[0])), None
+    else:
+        transform, crs = Affine(*georef.transform), georef.crs
     try:
         with rasterio.open(path, "w", driver="GTiff", height=terrain.shape[0],
                            width=terrain.shape[1], count=1, dtype="float64",
-                           transform=Affine(1.0, 0.0, 0.0, 0.0, -1.0,
-                                            float(terrain.shape[0]))) as dst:
+                           transform=transform, crs=crs) as dst:
             dst.write(terrain, 1)
     except rasterio.errors.RasterioError as e:  # GDAL's own writes: a full disk among them
         raise OSError(errno.EIO, f"GDAL could not write the GeoTIFF ({e})", str(path)) from None
