@@ -281,8 +281,8 @@ def test_map_export_on_a_full_disk_keeps_the_old_map(fault_inputs, tmp_path, cap
     else:
         write = raster.write_geotiff_grid
 
-        def short_write(grid, path):
-            write(grid, path)
+        def short_write(grid, path, *georef):
+            write(grid, path, *georef)
             with open(path, "r+b") as fh:
                 fh.truncate(4096)
         monkeypatch.setattr(raster, "write_geotiff_grid", short_write)
