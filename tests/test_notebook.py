@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 
 import matplotlib.figure
+import numpy as np
 import pandas as pd
 import pytest
 from campaign_kit import TINY_SCENARIO, TWO_CASES, write_campaign
@@ -71,3 +72,46 @@ def test_save_never_overwrites_what_is_not_a_mission(mission, tmp_path):
 def test_load_of_another_folder_is_a_clear_error(tmp_path):
     with pytest.raises(missionsim.MissionsimError, match="not a mission folder"):
         missionsim.load(tmp_path)
+
+
+def test_panels_draw_on_the_users_axes_and_figures_into_a_subfigure(mission):
+    from matplotlib.figure import Figure
+
+    fig = Figure()
+    left, right = fig.subplots(1, 2)
+    assert mission.plot_path(ax=left, color="black", lw=3.0) is left
+    path = next(line for line in left.get_lines() if line.get_label() == "path")
+    assert path.get_color() == "black" and path.get_linewidth() == 3.0
+    assert mission.plot_fault(ax=right) is right and right.get_ylabel() == "fault [fault units]"
+    outer = Figure(layout="constrained")
+    top, bottom = outer.subfigures(2, 1)
+    assert mission.plot(fig=top) is top and mission.plot_prognosis(fig=bottom) is bottom
+    assert len(top.axes) >= 4 and len(outer.axes) == len(top.axes) + len(bottom.axes)
+    alone = mission.plot_path()  # no ax: a figure of its own, pyplot's untouched
+    assert alone.figure is not fig and alone.figure.axes[0] is alone
+
+
+def test_a_returned_figure_is_a_png_for_ipython(mission):
+    png = mission.plot()._repr_png_()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    import matplotlib.pyplot as plt
+
+    before = plt.get_fignums()
+    mission.plot(), mission.plot_prognosis(), mission.plot_calibration()
+    assert plt.get_fignums() == before
+
+
+def test_a_campaign_metric_on_the_users_axes(tmp_path):
+    from matplotlib.figure import Figure
+
+    path = write_campaign(tmp_path, TWO_CASES, replications=2, maps=None)
+    out = tmp_path / "c"
+    assert main(["campaign", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    result = missionsim.load(out)
+    ax = Figure().subplots()
+    assert result.plot_metric("path_length", ax=ax, marker="x") is ax
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["time", "prognosis"]
+    dots = ax.collections
+    np.testing.assert_allclose(sorted(np.concatenate([d.get_offsets()[:, 1] for d in dots])),
+                               sorted(result.runs.path_length))
+    assert ax.get_ylabel() == "path length [cells]"

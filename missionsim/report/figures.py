@@ -334,7 +334,8 @@ def box_stats(values: list[np.ndarray], transform: Transform) -> list[dict]:
 
 
 def _distribution(ax, values: list[np.ndarray], names: list[str], ylabel: str,
-                  rng: np.random.Generator, colours: Sequence | None = None) -> None:
+                  rng: np.random.Generator, colours: Sequence | None = None,
+                  dots: dict | None = None) -> None:
     shown: Any = case_colours(len(names)) if colours is None else colours
     kept = [v[np.isfinite(v)] for v in values]
     medians = [abs(float(np.median(v))) for v in kept if v.size]
@@ -355,7 +356,7 @@ def _distribution(ax, values: list[np.ndarray], names: list[str], ylabel: str,
         patch.set_edgecolor(c)
     for i, (v, c) in enumerate(zip(kept, shown)):
         jitter = rng.uniform(-0.18, 0.18, v.size)
-        ax.scatter(i + jitter, v, s=7, color=c, alpha=0.55, lw=0)
+        ax.scatter(i + jitter, v, **{"s": 7, "color": c, "alpha": 0.55, "lw": 0, **(dots or {})})
         if v.size:
             ax.plot(i, v.mean(), "D", color="white", mec="black", ms=6, zorder=5)
         else:
@@ -429,7 +430,7 @@ def plot_metric(runs: pd.DataFrame, metric: str, group_keys: Sequence[str] = ("c
     """The distribution of ``metric`` over the ok runs, one box per case (and sweep point),
     with the runs as dots and the mean as a diamond; ``metric = "success_rate"`` draws the
     success rate with its interval instead.  ``colours``: a colour per group label; ``style``
-    goes to the title (``fontsize``, ...).  Returns the Axes."""
+    goes to the runs' dots (``s``, ``alpha``, ``marker``, ...).  Returns the Axes."""
     labels, names = group_labels(runs, list(group_keys))
     ax = axes_or_new(ax, (max(7.5, 0.4 * len(names)), 4.8))
     shown = _colours_of(names, colours)
@@ -441,9 +442,10 @@ def plot_metric(runs: pd.DataFrame, metric: str, group_keys: Sequence[str] = ("c
             raise KeyError(f"no column {metric!r} in the runs table")
         ok = runs.status == "ok"
         values = [runs.loc[ok & (labels == n), metric].to_numpy(dtype=float) for n in names]
-        _distribution(ax, values, names, metric_label(metric), np.random.default_rng(0), shown)
+        _distribution(ax, values, names, metric_label(metric), np.random.default_rng(0), shown,
+                      style)
         title = metric_label(metric)
-    ax.set_title(title, **{"fontsize": 10, **style})
+    ax.set_title(title, fontsize=10)
     return ax
 
 

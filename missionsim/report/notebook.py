@@ -135,7 +135,7 @@ class CampaignResult:
 
     def plot_metric(self, metric: str, ax: Any = None, **style: Any) -> Axes:
         """The distribution of one metric per case (``"success_rate"``: the success rate), on
-        ``ax`` or on a new figure; ``style`` goes to the title.  Returns the Axes."""
+        ``ax`` or on a new figure; ``style`` goes to the runs' dots.  Returns the Axes."""
         from missionsim.report.figures import plot_metric
 
         return plot_metric(self.runs, metric, self.group_keys, ax=ax, **style)
