@@ -215,3 +215,14 @@ def test_no_two_x_labels_of_the_comparison_overlap(campaigns):
                 assert (x1 - x0) * math.sin(angle) >= height, ax.get_title()
             checked += 1
     assert checked >= 5 * 5
+
+
+def test_missions_compared_say_which_keys_differ(missions):
+    import missionsim
+
+    c = missionsim.compare(missions)
+    assert c.kind == "mission" and c.summary.mission.tolist() == ["time", "prognosis"]
+    assert set(c.settings.setting) == {"scenario: cost.w_time", "scenario: cost.w_prognosis"}
+    row = c.settings.set_index("setting").loc["scenario: cost.w_time"]
+    assert row.tolist() == ["1.0", "0.0"]
+    assert len(c.plot().axes) >= 4
