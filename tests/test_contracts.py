@@ -35,15 +35,18 @@ def test_a_mission_draws_and_saves_through_the_table(monkeypatch, missionsim_sma
     calls = []
     for name in presenters.NAMES:
         monkeypatch.setitem(presenters._TABLE, name,
-                            lambda *args, name=name: calls.append((name, args)) or name)
+                            lambda *args, name=name, **kw: calls.append((name, args, kw)) or name)
     assert result.plot() == "mission_figure"
     assert result.plot_prognosis() == "prognosis_figure"
     assert result.plot_calibration() == "calibration_figure"
+    assert result.plot_path(color="k") == "path_axes"
+    assert result.plot_fault() == "fault_axes"
     assert result.save(tmp_path, False) == "save_mission"
     assert result._repr_html_() == "mission_html"
-    assert [n for n, _ in calls] == list(presenters.NAMES)
-    assert calls[3][1] == (result, tmp_path, False)
-    assert all(args[0] is result for _, args in calls)
+    assert [n for n, *_ in calls] == list(presenters.NAMES)
+    assert calls[0][2] == {"fig": None} and calls[3][2] == {"ax": None, "color": "k"}
+    assert calls[5][1] == (result, tmp_path, False)
+    assert all(args[0] is result for _, args, _ in calls)
 
 
 def test_the_package_fills_the_table_and_the_kernel_imports_no_report():
