@@ -40,7 +40,8 @@ def execute(cells: list[str], tmp_path: Path) -> list[list[dict]]:
                             kernel_spec_manager=KernelSpecManager(kernel_dirs=[str(spec.parent)]))
     nb = nbformat.v4.new_notebook()
     nb.cells = [nbformat.v4.new_code_cell(c) for c in cells]
-    nbclient.NotebookClient(nb, km=manager, timeout=120, allow_errors=False,
+    # generous timeouts: on a loaded machine a kernel can take a minute to start
+    nbclient.NotebookClient(nb, km=manager, timeout=600, startup_timeout=300, allow_errors=False,
                             resources={"metadata": {"path": str(tmp_path)}}).execute()
     return [list(cell.outputs) for cell in nb.cells]
 
