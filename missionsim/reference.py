@@ -235,6 +235,15 @@ COLUMNS: dict[str, dict[str, tuple[str, str]]] = {
         "median_ratio": ("median ratio, above 1 favouring the case: baseline / case where "
                          "lower is better, case / baseline where higher is (and where not "
                          "ranked); over the pairs where both are positive", ""),
+        "compared case": ("missionsim compare of campaigns: the case the campaigns share; "
+                          "`case` is then a campaign, `baseline` the first", ""),
+    },
+    "settings.csv": {
+        "setting": ("missionsim compare: a setting that is not the same in every folder: "
+                    "`scenario: <key>` (the scenario as it ran, --set included), `campaign: "
+                    "<key>` (the campaign file's own keys), `case <name>: <key>` (a case's "
+                    "overrides), `plugin <name>`, `version of missionsim`", ""),
+        "<folder>": ("its value in that folder, as JSON; – where the folder has none", ""),
     },
 }
 
@@ -446,8 +455,10 @@ def page() -> str:
         "folder campaign.json (the manifest), runs/ (one record per run), runs.parquet, "
         "summary.csv, steps/ (with --steps: the steps of every run, one parquet dataset with "
         "`run`, `case` and `replication` first), copies of its inputs, and the report's "
-        "figures/, index.html and paired.csv (a design: sensitivity.csv or pareto.csv).",
-        *column_tables(), *metric_table(), "",
+        "figures/, index.html and paired.csv (a design: sensitivity.csv or pareto.csv); a "
+        "comparison's folder (missionsim compare) compare.json (the folders compared), "
+        "settings.csv, paired.csv (campaigns that share maps and noise seeds), figures/ and "
+        "index.html.", *column_tables(), *metric_table(), "",
         "## Map files", "",
         "- CSV: H lines of W comma-separated terrain values; the first line is row j = 0, the "
         "cells y in [0, 1], at the bottom of the map.",

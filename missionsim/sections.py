@@ -41,6 +41,27 @@ from missionsim.params import (
     key_doc,
 )
 
+
+def _nonempty(s: Any) -> str | None:
+    return None if str(s).strip() else "must be a non-empty string (EPSG:32633, or WKT)"
+
+
+_nonempty.text = "non-empty"  # type: ignore[attr-defined]
+
+
+def _invertible(t: Any) -> str | None:
+    """A geotransform [a, b, c, d, e, f] must be finite and map cells to an area (a e - b d)."""
+    import math
+
+    if not all(math.isfinite(v) for v in t):
+        return f"must be finite, got {list(t)}"
+    if t[0] * t[4] - t[1] * t[3] == 0:
+        return f"maps the cells onto a line or a point (a e - b d = 0), got {list(t)}"
+    return None
+
+
+_invertible.text = "invertible"  # type: ignore[attr-defined]
+
 __all__ = ["CostConfig", "EstimatorConfig", "FaultConfig", "HealthConfig", "LimitsConfig",
            "MapConfig", "ObserversConfig", "PlannerConfig", "PrognosisConfig", "SECTIONS",
            "TRUTH_SHARED_KEYS", "TopLevel", "TruthConfig", "VehicleConfig", "builtin_keys", "declared_keys",
@@ -92,6 +113,14 @@ class MapConfig:
         (5.0, 15.0, 25.0, 35.0), _list_of(_float),
         _all(_each(_cmp(">", 0)), _each(_cmp("<", 90)), _increasing),
         "elevation raster: slope class boundaries (one fewer than terrain_values)", "degrees")
+    crs: str | None = key(None, _optional(_str), _unless_none(_nonempty),
+        "the map's coordinate reference system (EPSG:32633, or WKT), written by map export and "
+        "map path; unset: a GeoTIFF map file's own, else none")
+    transform: tuple[float, ...] | None = key(None, _optional(_list_of(_float, 6)),
+        _unless_none(_invertible),
+        "the geotransform [a, b, c, d, e, f] of the north-up raster: X = a col + b row + c, "
+        "Y = d col + e row + f (row 0 at the top); unset: a GeoTIFF map file's own, else unit "
+        "cells with node (0, 0) at (0, 0)", "map units")
 
 
 @dataclass(frozen=True)

@@ -20,9 +20,44 @@ th { background: #f3f3f3; }
 """
 
 
+def summary_table(summary: dict) -> pd.DataFrame:
+    """A mission summary as rows of (summary, value, unit): every value at full precision (a
+    float as Python writes it back, ``repr``), the unit of each from its metric's declaration
+    (:func:`missionsim.plugins.metric`), and a nested entry (``provenance``, ``files``) as
+    one row per leaf, ``provenance: plugins: name``.  ``config`` is left out."""
+    from missionsim import plugins
+
+    units = {k: plugins.metric(k).unit or "" for k in summary}
+    rows: list[tuple[str, str, str]] = []
+
+    def add(name: str, value: object, unit: str) -> None:
+        if isinstance(value, dict):
+            if not value:
+                rows.append((name, "–", unit))
+            for k, v in value.items():
+                add(f"{name}: {k}", v, unit)
+        else:
+            rows.append((name, _full(value), unit or "–"))
+    for key, value in summary.items():
+        if key != "config":
+            add(key, value, units.get(key, ""))
+    return pd.DataFrame(rows, columns=["summary", "value", "unit"])
+
+
+def _full(value: object) -> str:
+    """A value as text at full precision: a float's shortest repr that reads back exactly."""
+    if isinstance(value, bool) or value is None:
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)
+    if hasattr(value, "item"):  # a numpy scalar
+        return _full(value.item())  # type: ignore[attr-defined]
+    return str(value)
+
+
 def write_index(out: Path, title: str, figures: Sequence[tuple[Path, str]],
                 table: pd.DataFrame | None = None, note: str = "",
-                settings: pd.DataFrame | None = None) -> Path:
+                settings: pd.DataFrame | None = None, settings_title: str = "Cases") -> Path:
     """Write ``out/index.html`` showing ``figures`` (paths under ``out``) with captions, the
     ``settings`` table (what each case is) before them and the summary ``table`` after."""
     parts = [f"<!doctype html>\n<html><head><meta charset='utf-8'><title>{html.escape(title)}"
@@ -31,7 +66,7 @@ def write_index(out: Path, title: str, figures: Sequence[tuple[Path, str]],
     if note:
         parts.append(f"<p>{html.escape(note)}</p>")
     if settings is not None and not settings.empty:
-        parts.append("<h2>Cases</h2>")
+        parts.append(f"<h2>{html.escape(settings_title)}</h2>")
         parts.append(settings.to_html(index=False, border=0, na_rep="–"))
     for path, caption in figures:
         rel = Path(path).relative_to(out).as_posix()

@@ -8,9 +8,7 @@ figure as a matplotlib Figure, and the result's files written to a folder.
 
 from __future__ import annotations
 
-import base64
 import html
-import io
 import json
 import os
 from dataclasses import dataclass
@@ -22,55 +20,67 @@ import pandas as pd
 from missionsim.errors import MissionsimError
 
 if TYPE_CHECKING:  # pragma: no cover
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
     from missionsim.kernel.mission import MissionResult
 
 
 def figure_html(fig: Figure) -> str:
-    """A matplotlib Figure as an inline PNG <img> (the figure is closed)."""
-    import matplotlib.pyplot as plt
+    """A matplotlib Figure as an inline PNG <img> (:func:`missionsim.report.canvas.figure_html`,
+    imported on use: it imports matplotlib)."""
+    from missionsim.report.canvas import figure_html as html_of
 
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    data = base64.b64encode(buf.getvalue()).decode("ascii")
-    return f"<img src='data:image/png;base64,{data}' style='max-width: 100%'>"
+    return html_of(fig)
 
 
 def summary_html(summary: dict) -> str:
-    rows = "".join(f"<tr><th style='text-align: left'>{html.escape(str(k))}</th>"
-                   f"<td>{html.escape(_fmt(v))}</td></tr>"
-                   for k, v in summary.items() if k != "config")
-    return f"<table>{rows}</table>"
+    """The summary as a table of (summary, value, unit) at full precision
+    (:func:`missionsim.report.html.summary_table`)."""
+    from missionsim.report.html import summary_table
 
-
-def _fmt(v: Any) -> str:
-    return f"{v:.6g}" if isinstance(v, float) else str(v)
+    rows = "".join(f"<tr><th style='text-align: left'>{html.escape(k)}</th>"
+                   f"<td>{html.escape(v)}</td><td>{html.escape(u)}</td></tr>"
+                   for k, v, u in summary_table(summary).itertuples(index=False))
+    return f"<table><tr><th>summary</th><th>value</th><th>unit</th></tr>{rows}</table>"
 
 
 # ---- missions ----------------------------------------------------------------------------------
 
-def mission_figure(result: MissionResult) -> Figure:
+def mission_figure(result: MissionResult, fig: Any = None) -> Figure:
     """The mission's four panels (:func:`missionsim.report.figures.draw_mission`)."""
     from missionsim.report.figures import draw_mission
 
-    return draw_mission(result.summary, result.steps, result.plans, result.grid)
+    return draw_mission(result.summary, result.steps, result.plans, result.grid, fig=fig)
 
 
-def prognosis_figure(result: MissionResult) -> Figure:
+def path_axes(result: MissionResult, ax: Any = None, **style: Any) -> Axes:
+    """The path on the map (:func:`missionsim.report.figures.plot_path`)."""
+    from missionsim.report.figures import plot_path
+
+    return plot_path(result.summary, result.steps, result.plans, result.grid, ax=ax, **style)
+
+
+def fault_axes(result: MissionResult, ax: Any = None, **style: Any) -> Axes:
+    """The fault against time (:func:`missionsim.report.figures.plot_fault`)."""
+    from missionsim.report.figures import plot_fault
+
+    return plot_fault(result.summary, result.steps, ax=ax, **style)
+
+
+def prognosis_figure(result: MissionResult, fig: Any = None) -> Figure:
     """The prognosis view (:func:`missionsim.report.prognosis.draw_prognosis`)."""
     from missionsim.report.prognosis import draw_prognosis
 
-    return draw_prognosis(result.summary, result.steps, result.plans)
+    return draw_prognosis(result.summary, result.steps, result.plans, fig=fig)
 
 
-def calibration_figure(result: MissionResult) -> Figure:
+def calibration_figure(result: MissionResult, fig: Any = None) -> Figure:
     """The calibration over the mission
     (:func:`missionsim.report.calibration.draw_mission_calibration`)."""
     from missionsim.report.calibration import draw_mission_calibration
 
-    return draw_mission_calibration(result.summary, result.plans)
+    return draw_mission_calibration(result.summary, result.plans, fig=fig)
 
 
 def mission_html(result: MissionResult) -> str:
@@ -116,11 +126,19 @@ class CampaignResult:
 
         return summarize(self.runs, self.group_keys, self.manifest.get("override_keys", []))
 
-    def plot(self) -> Figure:
-        """The overview figure: distributions per case and the success rate."""
+    def plot(self, fig: Any = None) -> Figure:
+        """The overview figure: distributions per case and the success rate (a Figure that
+        pyplot does not own, or drawn into ``fig``, a Figure or SubFigure)."""
         from missionsim.report.figures import draw_campaign
 
-        return draw_campaign(self.runs, self.group_keys, self.title)
+        return draw_campaign(self.runs, self.group_keys, self.title, fig=fig)
+
+    def plot_metric(self, metric: str, ax: Any = None, **style: Any) -> Axes:
+        """The distribution of one metric per case (``"success_rate"``: the success rate), on
+        ``ax`` or on a new figure; ``style`` goes to the runs' dots.  Returns the Axes."""
+        from missionsim.report.figures import plot_metric
+
+        return plot_metric(self.runs, metric, self.group_keys, ax=ax, **style)
 
     @property
     def title(self) -> str:
@@ -152,8 +170,10 @@ class CampaignResult:
         return f"CampaignResult({str(self.out)!r}, runs={len(self.runs)})"
 
 
-def load(directory: str | os.PathLike) -> MissionResult | CampaignResult:
-    """A mission folder as a MissionResult, a campaign folder as a :class:`CampaignResult`."""
+def load(directory: str | os.PathLike) -> Any:
+    """A mission folder as a MissionResult, a campaign folder as a :class:`CampaignResult`, a
+    comparison's folder as its :class:`~missionsim.report.compare.Comparison` (the folders it
+    names, compared again)."""
     from missionsim.kernel.mission import MissionResult
     from missionsim.report.figures import grid_of
 
@@ -163,6 +183,10 @@ def load(directory: str | os.PathLike) -> MissionResult | CampaignResult:
 
         runs, manifest = _campaign_runs(out)
         return CampaignResult(out, runs, manifest)
+    if (out / "compare.json").is_file():
+        from missionsim.report.compare import load_comparison
+
+        return load_comparison(out)
     if (out / "summary.json").is_file():
         from missionsim.mission_files import read_mission
 
@@ -171,5 +195,5 @@ def load(directory: str | os.PathLike) -> MissionResult | CampaignResult:
         grid = grid_of(summary["config"])
         return MissionResult(summary=summary, steps=steps, plans=plans, grid=grid,
                              observed=None)
-    raise MissionsimError(f"{out}: not a mission folder (summary.json) or a campaign folder "
-                          "(campaign.json)")
+    raise MissionsimError(f"{out}: not a mission folder (summary.json), a campaign folder "
+                          "(campaign.json) or a comparison's (compare.json)")
