@@ -25,12 +25,20 @@ def test_builtins_register_through_the_hook():
     names = []
     for impl in pm.hook.missionsim_register_fault_models.get_hookimpls():
         impl.function(register=lambda name, factory: names.append(name))
-    assert sorted(names) == ["battery", "exponential", "paris"]
+    assert sorted(names) == ["battery", "exponential", "paris", "rc_battery"]
 
 
 @pytest.mark.parametrize("name", sorted(builtin_fault_models()))
 def test_every_builtin_keeps_the_fault_model_contract(name):
-    testing.check_fault_model(builtin_fault_models()[name])
+    """A scalar model keeps the fault model contract; one given as its equations (several
+    states, rc_battery) the health model contract, from a half-drawn battery."""
+    from missionsim.health.equations import has_states
+
+    factory = builtin_fault_models()[name]
+    if has_states(factory):
+        testing.check_health_model(factory, {"initial_mean": 3800.0, "initial_var": 100.0})
+    else:
+        testing.check_fault_model(factory)
 
 
 # ---- the exponential model, against its closed forms -------------------------------------------

@@ -176,6 +176,7 @@ def test_a_campaign_compares_a_plugin_metric_in_its_direction_and_records_it(mon
     path = write_campaign(tmp_path / "camp", body, replications=2, maps=2)
     out = tmp_path / "out"
     monkeypatch.setenv("MISSIONSIM_PLUGINS", "missionsim_metric_plugin")
+    monkeypatch.setenv("COLUMNS", "250")  # every metric's column fits, whatever the terminal
     plugins.reset()
     try:
         assert main(["campaign", str(path), "--out", str(out), "--workers", "1",

@@ -6,6 +6,7 @@ from __future__ import annotations
 import io
 
 import pandas as pd
+import pytest
 from rich.console import Console
 from rich.table import Table
 
@@ -13,6 +14,12 @@ from missionsim import plugins
 from missionsim.campaign.summary import summary_table
 from missionsim.cli import main
 from missionsim.tables import print_table
+
+
+@pytest.fixture(autouse=True)
+def _no_columns(monkeypatch):
+    """A pipe with no ``COLUMNS`` (another test of the same worker may have left one set)."""
+    monkeypatch.delenv("COLUMNS", raising=False)
 
 
 def test_plugins_piped_keeps_every_name_whole(capsys):

@@ -99,9 +99,10 @@ class EKFPrognoser:
                                 choices=("compiled", "filterpy")),
     }
 
-    def __new__(cls, fault_model: Any, scenario: Any) -> Any:
+    def __new__(cls, fault_model: Any = None, scenario: Any = None) -> Any:
         """A model given as its equations (several states) gets the :class:`StateEKF`."""
-        if cls is EKFPrognoser and equations.has_states(fault_model):
+        # (without arguments: copy and pickle make the instance, then set its state)
+        if cls is EKFPrognoser and fault_model is not None and equations.has_states(fault_model):
             return StateEKF(fault_model, scenario)
         return super().__new__(cls)
 

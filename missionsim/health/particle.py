@@ -122,9 +122,10 @@ class ParticlePrognoser:
                                     "this fraction of the particles", gt=0.0, le=1.0),
     }
 
-    def __new__(cls, fault_model: Any, scenario: Any) -> Any:
+    def __new__(cls, fault_model: Any = None, scenario: Any = None) -> Any:
         """A model given as its equations (several states) gets the :class:`StateParticles`."""
-        if cls is ParticlePrognoser and equations.has_states(fault_model):
+        # (without arguments: copy and pickle make the instance, then set its state)
+        if cls is ParticlePrognoser and fault_model is not None and equations.has_states(fault_model):
             return StateParticles(fault_model, scenario)
         return super().__new__(cls)
 
