@@ -31,6 +31,7 @@ from missionsim.outputs import file_digest
 from missionsim.params import INT64_MAX, INT64_MIN
 
 RUNS_DIR = "runs"
+SHARDS_DIR = "shards"
 STEPS_DIR = "steps"
 SET_ASIDE_DIR = "set-aside"
 #: The keys of a record; a reader also takes records of earlier formats, which had only the
@@ -185,12 +186,15 @@ class Scan:
     set_aside: list[str] = field(default_factory=list)
 
 
-def scan(out: Path, campaign: Campaign, steps: bool) -> Scan:
+def scan(out: Path, campaign: Campaign, steps: bool,
+         held: dict[int, str] | None = None) -> Scan:
     """Check every file of ``out/runs`` (and ``out/steps``); set aside what fails.
 
     The temp file of a write that was killed is removed, and so is the steps file of a run
-    that has no record (written just before a kill: the record is the commit).
+    that has no record (written just before a kill: the record is the commit).  ``held``: the
+    status of the runs whose record a shard holds (:mod:`.shards`): their steps files stay.
     """
+    held = held or {}
     found = Scan()
     n = len(campaign.runs)
     runs_dir, steps_dir = out / RUNS_DIR, out / STEPS_DIR
@@ -226,9 +230,10 @@ def scan(out: Path, campaign: Campaign, steps: bool) -> Scan:
                 or path.is_symlink()):
             found.set_aside.append(_set_aside(out, path, "not the steps file of a run of this "
                                               "campaign"))
-        elif index not in found.records:
+        elif index not in found.records and index not in held:
             path.unlink()  # uncommitted: its run runs again and writes it anew
-        elif found.records[index]["status"] != "ok" or not steps:
+        elif (found.records[index]["status"] if index in found.records
+              else held[index]) != "ok" or not steps:
             found.set_aside.append(_set_aside(out, path, f"run {index} has no steps to keep"))
     return found
 
@@ -259,7 +264,8 @@ def _read(path: Path) -> tuple[Any, str | None]:
         return None, f"is not JSON ({e})"
 
 
-def _set_aside(out: Path, path: Path, why: str, rerun: int | None = None) -> str:
+def _set_aside(out: Path, path: Path, why: str, rerun: int | None = None,
+               then: str | None = None) -> str:
     """Move ``path`` into ``out/set-aside/<its folder>/`` (never over an earlier one); the
     line that says so."""
     rel = path.relative_to(out)
@@ -278,7 +284,8 @@ def _set_aside(out: Path, path: Path, why: str, rerun: int | None = None) -> str
         target = target_dir / f"{path.name}.{k}"
         k += 1
     os.replace(path, target)
-    then = f"; run {rerun} runs again" if rerun is not None else ", not counted"
+    if then is None:
+        then = f"; run {rerun} runs again" if rerun is not None else ", not counted"
     return f"{path}: {why}; set aside in {target}{then}"
 
 

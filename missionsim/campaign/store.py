@@ -9,13 +9,16 @@ Layout of ``DIR``::
                        the code it runs)
     campaign.toml      a copy of the campaign file, scenario.toml a copy of the base scenario
     runs/000042.json   one record per finished run, written atomically (temp file + rename)
+    shards/000003.parquet  records packed a thousand at a time, and shards/index.json, their
+                       index (see .shards): runs/ holds the records not packed yet
     steps/000042.parquet  per-tick steps of the run (with --steps): one parquet dataset
     runs.parquet       every run, in run order (assembled at the end)
     summary.csv        per-case statistics
     set-aside/         records and steps files a resume did not trust (see .records)
     .missionsim.lock   while a campaign writes the folder (see missionsim.lock)
 
-A run is done once its record file exists and checks out (:mod:`.records`); a campaign killed
+A run is done once its record (a file, or a row of a shard the index names) exists and checks
+out (:mod:`.records`, :mod:`.shards`); a campaign killed
 at any point (SIGKILL included) leaves whole records only, and ``--resume`` runs what is
 missing (and retries failed runs).  ``--force`` clears only a folder that missionsim made for a
 campaign (its ``campaign.json`` or ``.missionsim.json``), never a file the campaign reads, and
@@ -38,6 +41,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from missionsim.campaign import shards as shard_store
 from missionsim.campaign.code import changed_code
 from missionsim.campaign.expansion import build_scenario, one_per_component_choice
 from missionsim.campaign.inputs import changed_inputs
@@ -45,11 +49,14 @@ from missionsim.campaign.model import Campaign, RunSpec
 from missionsim.campaign.records import (
     RUNS_DIR,
     SET_ASIDE_DIR,
+    SHARDS_DIR,
     STEPS_DIR,
+    _set_aside,
     read_records,
     record_problem,
     scan,
     seal,
+    steps_problem,
 )
 from missionsim.campaign.worker import RunRecord
 from missionsim.columns import IDENTITY as IDENTITY_COLUMNS
@@ -69,23 +76,25 @@ from missionsim.outputs import (
 )
 from missionsim.provenance import chosen_components, provenance
 
-__all__ = ["MANIFEST", "OWNED", "RUNS_DIR", "RUNS_TABLE", "STEPS_DIR", "SUMMARY_CSV", "RunStore",
-           "read_manifest", "read_records", "runs_frame"]
+__all__ = ["MANIFEST", "OWNED", "RUNS_DIR", "RUNS_TABLE", "SHARDS_DIR", "STEPS_DIR", "SUMMARY_CSV",
+           "RunStore", "read_manifest", "read_records", "read_runs", "runs_frame"]
 
 MANIFEST = "campaign.json"
 RUNS_TABLE = "runs.parquet"
 SUMMARY_CSV = "summary.csv"
 KIND = "campaign"
-FORMAT = 3
+FORMAT = 4
+#: The formats a resume continues: 3 (records only, no shards) is upgraded as it resumes
+RESUMABLE = (3, 4)
 #: Written before anything else of a campaign's start (see the layout above).
 MARKER = CAMPAIGN_MARKER
 #: The names a copied map file takes in a campaign folder.
 ARCHIVED_MAPS = ("map.csv", "map.tif", "map.tiff")
 #: Everything a campaign writes into its folder; ``--force`` removes these and nothing else.
 OWNED = (MARKER, MANIFEST, "campaign.toml", "scenario.toml", *ARCHIVED_MAPS, RUNS_DIR, STEPS_DIR,
-         RUNS_TABLE, SUMMARY_CSV, "figures", "index.html", "paired.csv", SET_ASIDE_DIR)
+         SHARDS_DIR, RUNS_TABLE, SUMMARY_CSV, "figures", "index.html", "paired.csv", SET_ASIDE_DIR)
 #: What a resume writes (the copies of the inputs stay as the campaign's start wrote them).
-RESUME_WRITES = (RUNS_DIR, STEPS_DIR, RUNS_TABLE, SUMMARY_CSV, SET_ASIDE_DIR)
+RESUME_WRITES = (RUNS_DIR, STEPS_DIR, SHARDS_DIR, RUNS_TABLE, SUMMARY_CSV, SET_ASIDE_DIR)
 IDENTITY = list(IDENTITY_COLUMNS)
 
 
@@ -144,8 +153,11 @@ class RunStore:
         self.runs_dir = out / RUNS_DIR
         self.steps_dir = out / STEPS_DIR
         self.lock: FolderLock | None = None
-        #: the records found on disk, by run index, and one line per file set aside
+        #: the records of runs/ (not packed in a shard yet), by run index, and one line per
+        #: file set aside
         self.found: dict[int, dict[str, Any]] = {}
+        #: the shards that checked out and the runs they hold
+        self.shards = shard_store.Shards()
         self.set_aside: list[str] = []
         #: other lines a resume says (the [report] settings it took from the campaign file)
         self.notes: list[str] = []
@@ -263,20 +275,41 @@ class RunStore:
     def _reopen(cls, out: Path, campaign: Campaign) -> RunStore:
         manifest = read_manifest(out)
         store = cls(out, campaign, bool(manifest.get("steps")))
-        for folder in [store.runs_dir, store.steps_dir, out / SET_ASIDE_DIR]:
+        for folder in [store.runs_dir, store.steps_dir, out / SHARDS_DIR, out / SET_ASIDE_DIR]:
             if folder.is_symlink():
                 raise MissionsimError(f"{folder}: is a symbolic link; a campaign keeps its "
                                       f"{folder.name} in a folder of its own and never follows "
                                       f"a link out of it: remove the link and resume, or start "
                                       f"over with {option('force')} (which removes the link only)")
+        if (out / SHARDS_DIR).exists() and not (out / SHARDS_DIR).is_dir():
+            raise MissionsimError(f"{out / SHARDS_DIR}: is not a folder, and a campaign keeps "
+                                  f"its shards there; move it away and resume, or start over "
+                                  f"with {option('force')}")
         for folder in [store.runs_dir, *([store.steps_dir] if store.steps else [])]:
             if folder.exists() and not folder.is_dir():
                 raise MissionsimError(f"{folder}: is not a folder, and a campaign keeps its "
                                       f"{folder.name} there; move it away and resume, or start "
                                       f"over with {option('force')}")
             folder.mkdir(exist_ok=True)
-        found = scan(out, campaign, store.steps)
-        store.found, store.set_aside = found.records, found.set_aside
+        store.shards = shard_store.scan(out, campaign, lambda path, why, runs: _set_aside(
+            out, path, why, then=None if runs is None else f"; its {runs} runs run again"))
+        held = store.shards.held
+        found = scan(out, campaign, store.steps, {i: h[1] for i, h in held.items()})
+        store.found, store.set_aside = found.records, store.shards.set_aside + found.set_aside
+        for index in [i for i, r in found.records.items()
+                      if i in held and held[i][2] == r.get("digest")]:
+            # packed and committed by a publication killed before it removed the record
+            (store.runs_dir / f"{index:06d}.json").unlink(missing_ok=True)
+            del store.found[index]
+        if store.steps:
+            store._check_packed_steps()
+        if manifest.get("format") != FORMAT:  # format 3: records only; from now on, shards
+            manifest["format"] = FORMAT
+            atomic_write_text(out / MANIFEST, json.dumps(manifest, indent=2,
+                                                         default=json_default) + "\n")
+            _mark_writes(out)
+        while len(store.found) >= shard_store.SHARD_RUNS:
+            store._pack()
         report = json.loads(json.dumps(campaign.report.to_dict(), default=json_default))
         if manifest.get("report") != report:  # settings of the report, not of the runs
             manifest["report"] = report
@@ -291,7 +324,36 @@ class RunStore:
     def pending(self) -> tuple[list[RunSpec], int]:
         """The runs still to do (missing, failed or set aside) and how many are done and ok."""
         done = {i for i, r in self.found.items() if r.get("status") == "ok"}
+        done |= {i for i, h in self.shards.held.items() if h[1] == "ok" and i not in self.found}
         return [s for s in self.campaign.runs if s.index not in done], len(done)
+
+    def _check_packed_steps(self) -> None:
+        """The steps file of every ok run a shard holds (as :func:`records.scan` checks those
+        of runs/); a run whose file fails runs again."""
+        for index, (_, status, _, digest, travel) in list(self.shards.held.items()):
+            if status != "ok" or index in self.found:
+                continue
+            path = self.steps_dir / f"{index:06d}.parquet"
+            problem = steps_problem(path, index, {"summary": {"travel_steps": travel},
+                                                  "steps": digest})
+            if problem is not None:
+                del self.shards.held[index]
+                where = f"{self.out / SHARDS_DIR}: run {index}"
+                if path.exists() or path.is_symlink():
+                    self.set_aside.append(_set_aside(self.out, path, f"{where} {problem}",
+                                                     rerun=index))
+                else:
+                    self.set_aside.append(f"{where} {problem}; run {index} runs again")
+
+    def _pack(self) -> None:
+        """Pack the first :data:`shards.SHARD_RUNS` records of runs/ into a shard, publish it,
+        then remove them from runs/."""
+        chosen = sorted(self.found)[:shard_store.SHARD_RUNS]
+        records = [self.found[i] for i in chosen]
+        shard_store.publish(self.out, self.campaign, self.shards, records)
+        for index in chosen:
+            (self.runs_dir / f"{index:06d}.json").unlink(missing_ok=True)
+            del self.found[index]
 
     def write(self, record: RunRecord) -> None:
         """Store one finished run: its steps first (if kept), then its record (the commit)."""
@@ -307,6 +369,21 @@ class RunStore:
         sealed = seal({**data, "steps": steps_digest}, self.campaign.fingerprint)
         atomic_write_text(self.runs_dir / f"{name}.json",
                           json.dumps(sealed, default=json_default) + "\n")
+        self.found[record.index] = sealed
+        if len(self.found) >= shard_store.SHARD_RUNS:
+            self._pack()
+
+    def write_many(self, records: list[RunRecord]) -> None:
+        """Store finished runs (without steps) as shards straight away, without a file per
+        record: a kill loses at most the shard being written.  For a caller that holds many
+        records at once (``bench/store_scale.py``)."""
+        sealed = []
+        for record in records:
+            data = json.loads(json.dumps(record.to_json(), default=json_default))
+            sealed.append(seal({**data, "steps": None}, self.campaign.fingerprint))
+        for start in range(0, len(sealed), shard_store.SHARD_RUNS):
+            shard_store.publish(self.out, self.campaign, self.shards,
+                                sealed[start:start + shard_store.SHARD_RUNS])
 
     def assemble(self) -> pd.DataFrame:
         """Build ``runs.parquet`` from the records on disk, in run order, and write it.
@@ -314,39 +391,56 @@ class RunStore:
         MissionsimError unless every run of the campaign has its one record: a campaign
         never reports success with runs missing.
         """
-        records = self._complete_records()
-        frame = runs_frame(records, self.campaign.override_keys, self.campaign.base.to_dict())
-        atomic_write_parquet(frame, self.out / RUNS_TABLE)
-        return pd.read_parquet(self.out / RUNS_TABLE)  # exactly what a user loads
-
-    def _complete_records(self) -> dict[int, dict[str, Any]]:
-        records: dict[int, dict[str, Any]] = {}
-        missing: list[int] = []
-        for spec in self.campaign.runs:
-            path = self.runs_dir / f"{spec.index:06d}.json"
-            try:
-                data = json.loads(path.read_text(encoding="utf-8"))
-            except (OSError, ValueError):
-                missing.append(spec.index)
-                continue
-            problem = record_problem(data, spec.index, spec, self.campaign.fingerprint)
-            if problem:
-                raise MissionsimError(f"{path}: {problem} (changed while the campaign ran?); "
-                                      f"continue with {option('resume')}")
-            records[spec.index] = data
-        if missing:
+        table = self.runs_table()
+        missing = table.missing()
+        if len(missing):
             raise MissionsimError(f"{self.out}: {len(missing)} of {len(self.campaign.runs)} runs "
                                   f"have no record (run {missing[0]} first); continue with "
                                   f"{option('resume')}")
-        return records
+        atomic_write_parquet(table, self.out / RUNS_TABLE)  # streamed, a window at a time
+        return pd.read_parquet(self.out / RUNS_TABLE)  # exactly what a user loads
+
+    def runs_table(self) -> Any:
+        """The runs table of the shards and the records on disk (checked again: a file
+        changed while the campaign ran is an error), to be streamed (:mod:`.assembly`)."""
+        from missionsim.campaign.assembly import RunsTable, records_source, shard_source
+
+        sources = []
+        for entry in self.shards.entries:
+            path = self.out / SHARDS_DIR / entry["name"]
+            try:
+                same = file_digest(path) == entry["sha256"]
+            except OSError:
+                same = False
+            if not same:
+                raise MissionsimError(f"{path}: is not the shard the index names (changed "
+                                      f"while the campaign ran?); continue with {option('resume')}")
+            sources.append(shard_source(path))
+        records = []
+        for index in sorted(self.found):
+            path = self.runs_dir / f"{index:06d}.json"
+            try:
+                data = json.loads(path.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                continue  # no record: the run is missing
+            spec = self.campaign.runs[index]
+            problem = record_problem(data, index, spec, self.campaign.fingerprint)
+            if problem:
+                raise MissionsimError(f"{path}: {problem} (changed while the campaign ran?); "
+                                      f"continue with {option('resume')}")
+            records.append(data)
+        journal = records_source(records)
+        return RunsTable([*sources, *([journal] if journal else [])], len(self.campaign.runs),
+                         self.campaign.override_keys, self.campaign.base.to_dict())
 
 
 #: What missionsim writes inside its subfolders, by folder (``--force`` removes these only).
 _OWN_ENTRIES = {RUNS_DIR: re.compile(r"^\d{6}\.json$|^\..*\.tmp$"),
+                SHARDS_DIR: re.compile(r"^\d{6}\.parquet$|^index\.json$|^\..*\.tmp$"),
                 STEPS_DIR: re.compile(r"^\d{6}\.parquet$|^\..*\.tmp$"),
                 "figures": re.compile(r"^[\w.-]+\.png$|^\..*\.tmp$"),
-                SET_ASIDE_DIR: re.compile(r"^(runs|steps)$")}
-_SET_ASIDE_ENTRIES = re.compile(r"^\d{6}\.(json|parquet)(\.\d+)?$")
+                SET_ASIDE_DIR: re.compile(r"^(runs|steps|shards)$")}
+_SET_ASIDE_ENTRIES = re.compile(r"^(\d{6}\.(json|parquet)|index\.json)(\.\d+)?$")
 
 
 def clear_owned(out: Path) -> None:
@@ -408,7 +502,7 @@ def _clear_folder(folder: Path, own: re.Pattern[str]) -> None:
             continue
         if entry.is_symlink() or not entry.is_dir(follow_symlinks=False):
             path.unlink()
-        elif folder.name == SET_ASIDE_DIR:  # set-aside/runs, set-aside/steps
+        elif folder.name == SET_ASIDE_DIR:  # set-aside/runs, set-aside/steps, set-aside/shards
             _clear_folder(path, _SET_ASIDE_ENTRIES)
         else:
             shutil.rmtree(path)  # a folder in a record's place
@@ -431,7 +525,7 @@ def _check_same_campaign(out: Path, found: dict[str, Any], campaign: Campaign) -
         raise MissionsimError(f"{out}: {option('resume')}: {MANIFEST} is not a campaign manifest")
     if found.get("fingerprint") == campaign.fingerprint:
         return
-    if found.get("format") != FORMAT:
+    if found.get("format") not in RESUMABLE:
         why = (f"was started by an older missionsim (format {found.get('format')}), whose "
                "records cannot be checked")
     else:
@@ -454,6 +548,19 @@ def _check_inputs_outside(out: Path, campaign: Campaign, written: tuple[str, ...
             if real == target or target in real.parents:
                 raise MissionsimError(f"{out}: {option('out')} would overwrite {source}, which this "
                                       f"campaign reads; choose another {option('out')}")
+
+
+def _mark_writes(out: Path) -> None:
+    """The folder's ``.missionsim.json`` names every entry a campaign writes now (a folder
+    of format 3 had no ``shards``), so ``--force`` clears them."""
+    try:
+        data = json.loads((out / MARKER).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return
+    if isinstance(data, dict) and isinstance(data.get("writes"), list):
+        data["writes"] = list(dict.fromkeys([*data["writes"], *OWNED]))
+        data["format"] = FORMAT
+        atomic_write_text(out / MARKER, json.dumps(data) + "\n")
 
 
 def read_manifest(out: str | os.PathLike) -> dict[str, Any]:
@@ -491,6 +598,34 @@ def read_runs_table(path: Path) -> pd.DataFrame:
     if not frame["case"].map(lambda v: isinstance(v, str)).all():
         raise bad("its 'case' column is not text")
     return frame
+
+
+def read_runs(out: Path, manifest: dict[str, Any]) -> pd.DataFrame:
+    """The runs of a campaign folder for a reader (``missionsim report``, ``compare``):
+    ``runs.parquet`` when it is there (checked), else the runs finished so far, from the
+    shards (those whose bytes are their index entry's) and the whole records of ``runs/``;
+    nothing is moved."""
+    if (out / RUNS_TABLE).is_file():
+        return read_runs_table(out / RUNS_TABLE)
+    override_keys, base = manifest.get("override_keys", []), manifest.get("base", {})
+    index, _ = shard_store.read_index(out)
+    if index is None or not index["shards"]:
+        return runs_frame(read_records(out), override_keys, base)
+    from missionsim.campaign.assembly import RunsTable, records_source, shard_source
+
+    sources = []
+    for entry in index["shards"]:
+        path = out / SHARDS_DIR / entry["name"]
+        try:
+            if path.is_file() and file_digest(path) == entry["sha256"]:
+                sources.append(shard_source(path))
+        except OSError:
+            continue
+    journal = records_source(list(read_records(out).values()))
+    n = max([int(manifest.get("runs") or 0), *(int(s.runs.max()) + 1 for s in sources
+                                                if len(s.runs))])
+    return RunsTable([*sources, *([journal] if journal else [])], n, override_keys,
+                     base).to_pandas()
 
 
 #: The summary columns of a runs table whose runs all failed (the seed has its own column)

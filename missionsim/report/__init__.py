@@ -72,12 +72,9 @@ def _mission_report(out: Path) -> Report:
 
 def _campaign_report(out: Path) -> Report:
     from missionsim.campaign.store import (
-        RUNS_TABLE,
         STEPS_DIR,
         read_manifest,
-        read_records,
-        read_runs_table,
-        runs_frame,
+        read_runs,
     )
     from missionsim.campaign.summary import interval_caption, summarize
     from missionsim.report.figures import campaign_figures, fault_trajectories
@@ -85,11 +82,7 @@ def _campaign_report(out: Path) -> Report:
 
     manifest = read_manifest(out)
     group_keys = manifest.get("group_keys", ["case"])
-    if (out / RUNS_TABLE).is_file():
-        runs = read_runs_table(out / RUNS_TABLE)
-    else:  # an unfinished campaign: draw what is on disk
-        runs = runs_frame(read_records(out), manifest.get("override_keys", []),
-                          manifest.get("base", {}))
+    runs = read_runs(out, manifest)  # runs.parquet, or what is on disk of an unfinished one
     if runs.empty:
         raise MissionsimError(f"{out}: the campaign has no finished runs yet")
     title = f"campaign {manifest.get('name', out.name)}"

@@ -103,19 +103,12 @@ def _missions(folders, labels, figures):
 
 def _campaign_runs(folder: Path) -> tuple[pd.DataFrame, dict]:
     from missionsim.campaign.store import (
-        RUNS_TABLE,
         read_manifest,
-        read_records,
-        read_runs_table,
-        runs_frame,
+        read_runs,
     )
 
     manifest = read_manifest(folder)
-    if (folder / RUNS_TABLE).is_file():
-        runs = read_runs_table(folder / RUNS_TABLE)
-    else:
-        runs = runs_frame(read_records(folder), manifest.get("override_keys", []),
-                          manifest.get("base", {}))
+    runs = read_runs(folder, manifest)  # runs.parquet, or what is on disk of an unfinished one
     return runs, manifest
 
 

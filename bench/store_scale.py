@@ -1,0 +1,197 @@
+"""The campaign store at scale: write, verify (a no-op resume), assemble and report with
+synthetic records, without running missions.
+
+    python bench/store_scale.py [--runs 10000,100000,1000000] [--keep DIR] [--steps ...]
+
+For each size a campaign file of four cases on a 12 x 10 random map is written (``max_runs``
+raised to the size) and every step runs in a fresh process, so that the peak memory printed is
+that step's (``ru_maxrss``: Python, numpy, pandas, pyarrow and the step):
+
+* ``load``: ``load_campaign`` (parse, validate, expand the runs, fingerprint them);
+* ``write``: ``RunStore.open`` and ``RunStore.write`` of one synthetic record per run (1 % of
+  them failed), as the campaign's supervisor does when its workers hand them over;
+* ``resume``: ``RunStore.open(..., resume=True)`` and ``pending()``: every record checked, the
+  runs still to do planned (none: a no-op resume);
+* ``assemble``: ``RunStore.assemble()``, ``runs.parquet`` written (and read back);
+* ``report``: ``missionsim.report.make_report`` of the folder (figures and index.html).
+
+The records are those a mission would give (every summary scalar, values drawn from a seeded
+generator), so the files have the sizes of real ones.  Prints, per step, wall seconds, peak
+memory, and after ``write`` and ``assemble`` the folder's size on disk and its file count.
+The same script measures any checkout: run it with ``PYTHONPATH`` at the checkout to compare
+(docs/performance.md, "The campaign store at scale").
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+MAP = """\
+name = "store-bench"
+seed = 1
+[map]
+width = 12
+height = 10
+seed = 3
+[vehicle]
+start = [0, 0]
+goal = [12, 10]
+sensor_range = 3
+"""
+
+CASES = {"time": (1.0, 0.0, 0.0), "terrain": (0.0, 1.0, 0.0), "prognosis": (0.0, 0.0, 1.0),
+         "weighted": (0.2, 0.3, 0.5)}
+STEPS = ("load", "write", "resume", "assemble", "report")
+
+
+def write_inputs(folder: Path, runs: int) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "scenario.toml").write_text(MAP)
+    reps = max(1, runs // len(CASES))
+    lines = ['name = "store-bench"', 'scenario = "scenario.toml"', "seed = 5",
+             f"replications = {reps}", f"max_runs = {max(runs, 100_000)}"]
+    for name, (wt, wd, wp) in CASES.items():
+        lines += ["[[case]]", f'name = "{name}"', f'"cost.w_time" = {wt}',
+                  f'"cost.w_terrain" = {wd}', f'"cost.w_prognosis" = {wp}']
+    path = folder / "campaign.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def synthetic_records(campaign):
+    """One record per run, as :func:`missionsim.campaign.worker.execute` returns them."""
+    import numpy as np
+
+    from missionsim.campaign.worker import RunRecord
+    from missionsim.kernel.mission import SUMMARY_SCALARS
+
+    rng = np.random.default_rng(7)
+    for spec in campaign.runs:
+        if rng.random() < 0.01:
+            yield RunRecord.failed(spec, "RuntimeError: a synthetic failure")
+            continue
+        steps = int(rng.integers(20, 60))
+        summary = {}
+        for key in SUMMARY_SCALARS:
+            if key == "name":
+                summary[key] = "store-bench"
+            elif key == "seed":
+                summary[key] = spec.seed
+            elif key == "outcome":
+                summary[key] = "goal_reached" if rng.random() < 0.9 else "fault_limit"
+            elif key in ("travel_steps", "replans", "infeasible_replans", "map_draws"):
+                summary[key] = steps if key == "travel_steps" else int(rng.integers(0, 9))
+            elif key in ("covered_first", "covered_mid", "covered_last", "rul_alpha_lambda"):
+                summary[key] = float(rng.random() < 0.9)
+            else:
+                summary[key] = float(rng.normal(10.0, 2.0))
+        yield RunRecord(spec.index, spec.run_id, spec.case, spec.replication, spec.seed, "ok",
+                        None, {k: float(v) for k, v in spec.overrides.items()}, summary)
+
+
+def run_step(step: str, path: Path, out: Path) -> dict:
+    """One step in this process; what it measured."""
+    from missionsim.campaign.spec import load_campaign
+
+    start = time.perf_counter()
+    campaign = load_campaign(path)
+    loaded = time.perf_counter() - start
+    result: dict = {"runs": len(campaign.runs)}
+    start = time.perf_counter()
+    if step == "load":
+        result["seconds"] = loaded
+    elif step == "write":
+        from missionsim.campaign.store import RunStore
+
+        with RunStore.open(out, campaign, force=True) as store:
+            for record in synthetic_records(campaign):
+                store.write(record)
+    elif step == "resume":
+        from missionsim.campaign.store import RunStore
+
+        with RunStore.open(out, campaign, resume=True) as store:
+            pending, done = store.pending()
+        result.update(pending=len(pending), done=done)
+    elif step == "assemble":
+        from missionsim.campaign.store import RunStore
+
+        with RunStore.open(out, campaign, resume=True) as store:
+            start = time.perf_counter()  # the resume is its own step
+            rows = len(store.assemble())
+        result["rows"] = rows
+    elif step == "report":
+        from missionsim.report import make_report
+
+        result["figures"] = len(make_report(out).figures)
+    result.setdefault("seconds", time.perf_counter() - start)
+    result["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    return result
+
+
+def folder_size(out: Path) -> tuple[int, int]:
+    """Bytes on disk (allocated blocks) and the number of files under ``out``."""
+    total = files = 0
+    for root, _dirs, names in os.walk(out):
+        for name in names:
+            st = os.lstat(os.path.join(root, name))
+            total += st.st_blocks * 512
+            files += 1
+    return total, files
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", default="10000,100000,1000000",
+                    help="comma-separated campaign sizes")
+    ap.add_argument("--steps", default=",".join(STEPS), help="comma-separated steps")
+    ap.add_argument("--keep", type=Path, help="keep the folders under this one")
+    ap.add_argument("--json", type=Path, help="append one JSON line per step to this file")
+    ap.add_argument("--one", nargs=3, metavar=("STEP", "CAMPAIGN", "OUT"), help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.one:
+        step, path, out = args.one
+        print(json.dumps(run_step(step, Path(path), Path(out))))
+        return
+    steps = [s for s in args.steps.split(",") if s]
+    base = args.keep or Path(tempfile.mkdtemp(prefix="store-scale-"))
+    import missionsim
+
+    print(f"missionsim from {Path(missionsim.__file__).parent}")
+    print(f"{'runs':>9} {'step':>9} {'seconds':>9} {'peak MB':>8} {'disk MB':>8} {'files':>8}")
+    try:
+        for n in [int(float(x)) for x in args.runs.split(",")]:
+            folder = base / f"n{n}"
+            path = write_inputs(folder / "inputs", n)
+            out = folder / "out"
+            for step in steps:
+                proc = subprocess.run([sys.executable, __file__, "--one", step, str(path),
+                                       str(out)], capture_output=True, text=True)
+                if proc.returncode != 0:
+                    print(f"{n:>9} {step:>9} failed: {proc.stderr.strip().splitlines()[-1:]}")
+                    break
+                result = json.loads(proc.stdout.strip().splitlines()[-1])
+                disk, files = folder_size(out) if out.exists() else (0, 0)
+                result.update(step=step, size=n, disk_mb=disk / 1e6, files=files)
+                print(f"{result['runs']:>9} {step:>9} {result['seconds']:>9.2f} "
+                      f"{result['peak_mb']:>8.0f} {disk / 1e6:>8.1f} {files:>8}", flush=True)
+                if args.json:
+                    with args.json.open("a") as fh:
+                        fh.write(json.dumps(result) + "\n")
+            if not args.keep:
+                shutil.rmtree(folder, ignore_errors=True)
+    finally:
+        if not args.keep:
+            shutil.rmtree(base, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()

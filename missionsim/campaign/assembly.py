@@ -1,0 +1,271 @@
+"""``runs.parquet`` streamed from the shards and the records of a campaign folder.
+
+The table is the one :func:`missionsim.campaign.store.runs_frame` builds from every record in
+memory, column for column and type for type, but it is written a window of runs at a time
+(:data:`WINDOW` rows, one row group each) and never held whole:
+
+1. every source (each shard the index names, then the records of ``runs/`` as one more) gives
+   its ``run`` column; the last source holding a run wins (a record over a shard, a later shard
+   over an earlier one: a failed run that ran again);
+2. the winning rows of each source give the kinds of every column (bool, int, float, text,
+   missing...) and the first run of every set of summary keys (the columns' order); the
+   types of the table are those pandas gives a table holding one value of each kind, as
+   :func:`runs_frame` would (``runs_frame`` itself is asked);
+3. each window of runs is taken from the sources that hold some of it, cast to those types
+   (in Python only for a column of several kinds, whose values :func:`columns.one_kind` turns
+   into one), sorted by run and written.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+from missionsim.campaign.shards import encode, kind_of, shard_meta
+from missionsim.columns import IDENTITY, RUN
+
+#: Runs per row group of the streamed ``runs.parquet``.
+WINDOW = 1 << 16
+_REPRESENTATIVE = {"bool": True, "int": 1, "float": 1.5, "str": "a", "none": None,
+                   "json": [1.0]}
+
+
+@dataclass
+class Source:
+    """A shard file (``path``) or a table in memory (the records of ``runs/``)."""
+
+    load: Callable[[list[str] | None], pa.Table]
+    runs: np.ndarray
+    wins: np.ndarray | None = None
+
+
+def shard_source(path: Path) -> Source:
+    import pyarrow.parquet as pq
+
+    def load(columns: list[str] | None) -> pa.Table:
+        schema = pq.read_schema(path)
+        table = pq.read_table(path, columns=columns)
+        return table.replace_schema_metadata(schema.metadata)
+
+    return Source(load, load(["run"]).column("run").to_numpy())
+
+
+def table_source(table: pa.Table) -> Source:
+    return Source(lambda columns: table, table.column("run").to_numpy())
+
+
+def records_source(records: Sequence[dict[str, Any]]) -> Source | None:
+    return table_source(encode(list(records))) if records else None
+
+
+def _present(table: pa.Table, key_sets: list, part: int, name: str) -> np.ndarray:
+    """Which rows' records have the key ``name`` (part 0: overrides, 1: summary)."""
+    ids = [i for i, ks in enumerate(key_sets) if name in ks[part]]
+    return np.isin(table.column("keys").to_numpy(), ids)
+
+
+def _values(table: pa.Table, prefix: str, name: str) -> list[Any] | None:
+    from missionsim.campaign.shards import column_values
+
+    return column_values(table, prefix, name)
+
+
+class RunsTable:
+    """The runs table of some sources, computed in passes over them and written in windows
+    (``to_parquet``: what :func:`missionsim.outputs.atomic_write_parquet` calls)."""
+
+    def __init__(self, sources: list[Source], n_runs: int, override_keys: list[str],
+                 base: dict[str, Any]) -> None:
+        from missionsim.campaign.store import _dotted
+
+        self.sources = sources
+        self.n_runs = n_runs
+        self.override_keys = override_keys
+        self.defaults = {k: _dotted(base, k) for k in override_keys}
+        owner = np.full(n_runs, -1, dtype=np.int64)
+        for i, s in enumerate(sources):
+            owner[s.runs] = i
+        self.owner = owner
+        for i, s in enumerate(sources):
+            s.wins = owner[s.runs] == i
+        self._plan()
+
+    def missing(self) -> np.ndarray:
+        """The runs no source holds."""
+        return np.flatnonzero(self.owner < 0)
+
+    # ---- pass 2: kinds, column order, types --------------------------------------------------
+
+    def _plan(self) -> None:
+        okinds: dict[str, set[str]] = {k: set() for k in self.override_keys}
+        skinds: dict[str, set[str]] = {}
+        first: dict[tuple[str, ...], int] = {}
+        for s in self.sources:
+            assert s.wins is not None
+            if not s.wins.any():
+                continue
+            table = s.load(None)
+            key_sets = shard_meta(table).get("key_sets", [])
+            keys = table.column("keys").to_numpy()
+            wins = s.wins
+            runs = s.runs
+            for kid, (_, s_keys) in enumerate(key_sets):
+                rows = wins & (keys == kid)
+                if rows.any():
+                    t = tuple(s_keys)
+                    first[t] = min(first.get(t, math.inf), int(runs[rows].min()))  # type: ignore[arg-type]
+            names = {n for ks in key_sets for n in ks[1]}
+            for name in names:
+                present = _present(table, key_sets, 1, name)
+                kinds = skinds.setdefault(name, set())
+                kinds |= self._kinds(table, "s", name, wins & present)
+                if (wins & ~present).any():
+                    kinds.add("missing")
+            for name in self.override_keys:
+                present = _present(table, key_sets, 0, name)
+                okinds[name] |= self._kinds(table, "o", name, wins & present)
+                if (wins & ~present).any():
+                    okinds[name].add(kind_of(self.defaults[name]))
+        ordered: dict[str, None] = {}
+        for t, _ in sorted(first.items(), key=lambda kv: kv[1]):
+            ordered.update(dict.fromkeys(t))
+        from missionsim.campaign.store import SUMMARY_SCALARS
+
+        taken = {"seed", *self.override_keys}
+        self.metric_keys = [k for k in (list(ordered) or SUMMARY_SCALARS) if k not in taken]
+        for k in self.metric_keys:
+            skinds.setdefault(k, set()).add("missing") if k not in ordered else None
+        self.okinds = okinds
+        self.skinds = {k: skinds[k] for k in self.metric_keys}
+        self.schema = self._schema()
+
+    @staticmethod
+    def _kinds(table: pa.Table, prefix: str, name: str, rows: np.ndarray) -> set[str]:
+        if not rows.any():
+            return set()
+        if f"{prefix}:{name}" in table.column_names:
+            col = table.column(f"{prefix}:{name}")
+            kinds = set()
+            nulls = col.is_null().to_numpy(zero_copy_only=False)
+            if (rows & nulls).any():
+                kinds.add("none")
+            if (rows & ~nulls).any():
+                kinds.add({pa.bool_(): "bool", pa.int64(): "int", pa.float64(): "float",
+                           pa.string(): "str"}[col.type])
+            return kinds
+        values = _values(table, prefix, name) or []
+        return {kind_of(v) for v, r in zip(values, rows) if r}
+
+    def _schema(self) -> pa.Schema:
+        """The types :func:`runs_frame` gives a table of one value of each kind found."""
+        from missionsim.campaign.store import runs_frame
+
+        width = max([1, *map(len, self.okinds.values()), *map(len, self.skinds.values())])
+        okinds = {k: sorted(v) or ["none"] for k, v in self.okinds.items()}
+        skinds = {k: sorted(v) for k, v in self.skinds.items()}
+        records = {}
+        for j in range(width):
+            summary = {k: _REPRESENTATIVE[v[j % len(v)]] for k, v in skinds.items()
+                       if v and v[j % len(v)] != "missing"}
+            records[j] = {"case": "a", "replication": 0, "seed": 0, "status": "ok",
+                          "error": None, "summary": summary,
+                          "overrides": {k: _REPRESENTATIVE[v[j % len(v)]]
+                                        for k, v in okinds.items()}}
+        frame = runs_frame(records, self.override_keys, {})
+        for k in self.metric_keys:
+            if k not in frame:  # every run lacks it
+                frame[k] = np.nan
+        frame = frame[[*IDENTITY, *self.override_keys, *self.metric_keys, RUN]]
+        return pa.Schema.from_pandas(frame, preserve_index=False)
+
+    # ---- pass 3: the windows -----------------------------------------------------------------
+
+    def _column(self, table: pa.Table, key_sets: list, name: str, part: int,
+                typ: pa.DataType) -> pa.Array:
+        prefix = "o" if part == 0 else "s"
+        n = table.num_rows
+        present = _present(table, key_sets, part, name) if n else np.zeros(0, bool)
+        kinds = self.okinds[name] if part == 0 else self.skinds[name]
+        numeric = kinds & {"bool", "int", "float"}
+        python = (("json" in kinds) if part == 0 else
+                  ("str" in kinds and numeric) or ("bool" in numeric and len(numeric) > 1))
+        default = self.defaults.get(name) if part == 0 else None
+        typed = f"{prefix}:{name}" in table.column_names
+        if not python and (typed or not present.any()):
+            if typed:
+                arr = pc.cast(table.column(f"{prefix}:{name}").combine_chunks(), typ,
+                              safe=False)
+            else:
+                arr = pa.nulls(n, typ)
+            if pa.types.is_floating(typ):
+                arr = pc.if_else(pc.is_nan(arr), pa.scalar(None, typ), arr)
+            fill = pa.scalar(default, typ) if part == 0 else pa.scalar(None, typ)
+            return pc.if_else(pa.array(present), arr, fill)
+        values = _values(table, prefix, name) or [None] * n
+        out = [v if p else (default if part == 0 else np.nan) for v, p in zip(values, present)]
+        if part == 0:
+            out = [json.dumps(v) for v in out] if "json" in kinds else out
+        elif "str" in kinds and numeric:
+            out = [v if v is None or (isinstance(v, float) and v != v) else str(v)
+                   for v in out]
+        else:
+            out = [int(v) if isinstance(v, bool) else v for v in out]
+        return pa.array(out, type=typ, from_pandas=True)
+
+    def _piece(self, table: pa.Table) -> pa.Table:
+        key_sets = shard_meta(table).get("key_sets", [])
+        arrays = []
+        for f in self.schema:
+            if f.name in IDENTITY or f.name == RUN:
+                col = table.column("run" if f.name == RUN else f.name).combine_chunks()
+                arrays.append(pc.cast(col, f.type))
+            elif f.name in self.okinds:
+                arrays.append(self._column(table, key_sets, f.name, 0, f.type))
+            else:
+                arrays.append(self._column(table, key_sets, f.name, 1, f.type))
+        return pa.Table.from_arrays(arrays, schema=self.schema)
+
+    def windows(self):
+        """The table, a window of runs at a time, in run order."""
+        spans = [(int(s.runs.min()), int(s.runs.max())) if len(s.runs) else (0, -1)
+                 for s in self.sources]
+        for a in range(0, self.n_runs, WINDOW):
+            b = a + WINDOW
+            pieces = []
+            for s, (lo, hi) in zip(self.sources, spans):
+                if hi < a or lo >= b:
+                    continue
+                assert s.wins is not None
+                rows = s.wins & (s.runs >= a) & (s.runs < b)
+                if rows.any():
+                    pieces.append(self._piece(s.load(None).filter(pa.array(rows))))
+            if pieces:
+                piece = pa.concat_tables(pieces)
+                yield piece.take(pc.sort_indices(piece, [(RUN, "ascending")]))
+
+    def to_parquet(self, path: Any, index: bool = False) -> None:
+        """Write the table to ``path``, one row group per window."""
+        import pyarrow.parquet as pq
+
+        with pq.ParquetWriter(path, self.schema) as writer:
+            for piece in self.windows():
+                writer.write_table(piece)
+            if self.n_runs == 0:
+                writer.write_table(self.schema.empty_table())
+
+    def to_pandas(self) -> Any:
+        """The whole table as a DataFrame (for a reader of an unfinished campaign)."""
+        import pandas as pd
+
+        pieces = list(self.windows())
+        table = pa.concat_tables(pieces) if pieces else self.schema.empty_table()
+        frame = table.to_pandas()
+        return frame if len(frame) else pd.DataFrame(columns=self.schema.names)
