@@ -192,6 +192,8 @@ class RunsTable:
                 typ: pa.DataType) -> pa.Array:
         prefix = "o" if part == 0 else "s"
         n = table.num_rows
+        if pa.types.is_null(typ):  # None in every run
+            return pa.nulls(n)
         present = _present(table, key_sets, part, name) if n else np.zeros(0, bool)
         kinds = self.okinds[name] if part == 0 else self.skinds[name]
         numeric = kinds & {"bool", "int", "float"}

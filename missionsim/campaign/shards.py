@@ -57,11 +57,15 @@ _FIXED_TYPES = {"run": pa.int64(), "run_id": pa.string(), "case": pa.string(),
 _TYPES = {bool: pa.bool_(), int: pa.int64(), float: pa.float64(), str: pa.string()}
 
 
+_KINDS = {bool: "bool", int: "int", float: "float", str: "str", type(None): "none"}
+
+
 def kind_of(v: Any) -> str:
     """``bool``, ``int``, ``float``, ``str``, ``none`` or ``json`` (a list or a table)."""
-    if v is None:
-        return "none"
-    for t in (bool, int, float, str):
+    kind = _KINDS.get(type(v))
+    if kind is not None:
+        return kind
+    for t in (bool, int, float, str):  # a subclass
         if isinstance(v, t):
             return t.__name__
     return "json"

@@ -88,6 +88,9 @@ FORMAT = 4
 RESUMABLE = (3, 4)
 #: Written before anything else of a campaign's start (see the layout above).
 MARKER = CAMPAIGN_MARKER
+#: The longest a finished run's record waits in memory in a campaign of more runs than a shard
+#: holds (:meth:`RunStore.write`); a kill loses at most these seconds of runs, which run again.
+FLUSH_SECONDS = 2.0
 #: The names a copied map file takes in a campaign folder.
 ARCHIVED_MAPS = ("map.csv", "map.tif", "map.tiff")
 #: Everything a campaign writes into its folder; ``--force`` removes these and nothing else.
@@ -158,6 +161,9 @@ class RunStore:
         self.found: dict[int, dict[str, Any]] = {}
         #: the shards that checked out and the runs they hold
         self.shards = shard_store.Shards()
+        #: sealed records not on disk yet (see :meth:`write`), since when the first waits
+        self.waiting: list[dict[str, Any]] = []
+        self.waiting_since = 0.0
         self.set_aside: list[str] = []
         #: other lines a resume says (the [report] settings it took from the campaign file)
         self.notes: list[str] = []
@@ -191,17 +197,26 @@ class RunStore:
         store.lock = lock
         return store
 
-    def close(self) -> None:
+    def close(self, quiet: bool = False) -> None:
+        """Write the records waiting in memory (Ctrl-C, SIGTERM, an error: the runs finished
+        so far stay; ``quiet``: a failure to is not raised over the error in flight) and let
+        go of the lock."""
         if self.lock is not None:
-            self.lock.release()
-            self.lock = None
+            try:
+                self.flush()
+            except OSError:
+                if not quiet:
+                    raise
+            finally:
+                self.lock.release()
+                self.lock = None
 
     def __enter__(self) -> RunStore:
         return self
 
     def __exit__(self, kind: type[BaseException] | None, exc: BaseException | None,
                  tb: TracebackType | None) -> None:
-        self.close()
+        self.close(quiet=exc is not None)
 
     @staticmethod
     def check(out: Path, campaign: Campaign, *, resume: bool = False, force: bool = False,
@@ -367,23 +382,33 @@ class RunStore:
             steps_digest = atomic_write_parquet(frame, self.steps_dir / f"{name}.parquet")
         data = json.loads(json.dumps(record.to_json(), default=json_default))
         sealed = seal({**data, "steps": steps_digest}, self.campaign.fingerprint)
-        atomic_write_text(self.runs_dir / f"{name}.json",
+        if len(self.campaign.runs) <= shard_store.SHARD_RUNS:
+            self._write_record(sealed)
+            return
+        # a campaign of more runs than a shard holds: its records wait in memory until a
+        # shard's worth is there (then one shard, without a file each), or until the first of
+        # them has waited FLUSH_SECONDS (then a file each, packed later)
+        if not self.waiting:
+            self.waiting_since = time.monotonic()
+        self.waiting.append(sealed)
+        if len(self.waiting) >= shard_store.SHARD_RUNS:
+            waiting, self.waiting = self.waiting, []
+            shard_store.publish(self.out, self.campaign, self.shards, waiting)
+        elif time.monotonic() - self.waiting_since >= FLUSH_SECONDS:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the records waiting in memory, a file each (see :meth:`write`)."""
+        waiting, self.waiting = self.waiting, []
+        for sealed in waiting:
+            self._write_record(sealed)
+
+    def _write_record(self, sealed: dict[str, Any]) -> None:
+        atomic_write_text(self.runs_dir / f"{sealed['index']:06d}.json",
                           json.dumps(sealed, default=json_default) + "\n")
-        self.found[record.index] = sealed
+        self.found[sealed["index"]] = sealed
         if len(self.found) >= shard_store.SHARD_RUNS:
             self._pack()
-
-    def write_many(self, records: list[RunRecord]) -> None:
-        """Store finished runs (without steps) as shards straight away, without a file per
-        record: a kill loses at most the shard being written.  For a caller that holds many
-        records at once (``bench/store_scale.py``)."""
-        sealed = []
-        for record in records:
-            data = json.loads(json.dumps(record.to_json(), default=json_default))
-            sealed.append(seal({**data, "steps": None}, self.campaign.fingerprint))
-        for start in range(0, len(sealed), shard_store.SHARD_RUNS):
-            shard_store.publish(self.out, self.campaign, self.shards,
-                                sealed[start:start + shard_store.SHARD_RUNS])
 
     def assemble(self) -> pd.DataFrame:
         """Build ``runs.parquet`` from the records on disk, in run order, and write it.
@@ -391,6 +416,7 @@ class RunStore:
         MissionsimError unless every run of the campaign has its one record: a campaign
         never reports success with runs missing.
         """
+        self.flush()
         table = self.runs_table()
         missing = table.missing()
         if len(missing):
