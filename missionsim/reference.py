@@ -462,7 +462,10 @@ def page() -> str:
         "## Campaign file (TOML)", "", *campaign_tables(), "",
         "## Output files", "",
         "A mission folder holds summary.json, steps.parquet and plans.parquet; a campaign "
-        "folder campaign.json (the manifest), runs/ (one record per run), runs.parquet, "
+        "folder campaign.json (the manifest, format 4), runs/ (one record per run, until a "
+        "thousand are packed), shards/ (the records packed a thousand runs to a parquet file, "
+        "and index.json naming each shard with its SHA-256: the commit of a shard; "
+        "docs/reliability.md), runs.parquet, "
         "summary.csv, steps/ (with --steps: the steps of every run, one parquet dataset with "
         "`run`, `case` and `replication` first), copies of its inputs, and the report's "
         "figures/, index.html and paired.csv.", *column_tables(), "",

@@ -38,7 +38,6 @@ def main() -> int:
     elif point == "before-index":
         shards.write_index = lambda *args, **kwargs: kill()
     elif point == "before-cleanup":
-        from missionsim.campaign import store
 
         real = shards.write_index
 

@@ -20,7 +20,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 from campaign_kit import TESTS, assert_same_rows
-from fault_kit import N_RUNS, assert_same_table, cli, copy_folder, env, one_line
+from fault_kit import N_RUNS, assert_same_table, cli, copy_folder, env
 
 from missionsim.campaign import assembly, shards
 from missionsim.campaign.records import seal
@@ -58,9 +58,12 @@ def _entries(folder):
 def test_a_sharded_campaign_has_the_reference_rows_and_resumes_as_a_no_op(
         sharded, fault_inputs, fault_reference, tmp_path, capsys, small_shards):
     assert _entries(sharded / "shards") == ["000000.parquet", "000001.parquet", "index.json"]
-    assert _entries(sharded / "runs") == ["000006.json", "000007.json"]
     index = json.loads((sharded / "shards" / "index.json").read_text())
-    assert [(e["first"], e["last"], e["rows"]) for e in index["shards"]] == [(0, 2, 3), (3, 5, 3)]
+    assert [e["rows"] for e in index["shards"]] == [3, 3]
+    packed = set(pq.read_table(sharded / "shards" / "000000.parquet").column("run").to_pylist())
+    packed |= set(pq.read_table(sharded / "shards" / "000001.parquet").column("run").to_pylist())
+    loose = {int(name[:6]) for name in _entries(sharded / "runs")}
+    assert len(packed) == 6 and len(loose) == 2 and packed | loose == set(range(N_RUNS))
     assert json.loads((sharded / MANIFEST).read_text())["format"] == 4
     assert_same_table(sharded, fault_reference[1])
     out = copy_folder(sharded, tmp_path / "out")
@@ -293,7 +296,20 @@ def test_a_report_of_an_unfinished_sharded_campaign_reads_the_shards(sharded, fa
 
     out = copy_folder(sharded, tmp_path / "out")
     (out / "runs.parquet").unlink()
-    (out / "runs" / "000007.json").unlink()
+    gone = _entries(out / "runs")[0]
+    (out / "runs" / gone).unlink()
     runs = read_runs(out, read_manifest(out))
-    assert list(runs.run) == list(range(N_RUNS - 1))
-    assert_same_rows(runs, fault_reference[1].iloc[:-1], check_dtype=False)
+    left = [i for i in range(N_RUNS) if i != int(gone[:6])]
+    assert list(runs.run) == left
+    reference = fault_reference[1]
+    assert_same_rows(runs, reference[reference.run.isin(left)], check_dtype=False)
+
+
+def test_a_dry_run_says_what_the_folder_holds_from_its_index(sharded, fault_inputs, tmp_path,
+                                                             capsys):
+    out = copy_folder(sharded, tmp_path / "out")
+    (out / "runs" / _entries(out / "runs")[0]).unlink()
+    code, stdout, _ = cli(capsys, "campaign", fault_inputs, "--out", out, "--dry-run")
+    assert code == 0
+    assert ("on disk: 2 shards of 6 runs (6 ok) and 1 records in runs/: about 7 of 8 runs "
+            "done, 1 to run") in stdout

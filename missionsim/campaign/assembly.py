@@ -19,7 +19,6 @@ memory, column for column and type for type, but it is written a window of runs 
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -29,7 +28,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from missionsim.campaign.shards import encode, kind_of, shard_meta
+from missionsim.campaign.shards import column_values, encode, kind_of, shard_meta
+from missionsim.campaign.table import SUMMARY_SCALARS, _dotted, runs_frame
 from missionsim.columns import IDENTITY, RUN
 
 #: Runs per row group of the streamed ``runs.parquet``.
@@ -73,8 +73,6 @@ def _present(table: pa.Table, key_sets: list, part: int, name: str) -> np.ndarra
 
 
 def _values(table: pa.Table, prefix: str, name: str) -> list[Any] | None:
-    from missionsim.campaign.shards import column_values
-
     return column_values(table, prefix, name)
 
 
@@ -84,8 +82,6 @@ class RunsTable:
 
     def __init__(self, sources: list[Source], n_runs: int, override_keys: list[str],
                  base: dict[str, Any]) -> None:
-        from missionsim.campaign.store import _dotted
-
         self.sources = sources
         self.n_runs = n_runs
         self.override_keys = override_keys
@@ -121,7 +117,8 @@ class RunsTable:
                 rows = wins & (keys == kid)
                 if rows.any():
                     t = tuple(s_keys)
-                    first[t] = min(first.get(t, math.inf), int(runs[rows].min()))  # type: ignore[arg-type]
+                    low = int(runs[rows].min())
+                    first[t] = min(first.get(t, low), low)
             names = {n for ks in key_sets for n in ks[1]}
             for name in names:
                 present = _present(table, key_sets, 1, name)
@@ -137,8 +134,6 @@ class RunsTable:
         ordered: dict[str, None] = {}
         for t, _ in sorted(first.items(), key=lambda kv: kv[1]):
             ordered.update(dict.fromkeys(t))
-        from missionsim.campaign.store import SUMMARY_SCALARS
-
         taken = {"seed", *self.override_keys}
         self.metric_keys = [k for k in (list(ordered) or SUMMARY_SCALARS) if k not in taken]
         for k in self.metric_keys:
@@ -166,8 +161,6 @@ class RunsTable:
 
     def _schema(self) -> pa.Schema:
         """The types :func:`runs_frame` gives a table of one value of each kind found."""
-        from missionsim.campaign.store import runs_frame
-
         width = max([1, *map(len, self.okinds.values()), *map(len, self.skinds.values())])
         okinds = {k: sorted(v) or ["none"] for k, v in self.okinds.items()}
         skinds = {k: sorted(v) for k, v in self.skinds.items()}

@@ -14,7 +14,7 @@ from missionsim.campaign.executors import make_executor
 from missionsim.campaign.model import Campaign
 from missionsim.campaign.progress import CampaignProgress
 from missionsim.campaign.spec import load_campaign
-from missionsim.campaign.store import SUMMARY_CSV, RunStore
+from missionsim.campaign.store import MANIFEST, SUMMARY_CSV, RunStore, folder_state
 from missionsim.campaign.summary import summarize
 from missionsim.campaign.worker import Job
 from missionsim.environment import check_environment
@@ -137,6 +137,8 @@ def dry_run(path: str | os.PathLike, out: str | os.PathLike | None = None,
         lines.append(f"sample {key}: {dist.name}({params})")
     state = "exists" if out_dir.exists() else "new"
     lines.append(f"output folder: {out_dir} ({state}); nothing was written")
+    if (out_dir / MANIFEST).is_file():
+        lines.append(f"on disk: {folder_state(out_dir, campaign.run_count)}")
     return lines
 
 

@@ -38,7 +38,6 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-import numpy as np
 import pandas as pd
 
 from missionsim.campaign import shards as shard_store
@@ -58,11 +57,11 @@ from missionsim.campaign.records import (
     seal,
     steps_problem,
 )
+from missionsim.campaign.table import SUMMARY_SCALARS, runs_frame
 from missionsim.campaign.worker import RunRecord
 from missionsim.columns import IDENTITY as IDENTITY_COLUMNS
-from missionsim.columns import RUN, one_kind
+from missionsim.columns import RUN
 from missionsim.errors import MissionsimError, ResultError, option
-from missionsim.kernel.mission import SUMMARY_SCALARS as MISSION_SUMMARY_SCALARS
 from missionsim.lock import LOCK_NAME, FolderLock
 from missionsim.outputs import (
     CAMPAIGN_MARKER,
@@ -77,7 +76,8 @@ from missionsim.outputs import (
 from missionsim.provenance import chosen_components, provenance
 
 __all__ = ["MANIFEST", "OWNED", "RUNS_DIR", "RUNS_TABLE", "SHARDS_DIR", "STEPS_DIR", "SUMMARY_CSV",
-           "RunStore", "read_manifest", "read_records", "read_runs", "runs_frame"]
+           "SUMMARY_SCALARS", "RunStore", "read_manifest", "read_records", "read_runs",
+           "runs_frame"]
 
 MANIFEST = "campaign.json"
 RUNS_TABLE = "runs.parquet"
@@ -626,6 +626,29 @@ def read_runs_table(path: Path) -> pd.DataFrame:
     return frame
 
 
+def folder_state(out: Path, runs: int) -> str:
+    """What a campaign folder holds, from its shard index and the names in ``runs/`` alone
+    (nothing is read or checked one by one, so it answers at once at 10^6 runs): for
+    ``--dry-run``; a resume checks all of it."""
+    index, why = shard_store.read_index(out)
+    entries = index["shards"] if index is not None else []
+    packed = {}
+    for e in entries:
+        packed[e["name"]] = (e["rows"], int(e.get("ok", e["rows"])))
+    ok = sum(o for _, o in packed.values())
+    try:
+        names = [e.name for e in os.scandir(out / RUNS_DIR)
+                 if re.match(r"^\d{6}\.json$", e.name)]
+    except OSError:
+        names = []
+    loose = len(names)
+    done = min(runs, ok + loose)
+    damaged = f"; {SHARDS_DIR}/{shard_store.INDEX} {why}" if why else ""
+    return (f"{len(packed)} shards of {sum(r for r, _ in packed.values())} runs ({ok} ok) and "
+            f"{loose} records in {RUNS_DIR}/: about {done} of {runs} runs done, "
+            f"{runs - done} to run (a resume checks them){damaged}")
+
+
 def read_runs(out: Path, manifest: dict[str, Any]) -> pd.DataFrame:
     """The runs of a campaign folder for a reader (``missionsim report``, ``compare``):
     ``runs.parquet`` when it is there (checked), else the runs finished so far, from the
@@ -652,46 +675,3 @@ def read_runs(out: Path, manifest: dict[str, Any]) -> pd.DataFrame:
                                                 if len(s.runs))])
     return RunsTable([*sources, *([journal] if journal else [])], n, override_keys,
                      base).to_pandas()
-
-
-#: The summary columns of a runs table whose runs all failed (the seed has its own column)
-SUMMARY_SCALARS = [k for k in MISSION_SUMMARY_SCALARS if k != "seed"]
-
-
-def runs_frame(records: dict[int, dict[str, Any]], override_keys: list[str],
-               base: dict[str, Any]) -> pd.DataFrame:
-    """One row per run: identity, status, the overridden keys' values, the summary scalars."""
-    summary_keys: dict[str, None] = {}
-    for i in sorted(records):
-        summary_keys.update(dict.fromkeys(records[i].get("summary", {})))
-    taken = {"seed", *override_keys}  # the seed column; an overridden top-level key (``name``)
-    metric_keys = [k for k in (list(summary_keys) or SUMMARY_SCALARS) if k not in taken]
-    defaults = {k: _dotted(base, k) for k in override_keys}
-    rows = []
-    for i in sorted(records):
-        r = records[i]
-        overrides = r.get("overrides", {})
-        summary = r.get("summary", {})
-        row = [r["case"], r["replication"], r["seed"], r["status"], r.get("error")]
-        row += [overrides.get(k, defaults[k]) for k in override_keys]
-        row += [summary.get(k, np.nan) for k in metric_keys]
-        row.append(i)
-        rows.append(row)
-    frame = pd.DataFrame(rows, columns=[*IDENTITY, *override_keys, *metric_keys, RUN])
-    frame["error"] = frame["error"].astype(pd.StringDtype())  # the same dtype with no failures
-    for k in metric_keys:  # a column of several kinds (int in some runs, text in others)
-        if frame[k].dtype == object:
-            frame[k] = pd.Series(one_kind(frame[k].tolist()), index=frame.index)
-    for k in override_keys:  # list values (vehicle.speeds) as text, so every column is flat
-        if frame[k].map(lambda v: isinstance(v, list)).any():
-            frame[k] = frame[k].map(json.dumps)
-    return frame
-
-
-def _dotted(data: dict[str, Any], key: str) -> Any:
-    node: Any = data
-    for part in key.split("."):
-        if not isinstance(node, dict) or part not in node:
-            return None
-        node = node[part]
-    return node
