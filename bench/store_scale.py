@@ -7,7 +7,9 @@ For each size a campaign file of four cases on a 12 x 10 random map is written (
 raised to the size) and every step runs in a fresh process, so that the peak memory printed is
 that step's (``ru_maxrss``: Python, numpy, pandas, pyarrow and the step):
 
-* ``load``: ``load_campaign`` (parse, validate, expand the runs, fingerprint them);
+* ``load``: ``load_campaign`` (parse, validate, expand the runs, fingerprint them); the
+  campaign it gives is pickled, and the later steps start from it, so that they time the
+  store alone (``report`` loads no campaign);
 * ``write``: ``RunStore.open`` and ``RunStore.write`` of one synthetic record per run (1 % of
   them failed), as the campaign's supervisor does when its workers hand them over;
 * ``resume``: ``RunStore.open(..., resume=True)`` and ``pending()``: every record checked, the
@@ -100,10 +102,17 @@ def synthetic_records(campaign):
 
 def run_step(step: str, path: Path, out: Path) -> dict:
     """One step in this process; what it measured."""
+    import pickle
+
     from missionsim.campaign.spec import load_campaign
 
     start = time.perf_counter()
-    campaign = load_campaign(path)
+    saved = path.parent / "campaign.pickle"
+    if step == "load" or not saved.is_file():
+        campaign = load_campaign(path)
+        saved.write_bytes(pickle.dumps(campaign))
+    else:  # the campaign as the load step left it: the steps time the store alone
+        campaign = pickle.loads(saved.read_bytes())
     loaded = time.perf_counter() - start
     result: dict = {"runs": len(campaign.runs)}
     start = time.perf_counter()

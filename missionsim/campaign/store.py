@@ -90,7 +90,10 @@ RESUMABLE = (3, 4)
 MARKER = CAMPAIGN_MARKER
 #: The longest a finished run's record waits in memory in a campaign of more runs than a shard
 #: holds (:meth:`RunStore.write`); a kill loses at most these seconds of runs, which run again.
-FLUSH_SECONDS = 2.0
+FLUSH_SECONDS = 5.0
+#: The fewest records written as a shard of their own when they have waited FLUSH_SECONDS
+#: (fewer go a file each); a campaign of 10^6 runs has at most 10^4 shards.
+MIN_SHARD = 100
 #: The names a copied map file takes in a campaign folder.
 ARCHIVED_MAPS = ("map.csv", "map.tif", "map.tiff")
 #: Everything a campaign writes into its folder; ``--force`` removes these and nothing else.
@@ -386,20 +389,22 @@ class RunStore:
             self._write_record(sealed)
             return
         # a campaign of more runs than a shard holds: its records wait in memory until a
-        # shard's worth is there (then one shard, without a file each), or until the first of
-        # them has waited FLUSH_SECONDS (then a file each, packed later)
+        # shard's worth is there, or until the first of them has waited FLUSH_SECONDS (or
+        # the campaign ends)
         if not self.waiting:
             self.waiting_since = time.monotonic()
         self.waiting.append(sealed)
-        if len(self.waiting) >= shard_store.SHARD_RUNS:
-            waiting, self.waiting = self.waiting, []
-            shard_store.publish(self.out, self.campaign, self.shards, waiting)
-        elif time.monotonic() - self.waiting_since >= FLUSH_SECONDS:
+        if (len(self.waiting) >= shard_store.SHARD_RUNS
+                or time.monotonic() - self.waiting_since >= FLUSH_SECONDS):
             self.flush()
 
     def flush(self) -> None:
-        """Write the records waiting in memory, a file each (see :meth:`write`)."""
+        """Write the records waiting in memory (see :meth:`write`): as one shard when there
+        are at least :data:`MIN_SHARD` of them, else a file each (packed later)."""
         waiting, self.waiting = self.waiting, []
+        if len(waiting) >= MIN_SHARD:
+            shard_store.publish(self.out, self.campaign, self.shards, waiting)
+            return
         for sealed in waiting:
             self._write_record(sealed)
 
