@@ -313,3 +313,27 @@ def test_a_dry_run_says_what_the_folder_holds_from_its_index(sharded, fault_inpu
     assert code == 0
     assert ("on disk: 2 shards of 6 runs (6 ok) and 1 records in runs/: about 7 of 8 runs "
             "done, 1 to run") in stdout
+
+
+def test_records_that_waited_too_long_go_a_file_each_and_are_packed(fault_inputs,
+                                                                     fault_reference, tmp_path,
+                                                                     monkeypatch, small_shards):
+    """FLUSH_SECONDS = 0: every record has waited too long when it arrives, and one record is
+    fewer than MIN_SHARD: it is written as a file; three files are packed into a shard."""
+    from missionsim.campaign import load_campaign, store
+    from missionsim.campaign.worker import RunRecord
+
+    monkeypatch.setattr(store, "FLUSH_SECONDS", 0.0)
+    campaign = load_campaign(fault_inputs)
+    out = tmp_path / "out"
+    seen = []
+    with store.RunStore.open(out, campaign) as st:
+        for i in range(N_RUNS):
+            data = json.loads((fault_reference[0] / "runs" / f"{i:06d}.json").read_text())
+            fields = {k: data[k] for k in ("index", "run_id", "case", "replication", "seed",
+                                           "status", "error", "overrides", "summary")}
+            st.write(RunRecord(**fields))
+            seen.append((len(_entries(out / "runs")), len(st.shards.entries)))
+        runs = st.assemble()
+    assert seen == [(1, 0), (2, 0), (0, 1), (1, 1), (2, 1), (0, 2), (1, 2), (2, 2)]
+    assert_same_rows(runs, fault_reference[1])
