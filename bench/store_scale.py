@@ -11,7 +11,8 @@ that step's (``ru_maxrss``: Python, numpy, pandas, pyarrow and the step):
   campaign it gives is pickled, and the later steps start from it, so that they time the
   store alone (``report`` loads no campaign);
 * ``write``: ``RunStore.open`` and ``RunStore.write`` of one synthetic record per run (1 % of
-  them failed), as the campaign's supervisor does when its workers hand them over;
+  them failed), as the campaign's supervisor does when its workers hand them over (the
+  records are made ten thousand at a time outside the clock);
 * ``resume``: ``RunStore.open(..., resume=True)`` and ``pending()``: every record checked, the
   runs still to do planned (none: a no-op resume);
 * ``assemble``: ``RunStore.assemble()``, ``runs.parquet`` written (and read back);
@@ -27,6 +28,7 @@ The same script measures any checkout: run it with ``PYTHONPATH`` at the checkou
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import resource
@@ -121,9 +123,20 @@ def run_step(step: str, path: Path, out: Path) -> dict:
     elif step == "write":
         from missionsim.campaign.store import RunStore
 
+        timed = 0.0
+        made = synthetic_records(campaign)
         with RunStore.open(out, campaign, force=True) as store:
-            for record in synthetic_records(campaign):
-                store.write(record)
+            timed = time.perf_counter() - start
+            while True:  # made a chunk at a time outside the clock: the store's time alone
+                chunk = list(itertools.islice(made, 10_000))
+                if not chunk:
+                    break
+                start = time.perf_counter()
+                for record in chunk:
+                    store.write(record)
+                timed += time.perf_counter() - start
+            start = time.perf_counter()
+        result["seconds"] = timed + time.perf_counter() - start
     elif step == "resume":
         from missionsim.campaign.store import RunStore
 

@@ -235,6 +235,8 @@ RECORD_SETS = {
     "failed runs make int columns float": [
         _record(0, summary={"n": 3, "o": "goal"}), _record(1, "failed"),
         _record(2, summary={"n": 4, "o": "goal"})],
+    "a source of failed runs only": [_record(0, summary={"n": 3}), _record(1, summary={"n": 4}),
+                                     _record(2, "failed"), _record(3, "failed")],
     "an observer of several kinds": [_record(0, summary={"v": 1}), _record(1, summary={"v": "s"}),
                                      _record(2, summary={"v": 2.5}),
                                      _record(3, summary={"v": None})],

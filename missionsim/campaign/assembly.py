@@ -101,45 +101,59 @@ class RunsTable:
     # ---- pass 2: kinds, column order, types --------------------------------------------------
 
     def _plan(self) -> None:
-        okinds: dict[str, set[str]] = {k: set() for k in self.override_keys}
-        skinds: dict[str, set[str]] = {}
+        """The kinds of every column's winning values (``missing``: a run whose record lacks
+        the key), the order of the summary columns, and the table's types."""
+        kinds: dict[str, set[str]] = {f"o:{k}": set() for k in self.override_keys}
+        present: dict[str, int] = {}  # winning rows that have the key
         first: dict[tuple[str, ...], int] = {}
+        winners = 0
         for s in self.sources:
             assert s.wins is not None
             if not s.wins.any():
                 continue
+            winners += int(s.wins.sum())
+            meta = shard_meta(s.load([]))
+            if s.wins.all() and "counts" in meta:  # every row wins: the shard's own summary
+                for (o_keys, s_keys), low, count in zip(meta["key_sets"], meta["first"],
+                                                        meta["counts"]):
+                    first[tuple(s_keys)] = min(first.get(tuple(s_keys), low), low)
+                    for name in [*(f"o:{k}" for k in o_keys), *(f"s:{k}" for k in s_keys)]:
+                        present[name] = present.get(name, 0) + count
+                for name, found in meta["kinds"].items():
+                    kinds.setdefault(name, set()).update(found)
+                continue
             table = s.load(None)
             key_sets = shard_meta(table).get("key_sets", [])
             keys = table.column("keys").to_numpy()
-            wins = s.wins
-            runs = s.runs
             for kid, (_, s_keys) in enumerate(key_sets):
-                rows = wins & (keys == kid)
+                rows = s.wins & (keys == kid)
                 if rows.any():
-                    t = tuple(s_keys)
-                    low = int(runs[rows].min())
-                    first[t] = min(first.get(t, low), low)
-            names = {n for ks in key_sets for n in ks[1]}
-            for name in names:
-                present = _present(table, key_sets, 1, name)
-                kinds = skinds.setdefault(name, set())
-                kinds |= self._kinds(table, "s", name, wins & present)
-                if (wins & ~present).any():
-                    kinds.add("missing")
-            for name in self.override_keys:
-                present = _present(table, key_sets, 0, name)
-                okinds[name] |= self._kinds(table, "o", name, wins & present)
-                if (wins & ~present).any():
-                    okinds[name].add(kind_of(self.defaults[name]))
+                    low = int(s.runs[rows].min())
+                    first[tuple(s_keys)] = min(first.get(tuple(s_keys), low), low)
+            for part, prefix in ((0, "o"), (1, "s")):
+                for name in {n for ks in key_sets for n in ks[part]}:
+                    rows = s.wins & _present(table, key_sets, part, name)
+                    present[f"{prefix}:{name}"] = (present.get(f"{prefix}:{name}", 0)
+                                                   + int(rows.sum()))
+                    kinds.setdefault(f"{prefix}:{name}", set()).update(
+                        self._kinds(table, prefix, name, rows))
         ordered: dict[str, None] = {}
         for t, _ in sorted(first.items(), key=lambda kv: kv[1]):
             ordered.update(dict.fromkeys(t))
         taken = {"seed", *self.override_keys}
         self.metric_keys = [k for k in (list(ordered) or SUMMARY_SCALARS) if k not in taken]
+        self.okinds = {}
+        for k in self.override_keys:
+            found = kinds.get(f"o:{k}", set())
+            if present.get(f"o:{k}", 0) < winners:  # a run that does not override it
+                found = found | {kind_of(self.defaults[k])}
+            self.okinds[k] = found
+        self.skinds = {}
         for k in self.metric_keys:
-            skinds.setdefault(k, set()).add("missing") if k not in ordered else None
-        self.okinds = okinds
-        self.skinds = {k: skinds[k] for k in self.metric_keys}
+            found = kinds.get(f"s:{k}", set())
+            if present.get(f"s:{k}", 0) < winners:
+                found = found | {"missing"}
+            self.skinds[k] = found
         self.schema = self._schema()
 
     @staticmethod

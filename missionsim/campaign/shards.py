@@ -104,9 +104,21 @@ def encode(records: Sequence[dict[str, Any]]) -> pa.Table:
                 columns[f"j:{prefix}:{name}"] = pa.array(
                     [None if v is None and name not in r[part] else json.dumps(v)
                      for v, r in zip(values, records)], pa.string())
+    found: dict[str, set[str]] = {}  # the kinds of the values of each o: and s: key
+    for r in records:
+        for prefix, part in (("o", "overrides"), ("s", "summary")):
+            for name, v in r[part].items():
+                found.setdefault(f"{prefix}:{name}", set()).add(kind_of(v))
+    first: list[int | None] = [None] * len(key_sets)
+    counts = [0] * len(key_sets)
+    for r, kid in zip(records, keys):
+        first[kid] = r["index"] if first[kid] is None else first[kid]  # in run order
+        counts[kid] += 1
     meta = {"missionsim": json.dumps({
         "fingerprint": fingerprints.pop() if fingerprints else None,
-        "key_sets": [[list(o), list(s)] for o, s in key_sets]})}
+        "key_sets": [[list(o), list(s)] for o, s in key_sets],
+        "kinds": {k: sorted(v) for k, v in found.items()}, "first": first,
+        "counts": counts})}
     return pa.table(columns).replace_schema_metadata(meta)
 
 
