@@ -250,18 +250,19 @@ def identity_arrays(campaign: Campaign) -> dict[str, np.ndarray]:
     runs = campaign.runs
     return {"case": np.array([s.case for s in runs], dtype=object),
             "replication": np.fromiter((s.replication for s in runs), np.int64, len(runs)),
-            "seed": np.fromiter((s.seed for s in runs), np.int64, len(runs)),
-            "run_id": np.array([s.run_id for s in runs], dtype=object)}
+            "seed": np.fromiter((s.seed for s in runs), np.int64, len(runs))}
 
 
-READ_COLUMNS = ("run", "run_id", "case", "replication", "seed", "status", "error", "steps",
-                "digest")
+#: The columns a resume reads of every shard; with --steps also :data:`STEPS_COLUMNS`
+READ_COLUMNS = ("run", "case", "replication", "seed", "status", "error")
+STEPS_COLUMNS = ("digest", "steps", "s:travel_steps")
 
 
 def shard_problem(path: Path, entry: dict[str, Any], campaign: Campaign,
-                  ids: dict[str, np.ndarray]) -> tuple[str | None, pa.Table | None]:
+                  ids: dict[str, np.ndarray], steps: bool = False
+                  ) -> tuple[str | None, pa.Table | None]:
     """Why the shard at ``path`` is not the one ``entry`` names, of this campaign, or None and
-    its identity columns (and ``s:travel_steps``)."""
+    its identity columns (and, with ``steps``, :data:`STEPS_COLUMNS`)."""
     import pyarrow.parquet as pq
 
     if path.is_symlink() or not path.is_file():
@@ -272,8 +273,7 @@ def shard_problem(path: Path, entry: dict[str, Any], campaign: Campaign,
                 "or replaced after it was published)"), None
     try:
         meta = pq.read_schema(path)
-        columns = [*READ_COLUMNS, *(["s:travel_steps"] if "s:travel_steps" in meta.names
-                                    else [])]
+        columns = [*READ_COLUMNS, *(c for c in STEPS_COLUMNS if steps and c in meta.names)]
         table = pq.read_table(path, columns=columns)
         table = table.replace_schema_metadata(meta.metadata)
     except Exception as e:  # not parquet, unreadable
@@ -289,7 +289,7 @@ def shard_problem(path: Path, entry: dict[str, Any], campaign: Campaign,
                f"this campaign (it has {n} runs)", None
     if len(np.unique(run)) != len(run):
         return "holds a run twice", None
-    for key in ("case", "replication", "seed", "run_id"):
+    for key in ("case", "replication", "seed"):
         got = table.column(key).to_numpy(zero_copy_only=False)
         bad = np.flatnonzero(got != ids[key][run])
         if len(bad):
@@ -303,9 +303,10 @@ def shard_problem(path: Path, entry: dict[str, Any], campaign: Campaign,
     return None, table
 
 
-def scan(out: Path, campaign: Campaign, set_aside: Any) -> Shards:
+def scan(out: Path, campaign: Campaign, set_aside: Any, steps: bool = False) -> Shards:
     """Check the index and every shard of ``out/shards`` (``set_aside(path, why, runs)``
-    moves a file away and gives the line that says so); what can be trusted."""
+    moves a file away and gives the line that says so); what can be trusted.  The rows'
+    digests and steps are read with ``steps`` only (:func:`row_digests` reads them later)."""
     found = Shards()
     folder = out / SHARDS_DIR
     if not folder.is_dir():
@@ -330,7 +331,7 @@ def scan(out: Path, campaign: Campaign, set_aside: Any) -> Shards:
                                    "as a shard; the entry is not counted")
             continue
         named.add(entry["name"])
-        problem, table = shard_problem(path, entry, campaign, ids)
+        problem, table = shard_problem(path, entry, campaign, ids, steps)
         if problem is not None:
             runs = entry["rows"]
             if path.exists() or path.is_symlink():
@@ -343,12 +344,12 @@ def scan(out: Path, campaign: Campaign, set_aside: Any) -> Shards:
         position = len(found.entries)
         found.entries.append(entry)
         digests.add(entry["sha256"])
-        travel = (table.column("s:travel_steps").to_pylist()
-                  if "s:travel_steps" in table.column_names else [None] * table.num_rows)
-        for run, status, digest, steps, t in zip(
-                table.column("run").to_pylist(), table.column("status").to_pylist(),
-                table.column("digest").to_pylist(), table.column("steps").to_pylist(), travel):
-            found.held[run] = (position, status, digest, steps, t)  # a later shard's row wins
+        none = [None] * table.num_rows
+        extra = [table.column(c).to_pylist() if c in table.column_names else none
+                 for c in STEPS_COLUMNS]
+        for run, status, digest, digests_steps, t in zip(
+                table.column("run").to_pylist(), table.column("status").to_pylist(), *extra):
+            found.held[run] = (position, status, digest, digests_steps, t)  # a later one wins
     found.next = max([found.next, *(int(m.group(1)) + 1 for e in found.entries
                                     if (m := SHARD_NAME.match(e["name"])))])
     for entry in sorted(os.scandir(folder), key=lambda e: e.name):
@@ -363,6 +364,25 @@ def scan(out: Path, campaign: Campaign, set_aside: Any) -> Shards:
         found.set_aside.append(set_aside(path, "is not a shard the index names (a copy, or a "
                                          "file of someone else's)", None))
     return found
+
+
+def row_digests(out: Path, found: Shards, runs: Iterable[int]) -> dict[int, str]:
+    """The record digest of each of ``runs`` in the shard that holds it."""
+    import pyarrow.parquet as pq
+
+    wanted: dict[int, set[int]] = {}
+    for run in runs:
+        if run in found.held:
+            wanted.setdefault(found.held[run][0], set()).add(run)
+    digests: dict[int, str] = {}
+    for position, chosen in wanted.items():
+        path = out / SHARDS_DIR / found.entries[position]["name"]
+        table = pq.read_table(path, columns=["run", "digest"])
+        for run, digest in zip(table.column("run").to_pylist(),
+                               table.column("digest").to_pylist()):
+            if run in chosen:
+                digests[run] = digest
+    return digests
 
 
 def read_sources(out: Path, entries: Iterable[dict[str, Any]]) -> Iterable[tuple[dict, Path]]:

@@ -310,12 +310,14 @@ class RunStore:
                                       f"over with {option('force')}")
             folder.mkdir(exist_ok=True)
         store.shards = shard_store.scan(out, campaign, lambda path, why, runs: _set_aside(
-            out, path, why, then=None if runs is None else f"; its {runs} runs run again"))
+            out, path, why, then=None if runs is None else f"; its {runs} runs run again"),
+            store.steps)
         held = store.shards.held
         found = scan(out, campaign, store.steps, {i: h[1] for i, h in held.items()})
         store.found, store.set_aside = found.records, store.shards.set_aside + found.set_aside
+        packed = shard_store.row_digests(out, store.shards, found.records)
         for index in [i for i, r in found.records.items()
-                      if i in held and held[i][2] == r.get("digest")]:
+                      if i in packed and packed[i] == r.get("digest")]:
             # packed and committed by a publication killed before it removed the record
             (store.runs_dir / f"{index:06d}.json").unlink(missing_ok=True)
             del store.found[index]
