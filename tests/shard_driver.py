@@ -8,6 +8,9 @@ shard's publication (tests/test_campaign_shards.py).
 * ``before-cleanup``: the first shard is in the index, the records it packed are still in
   ``runs/`` (a resume that packs the records of a folder of format 3);
 * ``none``: no kill (shards of 3 runs only).
+
+Records never wait too long (``FLUSH_SECONDS``): a shard is written every 3 runs, however
+slowly the machine runs them.
 """
 
 from __future__ import annotations
@@ -19,10 +22,11 @@ import sys
 
 def main() -> int:
     point, *argv = sys.argv[1:]
-    from missionsim.campaign import shards
+    from missionsim.campaign import shards, store
     from missionsim.cli import main as cli
 
     shards.SHARD_RUNS = 3
+    store.FLUSH_SECONDS = 1e9  # a shard every 3 runs however slow they are
     kill = lambda: os.kill(os.getpid(), signal.SIGKILL)  # noqa: E731
     if point == "mid-shard":
         import pyarrow.parquet as pq

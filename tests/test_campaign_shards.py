@@ -29,7 +29,11 @@ from missionsim.campaign.store import MANIFEST, MARKER, runs_frame
 
 @pytest.fixture
 def small_shards(monkeypatch):
+    """Shards of 3 runs, one every 3 runs however slowly they run."""
+    from missionsim.campaign import store
+
     monkeypatch.setattr(shards, "SHARD_RUNS", 3)
+    monkeypatch.setattr(store, "FLUSH_SECONDS", 1e9)
 
 
 @pytest.fixture(scope="module")
