@@ -404,7 +404,7 @@ class RunStore:
         """Write the records waiting in memory (see :meth:`write`): as one shard when there
         are at least :data:`MIN_SHARD` of them, else a file each (packed later)."""
         waiting, self.waiting = self.waiting, []
-        if len(waiting) >= MIN_SHARD:
+        if len(waiting) >= min(MIN_SHARD, shard_store.SHARD_RUNS):
             shard_store.publish(self.out, self.campaign, self.shards, waiting)
             return
         for sealed in waiting:
