@@ -16,7 +16,7 @@ from missionsim.campaign.executors import make_executor
 from missionsim.campaign.model import Campaign, RunSpec
 from missionsim.campaign.progress import CampaignProgress
 from missionsim.campaign.spec import load_campaign, split_settings
-from missionsim.campaign.store import SUMMARY_CSV, RunStore
+from missionsim.campaign.store import MANIFEST, SUMMARY_CSV, RunStore, folder_state
 from missionsim.campaign.summary import summarize
 from missionsim.campaign.worker import Job, execute
 from missionsim.environment import check_environment
@@ -159,6 +159,8 @@ def dry_run(path: str | os.PathLike, out: str | os.PathLike | None = None,
                                timed)
     state = "exists" if out_dir.exists() else "new"
     lines.append(f"output folder: {out_dir} ({state}); nothing was written")
+    if (out_dir / MANIFEST).is_file():
+        lines.append(f"on disk: {folder_state(out_dir, campaign.run_count)}")
     return lines
 
 
