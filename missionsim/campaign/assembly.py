@@ -76,6 +76,15 @@ def _values(table: pa.Table, prefix: str, name: str) -> list[Any] | None:
     return column_values(table, prefix, name)
 
 
+def _chooser_of(key: str) -> str | None:
+    """The dotted key that chooses the component of ``key``'s section (``cost.method``), or
+    None for a section no plugin fills."""
+    from missionsim.config.schema import PLUGIN_SECTIONS
+
+    kind = PLUGIN_SECTIONS.get(key.partition(".")[0])
+    return f"{key.partition('.')[0]}.{kind.key}" if kind is not None else None
+
+
 class RunsTable:
     """The runs table of some sources, computed in passes over them and written in windows
     (``to_parquet``: what :func:`missionsim.outputs.atomic_write_parquet` calls)."""
@@ -85,7 +94,13 @@ class RunsTable:
         self.sources = sources
         self.n_runs = n_runs
         self.override_keys = override_keys
+        self.base = base
         self.defaults = {k: _dotted(base, k) for k in override_keys}
+        #: a key whose section's component some run chooses (``cost.epsilon`` beside
+        #: ``cost.method``): its value where a run does not set it depends on that run's choice
+        #: (:func:`missionsim.campaign.expansion.unset_value`), as in :func:`runs_frame`
+        self.choosers = {k: c for k in override_keys
+                         if (c := _chooser_of(k)) is not None and c in override_keys and c != k}
         owner = np.full(n_runs, -1, dtype=np.int64)
         for i, s in enumerate(sources):
             owner[s.runs] = i
@@ -147,6 +162,8 @@ class RunsTable:
             found = kinds.get(f"o:{k}", set())
             if present.get(f"o:{k}", 0) < winners:  # a run that does not override it
                 found = found | {kind_of(self.defaults[k])}
+                if k in self.choosers:  # or the default of another component, or none
+                    found = found | {"none"}
             self.okinds[k] = found
         self.skinds = {}
         for k in self.metric_keys:
@@ -207,6 +224,8 @@ class RunsTable:
         python = (("json" in kinds) if part == 0 else
                   ("str" in kinds and numeric) or ("bool" in numeric and len(numeric) > 1))
         default = self.defaults.get(name) if part == 0 else None
+        if part == 0 and name in self.choosers and not present.all():
+            return self._chosen_column(table, key_sets, name, present, typ, kinds)
         typed = f"{prefix}:{name}" in table.column_names
         if not python and (typed or not present.any()):
             if typed:
@@ -227,6 +246,22 @@ class RunsTable:
                    for v in out]
         else:
             out = [int(v) if isinstance(v, bool) else v for v in out]
+        return pa.array(out, type=typ, from_pandas=True)
+
+    def _chosen_column(self, table: pa.Table, key_sets: list, name: str, present: np.ndarray,
+                       typ: pa.DataType, kinds: set) -> pa.Array:
+        """An override column whose unset value depends on the component each run chooses."""
+        from missionsim.campaign.expansion import unset_value
+
+        n = table.num_rows
+        chooser = self.choosers[name]
+        chosen = _values(table, "o", chooser) or [None] * n
+        chose = _present(table, key_sets, 0, chooser)
+        values = _values(table, "o", name) or [None] * n
+        out = [v if p else unset_value(name, {chooser: c} if cp else {}, self.base)
+               for v, p, c, cp in zip(values, present, chosen, chose)]
+        if "json" in kinds:
+            out = [json.dumps(v) for v in out]
         return pa.array(out, type=typ, from_pandas=True)
 
     def _piece(self, table: pa.Table) -> pa.Table:
