@@ -28,8 +28,9 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from missionsim.campaign.expansion import dotted_value
 from missionsim.campaign.shards import column_values, encode, kind_of, shard_meta
-from missionsim.campaign.table import SUMMARY_SCALARS, _dotted, runs_frame
+from missionsim.campaign.table import SUMMARY_SCALARS, runs_frame
 from missionsim.columns import IDENTITY, RUN
 
 #: Runs per row group of the streamed ``runs.parquet``.
@@ -95,7 +96,7 @@ class RunsTable:
         self.n_runs = n_runs
         self.override_keys = override_keys
         self.base = base
-        self.defaults = {k: _dotted(base, k) for k in override_keys}
+        self.defaults = {k: dotted_value(base, k) for k in override_keys}
         #: a key whose section's component some run chooses (``cost.epsilon`` beside
         #: ``cost.method``): its value where a run does not set it depends on that run's choice
         #: (:func:`missionsim.campaign.expansion.unset_value`), as in :func:`runs_frame`

@@ -70,10 +70,10 @@ def unset_value(key: str, overrides: dict[str, Any], base: dict[str, Any]) -> An
     from missionsim.sections import builtin_keys
 
     section, _, leaf = key.partition(".")
-    base_value = _dotted_or_none(base, key)
+    base_value = dotted_value(base, key)
     kind = PLUGIN_SECTIONS.get(section)
     chooser = f"{section}.{kind.key}" if kind is not None else None
-    if kind is None or chooser not in overrides or overrides[chooser] == _dotted_or_none(
+    if kind is None or chooser not in overrides or overrides[chooser] == dotted_value(
             base, chooser):
         return base_value
     reg = plugins.registry()
@@ -90,7 +90,9 @@ def unset_value(key: str, overrides: dict[str, Any], base: dict[str, Any]) -> An
 _PARIS_KEYS = ("p1", "p2", "p3")
 
 
-def _dotted_or_none(data: dict[str, Any], key: str) -> Any:
+def dotted_value(data: dict[str, Any], key: str) -> Any:
+    """The value of a dotted key in a nested dict (``Scenario.to_dict()``); None when it has no
+    such key (a fault model's p1 that the model does not use)."""
     node: Any = data
     for part in key.split("."):
         if not isinstance(node, dict) or part not in node:

@@ -50,11 +50,3 @@ def runs_frame(records: dict[int, dict[str, Any]], override_keys: list[str],
             frame[k] = frame[k].map(json.dumps)
     return frame
 
-
-def _dotted(data: dict[str, Any], key: str) -> Any:
-    node: Any = data
-    for part in key.split("."):
-        if not isinstance(node, dict) or part not in node:
-            return None
-        node = node[part]
-    return node

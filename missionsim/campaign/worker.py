@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from missionsim import plugins
-from missionsim.campaign.expansion import build_scenario
+from missionsim.campaign.expansion import build_scenario, dotted_value
 from missionsim.campaign.model import RunSpec
 from missionsim.config import Scenario
 from missionsim.errors import MissionsimError, describe
@@ -173,7 +173,7 @@ def execute(spec: RunSpec, job: Job) -> RunRecord:
     try:
         scenario = run_scenario(job.base, spec)
         resolved = scenario.to_dict()
-        overrides = {k: _dotted(resolved, k) for k in spec.overrides}
+        overrides = {k: dotted_value(resolved, k) for k in spec.overrides}
         result = run_mission(scenario)
     except Exception as exc:  # a run never raises out of a campaign
         return RunRecord.failed(spec, describe(exc))
@@ -220,14 +220,3 @@ def run_chunk(specs: list[RunSpec], job: Job) -> list[RunRecord]:
     except Exception as exc:
         raise WorkerStartError(describe(exc)) from None
     return [execute(spec, job) for spec in specs]
-
-
-def _dotted(data: dict[str, Any], key: str) -> Any:
-    """The value of a dotted key; None when the run's scenario has no such key (a fault
-    model's p1 that the model does not use)."""
-    node: Any = data
-    for part in key.split("."):
-        if not isinstance(node, dict) or part not in node:
-            return None
-        node = node[part]
-    return node
