@@ -79,6 +79,31 @@ def particle_predict_reference(model: Any, particles: np.ndarray, drives: np.nda
     return out_f, out_first
 
 
+def reweight(pf: Any, neg_loglik: np.ndarray) -> None:
+    """A bootstrap particle filter's measurement step: multiply ``pf.weights`` by
+    exp(-``neg_loglik``) of each particle and normalise; resample ``pf.particles``
+    systematically when the effective sample size falls below ``pf.threshold`` x ``pf.n``.
+    Shared by the scalar and the state particle filters."""
+    logw = np.log(np.maximum(pf.weights, 1e-300)) - neg_loglik
+    w = np.exp(logw - logw.max())
+    w /= w.sum()
+    if 1.0 / float(w @ w) < pf.threshold * pf.n:
+        pf.particles = pf.particles[systematic_resample(w, pf.rng)]
+        w = np.full(pf.n, 1.0 / pf.n)
+        pf.resamples += 1
+        pf._uniform = True
+    else:
+        pf._uniform = False
+    pf.weights = w
+
+
+def equal_weight_particles(pf: Any) -> np.ndarray:
+    """A particle filter's particles as an equally weighted sample (resampled if weighted)."""
+    if pf._uniform:
+        return pf.particles
+    return pf.particles[systematic_resample(pf.weights, pf.rng)]
+
+
 def sample_cvar(samples: np.ndarray, fvar: np.ndarray, risk: float) -> np.ndarray:
     """CVaR_risk of equally weighted draws (n, S) with their risk-quantile ``fvar`` (n,):
     FVaR + E[(f - FVaR)+] / (1 - risk) (Rockafellar-Uryasev, exact for the empirical
@@ -170,23 +195,11 @@ class ParticlePrognoser:
 
     def update(self, measurement: float) -> None:
         r = self.particles - measurement
-        logw = np.log(np.maximum(self.weights, 1e-300)) - 0.5 * r * r / self.measurement_var
-        w = np.exp(logw - logw.max())
-        w /= w.sum()
-        if 1.0 / float(w @ w) < self.threshold * self.n:
-            self.particles = self.particles[systematic_resample(w, self.rng)]
-            w = np.full(self.n, 1.0 / self.n)
-            self.resamples += 1
-            self._uniform = True
-        else:
-            self._uniform = False
-        self.weights = w
+        reweight(self, 0.5 * r * r / self.measurement_var)
 
     def equal_weight_particles(self) -> np.ndarray:
         """The current particles as an equally weighted sample (resampled if weighted)."""
-        if self._uniform:
-            return self.particles
-        return self.particles[systematic_resample(self.weights, self.rng)]
+        return equal_weight_particles(self)
 
     def predict(self, drives: np.ndarray, n_ticks: np.ndarray) -> Prediction:
         drives = np.ascontiguousarray(np.atleast_2d(drives), dtype=np.float64)
@@ -277,22 +290,10 @@ class StateParticles:
     def update(self, measurement: Any) -> None:
         z = np.atleast_1d(np.asarray(measurement, dtype=float))
         r = np.asarray(self.model.output(self.particles), dtype=float) - z
-        logw = np.log(np.maximum(self.weights, 1e-300)) - 0.5 * (r * r / self.R).sum(axis=1)
-        w = np.exp(logw - logw.max())
-        w /= w.sum()
-        if 1.0 / float(w @ w) < self.threshold * self.n:
-            self.particles = self.particles[systematic_resample(w, self.rng)]
-            w = np.full(self.n, 1.0 / self.n)
-            self.resamples += 1
-            self._uniform = True
-        else:
-            self._uniform = False
-        self.weights = w
+        reweight(self, 0.5 * (r * r / self.R).sum(axis=1))
 
     def equal_weight_particles(self) -> np.ndarray:
-        if self._uniform:
-            return self.particles
-        return self.particles[systematic_resample(self.weights, self.rng)]
+        return equal_weight_particles(self)
 
     def predict(self, drives: np.ndarray, n_ticks: np.ndarray) -> Prediction:
         drives = np.atleast_2d(np.asarray(drives, dtype=float))
