@@ -31,22 +31,6 @@ from missionsim.sections import (
 __all__ = ["NAME_MAX", "PLUGIN_KEYS", "RANDOM_MAP_KEYS", "SCHEMA", "converter_kind",
            "dir_name_problem", "key_label", "random_only_keys", "reject_unknown", "rule_text"]
 
-def _nonempty(s: Any) -> str | None:
-    return None if str(s).strip() else "must be a non-empty string (EPSG:32633, or WKT)"
-_nonempty.text = "non-empty"  # type: ignore[attr-defined]
-
-
-def _invertible(t: Any) -> str | None:
-    """A geotransform [a, b, c, d, e, f] must be finite and map cells to an area (a e - b d)."""
-    import math
-
-    if not all(math.isfinite(v) for v in t):
-        return f"must be finite, got {list(t)}"
-    if t[0] * t[4] - t[1] * t[3] == 0:
-        return f"maps the cells onto a line or a point (a e - b d = 0), got {list(t)}"
-    return None
-_invertible.text = "invertible"  # type: ignore[attr-defined]
-
 
 #: section -> key -> (converter, rule); the empty section "" holds the top-level scalars.
 #: Derived from the keys' declarations, the fields of :mod:`missionsim.sections`.
