@@ -107,28 +107,7 @@ def check_fault_model(factory: Callable[[Any], Any], fault: Mapping[str, Any] | 
     floor = model.floor
     assert isinstance(floor, (int, float)) and not math.isnan(floor), \
         f"floor must be a number (the fault's physical floor, or -inf), got {floor!r}"
-    loads = np.array(sorted(paper_load(te, v) for te in PAPER_TERRAINS for v in PAPER_SPEEDS))
-    durations = np.array([0.1, 0.5, 1.0, 2.5])
-    L, D = np.meshgrid(loads, durations, indexing="ij")
-    for what in ("drive", "proxy"):
-        fn = getattr(model, what)
-        out = np.asarray(fn(L, D), dtype=float)
-        assert out.shape == L.shape, \
-            f"{what} must broadcast elementwise: loads and durations {L.shape}, got {out.shape}"
-        bad = ~(np.isfinite(out) & (out >= 0))
-        assert not bad.any(), (f"{what} must be finite and >= 0: {what}({_at(L, D, bad)}) = "
-                               f"{float(out[bad][0])!r}")
-        none = np.asarray(fn(loads, np.zeros_like(loads)), dtype=float)
-        assert np.allclose(none, 0.0), \
-            f"{what} of no time must be 0: {what}(loads, 0) = {_first(none, none != 0)}"
-        for axis, words in ((0, "load"), (1, "duration")):
-            step = np.diff(out, axis=axis)
-            later = out[1:] if axis == 0 else out[:, 1:]
-            down = step < -1e-12 * np.abs(later)
-            assert not down.any(), (
-                f"{what} must not decrease with the {words}: {_decrease(out, L, D, axis, down)}")
-        np.testing.assert_allclose(fn(loads, 0.3) + fn(loads, 0.7), fn(loads, 1.0), rtol=1e-9,
-                                   atol=1e-300, err_msg=f"{what} must be additive over pieces")
+    check_drive(model)
     _check_floor(model, seed)
     _check_proxy_ranks_plans(model, seed)
     _check_steps(model, clear_of_zero, static_without_load, seed)
@@ -157,6 +136,33 @@ def _decrease(out: np.ndarray, L: np.ndarray, D: np.ndarray, axis: int,
     a, b = (i, j), ((i + 1, j) if axis == 0 else (i, j + 1))
     return (f"{float(out[a])!r} at load {L[a]:.4g}, duration {D[a]:.4g} but "
             f"{float(out[b])!r} at load {L[b]:.4g}, duration {D[b]:.4g}")
+
+
+def check_drive(model: Any) -> None:
+    """The drive and the damage proxy of any model (scalar or given as its equations): finite,
+    >= 0, zero for no time, monotone in load and duration, additive over pieces."""
+    loads = np.array(sorted(paper_load(te, v) for te in PAPER_TERRAINS for v in PAPER_SPEEDS))
+    durations = np.array([0.1, 0.5, 1.0, 2.5])
+    L, D = np.meshgrid(loads, durations, indexing="ij")
+    for what in ("drive", "proxy"):
+        fn = getattr(model, what)
+        out = np.asarray(fn(L, D), dtype=float)
+        assert out.shape == L.shape, \
+            f"{what} must broadcast elementwise: loads and durations {L.shape}, got {out.shape}"
+        bad = ~(np.isfinite(out) & (out >= 0))
+        assert not bad.any(), (f"{what} must be finite and >= 0: {what}({_at(L, D, bad)}) = "
+                               f"{float(out[bad][0])!r}")
+        none = np.asarray(fn(loads, np.zeros_like(loads)), dtype=float)
+        assert np.allclose(none, 0.0), \
+            f"{what} of no time must be 0: {what}(loads, 0) = {_first(none, none != 0)}"
+        for axis, words in ((0, "load"), (1, "duration")):
+            step = np.diff(out, axis=axis)
+            later = out[1:] if axis == 0 else out[:, 1:]
+            down = step < -1e-12 * np.abs(later)
+            assert not down.any(), (
+                f"{what} must not decrease with the {words}: {_decrease(out, L, D, axis, down)}")
+        np.testing.assert_allclose(fn(loads, 0.3) + fn(loads, 0.7), fn(loads, 1.0), rtol=1e-9,
+                                   atol=1e-300, err_msg=f"{what} must be additive over pieces")
 
 
 def _check_floor(model: Any, seed: int) -> None:

@@ -17,6 +17,7 @@ from missionsim.testing.common import (
     fault_config,
     paper_load,
 )
+from missionsim.testing.faults import check_drive
 
 
 def check_health_model(factory: Callable[[Any], Any], config: Any = None, *, dt: float = 1.0,
@@ -64,7 +65,7 @@ def check_health_model(factory: Callable[[Any], Any], config: Any = None, *, dt:
     _check_covariance(cov, n_x, "initialize() covariance")
     q = np.atleast_2d(np.asarray(model.process_cov(dt), dtype=float))
     _check_covariance(q, n_x, f"process_cov({dt:g})")
-    _check_drive(model)
+    check_drive(model)
 
     loads = np.array([paper_load(te, v) for te in PAPER_TERRAINS for v in PAPER_SPEEDS])
     drives = _drives(model, loads, dt)
@@ -99,25 +100,6 @@ def _check_covariance(c: np.ndarray, n: int, what: str) -> None:
     assert low >= -1e-12 * max(float(np.abs(c).max()), 1e-300), \
         f"{what} must be positive semi-definite: least eigenvalue {low:g}"
 
-
-def _check_drive(model: Any) -> None:
-    loads = np.array(sorted(paper_load(te, v) for te in PAPER_TERRAINS for v in PAPER_SPEEDS))
-    durations = np.array([0.1, 0.5, 1.0, 2.5])
-    L, D = np.meshgrid(loads, durations, indexing="ij")
-    for what in ("drive", "proxy"):
-        fn = getattr(model, what)
-        out = np.asarray(fn(L, D), dtype=float)
-        assert out.shape == L.shape, f"{what} must broadcast elementwise: shape {out.shape}"
-        assert np.all(np.isfinite(out)) and np.all(out >= 0), \
-            f"{what} must be finite and >= 0, got min {out.min():g}"
-        zero = np.asarray(fn(loads, np.zeros_like(loads)), dtype=float)
-        assert np.allclose(zero, 0.0), f"{what} of no time must be 0, got {zero}"
-        assert np.all(np.diff(out, axis=0) >= -1e-12 * np.abs(out[1:])), \
-            f"{what} must not decrease with the load"
-        assert np.all(np.diff(out, axis=1) >= -1e-12 * np.abs(out[:, 1:])), \
-            f"{what} must not decrease with the duration"
-        np.testing.assert_allclose(fn(loads, 0.3) + fn(loads, 0.7), fn(loads, 1.0), rtol=1e-9,
-                                   atol=1e-300, err_msg=f"{what} must be additive over pieces")
 
 
 def _check_broadcast(model: Any, x: np.ndarray, u: np.ndarray, dt: float, n_x: int, n_z: int,
