@@ -33,9 +33,8 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.special import ndtr, ndtri
 
-from missionsim.health.base import Prediction, censored_moments
+from missionsim.health.base import Prediction, censored_moments, ndtr, normal_quantile
 from missionsim.health.ekf import gaussian_prediction, tick_linearizer
 from missionsim.hookspecs import hookimpl
 from missionsim.params import Param, param_values
@@ -138,7 +137,7 @@ class AdaptivePrognoser:
         self._linearize = tick_linearizer(fault_model)
         own = param_values(scenario.prognosis, self.params)
         self.walk_var = float(own["p1_walk_var"])
-        self.z_alpha = float(ndtri(scenario.prognosis.risk))
+        self.z_alpha = normal_quantile(scenario.prognosis.risk)
         self.measurement_var = float(scenario.health.measurement_var)
         self.floor = float(fault_model.floor)
         self.theta0 = math.log(float(fault_model.p1))

@@ -20,18 +20,47 @@ shared code of the built-in models.
 from __future__ import annotations
 
 import math
+from statistics import NormalDist
 from typing import Any
 
 import numba
 import numpy as np
-from scipy.special import ndtr, ndtri
 
 # the component protocols and the prediction are part of the contract (missionsim.contracts)
 from missionsim.contracts import FaultModel, Prediction, Prognoser
 from missionsim.health.equations import OneStateEquations
 
 __all__ = ["FaultModel", "FaultModelBase", "Prediction", "Prognoser", "censor1", "censored_moments",
-           "gaussian_extras", "hold", "model_floor", "power_load_drive"]
+           "gaussian_extras", "hold", "model_floor", "ndtr", "normal_cdf", "normal_quantile",
+           "power_load_drive"]
+
+
+def ndtr(x: Any) -> Any:
+    """Phi(x), the standard normal CDF, elementwise: :func:`scipy.special.ndtr`, imported on
+    first use (the plain paths that take it on arrays; a run on the compiled paths never
+    imports scipy.special, a second of import on a slow machine)."""
+    from scipy.special import ndtr as phi
+
+    return phi(x)
+
+
+_STANDARD_NORMAL = NormalDist()
+
+
+def normal_cdf(x: float) -> float:
+    """Phi(x) of one number, 0.5 erfc(-x / sqrt 2): the compiled paths' formula
+    (:func:`censor1`); within 1e-16 absolute of :func:`scipy.special.ndtr` (tests compare)."""
+    return 0.5 * math.erfc(-float(x) * INV_SQRT2)
+
+
+def normal_quantile(p: float) -> float:
+    """Phi^-1(p) of one probability (-inf at 0, inf at 1, NaN outside [0, 1]): the standard
+    library's (Wichura's AS 241), within 2e-15 relative of :func:`scipy.special.ndtri` (tests
+    compare), without importing scipy.special."""
+    p = float(p)
+    if not 0.0 < p < 1.0:
+        return -math.inf if p == 0.0 else math.inf if p == 1.0 else math.nan
+    return _STANDARD_NORMAL.inv_cdf(p)
 
 
 # A fault model may also have ``params`` (dict[str, missionsim.params.Param], its own keys in
@@ -136,7 +165,7 @@ def gaussian_extras(mean: np.ndarray, var: np.ndarray, risk: float, critical: fl
 
     CVaR_a = mu + sigma phi(z_a) / (1 - a); P(f >= critical) = 1 - Phi((critical - mu) / sigma).
     """
-    z = float(ndtri(risk))
+    z = normal_quantile(risk)
     tail = math.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi) / (1.0 - risk)
     mean = np.asarray(mean, dtype=np.float64)
     var = np.asarray(var, dtype=np.float64)

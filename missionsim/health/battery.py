@@ -29,9 +29,8 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.special import ndtr
 
-from missionsim.health.base import FaultModelBase, hold, power_load_drive
+from missionsim.health.base import FaultModelBase, hold, ndtr, power_load_drive
 from missionsim.hookspecs import hookimpl
 from missionsim.params import Param, param_values
 

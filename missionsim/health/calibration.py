@@ -31,7 +31,6 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from scipy.special import ndtr
 
 #: The alpha of the RUL's alpha-lambda accuracy and prognostic horizon: a prediction is within
 #: bounds when its RUL is within +-alpha of the true RUL (ProgPy's alpha, not prognosis.risk).
@@ -61,6 +60,8 @@ def pit(truth: float, mean: Any, var: Any, samples: np.ndarray | None = None) ->
         draws = np.asarray(samples)
         out = np.count_nonzero(draws <= truth, axis=-1) / draws.shape[-1]
     else:
+        from scipy.special import ndtr  # on demand: the Gaussian PIT only
+
         mean = np.asarray(mean, dtype=float)
         sd = np.sqrt(np.maximum(np.asarray(var, dtype=float), 0.0))
         spread = sd > 0.0

@@ -19,11 +19,17 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.special import ndtr, ndtri
 
 from missionsim.health import equations
 from missionsim.health import filter_kernels as loops
-from missionsim.health.base import Prediction, censor1, censored_moments, gaussian_extras
+from missionsim.health.base import (
+    Prediction,
+    censor1,
+    censored_moments,
+    gaussian_extras,
+    normal_cdf,
+    normal_quantile,
+)
 from missionsim.health.equations import warn_old_name
 from missionsim.health.protocols import (
     CompiledEKF,
@@ -109,7 +115,7 @@ class EKFPrognoser:
     def __init__(self, fault_model: Any, scenario: Any) -> None:
         self.model = fault_model
         self._linearize = tick_linearizer(fault_model)
-        self.z_alpha = float(ndtri(scenario.prognosis.risk))  # the Gaussian alpha-quantile
+        self.z_alpha = normal_quantile(scenario.prognosis.risk)  # the Gaussian alpha-quantile
         self.measurement_var = float(scenario.health.measurement_var)
         self.floor = float(fault_model.floor)
         self.q = float(fault_model.process_var)
@@ -206,7 +212,7 @@ def gaussian_prediction(mean: np.ndarray, var: np.ndarray, rul: np.ndarray, z_al
                         critical: float) -> Prediction:
     """A :class:`Prediction` of Gaussian end-of-plan faults, FVaR = mu + z_alpha sigma, with the
     Gaussian ``cvar``, ``exceed`` and ``censored_fraction``."""
-    extras = gaussian_extras(mean, var, float(ndtr(z_alpha)), critical)
+    extras = gaussian_extras(mean, var, normal_cdf(z_alpha), critical)
     return Prediction(mean=mean, var=var, fvar=mean + z_alpha * np.sqrt(var), rul_ticks=rul,
                       **extras)
 
@@ -261,7 +267,7 @@ class StateEKF:
     def __init__(self, model: Any, scenario: Any) -> None:
         self.model = model
         self.dt = float(scenario.health.dt)
-        self.z_alpha = float(ndtri(scenario.prognosis.risk))
+        self.z_alpha = normal_quantile(scenario.prognosis.risk)
         mean, cov = model.initialize()
         self.x = np.array(mean, dtype=float).reshape(-1)
         self.P = np.array(cov, dtype=float).reshape(self.x.size, self.x.size)

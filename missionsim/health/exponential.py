@@ -27,10 +27,9 @@ import math
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy.special import ndtr
 
-from missionsim.health import exponential_kernels as kernels
-from missionsim.health.base import FaultModelBase, hold, power_load_drive
+from missionsim.health.base import FaultModelBase, hold, ndtr, power_load_drive
+from missionsim.health.protocols import LazyEquations
 from missionsim.hookspecs import hookimpl
 from missionsim.params import Param, param_values
 
@@ -50,8 +49,9 @@ class ExponentialDegradation(FaultModelBase):
         "reference_load": Param(25.0, "load L_ref that drives growth at `rate` per second", gt=0.0),
         "offset": Param(1.0, "level c from which growth starts: f + c grows", gt=0.0),
     }
-    #: the compiled ``mean_step`` the particle filter's loop calls (health.protocols)
-    compiled_equations: ClassVar[Any] = kernels.EQUATIONS
+    #: the compiled ``mean_step`` the particle filter's loop calls, imported on first use
+    #: (health.protocols)
+    compiled_equations: ClassVar[Any] = LazyEquations("missionsim.health.exponential_kernels")
 
     def __init__(self, config: Any) -> None:
         super().__init__(config)

@@ -17,6 +17,11 @@ processes:
 - :func:`ekf_tick`: one tick of the estimator's prediction;
 - :func:`particle_predict`: every particle along every plan with common process noise (the
   numbers of :func:`missionsim.health.particle.particle_predict_reference`).
+
+The four loops are compiled, or loaded from numba's cache, when first used (a module
+``__getattr__``), not at import: a signature given to ``numba.njit`` compiles at decoration,
+and a run uses one or two of them, through a model's bindings (which, loaded from the cache,
+need none of them).
 """
 
 from __future__ import annotations
@@ -65,11 +70,10 @@ def run_ekf_predict(equations: Equations, params: np.ndarray, threads: int, *arg
     if threads > 1:
         if b.ekf_predict_threads is not None:
             return b.ekf_predict_threads(params, *args, threads)
-        loop: Any = ekf_predict_threads  # a numba dispatcher: its signature is numba's
-        return loop(equations.linearize, params, *args, threads)
+        return _loop("ekf_predict_threads")(equations.linearize, params, *args, threads)
     if b.ekf_predict is not None:
         return b.ekf_predict(params, *args)
-    return ekf_predict(equations.linearize, params, *args)
+    return _loop("ekf_predict")(equations.linearize, params, *args)
 
 
 def run_particle_predict(equations: Equations, params: np.ndarray, *args: Any
@@ -78,7 +82,7 @@ def run_particle_predict(equations: Equations, params: np.ndarray, *args: Any
     one; ``args`` from ``particles`` to ``floor``."""
     if equations.bindings.particle_predict is not None:
         return equations.bindings.particle_predict(params, *args)
-    return particle_predict(equations.mean_step, params, *args)
+    return _loop("particle_predict")(equations.mean_step, params, *args)
 
 
 _step_fn = types.FunctionType(STEP)
@@ -88,9 +92,7 @@ _vec, _mat = types.float64[::1], types.float64[:, ::1]
 _ivec, _imat = types.int64[::1], types.int64[:, ::1]
 
 
-@numba.njit(types.Tuple((_mat, _imat))(_step_fn, _vec, _vec, _mat, _ivec, _mat, _f8, _f8),
-            cache=True, error_model="numpy")
-def particle_predict(step, params, particles, drives, n_ticks, noise, critical,
+def _particle_predict(step, params, particles, drives, n_ticks, noise, critical,
                      floor):  # pragma: no cover - compiled
     """f <- max(floor, mean_step(f, K) + w) for every plan and particle, ``noise[t]`` shared
     by all plans; the end-of-plan faults (n, N) and the first tick at which each particle
@@ -115,8 +117,7 @@ def particle_predict(step, params, particles, drives, n_ticks, noise, critical,
     return f_end, first
 
 
-@numba.njit(types.UniTuple(_f8, 2)(_linearize_fn, _vec, _f8, _f8, _f8), cache=True)
-def ekf_tick(linearize, params, mean, var, drive):  # pragma: no cover - compiled
+def _ekf_tick(linearize, params, mean, var, drive):  # pragma: no cover - compiled
     """``linearize`` of one tick of the estimator (no arrays)."""
     return linearize(mean, var, drive, params)
 
@@ -159,12 +160,7 @@ def _ekf_chunk(linearize, params, mean, var, rul, drives, n_ticks, lo, hi, last,
                     rul[k] = t + 1
 
 
-_EKF_OUT = types.Tuple((_vec, _vec, _ivec))
-
-
-@numba.njit(_EKF_OUT(_linearize_fn, _vec, _f8, _f8, _mat, _ivec, _f8, _f8, _f8, _f8),
-            cache=True)
-def ekf_predict(linearize, params, mean0, var0, drives, n_ticks, q, critical, z_alpha,
+def _ekf_predict(linearize, params, mean0, var0, drives, n_ticks, q, critical, z_alpha,
                 floor):  # pragma: no cover - compiled
     """The EKF prediction of every plan, held at the floor (:func:`censor1`), tick by tick for
     all plans at once: end-of-plan means and variances, and the first tick at which
@@ -175,9 +171,7 @@ def ekf_predict(linearize, params, mean0, var0, drives, n_ticks, q, critical, z_
     return mean, var, rul
 
 
-@numba.njit(_EKF_OUT(_linearize_fn, _vec, _f8, _f8, _mat, _ivec, _f8, _f8, _f8, _f8, _i8),
-            cache=True, parallel=True)
-def ekf_predict_threads(linearize, params, mean0, var0, drives, n_ticks, q, critical, z_alpha,
+def _ekf_predict_threads(linearize, params, mean0, var0, drives, n_ticks, q, critical, z_alpha,
                         floor, threads):  # pragma: no cover - compiled
     """:func:`ekf_predict` with the plans split over ``threads`` threads (same numbers)."""
     mean, var, rul, last = _ekf_start(mean0, var0, drives, n_ticks)
@@ -186,3 +180,37 @@ def ekf_predict_threads(linearize, params, mean0, var0, drives, n_ticks, q, crit
         _ekf_chunk(linearize, params, mean, var, rul, drives, n_ticks, ch * n // threads,
                    (ch + 1) * n // threads, last, q, critical, z_alpha, floor)
     return mean, var, rul
+
+
+_EKF_OUT = types.Tuple((_vec, _vec, _ivec))
+#: the loops: name -> (plain function, explicit signature, numba options)
+_LOOPS: dict[str, tuple[Any, Any, dict[str, Any]]] = {
+    "particle_predict": (_particle_predict,
+                         types.Tuple((_mat, _imat))(_step_fn, _vec, _vec, _mat, _ivec, _mat, _f8,
+                                                    _f8),
+                         {"error_model": "numpy"}),
+    "ekf_tick": (_ekf_tick, types.UniTuple(_f8, 2)(_linearize_fn, _vec, _f8, _f8, _f8), {}),
+    "ekf_predict": (_ekf_predict,
+                    _EKF_OUT(_linearize_fn, _vec, _f8, _f8, _mat, _ivec, _f8, _f8, _f8, _f8), {}),
+    "ekf_predict_threads": (_ekf_predict_threads,
+                            _EKF_OUT(_linearize_fn, _vec, _f8, _f8, _mat, _ivec, _f8, _f8, _f8,
+                                     _f8, _i8),
+                            {"parallel": True}),
+}
+
+
+def _loop(name: str) -> Any:
+    """The loop ``name``'s numba dispatcher, compiled (or loaded from numba's cache) on first
+    use with its explicit signature, then kept as this module's attribute of that name."""
+    fn, signature, options = _LOOPS[name]
+    dispatcher = numba.njit(signature, cache=True, **options)(fn)
+    globals()[name] = dispatcher
+    return dispatcher
+
+
+def __getattr__(name: str) -> Any:
+    """``filter_kernels.ekf_predict`` and the other loops (PEP 562), built on first access: by
+    Python callers, and by numba when it compiles a binding that names one."""
+    if name in _LOOPS:
+        return _loop(name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

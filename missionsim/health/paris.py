@@ -18,12 +18,18 @@ import math
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy.special import ndtr
 
-from missionsim.health import paris_kernels as kernels
-from missionsim.health.base import FaultModelBase, hold
-from missionsim.health.paris_kernels import F_FLOOR, SD_FLOOR, SQRT_2PI
+from missionsim.health.base import FaultModelBase, hold, ndtr
+from missionsim.health.protocols import LazyEquations
 from missionsim.hookspecs import hookimpl
+
+#: Below this expected positive part the fault is taken to sit at its fixed point f <= 0; the
+#: standard deviation is floored to keep mu / sd finite.  The compiled equations
+#: (health.paris_kernels) take these too, frozen when they compile: numba's cache is keyed on
+#: paris_kernels.py, so after changing one here clear the cache (``__pycache__/*.nb?``).
+F_FLOOR = 1e-9
+SD_FLOOR = 1e-12
+SQRT_2PI = math.sqrt(2.0 * math.pi)
 
 
 class ParisLaw(FaultModelBase):
@@ -32,9 +38,10 @@ class ParisLaw(FaultModelBase):
     name = "paris"
     #: the built-in [fault] keys that are this model's own parameters ([truth] may set them)
     own_keys = ("p1", "p2", "p3")
-    #: the compiled ``mean_step`` and ``linearize`` the filters' loops call: a subclass that
-    #: replaces one of them runs the plain path with its own (health.protocols)
-    compiled_equations: ClassVar[Any] = kernels.EQUATIONS
+    #: the compiled ``mean_step`` and ``linearize`` the filters' loops call, imported on first
+    #: use: a subclass that replaces one of them runs the plain path with its own
+    #: (health.protocols)
+    compiled_equations: ClassVar[Any] = LazyEquations("missionsim.health.paris_kernels")
 
     def __init__(self, config: Any) -> None:
         super().__init__(config)

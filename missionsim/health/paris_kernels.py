@@ -21,12 +21,11 @@ import numba
 
 from missionsim.health import filter_kernels as loops
 from missionsim.health.filter_kernels import LINEARIZE, STEP
+from missionsim.health.paris import F_FLOOR, SD_FLOOR, SQRT_2PI
 
-#: Below this expected positive part the fault is taken to sit at its fixed point f <= 0; the
-#: standard deviation is floored to keep mu / sd finite.
-F_FLOOR = 1e-9
-SD_FLOOR = 1e-12
-SQRT_2PI = math.sqrt(2.0 * math.pi)
+__all__ = ["EQUATIONS", "F_FLOOR", "SD_FLOOR", "SQRT_2PI", "linearize_equation",
+           "mean_step_equation"]
+
 INV_SQRT_2PI = 1.0 / SQRT_2PI
 INV_SQRT2 = 1.0 / math.sqrt(2.0)
 

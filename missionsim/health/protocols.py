@@ -22,6 +22,7 @@ numbers.
 from __future__ import annotations
 
 import functools
+import importlib
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
@@ -229,6 +230,33 @@ class CompiledEquations(Protocol):
 
     def equation_parameters(self) -> np.ndarray:
         ...
+
+
+class LazyEquations:
+    """A model's ``compiled_equations`` kept in another module, imported when a filter first
+    asks for one of them (``equations.linearize``, ``equations.bindings``): the module's
+    ``EQUATIONS`` (a :class:`missionsim.health.filter_kernels.Equations`).
+
+    Registering the model, or a run that does not use its compiled equations, then imports
+    neither numba's kernels of the model nor the filters' loops, and loads nothing from
+    numba's cache (a cache load costs 5-30 ms a function, and compiling one, seconds).
+    """
+
+    def __init__(self, module: str) -> None:
+        self.module = module
+
+    @functools.cached_property
+    def equations(self) -> Any:
+        """The module's ``EQUATIONS``, imported on first use."""
+        return importlib.import_module(self.module).EQUATIONS
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("__"):  # copy, pickle and the protocols' checks probe dunders
+            raise AttributeError(name)
+        return getattr(self.equations, name)
+
+    def __repr__(self) -> str:
+        return f"LazyEquations({self.module!r})"
 
 
 def compiled_equation(model: Any, name: str) -> Any:
