@@ -230,3 +230,28 @@ def test_node_is_locked_on_the_border():
     for x in range(4):
         for y in range(4):
             assert node_is_locked(g, (x, y)) == (cg.degree((x, y)) == 0), (x, y)
+
+
+def test_small_maps_are_joined_by_search_as_networkx_and_scipy_label_them(monkeypatch):
+    """Maps up to SMALL_MAP_CELLS cells are checked by a search in Python (no scipy.ndimage
+    import); its answer is networkx's on the corner graph and scipy.ndimage.label's."""
+    from missionsim.world import grid
+
+    rng = np.random.default_rng(11)
+    answers = []
+    for _ in range(60):
+        w, h = int(rng.integers(1, 14)), int(rng.integers(1, 12))
+        terrain = np.where(rng.random((h, w)) < rng.uniform(0.2, 0.6), 1.0, 0.5)
+        start = (int(rng.integers(0, w + 1)), int(rng.integers(0, h + 1)))
+        goal = (int(rng.integers(0, w + 1)), int(rng.integers(0, h + 1)))
+        searched = grid.nodes_connected(terrain, 1.0, start, goal)
+        monkeypatch.setattr(grid, "SMALL_MAP_CELLS", 0)
+        labelled = grid.nodes_connected(terrain, 1.0, start, goal)
+        monkeypatch.undo()
+        touches_free = any(
+            0 <= i < w and 0 <= j < h and terrain[j, i] < 1.0
+            for x, y in (start,) for i, j in ((x - 1, y - 1), (x, y - 1), (x - 1, y), (x, y)))
+        oracle = touches_free and nx.has_path(corner_graph(terrain, 1.0), start, goal)
+        assert searched == labelled == oracle, (terrain, start, goal)
+        answers.append(searched)
+    assert 10 < sum(answers) < 50  # both answers occur

@@ -120,19 +120,48 @@ def nodes_connected(terrain: np.ndarray, obstacle: float, start: tuple[int, int]
     are joined by its sides and diagonals, so two nodes are connected exactly when they touch
     free cells of one 8-connected component of free cells.
     """
-    from scipy import ndimage  # on demand: random maps only (~0.1 s of import)
+    free = terrain < obstacle
+    if free.size <= SMALL_MAP_CELLS:
+        return _joined_by_search(free, start, goal)
+    from scipy import ndimage  # on demand: large random maps only (~0.2 s of import)
 
-    labels, _ = ndimage.label(terrain < obstacle, structure=np.ones((3, 3), dtype=bool))
+    labels, _ = ndimage.label(free, structure=np.ones((3, 3), dtype=bool))
+    components = [{int(labels[cell]) for cell in _touching(free, node)} for node in (start, goal)]
+    return bool(components[0] & components[1])
 
-    def touching(node: tuple[int, int]) -> set[int]:
-        x, y = node
-        found = set()
-        for i, j in ((x - 1, y - 1), (x, y - 1), (x - 1, y), (x, y)):
-            if 0 <= i < terrain.shape[1] and 0 <= j < terrain.shape[0] and labels[j, i] > 0:
-                found.add(int(labels[j, i]))
-        return found
 
-    return bool(touching(start) & touching(goal))
+#: Up to this many cells, :func:`nodes_connected` searches the free cells in Python (a
+#: millisecond for a paper map) instead of importing scipy.ndimage for its labelling.
+SMALL_MAP_CELLS = 16384
+
+
+def _touching(free: np.ndarray, node: tuple[int, int]) -> list[tuple[int, int]]:
+    """The free cells (row, column) that have the corner ``node`` = (x, y) as a corner."""
+    x, y = node
+    return [(j, i) for i, j in ((x - 1, y - 1), (x, y - 1), (x - 1, y), (x, y))
+            if 0 <= i < free.shape[1] and 0 <= j < free.shape[0] and free[j, i]]
+
+
+def _joined_by_search(free: np.ndarray, start: tuple[int, int], goal: tuple[int, int]) -> bool:
+    """:func:`nodes_connected` by a search of the 8-connected free cells from the start's
+    (the answer of scipy.ndimage.label's components; tests compare them)."""
+    targets = set(_touching(free, goal))
+    seen = set(_touching(free, start))
+    todo = list(seen)
+    height, width = free.shape
+    cells = free.tolist()
+    while todo:
+        j, i = todo.pop()
+        if (j, i) in targets:
+            return True
+        for dj in (-1, 0, 1):
+            for di in (-1, 0, 1):
+                nj, ni = j + dj, i + di
+                if (0 <= nj < height and 0 <= ni < width and cells[nj][ni]
+                        and (nj, ni) not in seen):
+                    seen.add((nj, ni))
+                    todo.append((nj, ni))
+    return False
 
 
 def random_grid(width: int, height: int, seed: int, values: tuple[float, ...],
