@@ -200,11 +200,17 @@ def _tick_overflows(model: Any, mean: float, var: float, q: float, drive: float)
     """True when one prediction tick of the fault model from N(mean, var) at ``drive`` is not
     a number a filter can carry."""
     from missionsim.health.equations import has_states
+    from missionsim.health.protocols import compiled_equation
 
     numbers: tuple[float, ...]
     with np.errstate(all="ignore"):
         try:
-            if has_states(model):  # a model given as its equations: one tick of its state
+            tick = None if has_states(model) else compiled_equation(model, "linearize")
+            if tick is not None:  # the filter's own first tick: the compiled scalar equation
+                params = np.ascontiguousarray(model.equation_parameters(), dtype=np.float64)
+                x, jac = (float(a) for a in tick(float(mean), float(var), float(drive), params))
+                numbers = (x, jac, jac * jac * var + q)
+            elif has_states(model):  # a model given as its equations: one tick of its state
                 x0, _ = model.initialize()
                 dt = 1.0
                 x1 = model.next_state(np.asarray(x0, dtype=float),

@@ -47,6 +47,17 @@ SUMMARY_KEYS = ("coverage", "pit_first", "pit_mid", "pit_last", "covered_first",
 NAN = math.nan
 
 
+_INV_SQRT2 = 1.0 / math.sqrt(2.0)
+_PHI = np.frompyfunc(lambda z: 0.5 * math.erfc(-z * _INV_SQRT2), 1, 1)
+
+
+def normal_cdf(z: Any) -> np.ndarray:
+    """Phi(z) elementwise, 0.5 erfc(-z / sqrt 2) by :func:`math.erfc`: within 1e-16 absolute
+    of :func:`scipy.special.ndtr` (tests compare), without importing scipy.special, for the
+    few numbers of a mission's calibration."""
+    return np.asarray(_PHI(np.asarray(z, dtype=float)), dtype=float)
+
+
 def pit(truth: float, mean: Any, var: Any, samples: np.ndarray | None = None) -> Any:
     """The probability integral transform F(truth) of predicted end-of-plan faults.
 
@@ -60,16 +71,14 @@ def pit(truth: float, mean: Any, var: Any, samples: np.ndarray | None = None) ->
         draws = np.asarray(samples)
         out = np.count_nonzero(draws <= truth, axis=-1) / draws.shape[-1]
     else:
-        from scipy.special import ndtr  # on demand: the Gaussian PIT only
-
         mean = np.asarray(mean, dtype=float)
         sd = np.sqrt(np.maximum(np.asarray(var, dtype=float), 0.0))
         spread = sd > 0.0
         if spread.all():
-            out = ndtr((truth - mean) / sd)
+            out = normal_cdf((truth - mean) / sd)
         else:  # a point prediction: a step at its mean
             z = (truth - mean) / np.where(spread, sd, 1.0)
-            out = np.where(spread, ndtr(z), np.where(truth >= mean, 1.0, 0.0))
+            out = np.where(spread, normal_cdf(z), np.where(truth >= mean, 1.0, 0.0))
     return float(out) if np.ndim(out) == 0 else out
 
 

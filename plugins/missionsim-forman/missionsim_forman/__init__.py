@@ -13,9 +13,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.special import ndtr
 
-from missionsim.health.base import hold, model_floor
+from missionsim.health.base import hold, model_floor, ndtr  # scipy's, imported on use
 from missionsim.hookspecs import hookimpl
 from missionsim.params import Param, param_values
 

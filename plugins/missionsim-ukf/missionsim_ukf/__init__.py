@@ -10,9 +10,8 @@ Gaussian is replaced by the moments of the fault held at the fault model's floor
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import ndtri
 
-from missionsim.health.base import Prediction, censored_moments
+from missionsim.health.base import Prediction, censored_moments, normal_quantile
 from missionsim.health.ekf import gaussian_prediction
 from missionsim.hookspecs import hookimpl
 from missionsim.params import Param, param_values
@@ -33,7 +32,7 @@ class UKFPrognoser:
     def __init__(self, fault_model, scenario) -> None:
         p = param_values(scenario.prognosis, self.params)
         self.model = fault_model
-        self.z_alpha = float(ndtri(scenario.prognosis.risk))
+        self.z_alpha = normal_quantile(scenario.prognosis.risk)
         # filterpy on use: it imports scipy.stats, which registering the plugin does not need
         from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
 
