@@ -34,8 +34,8 @@ _here = sys.modules[__name__]
 @numba.njit(cache=True)
 def _particle_predict(params, particles, drives, n_ticks, noise, critical,
                       floor):  # pragma: no cover - compiled
-    return loops.particle_predict(_here.mean_step_equation, params, particles, drives, n_ticks,
-                                  noise, critical, floor)
+    return loops.particle_predict_of(_here.mean_step_equation, params, particles, drives,
+                                     n_ticks, noise, critical, floor)
 
 
 #: the model's compiled equation and its binding (ExponentialDegradation.compiled_equations)

@@ -20,8 +20,12 @@ processes:
 
 The four loops are compiled, or loaded from numba's cache, when first used (a module
 ``__getattr__``), not at import: a signature given to ``numba.njit`` compiles at decoration,
-and a run uses one or two of them, through a model's bindings (which, loaded from the cache,
-need none of them).
+and a run with a model that has bindings calls none of them but ``ekf_predict_threads`` (on
+big maps).  A binding compiles the body of a loop (:func:`ekf_predict_of`,
+:func:`particle_predict_of`, inlined) around the model's own function, so a cold cache
+compiles one function where it compiled two, and the loop over a function type was the
+dearer of the two (3.2 s of 3.9 s of CPU for the Paris law's EKF prediction, on a slow
+machine).
 """
 
 from __future__ import annotations
@@ -45,8 +49,10 @@ LINEARIZE = types.UniTuple(types.float64, 2)(types.float64, types.float64, types
 
 class Bindings(NamedTuple):
     """A model's cached numba functions that pass its compiled equations to the loops below
-    (each is one line: ``return filter_kernels.ekf_predict(linearize, params, ...)``, with the
-    loop's arguments after ``params``); None where the model has no such equation."""
+    (each is one line: ``return filter_kernels.ekf_predict_of(linearize, params, ...)``, with
+    the loop's arguments after ``params``: the loop's body compiled around the model's own
+    function; ``ekf_predict_threads`` calls the loop itself); None where the model has no such
+    equation."""
 
     ekf_predict: Any = None
     ekf_predict_threads: Any = None
@@ -92,12 +98,15 @@ _vec, _mat = types.float64[::1], types.float64[:, ::1]
 _ivec, _imat = types.int64[::1], types.int64[:, ::1]
 
 
-def _particle_predict(step, params, particles, drives, n_ticks, noise, critical,
-                     floor):  # pragma: no cover - compiled
+@numba.njit(inline="always")
+def particle_predict_of(step, params, particles, drives, n_ticks, noise, critical,
+                        floor):  # pragma: no cover - compiled
     """f <- max(floor, mean_step(f, K) + w) for every plan and particle, ``noise[t]`` shared
     by all plans; the end-of-plan faults (n, N) and the first tick at which each particle
     reaches ``critical`` (-1: never).  ``step`` moves one plan's particles at once (its loop
-    over the particles vectorises)."""
+    over the particles vectorises).  Inlined where it is called: into :func:`particle_predict`
+    (``step`` a first-class function) and into a model's binding (``step`` its own numba
+    function, called directly: one compilation, no loop over a function type to compile)."""
     n = drives.shape[0]
     m = particles.size
     f_end = np.empty((n, m))
@@ -160,15 +169,28 @@ def _ekf_chunk(linearize, params, mean, var, rul, drives, n_ticks, lo, hi, last,
                     rul[k] = t + 1
 
 
-def _ekf_predict(linearize, params, mean0, var0, drives, n_ticks, q, critical, z_alpha,
-                floor):  # pragma: no cover - compiled
+@numba.njit(inline="always")
+def ekf_predict_of(linearize, params, mean0, var0, drives, n_ticks, q, critical, z_alpha,
+                   floor):  # pragma: no cover - compiled
     """The EKF prediction of every plan, held at the floor (:func:`censor1`), tick by tick for
     all plans at once: end-of-plan means and variances, and the first tick at which
-    mean + z_alpha sd reaches ``critical`` (-1: never)."""
+    mean + z_alpha sd reaches ``critical`` (-1: never).  Inlined where it is called, as
+    :func:`particle_predict_of` is."""
     mean, var, rul, last = _ekf_start(mean0, var0, drives, n_ticks)
     _ekf_chunk(linearize, params, mean, var, rul, drives, n_ticks, 0, mean.size, last, q,
                critical, z_alpha, floor)
     return mean, var, rul
+
+
+def _particle_predict(step, params, particles, drives, n_ticks, noise, critical,
+                      floor):  # pragma: no cover - compiled
+    return particle_predict_of(step, params, particles, drives, n_ticks, noise, critical, floor)
+
+
+def _ekf_predict(linearize, params, mean0, var0, drives, n_ticks, q, critical, z_alpha,
+                 floor):  # pragma: no cover - compiled
+    return ekf_predict_of(linearize, params, mean0, var0, drives, n_ticks, q, critical, z_alpha,
+                          floor)
 
 
 def _ekf_predict_threads(linearize, params, mean0, var0, drives, n_ticks, q, critical, z_alpha,

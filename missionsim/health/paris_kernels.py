@@ -87,8 +87,8 @@ _here = sys.modules[__name__]
 @numba.njit(cache=True)
 def _ekf_predict(params, mean0, var0, drives, n_ticks, q, critical, z_alpha,
                  floor):  # pragma: no cover - compiled
-    return loops.ekf_predict(_here.linearize_equation, params, mean0, var0, drives, n_ticks, q,
-                             critical, z_alpha, floor)
+    return loops.ekf_predict_of(_here.linearize_equation, params, mean0, var0, drives, n_ticks,
+                                q, critical, z_alpha, floor)
 
 
 @numba.njit(cache=True)
@@ -101,8 +101,8 @@ def _ekf_predict_threads(params, mean0, var0, drives, n_ticks, q, critical, z_al
 @numba.njit(cache=True)
 def _particle_predict(params, particles, drives, n_ticks, noise, critical,
                       floor):  # pragma: no cover - compiled
-    return loops.particle_predict(_here.mean_step_equation, params, particles, drives, n_ticks,
-                                  noise, critical, floor)
+    return loops.particle_predict_of(_here.mean_step_equation, params, particles, drives,
+                                     n_ticks, noise, critical, floor)
 
 
 #: the law's compiled equations and their bindings (ParisLaw.compiled_equations)
