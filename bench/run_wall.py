@@ -1,12 +1,14 @@
 """Wall time of a warm ``missionsim run`` of a paper scenario, as a fresh process each time.
 
-    python bench/run_wall.py [SCENARIO] [--repeat N] [--importtime]
+    python bench/run_wall.py [SCENARIO] [--repeat N] [--importtime] [--cold]
 
 Runs ``python -m missionsim run SCENARIO --out TMP`` once to warm the compiled cache, then N
 times (default 7), and prints the median and the range of the wall times (interpreter start-up,
 imports, the mission and its files) and the median CPU time.  ``--importtime`` also prints the heaviest top-level
-imports of one more run (``python -X importtime``).  The tree run is the one ``python -m
-missionsim`` imports (``PYTHONPATH`` selects it).
+imports of one more run (``python -X importtime``).  ``--cold``: the first run after a fresh
+install instead, each run with an empty numba cache of its own (``NUMBA_CACHE_DIR``) and no
+warm-up.  The tree run is the one ``python -m missionsim`` imports (``PYTHONPATH`` selects
+it).
 """
 
 from __future__ import annotations
@@ -29,14 +31,20 @@ def main() -> None:
     ap.add_argument("scenario", nargs="?", default=str(ROOT / "scenarios/paper/s4_weighted.toml"))
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--importtime", action="store_true")
+    ap.add_argument("--cold", action="store_true",
+                    help="each run with an empty numba cache (the first run after an install)")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         def run(i: int, *flags: str) -> subprocess.CompletedProcess:
             cmd = [sys.executable, *flags, "-m", "missionsim", "run", args.scenario,
                    "--out", os.path.join(tmp, f"m{i}")]
-            return subprocess.run(cmd, check=True, capture_output=True, text=True)
+            env = dict(os.environ)
+            if args.cold:
+                env["NUMBA_CACHE_DIR"] = os.path.join(tmp, f"numba{i}")
+            return subprocess.run(cmd, check=True, capture_output=True, text=True, env=env)
 
-        run(0)  # warm-up: the compiled cache
+        if not args.cold:
+            run(0)  # warm-up: the compiled cache
         times, cpu = [], []
         for i in range(args.repeat):
             c0 = _child_cpu()
@@ -44,7 +52,7 @@ def main() -> None:
             run(i + 1)
             times.append(time.perf_counter() - t0)
             cpu.append(_child_cpu() - c0)
-        print(f"missionsim run {Path(args.scenario).name}: median {statistics.median(times):.2f} s,"
+        print(f"missionsim run {Path(args.scenario).name}{' (cold cache)' if args.cold else ''}: median {statistics.median(times):.2f} s,"
               f" {min(times):.2f}-{max(times):.2f} s wall over {args.repeat} runs; CPU (user +"
               f" system) median {statistics.median(cpu):.2f} s")
         if args.importtime:
