@@ -20,8 +20,8 @@ processes:
 
 The four loops are compiled, or loaded from numba's cache, when first used (a module
 ``__getattr__``), not at import: a signature given to ``numba.njit`` compiles at decoration,
-and a run with a model that has bindings calls none of them but ``ekf_predict_threads`` (on
-big maps).  A binding compiles the body of a loop (:func:`ekf_predict_of`,
+and a run with a model that has bindings builds none of them while the bindings load from the
+cache (compiling the threaded binding builds ``ekf_predict_threads``, which it calls).  A binding compiles the body of a loop (:func:`ekf_predict_of`,
 :func:`particle_predict_of`, inlined) around the model's own function, so a cold cache
 compiles one function where it compiled two, and the loop over a function type was the
 dearer of the two (3.2 s of 3.9 s of CPU for the Paris law's EKF prediction, on a slow
