@@ -21,12 +21,11 @@ import numba
 
 from missionsim.health import filter_kernels as loops
 from missionsim.health.filter_kernels import LINEARIZE, STEP
+from missionsim.health.paris import F_FLOOR, SD_FLOOR, SQRT_2PI
 
-#: Below this expected positive part the fault is taken to sit at its fixed point f <= 0; the
-#: standard deviation is floored to keep mu / sd finite.
-F_FLOOR = 1e-9
-SD_FLOOR = 1e-12
-SQRT_2PI = math.sqrt(2.0 * math.pi)
+__all__ = ["EQUATIONS", "F_FLOOR", "SD_FLOOR", "SQRT_2PI", "linearize_equation",
+           "mean_step_equation"]
+
 INV_SQRT_2PI = 1.0 / SQRT_2PI
 INV_SQRT2 = 1.0 / math.sqrt(2.0)
 
@@ -88,8 +87,8 @@ _here = sys.modules[__name__]
 @numba.njit(cache=True)
 def _ekf_predict(params, mean0, var0, drives, n_ticks, q, critical, z_alpha,
                  floor):  # pragma: no cover - compiled
-    return loops.ekf_predict(_here.linearize_equation, params, mean0, var0, drives, n_ticks, q,
-                             critical, z_alpha, floor)
+    return loops.ekf_predict_of(_here.linearize_equation, params, mean0, var0, drives, n_ticks,
+                                q, critical, z_alpha, floor)
 
 
 @numba.njit(cache=True)
@@ -102,8 +101,8 @@ def _ekf_predict_threads(params, mean0, var0, drives, n_ticks, q, critical, z_al
 @numba.njit(cache=True)
 def _particle_predict(params, particles, drives, n_ticks, noise, critical,
                       floor):  # pragma: no cover - compiled
-    return loops.particle_predict(_here.mean_step_equation, params, particles, drives, n_ticks,
-                                  noise, critical, floor)
+    return loops.particle_predict_of(_here.mean_step_equation, params, particles, drives,
+                                     n_ticks, noise, critical, floor)
 
 
 #: the law's compiled equations and their bindings (ParisLaw.compiled_equations)
