@@ -71,3 +71,30 @@ def documented_noise_seed(master: int, replication: int) -> int:
 def documented_map_seed(master: int, map_index: int) -> int:
     state = np.random.SeedSequence(master, spawn_key=(1, map_index)).generate_state(1, np.uint64)
     return int(state[0] >> np.uint64(1))
+
+
+def made_once(tmp_path_factory, name: str, make):
+    """``make(folder)`` run once per test session, also when xdist's workers both ask for it
+    (they share the parent of their base temporary folders): the first to ask makes it under a
+    lock while the other waits, then both read what it returned (JSON: paths go as strings).
+    For expensive read-only inputs, such as a comparison whose figures take most of a test's
+    time; a failure in ``make`` fails every test that asks (nothing is recorded)."""
+    import fcntl
+    import json
+    import os
+
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # shared by the workers of this session
+    folder = root / f"made-once-{name}"
+    done = root / f"made-once-{name}.json"
+    with open(root / f"made-once-{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        if not done.exists():
+            if folder.exists():
+                raise RuntimeError(f"{folder}: made_once failed before in this session")
+            folder.mkdir()
+            tmp = done.with_suffix(".tmp")
+            tmp.write_text(json.dumps(make(folder), default=str))
+            tmp.replace(done)
+    return json.loads(done.read_text())

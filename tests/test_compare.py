@@ -3,12 +3,15 @@ share maps and noise seeds."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from campaign_kit import TINY_SCENARIO, TWO_CASES, write_campaign
+from campaign_kit import TINY_SCENARIO, TWO_CASES, made_once, write_campaign
 from test_report import _index_images, _looks_drawn
 
 from missionsim.cli import main
@@ -61,12 +64,11 @@ def _campaign(folder, guess: float, seed: int):
     return out
 
 
-def test_campaigns_side_by_side_are_paired_on_shared_maps_and_seeds(tmp_path):
-    a = _campaign(tmp_path / "a", 0.55, seed=11)
-    b = _campaign(tmp_path / "b", 0.35, seed=11)  # the same maps and noise, another guess
+def test_campaigns_side_by_side_are_paired_on_shared_maps_and_seeds(campaigns, compared,
+                                                                    tmp_path):
+    a, b, _ = campaigns.values()  # the same maps and noise, another guess
+    out, _ = compared  # `missionsim compare a b`
     c = _campaign(tmp_path / "c", 0.35, seed=12)  # other maps and noise
-    out = tmp_path / "cmp"
-    assert main(["compare", str(a), str(b), "--out", str(out)]) == 0
     table = pd.read_csv(out / "paired.csv")
     assert set(table["compared case"]) == {"time", "prognosis"} and (table.pairs == 4).all()
     runs_a, runs_b = pd.read_parquet(a / "runs.parquet"), pd.read_parquet(b / "runs.parquet")
@@ -88,8 +90,13 @@ def test_campaigns_side_by_side_are_paired_on_shared_maps_and_seeds(tmp_path):
 def campaigns(tmp_path_factory):
     """Three campaigns on the same maps and noise: ``a``; ``b``, whose base scenario guesses
     another terrain for unseen cells; ``a-set``, ``a`` run with ``--set`` of the sensor range;
-    under folder names long enough to crowd the figures' x axes."""
-    folder = tmp_path_factory.mktemp("campaigns")
+    under folder names long enough to crowd the figures' x axes.  Made once for both xdist
+    workers (``compared`` below reads them)."""
+    return {name: Path(out) for name, out in made_once(tmp_path_factory, "compare-campaigns",
+                                                       _three_campaigns).items()}
+
+
+def _three_campaigns(folder):
     a = _campaign(folder / "a", 0.55, seed=11)
     b = _campaign(folder / "b", 0.35, seed=11)
     path = write_campaign(folder / "s", TWO_CASES, replications=4, maps=2, seed=11,
@@ -102,6 +109,24 @@ def campaigns(tmp_path_factory):
                       ("a-with-a-shorter-sensor-range", s)):
         named[name] = out.rename(folder / name)
     return named
+
+
+@pytest.fixture(scope="module")
+def compared(campaigns, tmp_path_factory):
+    """`missionsim compare a b` of the campaigns above, run once (for both xdist workers) for
+    the tests that read its folder or what it printed (drawing the comparison's figures is
+    most of a compare's time): the folder and the terminal's text (400 columns wide)."""
+    a, b, _ = campaigns.values()
+
+    def make(folder):
+        out = folder / "cmp"
+        text = io.StringIO()
+        with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(text):
+            mp.setenv("COLUMNS", "400")
+            assert main(["compare", str(a), str(b), "--out", str(out)]) == 0
+        return [out, text.getvalue()]
+    out, text = made_once(tmp_path_factory, "compare-a-b", make)
+    return Path(out), text
 
 
 def test_the_settings_diff_says_what_differs_and_nothing_else(campaigns):
@@ -119,14 +144,8 @@ def test_the_settings_diff_says_what_differs_and_nothing_else(campaigns):
     assert missionsim.compare([a, a.parent / a.name]).settings.empty
 
 
-def test_the_terminal_shows_the_diff_and_the_paired_table_that_paired_csv_has(
-        campaigns, tmp_path, capsys, monkeypatch):
-    monkeypatch.setenv("COLUMNS", "400")
-    a, b, _ = campaigns.values()
-    out = tmp_path / "cmp"
-    capsys.readouterr()
-    assert main(["compare", str(a), str(b), "--out", str(out)]) == 0
-    text = capsys.readouterr().out
+def test_the_terminal_shows_the_diff_and_the_paired_table_that_paired_csv_has(compared):
+    out, text = compared
     assert "what differs" in text and "scenario: estimator.guess" in text
     assert "paired differences against a-long-campaign-name-one" in text
     paired = pd.read_csv(out / "paired.csv")
@@ -141,12 +160,20 @@ def test_the_terminal_shows_the_diff_and_the_paired_table_that_paired_csv_has(
     assert "What differs" in (out / "index.html").read_text()
 
 
-def test_python_compare_and_load_give_the_tables_the_folder_has(campaigns, tmp_path):
+def test_python_compare_and_load_give_the_tables_the_folder_has_until_a_folder_goes(campaigns,
+                                                                                    tmp_path):
+    """One comparison written from Python (its figures are most of its time): what load gives
+    back equals what compare returned and the folder has; once a compared folder is gone, load
+    is one clear error."""
+    import shutil
+
     import missionsim
 
     a, b, _ = campaigns.values()
+    copy = tmp_path / b.name
+    shutil.copytree(b, copy)
     out = tmp_path / "cmp"
-    c = missionsim.compare([a, b], out=out)
+    c = missionsim.compare([a, copy], out=out)
     pd.testing.assert_frame_equal(c.paired.reset_index(drop=True),
                                   pd.read_csv(out / "paired.csv"), check_dtype=False)
     again = missionsim.load(out)
@@ -154,18 +181,6 @@ def test_python_compare_and_load_give_the_tables_the_folder_has(campaigns, tmp_p
     pd.testing.assert_frame_equal(again.paired, c.paired)
     pd.testing.assert_frame_equal(again.settings, c.settings)
     assert "Paired differences" in again._repr_html_()
-
-
-def test_load_of_a_comparison_whose_folder_is_gone_is_one_clear_error(campaigns, tmp_path):
-    import shutil
-
-    import missionsim
-
-    a, b, _ = campaigns.values()
-    copy = tmp_path / "b-copy"
-    shutil.copytree(b, copy)
-    out = tmp_path / "cmp"
-    missionsim.compare([a, copy], out=out)
     shutil.rmtree(copy)
     with pytest.raises(missionsim.MissionsimError, match="no longer a mission or a campaign"):
         missionsim.load(out)
