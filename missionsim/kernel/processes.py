@@ -10,14 +10,16 @@ navigator's plan rows.
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Callable, Generator
 from typing import Any
 
 import numpy as np
 import simpy
 
+from missionsim.kernel.noise import Normals
 from missionsim.kernel.records import Leg, PlanRow, StepRow, new_leg, new_step_row
-from missionsim.world.geometry import load, traverse
+from missionsim.world.geometry import MIN_PIECE, ON_LINE, Traversal, load, traverse_kernel
 
 #: Arrival within this of a tick boundary counts as arrival at that boundary.
 TIME_EPS = 1e-9
@@ -48,22 +50,22 @@ class Vehicle:
         """Process: drive the straight segment to ``target`` at ``speed``."""
         x0, y0 = self.position
         tx, ty = float(target[0]), float(target[1])
-        tr = traverse(np.array([x0, y0]), np.array([[tx, ty]]), self.grid.width, self.grid.height)
+        # the compiled traversal of the one segment (what geometry.traverse does for a batch)
+        tr = Traversal(*traverse_kernel(np.array([[x0, y0]]), np.array([[tx, ty]]),
+                                        self.grid.width, self.grid.height, MIN_PIECE, ON_LINE))
         keep = tr.length[0] > 0
         lengths = tr.length[0, keep]
         terrains = tr.terrain(self._terrain_flat)[0, keep]
         durations = lengths / speed
         loads = load(terrains, speed)
-        drives = fault_model.drive(loads, durations)
+        drives = _per_piece(fault_model.drive(loads, durations), lengths)
         if self.truth_model is not None:
-            self.truth_drives += np.broadcast_to(self.truth_model.drive(loads, durations),
-                                                 lengths.shape).tolist()
+            self.truth_drives += _per_piece(self.truth_model.drive(loads, durations), lengths)
         dx, dy = tx - x0, ty - y0
         total = math.hypot(dx, dy)
         done = 0.0
         for length, te, dur, ld, dv in zip(lengths.tolist(), terrains.tolist(),
-                                           durations.tolist(), loads.tolist(),
-                                           np.broadcast_to(drives, lengths.shape).tolist()):
+                                           durations.tolist(), loads.tolist(), drives):
             t0 = self.env.now
             p0 = self.position
             done += length
@@ -141,6 +143,14 @@ class Vehicle:
         return length, terrain, drive
 
 
+def _per_piece(drive: Any, lengths: np.ndarray) -> list[float]:
+    """A fault model's drive of a leg's pieces as one float per piece (a scalar broadcast)."""
+    drive = np.asarray(drive, dtype=float)
+    if drive.shape != lengths.shape:
+        drive = np.broadcast_to(drive, lengths.shape)
+    return drive.tolist()
+
+
 class Sensor:
     """Sweeps the terrain around a position on request and updates the belief."""
 
@@ -187,8 +197,13 @@ class HealthMonitor:
         self.mode = health_cfg.measurement
         self.meas_sd = math.sqrt(health_cfg.measurement_var)
         self.max_steps = max_steps
-        self.rng_truth = rng_truth
-        self.rng_meas = rng_meas
+        self.rng_truth: Any = rng_truth
+        self.rng_meas: Any = rng_meas
+        if self._scalar_noise():  # every draw is known: take them in blocks (kernel.noise)
+            self.rng_meas = Normals(rng_meas) if self.mode == "gaussian" else rng_meas
+            paris = sys.modules.get("missionsim.health.paris")  # not imported: not the law
+            if paris is not None and type(self.truth_model) is paris.ParisLaw:
+                self.rng_truth = Normals(rng_truth)  # its truth_step: one normal(0, sd) a tick
         self.done = done
         self.ticks = 0
         self._arrival: float | None = None  # when the final leg ends (expect_arrival)
@@ -198,6 +213,11 @@ class HealthMonitor:
         self.on_tick: Callable[[int, StepRow, float], None] | None = None
         self.ready = env.event()
         env.process(self._run())
+
+    def _scalar_noise(self) -> bool:
+        """Whether the monitor draws its noise as the scalars :meth:`_initial_truth` and
+        :meth:`_measure` do here (a subclass that draws otherwise says False)."""
+        return True
 
     def _initial_truth(self) -> float:
         truth = self.truth_model
@@ -310,6 +330,9 @@ class StateMonitor(HealthMonitor):
         self._u = np.zeros(len(self.input_names))
         self._z = np.zeros(len(self.output_names))
         super().__init__(*args, **kwargs)
+
+    def _scalar_noise(self) -> bool:
+        return False  # states and outputs draw arrays
 
     def _initial_truth(self) -> float:
         mean, cov = self.truth_model.initialize()

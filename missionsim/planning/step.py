@@ -60,6 +60,9 @@ from missionsim.world.grid import Grid
 #: the compiled path is tested against).
 FIELDS = ("auto", "incremental", "dijkstra", "reference")
 AUTO_INCREMENTAL = 4096
+#: Whether a planner whose components are the built-in ones takes the fast path of
+#: :mod:`missionsim.planning.fused` (tests set it False to run the general path)
+FUSED = True
 #: The strategy of each (``planner.cost_to_go`` graph, ``field=`` algorithm), as
 #: ``module:class`` in :mod:`missionsim.planning.fields`: a planner imports the one it uses
 #: (:func:`strategy_class`; each module's compiled kernels cost import time).
@@ -159,7 +162,8 @@ class Planner:
         self.quantum: float | None = None
         self.rates: CellRates | None = None
         self.scales: Scales | None = None
-        self.last_prediction: Any = None  # the prognoser's Prediction of every pair at the last replan
+        self._prediction: Any = None  # the prognoser's Prediction of every pair at the last replan
+        self._outcome: Any = None  # the fast path's outcome of the last replan (its Prediction on demand)
         self.last_fields: tuple[np.ndarray, np.ndarray] | None = None  # (dist, rate)
         #: (wall seconds of each replan, of which the cost-to-go field), in replan order
         self.timing: list[tuple[float, float]] = []
@@ -171,6 +175,14 @@ class Planner:
         self.unseen: PointBelief | SampledTerrain | ConformalCalibration = PointBelief()
         #: this replan's (strategy, field, cells, first pieces, targets), for the unseen modes
         self._replan_inputs: tuple[CostToGo, np.ndarray, Any, Any, np.ndarray] | None = None
+        #: steps 3 and 4 in one compiled call when the components are the built-in ones it
+        #: computes (:mod:`missionsim.planning.fused`), else None: the general path
+        self.fused: Any = None
+        if (FUSED and graph == "corner" and not self.strategy.reference
+                and self.unseen_terrain == "belief"):
+            from missionsim.planning.fused import FusedReplan  # its kernels on demand
+
+            self.fused = FusedReplan.of(self)
 
     # -- the mission's scales, rates and weight quantum ------------------------------------
     def _scales(self, belief_terrain: np.ndarray) -> Scales:
@@ -243,6 +255,9 @@ class Planner:
         nodes, tr = self.candidates(s, belief)
         if nodes.shape[0] == 0 or tr is None:
             return None
+        if self.fused is not None:
+            return self._fused_step(s, nodes, tr, belief, phase, partial_drive)
+        self._outcome = None
         # 2. and 3. the cost-to-go fields, and every plan s -> s' -> goal along them
         T, D, W, n_ticks, drives = self.profiles(s, nodes, tr, belief.terrain, phase,
                                                  partial_drive, belief.changed)
@@ -264,7 +279,7 @@ class Planner:
             replan = Replan(strategy, dist, cells, pieces, targets, float(phase),
                             float(partial_drive), scored, s, belief, float(self.prognoser.mean))
             pred = self.unseen.predict(self.prognoser, drives, n_ticks, replan)
-        self.last_prediction = pred
+        self._prediction = pred
         P = pred.fvar if self._prognosis_term is None else self._prognosis_term(pred)
         feasible = self.cost_fn.feasible(pred, self.fault_model.critical)
         # 4. the feasible pairs compete on J
@@ -298,6 +313,66 @@ class Planner:
             estimate_mean=float(self.prognoser.mean),
             plan_samples=_row_of(getattr(pred, "samples", None), win),
         )
+
+    def _fused_step(self, s: tuple[float, float], nodes: np.ndarray, tr: Traversal, belief: Any,
+                    phase: float, partial: float) -> Decision | None:
+        """Steps 2 to 4 with the fast path (:mod:`missionsim.planning.fused`): the field, then
+        one compiled call for the plans, their prediction and the winner."""
+        from missionsim.planning.fused import BAD_COST, NO_ROUTE
+
+        cells, changed = self.window.cells(belief.terrain, belief.changed)
+        targets = self.node_index(nodes)
+        t0 = time.perf_counter()
+        dist = self.strategy.distances(cells, changed, s, targets)
+        self._field_s = time.perf_counter() - t0
+        self.last_fields = (dist, cells.rate)
+        out = self.fused(self.strategy, dist, cells, tr, targets, belief.terrain, s, phase,
+                         partial)
+        self._prediction, self._outcome = None, out
+        if out.status == NO_ROUTE:
+            return None
+        if out.status == BAD_COST:
+            raise ValueError(f"cost function {self.cost_fn.name!r} gave a non-finite cost J "
+                             f"({float(out.J.min())}) to the pairs of a replan")
+        win = out.win
+        speed_index, node = divmod(int(out.scored[win]), nodes.shape[0])
+        target = (float(nodes[node, 0]), float(nodes[node, 1]))
+        rul_ticks = int(out.rul[win])
+        censored = rul_ticks < 0
+        T = float(out.T[win])
+        n_feasible = out.n_feasible
+        return Decision(
+            target=target,
+            execute_to=exit_point(s, target),
+            speed=float(self.speeds[speed_index]),
+            speed_index=speed_index,
+            cost=float(out.J[out.first]),
+            plan_time=T,
+            plan_terrain=float(out.D[win]),
+            plan_fvar=float(out.fvar[win]),
+            plan_rul=T if censored else float(rul_ticks * self.dt - phase),
+            plan_rul_censored=censored,
+            candidates=int(out.T.size),
+            feasible=n_feasible,
+            plan_rul_censored_fraction=float(out.censored_fraction),
+            mode="feasible" if n_feasible else self.when_infeasible,
+            plan_fault_mean=float(out.mean[win]),
+            plan_fault_var=float(out.var[win]),
+            estimate_mean=float(self.prognoser.mean),
+        )
+
+    @property
+    def last_prediction(self) -> Any:
+        """The prognoser's :class:`~missionsim.health.base.Prediction` of every scored pair at
+        the last replan (built on demand after the fast path)."""
+        if self._prediction is None and self._outcome is not None and self._outcome.T.size:
+            from missionsim.health.ekf import gaussian_prediction
+
+            out = self._outcome
+            self._prediction = gaussian_prediction(out.mean, out.var, out.rul,
+                                                   float(self.prognoser.z_alpha),
+                                                   float(self.fault_model.critical))
+        return self._prediction
 
     def candidates(self, s: tuple[float, float], belief: Any
                    ) -> tuple[np.ndarray, Traversal | None]:

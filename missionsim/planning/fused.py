@@ -1,0 +1,440 @@
+"""One compiled call per replan for the built-in components (docs/design.md, "One compiled call
+per replan").
+
+When a planner uses the compiled corner-graph plans (Dijkstra or D* Lite), the ``ekf``
+prognoser over a fault model with a compiled ``linearize``, the ``weighted`` cost function and
+the point-value belief (``prognosis.unseen_terrain = "belief"``), steps 3 and 4 of a replan
+(:mod:`missionsim.planning.step`) run in one compiled call, :func:`replan`, after the
+candidates and the cost-to-go field:
+
+1. the first pieces s -> s' (:func:`~missionsim.planning.window.first_pieces`) and every plan's
+   time T, terrain D and tick count along the canonical next hops (the loop of
+   :func:`~missionsim.planning.profiles.corner_plan_profiles`);
+2. each scored plan's drive binned into ticks and fed, tick by tick, to the EKF prediction
+   (the binning of :func:`~missionsim.planning.profiles._bin` and the step of
+   :func:`~missionsim.health.filter_kernels.ekf_predict`, without the (pairs, horizon) drive
+   matrix between them);
+3. FVaR, feasibility (FVaR < critical and a censored RUL), J and the winner by the rules and
+   ties of :func:`~missionsim.planning.selection.choose`.
+
+The numbers are those of the general path (the same operations in the same order); any other
+component runs the general path, and tests compare the two (tests/test_fused_replan.py).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import warnings
+from typing import Any, NamedTuple
+
+import numba
+import numpy as np
+from numba.core.errors import NumbaExperimentalFeatureWarning
+
+from missionsim.health import paris_kernels
+from missionsim.health.base import censor1
+from missionsim.health.protocols import compiled_equation
+from missionsim.planning.costs import weighted_score
+from missionsim.planning.fields.corner_graph import SQRT2
+from missionsim.planning.profiles import _tails
+from missionsim.planning.selection import TIE
+from missionsim.planning.window import first_pieces
+from missionsim.threads import work_threads
+
+#: ``planner.when_infeasible`` as the kernel's code
+MODE_CODES = {"accomplish": 0, "survive": 1, "least_cost": 2}
+#: the kernel's status: a winner; no pair reaches the goal; a non-finite cost J
+OK, NO_ROUTE, BAD_COST = 0, 1, 2
+
+
+class Outcome(NamedTuple):
+    """What :func:`replan` returns: ``status`` (:data:`OK`, ...), the winner ``win``
+    (an index into the scored pairs) and ``first`` (into the competing ones, whose costs are
+    ``J``), ``n_feasible``, the winner's censored RUL mass ``censored_fraction``; per scored
+    pair (``scored``, their indices among all pairs): ``T``, ``D``, ``W``, the predicted
+    ``mean``, ``var``, ``rul`` and the ``fvar``."""
+
+    status: int
+    win: int
+    first: int
+    n_feasible: int
+    censored_fraction: float
+    scored: np.ndarray
+    T: np.ndarray
+    D: np.ndarray
+    W: np.ndarray
+    mean: np.ndarray
+    var: np.ndarray
+    rul: np.ndarray
+    fvar: np.ndarray
+    J: np.ndarray
+
+
+@numba.njit(cache=True, inline="always")
+def _ekf_tick(linearize, params, m, v, r, t, drive, q, critical, z_alpha, floor
+              ):  # pragma: no cover - compiled
+    """One tick of :func:`missionsim.health.filter_kernels.ekf_predict` for one plan."""
+    m1, jac = linearize(m, v, drive, params)
+    v1 = jac * jac * v + q
+    if floor > -np.inf:
+        m1, v1 = censor1(m1, v1, floor)
+    if r < 0:
+        gap = critical - m1
+        za2 = z_alpha * z_alpha
+        if z_alpha >= 0.0:
+            hit = gap <= 0.0 or gap * gap <= za2 * v1
+        else:
+            hit = gap <= 0.0 and gap * gap >= za2 * v1
+        if hit:
+            r = t + 1
+    return m1, v1, r
+
+
+@numba.njit(cache=True, inline="always")
+def _bin_predict(linearize, params, m, v, r, step, tick, tau, acc, dur, drv, dt, nt, q,
+                 critical, z_alpha, floor):  # pragma: no cover - compiled
+    """:func:`~missionsim.planning.profiles._bin` of one piece, each tick it closes fed to the
+    EKF at once (``step`` ticks were); returns the EKF state and the binning's."""
+    if not dur > 0.0:
+        return m, v, r, step, tick, tau, acc
+    room = (tick + 1) * dt - tau
+    if dur <= room:
+        return m, v, r, step, tick, tau + dur, acc + drv
+    rate = drv / dur
+    while dur > room:
+        part = rate * room
+        if tick < nt:
+            m, v, r = _ekf_tick(linearize, params, m, v, r, step, acc + part, q, critical,
+                                z_alpha, floor)
+            step += 1
+        drv -= part
+        dur -= room
+        tick += 1
+        tau = tick * dt
+        acc = 0.0
+        room = (tick + 1) * dt - tau
+    return m, v, r, step, tick, tau + dur, acc + drv
+
+
+@numba.njit(cache=True)
+def _predict_range(linearize, params, lo, hi, scored, n_ticks, n, cand_nodes, first_len,
+                   first_drive, speeds, drive_rate, memo, phase, partial, dt, mean0, var0, q,
+                   critical, z_alpha, floor, mean, var, rul):  # pragma: no cover - compiled
+    """The EKF prediction of scored plans lo..hi-1 along their binned drives (the next hops
+    are all in ``memo``): mean, var and rul at index k of ``scored``."""
+    m1 = first_len.shape[1]
+    for k in range(lo, hi):
+        p = scored[k]
+        s = p // n
+        c = p % n
+        nt = n_ticks[p]
+        m = mean0
+        v = var0
+        r = np.int64(-1)
+        step = np.int64(0)
+        tick = np.int64(0)
+        tau = phase
+        acc = partial
+        for j in range(m1):
+            if first_len[c, j] > 0.0:
+                m, v, r, step, tick, tau, acc = _bin_predict(
+                    linearize, params, m, v, r, step, tick, tau, acc, first_len[c, j] / speeds[s],
+                    first_drive[s, c, j], dt, nt, q, critical, z_alpha, floor)
+        u = cand_nodes[c]
+        while memo[s, u, 0] >= 0:
+            cell = memo[s, u, 1]
+            length = SQRT2 if memo[s, u, 2] else 1.0
+            m, v, r, step, tick, tau, acc = _bin_predict(
+                linearize, params, m, v, r, step, tick, tau, acc, length / speeds[s],
+                length * drive_rate[s, cell], dt, nt, q, critical, z_alpha, floor)
+            u = memo[s, u, 0]
+        if tick < nt:  # the open tick (a rounding sliver past the last one is dropped)
+            m, v, r = _ekf_tick(linearize, params, m, v, r, step, 0.0 + acc, q, critical,
+                                z_alpha, floor)
+            step += 1
+        while step < nt:  # ticks the binning never reached hold no drive
+            m, v, r = _ekf_tick(linearize, params, m, v, r, step, 0.0, q, critical, z_alpha,
+                                floor)
+            step += 1
+        mean[k] = m
+        var[k] = v
+        rul[k] = r
+
+
+@numba.njit(cache=True)
+def _plans(dist, width, height, terrain, obstacle, rate, quantum, inf, speeds, cand_nodes,
+           first_len, first_te, weight, phase, dt, memo, tails, stack,
+           stamp):  # pragma: no cover - compiled
+    """T, D, W and tick counts of every pair (the loop of ``_plan_times``), and the scored
+    pairs' indices."""
+    n_sets = speeds.size
+    n = cand_nodes.size
+    m1 = first_len.shape[1]
+    T = np.full(n_sets * n, np.inf)
+    D = np.full(n_sets * n, np.inf)
+    n_ticks = np.zeros(n_sets * n, dtype=np.int64)
+    scored = np.empty(n_sets * n, dtype=np.int64)
+    n_scored = 0
+    for s in range(n_sets):
+        for c in range(n):
+            u = cand_nodes[c]
+            if dist[s, u] >= inf:
+                continue
+            time = 0.0
+            ter = 0.0
+            for j in range(m1):
+                time += first_len[c, j] / speeds[s]
+                ter += first_te[c, j] * first_len[c, j]
+            tail_len, tail_ter = _tails(s, u, dist, width, height, terrain, obstacle, rate,
+                                        quantum, inf, memo, tails, stack, stamp)
+            time += tail_len / speeds[s]
+            ter += tail_ter
+            p = s * n + c
+            T[p] = time
+            D[p] = ter
+            k = int(np.ceil((phase + time) / dt - 1e-9))
+            n_ticks[p] = max(k, 1)
+            if time < np.inf:
+                scored[n_scored] = p
+                n_scored += 1
+    scored = scored[:n_scored].copy()
+    inv_q = 1.0 / quantum
+    Ts = np.empty(n_scored)
+    Ds = np.empty(n_scored)
+    Ws = np.empty(n_scored)
+    for k in range(n_scored):
+        p = scored[k]
+        s = p // n
+        c = p % n
+        Ts[k] = T[p]
+        Ds[k] = D[p]
+        Ws[k] = weight[s, c] + dist[s, cand_nodes[c]] * inv_q
+    return scored, n_ticks, Ts, Ds, Ws
+
+
+@numba.njit(cache=True)
+def _least(values, rows, absolute):  # pragma: no cover - compiled
+    """The rows whose values are least within :data:`TIE` (``first_least``'s rule)."""
+    v = values[rows]
+    lo = np.min(v)
+    tol = TIE * (max(1.0, abs(lo)) if absolute else abs(lo))
+    return rows[v <= lo + tol]
+
+
+@numba.njit(cache=True)
+def _first_least(k1, k2, k3, k4, absolute, n_keys):  # pragma: no cover - compiled
+    """:func:`~missionsim.planning.selection.first_least` over the first ``n_keys`` of keys
+    k1..k4 (``absolute`` per key)."""
+    best = np.argmin(k1)
+    lo = k1[best]
+    tol = TIE * (max(1.0, abs(lo)) if absolute[0] else abs(lo))
+    tied = k1 <= lo + tol
+    if np.count_nonzero(tied) == 1:
+        return best
+    rows = np.flatnonzero(tied)
+    for i in range(1, n_keys):
+        if rows.size == 1:
+            break
+        key = k2 if i == 1 else (k3 if i == 2 else k4)
+        rows = _least(key, rows, absolute[i])
+    return rows[0]
+
+
+@numba.njit(cache=True)
+def _choose(scored, n, T, D, W, mean, var, rul, speeds, phase, dt, critical, z_alpha, w_time,
+            w_terrain, w_prognosis, mode):  # pragma: no cover - compiled
+    """:func:`~missionsim.planning.selection.choose` with the weighted cost's feasibility and
+    score (status, win, first, n_feasible, fvar, J)."""
+    size = T.size
+    fvar = np.empty(size)
+    feasible = np.zeros(size, dtype=np.bool_)
+    n_feasible = 0
+    for k in range(size):
+        fvar[k] = mean[k] + z_alpha * math.sqrt(var[k])
+        if fvar[k] < critical and rul[k] < 0:
+            feasible[k] = True
+            n_feasible += 1
+    if 0 < n_feasible < size:  # only the feasible pairs compete
+        competing = np.flatnonzero(feasible)
+        J = weighted_score(T[competing], D[competing], fvar[competing], w_time, w_terrain,
+                           w_prognosis)
+        W_c = W[competing]
+    else:
+        competing = np.arange(size)
+        J = weighted_score(T, D, fvar, w_time, w_terrain, w_prognosis)
+        W_c = W
+    if not math.isfinite(np.min(J)):
+        return BAD_COST, -1, -1, n_feasible, fvar, J
+    absolute = np.array([True, True, True, False])
+    if n_feasible == 0 and mode != 2:  # the least predicted remaining length at failure
+        remaining = np.empty(size)
+        for k in range(size):
+            if rul[k] < 0:
+                remaining[k] = 0.0
+            else:
+                left = rul[k] * dt - phase
+                remaining[k] = speeds[scored[k] // n] * max(T[k] - max(left, 0.0), 0.0)
+        if mode == 1:  # survive: before it, the least prognosis term (the most life kept)
+            first = _first_least(fvar, remaining, J, W_c, absolute, 4)
+        else:
+            first = _first_least(remaining, J, W_c, W_c, absolute[1:], 3)
+    else:
+        first = _first_least(J, W_c, W_c, W_c, absolute[2:], 2)
+    return OK, competing[first], first, n_feasible, fvar, J
+
+
+@numba.njit(cache=True, inline="always")
+def _below(mean, var, critical):  # pragma: no cover - compiled
+    """P(fault < critical) of N(mean, var) (``_gaussian_tails``' censored fraction)."""
+    sd = math.sqrt(max(var, 0.0))
+    if sd > 0.0:
+        return 0.5 * math.erfc(-((critical - mean) / sd) / math.sqrt(2.0))
+    return 1.0 if mean < critical else 0.0
+
+
+@numba.njit(cache=True, parallel=True)
+def _predict_threads(linearize, params, size, scored, n_ticks, n, cand_nodes, first_len,
+                     first_drive, speeds, drive_rate, memo, phase, partial, dt, mean0, var0, q,
+                     critical, z_alpha, floor, mean, var, rul, threads
+                     ):  # pragma: no cover - compiled
+    """:func:`_predict_range` of every scored plan, split over ``threads`` threads."""
+    for ch in numba.prange(threads):
+        _predict_range(linearize, params, ch * size // threads, (ch + 1) * size // threads,
+                       scored, n_ticks, n, cand_nodes, first_len, first_drive, speeds,
+                       drive_rate, memo, phase, partial, dt, mean0, var0, q, critical, z_alpha,
+                       floor, mean, var, rul)
+
+
+@numba.njit(cache=True)
+def _finish(scored, n, T, D, W, mean, var, rul, speeds, phase, dt, critical, z_alpha, w_time,
+            w_terrain, w_prognosis, mode):  # pragma: no cover - compiled
+    """The winner and the outcome's tuple, once every scored plan is predicted."""
+    status, win, first, n_feasible, fvar, J = _choose(scored, n, T, D, W, mean, var, rul, speeds,
+                                                      phase, dt, critical, z_alpha, w_time,
+                                                      w_terrain, w_prognosis, mode)
+    below = _below(mean[win], var[win], critical) if status == OK else np.nan
+    return status, win, first, n_feasible, below, scored, T, D, W, mean, var, rul, fvar, J
+
+
+@numba.njit(cache=True)
+def replan(linearize, dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf,
+           speeds, cand_nodes, length, cell_a, cell_b, belief_terrain, phase, partial, dt, memo, tails,
+           stack, stamp, params, mean0, var0, q, critical, z_alpha, floor, w_time, w_terrain,
+           w_prognosis, mode, threads):  # pragma: no cover - compiled
+    """Steps 3 and 4 of a replan in one call (module docstring), the EKF over the model's
+    compiled ``linearize``; the plans' predictions split over ``threads`` threads when more
+    than 1 (the same numbers).  Called through a model's binding (:data:`BINDINGS`)."""
+    first_te, first_drive, weight = first_pieces(length, cell_a, cell_b, belief_terrain,
+                                                 drive_rate, rate)
+    scored, n_ticks, T, D, W = _plans(dist, width, height, terrain, obstacle, rate, quantum,
+                                      inf, speeds, cand_nodes, length, first_te, weight, phase,
+                                      dt, memo, tails, stack, stamp)
+    size = scored.size
+    mean = np.empty(size)
+    var = np.empty(size)
+    rul = np.empty(size, dtype=np.int64)
+    if size == 0:
+        return NO_ROUTE, -1, -1, 0, np.nan, scored, T, D, W, mean, var, rul, mean, mean
+    n = cand_nodes.size
+    if threads > 1:
+        _predict_threads(linearize, params, size, scored, n_ticks, n, cand_nodes, length,
+                          first_drive, speeds, drive_rate, memo, phase, partial, dt, mean0, var0,
+                          q, critical, z_alpha, floor, mean, var, rul, threads)
+    else:
+        _predict_range(linearize, params, 0, size, scored, n_ticks, n, cand_nodes, length,
+                       first_drive, speeds, drive_rate, memo, phase, partial, dt, mean0, var0, q,
+                       critical, z_alpha, floor, mean, var, rul)
+    return _finish(scored, n, T, D, W, mean, var, rul, speeds, phase, dt, critical, z_alpha,
+                   w_time, w_terrain, w_prognosis, mode)
+
+
+# ---- the bindings: a model's compiled linearize passed to replan (cached: numba caches a function
+# that passes another as ``module.function``; a function passed in from Python would cost a
+# lookup of its address at every call)
+
+@numba.njit(cache=True)
+def replan_paris(dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf, speeds,
+                 cand_nodes, length, cell_a, cell_b, belief_terrain, phase, partial, dt, memo,
+                 tails, stack, stamp, params, mean0, var0, q, critical, z_alpha, floor, w_time,
+                 w_terrain, w_prognosis, mode, threads):  # pragma: no cover - compiled
+    """:func:`replan` over the Paris law's linearisation."""
+    return replan(paris_kernels.linearize_equation, dist, width, height, terrain, obstacle, rate,
+                  drive_rate, quantum, inf, speeds, cand_nodes, length, cell_a, cell_b,
+                  belief_terrain, phase, partial, dt, memo, tails, stack, stamp, params, mean0,
+                  var0, q, critical, z_alpha, floor, w_time, w_terrain, w_prognosis, mode,
+                  threads)
+
+
+#: the compiled ``linearize`` equations the fast path has a binding for, and the bindings
+BINDINGS = {paris_kernels.linearize_equation: replan_paris}
+
+
+
+
+class FusedReplan:
+    """The fast path of one planner: the components' constants for :func:`replan`.
+
+    :meth:`of` gives one when it applies to the planner's components (module docstring), else
+    None; :meth:`__call__` runs it on one replan's field and candidates."""
+
+    def __init__(self, fault_model: Any, prognoser: Any, cost_fn: Any, speeds: np.ndarray,
+                 dt: float, when_infeasible: str, goal: tuple[int, int]) -> None:
+        self.prognoser = prognoser
+        self.goal = goal
+        self.kernel = BINDINGS[compiled_equation(fault_model, "linearize")]
+        self.params = np.ascontiguousarray(fault_model.equation_parameters(), dtype=np.float64)
+        self.ekf = (float(fault_model.process_var), float(fault_model.critical),
+                    float(prognoser.z_alpha), float(fault_model.floor))
+        self.weights = (float(cost_fn.w_time), float(cost_fn.w_terrain),
+                        float(cost_fn.w_prognosis))
+        self.mode = MODE_CODES[when_infeasible]
+        self.speeds = np.ascontiguousarray(speeds, dtype=np.float64)
+        self.dt = float(dt)
+
+    @classmethod
+    def of(cls, planner: Any) -> FusedReplan | None:
+        """The fast path of ``planner`` (a :class:`~missionsim.planning.step.Planner`), or None
+        when one of its components is not the built-in one it computes."""
+        from missionsim.planning.costs import WeightedCost
+        from missionsim.planning.fields.corner_dijkstra import CornerGraphPlans
+
+        ekf = sys.modules.get("missionsim.health.ekf")  # not imported: not the EKF prognoser
+        if not (ekf is not None and type(planner.prognoser) is ekf.EKFPrognoser
+                and planner.prognoser.model is planner.fault_model
+                and type(planner.cost_fn) is WeightedCost
+                and isinstance(planner.strategy, CornerGraphPlans)
+                and not planner.strategy.reference
+                and planner.unseen_terrain == "belief"
+                and planner.when_infeasible in MODE_CODES
+                and compiled_equation(planner.fault_model, "linearize") in BINDINGS):
+            return None
+        return cls(planner.fault_model, planner.prognoser, planner.cost_fn, planner.speeds,
+                   planner.dt, planner.when_infeasible, planner.goal)
+
+    def __call__(self, strategy: Any, dist: np.ndarray, cells: Any, tr: Any,
+                 targets: np.ndarray, belief_terrain: np.ndarray, position: tuple[float, float],
+                 phase: float, partial: float) -> Outcome:
+        """Steps 3 and 4 of a replan over the field ``dist`` of the corner-graph strategy
+        ``strategy``, the ``cells`` (:class:`~missionsim.planning.rates.CellArrays`), the
+        candidates' traversals ``tr`` and node indices ``targets``, the vehicle at ``position``."""
+        spec = strategy.spec
+        graph = strategy.corner_map(cells)
+        paths = strategy.paths
+        q, critical, z_alpha, floor = self.ekf
+        p = self.prognoser
+        args = (np.ascontiguousarray(dist, dtype=np.int64), int(spec.width), int(spec.height),
+                graph.terrain, float(graph.obstacle), graph.rate, graph.drive_rate,
+                float(graph.quantum), int(graph.inf), self.speeds, targets, tr.length, tr.cell_a,
+                tr.cell_b, belief_terrain.reshape(-1), float(phase), float(partial), self.dt,
+                paths.hops, paths.tails, paths.stack, np.int32(strategy.stamp), self.params, float(p.mean), float(p.var), q, critical, z_alpha, floor,
+                *self.weights, self.mode)
+        # the plan-ticks of the batch, from below: the straight line to the goal at the slowest
+        # speed (the threads never change the numbers)
+        ticks = math.dist(position, self.goal) / (float(self.speeds.min()) * self.dt)
+        threads = work_threads(int(targets.size * self.speeds.size * ticks))
+        if self.kernel.signatures:
+            return Outcome(*self.kernel(*args, threads))
+        with warnings.catch_warnings():  # compiling: numba calls first-class functions
+            warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)  # "experimental"
+            return Outcome(*self.kernel(*args, threads))
