@@ -49,25 +49,33 @@ OK, NO_ROUTE, BAD_COST = 0, 1, 2
 
 
 class Outcome(NamedTuple):
-    """What :func:`replan` returns: ``status`` (:data:`OK`, ...), the winner ``win``
-    (an index into the scored pairs) and ``first`` (into the competing ones, whose costs are
-    ``J``), ``n_feasible``, the winner's censored RUL mass ``censored_fraction``; per scored
-    pair (``scored``, their indices among all pairs): ``T``, ``D``, ``W``, the predicted
-    ``mean``, ``var``, ``rul`` and the ``fvar``."""
+    """What :func:`replan` returns: ``status`` (:data:`OK`, ...); the winner's pair index
+    ``pair`` (speed-major), its index ``win`` among the scored pairs, its ``time``,
+    ``terrain``, predicted ``mean``, ``var``, ``fvar``, ``rul`` ticks, censored RUL mass
+    ``censored_fraction`` and ``cost`` J; ``n_feasible``; and per scored pair (``scored``,
+    their indices among all pairs): ``T``, ``D``, ``W``, the predicted ``means``, ``vars``,
+    ``ruls`` and the ``fvars``, and the competing pairs' costs ``J``."""
 
     status: int
+    pair: int
     win: int
-    first: int
-    n_feasible: int
+    time: float
+    terrain: float
+    mean: float
+    var: float
+    fvar: float
+    rul: int
     censored_fraction: float
+    cost: float
+    n_feasible: int
     scored: np.ndarray
     T: np.ndarray
     D: np.ndarray
     W: np.ndarray
-    mean: np.ndarray
-    var: np.ndarray
-    rul: np.ndarray
-    fvar: np.ndarray
+    means: np.ndarray
+    vars: np.ndarray
+    ruls: np.ndarray
+    fvars: np.ndarray
     J: np.ndarray
 
 
@@ -313,8 +321,21 @@ def _finish(scored, n, T, D, W, mean, var, rul, speeds, phase, dt, critical, z_a
     status, win, first, n_feasible, fvar, J = _choose(scored, n, T, D, W, mean, var, rul, speeds,
                                                       phase, dt, critical, z_alpha, w_time,
                                                       w_terrain, w_prognosis, mode)
-    below = _below(mean[win], var[win], critical) if status == OK else np.nan
-    return status, win, first, n_feasible, below, scored, T, D, W, mean, var, rul, fvar, J
+    if status != OK:
+        return (status, -1, -1, np.nan, np.nan, np.nan, np.nan, np.nan, np.int64(-1), np.nan,
+                np.nan, n_feasible, scored, T, D, W, mean, var, rul, fvar, J)
+    return (status, scored[win], win, T[win], D[win], mean[win], var[win], fvar[win], rul[win],
+            _below(mean[win], var[win], critical), J[first], n_feasible, scored, T, D, W, mean,
+            var, rul, fvar, J)
+
+
+@numba.njit(cache=True)
+def node_indices(nodes, width):  # pragma: no cover - compiled
+    """Node indices y (W + 1) + x of node coordinates (n, 2), as ``Planner.node_index``."""
+    out = np.empty(nodes.shape[0], dtype=np.int64)
+    for k in range(nodes.shape[0]):
+        out[k] = np.int64(nodes[k, 1] * (width + 1) + nodes[k, 0])
+    return out
 
 
 @numba.njit(cache=True)
@@ -335,7 +356,8 @@ def replan(linearize, dist, width, height, terrain, obstacle, rate, drive_rate, 
     var = np.empty(size)
     rul = np.empty(size, dtype=np.int64)
     if size == 0:
-        return NO_ROUTE, -1, -1, 0, np.nan, scored, T, D, W, mean, var, rul, mean, mean
+        return (NO_ROUTE, -1, -1, np.nan, np.nan, np.nan, np.nan, np.nan, np.int64(-1), np.nan,
+                np.nan, 0, scored, T, D, W, mean, var, rul, mean, mean)
     n = cand_nodes.size
     if threads > 1:
         _predict_threads(linearize, params, size, scored, n_ticks, n, cand_nodes, length,
@@ -391,6 +413,8 @@ class FusedReplan:
         self.mode = MODE_CODES[when_infeasible]
         self.speeds = np.ascontiguousarray(speeds, dtype=np.float64)
         self.dt = float(dt)
+        self.slowest = float(self.speeds.min())
+        self._compiled = False
 
     @classmethod
     def of(cls, planner: Any) -> FusedReplan | None:
@@ -423,18 +447,20 @@ class FusedReplan:
         paths = strategy.paths
         q, critical, z_alpha, floor = self.ekf
         p = self.prognoser
-        args = (np.ascontiguousarray(dist, dtype=np.int64), int(spec.width), int(spec.height),
-                graph.terrain, float(graph.obstacle), graph.rate, graph.drive_rate,
-                float(graph.quantum), int(graph.inf), self.speeds, targets, tr.length, tr.cell_a,
-                tr.cell_b, belief_terrain.reshape(-1), float(phase), float(partial), self.dt,
-                paths.hops, paths.tails, paths.stack, np.int32(strategy.stamp), self.params, float(p.mean), float(p.var), q, critical, z_alpha, floor,
-                *self.weights, self.mode)
         # the plan-ticks of the batch, from below: the straight line to the goal at the slowest
         # speed (the threads never change the numbers)
-        ticks = math.dist(position, self.goal) / (float(self.speeds.min()) * self.dt)
-        threads = work_threads(int(targets.size * self.speeds.size * ticks))
-        if self.kernel.signatures:
-            return Outcome(*self.kernel(*args, threads))
-        with warnings.catch_warnings():  # compiling: numba calls first-class functions
-            warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)  # "experimental"
-            return Outcome(*self.kernel(*args, threads))
+        ticks = math.dist(position, self.goal) / (self.slowest * self.dt)
+        args = (dist if dist.flags.c_contiguous else np.ascontiguousarray(dist), spec.width,
+                spec.height, graph.terrain, graph.obstacle, graph.rate, graph.drive_rate,
+                graph.quantum, graph.inf, self.speeds, targets, tr.length, tr.cell_a, tr.cell_b,
+                belief_terrain.reshape(-1), float(phase), float(partial), self.dt, paths.hops,
+                paths.tails, paths.stack, np.int32(strategy.stamp), self.params, float(p.mean),
+                float(p.var), q, critical, z_alpha, floor, *self.weights, self.mode,
+                work_threads(int(targets.size * self.speeds.size * ticks)))
+        if not self._compiled:
+            with warnings.catch_warnings():  # compiling: numba calls first-class functions
+                warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)  # "experimental"
+                out = Outcome(*self.kernel(*args))
+            self._compiled = True
+            return out
+        return Outcome(*self.kernel(*args))

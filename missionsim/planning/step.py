@@ -144,6 +144,7 @@ class Planner:
         self._prognosis_term = (cost_fn.prognosis_term if implements(cost_fn, PrognosisTerm)
                                 else None)
         self.speeds = np.asarray(scenario.vehicle.speeds, dtype=float)
+        self.speed_list: list[float] = self.speeds.tolist()
         self.sensor_range = float(scenario.vehicle.sensor_range)
         self.dt = float(scenario.health.dt)
         self.when_infeasible = scenario.planner.when_infeasible
@@ -318,10 +319,10 @@ class Planner:
                     phase: float, partial: float) -> Decision | None:
         """Steps 2 to 4 with the fast path (:mod:`missionsim.planning.fused`): the field, then
         one compiled call for the plans, their prediction and the winner."""
-        from missionsim.planning.fused import BAD_COST, NO_ROUTE
+        from missionsim.planning.fused import BAD_COST, NO_ROUTE, node_indices
 
         cells, changed = self.window.cells(belief.terrain, belief.changed)
-        targets = self.node_index(nodes)
+        targets = node_indices(nodes, self.grid.width)
         t0 = time.perf_counter()
         dist = self.strategy.distances(cells, changed, s, targets)
         self._field_s = time.perf_counter() - t0
@@ -334,30 +335,27 @@ class Planner:
         if out.status == BAD_COST:
             raise ValueError(f"cost function {self.cost_fn.name!r} gave a non-finite cost J "
                              f"({float(out.J.min())}) to the pairs of a replan")
-        win = out.win
-        speed_index, node = divmod(int(out.scored[win]), nodes.shape[0])
+        speed_index, node = divmod(out.pair, nodes.shape[0])
         target = (float(nodes[node, 0]), float(nodes[node, 1]))
-        rul_ticks = int(out.rul[win])
-        censored = rul_ticks < 0
-        T = float(out.T[win])
+        censored = out.rul < 0
         n_feasible = out.n_feasible
         return Decision(
             target=target,
             execute_to=exit_point(s, target),
-            speed=float(self.speeds[speed_index]),
+            speed=self.speed_list[speed_index],
             speed_index=speed_index,
-            cost=float(out.J[out.first]),
-            plan_time=T,
-            plan_terrain=float(out.D[win]),
-            plan_fvar=float(out.fvar[win]),
-            plan_rul=T if censored else float(rul_ticks * self.dt - phase),
+            cost=out.cost,
+            plan_time=out.time,
+            plan_terrain=out.terrain,
+            plan_fvar=out.fvar,
+            plan_rul=out.time if censored else out.rul * self.dt - phase,
             plan_rul_censored=censored,
-            candidates=int(out.T.size),
+            candidates=out.T.size,
             feasible=n_feasible,
-            plan_rul_censored_fraction=float(out.censored_fraction),
+            plan_rul_censored_fraction=out.censored_fraction,
             mode="feasible" if n_feasible else self.when_infeasible,
-            plan_fault_mean=float(out.mean[win]),
-            plan_fault_var=float(out.var[win]),
+            plan_fault_mean=out.mean,
+            plan_fault_var=out.var,
             estimate_mean=float(self.prognoser.mean),
         )
 
@@ -369,7 +367,7 @@ class Planner:
             from missionsim.health.ekf import gaussian_prediction
 
             out = self._outcome
-            self._prediction = gaussian_prediction(out.mean, out.var, out.rul,
+            self._prediction = gaussian_prediction(out.means, out.vars, out.ruls,
                                                    float(self.prognoser.z_alpha),
                                                    float(self.fault_model.critical))
         return self._prediction
