@@ -439,3 +439,27 @@ def test_polyline_with_repeated_point_has_no_zero_pieces():
     assert (prof.length > 0).all()
     assert prof.path_length == pytest.approx(math.sqrt(5))
     assert prof.terrain_cost == pytest.approx(0.35 * math.sqrt(5))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_legs_pieces_in_one_call_equal_the_batch_functions(seed):
+    """leg_pieces (the vehicle's one compiled call a leg) gives the numbers of traverse,
+    Traversal.terrain and load, to the bit, on free and grid-line segments."""
+    from missionsim.world.geometry import MIN_PIECE, ON_LINE, leg_pieces
+
+    rng = np.random.default_rng(seed)
+    w, h = 9, 7
+    terrain = rng.choice([0.1, 0.35, 0.55, 0.75, 1.0], size=w * h)
+    ends = [(rng.uniform(0, w, 2), rng.uniform(0, h, 2)) for _ in range(40)]
+    ends += [((x, x), (rng.uniform(0, h), rng.uniform(0, h))) for x in rng.integers(0, w + 1, 10)]
+    ends += [((rng.uniform(0, w), rng.uniform(0, w)), (y, y)) for y in rng.integers(0, h + 1, 10)]
+    for (xa, xb), (ya, yb) in ends:
+        speed = float(rng.choice([0.2, 0.25, 0.4]))
+        tr = traverse(np.array([xa, ya]), np.array([[xb, yb]]), w, h)
+        keep = tr.length[0] > 0
+        lengths = tr.length[0, keep]
+        terrains = tr.terrain(terrain)[0, keep]
+        got = leg_pieces(float(xa), float(ya), float(xb), float(yb), w, h, terrain, speed,
+                         MIN_PIECE, ON_LINE)
+        for a, b in zip(got, (lengths, terrains, lengths / speed, load(terrains, speed))):
+            np.testing.assert_array_equal(a, b)

@@ -109,6 +109,9 @@ class EKFPrognoser:
     def __init__(self, fault_model: Any, scenario: Any) -> None:
         self.model = fault_model
         self._linearize = tick_linearizer(fault_model)
+        #: the compiled equation itself, called with floats (what _tick does, one call fewer)
+        self._equation = (self._linearize.args if isinstance(self._linearize, functools.partial)
+                          and self._linearize.func is _tick else None)
         self.z_alpha = float(ndtri(scenario.prognosis.risk))  # the Gaussian alpha-quantile
         self.measurement_var = float(scenario.health.measurement_var)
         self.floor = float(fault_model.floor)
@@ -137,8 +140,12 @@ class EKFPrognoser:
         return self._v
 
     def predict_tick(self, drive: float) -> None:
-        x_next, jac = self._linearize(self._m, self._v, drive)
-        x_next, jac = float(x_next), float(jac)
+        if self._equation is not None:  # floats in, floats out
+            equation, params = self._equation
+            x_next, jac = equation(self._m, self._v, float(drive), params)
+        else:
+            x_next, jac = self._linearize(self._m, self._v, drive)
+            x_next, jac = float(x_next), float(jac)
         if self.filter is not None:
             self.filter._x_next = x_next
             self.filter.F = np.array([[jac]])

@@ -19,7 +19,7 @@ import simpy
 
 from missionsim.kernel.noise import Normals
 from missionsim.kernel.records import Leg, PlanRow, StepRow, new_leg, new_step_row
-from missionsim.world.geometry import MIN_PIECE, ON_LINE, Traversal, load, traverse_kernel
+from missionsim.world.geometry import MIN_PIECE, ON_LINE, leg_pieces
 
 #: Arrival within this of a tick boundary counts as arrival at that boundary.
 TIME_EPS = 1e-9
@@ -50,14 +50,9 @@ class Vehicle:
         """Process: drive the straight segment to ``target`` at ``speed``."""
         x0, y0 = self.position
         tx, ty = float(target[0]), float(target[1])
-        # the compiled traversal of the one segment (what geometry.traverse does for a batch)
-        tr = Traversal(*traverse_kernel(np.array([[x0, y0]]), np.array([[tx, ty]]),
-                                        self.grid.width, self.grid.height, MIN_PIECE, ON_LINE))
-        keep = tr.length[0] > 0
-        lengths = tr.length[0, keep]
-        terrains = tr.terrain(self._terrain_flat)[0, keep]
-        durations = lengths / speed
-        loads = load(terrains, speed)
+        lengths, terrains, durations, loads = leg_pieces(
+            x0, y0, tx, ty, self.grid.width, self.grid.height, self._terrain_flat, float(speed),
+            MIN_PIECE, ON_LINE)
         drives = _per_piece(fault_model.drive(loads, durations), lengths)
         if self.truth_model is not None:
             self.truth_drives += _per_piece(self.truth_model.drive(loads, durations), lengths)

@@ -148,6 +148,43 @@ def traverse_kernel(p0: np.ndarray, p1: np.ndarray, width: int, height: int, min
     return length, cell_a, cell_b
 
 
+@numba.njit(cache=True)
+def leg_pieces(x0: float, y0: float, x1: float, y1: float, width: int, height: int,
+               terrain: np.ndarray, speed: float, min_piece: float, on_line: float
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover
+    """The pieces of positive length of the one segment (x0, y0) -> (x1, y1) driven at
+    ``speed`` over the flat ``terrain``: their lengths, terrains (:meth:`Traversal.terrain`),
+    durations and loads (:func:`load`), in one call (the numbers of those functions)."""
+    p0 = np.empty((1, 2))
+    p1 = np.empty((1, 2))
+    p0[0, 0], p0[0, 1], p1[0, 0], p1[0, 1] = x0, y0, x1, y1
+    length, cell_a, cell_b = traverse_kernel(p0, p1, width, height, min_piece, on_line)
+    n = 0
+    for q in range(length.shape[1]):
+        if length[0, q] > 0:
+            n += 1
+    lengths = np.empty(n)
+    terrains = np.empty(n)
+    durations = np.empty(n)
+    loads = np.empty(n)
+    root = math.sqrt(speed)
+    k = 0
+    for q in range(length.shape[1]):
+        piece = length[0, q]
+        if not piece > 0:
+            continue
+        te = terrain[cell_a[0, q]]
+        b = cell_b[0, q]
+        if b >= 0 and terrain[b] < te:  # np.minimum of the two (no NaN terrain)
+            te = terrain[b]
+        lengths[k] = piece
+        terrains[k] = te
+        durations[k] = piece / speed
+        loads[k] = 50.0 * (speed * te ** 0.2 + te * root)
+        k += 1
+    return lengths, terrains, durations, loads
+
+
 def traverse_reference(p0: np.ndarray, p1: np.ndarray, width: int, height: int) -> Traversal:
     """The plain numpy version of :func:`traverse`."""
     p1 = np.atleast_2d(np.asarray(p1, dtype=float))
