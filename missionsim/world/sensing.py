@@ -46,7 +46,7 @@ class Belief:
             self.changed = fresh
             return 0
         guess = self._estimate()
-        if np.ndim(guess) == 0 and np.ndim(self._guess) == 0 and guess == self._guess:
+        if _scalar(guess) and _scalar(self._guess) and guess == self._guess:
             belief = self.terrain.reshape(-1)
             values = self.grid.terrain.reshape(-1)[fresh]
             moved = values != belief[fresh]
@@ -70,6 +70,11 @@ class Belief:
     def observed_obstacle(self, cells: np.ndarray) -> np.ndarray:
         """Whether each flat cell index is an observed obstacle (without a full-map array)."""
         return self.observed.ravel()[cells] & self.grid.blocked.ravel()[cells]
+
+
+def _scalar(value: Any) -> bool:
+    """Whether an estimate is one value for every unknown cell (np.ndim 0, a float quickly)."""
+    return isinstance(value, float) or np.ndim(value) == 0
 
 
 @numba.njit(cache=True)
