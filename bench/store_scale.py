@@ -18,9 +18,6 @@ that step's (``ru_maxrss``: Python, numpy, pandas, pyarrow and the step):
 * ``assemble``: ``RunStore.assemble()``, ``runs.parquet`` written (and read back);
 * ``report``: ``missionsim.report.make_report`` of the folder (figures and index.html).
 
-With ``STORE_SCALE_UNCHECKED=1`` in the environment the ``load`` step expands and
-fingerprints the runs without checking each run's scenario (:func:`unchecked_campaign`).
-
 The records are those a mission would give (every summary scalar, values drawn from a seeded
 generator), so the files have the sizes of real ones.  Prints, per step, wall seconds, peak
 memory, and after ``write`` and ``assemble`` the folder's size on disk and its file count.
@@ -34,7 +31,6 @@ import argparse
 import itertools
 import json
 import os
-import re
 import resource
 import shutil
 import subprocess
@@ -106,29 +102,6 @@ def synthetic_records(campaign):
                         None, {k: float(v) for k, v in spec.overrides.items()}, summary)
 
 
-def unchecked_campaign(path: Path):
-    """The campaign ``load_campaign`` gives, without checking every run's scenario (which
-    takes most of its time at 10^6 runs): its four cases are checked on a campaign of one
-    replication, the runs expanded and fingerprinted as ``load_campaign`` does."""
-    import dataclasses
-
-    from missionsim.campaign import inputs
-    from missionsim.campaign.expansion import expand
-    from missionsim.campaign.spec import load_campaign
-
-    text = path.read_text()
-    small = path.with_name("one-replication.toml")
-    small.write_text(re.sub(r"(?m)^replications = \d+$", "replications = 1", text))
-    one = load_campaign(small)
-    full = load_campaign(path, expand_runs=False)
-    runs = expand(full.cases, full.sweep, full.linked, full.sample, full.replications,
-                  full.seed, full.maps, full.common_random_numbers)
-    fingerprint = inputs.fingerprint(full.base.to_dict(), (r.to_dict() for r in runs),
-                                     one.input_hashes, one.code)
-    return dataclasses.replace(full, runs=tuple(runs), input_hashes=one.input_hashes,
-                               code=one.code, fingerprint=fingerprint)
-
-
 def run_step(step: str, path: Path, out: Path) -> dict:
     """One step in this process; what it measured."""
     import pickle
@@ -137,10 +110,7 @@ def run_step(step: str, path: Path, out: Path) -> dict:
 
     start = time.perf_counter()
     saved = path.parent / "campaign.pickle"
-    if (step == "load" or not saved.is_file()) and os.environ.get("STORE_SCALE_UNCHECKED"):
-        campaign = unchecked_campaign(path)
-        saved.write_bytes(pickle.dumps(campaign))
-    elif step == "load" or not saved.is_file():
+    if step == "load" or not saved.is_file():
         campaign = load_campaign(path)
         saved.write_bytes(pickle.dumps(campaign))
     else:  # the campaign as the load step left it: the steps time the store alone

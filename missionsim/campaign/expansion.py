@@ -10,8 +10,10 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from missionsim.campaign import inputs, seeds
-from missionsim.campaign.model import Case, RunSpec
+from missionsim.campaign.model import Case, RunList, RunSpec
 from missionsim.campaign.sampling import Distribution
 from missionsim.config import Scenario
 from missionsim.errors import ConfigError, PluginError
@@ -35,28 +37,60 @@ def check_run_count(cases: int, axes: list[int], replications: int, most: int,
 
 def expand(cases: tuple[Case, ...], sweep: dict[str, list], linked: dict[str, str],
            sample: dict[str, Distribution], replications: int, master: int, maps: int | None,
-           crn: bool) -> list[RunSpec]:
+           crn: bool) -> RunList:
     """Every run, in a fixed order: case, then sweep point (the product of the axes, a linked
-    key moving with its axis), then replication; each with its overrides and noise seed."""
+    key moving with its axis), then replication; each with its overrides and noise seed.
+
+    The runs are held as columns (:class:`~missionsim.campaign.model.RunList`); the noise
+    seeds are computed for all runs at once (:func:`.seeds.noise_seeds`), and with common
+    random numbers once per replication."""
     axes = [k for k in sweep if k not in linked]
     points = []
     for index in itertools.product(*(range(len(sweep[k])) for k in axes)):
         at = dict(zip(axes, index))
         points.append({k: sweep[k][at[linked.get(k, k)]] for k in sweep})
-    runs: list[RunSpec] = []
+    reps = np.arange(replications, dtype=np.uint64)
+    shared_noise = seeds.noise_seeds(master, [reps]) if crn else None
+    groups: list[tuple[str, int, dict[str, Any]]] = []
+    seed_parts: list[np.ndarray | list[Any]] = []
+    drawn: dict[str, list[Any]] = {k: [] for k in sample if k != "seed"}
+    samplers = {k: dist.sampler() for k, dist in sample.items()}
     for case in cases:
         for p, point in enumerate(points):
-            for r in range(replications):
-                identity = (r,) if crn else (seeds.stable_key(case.name), seeds.stable_key(point), r)
-                overrides = {**case.overrides, **point}
-                for key, dist in sample.items():
-                    overrides[key] = dist.draw(seeds.sample_rng(master, key, identity))
-                if maps:
-                    overrides["map.seed"] = seeds.map_seed(master, r % maps)
-                seed = overrides.pop("seed") if "seed" in overrides else \
-                    seeds.noise_seed(master, identity)
-                runs.append(RunSpec(len(runs), case.name, p, r, seed, overrides))
-    return runs
+            shared = {**case.overrides, **point}
+            group_seed = shared.pop("seed", None) if "seed" in shared else None
+            groups.append((case.name, p, shared))
+            keys = (seeds.stable_key(case.name), seeds.stable_key(point))
+            drawn_seeds = []
+            for r in range(replications) if sample else ():
+                identity = (r,) if crn else (*keys, r)
+                for key, draw in samplers.items():
+                    value = draw(seeds.sample_rng(master, key, identity))
+                    if key == "seed":
+                        drawn_seeds.append(value)
+                    else:
+                        drawn[key].append(value)
+            if "seed" in sample:
+                seed_parts.append(drawn_seeds)
+            elif "seed" in case.overrides or "seed" in point:
+                seed_parts.append([group_seed] * replications)
+            elif crn:
+                assert shared_noise is not None
+                seed_parts.append(shared_noise)
+            else:
+                seed_parts.append(seeds.noise_seeds(master, [*keys, reps]))
+    all_seeds: np.ndarray | list[Any]
+    if all(isinstance(part, np.ndarray) for part in seed_parts):
+        all_seeds = (np.concatenate(seed_parts) if seed_parts  # type: ignore[arg-type]
+                     else np.zeros(0, np.int64))
+    else:  # a seed the campaign sets, as it is (checked with the run's scenario)
+        all_seeds = [s for part in seed_parts for s in (
+            part.tolist() if isinstance(part, np.ndarray) else part)]
+    columns: dict[str, np.ndarray | list[Any]] = dict(drawn)
+    if maps:
+        map_seeds = np.array([seeds.map_seed(master, m) for m in range(maps)], dtype=np.int64)
+        columns["map.seed"] = np.tile(map_seeds[np.arange(replications) % maps], len(groups))
+    return RunList(groups, replications, all_seeds, columns)
 
 
 def unset_value(key: str, overrides: dict[str, Any], base: dict[str, Any]) -> Any:
@@ -112,12 +146,14 @@ def one_per_component_choice(runs: Iterable[RunSpec]) -> list[RunSpec]:
 
     keys = [f"{section}.{key}" for _, section, key in CHOOSERS]
     seen: dict[tuple, RunSpec] = {}
+    if isinstance(runs, RunList) and not set(runs.drawn) & set(keys):
+        runs = runs.first_of_groups(1)  # the choices are a group's: its first run has them
     for spec in runs:
         seen.setdefault(tuple(repr(spec.overrides.get(k)) for k in keys), spec)
     return list(seen.values())
 
 
-def validate_runs(runs: list[RunSpec], base: Scenario, cases: tuple[Case, ...],
+def validate_runs(runs: Iterable[RunSpec], base: Scenario, cases: tuple[Case, ...],
                   sweep: dict[str, list], sample: dict[str, Distribution], maps: int | None,
                   file: Path) -> list[Path]:
     """Check every run as ``missionsim run`` would: its scenario (built once for runs that
@@ -134,6 +170,11 @@ def validate_runs(runs: list[RunSpec], base: Scenario, cases: tuple[Case, ...],
     # are valid by construction
     explicit_seed = "seed" in sweep or "seed" in sample or any("seed" in c.overrides
                                                                 for c in cases)
+    if isinstance(runs, RunList) and not sample:
+        # the runs of a group differ only by derived seeds: the first run checks the group's
+        # scenario and the first ``maps`` runs its maps; every other run would find both
+        # checked (the same error, if any, from the same run)
+        runs = runs.first_of_groups(maps or 1)
     for spec in runs:
         key = repr((sorted((k, repr(v)) for k, v in spec.overrides.items() if k not in derived),
                     spec.seed if explicit_seed else None))

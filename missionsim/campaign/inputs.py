@@ -13,11 +13,13 @@ section of the scenario) returning paths, absolute or relative to the working di
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
+from missionsim.campaign.model import RunList
 from missionsim.config import PLUGIN_KEYS, Scenario
 from missionsim.errors import MissionsimError
 from missionsim.outputs import json_default
@@ -59,15 +61,33 @@ def input_hashes(scenario_file: Path, inputs: Iterable[Path]) -> dict[str, str]:
     return {str(p): file_hash(p) for p in paths}
 
 
-def fingerprint(base: Mapping[str, Any], runs: Iterable[Mapping[str, Any]],
+def fingerprint(base: Mapping[str, Any], runs: Iterable[Mapping[str, Any]] | RunList,
                 hashes: Mapping[str, str], code: Mapping[str, str] | None = None) -> str:
-    """A hash of the base scenario, every run spec, the content of every input file (not its
-    path) and the ``code`` table."""
+    """A hash of the base scenario, every run spec (``RunSpec.to_dict()``s, or the
+    :class:`~missionsim.campaign.model.RunList` itself, whose texts are hashed as they are
+    made), the content of every input file (not its path) and the ``code`` table."""
     by_content = _content_names(hashes)
-    data = {"base": _by_content(base, by_content), "runs": _by_content(list(runs), by_content),
-            "files": sorted(hashes.values()), "code": dict(code or {})}
-    text = json.dumps(data, sort_keys=True, default=json_default)
-    return hashlib.sha256(text.encode()).hexdigest()
+    data = {"base": _by_content(base, by_content), "files": sorted(hashes.values()),
+            "code": dict(code or {})}
+    if not isinstance(runs, RunList):
+        data["runs"] = _by_content([dict(r) for r in runs], by_content)
+        text = json.dumps(data, sort_keys=True, default=json_default)
+        return hashlib.sha256(text.encode()).hexdigest()
+    # the same text, streamed: "runs" sorts last, each run's text from its group's template
+    digest = hashlib.sha256()
+    head = json.dumps(data, sort_keys=True, default=json_default)
+    digest.update(head[:-1].encode() + b', "runs": [')
+    texts = runs.texts(lambda v: json.dumps(_by_content(v, by_content), sort_keys=True,
+                                            default=json_default))
+    sep = b""
+    while True:
+        chunk = list(itertools.islice(texts, 10_000))
+        if not chunk:
+            break
+        digest.update(sep + ", ".join(chunk).encode())
+        sep = b", "
+    digest.update(b"]}")
+    return digest.hexdigest()
 
 
 def _content_names(hashes: Mapping[str, str]) -> dict[str, str]:

@@ -6,7 +6,7 @@ import difflib
 import math
 import numbers
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -46,6 +46,16 @@ class Distribution:
         """One value from ``rng``: an int for a discrete distribution, else a float."""
         value = self.frozen().rvs(random_state=rng)
         return int(value) if self.discrete else float(value)
+
+    def sampler(self) -> Callable[[np.random.Generator], int | float]:
+        """:meth:`draw` with the distribution frozen once (the same values, for many runs)."""
+        frozen, discrete = self.frozen(), self.discrete
+
+        def draw(rng: np.random.Generator) -> int | float:
+            value = frozen.rvs(random_state=rng)
+            return int(value) if discrete else float(value)
+
+        return draw
 
     def to_dict(self) -> dict[str, Any]:
         return {"dist": self.name, **dict(self.params)}

@@ -52,3 +52,106 @@ def design_seed(master: int) -> int:
     """The seed of a campaign design's sample (the scrambling of Sobol' and Latin hypercube
     points, Morris's trajectories)."""
     return _seed(_sequence(master, DESIGN))
+
+
+# ---- many seeds at once -----------------------------------------------------------------------
+# numpy's SeedSequence (numpy/random/bit_generator.pyx: mix_entropy, generate_state) computed
+# for many spawn keys at once with uint32 arrays: the same seeds as one SeedSequence a run, in
+# a fraction of the time at 10^6 runs.  Every call checks its first seed against SeedSequence
+# itself (and computes them one by one if it differed, as in a numpy that changed it).
+
+_POOL = 4
+_INIT_A, _MULT_A = 0x43B0D7E5, 0x931E8875
+_INIT_B, _MULT_B = 0x8B51F9DD, 0x58F38DED
+_MIX_L, _MIX_R = 0xCA01F9DD, 0x4973F715
+_MASK = 0xFFFFFFFF
+
+
+def _words(value: int) -> list[int]:
+    """The uint32 words of a non-negative integer, lowest first (0: one word)."""
+    out = [value & _MASK]
+    value >>= 32
+    while value:
+        out.append(value & _MASK)
+        value >>= 32
+    return out
+
+
+def _seeds_of_entropy(entropy: np.ndarray) -> np.ndarray:
+    """``_seed(SeedSequence)`` of each row of uint32 ``entropy`` (the assembled entropy:
+    the master's words padded to the pool size, then the spawn key's words)."""
+    rows, width = entropy.shape
+    h = _INIT_A
+
+    def hashmix(value: np.ndarray) -> np.ndarray:
+        nonlocal h
+        value = value ^ np.uint32(h)
+        h = (h * _MULT_A) & _MASK
+        value = value * np.uint32(h)
+        return value ^ (value >> np.uint32(16))
+
+    def mix(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        r: np.ndarray = np.uint32(_MIX_L) * x - np.uint32(_MIX_R) * y
+        return r ^ (r >> np.uint32(16))
+
+    with np.errstate(over="ignore"):
+        pool = [hashmix(entropy[:, i]) if i < width else hashmix(np.zeros(rows, np.uint32))
+                for i in range(_POOL)]
+        for src in range(_POOL):
+            for dst in range(_POOL):
+                if src != dst:
+                    pool[dst] = mix(pool[dst], hashmix(pool[src]))
+        for src in range(_POOL, width):
+            for dst in range(_POOL):
+                pool[dst] = mix(pool[dst], hashmix(entropy[:, src]))
+        hb = _INIT_B
+        state = []
+        for word in pool[:2]:  # generate_state(1, uint64): two words, lowest first
+            value = word ^ np.uint32(hb)
+            hb = (hb * _MULT_B) & _MASK
+            value = value * np.uint32(hb)
+            state.append((value ^ (value >> np.uint32(16))).astype(np.uint64))
+    return (state[0] | (state[1] << np.uint64(32))) >> np.uint64(1)
+
+
+def spawn_seeds(master: int, keys: list[np.ndarray | int]) -> np.ndarray:
+    """``_seed(SeedSequence(master, spawn_key=(k0[i], k1[i], ...)))`` for every row ``i``:
+    each of ``keys`` a non-negative integer (the same in every row) or an array of them (one
+    per row, below 2^64).  An int64 array."""
+    n = max([1, *(len(k) for k in keys if isinstance(k, np.ndarray))])
+    columns = [np.asarray(k, dtype=np.uint64) if isinstance(k, np.ndarray)
+               else np.full(n, k, dtype=object) for k in keys]
+    run = _words(master)
+    run += [0] * (_POOL - len(run))
+    out = np.empty(n, dtype=np.int64)
+    # rows whose keys take the same number of words share one entropy matrix
+    wide = [np.asarray(c >= (1 << 32)) if c.dtype != object else
+            np.full(n, int(c[0]) >= (1 << 32)) for c in columns]
+    signature = np.zeros(n, dtype=np.int64)
+    for bit, w in enumerate(wide):
+        signature |= w.astype(np.int64) << bit
+    for sig in np.unique(signature):
+        rows = np.flatnonzero(signature == sig)
+        parts = [np.tile(np.array(run, np.uint32), (len(rows), 1))]
+        for c in columns:
+            if c.dtype == object:
+                words = np.array(_words(int(c[0])), np.uint32)
+                parts.append(np.tile(words, (len(rows), 1)))
+                continue
+            v = c[rows]
+            low = (v & np.uint64(_MASK)).astype(np.uint32)[:, None]
+            if v[0] >= (1 << 32):
+                parts.append(np.hstack([low, (v >> np.uint64(32)).astype(np.uint32)[:, None]]))
+            else:
+                parts.append(low)
+        out[rows] = _seeds_of_entropy(np.hstack(parts)).astype(np.int64)
+    first = tuple(int(c[0]) for c in columns)
+    if int(out[0]) != _seed(_sequence(master, *first)):  # pragma: no cover - another numpy
+        return np.fromiter((_seed(_sequence(master, *(int(c[i]) for c in columns)))
+                            for i in range(n)), np.int64, n)
+    return out
+
+
+def noise_seeds(master: int, identities: list[np.ndarray | int]) -> np.ndarray:
+    """:func:`noise_seed` of many identities at once (see :func:`spawn_seeds`)."""
+    return spawn_seeds(master, [NOISE, *identities])

@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from missionsim.campaign.model import Campaign
+from missionsim.campaign.model import Campaign, RunList
 from missionsim.campaign.records import SHARDS_DIR
 from missionsim.outputs import atomic_write_file, atomic_write_text, file_digest
 
@@ -248,6 +248,8 @@ def publish(out: Path, campaign: Campaign, shards: Shards,
 def identity_arrays(campaign: Campaign) -> dict[str, np.ndarray]:
     """The identity of every run of the campaign, by run index, as arrays."""
     runs = campaign.runs
+    if isinstance(runs, RunList):
+        return runs.identities()
     return {"case": np.array([s.case for s in runs], dtype=object),
             "replication": np.fromiter((s.replication for s in runs), np.int64, len(runs)),
             "seed": np.fromiter((s.seed for s in runs), np.int64, len(runs))}

@@ -35,7 +35,14 @@ from missionsim.campaign.expansion import (
     one_per_component_choice,
     validate_runs,
 )
-from missionsim.campaign.model import DEFAULT_PAIRED, Campaign, Case, ReportSpec, RunSpec
+from missionsim.campaign.model import (
+    DEFAULT_PAIRED,
+    Campaign,
+    Case,
+    ReportSpec,
+    RunList,
+    RunSpec,
+)
 from missionsim.campaign.sampling import Distribution, parse_distribution
 from missionsim.config import Scenario, dir_name_problem, load_scenario
 from missionsim.config.loading import read_toml
@@ -229,19 +236,21 @@ def campaign_from_mapping(data: Mapping, file: str | os.PathLike,
     _check_conflicts(cases, sweep, sample, maps, file)
     check_run_count(len(cases), [len(v) for k, v in sweep.items() if k not in linked],
                     replications, max_runs, file)
-    runs, hashes, code, fingerprint = [], {}, {}, ""
+    runs: RunList | tuple = ()
+    hashes: dict[str, str] = {}
+    code: dict[str, str] = {}
+    fingerprint = ""
     if expand_runs:
         runs = expand(cases, sweep, linked, sample, replications, master, maps, crn)
         read = validate_runs(runs, base, cases, sweep, sample, maps, file)
         hashes = inputs.input_hashes(scenario_file, read)
         code = code_hashes(chosen_components(build_scenario(base, spec)
                                              for spec in one_per_component_choice(runs)))
-        fingerprint = inputs.fingerprint(base.to_dict(), (r.to_dict() for r in runs), hashes,
-                                         code)
+        fingerprint = inputs.fingerprint(base.to_dict(), runs, hashes, code)
     return Campaign(name=name, file=file.absolute(), scenario_file=scenario_file, base=base,
                     replications=replications, seed=master, maps=maps,
                     common_random_numbers=crn, cases=cases, sweep=sweep, sample=sample,
-                    runs=tuple(runs), linked=linked, report=report, input_hashes=hashes,
+                    runs=runs, linked=linked, report=report, input_hashes=hashes,
                     code=code, fingerprint=fingerprint, design=design,
                     design_cases=_base_names(data, cases, design))
 

@@ -349,7 +349,8 @@ class RunStore:
         """The runs still to do (missing, failed or set aside) and how many are done and ok."""
         done = {i for i, r in self.found.items() if r.get("status") == "ok"}
         done |= {i for i, h in self.shards.held.items() if h[1] == "ok" and i not in self.found}
-        return [s for s in self.campaign.runs if s.index not in done], len(done)
+        runs = self.campaign.runs
+        return [runs[i] for i in range(len(runs)) if i not in done], len(done)
 
     def _check_packed_steps(self) -> None:
         """The steps file of every ok run a shard holds (as :func:`records.scan` checks those
