@@ -62,13 +62,24 @@ _KINDS = {bool: "bool", int: "int", float: "float", str: "str", type(None): "non
 
 def kind_of(v: Any) -> str:
     """``bool``, ``int``, ``float``, ``str``, ``none`` or ``json`` (a list or a table)."""
-    kind = _KINDS.get(type(v))
+    return _kind_of_type(type(v))
+
+
+def _kind_of_type(typ: type) -> str:
+    kind = _KINDS.get(typ)
     if kind is not None:
         return kind
     for t in (bool, int, float, str):  # a subclass
-        if isinstance(v, t):
+        if issubclass(typ, t):
             return t.__name__
     return "json"
+
+
+class _Absent:
+    """A key a record does not have."""
+
+
+_ABSENT = _Absent()
 
 
 # ---- records <-> a table ----------------------------------------------------------------------
@@ -89,13 +100,22 @@ def encode(records: Sequence[dict[str, Any]]) -> pa.Table:
            for k in ("run_id", "case", "replication", "seed", "status", "error", "steps",
                      "digest")},
         "keys": pa.array(keys, pa.int32())}
+    found: dict[str, set[str]] = {}  # the kinds of the values of each o: and s: key
+    for ks in key_sets:  # in the order the records first have the keys
+        for prefix, names in (("o", ks[0]), ("s", ks[1])):
+            for name in names:
+                found.setdefault(f"{prefix}:{name}", set())
     for prefix, part in (("o", "overrides"), ("s", "summary")):
         names: dict[str, None] = {}
         for ks in key_sets:
             names.update(dict.fromkeys(ks[0] if part == "overrides" else ks[1]))
         for name in names:
-            values = [r[part].get(name) for r in records]
-            kinds = {kind_of(v) for v in values} - {"none"}
+            values = [r[part].get(name, _ABSENT) for r in records]
+            types = set(map(type, values))
+            found[f"{prefix}:{name}"] = {_kind_of_type(t) for t in types if t is not _Absent}
+            if _Absent in types:
+                values = [None if v is _ABSENT else v for v in values]
+            kinds = found[f"{prefix}:{name}"] - {"none"}
             if len(kinds) <= 1 and "json" not in kinds:
                 typ = _TYPES[{"bool": bool, "int": int, "float": float, "str": str}[
                     kinds.pop()]] if kinds else pa.string()
@@ -104,11 +124,6 @@ def encode(records: Sequence[dict[str, Any]]) -> pa.Table:
                 columns[f"j:{prefix}:{name}"] = pa.array(
                     [None if v is None and name not in r[part] else json.dumps(v)
                      for v, r in zip(values, records)], pa.string())
-    found: dict[str, set[str]] = {}  # the kinds of the values of each o: and s: key
-    for r in records:
-        for prefix, part in (("o", "overrides"), ("s", "summary")):
-            for name, v in r[part].items():
-                found.setdefault(f"{prefix}:{name}", set()).add(kind_of(v))
     first: list[int | None] = [None] * len(key_sets)
     counts = [0] * len(key_sets)
     for r, kid in zip(records, keys):
