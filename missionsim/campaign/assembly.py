@@ -41,26 +41,43 @@ _REPRESENTATIVE = {"bool": True, "int": 1, "float": 1.5, "str": "a", "none": Non
 
 @dataclass
 class Source:
-    """A shard file (``path``) or a table in memory (the records of ``runs/``)."""
+    """A shard file (``path``) or a table in memory (the records of ``runs/``): ``load``
+    gives some of its columns (None: all) with its metadata, ``meta`` is that metadata."""
 
     load: Callable[[list[str] | None], pa.Table]
     runs: np.ndarray
     wins: np.ndarray | None = None
+    meta: dict[str, Any] | None = None
 
 
-def shard_source(path: Path) -> Source:
+class ShardChanged(Exception):
+    """A shard's bytes are no longer those its index entry names."""
+
+
+def shard_source(path: Path, sha256: str | None = None) -> Source:
+    """The shard at ``path``, read a whole file at a time; with ``sha256``, every read checks
+    the bytes it parses against it (:class:`ShardChanged` if they differ)."""
+    import hashlib
+
     import pyarrow.parquet as pq
 
     def load(columns: list[str] | None) -> pa.Table:
-        schema = pq.read_schema(path)
-        table = pq.read_table(path, columns=columns)
-        return table.replace_schema_metadata(schema.metadata)
+        try:
+            data = path.read_bytes()
+        except OSError:
+            raise ShardChanged(path) from None
+        if sha256 is not None and hashlib.sha256(data).hexdigest() != sha256:
+            raise ShardChanged(path)
+        parquet = pq.ParquetFile(pa.py_buffer(data))
+        table = parquet.read(columns=columns, use_threads=False)
+        return table.replace_schema_metadata(parquet.schema_arrow.metadata)
 
-    return Source(load, load(["run"]).column("run").to_numpy())
+    first = load(["run", "keys"])
+    return Source(load, first.column("run").to_numpy(), meta=shard_meta(first))
 
 
 def table_source(table: pa.Table) -> Source:
-    return Source(lambda columns: table, table.column("run").to_numpy())
+    return Source(lambda columns: table, table.column("run").to_numpy(), meta=shard_meta(table))
 
 
 def records_source(records: Sequence[dict[str, Any]]) -> Source | None:
@@ -69,8 +86,11 @@ def records_source(records: Sequence[dict[str, Any]]) -> Source | None:
 
 def _present(table: pa.Table, key_sets: list, part: int, name: str) -> np.ndarray:
     """Which rows' records have the key ``name`` (part 0: overrides, 1: summary)."""
-    ids = [i for i, ks in enumerate(key_sets) if name in ks[part]]
-    return np.isin(table.column("keys").to_numpy(), ids)
+    has = np.array([name in ks[part] for ks in key_sets] or [False], dtype=bool)
+    keys = table.column("keys").to_numpy()
+    if has.all():
+        return np.ones(len(keys), dtype=bool)
+    return has[keys] if len(keys) else np.zeros(0, dtype=bool)
 
 
 def _values(table: pa.Table, prefix: str, name: str) -> list[Any] | None:
@@ -84,6 +104,23 @@ def _chooser_of(key: str) -> str | None:
 
     kind = PLUGIN_SECTIONS.get(key.partition(".")[0])
     return f"{key.partition('.')[0]}.{kind.key}" if kind is not None else None
+
+
+def _joined(tables: list[pa.Table]) -> tuple[pa.Table, list]:
+    """Tables of one layout as one, their ``keys`` renumbered into the key sets of all."""
+    if len(tables) == 1:
+        return tables[0], shard_meta(tables[0]).get("key_sets", [])
+    sets: dict[tuple[tuple[str, ...], tuple[str, ...]], int] = {}
+    parts = []
+    for table in tables:
+        own = shard_meta(table).get("key_sets", [])
+        codes = np.array([sets.setdefault((tuple(o), tuple(s)), len(sets)) for o, s in own]
+                         or [0], dtype=np.int32)
+        keys = table.column("keys").to_numpy()
+        renumbered = pa.array(codes[keys] if len(keys) else np.zeros(0, np.int32), pa.int32())
+        parts.append(table.set_column(table.schema.get_field_index("keys"), "keys",
+                                      renumbered).replace_schema_metadata(None))
+    return pa.concat_tables(parts), [[list(o), list(s)] for o, s in sets]
 
 
 class RunsTable:
@@ -128,7 +165,7 @@ class RunsTable:
             if not s.wins.any():
                 continue
             winners += int(s.wins.sum())
-            meta = shard_meta(s.load([]))
+            meta = s.meta if s.meta is not None else shard_meta(s.load([]))
             if s.wins.all() and "counts" in meta:  # every row wins: the shard's own summary
                 for (o_keys, s_keys), low, count in zip(meta["key_sets"], meta["first"],
                                                         meta["counts"]):
@@ -265,8 +302,9 @@ class RunsTable:
             out = [json.dumps(v) for v in out]
         return pa.array(out, type=typ, from_pandas=True)
 
-    def _piece(self, table: pa.Table) -> pa.Table:
-        key_sets = shard_meta(table).get("key_sets", [])
+    def _piece(self, table: pa.Table, key_sets: list | None = None) -> pa.Table:
+        if key_sets is None:
+            key_sets = shard_meta(table).get("key_sets", [])
         arrays = []
         for f in self.schema:
             if f.name in IDENTITY or f.name == RUN:
@@ -284,17 +322,27 @@ class RunsTable:
                  for s in self.sources]
         for a in range(0, self.n_runs, WINDOW):
             b = a + WINDOW
-            pieces = []
+            # the rows of the window, by the layout of the shard they come from (the same
+            # columns and types): one table per layout, made in arrow, and cast once
+            layouts: dict[tuple, list[pa.Table]] = {}
             for s, (lo, hi) in zip(self.sources, spans):
                 if hi < a or lo >= b:
                     continue
                 assert s.wins is not None
                 rows = s.wins & (s.runs >= a) & (s.runs < b)
                 if rows.any():
-                    pieces.append(self._piece(s.load(None).filter(pa.array(rows))))
+                    table = s.load(None)
+                    if not rows.all():
+                        table = table.filter(pa.array(rows))
+                    layouts.setdefault(tuple(zip(table.schema.names, map(str, table.schema.types))),
+                                       []).append(table)
+            pieces = [self._piece(*_joined(tables)) for tables in layouts.values()]
             if pieces:
                 piece = pa.concat_tables(pieces)
-                yield piece.take(pc.sort_indices(piece, [(RUN, "ascending")]))
+                order = piece.column(RUN).to_numpy()
+                if len(order) > 1 and (np.diff(order) < 0).any():
+                    piece = piece.take(pc.sort_indices(piece, [(RUN, "ascending")]))
+                yield piece
 
     def to_parquet(self, path: Any, index: bool = False) -> None:
         """Write the table to ``path``, one row group per window."""

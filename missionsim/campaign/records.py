@@ -19,6 +19,7 @@ import json
 import numbers
 import os
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -187,7 +188,7 @@ class Scan:
 
 
 def scan(out: Path, campaign: Campaign, steps: bool,
-         held: dict[int, str] | None = None) -> Scan:
+         held: Mapping[int, str] | None = None) -> Scan:
     """Check every file of ``out/runs`` (and ``out/steps``); set aside what fails.
 
     The temp file of a write that was killed is removed, and so is the steps file of a run

@@ -26,10 +26,11 @@ records back exactly (the order of their keys included).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -102,8 +103,8 @@ def encode(records: Sequence[dict[str, Any]]) -> pa.Table:
         "keys": pa.array(keys, pa.int32())}
     found: dict[str, set[str]] = {}  # the kinds of the values of each o: and s: key
     for ks in key_sets:  # in the order the records first have the keys
-        for prefix, names in (("o", ks[0]), ("s", ks[1])):
-            for name in names:
+        for prefix, given in (("o", ks[0]), ("s", ks[1])):
+            for name in given:
                 found.setdefault(f"{prefix}:{name}", set())
     for prefix, part in (("o", "overrides"), ("s", "summary")):
         names: dict[str, None] = {}
@@ -185,19 +186,88 @@ def decode(table: pa.Table) -> list[dict[str, Any]]:
 
 # ---- the index --------------------------------------------------------------------------------
 
+class Held:
+    """Per run, the shard that holds its latest row, as arrays by run index: the entry's
+    ``position`` (-1: no shard holds the run) and whether the row is ``ok``; and, for the
+    runs a resume with steps checks, their steps digest and travel steps (``steps``)."""
+
+    def __init__(self, n: int = 0) -> None:
+        self.position = np.full(n, -1, dtype=np.int64)
+        self.ok = np.zeros(n, dtype=bool)
+        self.steps: dict[int, tuple[str | None, Any]] = {}
+
+    def grow(self, n: int) -> None:
+        """Room for runs below ``n``."""
+        if n > len(self.position):
+            self.position = np.concatenate([self.position,
+                                            np.full(n - len(self.position), -1, np.int64)])
+            self.ok = np.concatenate([self.ok, np.zeros(n - len(self.ok), bool)])
+
+    def set(self, runs: np.ndarray, position: int, ok: np.ndarray) -> None:
+        """The rows ``runs`` (ok or not) of the shard at ``position``: they win."""
+        if len(runs):
+            self.grow(int(runs.max()) + 1)
+        self.position[runs] = position
+        self.ok[runs] = ok
+
+    def __contains__(self, run: object) -> bool:
+        return (isinstance(run, (int, np.integer)) and 0 <= int(run) < len(self.position)
+                and bool(self.position[int(run)] >= 0))
+
+    def __len__(self) -> int:
+        return int((self.position >= 0).sum())
+
+    def status(self, run: int) -> str:
+        return "ok" if self.ok[run] else "failed"
+
+    def drop(self, run: int) -> None:
+        """``run`` is no longer held (its row did not check out)."""
+        self.position[run] = -1
+        self.ok[run] = False
+        self.steps.pop(run, None)
+
+    def runs(self) -> np.ndarray:
+        """The runs some shard holds, in run order."""
+        return np.flatnonzero(self.position >= 0)
+
+    def statuses(self) -> HeldStatus:
+        """``run -> "ok" or "failed"`` of the runs held, for :func:`.records.scan`."""
+        return HeldStatus(self)
+
+
+class HeldStatus(Mapping[int, str]):
+    """The status of each run a shard holds (a view of :class:`Held`)."""
+
+    def __init__(self, held: Held) -> None:
+        self.held = held
+
+    def __getitem__(self, run: int) -> str:
+        if run not in self.held:
+            raise KeyError(run)
+        return self.held.status(run)
+
+    def __contains__(self, run: object) -> bool:
+        return run in self.held
+
+    def __iter__(self) -> Iterator[int]:
+        return (int(i) for i in self.held.runs())
+
+    def __len__(self) -> int:
+        return len(self.held)
+
+
 @dataclass
 class Shards:
     """What ``shards/`` holds that can be trusted: the index's entries of the shards that
-    checked out, and per run the shard that holds its latest row (``held``: run -> entry
-    position, ``status``, ``digest``, steps digest, travel steps)."""
+    checked out, and per run the shard that holds its latest row (:class:`Held`)."""
 
     entries: list[dict[str, Any]] = field(default_factory=list)
     next: int = 0
-    held: dict[int, tuple[int, str, str, str | None, Any]] = field(default_factory=dict)
+    held: Held = field(default_factory=Held)
     set_aside: list[str] = field(default_factory=list)
 
     def done(self) -> set[int]:
-        return {i for i, h in self.held.items() if h[1] == "ok"}
+        return {int(i) for i in np.flatnonzero(self.held.ok)}
 
 
 def index_path(out: Path) -> Path:
@@ -252,9 +322,8 @@ def publish(out: Path, campaign: Campaign, shards: Shards,
     position = len(shards.entries)
     shards.entries.append(entry)
     shards.next = number + 1
-    travel = column_values(table, "s", "travel_steps") or [None] * table.num_rows
-    for r, t in zip(sorted(records, key=lambda r: r["index"]), travel):
-        shards.held[r["index"]] = (position, r["status"], r["digest"], r["steps"], t)
+    shards.held.grow(len(campaign.runs))
+    shards.held.set(runs, position, table.column("status").to_numpy(zero_copy_only=False) == "ok")
     return entry
 
 
@@ -275,6 +344,18 @@ READ_COLUMNS = ("run", "case", "replication", "seed", "status", "error")
 STEPS_COLUMNS = ("digest", "steps", "s:travel_steps")
 
 
+def _read_shard_bytes(path: Path, size: int) -> bytes | None:
+    """The bytes of the file at ``path``, or None when it does not hold ``size`` bytes."""
+    try:
+        with open(path, "rb") as fh:
+            if os.fstat(fh.fileno()).st_size != size:
+                return None
+            data = fh.read(size + 1)
+    except OSError:
+        return None
+    return data if len(data) == size else None
+
+
 def shard_problem(path: Path, entry: dict[str, Any], campaign: Campaign,
                   ids: dict[str, np.ndarray], steps: bool = False
                   ) -> tuple[str | None, pa.Table | None]:
@@ -285,13 +366,15 @@ def shard_problem(path: Path, entry: dict[str, Any], campaign: Campaign,
     if path.is_symlink() or not path.is_file():
         return ("is missing" if not path.exists() and not path.is_symlink()
                 else "is not a regular file"), None
-    if path.stat().st_size != entry["bytes"] or file_digest(path) != entry["sha256"]:
+    data = _read_shard_bytes(path, entry["bytes"])  # read once: hashed, then parsed
+    if data is None or hashlib.sha256(data).hexdigest() != entry["sha256"]:
         return ("is not the shard the index names (its SHA-256 differs: changed, cut short "
                 "or replaced after it was published)"), None
     try:
-        meta = pq.read_schema(path)
+        parquet = pq.ParquetFile(pa.py_buffer(data))
+        meta = parquet.schema_arrow
         columns = [*READ_COLUMNS, *(c for c in STEPS_COLUMNS if steps and c in meta.names)]
-        table = pq.read_table(path, columns=columns)
+        table = parquet.read(columns=columns, use_threads=False)
         table = table.replace_schema_metadata(meta.metadata)
     except Exception as e:  # not parquet, unreadable
         return f"cannot be read as a shard ({type(e).__name__}: {e})", None
@@ -324,7 +407,7 @@ def scan(out: Path, campaign: Campaign, set_aside: Any, steps: bool = False) -> 
     """Check the index and every shard of ``out/shards`` (``set_aside(path, why, runs)``
     moves a file away and gives the line that says so); what can be trusted.  The rows'
     digests and steps are read with ``steps`` only (:func:`row_digests` reads them later)."""
-    found = Shards()
+    found = Shards(held=Held(len(campaign.runs)))
     folder = out / SHARDS_DIR
     if not folder.is_dir():
         return found
@@ -361,12 +444,15 @@ def scan(out: Path, campaign: Campaign, set_aside: Any, steps: bool = False) -> 
         position = len(found.entries)
         found.entries.append(entry)
         digests.add(entry["sha256"])
-        none = [None] * table.num_rows
-        extra = [table.column(c).to_pylist() if c in table.column_names else none
-                 for c in STEPS_COLUMNS]
-        for run, status, digest, digests_steps, t in zip(
-                table.column("run").to_pylist(), table.column("status").to_pylist(), *extra):
-            found.held[run] = (position, status, digest, digests_steps, t)  # a later one wins
+        run = table.column("run").to_numpy()
+        ok = table.column("status").to_numpy(zero_copy_only=False) == "ok"
+        found.held.set(run, position, ok)  # a later shard wins
+        if steps:
+            none = [None] * table.num_rows
+            kept, travel = (table.column(c).to_pylist() if c in table.column_names else none
+                            for c in STEPS_COLUMNS[1:])
+            for r, k, t in zip(run.tolist(), kept, travel):
+                found.held.steps[r] = (k, t)
     found.next = max([found.next, *(int(m.group(1)) + 1 for e in found.entries
                                     if (m := SHARD_NAME.match(e["name"])))])
     for entry in sorted(os.scandir(folder), key=lambda e: e.name):
@@ -390,7 +476,7 @@ def row_digests(out: Path, found: Shards, runs: Iterable[int]) -> dict[int, str]
     wanted: dict[int, set[int]] = {}
     for run in runs:
         if run in found.held:
-            wanted.setdefault(found.held[run][0], set()).add(run)
+            wanted.setdefault(int(found.held.position[run]), set()).add(run)
     digests: dict[int, str] = {}
     for position, chosen in wanted.items():
         path = out / SHARDS_DIR / found.entries[position]["name"]

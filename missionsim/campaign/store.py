@@ -38,6 +38,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
+import numpy as np
 import pandas as pd
 
 from missionsim import plugins
@@ -316,8 +317,7 @@ class RunStore:
         store.shards = shard_store.scan(out, campaign, lambda path, why, runs: _set_aside(
             out, path, why, then=None if runs is None else f"; its {runs} runs run again"),
             store.steps)
-        held = store.shards.held
-        found = scan(out, campaign, store.steps, {i: h[1] for i, h in held.items()})
+        found = scan(out, campaign, store.steps, store.shards.held.statuses())
         store.found, store.set_aside = found.records, store.shards.set_aside + found.set_aside
         packed = shard_store.row_digests(out, store.shards, found.records)
         for index in [i for i, r in found.records.items()
@@ -347,22 +347,27 @@ class RunStore:
 
     def pending(self) -> tuple[list[RunSpec], int]:
         """The runs still to do (missing, failed or set aside) and how many are done and ok."""
-        done = {i for i, r in self.found.items() if r.get("status") == "ok"}
-        done |= {i for i, h in self.shards.held.items() if h[1] == "ok" and i not in self.found}
         runs = self.campaign.runs
-        return [runs[i] for i in range(len(runs)) if i not in done], len(done)
+        held = self.shards.held
+        held.grow(len(runs))
+        done = held.ok[:len(runs)].copy()
+        for i, r in self.found.items():  # a record of runs/ wins over a shard's row
+            done[i] = r.get("status") == "ok"
+        return [runs[int(i)] for i in np.flatnonzero(~done)], int(done.sum())
 
     def _check_packed_steps(self) -> None:
         """The steps file of every ok run a shard holds (as :func:`records.scan` checks those
         of runs/); a run whose file fails runs again."""
-        for index, (_, status, _, digest, travel) in list(self.shards.held.items()):
-            if status != "ok" or index in self.found:
+        held = self.shards.held
+        for index in np.flatnonzero(held.ok).tolist():
+            if index in self.found:
                 continue
+            digest, travel = held.steps.get(index, (None, None))
             path = self.steps_dir / f"{index:06d}.parquet"
             problem = steps_problem(path, index, {"summary": {"travel_steps": travel},
                                                   "steps": digest})
             if problem is not None:
-                del self.shards.held[index]
+                held.drop(index)
                 where = f"{self.out / SHARDS_DIR}: run {index}"
                 if path.exists() or path.is_symlink():
                     self.set_aside.append(_set_aside(self.out, path, f"{where} {problem}",
@@ -435,25 +440,31 @@ class RunStore:
             raise MissionsimError(f"{self.out}: {len(missing)} of {len(self.campaign.runs)} runs "
                                   f"have no record (run {missing[0]} first); continue with "
                                   f"{option('resume')}")
-        atomic_write_parquet(table, self.out / RUNS_TABLE)  # streamed, a window at a time
+        from missionsim.campaign.assembly import ShardChanged
+
+        try:
+            atomic_write_parquet(table, self.out / RUNS_TABLE)  # streamed, a window at a time
+        except ShardChanged as e:
+            raise _changed(Path(str(e))) from None
         return pd.read_parquet(self.out / RUNS_TABLE)  # exactly what a user loads
 
     def runs_table(self) -> Any:
         """The runs table of the shards and the records on disk (checked again: a file
         changed while the campaign ran is an error), to be streamed (:mod:`.assembly`)."""
-        from missionsim.campaign.assembly import RunsTable, records_source, shard_source
+        from missionsim.campaign.assembly import (
+            RunsTable,
+            ShardChanged,
+            records_source,
+            shard_source,
+        )
 
         sources = []
         for entry in self.shards.entries:
             path = self.out / SHARDS_DIR / entry["name"]
-            try:
-                same = file_digest(path) == entry["sha256"]
-            except OSError:
-                same = False
-            if not same:
-                raise MissionsimError(f"{path}: is not the shard the index names (changed "
-                                      f"while the campaign ran?); continue with {option('resume')}")
-            sources.append(shard_source(path))
+            try:  # every read of the shard checks its bytes (in the windows too)
+                sources.append(shard_source(path, entry["sha256"]))
+            except ShardChanged:
+                raise _changed(path) from None
         records = []
         for index in sorted(self.found):
             path = self.runs_dir / f"{index:06d}.json"
@@ -470,6 +481,11 @@ class RunStore:
         journal = records_source(records)
         return RunsTable([*sources, *([journal] if journal else [])], len(self.campaign.runs),
                          self.campaign.override_keys, self.campaign.base.to_dict())
+
+
+def _changed(path: Path) -> MissionsimError:
+    return MissionsimError(f"{path}: is not the shard the index names (changed while the "
+                           f"campaign ran?); continue with {option('resume')}")
 
 
 #: What missionsim writes inside its subfolders, by folder (``--force`` removes these only).
@@ -672,18 +688,26 @@ def read_runs(out: Path, manifest: dict[str, Any]) -> pd.DataFrame:
     index, _ = shard_store.read_index(out)
     if index is None or not index["shards"]:
         return runs_frame(read_records(out), override_keys, base)
-    from missionsim.campaign.assembly import RunsTable, records_source, shard_source
+    from missionsim.campaign.assembly import (
+        RunsTable,
+        ShardChanged,
+        records_source,
+        shard_source,
+    )
 
     sources = []
     for entry in index["shards"]:
         path = out / SHARDS_DIR / entry["name"]
         try:
-            if path.is_file() and file_digest(path) == entry["sha256"]:
-                sources.append(shard_source(path))
-        except OSError:
+            if path.is_file() and not path.is_symlink():
+                sources.append(shard_source(path, entry["sha256"]))
+        except ShardChanged:
             continue
     journal = records_source(list(read_records(out).values()))
     n = max([int(manifest.get("runs") or 0), *(int(s.runs.max()) + 1 for s in sources
                                                 if len(s.runs))])
-    return RunsTable([*sources, *([journal] if journal else [])], n, override_keys,
-                     base).to_pandas()
+    try:
+        return RunsTable([*sources, *([journal] if journal else [])], n, override_keys,
+                         base).to_pandas()
+    except ShardChanged as e:
+        raise ResultError(f"{e}: changed while it was read; read the folder again") from None
