@@ -106,3 +106,26 @@ def test_many_seeds_at_once_are_seedsequence_seeds():
                     .generate_state(1, np.uint64)[0] >> np.uint64(1))
                 for k, r in zip(keys, reps)]
         assert got.tolist() == want
+
+
+def test_the_terminal_bar_redraws_at_most_every_tenth_of_a_second(monkeypatch):
+    """At 10^6 runs the bar may not redraw once a run (a redraw costs a millisecond or more):
+    a thousand runs within one clock tick draw once, then the last run and the end draw."""
+    import io
+
+    from missionsim.campaign import progress
+
+    clock = [100.0]
+    monkeypatch.setattr(progress.time, "monotonic", lambda: clock[0])
+    buf = io.StringIO()
+    with progress.CampaignProgress("camp", 1001, mode="rich", stream=buf) as bar:
+        draws = []
+        monkeypatch.setattr(bar, "_draw_rich", lambda real=bar._draw_rich: (
+            draws.append(bar.done), real()))
+        for _ in range(1000):
+            bar.advance()
+        assert draws == [1]  # the first run; the next 999 within RICH_EVERY_S
+        clock[0] += progress.RICH_EVERY_S
+        bar.advance(failed=True)
+        assert draws == [1, 1001]
+    assert draws == [1, 1001, 1001] and "1001/1001" in buf.getvalue()

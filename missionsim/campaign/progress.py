@@ -2,8 +2,9 @@
 in a notebook (a Jupyter kernel) one bar that updates in place.
 
 All show runs done / total, the rate of this session, the time left and the failures so far.
-The bar is redrawn when a run finishes, from the calling thread: no refresh thread, so that the
-campaign process stays single-threaded and may fork workers safely.
+The bar is redrawn when a run finishes (at most every :data:`RICH_EVERY_S`), from the calling
+thread: no refresh thread, so that the campaign process stays single-threaded and may fork
+workers safely.
 
 In a notebook, ``auto`` and ``rich`` both draw the notebook bar: one display output (an HTML
 ``<progress>`` and the text line) replaced in place through IPython's display id, at most every
@@ -24,6 +25,10 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TaskID, TextC
 PLAIN_EVERY_S = 15.0
 #: The notebook bar is redrawn at most this often (seconds), and at the end.
 NOTEBOOK_EVERY_S = 0.25
+#: The terminal bar is redrawn at most this often (seconds), at the last run and at the end: a
+#: redraw takes a millisecond or more, which at hundreds of runs a second would hold up the
+#: campaign's supervisor
+RICH_EVERY_S = 0.1
 
 
 def in_notebook() -> bool:
@@ -130,9 +135,10 @@ class CampaignProgress:
         self.done += 1
         self.failed += bool(failed)
         if self.mode == "rich" and self._bar is not None and self._task is not None:
-            self._bar.update(self._task, completed=self.done, rate=f"{self.rate():.1f} runs/s",
-                             eta=_clock(self.eta()), failed=self._failed_text())
-            self._bar.refresh()
+            now = time.monotonic()
+            if now - self._drawn >= RICH_EVERY_S or self.done == self.total:
+                self._drawn = now
+                self._draw_rich()
         elif self.mode == "notebook" and self._display is not None:
             now = time.monotonic()
             if now - self._drawn >= NOTEBOOK_EVERY_S or self.done == self.total:
@@ -145,7 +151,15 @@ class CampaignProgress:
                 self._last_tenth, self._last_line = tenth, now
                 print(self.line(), file=self.stream, flush=True)
 
+    def _draw_rich(self) -> None:
+        assert self._bar is not None and self._task is not None
+        self._bar.update(self._task, completed=self.done, rate=f"{self.rate():.1f} runs/s",
+                         eta=_clock(self.eta()), failed=self._failed_text())
+        self._bar.refresh()
+
     def __exit__(self, *exc) -> None:
+        if self._bar is not None and self._task is not None:
+            self._draw_rich()  # the runs since the last redraw
         if self._display is not None:
             self._display.update(self._notebook_view())
             self._display = None
