@@ -129,3 +129,35 @@ def test_the_terminal_bar_redraws_at_most_every_tenth_of_a_second(monkeypatch):
         bar.advance(failed=True)
         assert draws == [1, 1001]
     assert draws == [1, 1001, 1001] and "1001/1001" in buf.getvalue()
+
+
+def test_group_labels_are_the_labels_of_every_row():
+    """The report's labels, made once per group, are those made row by row (the oracle is
+    the row-by-row apply the report used): ints, floats, text and NaN sweep values."""
+    import pandas as pd
+
+    from missionsim.report.figures import group_labels
+
+    def row_by_row(runs, group_keys):
+        def label(row):
+            extra = ", ".join(f"{k.rsplit('.', 1)[-1]}={row[k]:g}" if isinstance(row[k], float)
+                              else f"{k.rsplit('.', 1)[-1]}={row[k]}"
+                              for k in group_keys if k != "case")
+            return f"{row['case']}\n{extra}" if extra else str(row["case"])
+        labels = runs.apply(label, axis=1)
+        return labels, list(dict.fromkeys(labels))
+
+    rng = np.random.default_rng(5)
+    n = 300
+    runs = pd.DataFrame({
+        "case": rng.choice(["b", "a", "c"], n), "replication": np.arange(n),
+        "fault.p1": rng.choice([0.5, 1.25, np.nan], n),
+        "vehicle.sensor_range": rng.choice([2, 3], n),
+        "map.file": rng.choice(["x.csv", "y.csv"], n), "damage": rng.random(n)})
+    for keys in (["case"], ["case", "fault.p1"], ["case", "vehicle.sensor_range", "map.file"],
+                 ["case", "fault.p1", "vehicle.sensor_range"]):
+        got, names = group_labels(runs, keys)
+        want, want_names = row_by_row(runs, keys)
+        assert got.tolist() == want.tolist() and names == want_names
+        assert (got.index == runs.index).all()
+    assert group_labels(runs.iloc[:0], ["case"])[1] == []

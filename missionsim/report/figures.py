@@ -325,8 +325,16 @@ def group_labels(runs: pd.DataFrame, group_keys: list[str]) -> tuple[pd.Series, 
                           else f"{k.rsplit('.', 1)[-1]}={row[k]}"
                           for k in group_keys if k != "case")
         return f"{row['case']}\n{extra}" if extra else str(row["case"])
-    labels = runs.apply(label, axis=1) if len(runs) else pd.Series([], dtype=str)
-    return labels, list(dict.fromkeys(labels))
+    if not len(runs):
+        return pd.Series([], dtype=str), []
+    # one label per group (a million runs are a few groups), from the group's first row
+    keys = list(dict.fromkeys(["case", *group_keys]))
+    ids = pd.factorize(runs.groupby(keys, sort=False, dropna=False).ngroup().to_numpy())[0]
+    first = np.unique(ids, return_index=True)[1]
+    texts = np.empty(len(first), dtype=object)
+    texts[:] = [label(runs.iloc[int(i)]) for i in first]
+    labels = pd.Series(texts[ids], index=runs.index)
+    return labels, list(dict.fromkeys(texts))
 
 
 def box_stats(values: list[np.ndarray], transform: Transform) -> list[dict]:
