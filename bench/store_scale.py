@@ -19,8 +19,9 @@ that step's (``ru_maxrss``: Python, numpy, pandas, pyarrow and the step):
 * ``report``: ``missionsim.report.make_report`` of the folder (figures and index.html).
 
 The records are those a mission would give (every summary scalar, values drawn from a seeded
-generator), so the files have the sizes of real ones.  Prints, per step, wall seconds, peak
-memory, and after ``write`` and ``assemble`` the folder's size on disk and its file count.
+generator), so the files have the sizes of real ones.  Prints, per step, wall seconds, CPU
+seconds, the load average at its end, peak memory, and after ``write`` and ``assemble`` the
+folder's size on disk and its file count.
 The same script measures any checkout: run it with ``PYTHONPATH`` at the checkout to compare
 (docs/performance.md, "The campaign store at scale").
 """
@@ -102,41 +103,57 @@ def synthetic_records(campaign):
                         None, {k: float(v) for k, v in spec.overrides.items()}, summary)
 
 
+class Clock:
+    """Wall and CPU seconds of this process, summed over the spans it runs (from creation)."""
+
+    def __init__(self) -> None:
+        self.wall = self.cpu = 0.0
+        self.start()
+
+    def start(self) -> None:
+        self._wall, self._cpu, self.running = time.perf_counter(), time.process_time(), True
+
+    def stop(self) -> Clock:
+        if self.running:
+            self.wall += time.perf_counter() - self._wall
+            self.cpu += time.process_time() - self._cpu
+            self.running = False
+        return self
+
+
 def run_step(step: str, path: Path, out: Path) -> dict:
     """One step in this process; what it measured."""
     import pickle
 
     from missionsim.campaign.spec import load_campaign
 
-    start = time.perf_counter()
+    clock = Clock()
     saved = path.parent / "campaign.pickle"
     if step == "load" or not saved.is_file():
         campaign = load_campaign(path)
         saved.write_bytes(pickle.dumps(campaign))
     else:  # the campaign as the load step left it: the steps time the store alone
         campaign = pickle.loads(saved.read_bytes())
-    loaded = time.perf_counter() - start
+    loaded = clock.stop()
     result: dict = {"runs": len(campaign.runs)}
-    start = time.perf_counter()
+    clock = Clock()
     if step == "load":
-        result["seconds"] = loaded
+        clock = loaded
     elif step == "write":
         from missionsim.campaign.store import RunStore
 
-        timed = 0.0
         made = synthetic_records(campaign)
         with RunStore.open(out, campaign, force=True) as store:
-            timed = time.perf_counter() - start
+            clock.stop()
             while True:  # made a chunk at a time outside the clock: the store's time alone
                 chunk = list(itertools.islice(made, 10_000))
                 if not chunk:
                     break
-                start = time.perf_counter()
+                clock.start()
                 for record in chunk:
                     store.write(record)
-                timed += time.perf_counter() - start
-            start = time.perf_counter()
-        result["seconds"] = timed + time.perf_counter() - start
+                clock.stop()
+            clock.start()
     elif step == "resume":
         from missionsim.campaign.store import RunStore
 
@@ -147,14 +164,15 @@ def run_step(step: str, path: Path, out: Path) -> dict:
         from missionsim.campaign.store import RunStore
 
         with RunStore.open(out, campaign, resume=True) as store:
-            start = time.perf_counter()  # the resume is its own step
+            clock = Clock()  # the resume is its own step
             rows = len(store.assemble())
         result["rows"] = rows
     elif step == "report":
         from missionsim.report import make_report
 
         result["figures"] = len(make_report(out).figures)
-    result.setdefault("seconds", time.perf_counter() - start)
+    clock.stop()
+    result.update(seconds=clock.wall, cpu=clock.cpu, load=os.getloadavg()[0])
     result["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return result
 
@@ -188,7 +206,8 @@ def main() -> None:
     import missionsim
 
     print(f"missionsim from {Path(missionsim.__file__).parent}")
-    print(f"{'runs':>9} {'step':>9} {'seconds':>9} {'peak MB':>8} {'disk MB':>8} {'files':>8}")
+    print(f"{'runs':>9} {'step':>9} {'seconds':>9} {'cpu s':>8} {'load':>5} {'peak MB':>8} "
+          f"{'disk MB':>8} {'files':>8}")
     try:
         for n in [int(float(x)) for x in args.runs.split(",")]:
             folder = base / f"n{n}"
@@ -204,6 +223,8 @@ def main() -> None:
                 disk, files = folder_size(out) if out.exists() else (0, 0)
                 result.update(step=step, size=n, disk_mb=disk / 1e6, files=files)
                 print(f"{result['runs']:>9} {step:>9} {result['seconds']:>9.2f} "
+                      f"{result.get('cpu', float('nan')):>8.2f} "
+                      f"{result.get('load', float('nan')):>5.1f} "
                       f"{result['peak_mb']:>8.0f} {disk / 1e6:>8.1f} {files:>8}", flush=True)
                 if args.json:
                     with args.json.open("a") as fh:
