@@ -18,12 +18,10 @@ that step's (``ru_maxrss``: Python, numpy, pandas, pyarrow and the step):
 * ``assemble``: ``RunStore.assemble()``, ``runs.parquet`` written (and read back);
 * ``report``: ``missionsim.report.make_report`` of the folder (figures and index.html).
 
-With ``STORE_SCALE_UNCHECKED=1`` in the environment the ``load`` step expands and
-fingerprints the runs without checking each run's scenario (:func:`unchecked_campaign`).
-
 The records are those a mission would give (every summary scalar, values drawn from a seeded
-generator), so the files have the sizes of real ones.  Prints, per step, wall seconds, peak
-memory, and after ``write`` and ``assemble`` the folder's size on disk and its file count.
+generator), so the files have the sizes of real ones.  Prints, per step, wall seconds, CPU
+seconds, the load average at its end, peak memory, and after ``write`` and ``assemble`` the
+folder's size on disk and its file count.
 The same script measures any checkout: run it with ``PYTHONPATH`` at the checkout to compare
 (docs/performance.md, "The campaign store at scale").
 """
@@ -34,7 +32,6 @@ import argparse
 import itertools
 import json
 import os
-import re
 import resource
 import shutil
 import subprocess
@@ -106,27 +103,22 @@ def synthetic_records(campaign):
                         None, {k: float(v) for k, v in spec.overrides.items()}, summary)
 
 
-def unchecked_campaign(path: Path):
-    """The campaign ``load_campaign`` gives, without checking every run's scenario (which
-    takes most of its time at 10^6 runs): its four cases are checked on a campaign of one
-    replication, the runs expanded and fingerprinted as ``load_campaign`` does."""
-    import dataclasses
+class Clock:
+    """Wall and CPU seconds of this process, summed over the spans it runs (from creation)."""
 
-    from missionsim.campaign import inputs
-    from missionsim.campaign.expansion import expand
-    from missionsim.campaign.spec import load_campaign
+    def __init__(self) -> None:
+        self.wall = self.cpu = 0.0
+        self.start()
 
-    text = path.read_text()
-    small = path.with_name("one-replication.toml")
-    small.write_text(re.sub(r"(?m)^replications = \d+$", "replications = 1", text))
-    one = load_campaign(small)
-    full = load_campaign(path, expand_runs=False)
-    runs = expand(full.cases, full.sweep, full.linked, full.sample, full.replications,
-                  full.seed, full.maps, full.common_random_numbers)
-    fingerprint = inputs.fingerprint(full.base.to_dict(), (r.to_dict() for r in runs),
-                                     one.input_hashes, one.code)
-    return dataclasses.replace(full, runs=tuple(runs), input_hashes=one.input_hashes,
-                               code=one.code, fingerprint=fingerprint)
+    def start(self) -> None:
+        self._wall, self._cpu, self.running = time.perf_counter(), time.process_time(), True
+
+    def stop(self) -> Clock:
+        if self.running:
+            self.wall += time.perf_counter() - self._wall
+            self.cpu += time.process_time() - self._cpu
+            self.running = False
+        return self
 
 
 def run_step(step: str, path: Path, out: Path) -> dict:
@@ -135,38 +127,33 @@ def run_step(step: str, path: Path, out: Path) -> dict:
 
     from missionsim.campaign.spec import load_campaign
 
-    start = time.perf_counter()
+    clock = Clock()
     saved = path.parent / "campaign.pickle"
-    if (step == "load" or not saved.is_file()) and os.environ.get("STORE_SCALE_UNCHECKED"):
-        campaign = unchecked_campaign(path)
-        saved.write_bytes(pickle.dumps(campaign))
-    elif step == "load" or not saved.is_file():
+    if step == "load" or not saved.is_file():
         campaign = load_campaign(path)
         saved.write_bytes(pickle.dumps(campaign))
     else:  # the campaign as the load step left it: the steps time the store alone
         campaign = pickle.loads(saved.read_bytes())
-    loaded = time.perf_counter() - start
+    loaded = clock.stop()
     result: dict = {"runs": len(campaign.runs)}
-    start = time.perf_counter()
+    clock = Clock()
     if step == "load":
-        result["seconds"] = loaded
+        clock = loaded
     elif step == "write":
         from missionsim.campaign.store import RunStore
 
-        timed = 0.0
         made = synthetic_records(campaign)
         with RunStore.open(out, campaign, force=True) as store:
-            timed = time.perf_counter() - start
+            clock.stop()
             while True:  # made a chunk at a time outside the clock: the store's time alone
                 chunk = list(itertools.islice(made, 10_000))
                 if not chunk:
                     break
-                start = time.perf_counter()
+                clock.start()
                 for record in chunk:
                     store.write(record)
-                timed += time.perf_counter() - start
-            start = time.perf_counter()
-        result["seconds"] = timed + time.perf_counter() - start
+                clock.stop()
+            clock.start()
     elif step == "resume":
         from missionsim.campaign.store import RunStore
 
@@ -177,14 +164,15 @@ def run_step(step: str, path: Path, out: Path) -> dict:
         from missionsim.campaign.store import RunStore
 
         with RunStore.open(out, campaign, resume=True) as store:
-            start = time.perf_counter()  # the resume is its own step
+            clock = Clock()  # the resume is its own step
             rows = len(store.assemble())
         result["rows"] = rows
     elif step == "report":
         from missionsim.report import make_report
 
         result["figures"] = len(make_report(out).figures)
-    result.setdefault("seconds", time.perf_counter() - start)
+    clock.stop()
+    result.update(seconds=clock.wall, cpu=clock.cpu, load=os.getloadavg()[0])
     result["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return result
 
@@ -218,7 +206,8 @@ def main() -> None:
     import missionsim
 
     print(f"missionsim from {Path(missionsim.__file__).parent}")
-    print(f"{'runs':>9} {'step':>9} {'seconds':>9} {'peak MB':>8} {'disk MB':>8} {'files':>8}")
+    print(f"{'runs':>9} {'step':>9} {'seconds':>9} {'cpu s':>8} {'load':>5} {'peak MB':>8} "
+          f"{'disk MB':>8} {'files':>8}")
     try:
         for n in [int(float(x)) for x in args.runs.split(",")]:
             folder = base / f"n{n}"
@@ -234,6 +223,8 @@ def main() -> None:
                 disk, files = folder_size(out) if out.exists() else (0, 0)
                 result.update(step=step, size=n, disk_mb=disk / 1e6, files=files)
                 print(f"{result['runs']:>9} {step:>9} {result['seconds']:>9.2f} "
+                      f"{result.get('cpu', float('nan')):>8.2f} "
+                      f"{result.get('load', float('nan')):>5.1f} "
                       f"{result['peak_mb']:>8.0f} {disk / 1e6:>8.1f} {files:>8}", flush=True)
                 if args.json:
                     with args.json.open("a") as fh:

@@ -26,10 +26,11 @@ records back exactly (the order of their keys included).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,7 +38,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from missionsim.campaign.model import Campaign
+from missionsim.campaign.model import Campaign, RunList
 from missionsim.campaign.records import SHARDS_DIR
 from missionsim.outputs import atomic_write_file, atomic_write_text, file_digest
 
@@ -62,13 +63,24 @@ _KINDS = {bool: "bool", int: "int", float: "float", str: "str", type(None): "non
 
 def kind_of(v: Any) -> str:
     """``bool``, ``int``, ``float``, ``str``, ``none`` or ``json`` (a list or a table)."""
-    kind = _KINDS.get(type(v))
+    return _kind_of_type(type(v))
+
+
+def _kind_of_type(typ: type) -> str:
+    kind = _KINDS.get(typ)
     if kind is not None:
         return kind
     for t in (bool, int, float, str):  # a subclass
-        if isinstance(v, t):
+        if issubclass(typ, t):
             return t.__name__
     return "json"
+
+
+class _Absent:
+    """A key a record does not have."""
+
+
+_ABSENT = _Absent()
 
 
 # ---- records <-> a table ----------------------------------------------------------------------
@@ -89,13 +101,22 @@ def encode(records: Sequence[dict[str, Any]]) -> pa.Table:
            for k in ("run_id", "case", "replication", "seed", "status", "error", "steps",
                      "digest")},
         "keys": pa.array(keys, pa.int32())}
+    found: dict[str, set[str]] = {}  # the kinds of the values of each o: and s: key
+    for ks in key_sets:  # in the order the records first have the keys
+        for prefix, given in (("o", ks[0]), ("s", ks[1])):
+            for name in given:
+                found.setdefault(f"{prefix}:{name}", set())
     for prefix, part in (("o", "overrides"), ("s", "summary")):
         names: dict[str, None] = {}
         for ks in key_sets:
             names.update(dict.fromkeys(ks[0] if part == "overrides" else ks[1]))
         for name in names:
-            values = [r[part].get(name) for r in records]
-            kinds = {kind_of(v) for v in values} - {"none"}
+            values = [r[part].get(name, _ABSENT) for r in records]
+            types = set(map(type, values))
+            found[f"{prefix}:{name}"] = {_kind_of_type(t) for t in types if t is not _Absent}
+            if _Absent in types:
+                values = [None if v is _ABSENT else v for v in values]
+            kinds = found[f"{prefix}:{name}"] - {"none"}
             if len(kinds) <= 1 and "json" not in kinds:
                 typ = _TYPES[{"bool": bool, "int": int, "float": float, "str": str}[
                     kinds.pop()]] if kinds else pa.string()
@@ -104,11 +125,6 @@ def encode(records: Sequence[dict[str, Any]]) -> pa.Table:
                 columns[f"j:{prefix}:{name}"] = pa.array(
                     [None if v is None and name not in r[part] else json.dumps(v)
                      for v, r in zip(values, records)], pa.string())
-    found: dict[str, set[str]] = {}  # the kinds of the values of each o: and s: key
-    for r in records:
-        for prefix, part in (("o", "overrides"), ("s", "summary")):
-            for name, v in r[part].items():
-                found.setdefault(f"{prefix}:{name}", set()).add(kind_of(v))
     first: list[int | None] = [None] * len(key_sets)
     counts = [0] * len(key_sets)
     for r, kid in zip(records, keys):
@@ -170,19 +186,88 @@ def decode(table: pa.Table) -> list[dict[str, Any]]:
 
 # ---- the index --------------------------------------------------------------------------------
 
+class Held:
+    """Per run, the shard that holds its latest row, as arrays by run index: the entry's
+    ``position`` (-1: no shard holds the run) and whether the row is ``ok``; and, for the
+    runs a resume with steps checks, their steps digest and travel steps (``steps``)."""
+
+    def __init__(self, n: int = 0) -> None:
+        self.position = np.full(n, -1, dtype=np.int64)
+        self.ok = np.zeros(n, dtype=bool)
+        self.steps: dict[int, tuple[str | None, Any]] = {}
+
+    def grow(self, n: int) -> None:
+        """Room for runs below ``n``."""
+        if n > len(self.position):
+            self.position = np.concatenate([self.position,
+                                            np.full(n - len(self.position), -1, np.int64)])
+            self.ok = np.concatenate([self.ok, np.zeros(n - len(self.ok), bool)])
+
+    def set(self, runs: np.ndarray, position: int, ok: np.ndarray) -> None:
+        """The rows ``runs`` (ok or not) of the shard at ``position``: they win."""
+        if len(runs):
+            self.grow(int(runs.max()) + 1)
+        self.position[runs] = position
+        self.ok[runs] = ok
+
+    def __contains__(self, run: object) -> bool:
+        return (isinstance(run, (int, np.integer)) and 0 <= int(run) < len(self.position)
+                and bool(self.position[int(run)] >= 0))
+
+    def __len__(self) -> int:
+        return int((self.position >= 0).sum())
+
+    def status(self, run: int) -> str:
+        return "ok" if self.ok[run] else "failed"
+
+    def drop(self, run: int) -> None:
+        """``run`` is no longer held (its row did not check out)."""
+        self.position[run] = -1
+        self.ok[run] = False
+        self.steps.pop(run, None)
+
+    def runs(self) -> np.ndarray:
+        """The runs some shard holds, in run order."""
+        return np.flatnonzero(self.position >= 0)
+
+    def statuses(self) -> HeldStatus:
+        """``run -> "ok" or "failed"`` of the runs held, for :func:`.records.scan`."""
+        return HeldStatus(self)
+
+
+class HeldStatus(Mapping[int, str]):
+    """The status of each run a shard holds (a view of :class:`Held`)."""
+
+    def __init__(self, held: Held) -> None:
+        self.held = held
+
+    def __getitem__(self, run: int) -> str:
+        if run not in self.held:
+            raise KeyError(run)
+        return self.held.status(run)
+
+    def __contains__(self, run: object) -> bool:
+        return run in self.held
+
+    def __iter__(self) -> Iterator[int]:
+        return (int(i) for i in self.held.runs())
+
+    def __len__(self) -> int:
+        return len(self.held)
+
+
 @dataclass
 class Shards:
     """What ``shards/`` holds that can be trusted: the index's entries of the shards that
-    checked out, and per run the shard that holds its latest row (``held``: run -> entry
-    position, ``status``, ``digest``, steps digest, travel steps)."""
+    checked out, and per run the shard that holds its latest row (:class:`Held`)."""
 
     entries: list[dict[str, Any]] = field(default_factory=list)
     next: int = 0
-    held: dict[int, tuple[int, str, str, str | None, Any]] = field(default_factory=dict)
+    held: Held = field(default_factory=Held)
     set_aside: list[str] = field(default_factory=list)
 
     def done(self) -> set[int]:
-        return {i for i, h in self.held.items() if h[1] == "ok"}
+        return {int(i) for i in np.flatnonzero(self.held.ok)}
 
 
 def index_path(out: Path) -> Path:
@@ -237,9 +322,8 @@ def publish(out: Path, campaign: Campaign, shards: Shards,
     position = len(shards.entries)
     shards.entries.append(entry)
     shards.next = number + 1
-    travel = column_values(table, "s", "travel_steps") or [None] * table.num_rows
-    for r, t in zip(sorted(records, key=lambda r: r["index"]), travel):
-        shards.held[r["index"]] = (position, r["status"], r["digest"], r["steps"], t)
+    shards.held.grow(len(campaign.runs))
+    shards.held.set(runs, position, table.column("status").to_numpy(zero_copy_only=False) == "ok")
     return entry
 
 
@@ -248,6 +332,8 @@ def publish(out: Path, campaign: Campaign, shards: Shards,
 def identity_arrays(campaign: Campaign) -> dict[str, np.ndarray]:
     """The identity of every run of the campaign, by run index, as arrays."""
     runs = campaign.runs
+    if isinstance(runs, RunList):
+        return runs.identities()
     return {"case": np.array([s.case for s in runs], dtype=object),
             "replication": np.fromiter((s.replication for s in runs), np.int64, len(runs)),
             "seed": np.fromiter((s.seed for s in runs), np.int64, len(runs))}
@@ -256,6 +342,18 @@ def identity_arrays(campaign: Campaign) -> dict[str, np.ndarray]:
 #: The columns a resume reads of every shard; with --steps also :data:`STEPS_COLUMNS`
 READ_COLUMNS = ("run", "case", "replication", "seed", "status", "error")
 STEPS_COLUMNS = ("digest", "steps", "s:travel_steps")
+
+
+def _read_shard_bytes(path: Path, size: int) -> bytes | None:
+    """The bytes of the file at ``path``, or None when it does not hold ``size`` bytes."""
+    try:
+        with open(path, "rb") as fh:
+            if os.fstat(fh.fileno()).st_size != size:
+                return None
+            data = fh.read(size + 1)
+    except OSError:
+        return None
+    return data if len(data) == size else None
 
 
 def shard_problem(path: Path, entry: dict[str, Any], campaign: Campaign,
@@ -268,13 +366,15 @@ def shard_problem(path: Path, entry: dict[str, Any], campaign: Campaign,
     if path.is_symlink() or not path.is_file():
         return ("is missing" if not path.exists() and not path.is_symlink()
                 else "is not a regular file"), None
-    if path.stat().st_size != entry["bytes"] or file_digest(path) != entry["sha256"]:
+    data = _read_shard_bytes(path, entry["bytes"])  # read once: hashed, then parsed
+    if data is None or hashlib.sha256(data).hexdigest() != entry["sha256"]:
         return ("is not the shard the index names (its SHA-256 differs: changed, cut short "
                 "or replaced after it was published)"), None
     try:
-        meta = pq.read_schema(path)
+        parquet = pq.ParquetFile(pa.py_buffer(data))
+        meta = parquet.schema_arrow
         columns = [*READ_COLUMNS, *(c for c in STEPS_COLUMNS if steps and c in meta.names)]
-        table = pq.read_table(path, columns=columns)
+        table = parquet.read(columns=columns, use_threads=False)
         table = table.replace_schema_metadata(meta.metadata)
     except Exception as e:  # not parquet, unreadable
         return f"cannot be read as a shard ({type(e).__name__}: {e})", None
@@ -307,7 +407,7 @@ def scan(out: Path, campaign: Campaign, set_aside: Any, steps: bool = False) -> 
     """Check the index and every shard of ``out/shards`` (``set_aside(path, why, runs)``
     moves a file away and gives the line that says so); what can be trusted.  The rows'
     digests and steps are read with ``steps`` only (:func:`row_digests` reads them later)."""
-    found = Shards()
+    found = Shards(held=Held(len(campaign.runs)))
     folder = out / SHARDS_DIR
     if not folder.is_dir():
         return found
@@ -344,12 +444,15 @@ def scan(out: Path, campaign: Campaign, set_aside: Any, steps: bool = False) -> 
         position = len(found.entries)
         found.entries.append(entry)
         digests.add(entry["sha256"])
-        none = [None] * table.num_rows
-        extra = [table.column(c).to_pylist() if c in table.column_names else none
-                 for c in STEPS_COLUMNS]
-        for run, status, digest, digests_steps, t in zip(
-                table.column("run").to_pylist(), table.column("status").to_pylist(), *extra):
-            found.held[run] = (position, status, digest, digests_steps, t)  # a later one wins
+        run = table.column("run").to_numpy()
+        ok = table.column("status").to_numpy(zero_copy_only=False) == "ok"
+        found.held.set(run, position, ok)  # a later shard wins
+        if steps:
+            none = [None] * table.num_rows
+            kept, travel = (table.column(c).to_pylist() if c in table.column_names else none
+                            for c in STEPS_COLUMNS[1:])
+            for r, k, t in zip(run.tolist(), kept, travel):
+                found.held.steps[r] = (k, t)
     found.next = max([found.next, *(int(m.group(1)) + 1 for e in found.entries
                                     if (m := SHARD_NAME.match(e["name"])))])
     for entry in sorted(os.scandir(folder), key=lambda e: e.name):
@@ -373,7 +476,7 @@ def row_digests(out: Path, found: Shards, runs: Iterable[int]) -> dict[int, str]
     wanted: dict[int, set[int]] = {}
     for run in runs:
         if run in found.held:
-            wanted.setdefault(found.held[run][0], set()).add(run)
+            wanted.setdefault(int(found.held.position[run]), set()).add(run)
     digests: dict[int, str] = {}
     for position, chosen in wanted.items():
         path = out / SHARDS_DIR / found.entries[position]["name"]
