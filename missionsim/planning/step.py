@@ -28,7 +28,7 @@ import importlib
 import math
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -37,8 +37,8 @@ from missionsim.planning.costs import Scales
 from missionsim.planning.execution import exit_point
 from missionsim.planning.fields.base import CostToGo, FieldSpec
 from missionsim.planning.fields.corner_graph import quantum_for
-from missionsim.planning.profiles import PlanProfiles
-from missionsim.planning.rates import CellRates
+from missionsim.planning.profiles import FirstPieces, PlanProfiles
+from missionsim.planning.rates import CellArrays, CellRates
 from missionsim.planning.selection import choose, remaining_at_failure
 from missionsim.planning.uncertainty import (
     CalibrationTable,
@@ -105,6 +105,19 @@ class Decision:
     plan_samples: np.ndarray | None = None
 
 
+class Fields(NamedTuple):
+    """Step 2 of a replan (:meth:`Planner.fields`): the cost-to-go field ``dist`` (S, N), the
+    belief's ``cells`` (of which ``changed`` changed since the last replan; None from the
+    plain window, which computes every cell), the first
+    ``pieces`` s -> s' and the candidates' node indices ``targets``."""
+
+    dist: np.ndarray
+    cells: CellArrays
+    changed: np.ndarray | None
+    pieces: FirstPieces
+    targets: np.ndarray
+
+
 class Planner:
     """The receding-horizon planner of one mission.
 
@@ -159,7 +172,9 @@ class Planner:
         self.quantum: float | None = None
         self.rates: CellRates | None = None
         self.scales: Scales | None = None
-        self.last_prediction: Any = None  # the prognoser's Prediction of every pair at the last replan
+        #: the prognoser's Prediction of every scored pair at the last replan (or, after a pruned
+        #: replan, the function that computes it: :attr:`last_prediction`)
+        self._prediction: Any = None
         self.last_fields: tuple[np.ndarray, np.ndarray] | None = None  # (dist, rate)
         #: (wall seconds of each replan, of which the cost-to-go field), in replan order
         self.timing: list[tuple[float, float]] = []
@@ -171,6 +186,11 @@ class Planner:
         self.unseen: PointBelief | SampledTerrain | ConformalCalibration = PointBelief()
         #: this replan's (strategy, field, cells, first pieces, targets), for the unseen modes
         self._replan_inputs: tuple[CostToGo, np.ndarray, Any, Any, np.ndarray] | None = None
+        #: the pruned replan (:mod:`missionsim.planning.pruning`) where its proof holds for
+        #: these components, else None: every plan is binned and predicted
+        from missionsim.planning import pruning  # its kernels on demand
+
+        self.pruning: pruning.Pruning | None = pruning.Pruning.of(self)
 
     # -- the mission's scales, rates and weight quantum ------------------------------------
     def _scales(self, belief_terrain: np.ndarray) -> Scales:
@@ -244,8 +264,14 @@ class Planner:
         if nodes.shape[0] == 0 or tr is None:
             return None
         # 2. and 3. the cost-to-go fields, and every plan s -> s' -> goal along them
-        T, D, W, n_ticks, drives = self.profiles(s, nodes, tr, belief.terrain, phase,
-                                                 partial_drive, belief.changed)
+        if self.pruning is not None:  # the winner alone when a bound proves every plan feasible
+            plans = self.pruning.step(self, s, nodes, tr, belief, phase, partial_drive)
+            if not isinstance(plans, PlanProfiles):
+                return plans
+        else:
+            plans = self.profiles(s, nodes, tr, belief.terrain, phase, partial_drive,
+                                  belief.changed)
+        T, D, W, n_ticks, drives = plans
         scored = np.flatnonzero(np.isfinite(T))
         if scored.size == 0:
             return None
@@ -264,7 +290,7 @@ class Planner:
             replan = Replan(strategy, dist, cells, pieces, targets, float(phase),
                             float(partial_drive), scored, s, belief, float(self.prognoser.mean))
             pred = self.unseen.predict(self.prognoser, drives, n_ticks, replan)
-        self.last_prediction = pred
+        self._prediction = pred
         P = pred.fvar if self._prognosis_term is None else self._prognosis_term(pred)
         feasible = self.cost_fn.feasible(pred, self.fault_model.critical)
         # 4. the feasible pairs compete on J
@@ -272,11 +298,19 @@ class Planner:
                                                  self.when_infeasible, pred, self.speeds,
                                                  scored, nodes.shape[0], phase, self.dt)
         # 5. drive towards the winner up to where the segment leaves the implementation area
+        return self.decision(s, nodes, scored, win, first, J, n_feasible, mode, T, D, pred, win,
+                             phase)
+
+    def decision(self, s: tuple[float, float], nodes: np.ndarray, scored: np.ndarray, win: int,
+                 first: int, J: np.ndarray, n_feasible: int, mode: str, T: np.ndarray,
+                 D: np.ndarray, pred: Any, row: int, phase: float) -> Decision:
+        """The :class:`Decision` of a replan won by scored pair ``win`` (``first`` among the
+        competing ones, whose costs are ``J``), its prediction row ``row`` of ``pred``."""
         speed_index, node = divmod(int(scored[win]), nodes.shape[0])
         target = (float(nodes[node, 0]), float(nodes[node, 1]))
-        censored = bool(pred.censored[win])
-        rul = T[win] if censored else float(pred.rul_ticks[win] * self.dt - phase)
-        cens_frac = (float(pred.censored_fraction[win]) if pred.censored_fraction is not None
+        censored = bool(pred.censored[row])
+        rul = T[win] if censored else float(pred.rul_ticks[row] * self.dt - phase)
+        cens_frac = (float(pred.censored_fraction[row]) if pred.censored_fraction is not None
                      else float("nan"))
         return Decision(
             target=target,
@@ -286,18 +320,26 @@ class Planner:
             cost=float(J[first]),
             plan_time=float(T[win]),
             plan_terrain=float(D[win]),
-            plan_fvar=float(pred.fvar[win]),
+            plan_fvar=float(pred.fvar[row]),
             plan_rul=float(rul),
             plan_rul_censored=censored,
             candidates=int(T.size),
             feasible=n_feasible,
             plan_rul_censored_fraction=cens_frac,
             mode=mode,
-            plan_fault_mean=float(pred.mean[win]),
-            plan_fault_var=float(pred.var[win]),
+            plan_fault_mean=float(pred.mean[row]),
+            plan_fault_var=float(pred.var[row]),
             estimate_mean=float(self.prognoser.mean),
-            plan_samples=_row_of(getattr(pred, "samples", None), win),
+            plan_samples=_row_of(getattr(pred, "samples", None), row),
         )
+
+    @property
+    def last_prediction(self) -> Any:
+        """The prognoser's :class:`~missionsim.contracts.Prediction` of every scored pair at the
+        last replan (after a pruned replan, computed when first read)."""
+        if callable(self._prediction):
+            self._prediction = self._prediction()
+        return self._prediction
 
     def candidates(self, s: tuple[float, float], belief: Any
                    ) -> tuple[np.ndarray, Traversal | None]:
@@ -317,6 +359,15 @@ class Planner:
 
         ``changed`` lists the cells whose belief changed since the last call (found by
         comparing the whole map when not given)."""
+        f = self.fields(s, nodes, tr, terrain, changed)
+        return self.strategy.profiles(f.dist, f.cells, f.pieces, f.targets, float(phase),
+                                      float(partial))
+
+    def fields(self, s: tuple[float, float], nodes: np.ndarray, tr: Traversal,
+               terrain: np.ndarray, changed: np.ndarray | None = None) -> Fields:
+        """Step 2 of a replan: the cells' rates (refreshed where the belief ``changed``), the
+        cost-to-go field through the strategy (its wall time is recorded) and the first pieces
+        s -> s' of the candidates ``nodes`` (traversals ``tr``)."""
         cells, changed = self.window.cells(terrain, changed)
         targets = self.node_index(nodes)
         t0 = time.perf_counter()
@@ -325,7 +376,7 @@ class Planner:
         self.last_fields = (dist, cells.rate)
         pieces = self.window.first_pieces(tr, terrain, cells)
         self._replan_inputs = (self.strategy, dist, cells, pieces, targets)
-        return self.strategy.profiles(dist, cells, pieces, targets, float(phase), float(partial))
+        return Fields(dist, cells, changed, pieces, targets)
 
     def remaining_at_failure(self, T: np.ndarray, speeds: np.ndarray, pred: Any,
                              phase: float) -> np.ndarray:

@@ -176,10 +176,14 @@ class CornerGraphPlans(CostToGo):
         T, D, n_ticks, drives = corner_plan_profiles(
             dist, self.corner_map(cells), spec.speeds, targets, pieces, phase, partial, spec.dt,
             self.paths, np.int32(self.stamp))
-        # W; where s' cannot reach the goal (dist Q_INF) T is +inf and the pair is not scored
+        return PlanProfiles(T, D, self.weights(dist, pieces, targets), n_ticks, drives)
+
+    def weights(self, dist: np.ndarray, pieces: FirstPieces, targets: np.ndarray) -> np.ndarray:
+        """W of every plan, speed-major: its segment's weight plus the field at s', in the
+        field's units (where s' cannot reach the goal, dist Q_INF, T is +inf and the pair is
+        not scored)."""
         assert self.quantum is not None
-        weight = pieces.weight + dist[:, targets] * (1.0 / self.quantum)
-        return PlanProfiles(T, D, weight.reshape(-1), n_ticks, drives)
+        return (pieces.weight + dist[:, targets] * (1.0 / self.quantum)).reshape(-1)
 
 
 class CornerDijkstra(CornerGraphPlans):
