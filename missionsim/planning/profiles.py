@@ -215,8 +215,9 @@ def corner_plan_profiles(dist: np.ndarray, graph: CornerMap, speeds: np.ndarray,
     this call, which is told apart by ``stamp`` (unique per call).  Large batches bin their plans on several threads
     (:func:`missionsim.threads.work_threads`); the numbers do not depend on it.
     """
-    T, D, n_ticks, drives = _plan_times(dist, graph, speeds, cand_nodes, pieces, phase, dt, paths,
-                                        stamp)
+    T, D, n_ticks, horizon = _plan_times(dist, graph, speeds, cand_nodes, pieces, phase, dt,
+                                         paths, stamp)
+    drives = np.zeros((T.size, horizon))  # calloc: pages are zeroed as the binning touches them
     n = cand_nodes.size
     args = (drives, T, n_ticks, n, cand_nodes, pieces.length, pieces.drive, speeds,
             graph.drive_rate, paths.hops, phase, partial, dt)
@@ -231,7 +232,7 @@ def corner_plan_profiles(dist: np.ndarray, graph: CornerMap, speeds: np.ndarray,
 @numba.njit(cache=True)
 def _plan_times(dist, graph, speeds, cand_nodes, pieces, phase, dt, paths,
                 stamp):  # pragma: no cover - compiled
-    """T, D and tick counts of every pair, and a zeroed drive matrix of the longest horizon."""
+    """T, D and tick counts of every pair, and the longest horizon (at least 1)."""
     # the inner kernels take the arrays one by one: their loops are the hot path
     width, height, terrain, obstacle, rate, _, quantum, inf = graph
     memo, tails, stack = paths
@@ -263,8 +264,7 @@ def _plan_times(dist, graph, speeds, cand_nodes, pieces, phase, dt, paths,
             k = int(np.ceil((phase + time) / dt - 1e-9))
             n_ticks[p] = max(k, 1)
             horizon = max(horizon, n_ticks[p])
-    drives = np.zeros((n_sets * n, horizon))
-    return T, D, n_ticks, drives
+    return T, D, n_ticks, horizon
 
 
 @numba.njit(cache=True, parallel=True)

@@ -57,6 +57,7 @@ MARGIN = 1e-6
 SD_FLOOR = 1e-12
 INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
 INV_SQRT2 = 1.0 / math.sqrt(2.0)
+PHI_9 = math.exp(-40.5) * INV_SQRT_2PI * (1.0 + 1e-9)  # phi(9), rounded up
 
 
 class Pruning:
@@ -70,7 +71,8 @@ class Pruning:
     def __init__(self, p2: float) -> None:
         self.p2 = p2
         self.growth = growth_constant(p2)
-        self.rate = 0.0  # the largest drive per second of a free cell seen so far
+        #: the largest drive per second of a free cell seen so far, at each speed
+        self.rate: np.ndarray | None = None
         self.proven = 0
         self.general = 0
 
@@ -108,23 +110,16 @@ class Pruning:
         graph = strategy.corner_map(f.cells)
         speeds, dt = planner.speeds, planner.dt
         phase, partial = float(phase), float(partial)
-        T, D, n_ticks, drives = _plan_times(f.dist, graph, speeds, f.targets, f.pieces, phase,
-                                            dt, strategy.paths, np.int32(strategy.stamp))
+        T, D, n_ticks, horizon = _plan_times(f.dist, graph, speeds, f.targets, f.pieces, phase,
+                                             dt, strategy.paths, np.int32(strategy.stamp))
         W = strategy.weights(f.dist, f.pieces, f.targets)
         self._see(f.cells, f.changed, speeds, planner.grid.obstacle)
-        binning = (drives, T, n_ticks, f.targets.size, f.targets, f.pieces.length,
-                   f.pieces.drive, speeds, graph.drive_rate, strategy.paths.hops, phase, partial,
-                   dt)
+        binning = (T, n_ticks, f.targets.size, f.targets, f.pieces.length, f.pieces.drive,
+                   speeds, graph.drive_rate, strategy.paths.hops, phase, partial, dt)
         scored = np.flatnonzero(np.isfinite(T))
-        if scored.size == 0 or not self._proves(planner, n_ticks[scored], f.pieces, phase,
-                                                partial):
+        if scored.size == 0 or not self._proves(planner, n_ticks, f.pieces, phase, partial):
             self.general += 1
-            threads = work_threads(drives.size)
-            if threads > 1:
-                _bin_pairs_threads(*binning, threads)
-            else:
-                _bin_pairs(*binning)
-            return PlanProfiles(T, D, W, n_ticks, drives)
+            return PlanProfiles(T, D, W, n_ticks, _bin_every(horizon, binning))
         self.proven += 1
         if scored.size < T.size:  # some s' cannot reach the goal on the belief
             T, D, W = T[scored], D[scored], W[scored]
@@ -133,64 +128,111 @@ class Pruning:
             T, D, W, np.zeros(T.size), np.ones(T.size, dtype=bool), planner.cost_fn,
             planner.when_infeasible, None, speeds, scored, nodes.shape[0], phase, dt)
         p = int(scored[win])
-        _bin_range(*binning, np.int64(p), np.int64(p + 1))
         prognoser = planner.prognoser
-        pred = prognoser.predict(drives[p:p + 1], n_ticks[p:p + 1])
+        pred = prognoser.predict(_bin_one(p, binning), n_ticks[p:p + 1])
         planner._prediction = functools.partial(
-            _every_prediction, prognoser, float(prognoser.mean), float(prognoser.var),
+            _every_prediction, prognoser, float(prognoser.mean), float(prognoser.var), horizon,
             binning, scored)
         return planner.decision(s, nodes, scored, win, first, J, n_feasible, mode, T, D, pred, 0,
                                 phase)
 
     def _see(self, cells: Any, changed: np.ndarray, speeds: np.ndarray, obstacle: float) -> None:
-        """Raise :attr:`rate` to the largest drive per second of the changed free cells (a cell
-        at or above the obstacle threshold carries no edge; NaN terrain poisons the bound)."""
-        if changed.size == 0 or not self.rate == self.rate:
-            return
-        if changed.size == cells.terrain.size:  # every cell (the first replan)
-            free = ~(cells.terrain >= obstacle)
-            per_s = cells.drive_rate[:, free]
-        else:
-            cols = changed[~(cells.terrain[changed] >= obstacle)]
-            per_s = cells.drive_rate[:, cols]
-        if per_s.size:
-            top = float(np.max(per_s * speeds[:, None]))
-            if not top <= self.rate:  # larger, or NaN
-                self.rate = top
+        """Raise :attr:`rate` to the largest drive per second of the changed free cells at each
+        speed (a cell at or above the obstacle threshold carries no edge; NaN poisons it)."""
+        if self.rate is None:
+            self.rate = np.zeros(speeds.size)
+        if changed.size:
+            _free_rate(cells.terrain, cells.drive_rate, changed, speeds, float(obstacle),
+                       self.rate)
 
     def _proves(self, planner: Planner, n_ticks: np.ndarray, pieces: Any, phase: float,
                 partial: float) -> bool:
-        """Whether :func:`ekf_bound` of the longest plan at the largest drives stays below the
-        critical fault: then every plan is feasible."""
-        rate = self.rate
-        length = pieces.length
-        piece = length > 0.0
-        if np.any(piece):  # the segments s -> s' (their cells' drive rates, per second)
-            first = pieces.drive[:, piece] * planner.speeds[:, None] / length[piece]
-            rate = max(rate, float(np.max(first))) if np.all(first == first) else math.nan
-        if not (rate >= 0.0 and math.isfinite(rate) and partial >= 0.0):
+        """Whether, at every speed, :func:`ekf_bound` of that speed's longest plan at its
+        largest drive stays below the critical fault: then every plan is feasible."""
+        assert self.rate is not None
+        speeds, dt = planner.speeds, planner.dt
+        rates = np.maximum(self.rate, _first_rate(pieces.length, pieces.drive, speeds))
+        longest = n_ticks.reshape(speeds.size, -1).max(axis=1)  # unscored pairs have 0 ticks
+        if not (np.all(np.isfinite(rates)) and partial >= 0.0):  # (NaN, too)
             return False
-        dt = planner.dt
-        k_first = (partial + rate * max(dt - phase, 0.0)) * (1.0 + MARGIN)
-        k_rest = rate * dt * (1.0 + MARGIN)
         prognoser, model = planner.prognoser, planner.fault_model
-        bound = ekf_bound(float(prognoser.mean), float(prognoser.var), k_first, k_rest,
-                          int(n_ticks.max()), float(model.process_var), float(model.floor),
-                          float(prognoser.z_alpha), self.p2, self.growth)
-        return bool(bound + MARGIN * abs(bound) < float(model.critical))
+        critical = float(model.critical)
+        for rate, ticks in zip(rates.tolist(), longest.tolist()):
+            if ticks == 0:  # no plan at this speed
+                continue
+            k_first = (partial + rate * max(dt - phase, 0.0)) * (1.0 + MARGIN)
+            k_rest = rate * dt * (1.0 + MARGIN)
+            bound = ekf_bound(float(prognoser.mean), float(prognoser.var), k_first, k_rest,
+                              int(ticks), float(model.process_var), float(model.floor),
+                              float(prognoser.z_alpha), self.p2, self.growth)
+            if not bound + MARGIN * abs(bound) < critical:
+                return False
+        return True
 
 
-def _every_prediction(prognoser: Any, mean: float, var: float, binning: tuple,
+@numba.njit(cache=True)
+def _free_rate(terrain, drive_rate, cells, speeds, obstacle, top):  # pragma: no cover - compiled
+    """top[s] = max(top[s], the largest drive per second drive_rate[s, c] * speeds[s] of the
+    ``cells`` below the obstacle threshold (NaN terrain counts as free)), NaN once one is."""
+    for c in cells:
+        if terrain[c] >= obstacle:
+            continue
+        for s in range(speeds.size):
+            r = drive_rate[s, c] * speeds[s]
+            top[s] = r if (r != r or r > top[s]) else top[s]
+
+
+@numba.njit(cache=True)
+def _first_rate(length, drive, speeds):  # pragma: no cover - compiled
+    """The largest drive per second, at each speed, of the pieces (``length`` (n, m), ``drive``
+    (S, n, m)) of the segments s -> s' (0 without pieces; NaN when one is NaN)."""
+    top = np.zeros(speeds.size)
+    for s in range(drive.shape[0]):
+        for c in range(length.shape[0]):
+            for m in range(length.shape[1]):
+                if length[c, m] > 0.0:
+                    r = drive[s, c, m] * speeds[s] / length[c, m]
+                    top[s] = r if (r != r or r > top[s]) else top[s]
+    return top
+
+
+def _bin_every(horizon: int, binning: tuple) -> np.ndarray:
+    """Every plan's drive binned into ticks, (pairs, horizon), as
+    :func:`~missionsim.planning.profiles.corner_plan_profiles` bins them (``binning``: the
+    arguments of :func:`~missionsim.planning.profiles._bin_range` after the drive matrix and
+    before the range)."""
+    drives = np.zeros((binning[0].size, horizon))
+    args = (drives, *binning)
+    threads = work_threads(drives.size)
+    if threads > 1:
+        loop: Any = _bin_pairs_threads  # a numba dispatcher: its signature is numba's
+        loop(*args, threads)
+    else:
+        _bin_pairs(*args)
+    return drives
+
+
+def _bin_one(p: int, binning: tuple) -> np.ndarray:
+    """Plan p's drive binned into its ticks, (1, n_ticks[p]): the numbers of its row in
+    :func:`_bin_every`, binned alone (the arguments cut to its speed and candidate)."""
+    T, n_ticks, n, targets, length, drive, speeds, drive_rate, hops, phase, partial, dt = binning
+    s, c = divmod(p, n)
+    row = np.zeros((1, int(n_ticks[p])))
+    _bin_range(row, T[p:p + 1], n_ticks[p:p + 1], 1, targets[c:c + 1], length[c:c + 1],
+               drive[s:s + 1, c:c + 1], speeds[s:s + 1], drive_rate[s:s + 1], hops[s:s + 1],
+               phase, partial, dt, np.int64(0), np.int64(1))
+    return row
+
+
+def _every_prediction(prognoser: Any, mean: float, var: float, horizon: int, binning: tuple,
                       scored: np.ndarray) -> Any:
     """The prediction of every scored plan of a pruned replan, as the general path makes it
     (for :attr:`Planner.last_prediction <missionsim.planning.step.Planner.last_prediction>`,
     read before the next replan)."""
     from missionsim.health.ekf import ekf_predict
 
-    drives, T, n_ticks = binning[:3]
-    drives[:] = 0.0
-    _bin_pairs(*binning)
-    if scored.size < T.size:
+    drives, n_ticks = _bin_every(horizon, binning), binning[1]
+    if scored.size < n_ticks.size:
         drives, n_ticks = drives[scored], n_ticks[scored]
     return ekf_predict(prognoser.model, mean, var, drives, n_ticks, prognoser.z_alpha)
 
@@ -263,18 +305,22 @@ def ekf_bound(mean0: float, var0: float, k_first: float, k_rest: float, n_ticks:
     M = mean0
     S = math.sqrt(max(var0, 0.0))
     root_q = math.sqrt(max(q, 0.0))
+    root = p2 == 0.5
     for t in range(n_ticks):
         K = k_first if t == 0 else k_rest
         St = max(S, SD_FLOOR)
         fbar = max(M, 0.0) + St * INV_SQRT_2PI
-        M1 = M + K * fbar ** p2
-        S1 = St + K * p2 * growth * St ** p2 + root_q
+        M1 = M + K * (math.sqrt(fbar) if root else fbar ** p2)
+        S1 = St + K * p2 * growth * (math.sqrt(St) if root else St ** p2) + root_q
         if floor > -np.inf:
             d = M1 - floor
             z = d / S1
-            held = floor + d * 0.5 * math.erfc(-z * INV_SQRT2) \
-                + S1 * math.exp(-0.5 * z * z) * INV_SQRT_2PI
-            M1 = max(M1, held)
+            if z > 9.0:  # h(z) - z <= phi(z) <= phi(9)
+                M1 = M1 + S1 * PHI_9
+            else:
+                held = floor + d * 0.5 * math.erfc(-z * INV_SQRT2) \
+                    + S1 * math.exp(-0.5 * z * z) * INV_SQRT_2PI
+                M1 = max(M1, held)
         M = M1
         S = S1
     return M + max(z_alpha, 0.0) * S
