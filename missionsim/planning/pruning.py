@@ -9,7 +9,8 @@ long as the rest of the mission (up to ~900,000 plan-ticks a replan at 1024 x 10
 those plans cannot win.  So, after the field and the plans' times T, terrains D and tick counts
 (:func:`~missionsim.planning.profiles.corner_plan_profiles`' first half), :meth:`Pruning.step`
 bounds from above the EKF's alpha-quantile along *any* plan of at most the longest tick count
-whose every tick holds at most the largest drive the cells can give (:func:`ekf_bound`).  When
+whose every tick holds at most the largest drive the cells can give (:func:`ekf_bound`; over
+all speeds at once, else speed by speed: that speed's longest plan at its largest drive).  When
 that bound stays below the critical fault, every plan is feasible, the winner follows from T, D
 and W alone (:func:`~missionsim.planning.selection.choose`), and its plan alone is binned and
 predicted: the same decision, the same numbers.  Otherwise every plan is binned and the general
@@ -63,8 +64,9 @@ PHI_9 = math.exp(-40.5) * INV_SQRT_2PI * (1.0 + 1e-9)  # phi(9), rounded up
 class Pruning:
     """The pruned replan of one planner whose components the proof covers (:meth:`of`).
 
-    Keeps, across replans, the largest drive per second of any free cell of the belief
-    (refreshed from the cells whose belief changed; a bound, so it never decreases), and counts
+    Keeps, across replans, the largest drive per second of any free cell of the belief at each
+    speed (refreshed from the cells whose belief changed; a bound, so it never decreases), and
+    counts
     the replans it proved (:attr:`proven`) and those it handed to the general path
     (:attr:`general`)."""
 
@@ -157,17 +159,19 @@ class Pruning:
             return False
         prognoser, model = planner.prognoser, planner.fault_model
         critical = float(model.critical)
-        for rate, ticks in zip(rates.tolist(), longest.tolist()):
-            if ticks == 0:  # no plan at this speed
-                continue
+
+        def below(rate: float, ticks: int) -> bool:
             k_first = (partial + rate * max(dt - phase, 0.0)) * (1.0 + MARGIN)
             k_rest = rate * dt * (1.0 + MARGIN)
             bound = ekf_bound(float(prognoser.mean), float(prognoser.var), k_first, k_rest,
-                              int(ticks), float(model.process_var), float(model.floor),
+                              ticks, float(model.process_var), float(model.floor),
                               float(prognoser.z_alpha), self.p2, self.growth)
-            if not bound + MARGIN * abs(bound) < critical:
-                return False
-        return True
+            return bound + MARGIN * abs(bound) < critical
+
+        # the largest rate over the longest plan bounds every speed at once; else speed by speed
+        # (a speed without plans has 0 ticks)
+        return below(float(rates.max()), int(longest.max())) or all(
+            below(rate, ticks) for rate, ticks in zip(rates.tolist(), longest.tolist()) if ticks)
 
 
 @numba.njit(cache=True)

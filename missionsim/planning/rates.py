@@ -24,6 +24,8 @@ MIN_WEIGHT = 1e-300
 #: distinct values (a raster of continuous terrain skips the memo).
 RATE_MEMO_BATCH = 512
 RATE_MEMO_SIZE = 4096
+#: A larger batch has its rates computed once per distinct value when it holds at most this many
+RATE_FEW_VALUES = 64
 
 
 class CellRates:
@@ -89,11 +91,23 @@ class RateTable:
         if changed.size:
             values = te[changed]
             if not self._scatter_memoised(values, changed):
-                rate, drive_rate = self.rates.rates(values)
-                self.cells.rate[:, changed] = rate
-                self.cells.drive_rate[:, changed] = drive_rate
+                rate, drive_rate = self._rates_by_value(values)
+                cols = slice(None) if changed.size == te.size else changed  # (sorted, distinct)
+                self.cells.rate[:, cols] = rate
+                self.cells.drive_rate[:, cols] = drive_rate
             known[changed] = values
         return changed
+
+    def _rates_by_value(self, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`CellRates.rates` of ``values``, computed once per distinct value when a large
+        batch holds at most RATE_FEW_VALUES of them (a whole map of a few terrain classes, at
+        the first replan; the same numbers: the rates are evaluated elementwise)."""
+        if values.size > RATE_MEMO_BATCH:
+            distinct, inverse = few_values(values, RATE_FEW_VALUES)
+            if distinct.size:
+                rate, drive_rate = self.rates.rates(distinct)
+                return rate[:, inverse], drive_rate[:, inverse]
+        return self.rates.rates(values)
 
     def _scatter_memoised(self, values: np.ndarray, cells: np.ndarray) -> bool:
         """Write the rates of ``cells`` (terrain ``values``) from the memo of rates by terrain
@@ -136,3 +150,29 @@ def scatter_memoised(rate: np.ndarray, drive_rate: np.ndarray, known: np.ndarray
             rate[s, cells[k]] = known_rate[s, cols[k]]
             drive_rate[s, cells[k]] = known_drive[s, cols[k]]
     return True
+
+
+@numba.njit(cache=True)
+def few_values(values: np.ndarray, limit: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover
+    """The distinct values of ``values`` in order of appearance and each value's index among
+    them, or two empty arrays when there are more than ``limit`` of them (or a NaN)."""
+    found = np.empty(limit)
+    inverse = np.empty(values.size, dtype=np.int64)
+    k = 0
+    last = -1
+    for i in range(values.size):
+        v = values[i]
+        if last >= 0 and found[last] == v:  # runs of one value are common
+            inverse[i] = last
+            continue
+        j = 0
+        while j < k and found[j] != v:
+            j += 1
+        if j == k:
+            if k == limit or v != v:
+                return np.empty(0), np.empty(0, dtype=np.int64)
+            found[k] = v
+            k += 1
+        inverse[i] = j
+        last = j
+    return found[:k].copy(), inverse
