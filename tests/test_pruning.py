@@ -31,7 +31,7 @@ from missionsim.health.filter_kernels import ekf_predict
 from missionsim.health.paris import ParisLaw
 from missionsim.kernel.mission import build_components
 from missionsim.planning import pruning
-from missionsim.planning.pruning import Pruning, ekf_bound, growth_constant
+from missionsim.planning.pruning import ekf_bound, growth_constant
 from missionsim.planning.step import Planner
 from missionsim.world.grid import grid_for
 from missionsim.world.sensing import Belief

@@ -9,7 +9,9 @@ At position s, with the belief already updated by the sensor sweep:
    :mod:`~missionsim.planning.fields` the planner picked);
 3. every pair (s', v) scored exactly along the whole plan s -> s' -> goal driven at v: time T,
    terrain D (:mod:`~missionsim.planning.profiles`) and, from the prognoser, FVaR_alpha P and
-   the RUL at the end of the mission;
+   the RUL at the end of the mission (when the prognosis term is not scored and a bound
+   proves every plan feasible, only the winner's plan is binned and predicted:
+   :mod:`~missionsim.planning.pruning`, the same decision and numbers);
 4. feasible pairs (P < critical) compete (:mod:`~missionsim.planning.selection`); T, D, P are
    min-max normalised and J is the cost function's weighted sum; ties go to the plan with the
    least total weighted edge cost (the field's own numbers), then to the earlier speed, then to
@@ -107,9 +109,9 @@ class Decision:
 
 class Fields(NamedTuple):
     """Step 2 of a replan (:meth:`Planner.fields`): the cost-to-go field ``dist`` (S, N), the
-    belief's ``cells`` (of which ``changed`` changed since the last replan; None from the
-    plain window, which computes every cell), the first
-    ``pieces`` s -> s' and the candidates' node indices ``targets``."""
+    belief's ``cells`` (of which ``changed`` changed since the last replan; None from the plain
+    window, which computes every cell), the first ``pieces`` s -> s' and the candidates' node
+    indices ``targets``."""
 
     dist: np.ndarray
     cells: CellArrays
