@@ -27,7 +27,7 @@ from __future__ import annotations
 import functools
 import math
 import sys
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numba
 import numpy as np
@@ -42,9 +42,6 @@ from missionsim.planning.profiles import (
 )
 from missionsim.planning.selection import choose
 from missionsim.threads import work_threads
-
-if TYPE_CHECKING:
-    from missionsim.planning.step import Decision, Planner
 
 #: Whether a planner whose components the proof covers takes the pruned replan (tests set it
 #: False to run the general path)
@@ -79,7 +76,7 @@ class Pruning:
         self.general = 0
 
     @classmethod
-    def of(cls, planner: Planner) -> Pruning | None:
+    def of(cls, planner: Any) -> Pruning | None:
         """The pruned replan of ``planner``, or None where its proof does not hold."""
         from missionsim.planning.costs import WeightedCost
 
@@ -99,10 +96,11 @@ class Pruning:
             return None
         return cls(p2)
 
-    def step(self, planner: Planner, s: tuple[float, float], nodes: np.ndarray, tr: Any,
-             belief: Any, phase: float, partial: float) -> Decision | PlanProfiles:
-        """Steps 2 to 4 of ``planner``'s replan from s: the field and every plan's T, D, W and
-        tick count; then, when :func:`ekf_bound` proves every plan feasible, the winner and its
+    def step(self, planner: Any, s: tuple[float, float], nodes: np.ndarray, tr: Any,
+             belief: Any, phase: float, partial: float) -> Any:
+        """Steps 2 to 4 of ``planner``'s replan from s (a :class:`~missionsim.planning.step.
+        Planner`, untyped here: step imports this module): the field and every plan's T, D, W
+        and tick count; then, when :func:`ekf_bound` proves every plan feasible, the winner and its
         :class:`~missionsim.planning.step.Decision`, else every plan's profile (binned) for the
         general path."""
         planner._prediction = None
@@ -147,7 +145,7 @@ class Pruning:
             _free_rate(cells.terrain, cells.drive_rate, changed, speeds, float(obstacle),
                        self.rate)
 
-    def _proves(self, planner: Planner, n_ticks: np.ndarray, pieces: Any, phase: float,
+    def _proves(self, planner: Any, n_ticks: np.ndarray, pieces: Any, phase: float,
                 partial: float) -> bool:
         """Whether, at every speed, :func:`ekf_bound` of that speed's longest plan at its
         largest drive stays below the critical fault: then every plan is feasible."""
