@@ -37,6 +37,11 @@ CASES = {
     "least-cost": {"fault": {"critical": 0.3}, "planner": {"when_infeasible": "least_cost"}},
     # the default critical fault: feasible at some replans, not at others
     "mixed": {"map": {"seed": 2}},
+    # no prognosis weight: a pruned replan whose bound proves nothing hands its field to the
+    # fast path (planning.pruning), which must plan as the general path does
+    "time-binding": {"cost": {"w_time": 1.0, "w_terrain": 0.0, "w_prognosis": 0.0},
+                     "fault": {"critical": 0.3}, "planner": {"when_infeasible": "survive"},
+                     "map": {"seed": 4}},
 }
 
 
@@ -95,6 +100,21 @@ def test_built_in_components_take_the_fast_path():
     for field in ("dijkstra", "incremental"):
         planner, _, _ = _planner({}, field)
         assert planner.fused is not None
+
+
+def test_an_unproven_pruned_replan_takes_the_fast_path(monkeypatch):
+    """With w_prognosis = 0 the pruned replan runs first; where its bound fails (a binding
+    critical fault), the fast path plans on its field, as the general path would."""
+    calls = []
+    inner = Planner._fused_step
+
+    def spy(self, *args, **kwargs):
+        calls.append(kwargs.get("fields", args[6] if len(args) > 6 else None) is not None)
+        return inner(self, *args, **kwargs)
+
+    monkeypatch.setattr(Planner, "_fused_step", spy)
+    _mission("time-binding", True, monkeypatch)
+    assert calls and all(calls)  # every replan: pruned first, then the fast path on its field
 
 
 def test_a_replaced_linearisation_takes_the_general_path():
