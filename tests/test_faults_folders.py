@@ -143,6 +143,7 @@ AS_NOBODY = textwrap.dedent("""\
     import os, sys
     import missionsim.cli, missionsim.campaign, missionsim.outputs, missionsim.report
     import missionsim.campaign.executors, missionsim.kernel.mission, missionsim.world.grid
+    import missionsim.health.paris_kernels  # compiled on demand: its cache is root's to write
     import rich.console, rich.table, rich.progress, rich.live, pyarrow.parquet
     import encodings.utf_8_sig, multiprocessing.connection, multiprocessing.popen_fork
     import multiprocessing.context, socket, json, fcntl, tomllib
