@@ -37,7 +37,7 @@ from missionsim.health.base import censor1
 from missionsim.health.protocols import compiled_equation
 from missionsim.planning.costs import weighted_score
 from missionsim.planning.fields.corner_graph import SQRT2
-from missionsim.planning.profiles import _tails
+from missionsim.planning.profiles import pair_times
 from missionsim.planning.selection import TIE
 from missionsim.planning.window import first_pieces
 from missionsim.threads import work_threads
@@ -174,38 +174,18 @@ def _predict_range(linearize, params, lo, hi, scored, n_ticks, n, cand_nodes, fi
 def _plans(dist, width, height, terrain, obstacle, rate, quantum, inf, speeds, cand_nodes,
            first_len, first_te, weight, phase, dt, memo, tails, stack,
            stamp):  # pragma: no cover - compiled
-    """T, D, W and tick counts of every pair (the loop of ``_plan_times``), and the scored
-    pairs' indices."""
-    n_sets = speeds.size
+    """T, D, W and tick counts of every pair (:func:`~missionsim.planning.profiles.pair_times`),
+    and the scored pairs' indices."""
+    T, D, n_ticks = pair_times(dist, width, height, terrain, obstacle, rate, quantum, inf,
+                               speeds, cand_nodes, first_len, first_te, phase, dt, memo, tails,
+                               stack, stamp)
     n = cand_nodes.size
-    m1 = first_len.shape[1]
-    T = np.full(n_sets * n, np.inf)
-    D = np.full(n_sets * n, np.inf)
-    n_ticks = np.zeros(n_sets * n, dtype=np.int64)
-    scored = np.empty(n_sets * n, dtype=np.int64)
+    scored = np.empty(T.size, dtype=np.int64)
     n_scored = 0
-    for s in range(n_sets):
-        for c in range(n):
-            u = cand_nodes[c]
-            if dist[s, u] >= inf:
-                continue
-            time = 0.0
-            ter = 0.0
-            for j in range(m1):
-                time += first_len[c, j] / speeds[s]
-                ter += first_te[c, j] * first_len[c, j]
-            tail_len, tail_ter = _tails(s, u, dist, width, height, terrain, obstacle, rate,
-                                        quantum, inf, memo, tails, stack, stamp)
-            time += tail_len / speeds[s]
-            ter += tail_ter
-            p = s * n + c
-            T[p] = time
-            D[p] = ter
-            k = int(np.ceil((phase + time) / dt - 1e-9))
-            n_ticks[p] = max(k, 1)
-            if time < np.inf:
-                scored[n_scored] = p
-                n_scored += 1
+    for p in range(T.size):
+        if T[p] < np.inf:
+            scored[n_scored] = p
+            n_scored += 1
     scored = scored[:n_scored].copy()
     inv_q = 1.0 / quantum
     Ts = np.empty(n_scored)

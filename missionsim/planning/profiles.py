@@ -233,17 +233,31 @@ def corner_plan_profiles(dist: np.ndarray, graph: CornerMap, speeds: np.ndarray,
 def _plan_times(dist, graph, speeds, cand_nodes, pieces, phase, dt, paths,
                 stamp):  # pragma: no cover - compiled
     """T, D and tick counts of every pair, and the longest horizon (at least 1)."""
-    # the inner kernels take the arrays one by one: their loops are the hot path
     width, height, terrain, obstacle, rate, _, quantum, inf = graph
     memo, tails, stack = paths
-    first_len, first_te = pieces.length, pieces.terrain
+    T, D, n_ticks = pair_times(dist, width, height, terrain, obstacle, rate, quantum, inf,
+                               speeds, cand_nodes, pieces.length, pieces.terrain, phase, dt,
+                               memo, tails, stack, stamp)
+    horizon = 1
+    for p in range(n_ticks.size):  # a pair with no route has 0 ticks
+        horizon = max(horizon, n_ticks[p])
+    return T, D, n_ticks, horizon
+
+
+@numba.njit(cache=True)
+def pair_times(dist, width, height, terrain, obstacle, rate, quantum, inf, speeds, cand_nodes,
+               first_len, first_te, phase, dt, memo, tails, stack,
+               stamp):  # pragma: no cover - compiled
+    """Time T, terrain D and tick count of every pair (speed-major: pair = speed * n + node)
+    along its first pieces and its field's canonical tail; a pair whose s' has no route keeps
+    T = D = inf and 0 ticks.  The inner kernels take the arrays one by one: their loops are
+    the hot path."""
     n_sets = speeds.size
     n = cand_nodes.size
     m1 = first_len.shape[1]
     T = np.full(n_sets * n, np.inf)
     D = np.full(n_sets * n, np.inf)
     n_ticks = np.zeros(n_sets * n, dtype=np.int64)
-    horizon = 1
     for s in range(n_sets):
         for c in range(n):
             u = cand_nodes[c]
@@ -263,8 +277,7 @@ def _plan_times(dist, graph, speeds, cand_nodes, pieces, phase, dt, paths,
             D[p] = ter
             k = int(np.ceil((phase + time) / dt - 1e-9))
             n_ticks[p] = max(k, 1)
-            horizon = max(horizon, n_ticks[p])
-    return T, D, n_ticks, horizon
+    return T, D, n_ticks
 
 
 @numba.njit(cache=True, parallel=True)
