@@ -14,7 +14,7 @@ plain numpy version of the reference pipeline, interpolates the cumulative drive
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -217,16 +217,23 @@ def corner_plan_profiles(dist: np.ndarray, graph: CornerMap, speeds: np.ndarray,
     """
     T, D, n_ticks, horizon = _plan_times(dist, graph, speeds, cand_nodes, pieces, phase, dt,
                                          paths, stamp)
-    drives = np.zeros((T.size, horizon))  # calloc: pages are zeroed as the binning touches them
-    n = cand_nodes.size
-    args = (drives, T, n_ticks, n, cand_nodes, pieces.length, pieces.drive, speeds,
-            graph.drive_rate, paths.hops, phase, partial, dt)
+    drives = bin_plans(horizon, T, n_ticks, cand_nodes.size, cand_nodes, pieces.length,
+                       pieces.drive, speeds, graph.drive_rate, paths.hops, phase, partial, dt)
+    return T, D, n_ticks, drives
+
+
+def bin_plans(horizon: int, *binning: Any) -> np.ndarray:
+    """Every plan's drive binned into ticks, (pairs, ``horizon``): the arguments of
+    :func:`_bin_range` after the drive matrix and before the range, on several threads for a
+    large batch (:func:`missionsim.threads.work_threads`; the numbers do not depend on it)."""
+    drives = np.zeros((binning[0].size, horizon))  # calloc: pages zeroed as the binning goes
     threads = work_threads(drives.size)
     if threads > 1:
-        _bin_pairs_threads(*args, threads)
+        loop: Any = _bin_pairs_threads  # a numba dispatcher: its signature is numba's
+        loop(drives, *binning, threads)
     else:
-        _bin_pairs(*args)
-    return T, D, n_ticks, drives
+        _bin_pairs(drives, *binning)
+    return drives
 
 
 @numba.njit(cache=True)

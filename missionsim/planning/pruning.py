@@ -35,13 +35,11 @@ import numpy as np
 from missionsim.planning.fields.corner_dijkstra import CornerGraphPlans
 from missionsim.planning.profiles import (
     PlanProfiles,
-    _bin_pairs,
-    _bin_pairs_threads,
     _bin_range,
     _plan_times,
+    bin_plans,
 )
 from missionsim.planning.selection import choose
-from missionsim.threads import work_threads
 
 #: Whether a planner whose components the proof covers takes the pruned replan (tests set it
 #: False to run the general path)
@@ -121,7 +119,7 @@ class Pruning:
             self.general += 1
             if planner.fused is not None:  # the fast path's one call, on this field
                 return planner._fused_step(s, nodes, tr, belief, phase, partial, f)
-            return PlanProfiles(T, D, W, n_ticks, _bin_every(horizon, binning))
+            return PlanProfiles(T, D, W, n_ticks, bin_plans(horizon, *binning))
         self.proven += 1
         if scored.size < T.size:  # some s' cannot reach the goal on the belief
             T, D, W = T[scored], D[scored], W[scored]
@@ -200,25 +198,9 @@ def _first_rate(length, drive, speeds):  # pragma: no cover - compiled
     return top
 
 
-def _bin_every(horizon: int, binning: tuple) -> np.ndarray:
-    """Every plan's drive binned into ticks, (pairs, horizon), as
-    :func:`~missionsim.planning.profiles.corner_plan_profiles` bins them (``binning``: the
-    arguments of :func:`~missionsim.planning.profiles._bin_range` after the drive matrix and
-    before the range)."""
-    drives = np.zeros((binning[0].size, horizon))
-    args = (drives, *binning)
-    threads = work_threads(drives.size)
-    if threads > 1:
-        loop: Any = _bin_pairs_threads  # a numba dispatcher: its signature is numba's
-        loop(*args, threads)
-    else:
-        _bin_pairs(*args)
-    return drives
-
-
 def _bin_one(p: int, binning: tuple) -> np.ndarray:
     """Plan p's drive binned into its ticks, (1, n_ticks[p]): the numbers of its row in
-    :func:`_bin_every`, binned alone (the arguments cut to its speed and candidate)."""
+    :func:`~missionsim.planning.profiles.bin_plans`, binned alone (the arguments cut to its speed and candidate)."""
     T, n_ticks, n, targets, length, drive, speeds, drive_rate, hops, phase, partial, dt = binning
     s, c = divmod(p, n)
     row = np.zeros((1, int(n_ticks[p])))
@@ -235,7 +217,7 @@ def _every_prediction(prognoser: Any, mean: float, var: float, horizon: int, bin
     read before the next replan)."""
     from missionsim.health.ekf import ekf_predict
 
-    drives, n_ticks = _bin_every(horizon, binning), binning[1]
+    drives, n_ticks = bin_plans(horizon, *binning), binning[1]
     if scored.size < n_ticks.size:
         drives, n_ticks = drives[scored], n_ticks[scored]
     return ekf_predict(prognoser.model, mean, var, drives, n_ticks, prognoser.z_alpha)
