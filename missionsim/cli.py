@@ -216,6 +216,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def _cmd_run(args: argparse.Namespace, console: Console) -> ExitCode:
     from missionsim.config import load_scenario
+    from missionsim.environment import check_compiled_cache
 
     # the default registry, built once a plugin section needs it: a scenario that asks too
     # much of the machine fails before any plugin is imported
@@ -231,6 +232,7 @@ def _cmd_run(args: argparse.Namespace, console: Console) -> ExitCode:
     from missionsim.world.grid import grid_for
 
     grid = grid_for(scenario)  # a map file's errors before the folder is touched
+    check_compiled_cache()
     out = args.out or Path("reports") / scenario.name
     with mission_folder(out, f"missionsim run {args.scenario}"):  # before the mission runs
         first = (f" (its prediction calibrated over {scenario.prognosis.calibration_missions} "

@@ -253,6 +253,9 @@ ENVIRONMENT = {
                           "else from the current folder",
     "MISSIONSIM_BLOCK_PLUGINS": "plugin names (module or entry-point names) to leave out",
     "MISSIONSIM_THREADS": "the most numba threads a large replan may use (workers use 1)",
+    "NUMBA_CACHE_DIR": "numba's own: where the compiled kernels are kept when the package's "
+                       "__pycache__ folders are read-only (a system-wide install); run and "
+                       "campaign stop with one line (exit 2) when no folder is writable",
     "MISSIONSIM_CHROMIUM": "the Chromium the browser test drives (default /usr/bin/chromium)",
     "MISSIONSIM_BROWSER_TEST": "1: the browser test must run, not skip (set by .ci/run)",
 }

@@ -159,3 +159,14 @@ def test_dry_run_times_missions_and_still_writes_nothing(tmp_path, capsys):
     assert "estimated wall time: " in text and "/ 2 workers" in text
     assert sorted(p.name for p in tmp_path.iterdir()) == before and not out.exists()
     assert dry_run(path, out, timed=0)[-2].startswith("case prognosis")  # no estimate
+
+
+def test_a_dry_run_with_nowhere_to_cache_kernels_says_so_instead_of_timing(tmp_path,
+                                                                          monkeypatch):
+    from missionsim.campaign import runner
+
+    path = write_campaign(tmp_path, TWO_CASES, replications=2, maps=None)
+    monkeypatch.setattr(runner, "compiled_cache_problem", lambda: "numba cannot keep them")
+    monkeypatch.setattr(runner, "time_estimate", lambda *a, **k: pytest.fail("timed"))
+    lines = dry_run(path, tmp_path / "out")
+    assert "not timed: numba cannot keep them" in lines

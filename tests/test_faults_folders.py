@@ -150,6 +150,8 @@ AS_NOBODY = textwrap.dedent("""\
     from missionsim import plugins
     from missionsim.kernel import mission
     plugins.registry()
+    if "NOBODY_CACHE" in os.environ:  # numba's cache folder for nobody (after root's imports)
+        os.environ["NUMBA_CACHE_DIR"] = os.environ.pop("NOBODY_CACHE")
     run = mission.run_mission
     def watched(*a, **k):
         print("MISSION RAN", flush=True)
@@ -191,11 +193,37 @@ def read_only(tmp_path):
 def test_a_read_only_folder_is_one_line_before_any_mission(read_only, command):
     fault_inputs, out = read_only
     target = fault_inputs.parent / "scenario.toml" if command == "run" else fault_inputs
+    cache = fault_inputs.parent.parent / "numba"  # numba may keep its kernels: only the folder
+    cache.mkdir()
+    cache.chmod(0o777)
     proc = subprocess.run([sys.executable, "-c", AS_NOBODY, command, str(target), "--out",
-                           str(out)], capture_output=True, text=True, env=env(),
+                           str(out)], capture_output=True, text=True,
+                          env=env(NOBODY_CACHE=str(cache)),
                           cwd=fault_inputs.parent, timeout=120)
     assert proc.returncode == 2, proc.stderr
     assert one_line(proc.stderr) == f"missionsim: error: {out}/.missionsim.lock: Permission denied"
+    assert "MISSION RAN" not in proc.stdout
+    assert list(out.iterdir()) == []
+
+
+@pytest.mark.parametrize("command", ["run", "campaign"])
+def test_no_folder_for_the_compiled_kernels_is_one_line_before_anything(read_only, command):
+    """nobody, with no home, may write neither the kernels' __pycache__ nor a user cache: one
+    line naming NUMBA_CACHE_DIR, exit 2, no mission, nothing written; not numba's "cannot
+    cache function" traceback at a kernel's first use."""
+    fault_inputs, out = read_only
+    out.chmod(0o777)  # the output folder is writable: the cache is the only problem
+    target = fault_inputs.parent / "scenario.toml" if command == "run" else fault_inputs
+    environ = {k: v for k, v in env(HOME="/nonexistent").items()
+               if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME")}
+    proc = subprocess.run([sys.executable, "-c", AS_NOBODY, command, str(target), "--out",
+                           str(out)], capture_output=True, text=True, env=environ,
+                          cwd=fault_inputs.parent, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    line = one_line(proc.stderr)
+    assert line.startswith("missionsim: error: numba cannot keep the compiled kernels: none of "
+                           ), line
+    assert line.endswith("set NUMBA_CACHE_DIR to a folder this user can write"), line
     assert "MISSION RAN" not in proc.stdout
     assert list(out.iterdir()) == []
 

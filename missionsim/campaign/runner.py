@@ -19,7 +19,11 @@ from missionsim.campaign.spec import load_campaign, split_settings
 from missionsim.campaign.store import MANIFEST, SUMMARY_CSV, RunStore, folder_state
 from missionsim.campaign.summary import summarize
 from missionsim.campaign.worker import Job, execute
-from missionsim.environment import check_environment
+from missionsim.environment import (
+    check_compiled_cache,
+    check_environment,
+    compiled_cache_problem,
+)
 from missionsim.outputs import atomic_write_text
 
 
@@ -64,6 +68,7 @@ def execute_campaign(path: str | os.PathLike, *, workers: int | None = None,
     """
     check_environment()
     campaign = load_campaign(path, overrides)
+    check_compiled_cache()  # the input first; then, before anything is touched, the cache
     out_dir = Path(out) if out is not None else Path("reports") / campaign.name
     workers = default_workers() if workers is None else int(workers)
     keep_steps = RunStore.check(out_dir, campaign, resume=resume, force=force, steps=steps)
@@ -154,7 +159,10 @@ def dry_run(path: str | os.PathLike, out: str | os.PathLike | None = None,
     for key, dist in campaign.sample.items():
         params = ", ".join(f"{k}={v:g}" for k, v in dist.params)
         lines.append(f"sample {key}: {dist.name}({params})")
-    if timed > 0:
+    problem = compiled_cache_problem() if timed > 0 else None
+    if problem:
+        lines.append(f"not timed: {problem}")
+    elif timed > 0:
         lines += time_estimate(campaign, default_workers() if workers is None else workers,
                                timed)
     state = "exists" if out_dir.exists() else "new"
