@@ -26,9 +26,13 @@ from typing import Any
 import numba
 import numpy as np
 
+from missionsim import numba_cache
+
 # the component protocols and the prediction are part of the contract (missionsim.contracts)
 from missionsim.contracts import FaultModel, Prediction, Prognoser
 from missionsim.health.equations import OneStateEquations
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 __all__ = ["FaultModel", "FaultModelBase", "Prediction", "Prognoser", "censor1", "censored_moments",
            "gaussian_extras", "hold", "model_floor", "ndtr", "normal_cdf", "normal_quantile",

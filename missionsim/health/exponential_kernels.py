@@ -12,8 +12,11 @@ import sys
 
 import numba
 
+from missionsim import numba_cache
 from missionsim.health import filter_kernels as loops
 from missionsim.health.filter_kernels import STEP
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 
 @numba.njit(STEP, cache=True, error_model="numpy")

@@ -36,7 +36,10 @@ import numba
 import numpy as np
 from numba import types
 
+from missionsim import numba_cache
 from missionsim.health.base import censor1
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 #: ``mean_step(f, K, params)``: the noise-free transition of one tick of every particle of
 #: ``f`` (in place) under the drive K

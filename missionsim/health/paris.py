@@ -25,8 +25,8 @@ from missionsim.hookspecs import hookimpl
 
 #: Below this expected positive part the fault is taken to sit at its fixed point f <= 0; the
 #: standard deviation is floored to keep mu / sd finite.  The compiled equations
-#: (health.paris_kernels) take these too, frozen when they compile: numba's cache is keyed on
-#: paris_kernels.py, so after changing one here clear the cache (``__pycache__/*.nb?``).
+#: (health.paris_kernels) take these too, frozen when they compile; an edit here compiles them
+#: again (their cache follows their imports: missionsim.numba_cache).
 F_FLOOR = 1e-9
 SD_FLOOR = 1e-12
 SQRT_2PI = math.sqrt(2.0 * math.pi)

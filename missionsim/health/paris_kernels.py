@@ -19,9 +19,12 @@ import sys
 
 import numba
 
+from missionsim import numba_cache
 from missionsim.health import filter_kernels as loops
 from missionsim.health.filter_kernels import LINEARIZE, STEP
 from missionsim.health.paris import F_FLOOR, SD_FLOOR, SQRT_2PI
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 __all__ = ["EQUATIONS", "F_FLOOR", "SD_FLOOR", "SQRT_2PI", "linearize_equation",
            "mean_step_equation"]

@@ -9,7 +9,10 @@ from typing import TYPE_CHECKING
 import numba
 import numpy as np
 
+from missionsim import numba_cache
 from missionsim.hookspecs import Register, hookimpl
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 if TYPE_CHECKING:
     from missionsim.config import CostConfig

@@ -32,6 +32,7 @@ import numba
 import numpy as np
 from numba.core.errors import NumbaExperimentalFeatureWarning
 
+from missionsim import numba_cache
 from missionsim.health import paris_kernels
 from missionsim.health.base import censor1
 from missionsim.health.protocols import compiled_equation
@@ -41,6 +42,8 @@ from missionsim.planning.profiles import pair_times
 from missionsim.planning.selection import TIE
 from missionsim.planning.window import first_pieces
 from missionsim.threads import work_threads
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 #: ``planner.when_infeasible`` as the kernel's code
 MODE_CODES = {"accomplish": 0, "survive": 1, "least_cost": 2}

@@ -19,9 +19,12 @@ from typing import Any, NamedTuple
 import numba
 import numpy as np
 
+from missionsim import numba_cache
 from missionsim.planning.fields.corner_graph import SQRT2, next_hop
 from missionsim.threads import work_threads
 from missionsim.world.geometry import traverse
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 
 class PlanProfiles(NamedTuple):

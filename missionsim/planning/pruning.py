@@ -32,6 +32,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from missionsim import numba_cache
 from missionsim.planning.fields.corner_dijkstra import CornerGraphPlans
 from missionsim.planning.profiles import (
     PlanProfiles,
@@ -40,6 +41,8 @@ from missionsim.planning.profiles import (
     bin_plans,
 )
 from missionsim.planning.selection import choose
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 #: Whether a planner whose components the proof covers takes the pruned replan (tests set it
 #: False to run the general path)

@@ -13,7 +13,10 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numba
 import numpy as np
 
+from missionsim import numba_cache
 from missionsim.world.geometry import load
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 if TYPE_CHECKING:
     from missionsim.planning.costs import Scales

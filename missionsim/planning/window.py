@@ -14,9 +14,12 @@ from typing import Any
 import numba
 import numpy as np
 
+from missionsim import numba_cache
 from missionsim.planning.profiles import FirstPieces
 from missionsim.planning.rates import CellArrays, CellRates, RateTable
 from missionsim.world.geometry import MIN_PIECE, ON_LINE, Traversal, traverse_kernel
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 #: Window bounds within this of an integer count as that integer.
 EDGE_EPS = 1e-12

@@ -16,6 +16,10 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from missionsim import numba_cache
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
+
 #: Pieces shorter than this are dropped: a segment through a cell corner would otherwise yield a
 #: zero-length sliver assigned to one of the two cells that merely touch the corner.
 MIN_PIECE = 1e-9

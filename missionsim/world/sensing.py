@@ -8,7 +8,10 @@ from typing import Any
 import numba
 import numpy as np
 
+from missionsim import numba_cache
 from missionsim.world.grid import Grid
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 
 def window_cells(position: tuple[float, float], sensor_range: float, width: int, height: int

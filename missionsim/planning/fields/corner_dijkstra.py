@@ -12,6 +12,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from missionsim import numba_cache
 from missionsim.planning.fields.base import CostToGo, FieldSpec
 from missionsim.planning.fields.corner_graph import (
     DX,
@@ -31,6 +32,8 @@ from missionsim.planning.profiles import (
     corner_plan_profiles,
 )
 from missionsim.planning.rates import CellArrays
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 
 @numba.njit(cache=True)

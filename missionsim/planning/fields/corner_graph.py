@@ -27,6 +27,10 @@ import math
 import numba
 import numpy as np
 
+from missionsim import numba_cache
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
+
 #: Path sums of quantised weights stay below this, so float64 holds them exactly too.
 EXACT = 2.0 ** 52
 #: Quantised weight of a blocked edge (and distance of an unreachable node).

@@ -23,11 +23,14 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
+from missionsim import numba_cache
 from missionsim.planning.fields.base import FieldSpec
 from missionsim.planning.fields.corner_dijkstra import CornerGraphPlans
 from missionsim.planning.fields.corner_graph import Q_INF, edge, qweight
 from missionsim.planning.fields.heap import heap_remove, heap_set
 from missionsim.planning.rates import CellArrays, CellRates
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 SQRT2M1 = math.sqrt(2.0) - 1.0
 

@@ -13,12 +13,15 @@ import heapq
 import numba
 import numpy as np
 
+from missionsim import numba_cache
 from missionsim.planning.fields.base import CostToGo
 from missionsim.planning.fields.corner_graph import DX, DY
 from missionsim.planning.fields.heap import heap4_pop, heap4_push
 from missionsim.planning.fields.interpolation import INF, SQRT2, TRI, cell_costs, through
 from missionsim.planning.profiles import FirstPieces, PlanProfiles, field_dstar_profiles
 from missionsim.planning.rates import CellArrays
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 
 @numba.njit(cache=True)

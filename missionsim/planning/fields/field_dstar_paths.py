@@ -10,6 +10,7 @@ import math
 import numba
 import numpy as np
 
+from missionsim import numba_cache
 from missionsim.planning.fields.corner_graph import DX, DY
 from missionsim.planning.fields.interpolation import (
     INF,
@@ -20,6 +21,8 @@ from missionsim.planning.fields.interpolation import (
     cell_costs,
     tri_at,
 )
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 
 @numba.njit(cache=True)

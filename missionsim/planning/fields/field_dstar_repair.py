@@ -16,12 +16,15 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from missionsim import numba_cache
 from missionsim.planning.fields.base import FieldSpec
 from missionsim.planning.fields.corner_graph import DX, DY
 from missionsim.planning.fields.field_dstar import FieldDStar
 from missionsim.planning.fields.heap import heap4_pop, heap4_push
 from missionsim.planning.fields.interpolation import INF, TRI, through, tri_at
 from missionsim.planning.rates import CellArrays, CellRates
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 
 @numba.njit(cache=True)

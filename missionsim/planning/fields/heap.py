@@ -14,6 +14,10 @@ from typing import Any
 import numba
 import numpy as np
 
+from missionsim import numba_cache
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
+
 # ---- a 4-ary min-heap ---------------------------------------------------------------------------
 
 @numba.njit(cache=True, inline="always")

@@ -30,6 +30,10 @@ import math
 import numba
 import numpy as np
 
+from missionsim import numba_cache
+
+numba_cache.install()  # before the first cached kernel: its cache follows its imports
+
 SQRT2 = math.sqrt(2.0)
 #: The 8 triangles of a node: the axis step (ax, ay) to s1, then (px, py) on to s2.
 TRI = np.array([[1, 0, 0, 1], [1, 0, 0, -1], [-1, 0, 0, 1], [-1, 0, 0, -1],

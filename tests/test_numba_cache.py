@@ -1,0 +1,99 @@
+"""numba's cache of a kernel follows the files it imports (``missionsim.numba_cache``): a kernel
+that reads another module's constant is compiled again when that module changes, where numba
+alone would load the old code from its cache."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import missionsim
+from missionsim import numba_cache
+
+PACKAGE = Path(missionsim.__file__).resolve().parent
+
+
+def test_every_module_with_cached_kernels_installs_the_stamp_first():
+    for path in PACKAGE.rglob("*.py"):
+        text = path.read_text(encoding="utf-8")
+        first = re.search(r"^\s*@numba\.\w+\([^)]*cache\s*=\s*True", text, re.MULTILINE)
+        first = first or re.search(r"numba\.\w+\([^)]*cache\s*=\s*True", text)
+        if first is None or path.name in ("numba_cache.py", "environment.py"):
+            continue
+        install = text.find("\nnumba_cache.install()")
+        assert 0 <= install < first.start(), f"{path}: numba_cache.install() before its kernels"
+
+
+def _package(tmp_path: Path) -> Path:
+    """pkg/: a kernel that returns a constant of another module (read at compile time), a
+    module it imports only inside a function, and one it does not import."""
+    root = tmp_path / "pkg"
+    root.mkdir()
+    (root / "__init__.py").write_text("")
+    (root / "consts.py").write_text("K = 2.0\n")
+    (root / "later.py").write_text("L = 1\n")
+    (root / "other.py").write_text("X = 1\n")
+    (root / "kern.py").write_text(textwrap.dedent("""\
+        import os
+
+        import numba
+
+        from missionsim import numba_cache
+        from pkg.consts import K
+
+        numba_cache.install(os.path.dirname(os.path.abspath(__file__)), "pkg")
+
+
+        @numba.njit(cache=True)
+        def f():
+            return K
+
+
+        def g():
+            from pkg import later
+            return later.L
+        """))
+    return root
+
+
+def test_the_digest_follows_top_level_imports_only(tmp_path):
+    root = _package(tmp_path)
+    numba_cache.install(root, "pkg")
+    kern = str(root / "kern.py")
+
+    def digest() -> str:
+        for cached in (numba_cache.dependency_digest, numba_cache._imports,
+                       numba_cache._file_digest):
+            cached.cache_clear()
+        return numba_cache.dependency_digest(kern)
+
+    first = digest()
+    (root / "other.py").write_text("X = 2\n")
+    (root / "later.py").write_text("L = 2\n")
+    assert digest() == first  # not imported at the top: no kernel can see it
+    (root / "consts.py").write_text("K = 3.0\n")
+    assert digest() != first
+    assert numba_cache.dependency_digest(str(tmp_path / "elsewhere.py")) == ""
+
+
+def test_a_kernel_is_compiled_again_when_a_module_it_imports_changes(tmp_path):
+    root = _package(tmp_path)
+    cache = tmp_path / "cache"
+    environ = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), str(PACKAGE.parent)]),
+               "NUMBA_CACHE_DIR": str(cache)}
+
+    def value() -> str:
+        out = subprocess.run([sys.executable, "-c", "import pkg.kern; print(pkg.kern.f())"],
+                             capture_output=True, text=True, env=environ, cwd=tmp_path,
+                             timeout=300)
+        assert out.returncode == 0, out.stderr
+        return out.stdout.strip()
+
+    assert value() == "2.0"
+    assert any(cache.rglob("*.nbi"))  # numba cached it
+    (root / "consts.py").write_text("K = 3.0\n")
+    assert value() == "3.0"  # numba alone keys the cache on kern.py and would answer 2.0
