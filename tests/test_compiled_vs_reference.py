@@ -329,7 +329,7 @@ def test_dijkstra_leaves_the_canonical_next_hops(map_seed):
     w, h, obstacle = planner.grid.width, planner.grid.height, planner.grid.obstacle
     n = (w + 1) * (h + 1)
     for targets in (np.zeros(0, np.int64), rng.choice(n, size=10, replace=False)):
-        memo = np.zeros((rate.shape[0], n, 5), dtype=np.int32)
+        memo = np.zeros((rate.shape[0], n, profiles.MEMO_COLUMNS), dtype=np.int32)
         dist = corner_dijkstra.dijkstra_hops(w, h, te, obstacle, rate, planner.quantum,
                                              planner.goal_index, Q_INF,
                                              targets.astype(np.int64), memo, np.int32(7))

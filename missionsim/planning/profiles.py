@@ -52,10 +52,30 @@ class CornerMap(NamedTuple):
 
 
 class PathMemo(NamedTuple):
-    """Scratch of the plans along the corner graph, kept across replans: ``hops`` (int32,
-    (S, N, 5)) the next hop of each node (neighbour, cell, diagonal?, stamp, tail stamp),
-    ``tails`` (S, N, 2) each node's remaining path length and terrain cost, ``stack`` (int64,
-    (N,)) the nodes of a walk."""
+    """The plans along the corner graph: ``hops`` (int32, (S, N, :data:`MEMO_COLUMNS`)) the
+    next hop of each node and its bookkeeping, ``tails`` (S, N + 1, 2) each node's remaining
+    path length and terrain cost and, in the last row, each speed's *floor* (:func:`_tails`),
+    ``stack`` (int64, (N,)) the nodes of a walk.
+
+    The hops and tails of one call are shared by its pairs.  Where an incremental search keeps
+    the memo across replans (:meth:`keep`), it clears the hops its changes make stale and
+    lowers the floor to their field (:func:`forget_hops`): every tail verified earlier below
+    the floor still holds."""
+
+    @classmethod
+    def empty(cls, n_sets: int, n_nodes: int) -> PathMemo:
+        """A memo of ``n_sets`` speeds over ``n_nodes`` nodes that holds nothing yet, kept
+        across no calls (floor -inf)."""
+        tails = np.zeros((n_sets, n_nodes + 1, 2))
+        tails[:, n_nodes, 0] = -np.inf
+        return cls(hops=np.zeros((n_sets, n_nodes, MEMO_COLUMNS), dtype=np.int32),
+                   tails=tails, stack=np.zeros(n_nodes, dtype=np.int64))
+
+    def keep(self, s: int) -> None:
+        """Speed s's hops and tails are kept across calls from now on, none kept yet: the
+        search that calls this clears what its changes make stale (:func:`forget_hops`)."""
+        self.hops[s, :, KEPT] = 0
+        self.tails[s, -1, 0] = np.inf
 
     hops: np.ndarray
     tails: np.ndarray
@@ -155,47 +175,93 @@ def tick_drives_reference(dur: np.ndarray, drv: np.ndarray, phase: float, partia
 
 # ---- plans along the corner graph ----------------------------------------------------------------
 
+#: The columns of the path memo's ``hops`` (:class:`PathMemo`): the next hop (neighbour, cell,
+#: diagonal?), the call that wrote it, the call that last verified the node's tail, whether the
+#: hop is kept (1) until an incremental search clears it, and the call that last computed the
+#: tail (-1: to compute again).
+HOP, CELL, DIAG, HOP_STAMP, TAIL_STAMP, KEPT, TAIL_GEN = range(7)
+MEMO_COLUMNS = 7
+
+
 @numba.njit(cache=True, inline="always")
-def _hop(s, u, dist, width, height, terrain, obstacle, rate, quantum, inf, memo, stamp):  # pragma: no cover
-    """next_hop memoised for this call: memo[s, u, :4] = (neighbour, cell, is_diagonal, stamp)."""
-    if memo[s, u, 3] == stamp:
-        return memo[s, u, 0], memo[s, u, 1], (SQRT2 if memo[s, u, 2] else 1.0)
-    v, cell, length = next_hop(u, dist[s], width, height, terrain, obstacle, rate[s], quantum,
-                               inf)
-    memo[s, u, 0] = v
-    memo[s, u, 1] = cell
-    memo[s, u, 2] = 1 if length > 1.0 else 0
-    memo[s, u, 3] = stamp
-    return v, cell, length
+def memo_floor(tails, s):  # pragma: no cover - compiled
+    """Speed s's floor of the kept tails (:class:`PathMemo`): -inf when nothing is kept."""
+    return tails[s, tails.shape[1] - 1, 0]
 
 
 @numba.njit(cache=True)
 def _tails(s, start, dist, width, height, terrain, obstacle, rate, quantum, inf, memo, tails,
            stack, stamp):  # pragma: no cover - compiled
-    """Length and terrain cost of the canonical path from ``start`` to the goal, memoised for
-    this call in tails[s, node] (valid where memo[s, node, 4] == stamp)."""
+    """Length and terrain cost of the canonical path from ``start`` to the goal, memoised in
+    tails[s, node] (docs/design.md, "The plans' tails kept across replans").
+
+    The walk ends at a node verified this call (``stamp``) or, where an incremental search
+    keeps the memo (its floor > -inf), at a node whose hop is kept and whose field is below the
+    floor: every hop its path had when it was verified is still kept (:func:`forget_hops`).
+    On the way, a node's hop is the one written this call (by the search), the kept one, or
+    :func:`~missionsim.planning.fields.corner_graph.next_hop` computed again.  Back up the
+    walk, a node's tail is its hop's length and terrain plus its next node's tail, computed
+    again unless it was computed after its hop was set and no earlier than its next node's
+    (``TAIL_GEN``).  The numbers are those of a walk from scratch: the same sums along the
+    same hops."""
+    floor = memo_floor(tails, s)
+    keep = floor > -np.inf
     depth = 0
     u = start
-    while memo[s, u, 4] != stamp:
-        v, cell, length = _hop(s, u, dist, width, height, terrain, obstacle, rate, quantum, inf,
-                               memo, stamp)
-        if v < 0:  # the goal
-            tails[s, u, 0] = 0.0
-            tails[s, u, 1] = 0.0
-            memo[s, u, 4] = stamp
-            break
+    while memo[s, u, TAIL_STAMP] != stamp:
+        kept = keep and memo[s, u, KEPT] == 1
+        if kept and memo[s, u, TAIL_STAMP] > 0 and dist[s, u] < floor:
+            break  # its tail holds
+        if memo[s, u, HOP_STAMP] != stamp and not kept:
+            v, cell, length = next_hop(u, dist[s], width, height, terrain, obstacle, rate[s],
+                                       quantum, inf)
+            memo[s, u, HOP] = v
+            memo[s, u, CELL] = cell
+            memo[s, u, DIAG] = 1 if length > 1.0 else 0
+            memo[s, u, KEPT] = 1
+            memo[s, u, TAIL_GEN] = -1
+        memo[s, u, HOP_STAMP] = stamp
         stack[depth] = u
         depth += 1
-        u = v
+        u = memo[s, u, HOP]
+        if u < 0:  # the goal
+            break
     while depth > 0:
         depth -= 1
         w = stack[depth]
-        nxt = memo[s, w, 0]
-        length = SQRT2 if memo[s, w, 2] else 1.0
-        tails[s, w, 0] = length + tails[s, nxt, 0]
-        tails[s, w, 1] = terrain[memo[s, w, 1]] * length + tails[s, nxt, 1]
-        memo[s, w, 4] = stamp
+        nxt = memo[s, w, HOP]
+        gen = memo[s, w, TAIL_GEN]
+        if nxt < 0:
+            if gen < 0:
+                tails[s, w, 0] = 0.0
+                tails[s, w, 1] = 0.0
+                memo[s, w, TAIL_GEN] = stamp
+        elif gen < 0 or gen < memo[s, nxt, TAIL_GEN]:
+            length = SQRT2 if memo[s, w, DIAG] else 1.0
+            tails[s, w, 0] = length + tails[s, nxt, 0]
+            tails[s, w, 1] = terrain[memo[s, w, CELL]] * length + tails[s, nxt, 1]
+            memo[s, w, TAIL_GEN] = stamp
+        memo[s, w, TAIL_STAMP] = stamp
     return tails[s, start, 0], tails[s, start, 1]
+
+
+@numba.njit(cache=True, inline="always")
+def forget_hop(memo, tails, s, u, g):  # pragma: no cover - compiled
+    """Node u's next hop at speed s is no longer kept (the field or a cell beside u changed);
+    ``g`` is its field when its tail was last verified (or less).  Lowers the floor to g."""
+    if memo[s, u, KEPT] == 1:
+        memo[s, u, KEPT] = 0
+        row = tails.shape[1] - 1
+        if g < tails[s, row, 0]:
+            tails[s, row, 0] = g
+
+
+@numba.njit(cache=True)
+def forget_hops(memo, tails, dist, nodes):  # pragma: no cover - compiled
+    """:func:`forget_hop` of ``nodes`` at every speed, before the search changes ``dist``."""
+    for s in range(memo.shape[0]):
+        for u in nodes:
+            forget_hop(memo, tails, s, u, dist[s, u])
 
 
 def corner_plan_profiles(dist: np.ndarray, graph: CornerMap, speeds: np.ndarray,

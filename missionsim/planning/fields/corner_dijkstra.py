@@ -24,6 +24,13 @@ from missionsim.planning.fields.corner_graph import (
 )
 from missionsim.planning.fields.heap import heap4_pop, heap4_push
 from missionsim.planning.profiles import (
+    CELL,
+    DIAG,
+    HOP,
+    HOP_STAMP,
+    KEPT,
+    MEMO_COLUMNS,
+    TAIL_GEN,
     CornerMap,
     FirstPieces,
     PathMemo,
@@ -40,7 +47,7 @@ def dijkstra(width: int, height: int, terrain: np.ndarray, obstacle: float, rate
     """:func:`dijkstra_hops` without the next hops: exact integer distances to ``source`` for
     each rate row (one per speed), (S, N)."""
     return dijkstra_hops(width, height, terrain, obstacle, rate, quantum, source, inf, targets,
-                         np.zeros((0, 0, 5), dtype=np.int32), np.int32(0))
+                         np.zeros((0, 0, MEMO_COLUMNS), dtype=np.int32), np.int32(0))
 
 
 @numba.njit(cache=True)
@@ -61,7 +68,7 @@ def dijkstra_hops(width: int, height: int, terrain: np.ndarray, obstacle: float,
     Every node it settles also gets its canonical next hop in ``memo`` (the cache of
     :func:`~missionsim.planning.profiles.corner_plan_profiles`, stamped ``stamp``): the lowest-index settled neighbour m with
     g(m) + w = g(u), tracked as the neighbours relax it (a neighbour that ties or wins is nearer
-    the source, so it was settled first).  An empty ``memo`` (shape (0, 0, 5)) skips this.
+    the source, so it was settled first).  An empty ``memo`` (shape (0, 0, 7)) skips this.
     """
     n_sets = rate.shape[0]
     w1 = width + 1
@@ -77,6 +84,8 @@ def dijkstra_hops(width: int, height: int, terrain: np.ndarray, obstacle: float,
     hop_cell = np.empty(n, dtype=np.int64)
     hop_diag = np.empty(n, dtype=np.int32)
     keep = memo.shape[0] > 0
+    if keep and memo.shape[2] < MEMO_COLUMNS:
+        raise ValueError("the path memo has too few columns")
     is_target = np.zeros(n, dtype=np.bool_)
     for t in targets:
         is_target[t] = True
@@ -105,11 +114,13 @@ def dijkstra_hops(width: int, height: int, terrain: np.ndarray, obstacle: float,
             if done[u]:
                 continue
             done[u] = True
-            if keep:
-                memo[s, u, 0] = hop[u]
-                memo[s, u, 1] = hop_cell[u]
-                memo[s, u, 2] = hop_diag[u]
-                memo[s, u, 3] = stamp
+            if keep:  # this call's hop: the node's tail is computed again
+                memo[s, u, HOP] = hop[u]
+                memo[s, u, CELL] = hop_cell[u]
+                memo[s, u, DIAG] = hop_diag[u]
+                memo[s, u, HOP_STAMP] = stamp
+                memo[s, u, KEPT] = 0
+                memo[s, u, TAIL_GEN] = -1
             if is_target[u]:
                 left -= 1
                 if left == 0:
@@ -142,8 +153,8 @@ def dijkstra_hops(width: int, height: int, terrain: np.ndarray, obstacle: float,
 
 class CornerGraphPlans(CostToGo):
     """The plans of a compiled corner-graph strategy: each s' follows the canonical next hops,
-    read through a memo kept across the pairs of one replan (and filled by the search where it
-    can).  Subclasses compute :meth:`distances`."""
+    read through a memo (filled by the search where it can) whose hops and tails an incremental
+    search keeps across replans where they still hold.  Subclasses compute :meth:`distances`."""
 
     graph = "corner"
 
@@ -152,9 +163,7 @@ class CornerGraphPlans(CostToGo):
         n_sets = spec.speeds.size
         n_nodes = (spec.width + 1) * (spec.height + 1)
         #: next hops and tails of the plans (:class:`~missionsim.planning.profiles.PathMemo`)
-        self.paths = PathMemo(hops=np.zeros((n_sets, n_nodes, 5), dtype=np.int32),
-                              tails=np.zeros((n_sets, n_nodes, 2)),
-                              stack=np.zeros(n_nodes, dtype=np.int64))
+        self.paths = PathMemo.empty(n_sets, n_nodes)
         self.memo = self.paths.hops
         self.stamp = 0  # this replan's entries of the memo
         self._map: CornerMap | None = None  # the kernels' view of the last cells

@@ -27,6 +27,7 @@ from missionsim.planning.fields.base import FieldSpec
 from missionsim.planning.fields.corner_dijkstra import CornerGraphPlans
 from missionsim.planning.fields.corner_graph import Q_INF, edge, qweight
 from missionsim.planning.fields.heap import heap_remove, heap_set
+from missionsim.planning.profiles import PathMemo, forget_hop, forget_hops
 from missionsim.planning.rates import CellArrays, CellRates
 
 SQRT2M1 = math.sqrt(2.0) - 1.0
@@ -80,6 +81,21 @@ def _h(u, width, vx, vy, c, rho):  # pragma: no cover - compiled
     return np.int64(math.floor(c * max(0.0, octile - rho)))
 
 
+@numba.njit(cache=True, inline="always")
+def _forget(memo, tails, s, u, old, g, width, height):  # pragma: no cover - compiled
+    """g(u) changed from ``old``: the kept next hops of u and its neighbours at speed s are
+    stale (:func:`~missionsim.planning.profiles.forget_hop`; ``memo`` (S, 0, 7): none kept)."""
+    if memo.shape[1] == 0:
+        return
+    w1 = width + 1
+    x = u % w1
+    y = u // w1
+    for my in range(max(y - 1, 0), min(y + 1, height) + 1):
+        for mx in range(max(x - 1, 0), min(x + 1, width) + 1):
+            m = my * w1 + mx
+            forget_hop(memo, tails, s, m, old if m == u else g[m])
+
+
 @numba.njit(cache=True)
 def _rhs_of(u, g, width, height, terrain, obstacle, rate, quantum, inf):  # pragma: no cover
     best = inf
@@ -123,8 +139,10 @@ def _update_nodes(nodes, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, t
 
 @numba.njit(cache=True)
 def _compute(targets, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terrain, obstacle,
-            rate, quantum, inf, vx, vy, c, rho, km):  # pragma: no cover - compiled
-    """ComputeShortestPath until the top key exceeds every target's key (ties included).
+            rate, quantum, inf, vx, vy, c, rho, km, memo, tails, s):  # pragma: no cover - compiled
+    """ComputeShortestPath until the top key exceeds every target's key (ties included);
+    every g it changes makes the kept next hops around it stale in the path memo (``memo``,
+    ``tails``; speed ``s``) (:func:`_forget`).
 
     Returns (size, expansions)."""
     expansions = 0
@@ -149,7 +167,9 @@ def _compute(targets, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terr
         if top1 < n1 or (top1 == n1 and top2 < m):
             size = heap_set(hk1, hk2, hn, pos, size, u, n1, m)
         elif g[u] > rhs[u]:  # overconsistent: settle u, and offer it to its neighbours
+            old = g[u]
             g[u] = rhs[u]
+            _forget(memo, tails, s, u, old, g, width, height)
             size = heap_remove(hk1, hk2, hn, pos, size, u)
             for k in range(8):
                 nb, cell, length = edge(u, k, width, height, terrain, obstacle)
@@ -163,6 +183,7 @@ def _compute(targets, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terr
         else:  # underconsistent: raise u, and recompute the neighbours that relied on it
             old = g[u]
             g[u] = inf
+            _forget(memo, tails, s, u, old, g, width, height)
             size = _update_vertex(u, goal, g, rhs, hk1, hk2, hn, pos, size, width, height,
                                   terrain, obstacle, rate, quantum, inf, vx, vy, c, rho, km)
             for k in range(8):
@@ -178,12 +199,13 @@ def _compute(targets, goal, g, rhs, hk1, hk2, hn, pos, size, width, height, terr
 
 @numba.njit(cache=True)
 def repair(corners: np.ndarray, fresh: np.ndarray, targets: np.ndarray, goal: int,
-           queue: Queue, size: np.ndarray, graph: SearchGraph,
-           key: KeyTerms) -> int:  # pragma: no cover - compiled
+           queue: Queue, size: np.ndarray, graph: SearchGraph, key: KeyTerms,
+           memo: np.ndarray, tails: np.ndarray) -> int:  # pragma: no cover - compiled
     """Every speed's repair: UpdateVertex for the ``corners`` of the cells whose weight changed
     (for the goal alone where ``fresh``), then ComputeShortestPath until the top key exceeds
     every target's key (ties included).  Updates the queue sizes ``size`` (S,); returns the
-    number of expansions.
+    number of expansions.  The plans' kept next hops that the changed g make stale are cleared
+    (the path memo's ``memo`` (S, N, 7) and ``tails``, or (S, 0, 7): none).
 
     The search loops take one speed's arrays one by one (they are the hot path); this entry
     point takes every speed's bundled, in one call."""
@@ -199,7 +221,7 @@ def repair(corners: np.ndarray, fresh: np.ndarray, targets: np.ndarray, goal: in
                           rho, km[s])
         n, expanded = _compute(targets, goal, g[s], rhs[s], hk1[s], hk2[s], hn[s], pos[s], n,
                                width, height, terrain, obstacle, rate[s], quantum, inf, vx, vy,
-                               c[s], rho, km[s])
+                               c[s], rho, km[s], memo, tails, s)
         size[s] = n
         expansions += expanded
     return expansions
@@ -217,7 +239,7 @@ class DStarLiteState:
     """
 
     def __init__(self, width: int, height: int, goal: int, obstacle: float, quantum: float,
-                 lower: np.ndarray, rho: float, inf: int) -> None:
+                 lower: np.ndarray, rho: float, inf: int, paths: PathMemo | None = None) -> None:
         self.width, self.height, self.goal = width, height, goal
         self.obstacle, self.quantum, self.rho, self.inf = obstacle, quantum, rho, np.int64(inf)
         self.lower = np.asarray(lower, dtype=float).copy()
@@ -233,6 +255,9 @@ class DStarLiteState:
         self.km = np.zeros(n_sets, dtype=np.int64)
         self.vehicle: tuple[float, float] | None = None
         self.expansions = 0
+        #: the plans' path memo, kept across the repairs, which clear what they make stale
+        #: (:class:`~missionsim.planning.profiles.PathMemo`), or an empty one
+        self.paths = PathMemo.empty(n_sets, 0) if paths is None else paths
         for s in range(n_sets):
             self._reset(s)
         self._queue = Queue(self.g, self.rhs, self.hk1, self.hk2, self.hn, self.pos)
@@ -256,6 +281,7 @@ class DStarLiteState:
         self.size[s] = 0
         self.km[s] = 0
         self.rhs[s, self.goal] = 0
+        self.paths.keep(s)
 
     def update(self, terrain: np.ndarray, rate: np.ndarray, changed_cells: np.ndarray,
                vehicle: tuple[float, float], targets: np.ndarray) -> np.ndarray:
@@ -279,10 +305,13 @@ class DStarLiteState:
             fresh[s] = self.size[s] == 0 and self.g[s, self.goal] != 0  # seed the goal
         corners = (_corners(changed_cells, self.width) if not fresh.all()
                    else np.zeros(0, dtype=np.int64))
+        memo, tails = self.paths.hops, self.paths.tails
+        if memo.size and corners.size:  # the hops beside a changed cell read its rates
+            forget_hops(memo, tails, self.g, corners)  # (a fresh speed's is empty already)
         key = KeyTerms(vx, vy, slopes, self.rho, self.km)
         self.expansions += int(repair(corners, fresh, np.asarray(targets, dtype=np.int64),
                                       self.goal, self._queue, self.size,
-                                      self._search_graph(terrain, rate), key))
+                                      self._search_graph(terrain, rate), key, memo, tails))
         self.vehicle = (vx, vy)
         return self.g
 
@@ -312,7 +341,7 @@ class CornerDStarLite(CornerGraphPlans):
         lower = rates.rates(np.linspace(0.0, spec.obstacle, 65))[0].min(axis=1)
         rho = math.sqrt(2.0) * spec.sensor_range + 1e-9  # octile radius of the window
         self.state = DStarLiteState(spec.width, spec.height, spec.goal, spec.obstacle, quantum,
-                                    lower, rho, int(Q_INF))
+                                    lower, rho, int(Q_INF), self.paths)
 
     def distances(self, cells: CellArrays, changed: np.ndarray | None,
                   vehicle: tuple[float, float], targets: np.ndarray) -> np.ndarray:
