@@ -13,6 +13,9 @@ cannot win").
   never binds, one that binds at some replans and one that binds at all); whole missions are
   identical to the bit.
 - The pruned replan applies only where its proof holds.
+- The bound is non-decreasing in each argument (random points), which a kept cover relies on; a
+  cover proves later replans only at or below its point, and missions with covers are the
+  missions without pruning, to the bit.
 """
 
 from __future__ import annotations
@@ -262,3 +265,66 @@ def test_the_pruned_replan_applies_only_where_its_proof_holds(change, applies):
     if applies:  # a fault model that replaces the law's equations is not the law of the proof
         own = _OwnLinearize(sc.fault)
         assert Planner(grid, sc, own, prog, cost).pruning is None
+
+
+@pytest.mark.parametrize("p2", [0.2, 0.5, 1.0])
+@pytest.mark.parametrize("floor", [0.0, -math.inf])
+def test_ekf_bound_is_non_decreasing_in_each_argument(p2, floor):
+    """What a kept cover relies on (Pruning._covered): raising the mean, variance, drives or
+    ticks never lowers the bound (random points, each argument raised alone and all at once)."""
+    rng = np.random.default_rng(int(10 * p2))
+    c = growth_constant(p2)
+    for _ in range(200):
+        point = [float(rng.uniform(0.0 if floor == 0.0 else -5.0, 50.0)),
+                 float(10.0 ** rng.uniform(-8, 2)), float(rng.uniform(0.0, 3.0)),
+                 float(rng.uniform(0.0, 3.0)), int(rng.integers(1, 200))]
+        args = (0.01, floor, Z95, p2, c)
+        base = ekf_bound(*point, *args)
+        up = [point[0] + abs(float(rng.normal(0, 5))), point[1] * float(rng.uniform(1, 3)),
+              point[2] * float(rng.uniform(1, 2)), point[3] * float(rng.uniform(1, 2)),
+              point[4] + int(rng.integers(0, 50))]
+        for i in range(5):
+            raised = list(point)
+            raised[i] = up[i]
+            assert ekf_bound(*raised, *args) >= base
+        assert ekf_bound(*up, *args) >= base
+
+
+def test_a_kept_cover_proves_later_replans_and_changes_nothing(monkeypatch):
+    sc = _scenario(48, 2, (1.0, 0.0, 0.0), 1e12)
+    grid = grid_for(sc)
+    fm, prog, est, cost = build_components(sc)
+    a = missionsim.run_mission(sc)
+    monkeypatch.setattr(pruning, "COVER", 0.0)  # a cover at the point itself: rarely reused
+    b = missionsim.run_mission(sc)
+    with monkeypatch.context() as m:
+        m.setattr(pruning, "ENABLED", False)
+        c = missionsim.run_mission(sc)
+    for frame in ("plans", "steps"):
+        assert getattr(a, frame).equals(getattr(c, frame)), frame
+        assert getattr(b, frame).equals(getattr(c, frame)), frame
+    monkeypatch.undo()
+    planner = Planner(grid, sc, fm, prog, cost, field="incremental")
+    assert planner.pruning is not None
+    belief = Belief(grid, est)
+    s = (0.0, 0.0)
+    for _ in range(30):  # along its own decisions (the mean up ~30 % a replan): half covered
+        belief.sweep(s, sc.vehicle.sensor_range)
+        d = planner.step(s, belief, 0.0, 0.0)
+        s = d.execute_to
+        prog.predict_tick(0.5)
+    assert planner.pruning.proven == 30 and planner.pruning.covered >= 15
+
+
+def test_a_cover_is_not_used_above_its_point():
+    p = pruning.Pruning(0.5)
+    constants = (0.01, 0.0, Z95, 0.5, p.growth, 1e6)
+    p.cover = (10.0, 1.0, 2.0, 2.0, 100, constants)
+    assert p._covered(10.0, 1.0, 2.0, 2.0, 100, constants)
+    assert p._covered(5.0, 0.5, 0.0, 1.0, 3, constants)
+    for above in [(10.1, 1.0, 2.0, 2.0, 100), (10.0, 1.1, 2.0, 2.0, 100),
+                  (10.0, 1.0, 2.1, 2.0, 100), (10.0, 1.0, 2.0, 2.1, 100),
+                  (10.0, 1.0, 2.0, 2.0, 101)]:
+        assert not p._covered(*above, constants)
+    assert not p._covered(5.0, 0.5, 0.0, 1.0, 3, constants[:5] + (1e5,))  # another critical
+    assert not p._covered(math.nan, 0.5, 0.0, 1.0, 3, constants)

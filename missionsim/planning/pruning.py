@@ -49,6 +49,11 @@ P2_RANGE = (0.01, 1.0)
 #: Relative slack of the bound against the critical fault and of the per-tick drive bound:
 #: the proof is in exact arithmetic, the kernels round (docs/design.md)
 MARGIN = 1e-6
+#: A proof is also tried at a point this much above the replan's (mean, sd, drives, ticks) and
+#: kept: a later replan it covers is proven without computing the bound (:meth:`Pruning._covered`)
+COVER = 0.5
+#: Replans to wait before trying to cover again after a covering proof failed
+COVER_BACKOFF = 32
 #: The compiled EKF's floors (:mod:`missionsim.health.paris_kernels`)
 SD_FLOOR = 1e-12
 INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
@@ -72,6 +77,12 @@ class Pruning:
         self.rate: np.ndarray | None = None
         self.proven = 0
         self.general = 0
+        #: the last proof at a point above its replan's (:meth:`_covered`): (mean, var, k_first,
+        #: k_rest, ticks, the model's constants), or None
+        self.cover: tuple[float, float, float, float, int, tuple[float, ...]] | None = None
+        self._cover_wait = 0
+        #: the replans proven by :attr:`cover` without computing the bound
+        self.covered = 0
 
     @classmethod
     def of(cls, planner: Any) -> Pruning | None:
@@ -157,19 +168,55 @@ class Pruning:
             return False
         prognoser, model = planner.prognoser, planner.fault_model
         critical = float(model.critical)
+        mean, var = float(prognoser.mean), float(prognoser.var)
+        constants = (float(model.process_var), float(model.floor), float(prognoser.z_alpha),
+                     self.p2, self.growth, critical)
+
+        def proves(m: float, v: float, k_first: float, k_rest: float, ticks: int) -> bool:
+            bound = ekf_bound(m, v, k_first, k_rest, ticks, *constants[:5])
+            return bound + MARGIN * abs(bound) < critical
 
         def below(rate: float, ticks: int) -> bool:
             k_first = (partial + rate * max(dt - phase, 0.0)) * (1.0 + MARGIN)
             k_rest = rate * dt * (1.0 + MARGIN)
-            bound = ekf_bound(float(prognoser.mean), float(prognoser.var), k_first, k_rest,
-                              ticks, float(model.process_var), float(model.floor),
-                              float(prognoser.z_alpha), self.p2, self.growth)
-            return bound + MARGIN * abs(bound) < critical
+            if self._covered(mean, var, k_first, k_rest, ticks, constants):
+                self.covered += 1
+                return True
+            if not proves(mean, var, k_first, k_rest, ticks):
+                return False
+            self._try_cover(proves, mean, var, k_first, k_rest, ticks, constants)
+            return True
 
         # the largest rate over the longest plan bounds every speed at once; else speed by speed
         # (a speed without plans has 0 ticks)
         return below(float(rates.max()), int(longest.max())) or all(
             below(rate, ticks) for rate, ticks in zip(rates.tolist(), longest.tolist()) if ticks)
+
+    def _covered(self, mean: float, var: float, k_first: float, k_rest: float, ticks: int,
+                 constants: tuple[float, ...]) -> bool:
+        """Whether the kept proof :attr:`cover` covers this point: the same model constants
+        and every argument of :func:`ekf_bound` at most the cover's (the bound is
+        non-decreasing in each: docs/design.md)."""
+        c = self.cover
+        return (c is not None and c[5] == constants and mean <= c[0] and var <= c[1]
+                and k_first <= c[2] and k_rest <= c[3] and ticks <= c[4])
+
+    def _try_cover(self, proves: Any, mean: float, var: float, k_first: float, k_rest: float,
+                   ticks: int, constants: tuple[float, ...]) -> None:
+        """After a proof at this point, try one at a point :data:`COVER` above it (the mean by
+        COVER (|mean| + sd), the sd, the drives and the ticks by the factor 1 + COVER) and keep
+        it when it holds; after a failure wait :data:`COVER_BACKOFF` replans."""
+        if self._cover_wait > 0:
+            self._cover_wait -= 1
+            return
+        up = 1.0 + COVER
+        sd = math.sqrt(max(var, 0.0))
+        point = (mean + COVER * (abs(mean) + sd), var * up * up, k_first * up, k_rest * up,
+                 int(math.ceil(ticks * up)))
+        if proves(*point):
+            self.cover = (*point, constants)
+        else:
+            self._cover_wait = COVER_BACKOFF
 
 
 @numba.njit(cache=True)
