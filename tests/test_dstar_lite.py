@@ -82,3 +82,17 @@ def test_incremental_equals_from_scratch(seed, weights):
                float(np.clip(pos[1] + rng.integers(-2, 3), 0, h)))
         if rng.random() < 0.3 and pos[1] < h:
             pos = (pos[0], pos[1] + float(rng.uniform(0.1, 0.9)))
+
+
+def test_corners_are_the_distinct_corner_nodes_of_the_cells():
+    from missionsim.planning.fields.dstar_lite import _corners
+
+    rng = np.random.default_rng(0)
+    for w in (1, 5, 17, 1024):
+        cells = np.unique(rng.integers(0, w * w, 50))
+        want = set()
+        for c in cells.tolist():
+            i, j = c % w, c // w
+            want |= {y * (w + 1) + x for x in (i, i + 1) for y in (j, j + 1)}  # by hand
+        np.testing.assert_array_equal(_corners(cells, w), sorted(want))
+    assert _corners(np.zeros(0, dtype=np.int64), 5).size == 0

@@ -73,8 +73,10 @@ class PathMemo(NamedTuple):
 
     def keep(self, s: int) -> None:
         """Speed s's hops and tails are kept across calls from now on, none kept yet: the
-        search that calls this clears what its changes make stale (:func:`forget_hops`)."""
-        self.hops[s, :, KEPT] = 0
+        search that calls this clears what its changes make stale (:func:`forget_hops`).
+        (While nothing is kept, the floor -inf, no hop is marked ``KEPT``.)"""
+        if self.tails[s, -1, 0] > -np.inf:  # a restart: forget what was kept
+            self.hops[s, :, KEPT] = 0
         self.tails[s, -1, 0] = np.inf
 
     hops: np.ndarray
@@ -218,7 +220,7 @@ def _tails(s, start, dist, width, height, terrain, obstacle, rate, quantum, inf,
             memo[s, u, HOP] = v
             memo[s, u, CELL] = cell
             memo[s, u, DIAG] = 1 if length > 1.0 else 0
-            memo[s, u, KEPT] = 1
+            memo[s, u, KEPT] = 1 if keep else 0
             memo[s, u, TAIL_GEN] = -1
         memo[s, u, HOP_STAMP] = stamp
         stack[depth] = u

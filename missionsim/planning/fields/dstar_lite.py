@@ -258,8 +258,9 @@ class DStarLiteState:
         #: the plans' path memo, kept across the repairs, which clear what they make stale
         #: (:class:`~missionsim.planning.profiles.PathMemo`), or an empty one
         self.paths = PathMemo.empty(n_sets, 0) if paths is None else paths
+        self.rhs[:, goal] = 0
         for s in range(n_sets):
-            self._reset(s)
+            self.paths.keep(s)
         self._queue = Queue(self.g, self.rhs, self.hk1, self.hk2, self.hn, self.pos)
         self._graph: SearchGraph | None = None
 
@@ -270,9 +271,6 @@ class DStarLiteState:
             graph = self._graph = SearchGraph(self.width, self.height, terrain, self.obstacle,
                                               rate, self.quantum, self.inf)
         return graph
-
-    def _slope(self, s: int) -> float:
-        return max(0.0, self.lower[s] * self.quantum - 0.5)
 
     def _reset(self, s: int) -> None:
         self.g[s] = self.inf
@@ -290,19 +288,20 @@ class DStarLiteState:
         vx, vy = float(vehicle[0]), float(vehicle[1])
         changed_cells = np.asarray(changed_cells, dtype=np.int64)
         n_sets = self.lower.size
-        slopes = np.empty(n_sets)
-        fresh = np.zeros(n_sets, dtype=np.bool_)
-        for s in range(n_sets):
-            row = rate[s]
-            if changed_cells.size and float(row[changed_cells].min()) < self.lower[s]:
-                self.lower[s] = float(row[changed_cells].min())
-                self._reset(s)
-            c = slopes[s] = self._slope(s)
-            if self.vehicle is not None:
-                ox, oy = self.vehicle
-                dx, dy = abs(vx - ox), abs(vy - oy)
-                self.km[s] += np.int64(math.ceil(c * (max(dx, dy) + SQRT2M1 * min(dx, dy)))) + 1
-            fresh[s] = self.size[s] == 0 and self.g[s, self.goal] != 0  # seed the goal
+        if changed_cells.size:
+            least = rate[:, changed_cells].min(axis=1).tolist()
+            for s in range(n_sets):
+                if least[s] < self.lower[s]:
+                    self.lower[s] = least[s]
+                    self._reset(s)
+        # the heuristic's slope: below every quantised weight per unit length (rint's half unit)
+        slopes = np.maximum(0.0, self.lower * self.quantum - 0.5)
+        if self.vehicle is not None:
+            ox, oy = self.vehicle
+            dx, dy = abs(vx - ox), abs(vy - oy)
+            moved = max(dx, dy) + SQRT2M1 * min(dx, dy)
+            self.km += np.ceil(slopes * moved).astype(np.int64) + 1
+        fresh = (self.size == 0) & (self.g[:, self.goal] != 0)  # seed the goal
         corners = (_corners(changed_cells, self.width) if not fresh.all()
                    else np.zeros(0, dtype=np.int64))
         memo, tails = self.paths.hops, self.paths.tails
@@ -316,14 +315,18 @@ class DStarLiteState:
         return self.g
 
 
-def _corners(cells: np.ndarray, width: int) -> np.ndarray:
-    """The distinct corner nodes of cells (flat indices j * W + i)."""
-    if cells.size == 0:
-        return np.zeros(0, dtype=np.int64)
-    i, j = cells % width, cells // width
+@numba.njit(cache=True)
+def _corners(cells: np.ndarray, width: int) -> np.ndarray:  # pragma: no cover - compiled
+    """The distinct corner nodes of cells (flat indices j * W + i), ascending."""
     w1 = width + 1
-    base = j * w1 + i
-    return np.unique(np.concatenate([base, base + 1, base + w1, base + w1 + 1]))
+    out = np.empty(4 * cells.size, dtype=np.int64)
+    for k in range(cells.size):
+        base = (cells[k] // width) * w1 + cells[k] % width
+        out[4 * k] = base
+        out[4 * k + 1] = base + 1
+        out[4 * k + 2] = base + w1
+        out[4 * k + 3] = base + w1 + 1
+    return np.unique(out)
 
 
 class CornerDStarLite(CornerGraphPlans):
