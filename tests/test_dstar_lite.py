@@ -1,4 +1,5 @@
-"""The incremental field (D* Lite) equals the from-scratch field exactly where plans read it."""
+"""The incremental field (D* Lite) equals the from-scratch field exactly where plans read it;
+its indexed heap and the changed cells' corners equal plain references."""
 
 from __future__ import annotations
 
@@ -96,3 +97,81 @@ def test_corners_are_the_distinct_corner_nodes_of_the_cells():
             want |= {y * (w + 1) + x for x in (i, i + 1) for y in (j, j + 1)}  # by hand
         np.testing.assert_array_equal(_corners(cells, w), sorted(want))
     assert _corners(np.zeros(0, dtype=np.int64), 5).size == 0
+
+
+def _reference_heap_ops():
+    """D* Lite's indexed heap (planning/fields/heap.py) in plain Python: its oracle, entry for
+    entry."""
+    def less(h, i, j):
+        return h[0][i] < h[0][j] or (h[0][i] == h[0][j] and h[1][i] < h[1][j])
+
+    def swap(h, i, j):
+        for a in h[:3]:
+            a[i], a[j] = a[j], a[i]
+        h[3][h[2][i]], h[3][h[2][j]] = i, j
+
+    def up(h, i):
+        while i > 0 and less(h, i, (i - 1) // 2):
+            swap(h, i, (i - 1) // 2)
+            i = (i - 1) // 2
+
+    def down(h, size, i):
+        while 2 * i + 1 < size:
+            c = 2 * i + 1
+            if c + 1 < size and less(h, c + 1, c):
+                c += 1
+            if not less(h, c, i):
+                break
+            swap(h, i, c)
+            i = c
+
+    def put(h, size, u, k1, k2):
+        i = h[3][u]
+        if i < 0:
+            h[0][size], h[1][size], h[2][size], h[3][u] = k1, k2, u, size
+            up(h, size)
+            return size + 1
+        h[0][i], h[1][i] = k1, k2
+        up(h, i)
+        down(h, size, h[3][u])
+        return size
+
+    def remove(h, size, u):
+        i = h[3][u]
+        if i < 0:
+            return size
+        if i != size - 1:
+            swap(h, i, size - 1)
+        h[3][u] = -1
+        size -= 1
+        if i < size:
+            moved = h[2][i]
+            up(h, i)
+            down(h, size, h[3][moved])
+        return size
+
+    return put, remove
+
+
+def test_the_indexed_heap_equals_its_plain_reference():
+    from missionsim.planning.fields.heap import heap_remove, heap_set
+
+    put, remove = _reference_heap_ops()
+    rng = np.random.default_rng(3)
+    n = 300
+    arrays = [np.zeros(n, dtype=np.int64) for _ in range(3)] + [np.full(n, -1, dtype=np.int64)]
+    ref = [a.tolist() for a in arrays]
+    size = ref_size = 0
+    for _ in range(4000):
+        u = int(rng.integers(0, n))
+        k1, k2 = int(rng.integers(0, 40)), int(rng.integers(0, 5))  # many ties
+        if rng.random() < 0.3:
+            size = heap_remove(*arrays, size, u)
+            ref_size = remove(ref, ref_size, u)
+        else:
+            size = heap_set(*arrays, size, u, k1, k2)
+            ref_size = put(ref, ref_size, u, k1, k2)
+        assert size == ref_size
+        for a, b in zip(arrays, ref):
+            assert a[:size].tolist() == b[:size] if a is not arrays[3] else a.tolist() == b
+    assert size > 50
