@@ -116,3 +116,18 @@ def test_a_repair_that_clears_no_hop_plans_otherwise(monkeypatch):
     monkeypatch.setattr(dstar_lite.DStarLiteState, "update", no_clearing)
     with pytest.raises(AssertionError, match="not equal"):
         _walk(sc, monkeypatch)
+
+
+def test_the_memo_is_zeros_and_leaves_numpys_huge_page_advice_as_it_was():
+    import importlib
+
+    multiarray = importlib.import_module("numpy._core.multiarray")
+    memo = PathMemo.empty(3, 1000)
+    assert not memo.hops.any() and memo.hops.dtype == np.int32 and memo.hops.shape == (3, 1000, 7)
+    assert memo.tails.shape == (3, 1001, 2) and np.all(memo.tails[:, -1, 0] == -np.inf)
+    assert not memo.tails[:, :-1].any()
+    before = multiarray._set_madvise_hugepage(True)
+    assert before is True  # numpy's default, restored by sparse_zeros
+    multiarray._set_madvise_hugepage(False)
+    profiles.sparse_zeros((4,), np.float64)
+    assert multiarray._set_madvise_hugepage(True) is False  # restored to what it was

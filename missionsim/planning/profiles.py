@@ -66,9 +66,9 @@ class PathMemo(NamedTuple):
     def empty(cls, n_sets: int, n_nodes: int) -> PathMemo:
         """A memo of ``n_sets`` speeds over ``n_nodes`` nodes that holds nothing yet, kept
         across no calls (floor -inf)."""
-        tails = np.zeros((n_sets, n_nodes + 1, 2))
+        tails = sparse_zeros((n_sets, n_nodes + 1, 2), np.float64)
         tails[:, n_nodes, 0] = -np.inf
-        return cls(hops=np.zeros((n_sets, n_nodes, MEMO_COLUMNS), dtype=np.int32),
+        return cls(hops=sparse_zeros((n_sets, n_nodes, MEMO_COLUMNS), np.int32),
                    tails=tails, stack=np.zeros(n_nodes, dtype=np.int64))
 
     def keep(self, s: int) -> None:
@@ -82,6 +82,27 @@ class PathMemo(NamedTuple):
     hops: np.ndarray
     tails: np.ndarray
     stack: np.ndarray
+
+
+def sparse_zeros(shape: tuple[int, ...], dtype: Any) -> np.ndarray:
+    """np.zeros of an array that is touched sparsely (the path memo: a plan's consecutive nodes
+    are a row of the map apart), without numpy's advice to the kernel to back it by huge pages:
+    a first touch then maps a 4 KiB page, not a 2 MiB one (the first replan's walks at
+    1024 x 1024 took ~0.5 s with it, 0.04 s without: docs/performance.md)."""
+    import importlib
+
+    try:
+        multiarray: Any = importlib.import_module("numpy._core.multiarray")
+    except ImportError:  # numpy 1
+        multiarray = importlib.import_module("numpy.core.multiarray")
+    advise = getattr(multiarray, "_set_madvise_hugepage", None)
+    if advise is None:  # a numpy without the switch
+        return np.zeros(shape, dtype=dtype)
+    before = advise(False)
+    try:
+        return np.zeros(shape, dtype=dtype)
+    finally:
+        advise(before)
 
 
 class FirstPieces(NamedTuple):
