@@ -149,6 +149,14 @@ class EKFPrognoser:
         if self._equation is not None:  # floats in, floats out
             equation, params = self._equation
             x_next, jac = equation(self._m, self._v, float(drive), params)
+            if self.filter is None:  # filterpy's P = F P F' + Q, in its order; held inline
+                var = jac * self._v * jac + self.q
+                gap = x_next - self.floor
+                if gap > 0.0 and gap * gap > 81.0 * max(var, 0.0):  # _held's clear case
+                    self._m, self._v = x_next, var
+                else:
+                    self._m, self._v = self._held(x_next, var)
+                return
         else:
             x_next, jac = self._linearize(self._m, self._v, drive)
             x_next, jac = float(x_next), float(jac)
@@ -171,6 +179,10 @@ class EKFPrognoser:
             mean = m + gain * (float(measurement) - m)
             keep = 1.0 - gain
             var = keep * v * keep + gain * r * gain
+            gap = mean - self.floor
+            if gap > 0.0 and gap * gap > 81.0 * max(var, 0.0):  # _held's clear case, inline
+                self._m, self._v = mean, var
+                return
         self._set(*self._held(mean, var))
 
     def _held(self, mean: float, var: float) -> tuple[float, float]:

@@ -59,17 +59,18 @@ class Vehicle:
         dx, dy = tx - x0, ty - y0
         total = math.hypot(dx, dy)
         done = 0.0
+        env, append = self.env, self.legs.append
         for length, te, dur, ld, dv in zip(lengths.tolist(), terrains.tolist(),
                                            durations.tolist(), loads.tolist(), drives):
-            t0 = self.env.now
+            t0 = env.now
             p0 = self.position
             done += length
             if done < total - 1e-12:
                 p1 = (x0 + dx * (done / total), y0 + dy * (done / total))
             else:
                 p1 = (tx, ty)
-            self.legs.append(new_leg((t0, t0 + dur, p0[0], p0[1], p1[0], p1[1], speed, te, ld, dv)))
-            yield self.env.timeout(dur)
+            append(new_leg((t0, t0 + dur, p0[0], p0[1], p1[0], p1[1], speed, te, ld, dv)))
+            yield env.timeout(dur)
             self.position = p1
             self.path_length += length
             self.terrain_cost += te * length
@@ -271,26 +272,31 @@ class HealthMonitor:
         self.ready.succeed()
         if self.done.triggered:
             return
+        # what every tick reads, looked up once (none of it changes during a mission)
+        env, dt, done, prognoser = self.env, self.dt, self.done, self.prognoser
+        timeout, drive_between = env.timeout, self.vehicle.drive_between
+        advance, measure, record, failed = (self._advance_truth, self._measure, self._record,
+                                            self._failed)
         while True:
             # ticks fall on k * dt exactly (repeated timeouts of dt would drift)
-            yield self.env.timeout((self.ticks + 1) * self.dt - self.env.now)
+            yield timeout((self.ticks + 1) * dt - env.now)
             self.ticks += 1
-            now = self.env.now
-            drive, load_time = self.vehicle.drive_between(now - self.dt, now)
-            self._advance_truth(now, drive)
-            self.prognoser.predict_tick(drive)
-            z = self._measure()
-            self.prognoser.update(z)
-            self._record(z, load_time, drive)
-            if self.done.triggered:
+            now = env.now
+            drive, load_time = drive_between(now - dt, now)
+            advance(now, drive)
+            prognoser.predict_tick(drive)
+            z = measure()
+            prognoser.update(z)
+            record(z, load_time, drive)
+            if done.triggered:
                 return
-            if self._failed():
-                self.done.succeed("end_of_life")
+            if failed():
+                done.succeed("end_of_life")
             elif self._arrival is not None and self._arrival <= now + TIME_EPS:
-                self.done.succeed("goal_reached")
+                done.succeed("goal_reached")
             elif self.ticks >= self.max_steps:
-                self.done.succeed("step_limit")
-            if self.done.triggered:
+                done.succeed("step_limit")
+            if done.triggered:
                 return
 
 
