@@ -34,6 +34,7 @@ import os
 import re
 import shutil
 import time
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -96,6 +97,11 @@ FLUSH_SECONDS = 5.0
 #: The fewest records written as a shard of their own when they have waited FLUSH_SECONDS
 #: (fewer go a file each); a campaign of 10^6 runs has at most 10^4 shards.
 MIN_SHARD = 100
+#: Record files written at once (each its temp file, ``fsync`` and rename, in a thread of the
+#: store): concurrent fsyncs share the disk's journal commits, where one after the other each
+#: waits for its own (~4-20 ms on this machine: a file per run bounded a campaign to ~60 runs
+#: a second; docs/design.md, "Record files written by threads")
+RECORD_WRITERS = 4
 #: The names a copied map file takes in a campaign folder.
 ARCHIVED_MAPS = ("map.csv", "map.tif", "map.tiff")
 #: Everything a campaign writes into its folder; ``--force`` removes these and nothing else.
@@ -169,6 +175,9 @@ class RunStore:
         #: sealed records not on disk yet (see :meth:`write`), since when the first waits
         self.waiting: list[dict[str, Any]] = []
         self.waiting_since = 0.0
+        #: the record files being written (:meth:`_write_record`), and the threads that do it
+        self._writes: list[Future] = []
+        self._writer: ThreadPoolExecutor | None = None
         self.set_aside: list[str] = []
         #: other lines a resume says (the [report] settings it took from the campaign file)
         self.notes: list[str] = []
@@ -209,12 +218,19 @@ class RunStore:
         if self.lock is not None:
             try:
                 self.flush()
+                self.settle()
             except OSError:
                 if not quiet:
                     raise
             finally:
-                self.lock.release()
-                self.lock = None
+                try:
+                    self.settle(quiet=True)  # no write goes on once the lock is let go
+                finally:
+                    if self._writer is not None:
+                        self._writer.shutdown()
+                        self._writer = None
+                    self.lock.release()
+                    self.lock = None
 
     def __enter__(self) -> RunStore:
         return self
@@ -378,6 +394,7 @@ class RunStore:
     def _pack(self) -> None:
         """Pack the first :data:`shards.SHARD_RUNS` records of runs/ into a shard, publish it,
         then remove them from runs/."""
+        self.settle()  # the files it removes are on disk
         chosen = sorted(self.found)[:shard_store.SHARD_RUNS]
         records = [self.found[i] for i in chosen]
         shard_store.publish(self.out, self.campaign, self.shards, records)
@@ -421,11 +438,35 @@ class RunStore:
             self._write_record(sealed)
 
     def _write_record(self, sealed: dict[str, Any]) -> None:
-        atomic_write_text(self.runs_dir / f"{sealed['index']:06d}.json",
-                          json.dumps(sealed, default=json_default) + "\n")
+        """Write a record file (atomic, as ever) in one of the store's threads: the next
+        record need not wait for this one's fsync.  An error of an earlier write is raised
+        here, or by :meth:`settle`."""
+        self._reap()
+        if self._writer is None:
+            self._writer = ThreadPoolExecutor(RECORD_WRITERS,
+                                              thread_name_prefix="missionsim-record")
+        self._writes.append(self._writer.submit(
+            atomic_write_text, self.runs_dir / f"{sealed['index']:06d}.json",
+            json.dumps(sealed, default=json_default) + "\n"))
         self.found[sealed["index"]] = sealed
         if len(self.found) >= shard_store.SHARD_RUNS:
             self._pack()
+
+    def _reap(self) -> None:
+        """Forget the record files written; raise the error of the first that failed."""
+        if any(f.done() for f in self._writes):
+            done = [f for f in self._writes if f.done()]
+            self._writes = [f for f in self._writes if not f.done()]
+            for f in done:
+                f.result()
+
+    def settle(self, quiet: bool = False) -> None:
+        """Wait for every record file being written; raise the first error (unless
+        ``quiet``)."""
+        writes, self._writes = self._writes, []
+        errors = [e for e in (f.exception() for f in writes) if e is not None]
+        if errors and not quiet:
+            raise errors[0]
 
     def assemble(self) -> pd.DataFrame:
         """Build ``runs.parquet`` from the records on disk, in run order, and write it.
@@ -434,6 +475,7 @@ class RunStore:
         never reports success with runs missing.
         """
         self.flush()
+        self.settle()
         table = self.runs_table()
         missing = table.missing()
         if len(missing):
