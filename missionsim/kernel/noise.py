@@ -37,5 +37,11 @@ class Normals:
         return z
 
     def normal(self, loc: float = 0.0, scale: float = 1.0) -> float:
-        """The generator's next normal of mean ``loc`` and standard deviation ``scale``."""
-        return loc + scale * self.standard_normal()
+        """The generator's next normal of mean ``loc`` and standard deviation ``scale``
+        (:meth:`standard_normal`'s draw, inline: a health tick calls this)."""
+        if self._next == len(self._draws):
+            self._draws = self.rng.standard_normal(self.block).tolist()
+            self._next = 0
+        z = self._draws[self._next]
+        self._next += 1
+        return loc + scale * z
