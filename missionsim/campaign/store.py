@@ -102,6 +102,9 @@ MIN_SHARD = 100
 #: waits for its own (~4-20 ms on this machine: a file per run bounded a campaign to ~60 runs
 #: a second; docs/design.md, "Record files written by threads")
 RECORD_WRITERS = 4
+#: The most record files in the store's threads at once: a record waits for the oldest beyond
+#: it (so a SIGKILL loses at most these finished runs, which run again on resume)
+RECORDS_IN_FLIGHT = 16
 #: The names a copied map file takes in a campaign folder.
 ARCHIVED_MAPS = ("map.csv", "map.tif", "map.tiff")
 #: Everything a campaign writes into its folder; ``--force`` removes these and nothing else.
@@ -442,6 +445,8 @@ class RunStore:
         record need not wait for this one's fsync.  An error of an earlier write is raised
         here, or by :meth:`settle`."""
         self._reap()
+        while len(self._writes) >= RECORDS_IN_FLIGHT:
+            self._writes.pop(0).result()
         if self._writer is None:
             self._writer = ThreadPoolExecutor(RECORD_WRITERS,
                                               thread_name_prefix="missionsim-record")
