@@ -339,6 +339,7 @@ def test_records_that_waited_too_long_go_a_file_each_and_are_packed(fault_inputs
             fields = {k: data[k] for k in ("index", "run_id", "case", "replication", "seed",
                                            "status", "error", "overrides", "summary")}
             st.write(RunRecord(**fields))
+            st.settle()  # the record files in the store's threads are on disk
             seen.append((len(_entries(out / "runs")), len(st.shards.entries)))
         runs = st.assemble()
     assert seen == [(1, 0), (2, 0), (0, 1), (1, 1), (2, 1), (0, 2), (1, 2), (2, 2)]
