@@ -4,7 +4,8 @@
 
 Prints the median and quartiles over N missions (default 30) of the scenario (default
 scenarios/paper/s4_weighted.toml), each with its own noise seed, after two warm-up missions
-(numba compilation and imports are not counted).
+(numba compilation and imports are not counted), and the median CPU time of this thread per
+mission (on a loaded machine it moves less than the wall time).
 """
 
 from __future__ import annotations
@@ -32,17 +33,20 @@ def main() -> None:
     for seed in (1, 2):  # warm-up
         missionsim.run_mission(scenario, seed=seed)
     times = []
+    cpu = []
     replans = []
     for seed in range(args.repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         result = missionsim.run_mission(scenario, seed=100 + seed)
         times.append(time.perf_counter() - t0)
+        cpu.append(time.thread_time() - c0)
         replans.append(result.summary["replans"])
     q1, med, q3 = statistics.quantiles(times, n=4)
     print(f"scenario        {scenario.name} (cost-to-go {scenario.planner.cost_to_go})")
     print(f"missions        {args.repeat} (seeds 100..{99 + args.repeat})")
     print(f"median          {1000 * statistics.median(times):.1f} ms")
     print(f"quartiles       {1000 * q1:.1f} .. {1000 * q3:.1f} ms")
+    print(f"median CPU      {1000 * statistics.median(cpu):.1f} ms (this thread)")
     print(f"median replans  {statistics.median(replans):.0f}")
     print(f"per replan      {1000 * statistics.median(times) / statistics.median(replans):.2f} ms")
 
