@@ -43,6 +43,7 @@ READER_KEYS = RECORD_KEYS[:9]
 STEPS_COLUMNS = ["run", "case", "replication", *STEP_COLUMNS]
 _RECORD = re.compile(r"^(\d+)\.json$")
 _STEPS = re.compile(r"^(\d+)\.parquet$")
+_STEPS_SHARD = re.compile(r"^shard-\d{6}\.parquet$")
 #: summary entries that are text and whole numbers; every other built-in one is a number
 _TEXT = {"name", "outcome"}
 _WHOLE = {"seed", "travel_steps", "replans", "infeasible_replans", "map_draws"}
@@ -225,6 +226,8 @@ def scan(out: Path, campaign: Campaign, steps: bool,
             continue
         found.records[index] = data
     for path in _entries(steps_dir):
+        if _STEPS_SHARD.match(path.name):
+            continue  # a steps shard: checked with its shard (:mod:`.shards`)
         m = _STEPS.match(path.name)
         index = int(m.group(1)) if m else -1
         if (m is None or path.name != f"{index:06d}.parquet" or index >= n or path.is_dir()

@@ -38,8 +38,9 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from missionsim.campaign import steps as steps_store
 from missionsim.campaign.model import Campaign, RunList
-from missionsim.campaign.records import SHARDS_DIR
+from missionsim.campaign.records import SHARDS_DIR, STEPS_DIR
 from missionsim.outputs import atomic_write_file, atomic_write_text, file_digest
 
 INDEX = "index.json"
@@ -301,15 +302,19 @@ def read_index(out: Path) -> tuple[dict[str, Any] | None, str | None]:
     return data, None
 
 
-def publish(out: Path, campaign: Campaign, shards: Shards,
-            records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+def publish(out: Path, campaign: Campaign, shards: Shards, records: Sequence[dict[str, Any]],
+            steps: Sequence[tuple[int, Any]] | None = None) -> dict[str, Any]:
     """Write ``records`` as the next shard and commit it in the index (steps 1 and 2 above);
-    the index entry.  The caller removes the records from ``runs/`` (step 3)."""
+    the index entry.  With ``steps`` (``(run, frame)`` of the campaign's ok runs among them),
+    their steps shard is written first and named by the same entry (:mod:`.steps`).  The
+    caller removes the records from ``runs/`` (step 3), and their steps files."""
     import pyarrow.parquet as pq
 
     table = encode(records)
     number = shards.next
     name = f"{number:06d}.parquet"
+    steps_entry = None if steps is None else steps_store.write_shard(
+        out, number, steps, campaign.fingerprint)
     folder = out / SHARDS_DIR
     folder.mkdir(exist_ok=True)
     digest = atomic_write_file(folder / name, lambda tmp: pq.write_table(
@@ -318,6 +323,8 @@ def publish(out: Path, campaign: Campaign, shards: Shards,
     entry = {"name": name, "rows": table.num_rows, "bytes": (folder / name).stat().st_size,
              "sha256": digest, "first": int(runs[0]), "last": int(runs[-1]),
              "ok": int(sum(1 for r in records if r["status"] == "ok"))}
+    if steps_entry is not None:
+        entry["steps"] = steps_entry
     write_index(out, campaign.fingerprint, [*shards.entries, entry], number + 1)
     position = len(shards.entries)
     shards.entries.append(entry)
@@ -410,6 +417,7 @@ def scan(out: Path, campaign: Campaign, set_aside: Any, steps: bool = False) -> 
     found = Shards(held=Held(len(campaign.runs)))
     folder = out / SHARDS_DIR
     if not folder.is_dir():
+        _sweep_steps(out, set(), set(), 0, set_aside, found)
         return found
     for entry in os.scandir(folder):  # the temp files of writes that were killed
         if entry.name.startswith(".") and entry.name.endswith(".tmp") and entry.is_file():
@@ -424,6 +432,8 @@ def scan(out: Path, campaign: Campaign, set_aside: Any, steps: bool = False) -> 
     ids = identity_arrays(campaign) if entries else {}
     named: set[str] = set()
     digests: set[str] = set()
+    steps_named: set[str] = set()
+    steps_digests: set[str] = set()
     for entry in entries:
         path = folder / entry["name"]
         if entry["name"] in named or not SHARD_NAME.match(entry["name"]):
@@ -431,9 +441,18 @@ def scan(out: Path, campaign: Campaign, set_aside: Any, steps: bool = False) -> 
                                    "as a shard; the entry is not counted")
             continue
         named.add(entry["name"])
+        sub = entry.get("steps") if steps else None
+        steps_path = (out / STEPS_DIR / steps_store.shard_name(int(entry["name"][:6]))
+                      if sub is not None else None)
         problem, table = shard_problem(path, entry, campaign, ids, steps)
+        if problem is None and sub is not None and table is not None:
+            assert steps_path is not None
+            problem = _steps_problem(steps_path, sub, campaign.fingerprint, table)
         if problem is not None:
             runs = entry["rows"]
+            if steps_path is not None and (steps_path.exists() or steps_path.is_symlink()):
+                found.set_aside.append(set_aside(steps_path, f"the steps of {path.name}, set "
+                                                 "aside with it", None))
             if path.exists() or path.is_symlink():
                 found.set_aside.append(set_aside(path, problem, runs))
             else:
@@ -444,10 +463,13 @@ def scan(out: Path, campaign: Campaign, set_aside: Any, steps: bool = False) -> 
         position = len(found.entries)
         found.entries.append(entry)
         digests.add(entry["sha256"])
+        if sub is not None:
+            steps_named.add(sub["name"])
+            steps_digests.add(sub["sha256"])
         run = table.column("run").to_numpy()
         ok = table.column("status").to_numpy(zero_copy_only=False) == "ok"
         found.held.set(run, position, ok)  # a later shard wins
-        if steps:
+        if steps and sub is None:  # steps files, checked by the digests of the rows
             none = [None] * table.num_rows
             kept, travel = (table.column(c).to_pylist() if c in table.column_names else none
                             for c in STEPS_COLUMNS[1:])
@@ -466,11 +488,55 @@ def scan(out: Path, campaign: Campaign, set_aside: Any, steps: bool = False) -> 
             continue
         found.set_aside.append(set_aside(path, "is not a shard the index names (a copy, or a "
                                          "file of someone else's)", None))
+    _sweep_steps(out, steps_named, steps_digests, found.next, set_aside, found)
     return found
 
 
-def row_digests(out: Path, found: Shards, runs: Iterable[int]) -> dict[int, str]:
-    """The record digest of each of ``runs`` in the shard that holds it."""
+def _steps_problem(path: Path, sub: Any, fingerprint: str, table: pa.Table) -> str | None:
+    """Why the steps shard of a record shard (its identity columns ``table``, read with
+    steps) cannot be trusted, or None."""
+    if not isinstance(sub, dict) or sub.get("name") != path.name:
+        return "has an index entry for its steps that does not name its steps shard"
+    ok = table.column("status").to_numpy(zero_copy_only=False) == "ok"
+    runs = table.column("run").to_numpy()[ok]
+    if "s:travel_steps" in table.column_names:
+        travel = table.column("s:travel_steps").to_numpy(zero_copy_only=False)[ok]
+    elif ok.any():
+        return "has ok runs without travel_steps: their steps cannot be checked"
+    else:
+        travel = np.zeros(0, np.int64)
+    try:
+        ticks = travel.astype(np.int64) + 1
+    except (TypeError, ValueError):
+        return "has travel_steps that are not whole numbers: its steps cannot be checked"
+    return steps_store.shard_problem(path, sub, fingerprint, runs, ticks)
+
+
+def _sweep_steps(out: Path, named: set[str], digests: set[str], nxt: int, set_aside: Any,
+                 found: Shards) -> None:
+    """The steps shards of ``steps/`` that no trusted entry names: the one a publication
+    killed before its commit leaves (named as the next shard, its bytes no indexed steps
+    shard's) is removed, any other is set aside and not counted."""
+    folder = out / STEPS_DIR
+    if folder.is_symlink() or not folder.is_dir():
+        return
+    for entry in sorted(os.scandir(folder), key=lambda e: e.name):
+        m = steps_store.STEPS_SHARD.match(entry.name)
+        if m is None or entry.name in named:
+            continue
+        path = Path(entry.path)
+        if (int(m.group(1)) == nxt and entry.is_file(follow_symlinks=False)
+                and file_digest(path) not in digests):
+            path.unlink()  # written before a commit that a kill prevented: its runs run again
+            continue
+        found.set_aside.append(set_aside(path, "is not a steps shard the index names (a copy, "
+                                         "or a file of someone else's)", None))
+
+
+def row_digests(out: Path, found: Shards, runs: Iterable[int],
+                column: str = "digest") -> dict[int, str]:
+    """The record digest (or another text ``column``) of each of ``runs`` in the shard that
+    holds it."""
     import pyarrow.parquet as pq
 
     wanted: dict[int, set[int]] = {}
@@ -480,9 +546,9 @@ def row_digests(out: Path, found: Shards, runs: Iterable[int]) -> dict[int, str]
     digests: dict[int, str] = {}
     for position, chosen in wanted.items():
         path = out / SHARDS_DIR / found.entries[position]["name"]
-        table = pq.read_table(path, columns=["run", "digest"])
+        table = pq.read_table(path, columns=["run", column])
         for run, digest in zip(table.column("run").to_pylist(),
-                               table.column("digest").to_pylist()):
+                               table.column(column).to_pylist()):
             if run in chosen:
                 digests[run] = digest
     return digests

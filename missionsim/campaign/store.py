@@ -11,7 +11,9 @@ Layout of ``DIR``::
     runs/000042.json   one record per finished run, written atomically (temp file + rename)
     shards/000003.parquet  records packed a thousand at a time, and shards/index.json, their
                        index (see .shards): runs/ holds the records not packed yet
-    steps/000042.parquet  per-tick steps of the run (with --steps): one parquet dataset
+    steps/000042.parquet  per-tick steps of the run (with --steps) while its record is a file;
+                       steps/shard-000003.parquet those of shard 3's ok runs, named by its
+                       index entry (see .steps): together one parquet dataset
     runs.parquet       every run, in run order (assembled at the end)
     summary.csv        per-case statistics
     set-aside/         records and steps files a resume did not trust (see .records)
@@ -43,6 +45,7 @@ import pandas as pd
 
 from missionsim import plugins
 from missionsim.campaign import shards as shard_store
+from missionsim.campaign import steps as steps_store
 from missionsim.campaign.code import changed_code
 from missionsim.campaign.expansion import build_scenario, one_per_component_choice
 from missionsim.campaign.inputs import changed_inputs
@@ -166,8 +169,9 @@ class RunStore:
         self.found: dict[int, dict[str, Any]] = {}
         #: the shards that checked out and the runs they hold
         self.shards = shard_store.Shards()
-        #: sealed records not on disk yet (see :meth:`write`), since when the first waits
-        self.waiting: list[dict[str, Any]] = []
+        #: records (and their steps frames) not on disk yet (see :meth:`write`), since when
+        #: the first waits
+        self.waiting: list[tuple[dict[str, Any], Any]] = []
         self.waiting_since = 0.0
         self.set_aside: list[str] = []
         #: other lines a resume says (the [report] settings it took from the campaign file)
@@ -356,10 +360,26 @@ class RunStore:
         return [runs[int(i)] for i in np.flatnonzero(~done)], int(done.sum())
 
     def _check_packed_steps(self) -> None:
-        """The steps file of every ok run a shard holds (as :func:`records.scan` checks those
-        of runs/); a run whose file fails runs again."""
+        """The steps of every ok run a shard holds (as :func:`records.scan` checks those of
+        runs/): a shard with a steps shard had it checked with it (:func:`shards.scan`), and
+        a steps file left beside it by a packing killed before it removed the file goes (it
+        is the file the shard's row names; any other is set aside); the runs of a shard
+        published before steps shards have steps files, checked by their rows' digests.  A
+        run whose steps fail runs again."""
         held = self.shards.held
-        for index in np.flatnonzero(held.ok).tolist():
+        stepped = np.array([e.get("steps") is not None for e in self.shards.entries] + [False])
+        in_shard = stepped[held.position] & (held.position >= 0)  # position -1: the False
+        loose = [i for i in _steps_files(self.steps_dir)
+                 if i < len(in_shard) and in_shard[i] and i not in self.found]
+        named = shard_store.row_digests(self.out, self.shards, loose, "steps")
+        for index in loose:
+            path = self.steps_dir / f"{index:06d}.parquet"
+            if named.get(index) is not None and file_digest(path) == named[index]:
+                path.unlink()  # packed into the steps shard, then a kill before step 3 ended
+            else:
+                self.set_aside.append(_set_aside(self.out, path, f"run {index}'s steps are in "
+                                                 "its steps shard"))
+        for index in np.flatnonzero(held.ok & ~in_shard).tolist():
             if index in self.found:
                 continue
             digest, travel = held.steps.get(index, (None, None))
@@ -376,51 +396,64 @@ class RunStore:
                     self.set_aside.append(f"{where} {problem}; run {index} runs again")
 
     def _pack(self) -> None:
-        """Pack the first :data:`shards.SHARD_RUNS` records of runs/ into a shard, publish it,
-        then remove them from runs/."""
+        """Pack the first :data:`shards.SHARD_RUNS` records of runs/ into a shard (and their
+        steps files into its steps shard), publish it, then remove them from runs/ (each
+        record before its steps file: a kill between leaves a steps file a resume removes)."""
         chosen = sorted(self.found)[:shard_store.SHARD_RUNS]
         records = [self.found[i] for i in chosen]
-        shard_store.publish(self.out, self.campaign, self.shards, records)
+        steps = None
+        if self.steps:
+            steps = steps_store.read_run_files(self.out, [
+                (r["index"], r["steps"]) for r in records
+                if r["status"] == "ok" and isinstance(r.get("steps"), str)])
+        shard_store.publish(self.out, self.campaign, self.shards, records, steps)
         for index in chosen:
             (self.runs_dir / f"{index:06d}.json").unlink(missing_ok=True)
+            if self.steps:
+                (self.steps_dir / f"{index:06d}.parquet").unlink(missing_ok=True)
             del self.found[index]
 
     def write(self, record: RunRecord) -> None:
-        """Store one finished run: its steps first (if kept), then its record (the commit)."""
-        name = f"{record.index:06d}"
-        steps_digest = None
+        """Store one finished run: its steps first (if kept), then its record (the commit).
+        In a campaign of more runs than a shard holds, both wait in memory (:meth:`flush`)."""
+        frame = None
         if self.steps and record.steps is not None:
-            frame = record.steps.copy()
-            frame.insert(0, "run", record.index)
-            frame.insert(1, "case", record.case)
-            frame.insert(2, "replication", record.replication)
-            steps_digest = atomic_write_parquet(frame, self.steps_dir / f"{name}.parquet")
+            frame = steps_store.steps_frame(record)
         data = json.loads(json.dumps(record.to_json(), default=json_default))
-        sealed = seal({**data, "steps": steps_digest}, self.campaign.fingerprint)
         if len(self.campaign.runs) <= shard_store.SHARD_RUNS:
-            self._write_record(sealed)
+            self._write_record(data, frame)
             return
         # a campaign of more runs than a shard holds: its records wait in memory until a
         # shard's worth is there, or until the first of them has waited FLUSH_SECONDS (or
         # the campaign ends)
         if not self.waiting:
             self.waiting_since = time.monotonic()
-        self.waiting.append(sealed)
+        self.waiting.append((data, frame))
         if (len(self.waiting) >= shard_store.SHARD_RUNS
                 or time.monotonic() - self.waiting_since >= FLUSH_SECONDS):
             self.flush()
 
     def flush(self) -> None:
-        """Write the records waiting in memory (see :meth:`write`): as one shard when there
-        are at least :data:`MIN_SHARD` of them, else a file each (packed later)."""
+        """Write the records waiting in memory (see :meth:`write`): as one shard (with their
+        steps as its steps shard) when there are at least :data:`MIN_SHARD` of them, else a
+        file each, with a steps file each (packed later)."""
         waiting, self.waiting = self.waiting, []
         if len(waiting) >= min(MIN_SHARD, shard_store.SHARD_RUNS):
-            shard_store.publish(self.out, self.campaign, self.shards, waiting)
+            fingerprint = self.campaign.fingerprint
+            sealed = [seal({**data, "steps": None}, fingerprint) for data, _ in waiting]
+            steps = [(data["index"], frame) for data, frame in waiting if frame is not None]
+            shard_store.publish(self.out, self.campaign, self.shards, sealed,
+                                steps if self.steps else None)
             return
-        for sealed in waiting:
-            self._write_record(sealed)
+        for data, frame in waiting:
+            self._write_record(data, frame)
 
-    def _write_record(self, sealed: dict[str, Any]) -> None:
+    def _write_record(self, data: dict[str, Any], frame: Any) -> None:
+        steps_digest = None
+        if frame is not None:
+            steps_digest = atomic_write_parquet(frame,
+                                                self.steps_dir / f"{data['index']:06d}.parquet")
+        sealed = seal({**data, "steps": steps_digest}, self.campaign.fingerprint)
         atomic_write_text(self.runs_dir / f"{sealed['index']:06d}.json",
                           json.dumps(sealed, default=json_default) + "\n")
         self.found[sealed["index"]] = sealed
@@ -483,6 +516,15 @@ class RunStore:
                          self.campaign.override_keys, self.campaign.base.to_dict())
 
 
+def _steps_files(folder: Path) -> list[int]:
+    """The runs of the steps files of ``folder`` (``NNNNNN.parquet``), in run order."""
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return []
+    return sorted(int(n[:6]) for n in names if steps_store.RUN_FILE.match(n))
+
+
 def _changed(path: Path) -> MissionsimError:
     return MissionsimError(f"{path}: is not the shard the index names (changed while the "
                            f"campaign ran?); continue with {option('resume')}")
@@ -491,10 +533,10 @@ def _changed(path: Path) -> MissionsimError:
 #: What missionsim writes inside its subfolders, by folder (``--force`` removes these only).
 _OWN_ENTRIES = {RUNS_DIR: re.compile(r"^\d{6}\.json$|^\..*\.tmp$"),
                 SHARDS_DIR: re.compile(r"^\d{6}\.parquet$|^index\.json$|^\..*\.tmp$"),
-                STEPS_DIR: re.compile(r"^\d{6}\.parquet$|^\..*\.tmp$"),
+                STEPS_DIR: re.compile(r"^(shard-)?\d{6}\.parquet$|^\..*\.tmp$"),
                 "figures": re.compile(r"^[\w.-]+\.png$|^\..*\.tmp$"),
                 SET_ASIDE_DIR: re.compile(r"^(runs|steps|shards)$")}
-_SET_ASIDE_ENTRIES = re.compile(r"^(\d{6}\.(json|parquet)|index\.json)(\.\d+)?$")
+_SET_ASIDE_ENTRIES = re.compile(r"^((shard-)?\d{6}\.(json|parquet)|index\.json)(\.\d+)?$")
 
 
 def clear_owned(out: Path) -> None:

@@ -73,8 +73,8 @@ def _mission_report(out: Path) -> Report:
 
 
 def _campaign_report(out: Path) -> Report:
+    from missionsim.campaign.steps import read_steps
     from missionsim.campaign.store import (
-        STEPS_DIR,
         read_manifest,
         read_runs,
     )
@@ -100,9 +100,8 @@ def _campaign_report(out: Path) -> Report:
     else:
         made = campaign_figures(runs, group_keys, title, figures)
         made += calibration_figures(runs, group_keys, title, manifest, figures)
-    steps_dir = out / STEPS_DIR
-    if not design and steps_dir.is_dir() and any(steps_dir.glob("*.parquet")):
-        steps = _read_table(steps_dir, columns=["run", "t", "fault_true"])
+    steps = None if design else read_steps(out, columns=["run", "t", "fault_true"])
+    if steps is not None and len(steps):  # files per run and steps shards, in run order
         made.append((fault_trajectories(steps, runs, group_keys, title,
                                         figures / "fault_trajectories.png"),
                      "True fault over time per case"))
