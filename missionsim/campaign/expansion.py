@@ -54,22 +54,20 @@ def expand(cases: tuple[Case, ...], sweep: dict[str, list], linked: dict[str, st
     groups: list[tuple[str, int, dict[str, Any]]] = []
     seed_parts: list[np.ndarray | list[Any]] = []
     drawn: dict[str, list[Any]] = {k: [] for k in sample if k != "seed"}
-    samplers = {k: dist.sampler() for k, dist in sample.items()}
+    draws = _Draws(sample, master, replications)
     for case in cases:
         for p, point in enumerate(points):
             shared = {**case.overrides, **point}
             group_seed = shared.pop("seed", None) if "seed" in shared else None
             groups.append((case.name, p, shared))
             keys = (seeds.stable_key(case.name), seeds.stable_key(point))
-            drawn_seeds = []
-            for r in range(replications) if sample else ():
-                identity = (r,) if crn else (*keys, r)
-                for key, draw in samplers.items():
-                    value = draw(seeds.sample_rng(master, key, identity))
-                    if key == "seed":
-                        drawn_seeds.append(value)
-                    else:
-                        drawn[key].append(value)
+            drawn_seeds: list[Any] = []
+            for key in sample:  # each run's value from its own generator, a key at a time
+                values = draws.of(key, () if crn else keys)
+                if key == "seed":
+                    drawn_seeds = values
+                else:
+                    drawn[key].extend(values)
             if "seed" in sample:
                 seed_parts.append(drawn_seeds)
             elif "seed" in case.overrides or "seed" in point:
@@ -91,6 +89,39 @@ def expand(cases: tuple[Case, ...], sweep: dict[str, list], linked: dict[str, st
         map_seeds = np.array([seeds.map_seed(master, m) for m in range(maps)], dtype=np.int64)
         columns["map.seed"] = np.tile(map_seeds[np.arange(replications) % maps], len(groups))
     return RunList(groups, replications, all_seeds, columns)
+
+
+class _Draws:
+    """The ``[sample]`` values of a group's replications, key by key: the value of run
+    identity ``(*group, r)`` is the first draw of its own generator,
+    ``seeds.sample_rng(master, key, identity)``, computed for all replications at once
+    (:func:`.seeds.spawn_states`, :meth:`.Distribution.draws`).  The first value of each key
+    is compared with the one-generator-a-run draw; if they differ (another numpy or scipy),
+    that key is drawn one generator a run, as before."""
+
+    def __init__(self, sample: dict[str, Distribution], master: int, replications: int) -> None:
+        self.sample, self.master = sample, master
+        self.reps = np.arange(replications, dtype=np.uint64)
+        self.exact: dict[str, bool] = {}
+        self.memo: dict[tuple[str, tuple[int, ...]], list[Any]] = {}
+
+    def of(self, key: str, group: tuple[int, ...]) -> list[Any]:
+        if (key, group) in self.memo:  # common random numbers: the same in every group
+            return list(self.memo[key, group])
+        dist = self.sample[key]
+        if self.exact.get(key, True):
+            words = seeds.spawn_states(self.master, [seeds.SAMPLE, seeds.stable_key(key),
+                                                     *group, self.reps])
+            values = dist.draws(words)
+            if key not in self.exact and len(values):
+                first = dist.draw(seeds.sample_rng(self.master, key, (*group, 0)))
+                self.exact[key] = values[0] == first and type(values[0]) is type(first)
+        if not self.exact.get(key, True):
+            values = [dist.draw(seeds.sample_rng(self.master, key, (*group, int(r))))
+                      for r in self.reps]
+        if not group:
+            self.memo[key, group] = values
+        return list(values)
 
 
 def unset_value(key: str, overrides: dict[str, Any], base: dict[str, Any]) -> Any:

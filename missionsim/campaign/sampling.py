@@ -57,6 +57,41 @@ class Distribution:
 
         return draw
 
+    def draws(self, words: np.ndarray) -> list[int | float]:
+        """:meth:`draw` from each run's own generator, given the 4 seed words of each (the rows
+        of :func:`.seeds.spawn_states`): one PCG64 is set to each run's stream in turn
+        (:func:`.seeds.pcg64_state`) and the distribution's variate method is called as its
+        ``rvs`` calls it, without ``rvs``'s checks of the parameters on every call (made once
+        here).  The values are :meth:`draw`'s, bit for bit (tests/test_campaign_sampling.py;
+        the caller also compares a first run); a distribution with its own ``rvs`` is drawn
+        through it."""
+        from missionsim.campaign.seeds import pcg64_state
+
+        st = _stats()
+        frozen, discrete = self.frozen(), self.discrete
+        dist = frozen.dist
+        bits = np.random.PCG64(0)
+        rng = np.random.Generator(bits)
+        values: list[int | float] = []
+        own_rvs = type(dist).rvs not in (st.rv_continuous.rvs, st.rv_discrete.rvs)
+        args, loc, scale, size = dist._parse_args_rvs(*frozen.args, **{**frozen.kwds,
+                                                                        "size": None})
+        if own_rvs or np.all(scale == 0) or size != ():
+            for w in words:
+                bits.state = pcg64_state(w)
+                values.append(self._value(frozen.rvs(random_state=rng), discrete))
+            return values
+        variate = dist._rvs
+        for w in words:
+            bits.state = pcg64_state(w)
+            value = variate(*args, size=size, random_state=rng) * scale + loc
+            values.append(int(value) if discrete else float(value))
+        return values
+
+    @staticmethod
+    def _value(value: Any, discrete: bool) -> int | float:
+        return int(value) if discrete else float(value)
+
     def to_dict(self) -> dict[str, Any]:
         return {"dist": self.name, **dict(self.params)}
 

@@ -77,9 +77,10 @@ def _words(value: int) -> list[int]:
     return out
 
 
-def _seeds_of_entropy(entropy: np.ndarray) -> np.ndarray:
-    """``_seed(SeedSequence)`` of each row of uint32 ``entropy`` (the assembled entropy:
-    the master's words padded to the pool size, then the spawn key's words)."""
+def _state_of_entropy(entropy: np.ndarray, words: int) -> list[np.ndarray]:
+    """``SeedSequence.generate_state(words, uint32)`` of each row of uint32 ``entropy`` (the
+    assembled entropy: the master's words padded to the pool size, then the spawn key's
+    words), word by word."""
     rows, width = entropy.shape
     h = _INIT_A
 
@@ -106,12 +107,19 @@ def _seeds_of_entropy(entropy: np.ndarray) -> np.ndarray:
                 pool[dst] = mix(pool[dst], hashmix(entropy[:, src]))
         hb = _INIT_B
         state = []
-        for word in pool[:2]:  # generate_state(1, uint64): two words, lowest first
-            value = word ^ np.uint32(hb)
+        for i in range(words):  # generate_state cycles through the pool
+            value = pool[i % _POOL] ^ np.uint32(hb)
             hb = (hb * _MULT_B) & _MASK
             value = value * np.uint32(hb)
-            state.append((value ^ (value >> np.uint32(16))).astype(np.uint64))
-    return (state[0] | (state[1] << np.uint64(32))) >> np.uint64(1)
+            state.append(value ^ (value >> np.uint32(16)))
+    return state
+
+
+def _seeds_of_entropy(entropy: np.ndarray) -> np.ndarray:
+    """``_seed(SeedSequence)`` of each row of uint32 ``entropy`` (see :func:`_state_of_entropy`):
+    generate_state(1, uint64) is two words, lowest first."""
+    low, high = (w.astype(np.uint64) for w in _state_of_entropy(entropy, 2))
+    return (low | (high << np.uint64(32))) >> np.uint64(1)
 
 
 def spawn_seeds(master: int, keys: list[np.ndarray | int]) -> np.ndarray:
@@ -119,11 +127,35 @@ def spawn_seeds(master: int, keys: list[np.ndarray | int]) -> np.ndarray:
     each of ``keys`` a non-negative integer (the same in every row) or an array of them (one
     per row, below 2^64).  An int64 array."""
     n = max([1, *(len(k) for k in keys if isinstance(k, np.ndarray))])
+    out = _spawn(master, keys, _seeds_of_entropy, np.empty(n, dtype=np.int64))
+    first = tuple(int(k[0]) if isinstance(k, np.ndarray) else int(k) for k in keys)
+    if int(out[0]) != _seed(_sequence(master, *first)):  # pragma: no cover - another numpy
+        return np.fromiter((_seed(_sequence(master, *(int(k[i]) if isinstance(k, np.ndarray)
+                                                      else int(k) for k in keys)))
+                            for i in range(n)), np.int64, n)
+    return out
+
+
+def spawn_states(master: int, keys: list[np.ndarray | int]) -> np.ndarray:
+    """``SeedSequence(master, spawn_key=(k0[i], ...)).generate_state(4, uint64)`` for every
+    row ``i`` (as :func:`spawn_seeds`): the words a ``PCG64`` is seeded with, (n, 4) uint64."""
+    n = max([1, *(len(k) for k in keys if isinstance(k, np.ndarray))])
+
+    def words(entropy: np.ndarray) -> np.ndarray:
+        w = [x.astype(np.uint64) for x in _state_of_entropy(entropy, 8)]
+        return np.stack([w[2 * i] | (w[2 * i + 1] << np.uint64(32)) for i in range(4)], 1)
+
+    return _spawn(master, keys, words, np.empty((n, 4), dtype=np.uint64))
+
+
+def _spawn(master: int, keys: list[np.ndarray | int], of_entropy: Any,
+           out: np.ndarray) -> np.ndarray:
+    """``of_entropy`` of the entropy of every row's spawn key, into ``out``."""
+    n = len(out)
     columns = [np.asarray(k, dtype=np.uint64) if isinstance(k, np.ndarray)
                else np.full(n, k, dtype=object) for k in keys]
     run = _words(master)
     run += [0] * (_POOL - len(run))
-    out = np.empty(n, dtype=np.int64)
     # rows whose keys take the same number of words share one entropy matrix
     wide = [np.asarray(c >= (1 << 32)) if c.dtype != object else
             np.full(n, int(c[0]) >= (1 << 32)) for c in columns]
@@ -144,12 +176,24 @@ def spawn_seeds(master: int, keys: list[np.ndarray | int]) -> np.ndarray:
                 parts.append(np.hstack([low, (v >> np.uint64(32)).astype(np.uint32)[:, None]]))
             else:
                 parts.append(low)
-        out[rows] = _seeds_of_entropy(np.hstack(parts)).astype(np.int64)
-    first = tuple(int(c[0]) for c in columns)
-    if int(out[0]) != _seed(_sequence(master, *first)):  # pragma: no cover - another numpy
-        return np.fromiter((_seed(_sequence(master, *(int(c[i]) for c in columns)))
-                            for i in range(n)), np.int64, n)
+        out[rows] = of_entropy(np.hstack(parts)).astype(out.dtype)
     return out
+
+
+#: numpy's PCG64: its 128-bit LCG multiplier (pcg64.h, PCG_DEFAULT_MULTIPLIER_128)
+_PCG_MULT = 0x2360ED051FC65DA44385DF649FCCF645
+_M128 = (1 << 128) - 1
+
+
+def pcg64_state(words: np.ndarray) -> dict[str, Any]:
+    """The ``PCG64.state`` of a generator seeded with the 4 uint64 ``words`` of a
+    SeedSequence (numpy's pcg64_set_seed: the state and increment as pcg64_srandom_r makes
+    them), so one generator can be set to each run's stream instead of a new one a run."""
+    s0, s1, s2, s3 = (int(w) for w in words)
+    inc = ((((s2 << 64) | s3) << 1) | 1) & _M128
+    state = (((inc + ((s0 << 64) | s1)) & _M128) * _PCG_MULT + inc) & _M128
+    return {"bit_generator": "PCG64", "state": {"state": state, "inc": inc},
+            "has_uint32": 0, "uinteger": 0}
 
 
 def noise_seeds(master: int, identities: list[np.ndarray | int]) -> np.ndarray:
