@@ -2,6 +2,7 @@
 synthetic records, without running missions.
 
     python bench/store_scale.py [--runs 10000,100000,1000000] [--keep DIR] [--steps ...]
+                                [--sample] [--with-steps]
 
 For each size a campaign file of four cases on a 12 x 10 random map is written (``max_runs``
 raised to the size) and every step runs in a fresh process, so that the peak memory printed is
@@ -17,6 +18,11 @@ that step's (``ru_maxrss``: Python, numpy, pandas, pyarrow and the step):
   runs still to do planned (none: a no-op resume);
 * ``assemble``: ``RunStore.assemble()``, ``runs.parquet`` written (and read back);
 * ``report``: ``missionsim.report.make_report`` of the folder (figures and index.html).
+
+``--sample`` adds a ``[sample]`` of two keys (a lognormal ``fault.p1`` and a uniform integer
+``vehicle.sensor_range``), drawn for every run when the campaign loads.  ``--with-steps``
+keeps every run's per-tick steps (``--steps`` of ``missionsim campaign``): each synthetic
+record carries ``travel_steps + 1`` rows of the steps columns, written by the store.
 
 The records are those a mission would give (every summary scalar, values drawn from a seeded
 generator), so the files have the sizes of real ones.  Prints, per step, wall seconds, CPU
@@ -58,7 +64,11 @@ CASES = {"time": (1.0, 0.0, 0.0), "terrain": (0.0, 1.0, 0.0), "prognosis": (0.0,
 STEPS = ("load", "write", "resume", "assemble", "report")
 
 
-def write_inputs(folder: Path, runs: int) -> Path:
+SAMPLE = ['[sample]', '"fault.p1" = { dist = "lognorm", s = 0.2, scale = 1.5e-4 }',
+          '"vehicle.sensor_range" = { dist = "randint", low = 2, high = 5 }']
+
+
+def write_inputs(folder: Path, runs: int, sample: bool = False) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "scenario.toml").write_text(MAP)
     reps = max(1, runs // len(CASES))
@@ -67,19 +77,26 @@ def write_inputs(folder: Path, runs: int) -> Path:
     for name, (wt, wd, wp) in CASES.items():
         lines += ["[[case]]", f'name = "{name}"', f'"cost.w_time" = {wt}',
                   f'"cost.w_terrain" = {wd}', f'"cost.w_prognosis" = {wp}']
+    if sample:
+        lines = [*lines[:5], *SAMPLE, *lines[5:]]
     path = folder / "campaign.toml"
     path.write_text("\n".join(lines) + "\n")
     return path
 
 
-def synthetic_records(campaign):
-    """One record per run, as :func:`missionsim.campaign.worker.execute` returns them."""
+def synthetic_records(campaign, steps: bool = False):
+    """One record per run, as :func:`missionsim.campaign.worker.execute` returns them (with
+    ``steps``, each ok run's steps frame: one row per tick, drawn values)."""
     import numpy as np
+    import pandas as pd
 
     from missionsim.campaign.worker import RunRecord
     from missionsim.kernel.mission import SUMMARY_SCALARS
+    from missionsim.kernel.records import STEP_COLUMNS
 
     rng = np.random.default_rng(7)
+    template = pd.DataFrame({c: rng.normal(size=64) for c in STEP_COLUMNS})
+    template["t"] = np.arange(64, dtype=float)
     for spec in campaign.runs:
         if rng.random() < 0.01:
             yield RunRecord.failed(spec, "RuntimeError: a synthetic failure")
@@ -99,8 +116,12 @@ def synthetic_records(campaign):
                 summary[key] = float(rng.random() < 0.9)
             else:
                 summary[key] = float(rng.normal(10.0, 2.0))
+        frame = None
+        if steps:  # a window of the template, its truth shifted by the run
+            frame = template.iloc[:steps + 1].reset_index(drop=True)
+            frame = frame.assign(fault_true=frame["fault_true"] + spec.index * 1e-6)
         yield RunRecord(spec.index, spec.run_id, spec.case, spec.replication, spec.seed, "ok",
-                        None, {k: float(v) for k, v in spec.overrides.items()}, summary)
+                        None, {k: float(v) for k, v in spec.overrides.items()}, summary, frame)
 
 
 class Clock:
@@ -142,8 +163,9 @@ def run_step(step: str, path: Path, out: Path) -> dict:
     elif step == "write":
         from missionsim.campaign.store import RunStore
 
-        made = synthetic_records(campaign)
-        with RunStore.open(out, campaign, force=True) as store:
+        keep_steps = os.environ.get("STORE_SCALE_WITH_STEPS") == "1"
+        made = synthetic_records(campaign, keep_steps)
+        with RunStore.open(out, campaign, force=True, steps=keep_steps) as store:
             clock.stop()
             while True:  # made a chunk at a time outside the clock: the store's time alone
                 chunk = list(itertools.islice(made, 10_000))
@@ -194,6 +216,8 @@ def main() -> None:
                     help="comma-separated campaign sizes")
     ap.add_argument("--steps", default=",".join(STEPS), help="comma-separated steps")
     ap.add_argument("--keep", type=Path, help="keep the folders under this one")
+    ap.add_argument("--sample", action="store_true", help="a [sample] of two keys")
+    ap.add_argument("--with-steps", action="store_true", help="keep every run's steps")
     ap.add_argument("--json", type=Path, help="append one JSON line per step to this file")
     ap.add_argument("--one", nargs=3, metavar=("STEP", "CAMPAIGN", "OUT"), help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -202,16 +226,19 @@ def main() -> None:
         print(json.dumps(run_step(step, Path(path), Path(out))))
         return
     steps = [s for s in args.steps.split(",") if s]
+    if args.with_steps:  # for the step processes
+        os.environ["STORE_SCALE_WITH_STEPS"] = "1"
     base = args.keep or Path(tempfile.mkdtemp(prefix="store-scale-"))
     import missionsim
 
-    print(f"missionsim from {Path(missionsim.__file__).parent}")
+    print(f"missionsim from {Path(missionsim.__file__).parent}"
+          + (" (--sample)" if args.sample else "") + (" (--with-steps)" if args.with_steps else ""))
     print(f"{'runs':>9} {'step':>9} {'seconds':>9} {'cpu s':>8} {'load':>5} {'peak MB':>8} "
           f"{'disk MB':>8} {'files':>8}")
     try:
         for n in [int(float(x)) for x in args.runs.split(",")]:
             folder = base / f"n{n}"
-            path = write_inputs(folder / "inputs", n)
+            path = write_inputs(folder / "inputs", n, args.sample)
             out = folder / "out"
             for step in steps:
                 proc = subprocess.run([sys.executable, __file__, "--one", step, str(path),
