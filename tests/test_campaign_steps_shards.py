@@ -23,7 +23,7 @@ from campaign_kit import TESTS
 from fault_kit import assert_same_table, cli, copy_folder, env
 
 from missionsim.campaign import execute_campaign, shards
-from missionsim.campaign.steps import read_steps
+from missionsim.campaign.store import read_steps
 from missionsim.outputs import file_digest
 
 

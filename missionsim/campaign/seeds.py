@@ -185,7 +185,7 @@ _PCG_MULT = 0x2360ED051FC65DA44385DF649FCCF645
 _M128 = (1 << 128) - 1
 
 
-def pcg64_state(words: np.ndarray) -> dict[str, Any]:
+def pcg64_state(words: np.ndarray) -> Any:
     """The ``PCG64.state`` of a generator seeded with the 4 uint64 ``words`` of a
     SeedSequence (numpy's pcg64_set_seed: the state and increment as pcg64_srandom_r makes
     them), so one generator can be set to each run's stream instead of a new one a run."""

@@ -161,23 +161,22 @@ def shard_problem(path: Path, entry: dict[str, Any], fingerprint: str, runs: np.
     return None
 
 
-def read_steps(out: str | os.PathLike, columns: list[str] | None = None) -> Any:
+def read_steps(out: str | os.PathLike, index: dict[str, Any] | None,
+               columns: list[str] | None = None) -> Any:
     """The steps of a campaign folder's runs in run order (ticks in order), as a DataFrame,
-    each run's from where its winning record is: a steps shard the index names (its bytes its
-    entry's SHA-256), else its steps file; None when the folder has no steps.  For a reader
-    (``missionsim report``, a notebook): nothing is moved, nothing is checked beyond the
-    shards' digests (a resume checks the rest)."""
+    each run's from where its winning record is: a steps shard the shard ``index`` names (its
+    bytes its entry's SHA-256), else its steps file; None when the folder has no steps.  For a
+    reader (``missionsim report``, a notebook; :func:`.store.read_steps` reads the index):
+    nothing is moved, nothing is checked beyond the shards' digests (a resume checks the
+    rest)."""
     import pyarrow as pa
     import pyarrow.dataset as ds
     import pyarrow.parquet as pq
-
-    from missionsim.campaign import shards
 
     out = Path(out)
     folder = out / STEPS_DIR
     if not folder.is_dir():
         return None
-    index, _ = shards.read_index(out)
     entries = index["shards"] if index is not None else []
     names = [e.name for e in os.scandir(folder)]
     files = {int(m.group(1)): folder / n for n in names if (m := RUN_FILE.match(n))}

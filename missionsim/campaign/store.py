@@ -82,7 +82,7 @@ from missionsim.provenance import chosen_components, provenance
 
 __all__ = ["MANIFEST", "OWNED", "RUNS_DIR", "RUNS_TABLE", "SHARDS_DIR", "STEPS_DIR", "SUMMARY_CSV",
            "SUMMARY_SCALARS", "RunStore", "read_manifest", "read_records", "read_runs",
-           "runs_frame"]
+           "read_steps", "runs_frame"]
 
 MANIFEST = "campaign.json"
 RUNS_TABLE = "runs.parquet"
@@ -717,6 +717,15 @@ def folder_state(out: Path, runs: int) -> str:
     return (f"{len(packed)} shards of {sum(r for r, _ in packed.values())} runs ({ok} ok) and "
             f"{loose} records in {RUNS_DIR}/: about {done} of {runs} runs done, "
             f"{runs - done} to run (a resume checks them){damaged}")
+
+
+def read_steps(out: str | os.PathLike, columns: list[str] | None = None) -> pd.DataFrame | None:
+    """The steps of a campaign folder (``--steps``) in run order, a DataFrame, or None when it
+    has none: each run's from its steps shard or its steps file (:func:`.steps.read_steps`);
+    nothing is moved.  Reads folders of every layout (a steps file per run, shards with or
+    without steps shards)."""
+    index, _ = shard_store.read_index(Path(out))
+    return steps_store.read_steps(out, index, columns)
 
 
 def read_runs(out: Path, manifest: dict[str, Any]) -> pd.DataFrame:

@@ -73,10 +73,10 @@ def _mission_report(out: Path) -> Report:
 
 
 def _campaign_report(out: Path) -> Report:
-    from missionsim.campaign.steps import read_steps
     from missionsim.campaign.store import (
         read_manifest,
         read_runs,
+        read_steps,
     )
     from missionsim.campaign.summary import interval_caption, summarize
     from missionsim.report.figures import campaign_figures, fault_trajectories
