@@ -172,17 +172,6 @@ def case_settings(manifest: dict) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def _read_table(path: Path, columns: list[str] | None = None) -> pd.DataFrame:
-    """A parquet file or dataset; MissionsimError (one line) when it is not readable parquet."""
-    import pyarrow
-
-    try:
-        return pd.read_parquet(path, columns=columns)
-    except (OSError, ValueError, pyarrow.ArrowException) as e:
-        raise MissionsimError(f"{path}: cannot read it as parquet ({type(e).__name__}: "
-                              f"{e}); a campaign rewrites its tables with --resume") from None
-
-
 def comparison_figures(out: Path, runs: pd.DataFrame, summary: pd.DataFrame, manifest: dict,
                        title: str, figures: Path) -> list[tuple[Path, str]]:
     """The figures of ``[report]`` and of a sweep: metrics against the swept key, paired
