@@ -23,7 +23,7 @@ from campaign_kit import TESTS
 from fault_kit import assert_same_table, cli, copy_folder, env
 
 from missionsim.campaign import execute_campaign, shards
-from missionsim.campaign.store import read_steps
+from missionsim.campaign.store import clear_owned, read_steps
 from missionsim.outputs import file_digest
 
 
@@ -231,6 +231,8 @@ def test_a_steps_shard_that_cannot_be_trusted_is_set_aside_with_its_runs(
         assert "000001.parquet" in _entries(out / "set-aside" / "shards")
     code, stdout, err = _resume(capsys, fault_inputs, out)  # and then it is whole again
     assert code == 0 and err == "" and "(0 runs run now)" in stdout
+    clear_owned(out)  # what --force removes: steps shards and what was set aside too
+    assert {p.name for p in out.iterdir()} <= {".missionsim.lock"}
 
 
 # ---- workers, executors, the layout of today ----------------------------------------------------
