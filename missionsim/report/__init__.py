@@ -74,9 +74,9 @@ def _mission_report(out: Path) -> Report:
 
 def _campaign_report(out: Path) -> Report:
     from missionsim.campaign.store import (
-        STEPS_DIR,
         read_manifest,
         read_runs,
+        read_steps,
     )
     from missionsim.campaign.summary import interval_caption, summarize
     from missionsim.report.figures import campaign_figures, fault_trajectories
@@ -100,9 +100,8 @@ def _campaign_report(out: Path) -> Report:
     else:
         made = campaign_figures(runs, group_keys, title, figures)
         made += calibration_figures(runs, group_keys, title, manifest, figures)
-    steps_dir = out / STEPS_DIR
-    if not design and steps_dir.is_dir() and any(steps_dir.glob("*.parquet")):
-        steps = _read_table(steps_dir, columns=["run", "t", "fault_true"])
+    steps = None if design else read_steps(out, columns=["run", "t", "fault_true"])
+    if steps is not None and len(steps):  # files per run and steps shards, in run order
         made.append((fault_trajectories(steps, runs, group_keys, title,
                                         figures / "fault_trajectories.png"),
                      "True fault over time per case"))
@@ -171,17 +170,6 @@ def case_settings(manifest: dict) -> pd.DataFrame:
                      "sweep": sweep or "–",
                      "replications": manifest.get("replications", "–")})
     return pd.DataFrame(rows)
-
-
-def _read_table(path: Path, columns: list[str] | None = None) -> pd.DataFrame:
-    """A parquet file or dataset; MissionsimError (one line) when it is not readable parquet."""
-    import pyarrow
-
-    try:
-        return pd.read_parquet(path, columns=columns)
-    except (OSError, ValueError, pyarrow.ArrowException) as e:
-        raise MissionsimError(f"{path}: cannot read it as parquet ({type(e).__name__}: "
-                              f"{e}); a campaign rewrites its tables with --resume") from None
 
 
 def comparison_figures(out: Path, runs: pd.DataFrame, summary: pd.DataFrame, manifest: dict,
