@@ -182,6 +182,11 @@ def _parser() -> argparse.ArgumentParser:
                      "an index.html it did not write, or a figures/ that is a link, is "
                      "refused, never overwritten.")
     report.add_argument("dir", type=Path, help="a mission or campaign output folder")
+    report.add_argument("--streamed", action="store_true",
+                        help="draw a campaign's figures from one pass of aggregates (moments, "
+                             "quantile sketches, a sample of runs) instead of holding its runs "
+                             "table; the default when the table would not fit the report's "
+                             "memory budget")
     maps = command("map", "map files: export the map a scenario drives on, or a mission's path",
                    "Map files.  'export' writes the true map of a scenario (its random draw or "
                    "its map file) as a CSV (first line y = 0) or a north-up GeoTIFF with the "
@@ -397,7 +402,7 @@ def _cmd_campaign(args: argparse.Namespace, console: Console) -> ExitCode:
 def _cmd_report(args: argparse.Namespace, console: Console) -> ExitCode:
     from missionsim.report import make_report
 
-    report = make_report(args.dir)
+    report = make_report(args.dir, streamed=True if args.streamed else None)
     console.print(f"wrote {report.index} and {len(report.figures)} figures in "
                   f"{report.figures[0].parent}", soft_wrap=True)
     return ExitCode.OK

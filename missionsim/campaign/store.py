@@ -34,6 +34,7 @@ import os
 import re
 import shutil
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -684,6 +685,21 @@ def read_runs(out: Path, manifest: dict[str, Any]) -> pd.DataFrame:
     nothing is moved."""
     if (out / RUNS_TABLE).is_file():
         return read_runs_table(out / RUNS_TABLE)
+    from missionsim.campaign.assembly import ShardChanged
+
+    table = _unassembled(out, manifest)
+    if not isinstance(table, pd.DataFrame):
+        try:
+            return table.to_pandas()
+        except ShardChanged as e:
+            raise ResultError(f"{e}: changed while it was read; read the folder again") from None
+    return table
+
+
+def _unassembled(out: Path, manifest: dict[str, Any]) -> Any:
+    """The runs of a folder without ``runs.parquet``: a DataFrame of the records of ``runs/``
+    when no shard is indexed, else a streamed :class:`~missionsim.campaign.assembly.RunsTable`
+    of the shards whose bytes are their index entry's and the records."""
     override_keys, base = manifest.get("override_keys", []), manifest.get("base", {})
     index, _ = shard_store.read_index(out)
     if index is None or not index["shards"]:
@@ -706,8 +722,63 @@ def read_runs(out: Path, manifest: dict[str, Any]) -> pd.DataFrame:
     journal = records_source(list(read_records(out).values()))
     n = max([int(manifest.get("runs") or 0), *(int(s.runs.max()) + 1 for s in sources
                                                 if len(s.runs))])
+    return RunsTable([*sources, *([journal] if journal else [])], n, override_keys, base)
+
+
+def runs_batches(out: Path, manifest: dict[str, Any], columns: list[str] | None = None,
+                 rows: int = 1 << 16) -> Iterator[pd.DataFrame]:
+    """The runs :func:`read_runs` gives, as DataFrames of at most about ``rows`` runs in run
+    order, with the ``columns`` of them the table has (None: all), never the whole table at
+    once (:mod:`missionsim.campaign.streamed`): ``runs.parquet``'s batches (its identity,
+    statuses and distinct run indices checked as :func:`read_runs_table` does), else the
+    windows of the shards."""
+    import pyarrow
+    import pyarrow.parquet as pq
+
+    path = out / RUNS_TABLE
+    if not path.is_file():
+        table = _unassembled(out, manifest)
+        if isinstance(table, pd.DataFrame):
+            yield table[[c for c in table.columns if columns is None or c in columns]]
+            return
+        from missionsim.campaign.assembly import ShardChanged
+
+        try:
+            for window in table.windows():
+                keep = [c for c in window.column_names if columns is None or c in columns]
+                yield window.select(keep).to_pandas()
+        except ShardChanged as e:
+            raise ResultError(f"{e}: changed while it was read; read the folder again") from None
+        return
+
+    def bad(why: str) -> ResultError:
+        return ResultError(f"{path}: {why}; not a runs table of missionsim's (a campaign "
+                           f"rewrites it with {option('resume')})")
+
     try:
-        return RunsTable([*sources, *([journal] if journal else [])], n, override_keys,
-                         base).to_pandas()
-    except ShardChanged as e:
-        raise ResultError(f"{e}: changed while it was read; read the folder again") from None
+        parquet = pq.ParquetFile(path)
+        names = parquet.schema_arrow.names
+        missing = [c for c in [*IDENTITY, RUN] if c not in names]
+        if missing:
+            raise bad(f"has no column {missing[0]!r}")
+        if not pyarrow.types.is_integer(parquet.schema_arrow.field(RUN).type):
+            raise bad(f"its {RUN!r} column is not distinct whole run indices")
+        keep = [c for c in names if columns is None or c in columns or c in ("status", RUN)]
+        seen = np.zeros(0, dtype=bool)
+        for batch in parquet.iter_batches(batch_size=rows, columns=keep):
+            frame = batch.to_pandas()
+            if not frame["status"].isin(["ok", "failed"]).all():
+                raise bad("has a status other than 'ok' or 'failed'")
+            run = frame[RUN].to_numpy()
+            if len(run) and (run.min() < 0 or len(np.unique(run)) < len(run)):
+                raise bad(f"its {RUN!r} column is not distinct whole run indices")
+            if len(run) and run.max() >= seen.size:
+                seen = np.concatenate([seen, np.zeros(int(run.max()) + 1 - seen.size, bool)])
+            if seen[run].any():
+                raise bad(f"its {RUN!r} column is not distinct whole run indices")
+            seen[run] = True
+            if "case" in frame and not frame["case"].map(lambda v: isinstance(v, str)).all():
+                raise bad("its 'case' column is not text")
+            yield frame[[c for c in frame.columns if columns is None or c in columns]]
+    except (OSError, ValueError, pyarrow.ArrowException) as e:
+        raise bad(f"cannot read it as parquet ({type(e).__name__}: {e})") from None

@@ -28,15 +28,19 @@ class Report:
     figures: list[Path]
 
 
-def make_report(directory: str | os.PathLike) -> Report:
+def make_report(directory: str | os.PathLike, streamed: bool | None = None) -> Report:
     """Draw the figures of a mission folder (summary.json, steps.parquet, plans.parquet) or of a
-    campaign folder (campaign.json, runs), into ``DIR/figures/`` with ``DIR/index.html``."""
+    campaign folder (campaign.json, runs), into ``DIR/figures/`` with ``DIR/index.html``.
+
+    A campaign's figures are drawn from streamed aggregates (:mod:`missionsim.report.streamed`)
+    with ``streamed=True``, or by default (None) when its runs table would not fit the report's
+    memory budget (:func:`missionsim.report.streamed.should_stream`); ``False`` holds it."""
     from missionsim.outputs import check_output_folder
 
     out = Path(directory)
     if (out / "campaign.json").is_file():
         check_output_folder(out, ("campaign",), "missionsim report")
-        return _campaign_report(out)
+        return _campaign_report(out, streamed)
     if (out / "summary.json").is_file():
         check_output_folder(out, ("mission",), "missionsim report")
         return _mission_report(out)
@@ -72,7 +76,7 @@ def _mission_report(out: Path) -> Report:
     return Report(index, [p for p, _ in made])
 
 
-def _campaign_report(out: Path) -> Report:
+def _campaign_report(out: Path, streamed: bool | None = None) -> Report:
     from missionsim.campaign.store import (
         STEPS_DIR,
         read_manifest,
@@ -81,10 +85,13 @@ def _campaign_report(out: Path) -> Report:
     from missionsim.campaign.summary import interval_caption, summarize
     from missionsim.report.figures import campaign_figures, fault_trajectories
     from missionsim.report.html import write_index
+    from missionsim.report.streamed import should_stream
 
     manifest = read_manifest(out)
     plugins.record_metrics(manifest.get("metrics"))  # a plugin's metrics, also uninstalled
     group_keys = manifest.get("group_keys", ["case"])
+    if streamed or (streamed is None and should_stream(out, manifest)):
+        return _streamed_campaign_report(out, manifest, forced=bool(streamed))
     runs = read_runs(out, manifest)  # runs.parquet, or what is on disk of an unfinished one
     if runs.empty:
         raise MissionsimError(f"{out}: the campaign has no finished runs yet")
@@ -114,6 +121,32 @@ def _campaign_report(out: Path) -> Report:
     tables = ["runs.parquet", "summary.csv", *(["paired.csv"] if spec.get("baseline") else []),
               *(design_tables(out) if design else [])]
     note = (f"{len(runs)} runs of {manifest.get('runs', len(runs))}; full tables: "
+            f"{', '.join(tables)}.  Summary: {interval_caption(list(summary.maps))}."
+            + "".join(f"  {n}." for n in notes))
+    index = write_index(out, title, made, compact_summary(summary, group_keys), note,
+                        settings=case_settings(manifest))
+    return Report(index, [p for p, _ in made])
+
+
+def _streamed_campaign_report(out: Path, manifest: dict, forced: bool) -> Report:
+    """The campaign report from one pass of aggregates (:mod:`missionsim.report.streamed`)."""
+    from missionsim.campaign.summary import interval_caption
+    from missionsim.report.html import write_index
+    from missionsim.report.streamed import budget_bytes, streamed_report, table_bytes
+
+    group_keys = manifest.get("group_keys", ["case"])
+    title = f"campaign {manifest.get('name', out.name)}"
+    figures = out / FIGURES_DIR
+    figures.mkdir(exist_ok=True)
+    made, summary, agg, notes = streamed_report(out, manifest, title, figures)
+    why = ("as asked (--streamed)" if forced else
+           f"since the runs table would take about {table_bytes(out, manifest) / 2**30:.1f} GiB "
+           f"held, over the report's budget of {budget_bytes() / 2**30:.1f} GiB")
+    tables = ["runs.parquet", "summary.csv"]
+    note = (f"Drawn from streamed aggregates {why}: one pass over the runs, per-case and per-map "
+            "moments (the summary's intervals are exact), quantile sketches for the boxes, a "
+            "sample of the runs for the dots.  "
+            f"{agg.rows} runs of {manifest.get('runs', agg.rows)}; full tables: "
             f"{', '.join(tables)}.  Summary: {interval_caption(list(summary.maps))}."
             + "".join(f"  {n}." for n in notes))
     index = write_index(out, title, made, compact_summary(summary, group_keys), note,
