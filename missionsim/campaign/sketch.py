@@ -31,6 +31,7 @@ Memory is at most ``k`` items per level: ``8·k·(H + 1)`` bytes, growing with l
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -107,7 +108,7 @@ class QuantileSketch:
         order = np.argsort(items, kind="stable")
         return items[order], np.cumsum(weights[order])
 
-    def quantile(self, q: float | np.ndarray) -> np.ndarray:
+    def quantile(self, q: float | Sequence[float] | np.ndarray) -> np.ndarray:
         """The ``q`` quantiles (0 ≤ q ≤ 1): the smallest value whose estimated rank reaches
         q·n; q = 0 and q = 1 give the exact minimum and maximum; NaN for an empty sketch."""
         qs = np.atleast_1d(np.asarray(q, dtype=float))

@@ -127,7 +127,7 @@ def sketch_box(sketch: QuantileSketch | None, mean: float, transform: Transform)
     nan = {k: math.nan for k in ("med", "q1", "q3", "whislo", "whishi", "mean")}
     if sketch is None or sketch.n == 0:
         return {**nan, "fliers": np.array([])}
-    q1, med, q3 = sketch.quantile([0.25, 0.5, 0.75])
+    q1, med, q3 = sketch.quantile(np.array([0.25, 0.5, 0.75]))
 
     def on(v):
         return transform.transform(np.reshape(np.asarray(v, dtype=float), (-1, 1))).ravel()
@@ -183,8 +183,8 @@ def plot_sketched(agg: Aggregates, summary: pd.DataFrame, metric: str, names: li
         patch.set_edgecolor(c)
     rng = np.random.default_rng(0)
     for i, c in enumerate(shown):
-        sample = agg.samples[i].get(metric, np.zeros(0)) if i < len(agg.samples) else []
-        v = np.asarray(sample, dtype=float)
+        sample = agg.samples[i].get(metric) if i < len(agg.samples) else None
+        v = np.zeros(0) if sample is None else np.asarray(sample, dtype=float)
         v = v[np.isfinite(v)]
         ax.scatter(i + rng.uniform(-0.18, 0.18, v.size), v, s=7, color=c, alpha=0.55, lw=0)
         if math.isfinite(means[i]):
@@ -194,11 +194,17 @@ def plot_sketched(agg: Aggregates, summary: pd.DataFrame, metric: str, names: li
                     va="center", fontsize=8, color="0.4")
     tick_labels(ax, names)
     ax.grid(axis="y", alpha=0.3)
-    eps = max([s.epsilon() for s in filled], default=0.0)
-    ax.set_title(f"{metric_label(metric)}\nboxes from quantile sketches (rank error ≤ "
-                 f"{100 * eps:.2g}% of the runs), dots: a sample of ≤ {SAMPLE} runs per case",
-                 fontsize=9)
+    ax.set_title(metric_label(metric), fontsize=10)
     return ax
+
+
+def sketch_note(agg: Aggregates) -> str:
+    """What the boxes and dots of the streamed figures are: the sketches' largest rank error
+    bound and the sample's size."""
+    eps = max([s.epsilon() for s in agg.sketches.values()], default=0.0)
+    boxes = ("boxes from quantile sketches, exact (every value held)" if eps == 0 else
+             f"boxes from quantile sketches (rank error ≤ {100 * eps:.2g}% of a case's runs)")
+    return f"{boxes}; dots: a sample of at most {SAMPLE} runs per case"
 
 
 def plot_success(summary: pd.DataFrame, names: list[str], ax: Any = None,
@@ -257,15 +263,15 @@ def streamed_figures(agg: Aggregates, summary: pd.DataFrame, group_keys: list[st
     per = f"{agg.rows // max(1, len(names))} per case"
     per += f": {units.pop()}" if len(units) == 1 else ""
     fig.suptitle(f"{title}: {agg.rows} runs, {per} (boxes: quartiles, whiskers: 1.5 IQR, "
-                 "diamonds: means) — drawn from streamed aggregates", fontsize=11)
+                 f"diamonds: means)\ndrawn from streamed aggregates: {sketch_note(agg)}",
+                 fontsize=11)
     made.append((out / "campaign.png", "Overview: distributions per case and success rate "
                  "(from streamed aggregates: quantile sketches, exact means, sampled dots)"))
     atomic_save_figure(fig, made[-1][0])
     for m in metrics:
         label = metric_label(m)
         ax = plot_sketched(agg, summary, m, names)
-        ax.set_title(f"{title}: {label} per case\n{ax.get_title().split(chr(10), 1)[1]}",
-                     fontsize=9)
+        ax.set_title(f"{title}: {label} per case\n{sketch_note(agg)}", fontsize=9)
         made.append((out / f"{m}.png", f"Distribution of {label} per case (quantile "
                      "sketches, sampled dots)"))
         atomic_save_figure(ax.figure, made[-1][0])
