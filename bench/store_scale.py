@@ -16,7 +16,17 @@ that step's (``ru_maxrss``: Python, numpy, pandas, pyarrow and the step):
 * ``resume``: ``RunStore.open(..., resume=True)`` and ``pending()``: every record checked, the
   runs still to do planned (none: a no-op resume);
 * ``assemble``: ``RunStore.assemble()``, ``runs.parquet`` written (and read back);
-* ``report``: ``missionsim.report.make_report`` of the folder (figures and index.html).
+* ``report``: ``missionsim.report.make_report`` of the folder (figures and index.html), as
+  ``missionsim report`` chooses (the table held below the budget);
+* ``report-held`` and ``report-streamed``: the same with the table held, or from streamed
+  aggregates (``--streamed``), whatever the size.
+
+Not among the default steps, ``synthesize`` writes the folder a ``write`` and an ``assemble``
+would leave, in seconds instead of the half hour they take at 10^6 on this machine: the store
+opened (manifest, ledger) and ``runs.parquet`` written directly, a window of 65536 runs at a
+time, with the columns and types of a table assembled from the same synthetic records (those
+of the first 1000 runs, through ``runs_frame``) and values drawn as ``synthetic_records`` draws
+them; for the ``report`` steps at 10^6 (``--steps load,synthesize,report-streamed``).
 
 The records are those a mission would give (every summary scalar, values drawn from a seeded
 generator), so the files have the sizes of real ones.  Prints, per step, wall seconds, CPU
@@ -56,6 +66,7 @@ sensor_range = 3
 CASES = {"time": (1.0, 0.0, 0.0), "terrain": (0.0, 1.0, 0.0), "prognosis": (0.0, 0.0, 1.0),
          "weighted": (0.2, 0.3, 0.5)}
 STEPS = ("load", "write", "resume", "assemble", "report")
+EXTRA_STEPS = ("synthesize", "report-held", "report-streamed")
 
 
 def write_inputs(folder: Path, runs: int) -> Path:
@@ -101,6 +112,73 @@ def synthetic_records(campaign):
                 summary[key] = float(rng.normal(10.0, 2.0))
         yield RunRecord(spec.index, spec.run_id, spec.case, spec.replication, spec.seed, "ok",
                         None, {k: float(v) for k, v in spec.overrides.items()}, summary)
+
+
+def synthesize(campaign, out: Path) -> int:
+    """``runs.parquet`` of every run written directly (see the module's docstring); its rows."""
+    import numpy as np
+    import pandas as pd
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from missionsim.campaign.shards import identity_arrays
+    from missionsim.campaign.store import RUNS_TABLE, RunStore
+    from missionsim.campaign.table import runs_frame
+
+    with RunStore.open(out, campaign, force=True):
+        pass  # the folder, its manifest and ledger, as a campaign leaves them
+    head = {}
+    for record in itertools.islice(synthetic_records(campaign), 1000):
+        head[record.index] = record.to_json()
+    model = runs_frame(head, campaign.override_keys, campaign.base)
+    schema = pa.Schema.from_pandas(model, preserve_index=False)
+    ids = identity_arrays(campaign)
+    n = len(ids["seed"])
+    overrides = {}
+    for case in dict.fromkeys(ids["case"][: min(n, 10_000)]):
+        first = int(np.flatnonzero(ids["case"] == case)[0])
+        overrides[case] = campaign.runs[first].overrides
+    rng = np.random.default_rng(7)
+    flags = ("covered_first", "covered_mid", "covered_last", "rul_alpha_lambda")
+    counts = ("replans", "infeasible_replans", "map_draws")
+    tmp = out / (RUNS_TABLE + ".tmp")
+    with pq.ParquetWriter(tmp, schema) as writer:
+        for a in range(0, n, 1 << 16):
+            b = min(n, a + (1 << 16))
+            m = b - a
+            failed = rng.random(m) < 0.01
+            cols = {}
+            for c in model.columns:
+                if c in ("case", "replication", "seed"):
+                    cols[c] = ids[c][a:b]
+                elif c == "status":
+                    cols[c] = np.where(failed, "failed", "ok")
+                elif c == "error":
+                    cols[c] = np.where(failed, "RuntimeError: a synthetic failure", None)
+                elif c == "run":
+                    cols[c] = np.arange(a, b)
+                elif c in campaign.override_keys:
+                    cols[c] = [float(overrides[k][c]) if c in overrides[k] else np.nan
+                               for k in ids["case"][a:b]]
+                elif c == "name":
+                    cols[c] = np.where(failed, None, "store-bench")
+                elif c == "outcome":
+                    cols[c] = np.where(failed, None, np.where(rng.random(m) < 0.9,
+                                                              "goal_reached", "fault_limit"))
+                elif c == "travel_steps":
+                    cols[c] = rng.integers(20, 60, m).astype(float)
+                elif c in counts:
+                    cols[c] = rng.integers(0, 9, m).astype(float)
+                elif c in flags:
+                    cols[c] = (rng.random(m) < 0.9).astype(float)
+                else:
+                    cols[c] = rng.normal(10.0, 2.0, m)
+                if model[c].dtype.kind == "f" and c not in campaign.override_keys:
+                    cols[c] = np.where(failed, np.nan, np.asarray(cols[c], dtype=float))
+            frame = pd.DataFrame(cols)[list(model.columns)]
+            writer.write_table(pa.Table.from_pandas(frame, schema=schema, preserve_index=False))
+    os.replace(tmp, out / RUNS_TABLE)
+    return n
 
 
 class Clock:
@@ -167,10 +245,13 @@ def run_step(step: str, path: Path, out: Path) -> dict:
             clock = Clock()  # the resume is its own step
             rows = len(store.assemble())
         result["rows"] = rows
-    elif step == "report":
+    elif step == "synthesize":
+        result["rows"] = synthesize(campaign, out)
+    elif step in ("report", "report-held", "report-streamed"):
         from missionsim.report import make_report
 
-        result["figures"] = len(make_report(out).figures)
+        streamed = {"report": None, "report-held": False, "report-streamed": True}[step]
+        result["figures"] = len(make_report(out, streamed=streamed).figures)
     clock.stop()
     result.update(seconds=clock.wall, cpu=clock.cpu, load=os.getloadavg()[0])
     result["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
@@ -192,7 +273,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", default="10000,100000,1000000",
                     help="comma-separated campaign sizes")
-    ap.add_argument("--steps", default=",".join(STEPS), help="comma-separated steps")
+    ap.add_argument("--steps", default=",".join(STEPS),
+                    help=f"comma-separated steps, of {', '.join(STEPS + EXTRA_STEPS)}")
     ap.add_argument("--keep", type=Path, help="keep the folders under this one")
     ap.add_argument("--json", type=Path, help="append one JSON line per step to this file")
     ap.add_argument("--one", nargs=3, metavar=("STEP", "CAMPAIGN", "OUT"), help=argparse.SUPPRESS)
