@@ -135,7 +135,7 @@ def synthesize(campaign, out: Path) -> int:
     ids = identity_arrays(campaign)
     n = len(ids["seed"])
     overrides = {}
-    for case in dict.fromkeys(ids["case"][: min(n, 10_000)]):
+    for case in pd.unique(ids["case"]):
         first = int(np.flatnonzero(ids["case"] == case)[0])
         overrides[case] = campaign.runs[first].overrides
     rng = np.random.default_rng(7)

@@ -127,14 +127,14 @@ def test_report_streamed_writes_the_figures_and_says_so(campaign_dir, tmp_path, 
     assert main(["report", str(out), "--streamed"]) == 0
     names = {"campaign.png", "fault_eom_true.png", "terrain_cost.png", "path_length.png",
              "mission_time.png", "success_rate.png", "sweep_fault_eom_true.png",
-             "sweep_success_rate.png", "sweep_accomplished.png"}
+             "sweep_success_rate.png", "sweep_accomplished.png", "calibration.png"}
     made = {p.name for p in (out / "figures").glob("*.png")}
     assert names <= made
     for png in (out / "figures").glob("*.png"):
         _looks_drawn(png)
     html = (out / "index.html").read_text()
     assert "Drawn from streamed aggregates as asked (--streamed)" in html
-    assert "Left out of this streamed report: the calibration" in html
+    assert "Left out of this streamed report" not in html  # no baseline, optimum, steps
     shown = re.findall(r"<img src='([^']+)'", html)
     assert sorted(shown) == sorted(f"figures/{n}" for n in made)
     assert "true fault at end [fault units]" in html  # the compact summary
@@ -215,3 +215,32 @@ def test_the_sample_does_not_depend_on_the_batches():
     ok = runs[(runs.case == first) & (runs.status == "ok")].run.to_numpy()
     assert np.array_equal(np.sort(a.samples[0]["run"]),
                           np.sort(ok[np.argsort(run_keys(ok))[:2000]]))
+
+
+def test_the_streamed_calibration_is_the_held_one_while_the_sketches_are_exact(campaign_dir):
+    """Below a sketch's capacity nothing is compacted: the reliability curves and histograms
+    drawn from the sketches are those of the values, line for line."""
+    from missionsim.report.calibration import draw_campaign_calibration
+
+    manifest = read_manifest(campaign_dir)
+    keys = manifest["group_keys"]
+    agg = aggregate(runs_batches(campaign_dir, manifest, rows=5), keys,
+                    manifest["override_keys"], streamed_report.sketched_metrics(manifest))
+    assert streamed_report.has_calibration(agg)
+    assert all(s.rank_error == 0 for s in agg.sketches.values())
+    names = streamed_report._names(agg, keys)
+    got = streamed_report.draw_calibration(agg, agg.summary(), names, "t", 0.95)
+    want = draw_campaign_calibration(read_runs(campaign_dir, manifest), keys, "t", 0.95)
+    for a, b in zip(got.axes[:3], want.axes[:3]):  # the reliability panels
+        lines_a = [(ln.get_label(), ln.get_ydata()) for ln in a.get_lines()]
+        lines_b = [(ln.get_label(), ln.get_ydata()) for ln in b.get_lines()]
+        assert len(lines_a) == len(lines_b) > 2
+        for (la, ya), (lb, yb) in zip(lines_a, lines_b):
+            assert la == lb
+            assert np.allclose(np.asarray(ya, float), np.asarray(yb, float))
+    for a, b in zip(got.axes[3:6], want.axes[3:6]):  # the histograms: the same bin heights
+        heights_b = [np.round(p.get_path().vertices[:, 1], 9) for p in b.patches]
+        heights_a = [np.round(p.get_path().vertices[:, 1], 9) for p in a.patches]
+        assert len(heights_a) == len(heights_b) > 0
+        for ha, hb in zip(heights_a, heights_b):
+            assert set(ha) == set(hb)
