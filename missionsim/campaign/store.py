@@ -34,7 +34,7 @@ import os
 import re
 import shutil
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from types import TracebackType
 from typing import Any
@@ -725,28 +725,35 @@ def _unassembled(out: Path, manifest: dict[str, Any]) -> Any:
     return RunsTable([*sources, *([journal] if journal else [])], n, override_keys, base)
 
 
-def runs_batches(out: Path, manifest: dict[str, Any], columns: list[str] | None = None,
+def runs_batches(out: Path, manifest: dict[str, Any],
+                 columns: Callable[[str, Any], bool] | None = None,
                  rows: int = 1 << 16) -> Iterator[pd.DataFrame]:
     """The runs :func:`read_runs` gives, as DataFrames of at most about ``rows`` runs in run
-    order, with the ``columns`` of them the table has (None: all), never the whole table at
-    once (:mod:`missionsim.campaign.streamed`): ``runs.parquet``'s batches (its identity,
-    statuses and distinct run indices checked as :func:`read_runs_table` does), else the
-    windows of the shards."""
+    order, with the columns ``columns(name, arrow type)`` keeps (None: all; ``status`` and
+    ``run`` always), never the whole table at once (:mod:`missionsim.campaign.streamed`):
+    ``runs.parquet``'s batches (its identity, statuses and distinct run indices checked as
+    :func:`read_runs_table` does), else the windows of the shards."""
     import pyarrow
     import pyarrow.parquet as pq
+
+    def wanted(schema: pyarrow.Schema) -> list[str]:
+        return [f.name for f in schema if columns is None or f.name in ("status", RUN)
+                or columns(f.name, f.type)]
 
     path = out / RUNS_TABLE
     if not path.is_file():
         table = _unassembled(out, manifest)
         if isinstance(table, pd.DataFrame):
-            yield table[[c for c in table.columns if columns is None or c in columns]]
+            numeric = {c: pd.api.types.is_numeric_dtype(table[c])
+                       and not pd.api.types.is_bool_dtype(table[c]) for c in table.columns}
+            yield table[[c for c in table.columns if columns is None or c in ("status", RUN)
+                         or columns(c, pyarrow.float64() if numeric[c] else pyarrow.string())]]
             return
         from missionsim.campaign.assembly import ShardChanged
 
         try:
             for window in table.windows():
-                keep = [c for c in window.column_names if columns is None or c in columns]
-                yield window.select(keep).to_pandas()
+                yield window.select(wanted(window.schema)).to_pandas()
         except ShardChanged as e:
             raise ResultError(f"{e}: changed while it was read; read the folder again") from None
         return
@@ -756,14 +763,16 @@ def runs_batches(out: Path, manifest: dict[str, Any], columns: list[str] | None 
                            f"rewrites it with {option('resume')})")
 
     try:
-        parquet = pq.ParquetFile(path)
+        # not pre-buffered: pyarrow would keep every row group's bytes it read until the end
+        # (the whole file: 190 MB of 10^6 runs), where a batch at a time is wanted
+        parquet = pq.ParquetFile(path, pre_buffer=False)
         names = parquet.schema_arrow.names
         missing = [c for c in [*IDENTITY, RUN] if c not in names]
         if missing:
             raise bad(f"has no column {missing[0]!r}")
         if not pyarrow.types.is_integer(parquet.schema_arrow.field(RUN).type):
             raise bad(f"its {RUN!r} column is not distinct whole run indices")
-        keep = [c for c in names if columns is None or c in columns or c in ("status", RUN)]
+        keep = wanted(parquet.schema_arrow)
         seen = np.zeros(0, dtype=bool)
         for batch in parquet.iter_batches(batch_size=rows, columns=keep):
             frame = batch.to_pandas()
@@ -779,6 +788,6 @@ def runs_batches(out: Path, manifest: dict[str, Any], columns: list[str] | None 
             seen[run] = True
             if "case" in frame and not frame["case"].map(lambda v: isinstance(v, str)).all():
                 raise bad("its 'case' column is not text")
-            yield frame[[c for c in frame.columns if columns is None or c in columns]]
+            yield frame
     except (OSError, ValueError, pyarrow.ArrowException) as e:
         raise bad(f"cannot read it as parquet ({type(e).__name__}: {e})") from None

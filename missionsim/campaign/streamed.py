@@ -23,8 +23,9 @@ the groups × maps × metrics (the design), the sketches with log(runs), not wit
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -309,6 +310,20 @@ def _proportion_ci(hits: np.ndarray, count: np.ndarray, clustered: bool) -> tupl
     deff = max(1.0, var / srs) if srs > 0 else 1.0
     n_eff = n / deff * (t975(n - 1) / t975(g - 1)) ** 2
     return wilson(p * n_eff, n_eff)
+
+
+def needed(group_keys: Sequence[str]) -> Callable[[str, Any], bool]:
+    """The columns of the runs table the aggregates read (for :func:`store.runs_batches`): the
+    group keys, the maps, the identity the summary counts with, the numeric ones."""
+    import pyarrow as pa
+
+    named = {"case", "status", "outcome", "run", *group_keys}
+
+    def keep(name: str, typ: Any) -> bool:
+        numeric = pa.types.is_integer(typ) or pa.types.is_floating(typ)
+        return name in named or name.startswith(MAP_PREFIX) or numeric
+
+    return keep
 
 
 def aggregate(batches: Iterable[pd.DataFrame], group_keys: Sequence[str],

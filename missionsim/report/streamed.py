@@ -414,7 +414,6 @@ def left_out(agg: Aggregates, manifest: dict, out: Path) -> list[str]:
     from missionsim.campaign.store import STEPS_DIR
 
     spec = manifest.get("report") or {}
-    columns = set(agg.columns)
     lines = []
     if manifest.get("design"):
         lines.append(LEFT_OUT["design"])
@@ -437,11 +436,11 @@ def streamed_report(out: Path, manifest: dict, title: str, figures: Path,
     """One pass over the runs of ``out``; the figures made, the summary, the aggregates and the
     index's lines on what was left out."""
     from missionsim.campaign.store import runs_batches
-    from missionsim.campaign.streamed import aggregate
+    from missionsim.campaign.streamed import aggregate, needed
     from missionsim.errors import MissionsimError
 
     group_keys = manifest.get("group_keys", ["case"])
-    agg = aggregate(runs_batches(out, manifest), group_keys, manifest.get("override_keys", []),
+    agg = aggregate(runs_batches(out, manifest, needed(group_keys)), group_keys, manifest.get("override_keys", []),
                     sketched_metrics(manifest), progress=progress)
     if agg.rows == 0:
         raise MissionsimError(f"{out}: the campaign has no finished runs yet")
