@@ -23,6 +23,7 @@ from missionsim.campaign.streamed import aggregate, run_keys
 from missionsim.campaign.summary import summarize
 from missionsim.cli import main
 from missionsim.report import streamed as streamed_report
+from missionsim.report import streamed_calibration
 from missionsim.report.figures import box_stats
 
 
@@ -226,10 +227,10 @@ def test_the_streamed_calibration_is_the_held_one_while_the_sketches_are_exact(c
     keys = manifest["group_keys"]
     agg = aggregate(runs_batches(campaign_dir, manifest, rows=5), keys,
                     manifest["override_keys"], streamed_report.sketched_metrics(manifest))
-    assert streamed_report.has_calibration(agg)
+    assert streamed_calibration.has_calibration(agg)
     assert all(s.rank_error == 0 for s in agg.sketches.values())
     names = streamed_report._names(agg, keys)
-    got = streamed_report.draw_calibration(agg, agg.summary(), names, "t", 0.95)
+    got = streamed_calibration.draw_calibration(agg, agg.summary(), names, "t", 0.95)
     want = draw_campaign_calibration(read_runs(campaign_dir, manifest), keys, "t", 0.95)
     for a, b in zip(got.axes[:3], want.axes[:3]):  # the reliability panels
         lines_a = [(ln.get_label(), ln.get_ydata()) for ln in a.get_lines()]
@@ -244,3 +245,38 @@ def test_the_streamed_calibration_is_the_held_one_while_the_sketches_are_exact(c
         assert len(heights_a) == len(heights_b) > 0
         for ha, hb in zip(heights_a, heights_b):
             assert set(ha) == set(hb)
+
+
+def test_the_streamed_rul_figure_is_the_held_one_on_a_small_table():
+    """Missions at end of life on several maps: the α-λ bars with their intervals and the
+    medians of the RUL coverage and horizon are the held figure's (sample and sketches hold
+    every run here)."""
+    from missionsim.report.calibration import draw_rul_calibration
+
+    rng = np.random.default_rng(2)
+    n = 60
+    eol = rng.random(n) < 0.6
+    runs = pd.DataFrame({
+        "case": np.where(np.arange(n) % 2, "a", "b"), "replication": np.arange(n),
+        "seed": np.arange(n), "status": "ok", "error": None, "map.seed": np.arange(n) % 5,
+        "outcome": np.where(eol, "end_of_life", "goal_reached"),
+        "rul_alpha_lambda": np.where(eol, (rng.random(n) < 0.7).astype(float), np.nan),
+        "rul_coverage": np.where(eol, rng.random(n), np.nan),
+        "rul_horizon": np.where(eol, rng.uniform(0, 300, n), np.nan), "run": np.arange(n)})
+    agg = aggregate(_frames(runs, 7), ["case"], (), streamed_report.sketched_metrics({}))
+    names = streamed_report._names(agg, ["case"])
+    assert streamed_calibration.eol_missions(agg) == int(eol.sum())
+    got = streamed_calibration.draw_rul(agg, agg.summary(), names, "t", "note")
+    want = draw_rul_calibration(runs, ["case"], "t")
+    bars = [[(p.get_height(), p.get_x()) for p in ax.patches] for ax in (got.axes[0],
+                                                                         want.axes[0])]
+    assert np.allclose(bars[0], bars[1]) and len(bars[0]) == 2
+    ya = [np.asarray(ln.get_ydata(), float) for ln in got.axes[0].get_lines()]
+    yb = [np.asarray(ln.get_ydata(), float) for ln in want.axes[0].get_lines()]
+    assert len(ya) == len(yb) > 0 and all(np.allclose(u, v) for u, v in zip(ya, yb))
+    for ax, column in zip(got.axes[1:], ("rul_coverage", "rul_horizon")):
+        medians = [float(ln.get_ydata()[0]) for ln in ax.get_lines()]
+        # the sketch's median is the lower middle value (inverted CDF), not numpy's midpoint
+        want_medians = [np.quantile(runs.loc[(runs.case == c) & eol, column], 0.5,
+                                    method="inverted_cdf") for c in ("b", "a")]
+        assert np.allclose(medians, want_medians)

@@ -10,12 +10,13 @@ streamed.Aggregates`; from them:
 * the overview, one figure per metric and the success rate: boxes from quantile sketches (their
   rank error bound on the figure), means exact, the dots a hashed sample of at most
   :data:`~missionsim.campaign.streamed.SAMPLE` runs per case, said so on the figure;
-* the calibration figure (reliability curves and PIT histograms from sketches of the PITs);
+* the calibration figure (reliability curves and PIT histograms from sketches of the PITs)
+  and the RUL figure (the α-λ share exact, coverage and horizon as sampled dots and medians);
 * the sweep figures (from the summary alone).
 
 Left out, each with a line in the index saying why: the figures that need every run at once
 (the paired differences against a baseline, the damage against its full-knowledge optimum,
-the RUL calibration, the true fault over time of ``--steps``, a design's figures).
+the true fault over time of ``--steps``, a design's figures).
 docs/design.md, *The streamed report*, says why.
 """
 
@@ -57,8 +58,6 @@ LEFT_OUT = {
     "paired": "the paired differences against the baseline need every run of both cases at "
               "once (paired.csv is not written)",
     "optimum": "the damage against its full-knowledge optimum needs a planner run per run",
-    "calibration": "the RUL calibration (α-λ accuracy, prognostic horizon) needs every "
-                   "run's RUL predictions",
     "steps": "the true fault over time needs every tick of every run (steps/)",
     "design": "a design's figures (sensitivity, Pareto front, simplex) need every run",
 }
@@ -315,98 +314,8 @@ def sketched_metrics(manifest: dict) -> list[str]:
     declared = [m.name for m in plugins.declared_metrics()
                 if m.table and m.name not in plugins_builtin()]
     return list(dict.fromkeys([*METRICS, *declared, "accomplished",
-                               *(f"pit_{w}" for w, _ in WHERE)]))
-
-
-def has_calibration(agg: Aggregates) -> bool:
-    """Whether the runs recorded PITs (a sketch of each replan's holds some)."""
-    from missionsim.report.calibration import WHERE
-
-    return all(any(s.n for (_, m), s in agg.sketches.items() if m == f"pit_{w}")
-               for w, _ in WHERE)
-
-
-def calibration_figure(agg: Aggregates, summary: pd.DataFrame, names: list[str], title: str,
-                       risk: float, path: Path) -> Path:
-    """Draw :func:`draw_calibration` into the PNG file ``path``."""
-    atomic_save_figure(draw_calibration(agg, summary, names, title, risk), path)
-    return path
-
-
-def draw_calibration(agg: Aggregates, summary: pd.DataFrame, names: list[str], title: str,
-                     risk: float) -> Any:
-    """:func:`missionsim.report.calibration.draw_campaign_calibration` from the PIT sketches:
-    each reliability curve is a sketch's estimated ranks at the levels (within its rank error),
-    each histogram the differences of its ranks at the bin edges; the FVaR coverage and its
-    interval are the summary's (``covered_*``, exact)."""
-    from missionsim.report.calibration import BINS, LEVELS, WHERE, binomial_band
-
-    colours = case_colours(len(names))
-    rows = math.ceil(len(names) / 4)
-    fig = figure_or_new(None, (15.0, 9.0 + 0.22 * rows))
-    axes = fig.subplots(2, 3)
-    cases: dict[str, Any] = {}
-    eps = 0.0
-    for j, (where, heading) in enumerate(WHERE):
-        ax, hist = axes[0, j], axes[1, j]
-        keys: list = []
-        sketches = [agg.sketches.get((g, f"pit_{where}")) for g in range(len(names))]
-        sizes = [s.n for s in sketches if s is not None and s.n]
-        if sizes:
-            lo, hi = binomial_band(min(sizes))
-            keys.append(ax.fill_between(LEVELS, lo, hi, color="0.6", alpha=0.3, lw=0,
-                                        label=f"binomial 95% band (n = {min(sizes)})"))
-        keys += ax.plot([0, 1], [0, 1], color="black", lw=1.0, ls="--", label="calibrated")
-        for name, sketch, c in zip(names, sketches, colours):
-            if sketch is None or not sketch.n:
-                continue
-            eps = max(eps, sketch.epsilon())
-            curve = sketch.rank(LEVELS) / sketch.n
-            label = f"{name.replace(chr(10), ' ')} ({sketch.n} missions)"
-            (line,) = ax.plot(LEVELS, curve, color=c, lw=1.6, label=label)
-            cases.setdefault(label, line)
-            below = np.r_[0.0, sketch.rank(BINS[1:-1]), sketch.n]
-            hist.stairs(np.diff(below) / (sketch.n * np.diff(BINS)), BINS, color=c, lw=1.6)
-        column = f"covered_{where}"
-        for i, c in enumerate(colours):
-            if f"{column}_mean" not in summary:
-                break
-            share, low, high = (float(summary[f"{column}{k}"].iloc[i])
-                                for k in ("_mean", "_ci95_low", "_ci95_high"))
-            if math.isfinite(share) and math.isfinite(low):
-                ax.errorbar(risk, share, yerr=[[share - low], [high - share]], fmt="o",
-                            color=c, mec="black", capsize=4, ms=6, zorder=5)
-        keys += ax.plot([], [], "o", color="0.5", mec="black",
-                        label=f"FVaR{100 * risk:g} coverage (Wilson 95%, by map)")
-        ax.set_xlim(0, 1)
-        ax.set_ylim(0, 1.02)
-        ax.set_xlabel("nominal level α [probability]")
-        ax.set_ylabel("missions with PIT ≤ α [fraction]")
-        ax.set_title(f"reliability at the {heading}", fontsize=10)
-        ax.grid(alpha=0.3)
-        ax.legend(handles=keys, loc="lower right", fontsize=7)
-        hist.axhline(1.0, color="black", lw=1.0, ls="--", label="uniform (calibrated)")
-        hist.set_xlim(0, 1)
-        hist.set_xlabel("PIT of the true end-of-mission fault [probability]")
-        hist.set_ylabel("density [1 / probability]")
-        hist.set_title(f"PIT histogram at the {heading} (10 bins)", fontsize=10)
-        hist.grid(alpha=0.3)
-        hist.legend(loc="upper center", fontsize=7)
-    if cases:
-        fig.legend(list(cases.values()), list(cases), loc="outside lower center",
-                   ncol=min(4, len(cases)), fontsize=8, title="case (one line each)")
-    bound = "exact" if eps == 0 else f"within {100 * eps:.2g}% of a case's missions"
-    fig.suptitle(f"{title}: calibration of the predicted end-of-mission fault (PIT: F(true end "
-                 "fault); missions that reached the goal)\ndrawn from streamed aggregates: "
-                 f"curves and histograms from quantile sketches ({bound})", fontsize=11)
-    return fig
-
-
-def _risk(agg: Aggregates, manifest: dict) -> float:
-    """The nominal α of FVaR: the base scenario's, or the one every group sets."""
-    risk = float((manifest.get("base", {}).get("prognosis") or {}).get("risk", 0.95))
-    values = {float(r["prognosis.risk"]) for r in agg.first_rows if "prognosis.risk" in r}
-    return values.pop() if len(values) == 1 else risk
+                               *(f"pit_{w}" for w, _ in WHERE), "rul_coverage",
+                               "rul_horizon"]))
 
 
 def left_out(agg: Aggregates, manifest: dict, out: Path) -> list[str]:
@@ -421,9 +330,6 @@ def left_out(agg: Aggregates, manifest: dict, out: Path) -> list[str]:
         lines.append(LEFT_OUT["paired"])
     if spec.get("optimum"):
         lines.append(LEFT_OUT["optimum"])
-    metrics = agg.metrics or []
-    if "rul_coverage" in metrics and agg.moments.count[:, metrics.index("rul_coverage")].any():
-        lines.append(LEFT_OUT["calibration"])
     steps = out / STEPS_DIR
     if not manifest.get("design") and steps.is_dir() and any(steps.glob("*.parquet")):
         lines.append(LEFT_OUT["steps"])
@@ -446,11 +352,26 @@ def streamed_report(out: Path, manifest: dict, title: str, figures: Path,
         raise MissionsimError(f"{out}: the campaign has no finished runs yet")
     summary = agg.summary()
     made = streamed_figures(agg, summary, group_keys, title, figures)
+    from missionsim.report.streamed_calibration import (
+        calibration_figure,
+        draw_rul,
+        eol_missions,
+        has_calibration,
+        risk_of,
+    )
+
     if has_calibration(agg):
         path = calibration_figure(agg, summary, _names(agg, group_keys), title,
-                                  _risk(agg, manifest), figures / "calibration.png")
+                                  risk_of(agg, manifest), figures / "calibration.png")
         made.append((path, "Calibration of the predicted end-of-mission fault: reliability "
                      "diagrams and PIT histograms at the first, middle and last replan, from "
                      "quantile sketches of the PITs; FVaR coverage at the nominal α (exact)"))
+    if eol_missions(agg):
+        path = figures / "rul_calibration.png"
+        atomic_save_figure(draw_rul(agg, summary, _names(agg, group_keys), title,
+                                    sketch_note(agg)), path)
+        made.append((path, "The predicted RUL where the constraint bound (end of life): α-λ "
+                     "accuracy, RUL coverage and prognostic horizon per case (dots: a sample "
+                     "of the runs, bars: medians from sketches)"))
     made += sweep_figures(agg, summary, manifest, title, figures)
     return made, summary, agg, left_out(agg, manifest, out)
