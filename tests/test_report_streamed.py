@@ -90,7 +90,14 @@ def campaign_dir(tmp_path_factory):
     path = write_campaign(folder, TWO_CASES + '[sweep]\n"estimator.guess" = [0.4, 0.55]\n',
                           replications=4, maps=2)
     out = folder / "out"
-    assert main(["campaign", str(path), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    from missionsim.campaign import shards, store
+
+    with pytest.MonkeyPatch.context() as mp:  # shards of 5 runs: three, and a record in runs/
+        mp.setattr(shards, "SHARD_RUNS", 5)
+        mp.setattr(store, "FLUSH_SECONDS", 1e9)
+        assert main(["campaign", str(path), "--out", str(out), "--workers", "1",
+                     "--quiet"]) == 0
+    assert len(list((out / "shards").glob("*.parquet"))) == 3
     return out
 
 
@@ -113,6 +120,10 @@ def test_a_campaigns_streamed_summary_from_the_table_and_from_the_shards(campaig
     (partial / "runs.parquet").unlink()
     agg, held = _streamed_summary(partial, rows=5)
     assert agg.rows == 16
+    _assert_same_summary(agg.summary(), held)
+    shutil.rmtree(partial / "shards")  # the records of runs/ alone (a folder before a shard)
+    agg, held = _streamed_summary(partial)
+    assert agg.rows == int(held.runs.sum()) == 1  # 16 runs: three shards of 5 and one record
     _assert_same_summary(agg.summary(), held)
 
 
