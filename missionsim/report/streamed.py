@@ -110,7 +110,7 @@ def table_bytes(out: Path, manifest: dict) -> int:
         rows += sum(1 for e in os.scandir(out / RUNS_DIR) if e.name.endswith(".json"))
     except OSError:
         pass
-    return int(rows * RUN_BYTES * HELD_PER_BYTE / 1.0)
+    return int(rows * RUN_BYTES * HELD_PER_BYTE)
 
 
 def should_stream(out: Path, manifest: dict) -> bool:
@@ -255,8 +255,7 @@ def streamed_figures(agg: Aggregates, summary: pd.DataFrame, group_keys: list[st
     for ax in axes.flat[len(overview):4]:
         ax.set_visible(False)
     plot_success(summary, names, ax=axes.flat[4])
-    if "accomplished" in metrics or ("accomplished" in agg.sketched
-                                     and "accomplished" in (agg.metrics or [])):
+    if "accomplished" in agg.sketched and "accomplished" in (agg.metrics or []):
         plot_sketched(agg, summary, "accomplished", names, ax=axes.flat[5])
     else:
         axes.flat[5].set_visible(False)
