@@ -36,6 +36,7 @@ import os
 import re
 import shutil
 import time
+from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 from types import TracebackType
@@ -783,6 +784,21 @@ def read_runs(out: Path, manifest: dict[str, Any]) -> pd.DataFrame:
     nothing is moved."""
     if (out / RUNS_TABLE).is_file():
         return read_runs_table(out / RUNS_TABLE)
+    from missionsim.campaign.assembly import ShardChanged
+
+    table = _unassembled(out, manifest)
+    if not isinstance(table, pd.DataFrame):
+        try:
+            return table.to_pandas()
+        except ShardChanged as e:
+            raise ResultError(f"{e}: changed while it was read; read the folder again") from None
+    return table
+
+
+def _unassembled(out: Path, manifest: dict[str, Any]) -> Any:
+    """The runs of a folder without ``runs.parquet``: a DataFrame of the records of ``runs/``
+    when no shard is indexed, else a streamed :class:`~missionsim.campaign.assembly.RunsTable`
+    of the shards whose bytes are their index entry's and the records."""
     override_keys, base = manifest.get("override_keys", []), manifest.get("base", {})
     index, _ = shard_store.read_index(out)
     if index is None or not index["shards"]:
@@ -805,8 +821,72 @@ def read_runs(out: Path, manifest: dict[str, Any]) -> pd.DataFrame:
     journal = records_source(list(read_records(out).values()))
     n = max([int(manifest.get("runs") or 0), *(int(s.runs.max()) + 1 for s in sources
                                                 if len(s.runs))])
+    return RunsTable([*sources, *([journal] if journal else [])], n, override_keys, base)
+
+
+def runs_batches(out: Path, manifest: dict[str, Any],
+                 columns: Callable[[str, Any], bool] | None = None,
+                 rows: int = 1 << 16) -> Iterator[pd.DataFrame]:
+    """The runs :func:`read_runs` gives, as DataFrames of at most about ``rows`` runs in run
+    order, with the columns ``columns(name, arrow type)`` keeps (None: all; ``status`` and
+    ``run`` always), never the whole table at once (:mod:`missionsim.campaign.streamed`):
+    ``runs.parquet``'s batches (its identity, statuses and distinct run indices checked as
+    :func:`read_runs_table` does), else the windows of the shards."""
+    import pyarrow
+    import pyarrow.parquet as pq
+
+    def wanted(schema: pyarrow.Schema) -> list[str]:
+        return [f.name for f in schema if columns is None or f.name in ("status", RUN)
+                or columns(f.name, f.type)]
+
+    path = out / RUNS_TABLE
+    if not path.is_file():
+        table = _unassembled(out, manifest)
+        if isinstance(table, pd.DataFrame):
+            numeric = {c: pd.api.types.is_numeric_dtype(table[c])
+                       and not pd.api.types.is_bool_dtype(table[c]) for c in table.columns}
+            yield table[[c for c in table.columns if columns is None or c in ("status", RUN)
+                         or columns(c, pyarrow.float64() if numeric[c] else pyarrow.string())]]
+            return
+        from missionsim.campaign.assembly import ShardChanged
+
+        try:
+            for window in table.windows():
+                yield window.select(wanted(window.schema)).to_pandas()
+        except ShardChanged as e:
+            raise ResultError(f"{e}: changed while it was read; read the folder again") from None
+        return
+
+    def bad(why: str) -> ResultError:
+        return ResultError(f"{path}: {why}; not a runs table of missionsim's (a campaign "
+                           f"rewrites it with {option('resume')})")
+
     try:
-        return RunsTable([*sources, *([journal] if journal else [])], n, override_keys,
-                         base).to_pandas()
-    except ShardChanged as e:
-        raise ResultError(f"{e}: changed while it was read; read the folder again") from None
+        # not pre-buffered: pyarrow would keep every row group's bytes it read until the end
+        # (the whole file: 190 MB of 10^6 runs), where a batch at a time is wanted
+        parquet = pq.ParquetFile(path, pre_buffer=False)
+        names = parquet.schema_arrow.names
+        missing = [c for c in [*IDENTITY, RUN] if c not in names]
+        if missing:
+            raise bad(f"has no column {missing[0]!r}")
+        if not pyarrow.types.is_integer(parquet.schema_arrow.field(RUN).type):
+            raise bad(f"its {RUN!r} column is not distinct whole run indices")
+        keep = wanted(parquet.schema_arrow)
+        seen = np.zeros(0, dtype=bool)
+        for batch in parquet.iter_batches(batch_size=rows, columns=keep):
+            frame = batch.to_pandas()
+            if not frame["status"].isin(["ok", "failed"]).all():
+                raise bad("has a status other than 'ok' or 'failed'")
+            run = frame[RUN].to_numpy()
+            if len(run) and (run.min() < 0 or len(np.unique(run)) < len(run)):
+                raise bad(f"its {RUN!r} column is not distinct whole run indices")
+            if len(run) and run.max() >= seen.size:
+                seen = np.concatenate([seen, np.zeros(int(run.max()) + 1 - seen.size, bool)])
+            if seen[run].any():
+                raise bad(f"its {RUN!r} column is not distinct whole run indices")
+            seen[run] = True
+            if "case" in frame and not frame["case"].map(lambda v: isinstance(v, str)).all():
+                raise bad("its 'case' column is not text")
+            yield frame
+    except (OSError, ValueError, pyarrow.ArrowException) as e:
+        raise bad(f"cannot read it as parquet ({type(e).__name__}: {e})") from None
