@@ -17,7 +17,9 @@ that step's (``ru_maxrss``: Python, numpy, pandas, pyarrow and the step):
 * ``resume``: ``RunStore.open(..., resume=True)`` and ``pending()``: every record checked, the
   runs still to do planned (none: a no-op resume);
 * ``assemble``: ``RunStore.assemble()``, ``runs.parquet`` written (and read back);
-* ``report``: ``missionsim.report.make_report`` of the folder (figures and index.html).
+* ``report``: ``missionsim.report.make_report`` of the folder (figures and index.html);
+* ``draws`` (not run unless named): the ``[sample]`` draws alone, ``expansion.expand`` of the
+  runs, and a SHA-256 of every drawn value (printed) to compare two checkouts.
 
 ``--sample`` adds a ``[sample]`` of two keys (a lognormal ``fault.p1`` and a uniform integer
 ``vehicle.sensor_range``), drawn for every run when the campaign loads.  ``--with-steps``
@@ -61,7 +63,7 @@ sensor_range = 3
 
 CASES = {"time": (1.0, 0.0, 0.0), "terrain": (0.0, 1.0, 0.0), "prognosis": (0.0, 0.0, 1.0),
          "weighted": (0.2, 0.3, 0.5)}
-STEPS = ("load", "write", "resume", "assemble", "report")
+STEPS = ("load", "write", "resume", "assemble", "report")  # and "draws" (see draws_step)
 
 
 SAMPLE = ['[sample]', '"fault.p1" = { dist = "lognorm", s = 0.2, scale = 1.5e-4 }',
@@ -148,6 +150,8 @@ def run_step(step: str, path: Path, out: Path) -> dict:
 
     from missionsim.campaign.spec import load_campaign
 
+    if step == "draws":
+        return draws_step(path)
     clock = Clock()
     saved = path.parent / "campaign.pickle"
     if step == "load" or not saved.is_file():
@@ -197,6 +201,30 @@ def run_step(step: str, path: Path, out: Path) -> dict:
     result.update(seconds=clock.wall, cpu=clock.cpu, load=os.getloadavg()[0])
     result["peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     return result
+
+
+def draws_step(path: Path) -> dict:
+    """The ``[sample]`` draws alone: ``expansion.expand`` of the campaign's runs, timed, after
+    loading the campaign with one replication a case (its runs' validation not timed)."""
+    import hashlib
+    import re
+
+    from missionsim.campaign import expansion
+    from missionsim.campaign.spec import load_campaign
+
+    text = path.read_text()
+    reps = int(re.search(r"^replications = (\d+)$", text, re.M).group(1))  # type: ignore[union-attr]
+    small = path.parent / "campaign-one.toml"
+    small.write_text(text.replace(f"replications = {reps}", "replications = 1"))
+    c = load_campaign(small)
+    clock = Clock()
+    runs = expansion.expand(c.cases, c.sweep, c.linked, c.sample, reps, c.seed, c.maps,
+                            c.common_random_numbers)
+    clock.stop()
+    values = json.dumps({k: [repr(v) for v in vs] for k, vs in runs.drawn.items()})
+    return {"runs": len(runs), "seconds": clock.wall, "cpu": clock.cpu,
+            "load": os.getloadavg()[0], "values_sha256": hashlib.sha256(values.encode()).hexdigest()[:16],
+            "peak_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}
 
 
 def folder_size(out: Path) -> tuple[int, int]:
@@ -252,7 +280,9 @@ def main() -> None:
                 print(f"{result['runs']:>9} {step:>9} {result['seconds']:>9.2f} "
                       f"{result.get('cpu', float('nan')):>8.2f} "
                       f"{result.get('load', float('nan')):>5.1f} "
-                      f"{result['peak_mb']:>8.0f} {disk / 1e6:>8.1f} {files:>8}", flush=True)
+                      f"{result['peak_mb']:>8.0f} {disk / 1e6:>8.1f} {files:>8}"
+                      + (f"  values {result['values_sha256']}" if "values_sha256" in result
+                         else ""), flush=True)
                 if args.json:
                     with args.json.open("a") as fh:
                         fh.write(json.dumps(result) + "\n")
