@@ -4,7 +4,15 @@ missionsim is installed; from a bare source tree this registers them instead.
 The suite runs on pytest-xdist workers (``-n 2`` in pyproject's ``addopts``; ``-n 0`` runs it in
 one process).  Before the workers start, the controller warms numba's on-disk cache once with
 small missions of the common kernels, so that the workers load them instead of both compiling
-the same ones at once.
+the same ones at once.  The warm-up runs while the workers start and collect; the controller
+hands out the first test once it has finished.
+
+Python's bytecode is written (``sys.dont_write_bytecode = False``, also for the subprocesses),
+even where ``PYTHONDONTWRITEBYTECODE`` is set: without the ``__pycache__`` files every pytest
+process (the controller, each worker, each ``python -m pytest`` or ``python -m missionsim`` a test
+starts) compiles missionsim's source again and pytest rewrites the assertions of every test
+module again, ~7 s of CPU in each collecting process.  They go where Python always puts them
+(``__pycache__`` folders, ignored by git) and change nothing that runs.
 """
 
 from __future__ import annotations
@@ -16,6 +24,9 @@ import textwrap
 from pathlib import Path
 
 import pytest
+
+sys.dont_write_bytecode = False
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
 #: Small missions whose kernels most tests use: the default (corner graph, EKF), Field D*, the
 #: particle filter, sampled unseen terrain.
@@ -37,7 +48,28 @@ def pytest_configure(config):
     if not any(getattr(p, "__name__", None) == "missionsim.testing" for p in pm.get_plugins()):
         pm.import_plugin("missionsim.testing")
     if _is_xdist_controller(config):
-        _warm_compiled_cache()
+        config._missionsim_warm_up = _warm_compiled_cache()
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_node_collection_finished(node, ids):
+    """The controller's hook once a worker has collected: no test goes out before the warm-up
+    has finished (a failure there is left to the tests to report)."""
+    warm_up = getattr(node.config, "_missionsim_warm_up", None)
+    if warm_up is not None:
+        try:
+            warm_up.wait(timeout=600)
+        except subprocess.TimeoutExpired:
+            warm_up.kill()
+            warm_up.wait()
+        node.config._missionsim_warm_up = None
+
+
+def pytest_unconfigure(config):
+    warm_up = getattr(config, "_missionsim_warm_up", None)
+    if warm_up is not None:  # no worker collected (an error before)
+        warm_up.kill()
+        warm_up.wait()
 
 
 def _is_xdist_controller(config) -> bool:
@@ -48,13 +80,13 @@ def _is_xdist_controller(config) -> bool:
     return bool(n) and getattr(config.option, "dist", "no") != "no"
 
 
-def _warm_compiled_cache() -> None:
-    """Compile (or load) the common kernels in one subprocess of this checkout, once; a failure
-    here is left to the tests to report."""
+def _warm_compiled_cache() -> subprocess.Popen:
+    """Start compiling (or loading) the common kernels in one subprocess of this checkout."""
     root = str(Path(__file__).resolve().parents[1])
     path = os.pathsep.join(p for p in (os.environ.get("PYTHONPATH"), root) if p)
-    subprocess.run([sys.executable, "-c", _WARM_UP], env={**os.environ, "PYTHONPATH": path},
-                   capture_output=True, timeout=600, check=False)
+    return subprocess.Popen([sys.executable, "-c", _WARM_UP],
+                            env={**os.environ, "PYTHONPATH": path},
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 @pytest.fixture(scope="session")

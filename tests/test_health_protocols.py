@@ -42,7 +42,7 @@ class OwnStep(ParisLaw):
         return super().mean_step(fault, 1.5 * np.asarray(drive))
 
 
-@numba.njit(STEP)
+@numba.njit(STEP, cache=True)
 def _one_and_a_half(f, K, params):  # pragma: no cover - compiled
     for i in range(f.size):
         x = f[i]

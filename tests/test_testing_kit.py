@@ -53,14 +53,14 @@ class FlatJacobian(ParisLaw):
         return m, np.ones_like(m)
 
 
-@numba.njit(STEP)
+@numba.njit(STEP, cache=True)
 def _faster_step(f, K, params):  # pragma: no cover - compiled
     for i in range(f.size):
         x = f[i]
         f[i] = x + 1.01 * K * math.sqrt(max(x, 0.0))
 
 
-@numba.njit(LINEARIZE)
+@numba.njit(LINEARIZE, cache=True)
 def _off_linearize(m, v, K, params):  # pragma: no cover - compiled
     mean, jac = paris_kernels.linearize_equation(m, v, K, params)
     return mean * (1.0 + 1e-6), jac
