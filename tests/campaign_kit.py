@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -98,3 +100,26 @@ def made_once(tmp_path_factory, name: str, make):
             tmp.write_text(json.dumps(make(folder), default=str))
             tmp.replace(done)
     return json.loads(done.read_text())
+
+
+@contextlib.contextmanager
+def figures_laid_out_not_rendered() -> Iterator[None]:
+    """For a test that reads what a report or a save writes beside its figures (tables, pages,
+    file names) and not the images: every ``savefig`` lays its figure out as a save does
+    (``draw_without_rendering``: every artist drawn, text measured, the layout engine run, so
+    an error in drawing still fails the test) but rasterizes and encodes nothing, and writes an
+    empty file under the figure's name.  Rasterizing and PNG encoding are about a third of a
+    report's time; the tests that look at the images (``_looks_drawn``, the notebook's inline
+    PNGs, the browser test) draw them in full."""
+    import pytest
+    from matplotlib.figure import Figure
+
+    def savefig(fig, fname, **kwargs):
+        fig.draw_without_rendering()
+        if not hasattr(fname, "write"):
+            with open(fname, "wb"):
+                pass
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(Figure, "savefig", savefig)
+        yield

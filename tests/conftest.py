@@ -113,3 +113,13 @@ def fault_reference(fault_campaign):
     """The uninterrupted campaign's folder and rows."""
     done = fault_campaign[1]
     return done.out, done.runs
+
+
+
+@pytest.fixture
+def figures_laid_out_not_rendered():
+    """``campaign_kit.figures_laid_out_not_rendered`` for the whole test."""
+    from campaign_kit import figures_laid_out_not_rendered as laid_out
+
+    with laid_out():
+        yield

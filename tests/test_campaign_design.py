@@ -97,7 +97,8 @@ def test_ishigami_indices_from_the_design_points_match_the_analytic_ones(design_
     assert (table.conf < 0.1).all()
 
 
-def test_ishigami_as_missions_through_the_campaign_and_report(design_plugins, tmp_path):
+def test_ishigami_as_missions_through_the_campaign_and_report(design_plugins, tmp_path,
+                                                             figures_laid_out_not_rendered):
     """N = 64 (320 missions, 2 workers): every run is a real mission whose observer computes
     the Ishigami function of its scenario; sensitivity.csv holds SALib's indices of exactly
     those values, and the analytic indices lie in their bootstrap intervals."""
@@ -163,7 +164,7 @@ def test_morris_effects_of_a_linear_function_are_its_slopes(tmp_path):
     assert ranges <= {2, 3, 4, 5} and all(isinstance(v, int) for v in ranges)
 
 
-def test_morris_through_missions_and_the_report(tmp_path):
+def test_morris_through_missions_and_the_report(tmp_path, figures_laid_out_not_rendered):
     """The report's Morris effects of real missions are SALib's of the same per-point means at
     the points the manifest kept (the unit cube through campaign.json and back)."""
     path = write_campaign(tmp_path, MORRIS.replace("trajectories = 12", "trajectories = 2")
@@ -285,7 +286,8 @@ def test_a_difference_within_the_noise_dominates_nothing():
     assert dominates([("success_rate", 0.2, 0.1, 0.3), ("b", -0.1, -0.3, 0.05)])
 
 
-def test_simplex_report_writes_pareto_csv_and_ternary_figures(tmp_path):
+def test_simplex_report_writes_pareto_csv_and_ternary_figures(tmp_path,
+                                                              figures_laid_out_not_rendered):
     path = write_campaign(tmp_path, SIMPLEX.format(step=0.5), replications=2, maps=2)
     done = execute_campaign(path, workers=1, out=tmp_path / "out", progress="quiet")
     report = make_report(done.out)

@@ -11,7 +11,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from campaign_kit import TINY_SCENARIO, TWO_CASES, made_once, write_campaign
+from campaign_kit import (
+    TINY_SCENARIO,
+    TWO_CASES,
+    figures_laid_out_not_rendered,
+    made_once,
+    write_campaign,
+)
 from test_report import _index_images, _looks_drawn
 
 from missionsim.cli import main
@@ -80,7 +86,8 @@ def test_campaigns_side_by_side_are_paired_on_shared_maps_and_seeds(campaigns, c
         _looks_drawn(png)
     assert "paired_damage_prognosis.png" in {p.name for p in (out / "figures").glob("*.png")}
     out2 = tmp_path / "cmp2"
-    assert main(["compare", str(a), str(c), "--out", str(out2)]) == 0
+    with figures_laid_out_not_rendered():  # its page is read, not its images
+        assert main(["compare", str(a), str(c), "--out", str(out2)]) == 0
     assert not (out2 / "paired.csv").exists()
     assert "share no map and noise seed" in (out2 / "index.html").read_text()
     assert np.isfinite(row.diff_ci95_low)
@@ -160,8 +167,8 @@ def test_the_terminal_shows_the_diff_and_the_paired_table_that_paired_csv_has(co
     assert "What differs" in (out / "index.html").read_text()
 
 
-def test_python_compare_and_load_give_the_tables_the_folder_has_until_a_folder_goes(campaigns,
-                                                                                    tmp_path):
+def test_python_compare_and_load_give_the_tables_the_folder_has_until_a_folder_goes(
+        campaigns, tmp_path, figures_laid_out_not_rendered):
     """One comparison written from Python (its figures are most of its time): what load gives
     back equals what compare returned and the folder has; once a compared folder is gone, load
     is one clear error."""

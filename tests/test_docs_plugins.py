@@ -15,6 +15,9 @@ import tomllib
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "plugins.md"
+#: pytest plugins installed here that are neither the tutorial's nor missionsim's: each loads in
+#: every pytest process (hypothesis' alone ~1.7 s of CPU) and none is what these tests try
+NOT_THE_TUTORIALS = ["-p", "no:hypothesispytest", "-p", "no:benchmark", "-p", "no:xdist"]
 
 
 def tutorial_files() -> dict[str, str]:
@@ -58,7 +61,8 @@ def test_the_tutorial_plugin_passes_its_tests_and_runs_its_scenario(tmp_path):
     pkg = _tutorial_package(tmp_path)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(pkg), str(ROOT)])}
     run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                          "tests"], cwd=pkg, env=env, capture_output=True, text=True, timeout=300)
+                          *NOT_THE_TUTORIALS, "tests"], cwd=pkg, env=env, capture_output=True,
+                         text=True, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "4 passed" in run.stdout
 
@@ -114,7 +118,8 @@ def test_the_tutorial_in_its_own_order_the_tests_pass_once_the_package_is_instal
     listed = subprocess.run([str(python), "-m", "missionsim.cli", "plugins"],
                             capture_output=True, text=True, timeout=120)
     assert "missionsim_wear" in listed.stdout and "wear" in listed.stdout
-    run = subprocess.run([str(python), "-m", "pytest", "-q", "-p", "no:cacheprovider", "tests"],
-                         cwd=pkg, capture_output=True, text=True, timeout=300)
+    run = subprocess.run([str(python), "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                          *NOT_THE_TUTORIALS, "tests"], cwd=pkg, capture_output=True, text=True,
+                         timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
     assert "4 passed" in run.stdout

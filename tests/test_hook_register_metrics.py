@@ -161,8 +161,8 @@ def test_missionsim_plugins_lists_what_a_plugin_declares(missionsim_use):
     assert info.name in ("missionsim.metrics", mine[0].name)
 
 
-def test_a_campaign_compares_a_plugin_metric_in_its_direction_and_records_it(monkeypatch,
-                                                                            tmp_path, capsys):
+def test_a_campaign_compares_a_plugin_metric_in_its_direction_and_records_it(
+        monkeypatch, tmp_path, capsys, figures_laid_out_not_rendered):
     """End to end, the plugin in every process (MISSIONSIM_PLUGINS): the paired win rate of a
     higher-is-better metric counts the pairs where the case is higher (counted here from
     runs.parquet), its label and unit reach the terminal table and the report, and

@@ -9,7 +9,7 @@ import matplotlib.figure
 import numpy as np
 import pandas as pd
 import pytest
-from campaign_kit import TINY_SCENARIO, TWO_CASES, write_campaign
+from campaign_kit import TINY_SCENARIO, TWO_CASES, figures_laid_out_not_rendered, write_campaign
 
 import missionsim
 from missionsim.cli import main
@@ -35,7 +35,8 @@ def test_a_mission_shows_its_summary_and_figure(mission):
     assert isinstance(view, matplotlib.figure.Figure) and len(view.axes) == 2 + thin
 
 
-def test_a_mission_saves_what_run_writes_and_loads_back(mission, tmp_path):
+def test_a_mission_saves_what_run_writes_and_loads_back(mission, tmp_path,
+                                                        figures_laid_out_not_rendered):
     out = mission.save(tmp_path / "m")
     assert {p.name for p in out.iterdir()} >= {"summary.json", "steps.parquet", "plans.parquet",
                                               "index.html", "figures"}
@@ -55,7 +56,8 @@ def test_a_campaign_loads_shows_plots_and_saves(tmp_path):
     html = result._repr_html_()
     assert "data:image/png;base64," in html and "prognosis" in html
     assert isinstance(result.plot(), matplotlib.figure.Figure)
-    saved = result.save(tmp_path / "copy")
+    with figures_laid_out_not_rendered():  # its tables and page are read, not its images
+        saved = result.save(tmp_path / "copy")
     pd.testing.assert_frame_equal(pd.read_parquet(saved / "runs.parquet"), result.runs)
     assert (saved / "index.html").is_file() and (saved / "summary.csv").is_file()
 

@@ -253,7 +253,9 @@ def test_a_plugin_authors_session_gets_the_fixtures(tmp_path):
             assert missionsim.run_mission(sc).summary["outcome"] == "goal_reached"
         '''))
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    # neither hypothesis', pytest-benchmark's nor xdist's plugin is what this tries (~3 s of CPU)
     run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                          "-p", "no:hypothesispytest", "-p", "no:benchmark", "-p", "no:xdist",
                           str(tmp_path / "test_mine.py")], capture_output=True, text=True,
                          cwd=tmp_path, env=env, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
