@@ -53,14 +53,14 @@ class FlatJacobian(ParisLaw):
         return m, np.ones_like(m)
 
 
-@numba.njit(STEP)
+@numba.njit(STEP, cache=True)
 def _faster_step(f, K, params):  # pragma: no cover - compiled
     for i in range(f.size):
         x = f[i]
         f[i] = x + 1.01 * K * math.sqrt(max(x, 0.0))
 
 
-@numba.njit(LINEARIZE)
+@numba.njit(LINEARIZE, cache=True)
 def _off_linearize(m, v, K, params):  # pragma: no cover - compiled
     mean, jac = paris_kernels.linearize_equation(m, v, K, params)
     return mean * (1.0 + 1e-6), jac
@@ -253,7 +253,9 @@ def test_a_plugin_authors_session_gets_the_fixtures(tmp_path):
             assert missionsim.run_mission(sc).summary["outcome"] == "goal_reached"
         '''))
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    # neither hypothesis', pytest-benchmark's nor xdist's plugin is what this tries (~3 s of CPU)
     run = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                          "-p", "no:hypothesispytest", "-p", "no:benchmark", "-p", "no:xdist",
                           str(tmp_path / "test_mine.py")], capture_output=True, text=True,
                          cwd=tmp_path, env=env, timeout=300)
     assert run.returncode == 0, run.stdout + run.stderr
