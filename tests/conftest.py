@@ -18,6 +18,7 @@ module again, ~7 s of CPU in each collecting process.  They go where Python alwa
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import textwrap
@@ -27,6 +28,12 @@ import pytest
 
 sys.dont_write_bytecode = False
 os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+
+# The Ctrl-C tests send SIGINT to the programs they start.  A suite started in the background by
+# a shell without job control inherits SIGINT ignored, and so would every program it starts
+# (an ignored signal survives exec): catch it here, and they start with the default again.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 #: Small missions whose kernels most tests use: the default (corner graph, EKF), Field D*, the
 #: particle filter, sampled unseen terrain.
