@@ -124,6 +124,19 @@ def _synced_digest(tmp: str) -> str:
     return digest.hexdigest()
 
 
+def read_exactly(path: Path, size: int) -> bytes | None:
+    """The bytes of the file at ``path``, or None when it cannot be read or does not hold
+    exactly ``size`` bytes (a shard checked against its index entry)."""
+    try:
+        with open(path, "rb") as fh:
+            if os.fstat(fh.fileno()).st_size != size:
+                return None
+            data = fh.read(size + 1)
+    except OSError:
+        return None
+    return data if len(data) == size else None
+
+
 def file_digest(path: Path) -> str:
     """The SHA-256 of a file's bytes."""
     digest = hashlib.sha256()

@@ -122,6 +122,14 @@ def fault_reference(fault_campaign):
     return done.out, done.runs
 
 
+@pytest.fixture
+def small_shards(monkeypatch):
+    """Shards of 3 runs, one every 3 runs however slowly they run (the shard tests)."""
+    from missionsim.campaign import shards, store
+
+    monkeypatch.setattr(shards, "SHARD_RUNS", 3)
+    monkeypatch.setattr(store, "FLUSH_SECONDS", 1e9)
+
 
 @pytest.fixture
 def figures_laid_out_not_rendered():

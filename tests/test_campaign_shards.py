@@ -27,15 +27,6 @@ from missionsim.campaign.records import seal
 from missionsim.campaign.store import MANIFEST, MARKER, runs_frame
 
 
-@pytest.fixture
-def small_shards(monkeypatch):
-    """Shards of 3 runs, one every 3 runs however slowly they run."""
-    from missionsim.campaign import store
-
-    monkeypatch.setattr(shards, "SHARD_RUNS", 3)
-    monkeypatch.setattr(store, "FLUSH_SECONDS", 1e9)
-
-
 @pytest.fixture(scope="module")
 def sharded(fault_inputs, fault_reference, tmp_path_factory):
     """The fault campaign written with shards of 3 runs (in a subprocess): its folder."""

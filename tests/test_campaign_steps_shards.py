@@ -22,18 +22,9 @@ import pytest
 from campaign_kit import TESTS
 from fault_kit import assert_same_table, cli, copy_folder, env
 
-from missionsim.campaign import execute_campaign, shards
+from missionsim.campaign import execute_campaign
 from missionsim.campaign.store import clear_owned, read_steps
 from missionsim.outputs import file_digest
-
-
-@pytest.fixture
-def small_shards(monkeypatch):
-    """Shards of 3 runs, one every 3 runs however slowly they run."""
-    from missionsim.campaign import store
-
-    monkeypatch.setattr(shards, "SHARD_RUNS", 3)
-    monkeypatch.setattr(store, "FLUSH_SECONDS", 1e9)
 
 
 @pytest.fixture(scope="module")

@@ -41,7 +41,12 @@ import pyarrow as pa
 from missionsim.campaign import steps as steps_store
 from missionsim.campaign.model import Campaign, RunList
 from missionsim.campaign.records import SHARDS_DIR, STEPS_DIR
-from missionsim.outputs import atomic_write_file, atomic_write_text, file_digest
+from missionsim.outputs import (
+    atomic_write_file,
+    atomic_write_text,
+    file_digest,
+    read_exactly,
+)
 
 INDEX = "index.json"
 #: Records packed into one shard (10^6 runs: 1000 shards and fewer than 1000 records).
@@ -351,18 +356,6 @@ READ_COLUMNS = ("run", "case", "replication", "seed", "status", "error")
 STEPS_COLUMNS = ("digest", "steps", "s:travel_steps")
 
 
-def _read_shard_bytes(path: Path, size: int) -> bytes | None:
-    """The bytes of the file at ``path``, or None when it does not hold ``size`` bytes."""
-    try:
-        with open(path, "rb") as fh:
-            if os.fstat(fh.fileno()).st_size != size:
-                return None
-            data = fh.read(size + 1)
-    except OSError:
-        return None
-    return data if len(data) == size else None
-
-
 def shard_problem(path: Path, entry: dict[str, Any], campaign: Campaign,
                   ids: dict[str, np.ndarray], steps: bool = False
                   ) -> tuple[str | None, pa.Table | None]:
@@ -373,7 +366,7 @@ def shard_problem(path: Path, entry: dict[str, Any], campaign: Campaign,
     if path.is_symlink() or not path.is_file():
         return ("is missing" if not path.exists() and not path.is_symlink()
                 else "is not a regular file"), None
-    data = _read_shard_bytes(path, entry["bytes"])  # read once: hashed, then parsed
+    data = read_exactly(path, entry["bytes"])  # read once: hashed, then parsed
     if data is None or hashlib.sha256(data).hexdigest() != entry["sha256"]:
         return ("is not the shard the index names (its SHA-256 differs: changed, cut short "
                 "or replaced after it was published)"), None

@@ -38,7 +38,7 @@ import numpy as np
 
 from missionsim.campaign.records import RUNS_DIR, SHARDS_DIR, STEPS_COLUMNS, STEPS_DIR
 from missionsim.errors import MissionsimError
-from missionsim.outputs import atomic_write_file
+from missionsim.outputs import atomic_write_file, read_exactly
 
 #: A steps shard's name: ``shard-`` and the number of the record shard it goes with.
 STEPS_SHARD = re.compile(r"^shard-(\d{6})\.parquet$")
@@ -101,17 +101,6 @@ def read_run_files(out: Path, wanted: Sequence[tuple[int, str]]) -> list[tuple[i
     return frames
 
 
-def _read_bytes(path: Path, size: int) -> bytes | None:
-    try:
-        with open(path, "rb") as fh:
-            if os.fstat(fh.fileno()).st_size != size:
-                return None
-            data = fh.read(size + 1)
-    except OSError:
-        return None
-    return data if len(data) == size else None
-
-
 def shard_problem(path: Path, entry: dict[str, Any], fingerprint: str, runs: np.ndarray,
                   ticks: np.ndarray) -> str | None:
     """Why ``path`` is not the steps shard ``entry`` names, holding exactly ``runs`` (the ok
@@ -125,7 +114,7 @@ def shard_problem(path: Path, entry: dict[str, Any], fingerprint: str, runs: np.
     if path.is_symlink() or not path.is_file():
         return (f"has no steps shard ({STEPS_DIR}/{entry['name']})" if not path.exists()
                 and not path.is_symlink() else "has a steps shard that is not a regular file")
-    data = _read_bytes(path, entry["bytes"])
+    data = read_exactly(path, entry["bytes"])
     if data is None or hashlib.sha256(data).hexdigest() != entry["sha256"]:
         return ("has a steps shard that is not the one the index names (its SHA-256 differs: "
                 "changed, cut short or replaced after it was published)")
@@ -201,7 +190,7 @@ def read_steps(out: str | os.PathLike, index: dict[str, Any] | None,
         sub = entry.get("steps")
         if not isinstance(sub, dict) or not isinstance(sub.get("name"), str):
             continue
-        data = _read_bytes(folder / sub["name"], int(sub.get("bytes", -1)))
+        data = read_exactly(folder / sub["name"], int(sub.get("bytes", -1)))
         if data is None or hashlib.sha256(data).hexdigest() != sub.get("sha256"):
             continue  # not the steps shard the index names: its runs have no steps here
         stepped[position + 2] = True

@@ -48,6 +48,45 @@ def binomial_band(n: int, levels: np.ndarray = LEVELS) -> tuple[np.ndarray, np.n
     return binom.ppf(0.025, n, levels) / n, binom.ppf(0.975, n, levels) / n
 
 
+def reliability_band(ax, sizes: list[int]) -> list:
+    """The binomial 95% band of the smallest case (when there is one) and the diagonal of a
+    reliability panel; their handles, for the panel's legend."""
+    keys: list = []
+    if sizes:
+        lo, hi = binomial_band(min(sizes))
+        keys.append(ax.fill_between(LEVELS, lo, hi, color="0.6", alpha=0.3, lw=0,
+                                    label=f"binomial 95% band (n = {min(sizes)})"))
+    keys += ax.plot([0, 1], [0, 1], color="black", lw=1.0, ls="--", label="calibrated")
+    return keys
+
+
+def dress_panels(ax, hist, keys: list, risk: float, heading: str) -> None:
+    """Axes, titles and legends of a reliability panel and the PIT histogram below it."""
+    keys += ax.plot([], [], "o", color="0.5", mec="black",
+                    label=f"FVaR{100 * risk:g} coverage (Wilson 95%, by map)")
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("nominal level α [probability]")
+    ax.set_ylabel("missions with PIT ≤ α [fraction]")
+    ax.set_title(f"reliability at the {heading}", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(handles=keys, loc="lower right", fontsize=7)
+    hist.axhline(1.0, color="black", lw=1.0, ls="--", label="uniform (calibrated)")
+    hist.set_xlim(0, 1)
+    hist.set_xlabel("PIT of the true end-of-mission fault [probability]")
+    hist.set_ylabel("density [1 / probability]")
+    hist.set_title(f"PIT histogram at the {heading} (10 bins)", fontsize=10)
+    hist.grid(alpha=0.3)
+    hist.legend(loc="upper center", fontsize=7)
+
+
+def cases_legend(fig, cases: dict[str, Any]) -> None:
+    """The cases' lines in one legend below the panels, four a row."""
+    if cases:
+        fig.legend(list(cases.values()), list(cases), loc="outside lower center",
+                   ncol=min(4, len(cases)), fontsize=8, title="case (one line each)")
+
+
 def draw_campaign_calibration(runs: pd.DataFrame, group_keys: list[str], title: str,
                               risk: float, fig: Any = None) -> Figure:
     """Reliability diagrams (top) and PIT histograms (bottom) at the first, middle and last
@@ -62,15 +101,10 @@ def draw_campaign_calibration(runs: pd.DataFrame, group_keys: list[str], title: 
     cases: dict[str, Any] = {}  # the cases' lines, for the figure's legend
     for j, (where, heading) in enumerate(WHERE):
         ax, hist = axes[0, j], axes[1, j]
-        keys: list = []
         pits = [ok.loc[labels == n, f"pit_{where}"].to_numpy(dtype=float) for n in names]
         pits = [p[np.isfinite(p)] for p in pits]
         sizes = [p.size for p in pits if p.size]
-        if sizes:
-            lo, hi = binomial_band(min(sizes))
-            keys.append(ax.fill_between(LEVELS, lo, hi, color="0.6", alpha=0.3, lw=0,
-                                        label=f"binomial 95% band (n = {min(sizes)})"))
-        keys += ax.plot([0, 1], [0, 1], color="black", lw=1.0, ls="--", label="calibrated")
+        keys = reliability_band(ax, sizes)
         for name, p, c in zip(names, pits, colours):
             if not p.size:
                 continue
@@ -86,25 +120,8 @@ def draw_campaign_calibration(runs: pd.DataFrame, group_keys: list[str], title: 
                 low, high = proportion_ci(flags > 0.5, units)
                 ax.errorbar(risk, share, yerr=[[share - low], [high - share]], fmt="o",
                             color=c, mec="black", capsize=4, ms=6, zorder=5)
-        keys += ax.plot([], [], "o", color="0.5", mec="black",
-                        label=f"FVaR{100 * risk:g} coverage (Wilson 95%, by map)")
-        ax.set_xlim(0, 1)
-        ax.set_ylim(0, 1.02)
-        ax.set_xlabel("nominal level α [probability]")
-        ax.set_ylabel("missions with PIT ≤ α [fraction]")
-        ax.set_title(f"reliability at the {heading}", fontsize=10)
-        ax.grid(alpha=0.3)
-        ax.legend(handles=keys, loc="lower right", fontsize=7)
-        hist.axhline(1.0, color="black", lw=1.0, ls="--", label="uniform (calibrated)")
-        hist.set_xlim(0, 1)
-        hist.set_xlabel("PIT of the true end-of-mission fault [probability]")
-        hist.set_ylabel("density [1 / probability]")
-        hist.set_title(f"PIT histogram at the {heading} (10 bins)", fontsize=10)
-        hist.grid(alpha=0.3)
-        hist.legend(loc="upper center", fontsize=7)
-    if cases:
-        fig.legend(list(cases.values()), list(cases), loc="outside lower center",
-                   ncol=min(4, len(cases)), fontsize=8, title="case (one line each)")
+        dress_panels(ax, hist, keys, risk, heading)
+    cases_legend(fig, cases)
     fig.suptitle(f"{title}: calibration of the predicted end-of-mission fault (PIT: F(true end "
                  "fault); missions that reached the goal)", fontsize=11)
     return fig

@@ -418,14 +418,27 @@ def _success(ax, runs: pd.DataFrame, labels: pd.Series, names: list[str],
         failed = int((group.status == "failed").sum())
         rate = goal / n if n else math.nan
         lo, hi = proportion_ci(hit, map_units(group))
-        ax.bar(i, rate, width=0.6, color=(*shown[i][:3], 0.6), ec=shown[i])
-        if n:
-            ax.errorbar(i, rate, yerr=[[max(0.0, rate - lo)], [max(0.0, hi - rate)]],
-                        color="black", capsize=5, lw=1.2)
-        text = f"{goal}/{n}" + (f"\n{failed} failed" if failed else "")
-        if len(names) <= 12:
-            ax.text(i, min(rate, 1.0) / 2 if rate > 0.25 else rate + 0.08, text, ha="center",
-                    va="center", fontsize=8)
+        success_bar(ax, i, (rate, lo, hi), goal, n, failed, shown[i], len(names) <= 12)
+    success_axes(ax, names)
+
+
+def success_bar(ax, i: int, interval: tuple[float, float, float], goal: int, n: int,
+                failed: int, colour, counted: bool) -> None:
+    """Group ``i``'s bar of the success rate with its 95% interval (``rate, low, high``) and,
+    when ``counted``, its goal/runs (and failed) count written on it."""
+    rate, lo, hi = interval
+    ax.bar(i, rate, width=0.6, color=(*colour[:3], 0.6), ec=colour)
+    if n and math.isfinite(lo):
+        ax.errorbar(i, rate, yerr=[[max(0.0, rate - lo)], [max(0.0, hi - rate)]],
+                    color="black", capsize=5, lw=1.2)
+    text = f"{goal}/{n}" + (f"\n{failed} failed" if failed else "")
+    if counted:
+        ax.text(i, min(rate, 1.0) / 2 if rate > 0.25 else rate + 0.08, text, ha="center",
+                va="center", fontsize=8)
+
+
+def success_axes(ax, names: list[str]) -> None:
+    """The success-rate panel's limits, group names, label and grid."""
     ax.set_ylim(0, 1.08)
     tick_labels(ax, names)
     ax.set_ylabel(metric_label("success_rate"))

@@ -211,25 +211,15 @@ def sketch_note(agg: Aggregates) -> str:
 def plot_success(summary: pd.DataFrame, names: list[str], ax: Any = None,
                  colours: Sequence | None = None) -> Any:
     """The success rate per group with its interval, from the summary."""
-    from missionsim.report.figures import SUCCESS_INTERVAL, metric_label, tick_labels
+    from missionsim.report.figures import SUCCESS_INTERVAL, success_axes, success_bar
 
     ax = axes_or_new(ax, (max(7.5, 0.4 * len(names)), 4.8))
     shown: Any = case_colours(len(names)) if colours is None else colours
     for i, (_, row) in enumerate(summary.iterrows()):
-        rate, lo, hi = row.success_rate, row.success_ci95_low, row.success_ci95_high
-        ax.bar(i, rate, width=0.6, color=(*shown[i][:3], 0.6), ec=shown[i])
-        if row.runs and math.isfinite(lo):
-            ax.errorbar(i, rate, yerr=[[max(0.0, rate - lo)], [max(0.0, hi - rate)]],
-                        color="black", capsize=5, lw=1.2)
-        text = f"{int(row.goal_reached)}/{int(row.runs)}" + \
-            (f"\n{int(row.failed)} failed" if row.failed else "")
-        if len(names) <= 12:
-            ax.text(i, min(rate, 1.0) / 2 if rate > 0.25 else rate + 0.08, text, ha="center",
-                    va="center", fontsize=8)
-    ax.set_ylim(0, 1.08)
-    tick_labels(ax, names)
-    ax.set_ylabel(metric_label("success_rate"))
-    ax.grid(axis="y", alpha=0.3)
+        interval = (row.success_rate, row.success_ci95_low, row.success_ci95_high)
+        success_bar(ax, i, interval, int(row.goal_reached), int(row.runs), int(row.failed),
+                    shown[i], len(names) <= 12)
+    success_axes(ax, names)
     ax.set_title(f"success rate, 95% interval ({SUCCESS_INTERVAL})", fontsize=10)
     return ax
 

@@ -106,7 +106,14 @@ def draw_calibration(agg: Aggregates, summary: pd.DataFrame, names: list[str], t
     each reliability curve is a sketch's estimated ranks at the levels (within its rank error),
     each histogram the differences of its ranks at the bin edges; the FVaR coverage and its
     interval are the summary's (``covered_*``, exact)."""
-    from missionsim.report.calibration import BINS, LEVELS, WHERE, binomial_band
+    from missionsim.report.calibration import (
+        BINS,
+        LEVELS,
+        WHERE,
+        cases_legend,
+        dress_panels,
+        reliability_band,
+    )
 
     colours = case_colours(len(names))
     rows = math.ceil(len(names) / 4)
@@ -116,14 +123,9 @@ def draw_calibration(agg: Aggregates, summary: pd.DataFrame, names: list[str], t
     eps = 0.0
     for j, (where, heading) in enumerate(WHERE):
         ax, hist = axes[0, j], axes[1, j]
-        keys: list = []
         sketches = [agg.sketches.get((g, f"pit_{where}")) for g in range(len(names))]
         sizes = [s.n for s in sketches if s is not None and s.n]
-        if sizes:
-            lo, hi = binomial_band(min(sizes))
-            keys.append(ax.fill_between(LEVELS, lo, hi, color="0.6", alpha=0.3, lw=0,
-                                        label=f"binomial 95% band (n = {min(sizes)})"))
-        keys += ax.plot([0, 1], [0, 1], color="black", lw=1.0, ls="--", label="calibrated")
+        keys = reliability_band(ax, sizes)
         for name, sketch, c in zip(names, sketches, colours):
             if sketch is None or not sketch.n:
                 continue
@@ -143,25 +145,8 @@ def draw_calibration(agg: Aggregates, summary: pd.DataFrame, names: list[str], t
             if math.isfinite(share) and math.isfinite(low):
                 ax.errorbar(risk, share, yerr=[[share - low], [high - share]], fmt="o",
                             color=c, mec="black", capsize=4, ms=6, zorder=5)
-        keys += ax.plot([], [], "o", color="0.5", mec="black",
-                        label=f"FVaR{100 * risk:g} coverage (Wilson 95%, by map)")
-        ax.set_xlim(0, 1)
-        ax.set_ylim(0, 1.02)
-        ax.set_xlabel("nominal level α [probability]")
-        ax.set_ylabel("missions with PIT ≤ α [fraction]")
-        ax.set_title(f"reliability at the {heading}", fontsize=10)
-        ax.grid(alpha=0.3)
-        ax.legend(handles=keys, loc="lower right", fontsize=7)
-        hist.axhline(1.0, color="black", lw=1.0, ls="--", label="uniform (calibrated)")
-        hist.set_xlim(0, 1)
-        hist.set_xlabel("PIT of the true end-of-mission fault [probability]")
-        hist.set_ylabel("density [1 / probability]")
-        hist.set_title(f"PIT histogram at the {heading} (10 bins)", fontsize=10)
-        hist.grid(alpha=0.3)
-        hist.legend(loc="upper center", fontsize=7)
-    if cases:
-        fig.legend(list(cases.values()), list(cases), loc="outside lower center",
-                   ncol=min(4, len(cases)), fontsize=8, title="case (one line each)")
+        dress_panels(ax, hist, keys, risk, heading)
+    cases_legend(fig, cases)
     bound = "exact" if eps == 0 else f"within {100 * eps:.2g}% of a case's missions"
     fig.suptitle(f"{title}: calibration of the predicted end-of-mission fault (PIT: F(true end "
                  "fault); missions that reached the goal)\ndrawn from streamed aggregates: "
