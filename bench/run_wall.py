@@ -1,14 +1,15 @@
 """Wall time of a warm ``missionsim run`` of a paper scenario, as a fresh process each time.
 
-    python bench/run_wall.py [SCENARIO] [--repeat N] [--importtime] [--cold]
+    python bench/run_wall.py [SCENARIO] [--repeat N] [--importtime] [--cold [--compile]]
 
 Runs ``python -m missionsim run SCENARIO --out TMP`` once to warm the compiled cache, then N
 times (default 7), and prints the median and the range of the wall times (interpreter start-up,
 imports, the mission and its files) and the median CPU time.  ``--importtime`` also prints the heaviest top-level
 imports of one more run (``python -X importtime``).  ``--cold``: the first run after a fresh
 install instead, each run with an empty numba cache of its own (``NUMBA_CACHE_DIR``) and no
-warm-up.  The tree run is the one ``python -m missionsim`` imports (``PYTHONPATH`` selects
-it).
+warm-up; ``--cold --compile``: each empty cache first filled by ``missionsim compile`` (timed
+apart), then the run.  The tree run is the one ``python -m missionsim`` imports
+(``PYTHONPATH`` selects it: the runs start in a temporary folder, not in a checkout).
 """
 
 from __future__ import annotations
@@ -29,24 +30,36 @@ ROOT = Path(__file__).resolve().parents[1]
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("scenario", nargs="?", default=str(ROOT / "scenarios/paper/s4_weighted.toml"))
+    ap.add_argument("--compile", action="store_true",
+                    help="with --cold: run `missionsim compile` into each empty cache first and "
+                         "time the run after it")
     ap.add_argument("--repeat", type=int, default=7)
     ap.add_argument("--importtime", action="store_true")
     ap.add_argument("--cold", action="store_true",
                     help="each run with an empty numba cache (the first run after an install)")
     args = ap.parse_args()
+    args.scenario = str(Path(args.scenario).resolve())
+    compile_times: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
-        def run(i: int, *flags: str) -> subprocess.CompletedProcess:
-            cmd = [sys.executable, *flags, "-m", "missionsim", "run", args.scenario,
-                   "--out", os.path.join(tmp, f"m{i}")]
+        def run(i: int, *flags: str, command: tuple[str, ...] = ()) -> subprocess.CompletedProcess:
+            cmd = [sys.executable, *flags, "-m", "missionsim", *(command or (
+                "run", args.scenario, "--out", os.path.join(tmp, f"m{i}")))]
             env = dict(os.environ)
             if args.cold:
                 env["NUMBA_CACHE_DIR"] = os.path.join(tmp, f"numba{i}")
-            return subprocess.run(cmd, check=True, capture_output=True, text=True, env=env)
+            # from the temporary folder: `python -m` puts the working folder first on the path,
+            # which would shadow the PYTHONPATH tree with a checkout's own missionsim
+            return subprocess.run(cmd, check=True, capture_output=True, text=True, env=env,
+                                  cwd=tmp)
 
         if not args.cold:
             run(0)  # warm-up: the compiled cache
         times, cpu = [], []
         for i in range(args.repeat):
+            if args.cold and args.compile:
+                t0 = time.perf_counter()
+                run(i + 1, command=("compile",))
+                compile_times.append(time.perf_counter() - t0)
             c0 = _child_cpu()
             t0 = time.perf_counter()
             run(i + 1)
@@ -55,6 +68,10 @@ def main() -> None:
         print(f"missionsim run {Path(args.scenario).name}{' (cold cache)' if args.cold else ''}: median {statistics.median(times):.2f} s,"
               f" {min(times):.2f}-{max(times):.2f} s wall over {args.repeat} runs; CPU (user +"
               f" system) median {statistics.median(cpu):.2f} s")
+        if compile_times:
+            print(f"  each after `missionsim compile` into its empty cache: median "
+                  f"{statistics.median(compile_times):.1f} s, {min(compile_times):.1f}-"
+                  f"{max(compile_times):.1f} s wall")
         if args.importtime:
             _print_imports(run(args.repeat + 1, "-X", "importtime").stderr)
 

@@ -89,6 +89,9 @@ EXAMPLES = {
     "plugins": """examples:
   missionsim plugins
   MISSIONSIM_BLOCK_PLUGINS=missionsim_ukf missionsim plugins""",
+    "compile": """examples:
+  missionsim compile                 # once after an install, before the first runs
+  missionsim compile --processes 1   # one group at a time""",
     "map": """examples:
   missionsim map export scenarios/paper/s1_time.toml paper-map.csv
   missionsim map export scenarios/paper/s1_time.toml paper-map.tif
@@ -187,6 +190,14 @@ def _parser() -> argparse.ArgumentParser:
                              "quantile sketches, a sample of runs) instead of holding its runs "
                              "table; the default when the table would not fit the report's "
                              "memory budget")
+    comp_k = command("compile", "compile the kernels for this machine ahead of a first run",
+                     "Compile the built-in components' numba kernels into numba's on-disk cache "
+                     "(__pycache__ beside missionsim's sources, or NUMBA_CACHE_DIR) by running "
+                     "small missions, two groups of components at once.  Without it the first "
+                     "run after an install compiles what its scenario uses (about 20 s of CPU "
+                     "for a paper-size mission); every later run loads them.")
+    comp_k.add_argument("--processes", type=_int, default=2,
+                        help="groups compiled at once, each in a process (default 2)")
     maps = command("map", "map files: export the map a scenario drives on, or a mission's path",
                    "Map files.  'export' writes the true map of a scenario (its random draw or "
                    "its map file) as a CSV (first line y = 0) or a north-up GeoTIFF with the "
@@ -245,6 +256,12 @@ def _cmd_run(args: argparse.Namespace, console: Console) -> ExitCode:
         # a line, not a spinner: rich's refresh thread and its lock would be in the way of a
         # Ctrl-C or SIGTERM raised in the main thread (a mission takes a second or less)
         console.print(f"running mission {scenario.name}{first} ...", style="dim")
+        if console.is_terminal:
+            from missionsim.precompile import is_compiled
+
+            if not is_compiled():
+                console.print("compiling missionsim's kernels for this machine, once (about "
+                              "20 s; 'missionsim compile' does it ahead) ...", style="dim")
         result = run_mission(scenario, seed=args.seed, grid=grid)
         write_mission(result, out)
     print_table(summary_table(result.summary), console)
@@ -292,6 +309,20 @@ def observer_entries(summary: dict) -> dict:
 
     builtin = {*SUMMARY_SCALARS, "config", "files", "provenance"}
     return {k: v for k, v in summary.items() if k not in builtin}
+
+
+def _cmd_compile(args: argparse.Namespace, console: Console) -> ExitCode:
+    from missionsim.environment import check_compiled_cache
+    from missionsim.precompile import GROUPS, compile_kernels
+
+    if args.processes < 1:
+        raise MissionsimError(f"--processes: must be at least 1, got {args.processes}")
+    check_compiled_cache()
+    console.print(f"compiling missionsim's kernels for this machine ({len(GROUPS)} groups of "
+                  f"components, {min(args.processes, len(GROUPS))} at once) ...", style="dim")
+    done = compile_kernels(args.processes)
+    console.print(f"compiled in {done.seconds:.1f} s; runs load them from numba's cache")
+    return ExitCode.OK
 
 
 def _cmd_plugins(args: argparse.Namespace, console: Console) -> ExitCode:
@@ -481,7 +512,8 @@ def _cmd_compare(args: argparse.Namespace, console: Console) -> ExitCode:
 
 
 COMMANDS = {"run": _cmd_run, "plugins": _cmd_plugins, "campaign": _cmd_campaign,
-            "report": _cmd_report, "compare": _cmd_compare, "map": _cmd_map}
+            "report": _cmd_report, "compare": _cmd_compare, "map": _cmd_map,
+            "compile": _cmd_compile}
 
 
 def failure(exc: BaseException) -> tuple[ExitCode, str]:

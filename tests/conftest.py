@@ -3,9 +3,10 @@ missionsim is installed; from a bare source tree this registers them instead.
 
 The suite runs on pytest-xdist workers (``-n 2`` in pyproject's ``addopts``; ``-n 0`` runs it in
 one process).  Before the workers start, the controller warms numba's on-disk cache once with
-small missions of the common kernels, so that the workers load them instead of both compiling
-the same ones at once.  The warm-up runs while the workers start and collect; the controller
-hands out the first test once it has finished.
+``missionsim compile``'s small missions (missionsim.precompile), its groups two processes at
+a time, so that the workers load the kernels instead of both compiling the same ones at
+once.  The warm-up runs while the workers start and collect; the controller hands out the first
+test once it has finished.
 
 Python's bytecode is written (``sys.dont_write_bytecode = False``, also for the subprocesses),
 even where ``PYTHONDONTWRITEBYTECODE`` is set: without the ``__pycache__`` files every pytest
@@ -21,7 +22,6 @@ import os
 import signal
 import subprocess
 import sys
-import textwrap
 from pathlib import Path
 
 import pytest
@@ -35,27 +35,12 @@ os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
-#: Small missions whose kernels most tests use: the default (corner graph, EKF), Field D*, the
-#: particle filter, sampled unseen terrain.
-_WARM_UP = textwrap.dedent("""
-    from missionsim.config import scenario_from_mapping
-    from missionsim.kernel.mission import run_mission
-    base = {"name": "warm", "seed": 1, "map": {"width": 10, "height": 8, "seed": 3},
-            "vehicle": {"start": [0, 0], "goal": [9, 7], "sensor_range": 3},
-            "fault": {"critical": 10000.0}}
-    for extra in ({}, {"planner": {"cost_to_go": "field_dstar"}},
-                  {"prognosis": {"method": "particle"}},
-                  {"prognosis": {"unseen_terrain": "sampled"}}):
-        run_mission(scenario_from_mapping({**base, **extra}, "warm-up"))
-""")
-
-
 def pytest_configure(config):
     pm = config.pluginmanager
     if not any(getattr(p, "__name__", None) == "missionsim.testing" for p in pm.get_plugins()):
         pm.import_plugin("missionsim.testing")
     if _is_xdist_controller(config):
-        config._missionsim_warm_up = _warm_compiled_cache()
+        config._missionsim_warm_up = _warm_compiled_cache(config)
 
 
 @pytest.hookimpl(optionalhook=True)
@@ -64,19 +49,19 @@ def pytest_xdist_node_collection_finished(node, ids):
     has finished (a failure there is left to the tests to report)."""
     warm_up = getattr(node.config, "_missionsim_warm_up", None)
     if warm_up is not None:
-        try:
-            warm_up.wait(timeout=600)
-        except subprocess.TimeoutExpired:
-            warm_up.kill()
-            warm_up.wait()
+        for proc in warm_up:
+            try:
+                proc.wait(timeout=600)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
         node.config._missionsim_warm_up = None
 
 
 def pytest_unconfigure(config):
-    warm_up = getattr(config, "_missionsim_warm_up", None)
-    if warm_up is not None:  # no worker collected (an error before)
-        warm_up.kill()
-        warm_up.wait()
+    for proc in getattr(config, "_missionsim_warm_up", None) or ():  # no worker collected
+        proc.kill()
+        proc.wait()
 
 
 def _is_xdist_controller(config) -> bool:
@@ -87,13 +72,14 @@ def _is_xdist_controller(config) -> bool:
     return bool(n) and getattr(config.option, "dist", "no") != "no"
 
 
-def _warm_compiled_cache() -> subprocess.Popen:
-    """Start compiling (or loading) the common kernels in one subprocess of this checkout."""
+def _warm_compiled_cache(config) -> list[subprocess.Popen]:
+    """Start ``missionsim compile``'s warm-up (missionsim.precompile: its groups of components,
+    two processes at once) in a subprocess of this checkout."""
     root = str(Path(__file__).resolve().parents[1])
-    path = os.pathsep.join(p for p in (os.environ.get("PYTHONPATH"), root) if p)
-    return subprocess.Popen([sys.executable, "-c", _WARM_UP],
-                            env={**os.environ, "PYTHONPATH": path},
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    path = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p)
+    code = "from missionsim.precompile import compile_kernels; compile_kernels(2)"
+    return [subprocess.Popen([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": path},
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
 
 
 @pytest.fixture(scope="session")

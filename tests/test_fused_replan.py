@@ -64,6 +64,28 @@ def test_fast_and_general_paths_plan_the_same_missions(case, monkeypatch):
     assert a == b
 
 
+@pytest.mark.parametrize("case", ["weighted", "survive", "accomplish"])
+def test_the_threaded_kernel_plans_as_the_one_thread_kernel(case, monkeypatch):
+    """Replans with the plans' predictions split over threads (a kernel of its own, which large
+    maps take) plan the missions of the one-thread kernel, to the bit."""
+    from missionsim.planning import fused
+
+    used = []
+    threaded = fused.FusedReplan.__call__
+
+    def spy(self, *args, **kwargs):
+        used.append(fused.work_threads(0))
+        return threaded(self, *args, **kwargs)
+
+    one = _mission(case, True, monkeypatch)
+    monkeypatch.setattr(fused, "work_threads", lambda work: 3)  # more chunks than plans, at times
+    monkeypatch.setattr(fused.FusedReplan, "__call__", spy)
+    many = _mission(case, True, monkeypatch)
+    assert used and set(used) == {3}
+    pd.testing.assert_frame_equal(one.plans, many.plans, check_exact=True)
+    pd.testing.assert_frame_equal(one.steps, many.steps, check_exact=True)
+
+
 def test_the_cases_reach_every_mode(monkeypatch):
     """The infeasible cases do exercise their rules (else the test above proves little)."""
     modes = {case: set(_mission(case, True, monkeypatch).plans["mode"]) for case in

@@ -205,30 +205,72 @@ def _plans(dist, width, height, terrain, obstacle, rate, quantum, inf, speeds, c
 
 
 @numba.njit(cache=True)
-def _least(values, rows, absolute):  # pragma: no cover - compiled
-    """The rows whose values are least within :data:`TIE` (``first_least``'s rule)."""
-    v = values[rows]
-    lo = np.min(v)
-    tol = TIE * (max(1.0, abs(lo)) if absolute else abs(lo))
-    return rows[v <= lo + tol]
+def _min(values):  # pragma: no cover - compiled
+    """``np.min`` of a non-empty array: NaN when one value is."""
+    lo = values[0]
+    for x in values:
+        if x != x:
+            return x
+        if x < lo:
+            lo = x
+    return lo
 
 
 @numba.njit(cache=True)
-def _first_least(k1, k2, k3, k4, absolute, n_keys):  # pragma: no cover - compiled
-    """:func:`~missionsim.planning.selection.first_least` over the first ``n_keys`` of keys
-    k1..k4 (``absolute`` per key)."""
-    best = np.argmin(k1)
-    lo = k1[best]
-    tol = TIE * (max(1.0, abs(lo)) if absolute[0] else abs(lo))
-    tied = k1 <= lo + tol
-    if np.count_nonzero(tied) == 1:
-        return best
-    rows = np.flatnonzero(tied)
-    for i in range(1, n_keys):
-        if rows.size == 1:
+def _least_of(values, rows, n_rows):  # pragma: no cover - compiled
+    """``np.min`` of ``values`` at the first ``n_rows`` (> 0) of ``rows``: NaN when one is."""
+    lo = values[rows[0]]
+    for i in range(n_rows):
+        x = values[rows[i]]
+        if x != x:
+            return x
+        if x < lo:
+            lo = x
+    return lo
+
+
+@numba.njit(cache=True)
+def _first_least(keys, absolute, first_key, rows):  # pragma: no cover - compiled
+    """:func:`~missionsim.planning.selection.first_least` over rows ``first_key`` .. 3 of the
+    (4, size) ``keys`` (``absolute`` per key row), with ``rows`` a buffer of ``size`` ints.
+    Loops in place of numpy's reductions: the same values and the same first index
+    (``np.argmin``'s first least, or its first NaN).  One signature: the callers pass no
+    integer constant (numba compiles a function again for each literal argument)."""
+    k1 = keys[first_key]
+    size = k1.shape[0]
+    best = 0
+    lo = k1[0]
+    for i in range(size):
+        x = k1[i]
+        if x != x:
+            best = i
+            lo = x
             break
-        key = k2 if i == 1 else (k3 if i == 2 else k4)
-        rows = _least(key, rows, absolute[i])
+        if x < lo:
+            best = i
+            lo = x
+    tol = TIE * (max(1.0, abs(lo)) if absolute[first_key] else abs(lo))
+    n_rows = np.int64(0)
+    for i in range(size):
+        if k1[i] <= lo + tol:
+            rows[n_rows] = i
+            n_rows += 1
+    if n_rows == 1:
+        return best
+    if n_rows == 0:  # a NaN first key: numpy's min of the empty tie, as the general path
+        raise ValueError("zero-size array to reduction operation minimum which has no identity")
+    for key in range(first_key + 1, 4):
+        if n_rows == 1:
+            break
+        values = keys[key]
+        lo = _least_of(values, rows, n_rows)
+        tol = TIE * (max(1.0, abs(lo)) if absolute[key] else abs(lo))
+        kept = 0
+        for i in range(n_rows):
+            if values[rows[i]] <= lo + tol:
+                rows[kept] = rows[i]
+                kept += 1
+        n_rows = kept
     return rows[0]
 
 
@@ -236,42 +278,51 @@ def _first_least(k1, k2, k3, k4, absolute, n_keys):  # pragma: no cover - compil
 def _choose(scored, n, T, D, W, mean, var, rul, speeds, phase, dt, critical, z_alpha, w_time,
             w_terrain, w_prognosis, mode):  # pragma: no cover - compiled
     """:func:`~missionsim.planning.selection.choose` with the weighted cost's feasibility and
-    score (status, win, first, n_feasible, fvar, J)."""
+    score (status, win, first, n_feasible, fvar, J); loops in place of numpy's fancy indexing
+    and reductions, which cost seconds of compiling and nothing here."""
     size = T.size
     fvar = np.empty(size)
-    feasible = np.zeros(size, dtype=np.bool_)
+    competing = np.empty(size, dtype=np.int64)
     n_feasible = 0
     for k in range(size):
         fvar[k] = mean[k] + z_alpha * math.sqrt(var[k])
         if fvar[k] < critical and rul[k] < 0:
-            feasible[k] = True
+            competing[n_feasible] = k
             n_feasible += 1
-    if 0 < n_feasible < size:  # only the feasible pairs compete
-        competing = np.flatnonzero(feasible)
-        J = weighted_score(T[competing], D[competing], fvar[competing], w_time, w_terrain,
-                           w_prognosis)
-        W_c = W[competing]
-    else:
-        competing = np.arange(size)
-        J = weighted_score(T, D, fvar, w_time, w_terrain, w_prognosis)
-        W_c = W
-    if not math.isfinite(np.min(J)):
+    if not 0 < n_feasible < size:  # all compete (none or all feasible)
+        n_competing = size
+        for k in range(size):
+            competing[k] = k
+    else:  # only the feasible pairs compete
+        n_competing = n_feasible
+    competing = competing[:n_competing]
+    # rows of keys: fvar, remaining, J, W of the competing pairs (J and W in every mode)
+    keys = np.empty((4, n_competing))
+    for i in range(n_competing):
+        keys[0, i] = fvar[competing[i]]
+        keys[1, i] = T[competing[i]]
+        keys[2, i] = D[competing[i]]
+        keys[3, i] = W[competing[i]]
+    J = weighted_score(keys[1], keys[2], keys[0], w_time, w_terrain, w_prognosis)
+    if not math.isfinite(_min(J)):
         return BAD_COST, -1, -1, n_feasible, fvar, J
+    for i in range(n_competing):  # a loop: an array assignment compiles its shape check's message
+        keys[2, i] = J[i]
     absolute = np.array([True, True, True, False])
+    rows = np.empty(n_competing, dtype=np.int64)
     if n_feasible == 0 and mode != 2:  # the least predicted remaining length at failure
-        remaining = np.empty(size)
         for k in range(size):
             if rul[k] < 0:
-                remaining[k] = 0.0
+                keys[1, k] = 0.0
             else:
                 left = rul[k] * dt - phase
-                remaining[k] = speeds[scored[k] // n] * max(T[k] - max(left, 0.0), 0.0)
-        if mode == 1:  # survive: before it, the least prognosis term (the most life kept)
-            first = _first_least(fvar, remaining, J, W_c, absolute, 4)
-        else:
-            first = _first_least(remaining, J, W_c, W_c, absolute[1:], 3)
-    else:
-        first = _first_least(J, W_c, W_c, W_c, absolute[2:], 2)
+                keys[1, k] = speeds[scored[k] // n] * max(T[k] - max(left, 0.0), 0.0)
+        # survive: before it, the least prognosis term (the most life kept); accomplish: the
+        # least remaining, then J and W
+        first_key = 0 if mode == 1 else 1
+    else:  # J, then W
+        first_key = 2
+    first = _first_least(keys, absolute, first_key, rows)
     return OK, competing[first], first, n_feasible, fvar, J
 
 
@@ -322,34 +373,73 @@ def node_indices(nodes, width):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def replan(linearize, dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf,
-           speeds, cand_nodes, length, cell_a, cell_b, belief_terrain, phase, partial, dt, memo, tails,
-           stack, stamp, params, mean0, var0, q, critical, z_alpha, floor, w_time, w_terrain,
-           w_prognosis, mode, threads):  # pragma: no cover - compiled
-    """Steps 3 and 4 of a replan in one call (module docstring), the EKF over the model's
-    compiled ``linearize``; the plans' predictions split over ``threads`` threads when more
-    than 1 (the same numbers).  Called through a model's binding (:data:`BINDINGS`)."""
+def _scored(dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf, speeds,
+            cand_nodes, length, cell_a, cell_b, belief_terrain, phase, dt, memo, tails, stack,
+            stamp):  # pragma: no cover - compiled
+    """Step 3 of a replan: the first pieces, every plan's T, D and W and tick count, and the
+    scored pairs (those that reach the goal)."""
     first_te, first_drive, weight = first_pieces(length, cell_a, cell_b, belief_terrain,
                                                  drive_rate, rate)
     scored, n_ticks, T, D, W = _plans(dist, width, height, terrain, obstacle, rate, quantum,
                                       inf, speeds, cand_nodes, length, first_te, weight, phase,
                                       dt, memo, tails, stack, stamp)
+    return first_drive, scored, n_ticks, T, D, W
+
+
+@numba.njit(cache=True)
+def _no_route(scored, T, D, W, mean, var, rul):  # pragma: no cover - compiled
+    """The outcome's tuple when no pair reaches the goal."""
+    return (NO_ROUTE, -1, -1, np.nan, np.nan, np.nan, np.nan, np.nan, np.int64(-1), np.nan,
+            np.nan, 0, scored, T, D, W, mean, var, rul, mean, mean)
+
+
+@numba.njit(cache=True)
+def replan(linearize, dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf,
+           speeds, cand_nodes, length, cell_a, cell_b, belief_terrain, phase, partial, dt, memo, tails,
+           stack, stamp, params, mean0, var0, q, critical, z_alpha, floor, w_time, w_terrain,
+           w_prognosis, mode):  # pragma: no cover - compiled
+    """Steps 3 and 4 of a replan in one call (module docstring), the EKF over the model's
+    compiled ``linearize``, on one thread.  Called through a model's binding
+    (:data:`BINDINGS`)."""
+    first_drive, scored, n_ticks, T, D, W = _scored(
+        dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf, speeds,
+        cand_nodes, length, cell_a, cell_b, belief_terrain, phase, dt, memo, tails, stack, stamp)
     size = scored.size
     mean = np.empty(size)
     var = np.empty(size)
     rul = np.empty(size, dtype=np.int64)
     if size == 0:
-        return (NO_ROUTE, -1, -1, np.nan, np.nan, np.nan, np.nan, np.nan, np.int64(-1), np.nan,
-                np.nan, 0, scored, T, D, W, mean, var, rul, mean, mean)
+        return _no_route(scored, T, D, W, mean, var, rul)
     n = cand_nodes.size
-    if threads > 1:
-        _predict_threads(linearize, params, size, scored, n_ticks, n, cand_nodes, length,
-                          first_drive, speeds, drive_rate, memo, phase, partial, dt, mean0, var0,
-                          q, critical, z_alpha, floor, mean, var, rul, threads)
-    else:
-        _predict_range(linearize, params, 0, size, scored, n_ticks, n, cand_nodes, length,
-                       first_drive, speeds, drive_rate, memo, phase, partial, dt, mean0, var0, q,
-                       critical, z_alpha, floor, mean, var, rul)
+    _predict_range(linearize, params, np.int64(0), size, scored, n_ticks, n, cand_nodes, length,
+                   first_drive, speeds, drive_rate, memo, phase, partial, dt, mean0, var0, q,
+                   critical, z_alpha, floor, mean, var, rul)
+    return _finish(scored, n, T, D, W, mean, var, rul, speeds, phase, dt, critical, z_alpha,
+                   w_time, w_terrain, w_prognosis, mode)
+
+
+@numba.njit(cache=True)
+def replan_threads(linearize, dist, width, height, terrain, obstacle, rate, drive_rate, quantum,
+                   inf, speeds, cand_nodes, length, cell_a, cell_b, belief_terrain, phase,
+                   partial, dt, memo, tails, stack, stamp, params, mean0, var0, q, critical,
+                   z_alpha, floor, w_time, w_terrain, w_prognosis, mode,
+                   threads):  # pragma: no cover - compiled
+    """:func:`replan` with the plans' predictions split over ``threads`` threads (the same
+    numbers).  A kernel of its own: a replan that stays on one thread (every paper-size one)
+    never compiles the threaded loop."""
+    first_drive, scored, n_ticks, T, D, W = _scored(
+        dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf, speeds,
+        cand_nodes, length, cell_a, cell_b, belief_terrain, phase, dt, memo, tails, stack, stamp)
+    size = scored.size
+    mean = np.empty(size)
+    var = np.empty(size)
+    rul = np.empty(size, dtype=np.int64)
+    if size == 0:
+        return _no_route(scored, T, D, W, mean, var, rul)
+    n = cand_nodes.size
+    _predict_threads(linearize, params, size, scored, n_ticks, n, cand_nodes, length,
+                     first_drive, speeds, drive_rate, memo, phase, partial, dt, mean0, var0, q,
+                     critical, z_alpha, floor, mean, var, rul, threads)
     return _finish(scored, n, T, D, W, mean, var, rul, speeds, phase, dt, critical, z_alpha,
                    w_time, w_terrain, w_prognosis, mode)
 
@@ -362,17 +452,31 @@ def replan(linearize, dist, width, height, terrain, obstacle, rate, drive_rate, 
 def replan_paris(dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf, speeds,
                  cand_nodes, length, cell_a, cell_b, belief_terrain, phase, partial, dt, memo,
                  tails, stack, stamp, params, mean0, var0, q, critical, z_alpha, floor, w_time,
-                 w_terrain, w_prognosis, mode, threads):  # pragma: no cover - compiled
+                 w_terrain, w_prognosis, mode):  # pragma: no cover - compiled
     """:func:`replan` over the Paris law's linearisation."""
     return replan(paris_kernels.linearize_equation, dist, width, height, terrain, obstacle, rate,
                   drive_rate, quantum, inf, speeds, cand_nodes, length, cell_a, cell_b,
                   belief_terrain, phase, partial, dt, memo, tails, stack, stamp, params, mean0,
-                  var0, q, critical, z_alpha, floor, w_time, w_terrain, w_prognosis, mode,
-                  threads)
+                  var0, q, critical, z_alpha, floor, w_time, w_terrain, w_prognosis, mode)
 
 
-#: the compiled ``linearize`` equations the fast path has a binding for, and the bindings
-BINDINGS = {paris_kernels.linearize_equation: replan_paris}
+@numba.njit(cache=True)
+def replan_paris_threads(dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf,
+                         speeds, cand_nodes, length, cell_a, cell_b, belief_terrain, phase,
+                         partial, dt, memo, tails, stack, stamp, params, mean0, var0, q,
+                         critical, z_alpha, floor, w_time, w_terrain, w_prognosis, mode,
+                         threads):  # pragma: no cover - compiled
+    """:func:`replan_threads` over the Paris law's linearisation."""
+    return replan_threads(paris_kernels.linearize_equation, dist, width, height, terrain,
+                          obstacle, rate, drive_rate, quantum, inf, speeds, cand_nodes, length,
+                          cell_a, cell_b, belief_terrain, phase, partial, dt, memo, tails, stack,
+                          stamp, params, mean0, var0, q, critical, z_alpha, floor, w_time,
+                          w_terrain, w_prognosis, mode, threads)
+
+
+#: the compiled ``linearize`` equations the fast path has a binding for, and the bindings (one
+#: thread, several threads)
+BINDINGS = {paris_kernels.linearize_equation: (replan_paris, replan_paris_threads)}
 
 
 
@@ -387,7 +491,7 @@ class FusedReplan:
                  dt: float, when_infeasible: str, goal: tuple[int, int]) -> None:
         self.prognoser = prognoser
         self.goal = goal
-        self.kernel = BINDINGS[compiled_equation(fault_model, "linearize")]
+        self.kernel, self.kernel_threads = BINDINGS[compiled_equation(fault_model, "linearize")]
         self.params = np.ascontiguousarray(fault_model.equation_parameters(), dtype=np.float64)
         self.ekf = (float(fault_model.process_var), float(fault_model.critical),
                     float(prognoser.z_alpha), float(fault_model.floor))
@@ -397,7 +501,7 @@ class FusedReplan:
         self.speeds = np.ascontiguousarray(speeds, dtype=np.float64)
         self.dt = float(dt)
         self.slowest = float(self.speeds.min())
-        self._compiled = False
+        self._compiled: set[Any] = set()
 
     @classmethod
     def of(cls, planner: Any) -> FusedReplan | None:
@@ -438,12 +542,15 @@ class FusedReplan:
                 graph.quantum, graph.inf, self.speeds, targets, tr.length, tr.cell_a, tr.cell_b,
                 belief_terrain.reshape(-1), float(phase), float(partial), self.dt, paths.hops,
                 paths.tails, paths.stack, np.int32(strategy.stamp), self.params, float(p.mean),
-                float(p.var), q, critical, z_alpha, floor, *self.weights, self.mode,
-                work_threads(int(targets.size * self.speeds.size * ticks)))
-        if not self._compiled:
+                float(p.var), q, critical, z_alpha, floor, *self.weights, self.mode)
+        threads = work_threads(int(targets.size * self.speeds.size * ticks))
+        kernel: Any = self.kernel
+        if threads > 1:
+            kernel, args = self.kernel_threads, (*args, threads)  # type: ignore[assignment]
+        if kernel not in self._compiled:
             with warnings.catch_warnings():  # compiling: numba calls first-class functions
                 warnings.simplefilter("ignore", NumbaExperimentalFeatureWarning)  # "experimental"
-                out = Outcome(*self.kernel(*args))
-            self._compiled = True
+                out = Outcome(*kernel(*args))
+            self._compiled.add(kernel)
             return out
-        return Outcome(*self.kernel(*args))
+        return Outcome(*kernel(*args))

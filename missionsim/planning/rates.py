@@ -144,8 +144,15 @@ def scatter_memoised(rate: np.ndarray, drive_rate: np.ndarray, known: np.ndarray
     ``known`` sorted.  False, writing nothing, when some value is not known."""
     cols = np.empty(values.size, dtype=np.int64)
     for k in range(values.size):
-        j = np.searchsorted(known, values[k])
-        if j >= known.size or known[j] != values[k]:
+        x = values[k]
+        j, hi = 0, known.size  # the first known >= x (np.searchsorted's left side, by hand:
+        while j < hi:  # its compiled overload costs a second of compiling a first run)
+            mid = (j + hi) // 2
+            if known[mid] < x:
+                j = mid + 1
+            else:
+                hi = mid
+        if j >= known.size or known[j] != x:
             return False
         cols[k] = j
     for s in range(rate.shape[0]):
