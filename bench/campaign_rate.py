@@ -68,7 +68,9 @@ def _one(args) -> tuple[float, pd.DataFrame]:
                str(args.workers), "--executor", args.executor, "--quiet", "--out",
                str(Path(tmp) / "out")]
         t0 = time.perf_counter()
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        # from the temporary folder: `python -m` puts the working folder first on the path,
+        # which would shadow a PYTHONPATH tree with a checkout's own missionsim
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=tmp)
         wall = time.perf_counter() - t0
         if proc.returncode != 0:
             sys.exit(f"campaign failed ({proc.returncode}):\n{proc.stderr}")
