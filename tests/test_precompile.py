@@ -85,3 +85,22 @@ def test_a_failing_group_is_named(monkeypatch):
     monkeypatch.setattr(precompile, "start_group", failing)
     with pytest.raises(RuntimeError, match=r"^compiling group 0 failed: group 0 broke$"):
         precompile.compile_kernels(1)
+
+
+@pytest.mark.parametrize("terminal, cached", [(True, False), (True, True), (False, False)])
+def test_a_run_on_a_terminal_says_when_it_compiles(terminal, cached, tmp_path, monkeypatch):
+    """The notice: on a terminal, when the cache lacks the one-call replan; never in a pipe."""
+    import io
+
+    from rich.console import Console
+
+    from missionsim import cli, precompile
+
+    monkeypatch.setattr(precompile, "is_compiled", lambda: cached)
+    buffer = io.StringIO()
+    console = Console(file=buffer, force_terminal=terminal, width=200)
+    args = cli._parser().parse_args(["run", str(ROOT / "scenarios/paper/s1_time.toml"),
+                                     "--out", str(tmp_path / "m")])
+    assert cli._cmd_run(args, console) == 0
+    said = "compiling missionsim's kernels for this machine, once" in buffer.getvalue()
+    assert said == (terminal and not cached)
