@@ -194,8 +194,8 @@ def _parser() -> argparse.ArgumentParser:
                      "Compile the built-in components' numba kernels into numba's on-disk cache "
                      "(__pycache__ beside missionsim's sources, or NUMBA_CACHE_DIR) by running "
                      "small missions, two groups of components at once.  Without it the first "
-                     "run after an install compiles what its scenario uses (about 20 s of CPU "
-                     "for a paper-size mission); every later run loads them.")
+                     "run after an install compiles what its scenario uses (tens of seconds for "
+                     "a paper-size mission); every later run loads them.")
     comp_k.add_argument("--processes", type=_int, default=2,
                         help="groups compiled at once, each in a process (default 2)")
     maps = command("map", "map files: export the map a scenario drives on, or a mission's path",
@@ -260,8 +260,8 @@ def _cmd_run(args: argparse.Namespace, console: Console) -> ExitCode:
             from missionsim.precompile import is_compiled
 
             if not is_compiled():
-                console.print("compiling missionsim's kernels for this machine, once (about "
-                              "20 s; 'missionsim compile' does it ahead) ...", style="dim")
+                console.print("compiling missionsim's kernels for this machine, once (tens "
+                              "of seconds; 'missionsim compile' does it ahead) ...", style="dim")
         result = run_mission(scenario, seed=args.seed, grid=grid)
         write_mission(result, out)
     print_table(summary_table(result.summary), console)

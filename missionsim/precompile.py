@@ -3,7 +3,7 @@
 numba compiles a kernel the first time a process calls it, for this machine's CPU, and keeps it
 in its on-disk cache (``__pycache__`` beside missionsim's sources, or ``NUMBA_CACHE_DIR``);
 every later process loads it from there.  A first run after an install therefore compiles what
-its scenario uses: about 20 s of CPU for a paper-size mission (docs/performance.md).
+its scenario uses: about 23 s of CPU for a paper-size mission here (docs/performance.md).
 :func:`compile_kernels` does it ahead, in processes of their own that run small missions of the
 built-in components (:data:`GROUPS`), each group in one process, so that two cores compile two
 groups at once.  The groups share few kernels (the map's and the legs' kernels, which both
