@@ -128,49 +128,139 @@ def _bin_predict(linearize, params, m, v, r, step, tick, tau, acc, dur, drv, dt,
     return m, v, r, step, tick, tau + dur, acc + drv
 
 
+@numba.njit(cache=True, inline="always")
+def _bin_into(out, off, step, tick, tau, acc, dur, drv, dt, nt):  # pragma: no cover - compiled
+    """:func:`_bin_predict`'s binning of one piece, each tick it closes written to
+    ``out[off + step]`` instead of fed to the EKF; returns the binning's state."""
+    if not dur > 0.0:
+        return step, tick, tau, acc
+    room = (tick + 1) * dt - tau
+    if dur <= room:
+        return step, tick, tau + dur, acc + drv
+    rate = drv / dur
+    while dur > room:
+        part = rate * room
+        if tick < nt:
+            out[off + step] = acc + part
+            step += 1
+        drv -= part
+        dur -= room
+        tick += 1
+        tau = tick * dt
+        acc = 0.0
+        room = (tick + 1) * dt - tau
+    return step, tick, tau + dur, acc + drv
+
+
+#: Plans binned at a time before their prediction (:func:`_predict_range`): the buffer of their
+#: drives stays small (it holds BLOCK plans' ticks), on large maps too.
+BLOCK = 16
+
+
 @numba.njit(cache=True)
-def _predict_range(linearize, params, lo, hi, scored, n_ticks, n, cand_nodes, first_len,
-                   first_drive, speeds, drive_rate, memo, phase, partial, dt, mean0, var0, q,
-                   critical, z_alpha, floor, mean, var, rul):  # pragma: no cover - compiled
-    """The EKF prediction of scored plans lo..hi-1 along their binned drives (the next hops
-    are all in ``memo``): mean, var and rul at index k of ``scored``."""
+def _bin_block(out, offsets, lo, hi, scored, n_ticks, n, cand_nodes, first_len, first_drive,
+               speeds, drive_rate, memo, phase, partial, dt):  # pragma: no cover - compiled
+    """The drives of scored plans lo..hi-1 tick by tick into ``out``, one plan after the other
+    (plan k from ``offsets[k - lo]``; ``offsets[hi - lo]`` the total): the ticks
+    :func:`_bin_predict` would feed the EKF, in the same order, the open tick and the ticks the
+    binning never reached included."""
+    size = hi - lo
+    total = np.int64(0)
+    for i in range(size):
+        offsets[i] = total
+        total += n_ticks[scored[lo + i]]
+    offsets[size] = total
     m1 = first_len.shape[1]
-    for k in range(lo, hi):
-        p = scored[k]
+    for i in range(size):
+        p = scored[lo + i]
         s = p // n
         c = p % n
         nt = n_ticks[p]
-        m = mean0
-        v = var0
-        r = np.int64(-1)
+        off = offsets[i]
         step = np.int64(0)
         tick = np.int64(0)
         tau = phase
         acc = partial
         for j in range(m1):
             if first_len[c, j] > 0.0:
-                m, v, r, step, tick, tau, acc = _bin_predict(
-                    linearize, params, m, v, r, step, tick, tau, acc, first_len[c, j] / speeds[s],
-                    first_drive[s, c, j], dt, nt, q, critical, z_alpha, floor)
+                step, tick, tau, acc = _bin_into(out, off, step, tick, tau, acc,
+                                                 first_len[c, j] / speeds[s],
+                                                 first_drive[s, c, j], dt, nt)
         u = cand_nodes[c]
         while memo[s, u, 0] >= 0:
             cell = memo[s, u, 1]
             length = SQRT2 if memo[s, u, 2] else 1.0
-            m, v, r, step, tick, tau, acc = _bin_predict(
-                linearize, params, m, v, r, step, tick, tau, acc, length / speeds[s],
-                length * drive_rate[s, cell], dt, nt, q, critical, z_alpha, floor)
+            step, tick, tau, acc = _bin_into(out, off, step, tick, tau, acc, length / speeds[s],
+                                             length * drive_rate[s, cell], dt, nt)
             u = memo[s, u, 0]
         if tick < nt:  # the open tick (a rounding sliver past the last one is dropped)
-            m, v, r = _ekf_tick(linearize, params, m, v, r, step, 0.0 + acc, q, critical,
-                                z_alpha, floor)
+            out[off + step] = 0.0 + acc
             step += 1
         while step < nt:  # ticks the binning never reached hold no drive
-            m, v, r = _ekf_tick(linearize, params, m, v, r, step, 0.0, q, critical, z_alpha,
-                                floor)
+            out[off + step] = 0.0
             step += 1
-        mean[k] = m
-        var[k] = v
-        rul[k] = r
+
+
+@numba.njit(cache=True)
+def _predict_range(linearize, params, lo, hi, scored, n_ticks, n, cand_nodes, first_len,
+                   first_drive, speeds, drive_rate, memo, phase, partial, dt, mean0, var0, q,
+                   critical, z_alpha, floor, mean, var, rul):  # pragma: no cover - compiled
+    """The EKF prediction of scored plans lo..hi-1 along their binned drives (the next hops
+    are all in ``memo``): mean, var and rul at index k of ``scored``.
+
+    :data:`BLOCK` plans at a time, their drives are binned first (:func:`_bin_block`), then
+    the EKF runs four plans at a time, tick by tick, so that the processor overlaps four
+    independent chains of square roots and divisions instead of waiting on one.  Each plan
+    gets the operations of a plan on its own, in the same order: the same numbers."""
+    longest_block = np.int64(0)
+    for b in range(lo, hi, BLOCK):
+        total = np.int64(0)
+        for k in range(b, min(b + BLOCK, hi)):
+            total += n_ticks[scored[k]]
+        longest_block = max(longest_block, total)
+    drives = np.empty(longest_block)
+    offsets = np.empty(BLOCK + 1, dtype=np.int64)
+    for b in range(lo, hi, BLOCK):
+        end = min(b + BLOCK, hi)
+        _bin_block(drives, offsets, b, end, scored, n_ticks, n, cand_nodes, first_len,
+                   first_drive, speeds, drive_rate, memo, phase, partial, dt)
+        size = end - b
+        for g in range(0, size, 4):
+            w = min(4, size - g)
+            o0 = offsets[g]
+            n0 = offsets[g + 1] - o0
+            o1 = offsets[g + 1] if w > 1 else o0
+            n1 = offsets[g + 2] - o1 if w > 1 else np.int64(0)
+            o2 = offsets[g + 2] if w > 2 else o0
+            n2 = offsets[g + 3] - o2 if w > 2 else np.int64(0)
+            o3 = offsets[g + 3] if w > 3 else o0
+            n3 = offsets[g + 4] - o3 if w > 3 else np.int64(0)
+            m0, v0, r0 = mean0, var0, np.int64(-1)
+            m1, v1, r1 = mean0, var0, np.int64(-1)
+            m2, v2, r2 = mean0, var0, np.int64(-1)
+            m3, v3, r3 = mean0, var0, np.int64(-1)
+            longest = max(max(n0, n1), max(n2, n3))
+            for t in range(longest):
+                if t < n0:
+                    m0, v0, r0 = _ekf_tick(linearize, params, m0, v0, r0, t, drives[o0 + t], q,
+                                           critical, z_alpha, floor)
+                if t < n1:
+                    m1, v1, r1 = _ekf_tick(linearize, params, m1, v1, r1, t, drives[o1 + t], q,
+                                           critical, z_alpha, floor)
+                if t < n2:
+                    m2, v2, r2 = _ekf_tick(linearize, params, m2, v2, r2, t, drives[o2 + t], q,
+                                           critical, z_alpha, floor)
+                if t < n3:
+                    m3, v3, r3 = _ekf_tick(linearize, params, m3, v3, r3, t, drives[o3 + t], q,
+                                           critical, z_alpha, floor)
+            k = b + g
+            mean[k], var[k], rul[k] = m0, v0, r0
+            if w > 1:
+                mean[k + 1], var[k + 1], rul[k + 1] = m1, v1, r1
+            if w > 2:
+                mean[k + 2], var[k + 2], rul[k + 2] = m2, v2, r2
+            if w > 3:
+                mean[k + 3], var[k + 3], rul[k + 3] = m3, v3, r3
 
 
 @numba.njit(cache=True)
