@@ -81,25 +81,52 @@ def _scan(text: str, root: str, package: str) -> Iterable[str]:
                 yield file
 
 
+#: Files whose kernels take other modules' compiled functions as arguments (the filters' loops
+#: over a model's equations): a kernel compiled for a model's function holds that function's
+#: code, so their stamp also covers every file of the roots that imports them (the models'
+#: modules), transitively (:func:`takes_functions`).
+GENERIC: set[str] = set()
+
+
+def takes_functions(py_file: str) -> None:
+    """Mark ``py_file`` (a kernel module's ``__file__``) as one whose kernels are compiled for
+    functions passed in from the modules that import it (:data:`GENERIC`)."""
+    GENERIC.add(os.path.realpath(py_file))
+    dependency_digest.cache_clear()
+
+
+@cache
+def _root_files(root: str) -> tuple[str, ...]:
+    """Every Python file under ``root``."""
+    return tuple(sorted(os.path.join(here, name) for here, _, names in os.walk(root)
+                        for name in names if name.endswith(".py")))
+
+
 @cache
 def dependency_digest(py_file: str) -> str:
     """SHA-256 over ``py_file`` and every file of its root it imports, transitively, in a fixed
-    order; "" for a file outside the roots."""
+    order (for a :data:`GENERIC` file, also every file of the roots that imports it, with
+    their imports); "" for a file outside the roots."""
     path = os.path.realpath(py_file)
     root = next((r for r in ROOTS if path.startswith(r + os.sep)), None)
     if root is None:
         return ""
-    package = ROOTS[root]
     seen: set[str] = set()
     todo = [path]
+    if path in GENERIC:  # the modules whose functions its kernels are compiled for
+        todo.extend(f for r, pkg in ROOTS.items() for f in _root_files(r)
+                    if path in _imports(f, r, pkg))
     while todo:
         here = todo.pop()
         if here not in seen:
             seen.add(here)
-            todo.extend(_imports(here, root, package))
+            home = next((r for r in ROOTS if here.startswith(r + os.sep)), root)
+            todo.extend(_imports(here, home, ROOTS[home]))
     digest = hashlib.sha256()
     for file in sorted(seen):
-        digest.update(os.path.relpath(file, root).replace(os.sep, "/").encode() + b"\0")
+        home = next((r for r in ROOTS if file.startswith(r + os.sep)), root)
+        name = ROOTS[home] + "/" + os.path.relpath(file, home).replace(os.sep, "/")
+        digest.update(name.encode() + b"\0")
         digest.update(_file_digest(file))
     return digest.hexdigest()
 
@@ -129,7 +156,8 @@ def install(root: str | Path | None = None, package: str | None = None) -> None:
         resolved = os.path.realpath(root)
         if resolved not in ROOTS:
             ROOTS[resolved] = package or os.path.basename(resolved)
-            for cached in (dependency_digest, _imports, _module_file, _file_digest):
+            for cached in (dependency_digest, _imports, _module_file, _file_digest,
+                           _root_files):
                 cached.cache_clear()
     from numba.core import caching
 

@@ -97,3 +97,39 @@ def test_a_kernel_is_compiled_again_when_a_module_it_imports_changes(tmp_path):
     assert any(cache.rglob("*.nbi"))  # numba cached it
     (root / "consts.py").write_text("K = 3.0\n")
     assert value() == "3.0"  # numba alone keys the cache on kern.py and would answer 2.0
+
+
+def test_a_loop_module_that_takes_functions_is_stamped_with_its_importers(tmp_path):
+    """A module marked ``takes_functions`` (the filters' loops, compiled for a model's
+    equation) gets a stamp over the modules of the roots that import it (the models'), with
+    their imports; an unmarked module's stamp does not move when an importer changes.  (With
+    the loops' stamp over their own imports only, an edit of the Paris law's kernels once left
+    its threaded EKF binding crashing on the old cache, in tests/test_compiled_vs_reference.py.)"""
+    root = tmp_path / "gen"
+    root.mkdir()
+    (root / "__init__.py").write_text("")
+    (root / "loops.py").write_text("import numba\n")
+    (root / "plain.py").write_text("import numba\n")
+    (root / "model.py").write_text("from gen import loops, plain\nSTEP = 2.0\n")
+    (root / "unrelated.py").write_text("X = 1\n")
+    numba_cache.install(root, "gen")
+    loops, plain = str(root / "loops.py"), str(root / "plain.py")
+
+    def digest(path: str) -> str:
+        for cached in (numba_cache.dependency_digest, numba_cache._imports,
+                       numba_cache._file_digest, numba_cache._root_files):
+            cached.cache_clear()
+        return numba_cache.dependency_digest(path)
+
+    before_plain = digest(plain)
+    numba_cache.takes_functions(loops)
+    try:
+        before = digest(loops)
+        (root / "unrelated.py").write_text("X = 2\n")
+        assert digest(loops) == before  # it does not import loops
+        (root / "model.py").write_text("from gen import loops, plain\nSTEP = 3.0\n")
+        assert digest(loops) != before  # an importer: its functions go into the loops
+        assert digest(plain) == before_plain  # not marked: its own imports only
+    finally:
+        numba_cache.GENERIC.discard(os.path.realpath(loops))
+        numba_cache.dependency_digest.cache_clear()

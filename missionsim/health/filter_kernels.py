@@ -40,6 +40,8 @@ from missionsim import numba_cache
 from missionsim.health.base import censor1
 
 numba_cache.install()  # before the first cached kernel: its cache follows its imports
+# its loops are compiled for the models' equations: their cache follows the models' modules too
+numba_cache.takes_functions(__file__)
 
 #: ``mean_step(f, K, params)``: the noise-free transition of one tick of every particle of
 #: ``f`` (in place) under the drive K

@@ -27,7 +27,7 @@ from missionsim.health.paris import F_FLOOR, SD_FLOOR, SQRT_2PI
 numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
 __all__ = ["EQUATIONS", "F_FLOOR", "SD_FLOOR", "SQRT_2PI", "linearize_equation",
-           "mean_step_equation"]
+           "linearize_inline", "mean_step_equation"]
 
 INV_SQRT_2PI = 1.0 / SQRT_2PI
 INV_SQRT2 = 1.0 / math.sqrt(2.0)
@@ -72,12 +72,19 @@ def mean_step_equation(f, K, params):  # pragma: no cover - compiled
             f[i] = x + K * g
 
 
+@numba.njit(cache=True, inline="always")
+def linearize_inline(m, v, K, params):  # pragma: no cover - compiled
+    """:func:`linearize_equation`'s body, for a kernel that names it as a global: numba then
+    inlines it (a function passed in as an argument is called, not inlined)."""
+    p2 = params[0]
+    return _rectified(m, v, K, p2, p2 == 0.5)
+
+
 @numba.njit(LINEARIZE, cache=True)
 def linearize_equation(m, v, K, params):  # pragma: no cover - compiled
     """:meth:`ParisLaw.linearize <missionsim.health.paris.ParisLaw.linearize>` of one state
     (params = [p2])."""
-    p2 = params[0]
-    return _rectified(m, v, K, p2, p2 == 0.5)
+    return linearize_inline(m, v, K, params)
 
 
 #: this module, through which the bindings name the equations: numba caches a function that

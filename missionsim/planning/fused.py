@@ -83,10 +83,14 @@ class Outcome(NamedTuple):
 
 
 @numba.njit(cache=True, inline="always")
-def _ekf_tick(linearize, params, m, v, r, t, drive, q, critical, z_alpha, floor
+def _ekf_tick(linearize, paris, params, m, v, r, t, drive, q, critical, z_alpha, floor
               ):  # pragma: no cover - compiled
-    """One tick of :func:`missionsim.health.filter_kernels.ekf_predict` for one plan."""
-    m1, jac = linearize(m, v, drive, params)
+    """One tick of :func:`missionsim.health.filter_kernels.ekf_predict` for one plan; with
+    ``paris`` (``linearize`` is the Paris law's equation) its body inlined."""
+    if paris:
+        m1, jac = paris_kernels.linearize_inline(m, v, drive, params)
+    else:
+        m1, jac = linearize(m, v, drive, params)
     v1 = jac * jac * v + q
     if floor > -np.inf:
         m1, v1 = censor1(m1, v1, floor)
@@ -103,35 +107,10 @@ def _ekf_tick(linearize, params, m, v, r, t, drive, q, critical, z_alpha, floor
 
 
 @numba.njit(cache=True, inline="always")
-def _bin_predict(linearize, params, m, v, r, step, tick, tau, acc, dur, drv, dt, nt, q,
-                 critical, z_alpha, floor):  # pragma: no cover - compiled
-    """:func:`~missionsim.planning.profiles._bin` of one piece, each tick it closes fed to the
-    EKF at once (``step`` ticks were); returns the EKF state and the binning's."""
-    if not dur > 0.0:
-        return m, v, r, step, tick, tau, acc
-    room = (tick + 1) * dt - tau
-    if dur <= room:
-        return m, v, r, step, tick, tau + dur, acc + drv
-    rate = drv / dur
-    while dur > room:
-        part = rate * room
-        if tick < nt:
-            m, v, r = _ekf_tick(linearize, params, m, v, r, step, acc + part, q, critical,
-                                z_alpha, floor)
-            step += 1
-        drv -= part
-        dur -= room
-        tick += 1
-        tau = tick * dt
-        acc = 0.0
-        room = (tick + 1) * dt - tau
-    return m, v, r, step, tick, tau + dur, acc + drv
-
-
-@numba.njit(cache=True, inline="always")
 def _bin_into(out, off, step, tick, tau, acc, dur, drv, dt, nt):  # pragma: no cover - compiled
-    """:func:`_bin_predict`'s binning of one piece, each tick it closes written to
-    ``out[off + step]`` instead of fed to the EKF; returns the binning's state."""
+    """:func:`~missionsim.planning.profiles._bin` of one piece, each tick it closes (below
+    ``nt``) written to ``out[off + step]``; returns the binning's state (step, tick, tau,
+    acc)."""
     if not dur > 0.0:
         return step, tick, tau, acc
     room = (tick + 1) * dt - tau
@@ -162,8 +141,7 @@ def _bin_block(out, offsets, lo, hi, scored, n_ticks, n, cand_nodes, first_len, 
                speeds, drive_rate, memo, phase, partial, dt):  # pragma: no cover - compiled
     """The drives of scored plans lo..hi-1 tick by tick into ``out``, one plan after the other
     (plan k from ``offsets[k - lo]``; ``offsets[hi - lo]`` the total): the ticks
-    :func:`_bin_predict` would feed the EKF, in the same order, the open tick and the ticks the
-    binning never reached included."""
+    the EKF is fed, in order, the open tick and the ticks the binning never reached included."""
     size = hi - lo
     total = np.int64(0)
     for i in range(size):
@@ -202,9 +180,10 @@ def _bin_block(out, offsets, lo, hi, scored, n_ticks, n, cand_nodes, first_len, 
 
 
 @numba.njit(cache=True)
-def _predict_range(linearize, params, lo, hi, scored, n_ticks, n, cand_nodes, first_len,
-                   first_drive, speeds, drive_rate, memo, phase, partial, dt, mean0, var0, q,
-                   critical, z_alpha, floor, mean, var, rul):  # pragma: no cover - compiled
+def _predict_range(linearize, paris, params, lo, hi, scored, n_ticks, n, cand_nodes,
+                   first_len, first_drive, speeds, drive_rate, memo, phase, partial, dt, mean0,
+                   var0, q, critical, z_alpha, floor, mean, var,
+                   rul):  # pragma: no cover - compiled
     """The EKF prediction of scored plans lo..hi-1 along their binned drives (the next hops
     are all in ``memo``): mean, var and rul at index k of ``scored``.
 
@@ -242,17 +221,17 @@ def _predict_range(linearize, params, lo, hi, scored, n_ticks, n, cand_nodes, fi
             longest = max(max(n0, n1), max(n2, n3))
             for t in range(longest):
                 if t < n0:
-                    m0, v0, r0 = _ekf_tick(linearize, params, m0, v0, r0, t, drives[o0 + t], q,
-                                           critical, z_alpha, floor)
+                    m0, v0, r0 = _ekf_tick(linearize, paris, params, m0, v0, r0, t,
+                                                 drives[o0 + t], q, critical, z_alpha, floor)
                 if t < n1:
-                    m1, v1, r1 = _ekf_tick(linearize, params, m1, v1, r1, t, drives[o1 + t], q,
-                                           critical, z_alpha, floor)
+                    m1, v1, r1 = _ekf_tick(linearize, paris, params, m1, v1, r1, t,
+                                                 drives[o1 + t], q, critical, z_alpha, floor)
                 if t < n2:
-                    m2, v2, r2 = _ekf_tick(linearize, params, m2, v2, r2, t, drives[o2 + t], q,
-                                           critical, z_alpha, floor)
+                    m2, v2, r2 = _ekf_tick(linearize, paris, params, m2, v2, r2, t,
+                                                 drives[o2 + t], q, critical, z_alpha, floor)
                 if t < n3:
-                    m3, v3, r3 = _ekf_tick(linearize, params, m3, v3, r3, t, drives[o3 + t], q,
-                                           critical, z_alpha, floor)
+                    m3, v3, r3 = _ekf_tick(linearize, paris, params, m3, v3, r3, t,
+                                                 drives[o3 + t], q, critical, z_alpha, floor)
             k = b + g
             mean[k], var[k], rul[k] = m0, v0, r0
             if w > 1:
@@ -426,13 +405,13 @@ def _below(mean, var, critical):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True, parallel=True)
-def _predict_threads(linearize, params, size, scored, n_ticks, n, cand_nodes, first_len,
+def _predict_threads(linearize, paris, params, size, scored, n_ticks, n, cand_nodes, first_len,
                      first_drive, speeds, drive_rate, memo, phase, partial, dt, mean0, var0, q,
                      critical, z_alpha, floor, mean, var, rul, threads
                      ):  # pragma: no cover - compiled
     """:func:`_predict_range` of every scored plan, split over ``threads`` threads."""
     for ch in numba.prange(threads):
-        _predict_range(linearize, params, ch * size // threads, (ch + 1) * size // threads,
+        _predict_range(linearize, paris, params, ch * size // threads, (ch + 1) * size // threads,
                        scored, n_ticks, n, cand_nodes, first_len, first_drive, speeds,
                        drive_rate, memo, phase, partial, dt, mean0, var0, q, critical, z_alpha,
                        floor, mean, var, rul)
@@ -484,12 +463,13 @@ def _no_route(scored, T, D, W, mean, var, rul):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def replan(linearize, dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf,
-           speeds, cand_nodes, length, cell_a, cell_b, belief_terrain, phase, partial, dt, memo, tails,
-           stack, stamp, params, mean0, var0, q, critical, z_alpha, floor, w_time, w_terrain,
-           w_prognosis, mode):  # pragma: no cover - compiled
+def replan(linearize, paris, dist, width, height, terrain, obstacle, rate, drive_rate, quantum,
+           inf, speeds, cand_nodes, length, cell_a, cell_b, belief_terrain, phase, partial, dt,
+           memo, tails, stack, stamp, params, mean0, var0, q, critical, z_alpha, floor, w_time,
+           w_terrain, w_prognosis, mode):  # pragma: no cover - compiled
     """Steps 3 and 4 of a replan in one call (module docstring), the EKF over the model's
-    compiled ``linearize``, on one thread.  Called through a model's binding
+    compiled ``linearize`` (``paris``: the Paris law's, whose body the tick inlines), on one
+    thread.  Called through a model's binding
     (:data:`BINDINGS`)."""
     first_drive, scored, n_ticks, T, D, W = _scored(
         dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf, speeds,
@@ -501,16 +481,16 @@ def replan(linearize, dist, width, height, terrain, obstacle, rate, drive_rate, 
     if size == 0:
         return _no_route(scored, T, D, W, mean, var, rul)
     n = cand_nodes.size
-    _predict_range(linearize, params, np.int64(0), size, scored, n_ticks, n, cand_nodes, length,
-                   first_drive, speeds, drive_rate, memo, phase, partial, dt, mean0, var0, q,
-                   critical, z_alpha, floor, mean, var, rul)
+    _predict_range(linearize, paris, params, np.int64(0), size, scored, n_ticks, n, cand_nodes,
+                   length, first_drive, speeds, drive_rate, memo, phase, partial, dt, mean0, var0,
+                   q, critical, z_alpha, floor, mean, var, rul)
     return _finish(scored, n, T, D, W, mean, var, rul, speeds, phase, dt, critical, z_alpha,
                    w_time, w_terrain, w_prognosis, mode)
 
 
 @numba.njit(cache=True)
-def replan_threads(linearize, dist, width, height, terrain, obstacle, rate, drive_rate, quantum,
-                   inf, speeds, cand_nodes, length, cell_a, cell_b, belief_terrain, phase,
+def replan_threads(linearize, paris, dist, width, height, terrain, obstacle, rate, drive_rate,
+                   quantum, inf, speeds, cand_nodes, length, cell_a, cell_b, belief_terrain, phase,
                    partial, dt, memo, tails, stack, stamp, params, mean0, var0, q, critical,
                    z_alpha, floor, w_time, w_terrain, w_prognosis, mode,
                    threads):  # pragma: no cover - compiled
@@ -527,7 +507,7 @@ def replan_threads(linearize, dist, width, height, terrain, obstacle, rate, driv
     if size == 0:
         return _no_route(scored, T, D, W, mean, var, rul)
     n = cand_nodes.size
-    _predict_threads(linearize, params, size, scored, n_ticks, n, cand_nodes, length,
+    _predict_threads(linearize, paris, params, size, scored, n_ticks, n, cand_nodes, length,
                      first_drive, speeds, drive_rate, memo, phase, partial, dt, mean0, var0, q,
                      critical, z_alpha, floor, mean, var, rul, threads)
     return _finish(scored, n, T, D, W, mean, var, rul, speeds, phase, dt, critical, z_alpha,
@@ -544,8 +524,8 @@ def replan_paris(dist, width, height, terrain, obstacle, rate, drive_rate, quant
                  tails, stack, stamp, params, mean0, var0, q, critical, z_alpha, floor, w_time,
                  w_terrain, w_prognosis, mode):  # pragma: no cover - compiled
     """:func:`replan` over the Paris law's linearisation."""
-    return replan(paris_kernels.linearize_equation, dist, width, height, terrain, obstacle, rate,
-                  drive_rate, quantum, inf, speeds, cand_nodes, length, cell_a, cell_b,
+    return replan(paris_kernels.linearize_equation, True, dist, width, height, terrain, obstacle,
+                  rate, drive_rate, quantum, inf, speeds, cand_nodes, length, cell_a, cell_b,
                   belief_terrain, phase, partial, dt, memo, tails, stack, stamp, params, mean0,
                   var0, q, critical, z_alpha, floor, w_time, w_terrain, w_prognosis, mode)
 
@@ -557,7 +537,7 @@ def replan_paris_threads(dist, width, height, terrain, obstacle, rate, drive_rat
                          critical, z_alpha, floor, w_time, w_terrain, w_prognosis, mode,
                          threads):  # pragma: no cover - compiled
     """:func:`replan_threads` over the Paris law's linearisation."""
-    return replan_threads(paris_kernels.linearize_equation, dist, width, height, terrain,
+    return replan_threads(paris_kernels.linearize_equation, True, dist, width, height, terrain,
                           obstacle, rate, drive_rate, quantum, inf, speeds, cand_nodes, length,
                           cell_a, cell_b, belief_terrain, phase, partial, dt, memo, tails, stack,
                           stamp, params, mean0, var0, q, critical, z_alpha, floor, w_time,
