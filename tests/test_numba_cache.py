@@ -28,15 +28,27 @@ def test_every_module_with_cached_kernels_installs_the_stamp_first():
         assert 0 <= install < first.start(), f"{path}: numba_cache.install() before its kernels"
 
 
+def _files(root: Path, files: dict[str, str]) -> Path:
+    """The package folder ``root`` with an empty ``__init__.py`` and ``files`` (name: text)."""
+    root.mkdir()
+    for name, text in {"__init__.py": "", **files}.items():
+        (root / name).write_text(text)
+    return root
+
+
+def _fresh_digest(path: str) -> str:
+    """:func:`numba_cache.dependency_digest` of ``path`` read from the files as they are now."""
+    for cached in (numba_cache.dependency_digest, numba_cache._imports,
+                   numba_cache._file_digest, numba_cache._root_files):
+        cached.cache_clear()
+    return numba_cache.dependency_digest(path)
+
+
 def _package(tmp_path: Path) -> Path:
     """pkg/: a kernel that returns a constant of another module (read at compile time), a
     module it imports only inside a function, and one it does not import."""
-    root = tmp_path / "pkg"
-    root.mkdir()
-    (root / "__init__.py").write_text("")
-    (root / "consts.py").write_text("K = 2.0\n")
-    (root / "later.py").write_text("L = 1\n")
-    (root / "other.py").write_text("X = 1\n")
+    root = _files(tmp_path / "pkg", {"consts.py": "K = 2.0\n", "later.py": "L = 1\n",
+                                     "other.py": "X = 1\n"})
     (root / "kern.py").write_text(textwrap.dedent("""\
         import os
 
@@ -66,10 +78,7 @@ def test_the_digest_follows_top_level_imports_only(tmp_path):
     kern = str(root / "kern.py")
 
     def digest() -> str:
-        for cached in (numba_cache.dependency_digest, numba_cache._imports,
-                       numba_cache._file_digest):
-            cached.cache_clear()
-        return numba_cache.dependency_digest(kern)
+        return _fresh_digest(kern)
 
     first = digest()
     (root / "other.py").write_text("X = 2\n")
@@ -105,21 +114,12 @@ def test_a_loop_module_that_takes_functions_is_stamped_with_its_importers(tmp_pa
     their imports; an unmarked module's stamp does not move when an importer changes.  (With
     the loops' stamp over their own imports only, an edit of the Paris law's kernels once left
     its threaded EKF binding crashing on the old cache, in tests/test_compiled_vs_reference.py.)"""
-    root = tmp_path / "gen"
-    root.mkdir()
-    (root / "__init__.py").write_text("")
-    (root / "loops.py").write_text("import numba\n")
-    (root / "plain.py").write_text("import numba\n")
-    (root / "model.py").write_text("from gen import loops, plain\nSTEP = 2.0\n")
-    (root / "unrelated.py").write_text("X = 1\n")
+    root = _files(tmp_path / "gen", {"loops.py": "import numba\n", "plain.py": "import numba\n",
+                                     "model.py": "from gen import loops, plain\nSTEP = 2.0\n",
+                                     "unrelated.py": "X = 1\n"})
     numba_cache.install(root, "gen")
     loops, plain = str(root / "loops.py"), str(root / "plain.py")
-
-    def digest(path: str) -> str:
-        for cached in (numba_cache.dependency_digest, numba_cache._imports,
-                       numba_cache._file_digest, numba_cache._root_files):
-            cached.cache_clear()
-        return numba_cache.dependency_digest(path)
+    digest = _fresh_digest
 
     before_plain = digest(plain)
     numba_cache.takes_functions(loops)
