@@ -50,10 +50,14 @@ def _module_file(root: str, package: str, dotted: str) -> str | None:
     return here + ".py" if parts and os.path.isfile(here + ".py") else None
 
 
+def _file_bytes(path: str) -> bytes:
+    with open(path, "rb") as f:
+        return f.read()
+
+
 @cache
 def _file_digest(path: str) -> bytes:
-    with open(path, "rb") as f:
-        return hashlib.sha256(f.read()).digest()
+    return hashlib.sha256(_file_bytes(path)).digest()
 
 
 @cache
@@ -114,8 +118,9 @@ def dependency_digest(py_file: str) -> str:
     seen: set[str] = set()
     todo = [path]
     if path in GENERIC:  # the modules whose functions its kernels are compiled for
+        stem = os.path.splitext(os.path.basename(path))[0].encode()
         todo.extend(f for r, pkg in ROOTS.items() for f in _root_files(r)
-                    if path in _imports(f, r, pkg))
+                    if stem in _file_bytes(f) and path in _imports(f, r, pkg))
     while todo:
         here = todo.pop()
         if here not in seen:
