@@ -82,6 +82,24 @@ def cli(capsys, *argv: str) -> tuple[int, str, str]:
     return code, out, err
 
 
+def resume(capsys, path: Path, out: Path) -> tuple[int, str, str]:
+    """``missionsim campaign PATH --out OUT --resume --quiet`` in this process (:func:`cli`)."""
+    return cli(capsys, "campaign", path, "--out", out, "--resume", "--quiet")
+
+
+def entries(folder: Path) -> list[str]:
+    """The names in ``folder``, sorted ([] when it is not a folder)."""
+    return sorted(p.name for p in folder.iterdir()) if folder.is_dir() else []
+
+
+def shard_campaign(point: str, path: Path, out: Path, *extra: str) -> subprocess.CompletedProcess:
+    """``missionsim campaign PATH --out OUT --workers 2 --quiet EXTRA`` through
+    tests/shard_driver.py, killed at ``point`` ("none": not killed)."""
+    return subprocess.run([sys.executable, str(TESTS / "shard_driver.py"), point, "campaign",
+                           str(path), "--out", str(out), "--workers", "2", "--quiet", *extra],
+                          capture_output=True, text=True, timeout=180, env=env())
+
+
 def one_line(err: str) -> str:
     """The one line of a failure on stderr (and no traceback)."""
     assert "Traceback" not in err, err

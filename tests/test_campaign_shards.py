@@ -20,7 +20,16 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 from campaign_kit import TESTS, assert_same_rows
-from fault_kit import N_RUNS, assert_same_table, cli, copy_folder, env
+from fault_kit import (
+    N_RUNS,
+    assert_same_table,
+    cli,
+    copy_folder,
+    entries,
+    env,
+    resume,
+    shard_campaign,
+)
 
 from missionsim.campaign import assembly, shards
 from missionsim.campaign.records import seal
@@ -31,38 +40,24 @@ from missionsim.campaign.store import MANIFEST, MARKER, runs_frame
 def sharded(fault_inputs, fault_reference, tmp_path_factory):
     """The fault campaign written with shards of 3 runs (in a subprocess): its folder."""
     out = tmp_path_factory.mktemp("sharded") / "out"
-    proc = _driver("none", fault_inputs, out)
+    proc = shard_campaign("none", fault_inputs, out)
     assert proc.returncode == 0, proc.stderr
     return out
 
 
-def _driver(point, path, out, *extra):
-    return subprocess.run([sys.executable, str(TESTS / "shard_driver.py"), point, "campaign",
-                           str(path), "--out", str(out), "--workers", "2", "--quiet", *extra],
-                          capture_output=True, text=True, timeout=180, env=env())
-
-
-def _resume(capsys, path, out):
-    return cli(capsys, "campaign", path, "--out", out, "--resume", "--quiet")
-
-
-def _entries(folder):
-    return sorted(p.name for p in folder.iterdir()) if folder.is_dir() else []
-
-
 def test_a_sharded_campaign_has_the_reference_rows_and_resumes_as_a_no_op(
         sharded, fault_inputs, fault_reference, tmp_path, capsys, small_shards):
-    assert _entries(sharded / "shards") == ["000000.parquet", "000001.parquet", "index.json"]
+    assert entries(sharded / "shards") == ["000000.parquet", "000001.parquet", "index.json"]
     index = json.loads((sharded / "shards" / "index.json").read_text())
     assert [e["rows"] for e in index["shards"]] == [3, 3]
     packed = set(pq.read_table(sharded / "shards" / "000000.parquet").column("run").to_pylist())
     packed |= set(pq.read_table(sharded / "shards" / "000001.parquet").column("run").to_pylist())
-    loose = {int(name[:6]) for name in _entries(sharded / "runs")}
+    loose = {int(name[:6]) for name in entries(sharded / "runs")}
     assert len(packed) == 6 and len(loose) == 2 and packed | loose == set(range(N_RUNS))
     assert json.loads((sharded / MANIFEST).read_text())["format"] == 4
     assert_same_table(sharded, fault_reference[1])
     out = copy_folder(sharded, tmp_path / "out")
-    code, stdout, err = _resume(capsys, fault_inputs, out)
+    code, stdout, err = resume(capsys, fault_inputs, out)
     assert code == 0 and err == "" and "(0 runs run now)" in stdout
     assert_same_table(out, fault_reference[1])
 
@@ -75,12 +70,12 @@ def test_a_kill_during_a_shards_publication_then_resume(fault_inputs, fault_refe
     """mid-shard: the shard truncated mid-write (its temp file); before-index: the shard in
     place, not committed.  Either is gone without a word on resume, and its runs run again."""
     out = tmp_path / "out"
-    proc = _driver(point, fault_inputs, out)
+    proc = shard_campaign(point, fault_inputs, out)
     assert proc.returncode == -signal.SIGKILL, proc.stderr
-    left = _entries(out / "shards")
+    left = entries(out / "shards")
     assert (left == ["000000.parquet"]) if point == "before-index" else (
         len(left) == 1 and left[0].startswith(".000000.parquet.") and left[0].endswith(".tmp"))
-    code, stdout, err = _resume(capsys, fault_inputs, out)
+    code, stdout, err = resume(capsys, fault_inputs, out)
     assert code == 0 and err == "", err
     assert "(8 runs run now)" in stdout
     assert_same_table(out, fault_reference[1])
@@ -100,10 +95,10 @@ def test_a_folder_of_format_3_is_packed_as_it_resumes(fault_inputs, fault_refere
                                                       capsys, small_shards):
     out = copy_folder(fault_reference[0], tmp_path / "out")
     _as_format_3(out)
-    code, stdout, err = _resume(capsys, fault_inputs, out)
+    code, stdout, err = resume(capsys, fault_inputs, out)
     assert code == 0 and err == "" and "(0 runs run now)" in stdout
-    assert _entries(out / "shards") == ["000000.parquet", "000001.parquet", "index.json"]
-    assert _entries(out / "runs") == ["000006.json", "000007.json"]
+    assert entries(out / "shards") == ["000000.parquet", "000001.parquet", "index.json"]
+    assert entries(out / "runs") == ["000006.json", "000007.json"]
     assert json.loads((out / MANIFEST).read_text())["format"] == 4
     assert "shards" in json.loads((out / MARKER).read_text())["writes"]
     assert_same_table(out, fault_reference[1])
@@ -119,11 +114,11 @@ def test_a_kill_after_the_commit_before_the_records_are_removed(fault_inputs, fa
                            "campaign", str(fault_inputs), "--out", str(out), "--resume",
                            "--quiet"], capture_output=True, text=True, timeout=180, env=env())
     assert proc.returncode == -signal.SIGKILL, proc.stderr
-    assert _entries(out / "shards") == ["000000.parquet", "index.json"]
-    assert len(_entries(out / "runs")) == N_RUNS  # packed and committed, still in runs/
-    code, stdout, err = _resume(capsys, fault_inputs, out)
+    assert entries(out / "shards") == ["000000.parquet", "index.json"]
+    assert len(entries(out / "runs")) == N_RUNS  # packed and committed, still in runs/
+    code, stdout, err = resume(capsys, fault_inputs, out)
     assert code == 0 and err == "" and "(0 runs run now)" in stdout
-    assert _entries(out / "runs") == ["000006.json", "000007.json"]
+    assert entries(out / "runs") == ["000006.json", "000007.json"]
     index = json.loads((out / "shards" / "index.json").read_text())
     assert sum(e["rows"] for e in index["shards"]) == 6  # each run packed once
     assert_same_table(out, fault_reference[1])
@@ -183,7 +178,7 @@ def test_a_shard_or_index_that_cannot_be_trusted_is_set_aside(sharded, fault_inp
     out = copy_folder(sharded, tmp_path / "out")
     damage, says, rerun = SHARD_DAMAGE[kind]
     damage(out / "shards")
-    code, stdout, err = _resume(capsys, fault_inputs, out)
+    code, stdout, err = resume(capsys, fault_inputs, out)
     assert code == 0, err
     lines = err.strip().splitlines()
     assert "Traceback" not in err and any(says in line for line in lines), err
@@ -192,7 +187,7 @@ def test_a_shard_or_index_that_cannot_be_trusted_is_set_aside(sharded, fault_inp
     assert_same_table(out, fault_reference[1])
     if "missing" not in kind:
         assert (out / "set-aside" / "shards").is_dir()
-    code, stdout, err = _resume(capsys, fault_inputs, out)  # and then it is whole again
+    code, stdout, err = resume(capsys, fault_inputs, out)  # and then it is whole again
     assert code == 0 and err == "" and "(0 runs run now)" in stdout
 
 
@@ -208,7 +203,7 @@ def test_workers_and_dask_give_the_rows_of_the_reference(sharded, fault_inputs, 
     code, _, err = cli(capsys, "campaign", fault_inputs, "--out", out, "--workers", workers,
                        "--executor", executor, "--quiet")
     assert code == 0, err
-    assert _entries(out / "shards") == ["000000.parquet", "000001.parquet", "index.json"]
+    assert entries(out / "shards") == ["000000.parquet", "000001.parquet", "index.json"]
     assert_same_table(out, fault_reference[1])
     assert_same_rows(pd.read_parquet(out / "runs.parquet"),
                      pd.read_parquet(sharded / "runs.parquet"))
@@ -293,7 +288,7 @@ def test_a_report_of_an_unfinished_sharded_campaign_reads_the_shards(sharded, fa
 
     out = copy_folder(sharded, tmp_path / "out")
     (out / "runs.parquet").unlink()
-    gone = _entries(out / "runs")[0]
+    gone = entries(out / "runs")[0]
     (out / "runs" / gone).unlink()
     runs = read_runs(out, read_manifest(out))
     left = [i for i in range(N_RUNS) if i != int(gone[:6])]
@@ -305,7 +300,7 @@ def test_a_report_of_an_unfinished_sharded_campaign_reads_the_shards(sharded, fa
 def test_a_dry_run_says_what_the_folder_holds_from_its_index(sharded, fault_inputs, tmp_path,
                                                              capsys):
     out = copy_folder(sharded, tmp_path / "out")
-    (out / "runs" / _entries(out / "runs")[0]).unlink()
+    (out / "runs" / entries(out / "runs")[0]).unlink()
     code, stdout, _ = cli(capsys, "campaign", fault_inputs, "--out", out, "--dry-run")
     assert code == 0
     assert ("on disk: 2 shards of 6 runs (6 ok) and 1 records in runs/: about 7 of 8 runs "
@@ -331,7 +326,7 @@ def test_records_that_waited_too_long_go_a_file_each_and_are_packed(fault_inputs
                                            "status", "error", "overrides", "summary")}
             st.write(RunRecord(**fields))
             st.settle()  # the record files in the store's threads are on disk
-            seen.append((len(_entries(out / "runs")), len(st.shards.entries)))
+            seen.append((len(entries(out / "runs")), len(st.shards.entries)))
         runs = st.assemble()
     assert seen == [(1, 0), (2, 0), (0, 1), (1, 1), (2, 1), (0, 2), (1, 2), (2, 2)]
     assert_same_rows(runs, fault_reference[1])

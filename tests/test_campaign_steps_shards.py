@@ -20,7 +20,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 from campaign_kit import TESTS
-from fault_kit import assert_same_table, cli, copy_folder, env
+from fault_kit import assert_same_table, cli, copy_folder, entries, env, resume, shard_campaign
 
 from missionsim.campaign import execute_campaign
 from missionsim.campaign.store import clear_owned, read_steps
@@ -38,9 +38,7 @@ def steps_reference(fault_inputs, fault_reference, tmp_path_factory):
 
 
 def _driver(point, path, out, *extra):
-    return subprocess.run([sys.executable, str(TESTS / "shard_driver.py"), point, "campaign",
-                           str(path), "--out", str(out), "--workers", "2", "--quiet", "--steps",
-                           *extra], capture_output=True, text=True, timeout=180, env=env())
+    return shard_campaign(point, path, out, "--steps", *extra)
 
 
 @pytest.fixture(scope="module")
@@ -50,14 +48,6 @@ def sharded_steps(fault_inputs, fault_reference, tmp_path_factory):
     proc = _driver("none", fault_inputs, out)
     assert proc.returncode == 0, proc.stderr
     return out
-
-
-def _resume(capsys, path, out):
-    return cli(capsys, "campaign", path, "--out", out, "--resume", "--quiet")
-
-
-def _entries(folder):
-    return sorted(p.name for p in folder.iterdir()) if folder.is_dir() else []
 
 
 def assert_same_steps(out, reference):
@@ -72,11 +62,11 @@ def assert_same_steps(out, reference):
 def test_a_sharded_campaign_keeps_its_steps_in_steps_shards(sharded_steps, steps_reference,
                                                             fault_inputs, fault_reference,
                                                             tmp_path, capsys, small_shards):
-    assert _entries(sharded_steps / "shards") == ["000000.parquet", "000001.parquet",
+    assert entries(sharded_steps / "shards") == ["000000.parquet", "000001.parquet",
                                                   "index.json"]
-    loose = [name.replace(".json", ".parquet") for name in _entries(sharded_steps / "runs")]
+    loose = [name.replace(".json", ".parquet") for name in entries(sharded_steps / "runs")]
     assert len(loose) == 2
-    assert _entries(sharded_steps / "steps") == [*loose, "shard-000000.parquet",
+    assert entries(sharded_steps / "steps") == [*loose, "shard-000000.parquet",
                                                  "shard-000001.parquet"]
     index = json.loads((sharded_steps / "shards" / "index.json").read_text())
     for entry in index["shards"]:
@@ -89,7 +79,7 @@ def test_a_sharded_campaign_keeps_its_steps_in_steps_shards(sharded_steps, steps
     assert_same_table(sharded_steps, fault_reference[1])
     assert_same_steps(sharded_steps, steps_reference[1])
     out = copy_folder(sharded_steps, tmp_path / "out")
-    code, stdout, err = _resume(capsys, fault_inputs, out)
+    code, stdout, err = resume(capsys, fault_inputs, out)
     assert code == 0 and err == "" and "(0 runs run now)" in stdout
     assert_same_steps(out, steps_reference[1])
 
@@ -109,12 +99,12 @@ def test_a_kill_during_a_publication_with_steps_then_resume(
     out = tmp_path / "out"
     proc = _driver(point, fault_inputs, out)
     assert proc.returncode == -signal.SIGKILL, proc.stderr
-    found = _entries(out / "steps")
+    found = entries(out / "steps")
     assert [n for n in found if not n.endswith(".tmp")] == left
     if point == "mid-shard":
         assert len(found) == 1 and found[0].startswith(".shard-000000.parquet.")
-    assert _entries(out / "shards") == (["000000.parquet"] if point == "before-index" else [])
-    code, stdout, err = _resume(capsys, fault_inputs, out)
+    assert entries(out / "shards") == (["000000.parquet"] if point == "before-index" else [])
+    code, stdout, err = resume(capsys, fault_inputs, out)
     assert code == 0 and err == "", err
     assert "(8 runs run now)" in stdout
     assert_same_table(out, fault_reference[1])
@@ -132,12 +122,12 @@ def test_a_kill_after_the_commit_before_the_steps_files_are_removed(
                            "campaign", str(fault_inputs), "--out", str(out), "--resume",
                            "--quiet"], capture_output=True, text=True, timeout=180, env=env())
     assert proc.returncode == -signal.SIGKILL, proc.stderr
-    assert _entries(out / "shards") == ["000000.parquet", "index.json"]
-    assert len(_entries(out / "steps")) == 8 + 1  # packed and committed, still a file each
-    code, stdout, err = _resume(capsys, fault_inputs, out)
+    assert entries(out / "shards") == ["000000.parquet", "index.json"]
+    assert len(entries(out / "steps")) == 8 + 1  # packed and committed, still a file each
+    code, stdout, err = resume(capsys, fault_inputs, out)
     assert code == 0 and err == "" and "(0 runs run now)" in stdout
-    assert _entries(out / "runs") == ["000006.json", "000007.json"]
-    assert _entries(out / "steps") == ["000006.parquet", "000007.parquet",
+    assert entries(out / "runs") == ["000006.json", "000007.json"]
+    assert entries(out / "steps") == ["000006.parquet", "000007.parquet",
                                        "shard-000000.parquet", "shard-000001.parquet"]
     assert_same_table(out, fault_reference[1])
     assert_same_steps(out, steps_reference[1])
@@ -208,7 +198,7 @@ def test_a_steps_shard_that_cannot_be_trusted_is_set_aside_with_its_runs(
     out = copy_folder(sharded_steps, tmp_path / "out")
     damage, says, rerun = STEPS_DAMAGE[kind]
     damage(out)
-    code, stdout, err = _resume(capsys, fault_inputs, out)
+    code, stdout, err = resume(capsys, fault_inputs, out)
     assert code == 0, err
     lines = err.strip().splitlines()
     assert "Traceback" not in err and any(says in line for line in lines), err
@@ -219,8 +209,8 @@ def test_a_steps_shard_that_cannot_be_trusted_is_set_aside_with_its_runs(
     if "missing" not in kind:
         assert (out / "set-aside" / "steps").is_dir()
     if rerun:  # the record shard goes with its steps shard
-        assert "000001.parquet" in _entries(out / "set-aside" / "shards")
-    code, stdout, err = _resume(capsys, fault_inputs, out)  # and then it is whole again
+        assert "000001.parquet" in entries(out / "set-aside" / "shards")
+    code, stdout, err = resume(capsys, fault_inputs, out)  # and then it is whole again
     assert code == 0 and err == "" and "(0 runs run now)" in stdout
     clear_owned(out)  # what --force removes: steps shards and what was set aside too
     assert {p.name for p in out.iterdir()} <= {".missionsim.lock"}
@@ -238,7 +228,7 @@ def test_workers_and_dask_give_the_steps_of_the_reference(
     code, _, err = cli(capsys, "campaign", fault_inputs, "--out", out, "--workers", workers,
                        "--executor", executor, "--quiet", "--steps")
     assert code == 0, err
-    assert "shard-000001.parquet" in _entries(out / "steps")
+    assert "shard-000001.parquet" in entries(out / "steps")
     assert_same_steps(out, steps_reference[1])
     pd.testing.assert_frame_equal(read_steps(out), read_steps(sharded_steps))  # 2 workers
 
@@ -253,13 +243,13 @@ def test_a_folder_of_steps_files_beside_shards_is_read_and_resumes(
     assert proc.returncode == 0, proc.stderr
     index = json.loads((out / "shards" / "index.json").read_text())
     assert len(index["shards"]) == 2 and not any("steps" in e for e in index["shards"])
-    assert len(_entries(out / "steps")) == 8
+    assert len(entries(out / "steps")) == 8
     assert_same_steps(out, steps_reference[1])
-    code, stdout, err = _resume(capsys, fault_inputs, out)
+    code, stdout, err = resume(capsys, fault_inputs, out)
     assert code == 0 and err == "" and "(0 runs run now)" in stdout
     packed = pq.read_table(out / "shards" / "000000.parquet").column("run").to_pylist()[0]
     (out / "steps" / f"{packed:06d}.parquet").write_bytes(b"not parquet")
-    code, stdout, err = _resume(capsys, fault_inputs, out)
+    code, stdout, err = resume(capsys, fault_inputs, out)
     assert code == 0 and "(1 runs run now)" in stdout, err
     assert f"run {packed} has a steps file that cannot be read" in err
     assert_same_table(out, fault_reference[1])

@@ -445,14 +445,17 @@ def node_indices(nodes, width):  # pragma: no cover - compiled
 def _scored(dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf, speeds,
             cand_nodes, length, cell_a, cell_b, belief_terrain, phase, dt, memo, tails, stack,
             stamp):  # pragma: no cover - compiled
-    """Step 3 of a replan: the first pieces, every plan's T, D and W and tick count, and the
-    scored pairs (those that reach the goal)."""
+    """Step 3 of a replan: the first pieces, every plan's T, D and W and tick count, the
+    scored pairs (those that reach the goal), and the scored pairs' prediction arrays (mean,
+    var, rul) for step 4 to fill."""
     first_te, first_drive, weight = first_pieces(length, cell_a, cell_b, belief_terrain,
                                                  drive_rate, rate)
     scored, n_ticks, T, D, W = _plans(dist, width, height, terrain, obstacle, rate, quantum,
                                       inf, speeds, cand_nodes, length, first_te, weight, phase,
                                       dt, memo, tails, stack, stamp)
-    return first_drive, scored, n_ticks, T, D, W
+    size = scored.size
+    return (first_drive, scored, n_ticks, T, D, W, np.empty(size), np.empty(size),
+            np.empty(size, dtype=np.int64))
 
 
 @numba.njit(cache=True)
@@ -471,13 +474,10 @@ def replan(linearize, paris, dist, width, height, terrain, obstacle, rate, drive
     compiled ``linearize`` (``paris``: the Paris law's, whose body the tick inlines), on one
     thread.  Called through a model's binding
     (:data:`BINDINGS`)."""
-    first_drive, scored, n_ticks, T, D, W = _scored(
+    first_drive, scored, n_ticks, T, D, W, mean, var, rul = _scored(
         dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf, speeds,
         cand_nodes, length, cell_a, cell_b, belief_terrain, phase, dt, memo, tails, stack, stamp)
     size = scored.size
-    mean = np.empty(size)
-    var = np.empty(size)
-    rul = np.empty(size, dtype=np.int64)
     if size == 0:
         return _no_route(scored, T, D, W, mean, var, rul)
     n = cand_nodes.size
@@ -497,13 +497,10 @@ def replan_threads(linearize, paris, dist, width, height, terrain, obstacle, rat
     """:func:`replan` with the plans' predictions split over ``threads`` threads (the same
     numbers).  A kernel of its own: a replan that stays on one thread (every paper-size one)
     never compiles the threaded loop."""
-    first_drive, scored, n_ticks, T, D, W = _scored(
+    first_drive, scored, n_ticks, T, D, W, mean, var, rul = _scored(
         dist, width, height, terrain, obstacle, rate, drive_rate, quantum, inf, speeds,
         cand_nodes, length, cell_a, cell_b, belief_terrain, phase, dt, memo, tails, stack, stamp)
     size = scored.size
-    mean = np.empty(size)
-    var = np.empty(size)
-    rul = np.empty(size, dtype=np.int64)
     if size == 0:
         return _no_route(scored, T, D, W, mean, var, rul)
     n = cand_nodes.size

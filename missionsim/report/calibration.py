@@ -177,6 +177,16 @@ def draw_rul_calibration(runs: pd.DataFrame, group_keys: list[str], title: str,
             ax.scatter(i + rng.uniform(-0.18, 0.18, v.size), v, s=10, color=c, alpha=0.6, lw=0)
             if v.size:
                 ax.plot([i - 0.3, i + 0.3], [np.median(v)] * 2, color="black", lw=1.5)
+    dress_rul_panels(ax_al, ax_cov, ax_ph, names, "median")
+    n_eol = int(ok["rul_coverage"].notna().sum())
+    fig.suptitle(f"{title}: the predicted RUL where the constraint bound ({n_eol} missions "
+                 "ended at end of life)", fontsize=11)
+    return fig
+
+
+def dress_rul_panels(ax_al, ax_cov, ax_ph, names: list[str], median: str) -> None:
+    """Ticks, labels, limits and titles of the RUL panels (α-λ accuracy, coverage, prognostic
+    horizon) over the cases ``names``; ``median`` says what the coverage's bar is."""
     ticks = [n.replace("\n", " ") for n in names]
     for ax in (ax_al, ax_cov, ax_ph):
         ax.set_xticks(range(len(names)), ticks, fontsize=8, rotation=30 if len(names) > 4 else 0,
@@ -189,15 +199,11 @@ def draw_rul_calibration(runs: pd.DataFrame, group_keys: list[str], title: str,
                     fontsize=10)
     ax_cov.set_ylim(-0.03, 1.03)
     ax_cov.set_ylabel("replans with true RUL ≥ predicted [fraction]")
-    ax_cov.set_title("RUL coverage per mission (bar: median)", fontsize=10)
+    ax_cov.set_title(f"RUL coverage per mission (bar: {median})", fontsize=10)
     ax_ph.set_ylim(bottom=0.0)
     ax_ph.set_ylabel("prognostic horizon [s]")
     ax_ph.set_title(f"prognostic horizon (within ±{RUL_ALPHA:g} of the true RUL)",
                     fontsize=10)
-    n_eol = int(ok["rul_coverage"].notna().sum())
-    fig.suptitle(f"{title}: the predicted RUL where the constraint bound ({n_eol} missions "
-                 "ended at end of life)", fontsize=11)
-    return fig
 
 
 def rul_calibration(runs: pd.DataFrame, group_keys: list[str], title: str, path: Path) -> Path:

@@ -32,7 +32,7 @@ def draw_rul(agg: Aggregates, summary: pd.DataFrame, names: list[str], title: st
     """:func:`missionsim.report.calibration.draw_rul_calibration` from aggregates: the α-λ
     share and its interval from the summary (exact), the RUL coverage and prognostic horizon
     per mission as the sample's dots with the sketch's median."""
-    from missionsim.report.calibration import RUL_ALPHA, RUL_LAMBDA
+    from missionsim.report.calibration import dress_rul_panels
 
     colours = case_colours(len(names))
     fig = figure_or_new(None, (max(14.0, 1.2 * len(names)), 5.0))
@@ -62,23 +62,7 @@ def draw_rul(agg: Aggregates, summary: pd.DataFrame, names: list[str], title: st
             if sketch is not None and sketch.n:
                 ax.plot([i - 0.3, i + 0.3], [float(sketch.quantile(0.5)[0])] * 2,
                         color="black", lw=1.5)
-    ticks = [n.replace("\n", " ") for n in names]
-    for ax in (ax_al, ax_cov, ax_ph):
-        ax.set_xticks(range(len(names)), ticks, fontsize=8, rotation=30 if len(names) > 4 else 0,
-                      ha="right" if len(names) > 4 else "center")
-        ax.set_xlabel("case")
-        ax.grid(axis="y", alpha=0.3)
-    ax_al.set_ylim(0, 1.08)
-    ax_al.set_ylabel("missions meeting α-λ accuracy [fraction]")
-    ax_al.set_title(f"α-λ accuracy (α = {RUL_ALPHA:g}, λ = {RUL_LAMBDA:g}), Wilson 95% by map",
-                    fontsize=10)
-    ax_cov.set_ylim(-0.03, 1.03)
-    ax_cov.set_ylabel("replans with true RUL ≥ predicted [fraction]")
-    ax_cov.set_title("RUL coverage per mission (bar: median, from a sketch)", fontsize=10)
-    ax_ph.set_ylim(bottom=0.0)
-    ax_ph.set_ylabel("prognostic horizon [s]")
-    ax_ph.set_title(f"prognostic horizon (within ±{RUL_ALPHA:g} of the true RUL)",
-                    fontsize=10)
+    dress_rul_panels(ax_al, ax_cov, ax_ph, names, "median, from a sketch")
     fig.suptitle(f"{title}: the predicted RUL where the constraint bound ({eol_missions(agg)} "
                  f"missions ended at end of life)\ndrawn from streamed aggregates: "
                  f"{note}", fontsize=11)
