@@ -32,10 +32,12 @@ from missionsim.campaign.store import RunStore
 
 
 @pytest.fixture(scope="module")
-def reference_steps(fault_inputs, fault_reference):
-    """The same campaign with --steps: its folder and its steps dataset."""
-    done = execute_campaign(fault_inputs, workers=2, out=fault_inputs.parent / "reference-steps",
-                            steps=True, progress="quiet")
+def reference_steps(fault_inputs, fault_reference, tmp_path_factory):
+    """The same campaign with --steps: its folder and its steps dataset.  A folder of its own
+    each time: xdist can split this module's tests between other modules' on one worker, and
+    pytest then sets the module's fixtures up again."""
+    out = tmp_path_factory.mktemp("reference-steps") / "out"
+    done = execute_campaign(fault_inputs, workers=2, out=out, steps=True, progress="quiet")
     assert_same_table(done.out, fault_reference[1])
     return done.out, pd.read_parquet(done.out / "steps")
 
