@@ -40,7 +40,7 @@ def pytest_configure(config):
     if not any(getattr(p, "__name__", None) == "missionsim.testing" for p in pm.get_plugins()):
         pm.import_plugin("missionsim.testing")
     if _is_xdist_controller(config):
-        config._missionsim_warm_up = _warm_compiled_cache(config)
+        config._missionsim_warm_up = _warm_compiled_cache()
 
 
 @pytest.hookimpl(optionalhook=True)
@@ -72,7 +72,7 @@ def _is_xdist_controller(config) -> bool:
     return bool(n) and getattr(config.option, "dist", "no") != "no"
 
 
-def _warm_compiled_cache(config) -> list[subprocess.Popen]:
+def _warm_compiled_cache() -> list[subprocess.Popen]:
     """Start ``missionsim compile``'s warm-up (missionsim.precompile: its groups of components,
     two processes at once) in a subprocess of this checkout."""
     root = str(Path(__file__).resolve().parents[1])

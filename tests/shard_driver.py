@@ -50,25 +50,24 @@ def main() -> int:
     elif point == "before-index":
         shards.write_index = lambda *args, **kwargs: kill()
     elif point == "before-cleanup":
-
-        real = shards.write_index
-
-        def then_kill(*args, **kwargs):
-            real(*args, **kwargs)
-            kill()
-        shards.write_index = then_kill
+        _kill_after(shards, "write_index", kill)
     elif point == "after-steps-shard":
         from missionsim.campaign import steps
 
-        real_steps = steps.write_shard
-
-        def steps_then_kill(*args, **kwargs):
-            real_steps(*args, **kwargs)
-            kill()
-        steps.write_shard = steps_then_kill
+        _kill_after(steps, "write_shard", kill)
     elif point == "per-run-steps":
         _store_before_steps_shards(store)
     return cli(argv)
+
+
+def _kill_after(module, name, kill):
+    """``module.name`` runs as before, then ``kill()``."""
+    real = getattr(module, name)
+
+    def then_kill(*args, **kwargs):
+        real(*args, **kwargs)
+        kill()
+    setattr(module, name, then_kill)
 
 
 def _store_before_steps_shards(store):
