@@ -200,14 +200,46 @@ class CornerGraphPlans(CostToGo):
 
 class CornerDijkstra(CornerGraphPlans):
     """The corner-graph field by Dijkstra from scratch at every replan (``field="dijkstra"``),
-    stopped once the targets' paths are exact."""
+    stopped once the targets' paths are exact.
+
+    A replan whose sweep changed no cell's belief keeps the last search's field, memo and
+    stamp when that search settled every one of its targets (:func:`settled`): the cells are
+    the same, so the settled distances and next hops are the ones a new search would give
+    (docs/design.md, "A field kept when the sweep changed nothing")."""
+
+    #: Whether such a replan keeps the last field (tests set it False to search every time)
+    REUSE = True
+
+    def __init__(self, spec: FieldSpec) -> None:
+        super().__init__(spec)
+        self._last: np.ndarray | None = None  # the field of the last search
+        #: replans that kept the last search's field
+        self.reused = 0
 
     def distances(self, cells: CellArrays, changed: np.ndarray | None,
                   vehicle: tuple[float, float], targets: np.ndarray) -> np.ndarray:
         spec = self.spec
         assert self.quantum is not None, "prepare() comes first"
+        if (self.REUSE and self._last is not None and changed is not None and changed.size == 0
+                and settled(self.memo, targets, np.int32(self.stamp))):
+            self.reused += 1
+            return self._last
         self.stamp += 1
         # the search leaves the next hops of the nodes it settles in the memo
-        return dijkstra_hops(spec.width, spec.height, cells.terrain, spec.obstacle, cells.rate,
-                             self.quantum, spec.goal, Q_INF, targets, self.memo,
-                             np.int32(self.stamp))
+        self._last = dijkstra_hops(spec.width, spec.height, cells.terrain, spec.obstacle,
+                                   cells.rate, self.quantum, spec.goal, Q_INF, targets,
+                                   self.memo, np.int32(self.stamp))
+        return self._last
+
+
+@numba.njit(cache=True)
+def settled(memo: np.ndarray, targets: np.ndarray, stamp: int | np.integer
+            ) -> bool:  # pragma: no cover - compiled
+    """Whether the search of call ``stamp`` settled every node of ``targets`` at every speed
+    (its hop is stamped ``stamp``; a plan's walk stamps only nodes on a settled target's path,
+    which are settled too)."""
+    for s in range(memo.shape[0]):
+        for t in targets:
+            if memo[s, t, HOP_STAMP] != stamp:
+                return False
+    return True
