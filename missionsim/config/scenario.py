@@ -451,7 +451,7 @@ def _check_cross(reg: plugins.Registry, sc: Scenario, file: Any) -> None:
     if abs(total - 1.0) > 1e-9:
         raise ConfigError(file, "cost", f"w_time + w_terrain + w_prognosis must sum to 1, "
                           f"got {total:.12g}")
-    from missionsim.health.protocols import ChecksConfig, ChecksScenario  # on use: numpy
+    from missionsim.health.protocols import ChecksConfig, ChecksScenario, declares  # numpy
 
     for dotted, (kind, words) in PLUGIN_KEYS.items():
         section, key = dotted.split(".")
@@ -459,14 +459,14 @@ def _check_cross(reg: plugins.Registry, sc: Scenario, file: Any) -> None:
         _unknown_component(reg, file, dotted, kind, words, name)
         component = reg.component(kind, name)
         problem = (component.check_config(getattr(sc, section))
-                   if isinstance(component, ChecksConfig) else None)
+                   if declares(component, ChecksConfig) else None)
         if problem:  # a component's own cross-key rule: (key, message)
             raise ConfigError(file, f"{section}.{problem[0]}", problem[1])
-        if section == "fault" and sc.truth.values and isinstance(component, ChecksConfig):
+        if section == "fault" and sc.truth.values and declares(component, ChecksConfig):
             problem = component.check_config(sc.truth_fault())  # the truth's model, too
             if problem:
                 raise ConfigError(file, f"truth.fault.{problem[0]}", problem[1])
-        if isinstance(component, ChecksScenario):  # a rule across sections
+        if declares(component, ChecksScenario):  # a rule across sections
             problem = component.check_scenario(sc, reg)
             if problem:
                 raise ConfigError(file, problem[0], problem[1])

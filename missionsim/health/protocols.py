@@ -90,6 +90,20 @@ def implements(obj: Any, protocol: type) -> bool:
 _IMPLEMENTS: dict[tuple[type, type], bool] = {}
 
 
+def declares(factory: Any, protocol: type) -> bool:
+    """``isinstance(factory, protocol)`` for a registered component factory (a class, whose
+    own members the check reads), decided once per factory: a campaign's validation asks it
+    of every run's components."""
+    key = (factory, protocol)
+    found = _DECLARES.get(key)
+    if found is None:
+        found = _DECLARES[key] = isinstance(factory, protocol)
+    return found
+
+
+_DECLARES: dict[tuple[Any, type], bool] = {}
+
+
 def uses_kernel(model: Any, kernel: str) -> bool:
     """Whether a filter runs ``model``'s compiled ``kernel`` (one of :data:`KERNELS`) for it:
     the model's class declares the kernel in ``kernel_equations`` and computes the kernel's
