@@ -9,9 +9,9 @@ two warm-up missions, with every call from Python into a numba kernel timed (num
 time), and prints per mission, as medians: the wall time, the compiled kernels' time by kernel,
 the SimPy events processed, the time of as many events of a bare SimPy process (one timeout
 each: what the event loop alone costs), and the rest, which is the Python of the processes, the
-planner and the components.  The wrapper's own cost (measured on an empty kernel) is taken out
-of the Python figure.  A second run of the same missions without the wrapper gives the plain
-wall time.  The figures say what a target for the whole mission would have to take from each
+planner and the components: each mission's wall time without the wrapper (a run of the same
+missions before) less its kernels and its bare SimPy loop.  The wrapper's share inside its own
+timer (measured on an empty kernel) is taken out of the kernels' time.  The figures say what a target for the whole mission would have to take from each
 part (docs/performance.md, "Round 6").
 """
 
@@ -44,7 +44,7 @@ def main() -> None:
 
     plain = [_timed(lambda s=s: missionsim.run_mission(scenario, seed=s)) for s in seeds]
 
-    per_kernel: dict[str, list[float]] = collections.defaultdict(list)
+    missions: list[collections.Counter[str]] = []  # per mission: kernel -> seconds
     calls: list[int] = []
     events: list[int] = []
     walls: list[float] = []
@@ -58,7 +58,8 @@ def main() -> None:
         try:
             return base_call(self, *a, **k)
         finally:
-            spent[self.py_func.__qualname__] += time.perf_counter() - t0
+            t1 = time.perf_counter()
+            spent[f"{self.py_func.__module__}.{self.py_func.__qualname__}"] += t1 - t0
             counts[0] += 1
 
     def counted_step(self):
@@ -68,39 +69,40 @@ def main() -> None:
     CPUDispatcher.__call__ = timed_call
     simpy.Environment.step = counted_step
     try:
-        overhead = _wrapper_cost(timed_call)
+        inside = _wrapper_inside_cost(spent, base_call)
         for seed in seeds:
             spent.clear()
             counts[:] = [0, 0]
             walls.append(_timed(lambda s=seed: missionsim.run_mission(scenario, seed=s)))
-            for name in set(spent) | set(per_kernel):
-                per_kernel[name].append(spent.get(name, 0.0))
+            missions.append(collections.Counter(spent))
             calls.append(counts[0])
             events.append(counts[1])
     finally:
         CPUDispatcher.__call__ = base_call
         simpy.Environment.step = base_step
 
-    n_events = int(statistics.median(events))
-    bare = statistics.median(_bare_simpy(n_events) for _ in range(20))
-    wall = statistics.median(walls)
-    compiled = statistics.median(sum(v[i] for v in per_kernel.values())
-                                 for i in range(len(walls)))
-    n_calls = statistics.median(calls)
-    python = wall - compiled - bare - n_calls * overhead
+    # per mission: the kernels' time less the wrapper's share inside its timer, SimPy's loop
+    # as a bare process of as many events, and the rest of the unwrapped run's wall time
+    compiled = [sum(m.values()) - n * inside for m, n in zip(missions, calls)]
+    bare = [_bare_simpy(n) for n in events]
+    python = [p - c - b for p, c, b in zip(plain, compiled, bare)]
+    names = sorted(set().union(*missions))
+    med = statistics.median
     ms = 1000.0
     print(f"scenario        {scenario.name}, {args.repeat} missions")
-    print(f"mission         {ms * statistics.median(plain):6.2f} ms median (no wrapper), "
-          f"{ms * wall:.2f} ms with the kernels timed")
-    print(f"compiled        {ms * compiled:6.2f} ms in {n_calls:.0f} calls from Python:")
-    for name, values in sorted(per_kernel.items(), key=lambda kv: -statistics.median(kv[1])):
-        med = statistics.median(values)
-        if med * ms >= 0.01:
-            print(f"  {ms * med:6.2f} ms  {name}")
-    print(f"SimPy events    {n_events} a mission; a bare SimPy process's {n_events} timeouts: "
-          f"{ms * bare:.2f} ms")
-    print(f"wrapper         {ms * n_calls * overhead:6.2f} ms ({1e6 * overhead:.2f} us a call)")
-    print(f"Python          {ms * python:6.2f} ms (the rest: processes, planner, components)")
+    print(f"mission         {ms * med(plain):6.2f} ms median; {ms * med(walls):.2f} ms with the "
+          f"kernels timed (the wrapper's cost)")
+    print(f"compiled        {ms * med(compiled):6.2f} ms in {med(calls):.0f} calls from Python:")
+    for name, values in sorted(((n, [m.get(n, 0.0) for m in missions]) for n in names),
+                               key=lambda kv: -med(kv[1])):
+        if med(values) * ms >= 0.01:
+            print(f"  {ms * med(values):6.2f} ms  {name.removeprefix('missionsim.')}")
+    print(f"SimPy events    {med(events):.0f} a mission; as many timeouts of a bare SimPy "
+          f"process: {ms * med(bare):.2f} ms")
+    print(f"Python          {ms * med(python):6.2f} ms (the rest: processes, planner, "
+          "components)")
+    print(f"                (medians of each part over the missions; the wrapper's share inside "
+          f"its timer, {1e6 * inside:.2f} us a call, is taken out)")
 
 
 def _timed(fn) -> float:
@@ -114,19 +116,21 @@ def _empty(x):  # pragma: no cover - compiled
     return x
 
 
-def _wrapper_cost(wrapped_call) -> float:
-    """Seconds the timing wrapper adds to one call (an empty kernel, wrapped and not)."""
+def _wrapper_inside_cost(spent, base_call) -> float:
+    """Seconds of the timing wrapper inside its own timer, per call: what it records for an
+    empty kernel less the empty kernel's call without it."""
     _empty(1.0)
     n = 20000
-    t0 = time.perf_counter()
+    spent.clear()
     for _ in range(n):
         _empty(1.0)
-    with_wrapper = time.perf_counter() - t0
+    recorded = sum(spent.values()) / n
+    spent.clear()
     t0 = time.perf_counter()
     for _ in range(n):
-        _empty.__class__.__mro__[1].__call__(_empty, 1.0)
-    without = time.perf_counter() - t0
-    return max(with_wrapper - without, 0.0) / n
+        base_call(_empty, 1.0)
+    alone = (time.perf_counter() - t0) / n
+    return max(recorded - alone, 0.0)
 
 
 def _bare_simpy(n: int) -> float:
@@ -134,7 +138,7 @@ def _bare_simpy(n: int) -> float:
     env = simpy.Environment()
 
     def ticks():
-        for _ in range(n - 1):
+        for _ in range(n - 1):  # with the process's start: n events
             yield env.timeout(1.0)
 
     env.process(ticks())

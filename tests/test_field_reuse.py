@@ -84,10 +84,19 @@ def test_a_target_the_last_search_left_unsettled_is_searched_again():
     assert (first[:, far] > full[:, far]).all()  # the early stop left the far node unsettled
     kept = strategy.distances(cells, nothing, (0.0, 0.0), near)
     assert kept is first and strategy.reused == 1 and strategy.stamp == 1
+    # another target the first search settled (within its bound): kept, the full field's
+    inside = np.array([goal - (width + 1)])  # the node below the goal
+    assert settled(strategy.memo, inside, np.int32(1))
+    kept = strategy.distances(cells, nothing, (0.0, 0.0), inside)
+    assert kept is first and strategy.reused == 2 and strategy.stamp == 1
+    np.testing.assert_array_equal(kept[:, inside], full[:, inside])
     again = strategy.distances(cells, nothing, (0.0, 0.0), far)
-    assert strategy.reused == 1 and strategy.stamp == 2
+    assert strategy.reused == 2 and strategy.stamp == 2
     np.testing.assert_array_equal(again[:, far], full[:, far])
     np.testing.assert_array_equal(again[:, near], full[:, near])
     changed = strategy.distances(cells, np.array([5]), (0.0, 0.0), far)  # a cell changed
-    assert strategy.reused == 1 and strategy.stamp == 3
+    assert strategy.reused == 2 and strategy.stamp == 3
     np.testing.assert_array_equal(changed[:, far], full[:, far])
+    strategy.prepare(None, 1000.0)  # a new mission's quantum: nothing is kept across it
+    strategy.distances(cells, nothing, (0.0, 0.0), far)
+    assert strategy.reused == 2 and strategy.stamp == 4

@@ -18,6 +18,7 @@ from missionsim.health.paris import ParisLaw
 from missionsim.health.particle import ParticlePrognoser, particle_predict_reference
 from missionsim.health.protocols import (
     ChecksConfig,
+    ChecksScenario,
     CompiledEKF,
     CompiledEquations,
     CompiledLinearizeTick,
@@ -25,6 +26,7 @@ from missionsim.health.protocols import (
     PrognosisTerm,
     SeededPrognoser,
     compiled_equation,
+    declares,
     undeclared_kernels,
 )
 from missionsim.planning.costs import WeightedCost
@@ -106,6 +108,39 @@ def test_the_protocols_say_what_a_component_offers():
             return None
 
     assert isinstance(Rule, ChecksConfig) and not isinstance(ParisLaw, ChecksConfig)
+
+
+def test_declares_answers_as_isinstance_once_per_class_and_every_time_for_other_factories():
+    class Rule:
+        @staticmethod
+        def check_config(config):
+            return None
+
+    class Plain:
+        pass
+
+    for factory in (Rule, Plain, ParisLaw, Rule, Plain):  # asked twice: the kept answers
+        for proto in (ChecksConfig, ChecksScenario):
+            assert declares(factory, proto) is isinstance(factory, proto)
+
+    def build(config):  # a function registered as a factory, given a rule later
+        return None
+
+    assert not declares(build, ChecksConfig)
+    build.check_config = lambda config: None
+    assert declares(build, ChecksConfig)
+
+    class Unhashable:
+        __hash__ = None
+
+        def __call__(self, config):
+            return None
+
+        @staticmethod
+        def check_config(config):
+            return None
+
+    assert declares(Unhashable(), ChecksConfig)  # an instance as factory, not kept
 
 
 def test_a_subclass_with_its_own_step_runs_the_plain_particle_path():

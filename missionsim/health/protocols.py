@@ -91,17 +91,21 @@ _IMPLEMENTS: dict[tuple[type, type], bool] = {}
 
 
 def declares(factory: Any, protocol: type) -> bool:
-    """``isinstance(factory, protocol)`` for a registered component factory (a class, whose
-    own members the check reads), decided once per factory: a campaign's validation asks it
-    of every run's components."""
-    key = (factory, protocol)
+    """``isinstance(factory, protocol)`` for a registered component factory, decided once per
+    factory class (by identity; its own members are what the check reads): a campaign's
+    validation asks it of every run's components.  A factory that is not a class (a function,
+    an instance) is asked every time."""
+    if not isinstance(factory, type):
+        return isinstance(factory, protocol)
+    key = (id(factory), protocol)
     found = _DECLARES.get(key)
-    if found is None:
-        found = _DECLARES[key] = isinstance(factory, protocol)
-    return found
+    if found is None or found[0] is not factory:
+        found = _DECLARES[key] = (factory, isinstance(factory, protocol))
+    return found[1]
 
 
-_DECLARES: dict[tuple[Any, type], bool] = {}
+#: (id(class), protocol) -> (the class, the answer): the class is kept, so its id is not reused
+_DECLARES: dict[tuple[int, type], tuple[type, bool]] = {}
 
 
 def uses_kernel(model: Any, kernel: str) -> bool:

@@ -304,7 +304,8 @@ def corner_plan_profiles(dist: np.ndarray, graph: CornerMap, speeds: np.ndarray,
     (T, D, n_ticks, drives (S*n, H)); drives[p, t] is plan p's drive in tick t counted from the
     last tick boundary, the first entry including ``partial``.  ``paths`` (:class:`PathMemo`)
     caches next hops and each node's remaining path length and terrain cost across the pairs of
-    this call, which is told apart by ``stamp`` (unique per call).  Large batches bin their plans on several threads
+    this call, which is told apart by ``stamp`` (a new one for each new field; a strategy that
+    keeps its field keeps the stamp, and the tails verified under it hold).  Large batches bin their plans on several threads
     (:func:`missionsim.threads.work_threads`); the numbers do not depend on it.
     """
     T, D, n_ticks, horizon = _plan_times(dist, graph, speeds, cand_nodes, pieces, phase, dt,

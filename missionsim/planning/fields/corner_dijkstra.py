@@ -1,8 +1,9 @@
 """Dijkstra from scratch on the corner graph (compiled), and the strategies that plan along
 the corner graph's canonical next hops.
 
-:class:`CornerDijkstra` recomputes the field at every replan with :func:`dijkstra_hops`, which
-leaves the next hops of the nodes it settles in the path memo; :class:`CornerGraphPlans` is the
+:class:`CornerDijkstra` computes the field from scratch with :func:`dijkstra_hops`, which
+leaves the next hops of the nodes it settles in the path memo, at every replan whose sweep
+changed the belief or needs a node the last search did not settle; :class:`CornerGraphPlans` is the
 part every compiled corner-graph strategy shares: the path memo and the plan profiles
 (:func:`missionsim.planning.profiles.corner_plan_profiles`).
 """
@@ -38,7 +39,7 @@ from missionsim.planning.profiles import (
     PlanProfiles,
     corner_plan_profiles,
 )
-from missionsim.planning.rates import CellArrays
+from missionsim.planning.rates import CellArrays, CellRates
 
 numba_cache.install()  # before the first cached kernel: its cache follows its imports
 
@@ -215,6 +216,10 @@ class CornerDijkstra(CornerGraphPlans):
         self._last: np.ndarray | None = None  # the field of the last search
         #: replans that kept the last search's field
         self.reused = 0
+
+    def prepare(self, rates: CellRates, quantum: float) -> None:
+        super().prepare(rates, quantum)
+        self._last = None  # a field in the units of another quantum is not kept
 
     def distances(self, cells: CellArrays, changed: np.ndarray | None,
                   vehicle: tuple[float, float], targets: np.ndarray) -> np.ndarray:
