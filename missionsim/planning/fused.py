@@ -274,18 +274,6 @@ def _plans(dist, width, height, terrain, obstacle, rate, quantum, inf, speeds, c
 
 
 @numba.njit(cache=True)
-def _min(values):  # pragma: no cover - compiled
-    """``np.min`` of a non-empty array: NaN when one value is."""
-    lo = values[0]
-    for x in values:
-        if x != x:
-            return x
-        if x < lo:
-            lo = x
-    return lo
-
-
-@numba.njit(cache=True)
 def _least_of(values, rows, n_rows):  # pragma: no cover - compiled
     """``np.min`` of ``values`` at the first ``n_rows`` (> 0) of ``rows``: NaN when one is."""
     lo = values[rows[0]]
@@ -373,12 +361,14 @@ def _choose(scored, n, T, D, W, mean, var, rul, speeds, phase, dt, critical, z_a
         keys[2, i] = D[competing[i]]
         keys[3, i] = W[competing[i]]
     J = weighted_score(keys[1], keys[2], keys[0], w_time, w_terrain, w_prognosis)
-    if not math.isfinite(_min(J)):
+    rows = np.empty(n_competing, dtype=np.int64)  # every pair, then _first_least's buffer
+    for i in range(n_competing):
+        rows[i] = i
+    if not math.isfinite(_least_of(J, rows, n_competing)):
         return BAD_COST, -1, -1, n_feasible, fvar, J
     for i in range(n_competing):  # a loop: an array assignment compiles its shape check's message
         keys[2, i] = J[i]
     absolute = np.array([True, True, True, False])
-    rows = np.empty(n_competing, dtype=np.int64)
     if n_feasible == 0 and mode != 2:  # the least predicted remaining length at failure
         for k in range(size):
             if rul[k] < 0:
