@@ -112,7 +112,7 @@ def dependency_digest(py_file: str) -> str:
     order (for a :data:`GENERIC` file, also every file of the roots that imports it, with
     their imports); "" for a file outside the roots."""
     path = os.path.realpath(py_file)
-    root = next((r for r in ROOTS if path.startswith(r + os.sep)), None)
+    root = _root_of(path)
     if root is None:
         return ""
     seen: set[str] = set()
@@ -125,15 +125,26 @@ def dependency_digest(py_file: str) -> str:
         here = todo.pop()
         if here not in seen:
             seen.add(here)
-            home = next((r for r in ROOTS if here.startswith(r + os.sep)), root)
+            home = _root_of(here) or root
             todo.extend(_imports(here, home, ROOTS[home]))
     digest = hashlib.sha256()
     for file in sorted(seen):
-        home = next((r for r in ROOTS if file.startswith(r + os.sep)), root)
+        home = _root_of(file) or root
         name = ROOTS[home] + "/" + os.path.relpath(file, home).replace(os.sep, "/")
         digest.update(name.encode() + b"\0")
         digest.update(_file_digest(file))
     return digest.hexdigest()
+
+
+def _root_of(path: str) -> str | None:
+    """The root of :data:`ROOTS` that holds ``path`` (a real path), or None."""
+    return next((r for r in ROOTS if path.startswith(r + os.sep)), None)
+
+
+def clear_caches() -> None:
+    """Forget the files read and the digests computed (a root was added, or files changed)."""
+    for cached in (dependency_digest, _imports, _module_file, _file_digest, _root_files):
+        cached.cache_clear()
 
 
 def _stamped(base: type) -> type:
@@ -161,9 +172,7 @@ def install(root: str | Path | None = None, package: str | None = None) -> None:
         resolved = os.path.realpath(root)
         if resolved not in ROOTS:
             ROOTS[resolved] = package or os.path.basename(resolved)
-            for cached in (dependency_digest, _imports, _module_file, _file_digest,
-                           _root_files):
-                cached.cache_clear()
+            clear_caches()
     from numba.core import caching
 
     # numba >= 0.61 names them without the underscore

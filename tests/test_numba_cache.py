@@ -38,9 +38,7 @@ def _files(root: Path, files: dict[str, str]) -> Path:
 
 def _fresh_digest(path: str) -> str:
     """:func:`numba_cache.dependency_digest` of ``path`` read from the files as they are now."""
-    for cached in (numba_cache.dependency_digest, numba_cache._imports,
-                   numba_cache._file_digest, numba_cache._root_files):
-        cached.cache_clear()
+    numba_cache.clear_caches()
     return numba_cache.dependency_digest(path)
 
 
