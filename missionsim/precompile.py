@@ -77,12 +77,17 @@ def warm_group(index: int) -> None:
 
 
 def start_group(index: int, stderr: Any = subprocess.DEVNULL) -> subprocess.Popen:
-    """Start :func:`warm_group` of group ``index`` in a process of this interpreter and of this
-    missionsim (its source folder first on the path), its standard error to ``stderr`` (a file,
-    or a subprocess constant)."""
+    """Start :func:`warm_group` of group ``index`` in a process of its own (:func:`python`)."""
+    return python(f"from missionsim.precompile import warm_group; warm_group({int(index)})",
+                  stderr)
+
+
+def python(code: str, stderr: Any = subprocess.DEVNULL) -> subprocess.Popen:
+    """Start ``python -c code`` with this interpreter and this missionsim (its source folder
+    first on the path), its standard output discarded and its standard error to ``stderr`` (a
+    file, or a subprocess constant)."""
     root = str(Path(__file__).resolve().parents[1])
     path = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p)
-    code = f"from missionsim.precompile import warm_group; warm_group({int(index)})"
     return subprocess.Popen([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": path},
                             stdout=subprocess.DEVNULL, stderr=stderr, text=True)
 

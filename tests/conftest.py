@@ -22,7 +22,6 @@ import os
 import signal
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
@@ -49,19 +48,19 @@ def pytest_xdist_node_collection_finished(node, ids):
     has finished (a failure there is left to the tests to report)."""
     warm_up = getattr(node.config, "_missionsim_warm_up", None)
     if warm_up is not None:
-        for proc in warm_up:
-            try:
-                proc.wait(timeout=600)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+        try:
+            warm_up.wait(timeout=600)
+        except subprocess.TimeoutExpired:
+            warm_up.kill()
+            warm_up.wait()
         node.config._missionsim_warm_up = None
 
 
 def pytest_unconfigure(config):
-    for proc in getattr(config, "_missionsim_warm_up", None) or ():  # no worker collected
-        proc.kill()
-        proc.wait()
+    warm_up = getattr(config, "_missionsim_warm_up", None)
+    if warm_up is not None:  # no worker collected (an error before)
+        warm_up.kill()
+        warm_up.wait()
 
 
 def _is_xdist_controller(config) -> bool:
@@ -72,14 +71,12 @@ def _is_xdist_controller(config) -> bool:
     return bool(n) and getattr(config.option, "dist", "no") != "no"
 
 
-def _warm_compiled_cache() -> list[subprocess.Popen]:
+def _warm_compiled_cache() -> subprocess.Popen:
     """Start ``missionsim compile``'s warm-up (missionsim.precompile: its groups of components,
     two processes at once) in a subprocess of this checkout."""
-    root = str(Path(__file__).resolve().parents[1])
-    path = os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p)
-    code = "from missionsim.precompile import compile_kernels; compile_kernels(2)"
-    return [subprocess.Popen([sys.executable, "-c", code], env={**os.environ, "PYTHONPATH": path},
-                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    from missionsim.precompile import python
+
+    return python("from missionsim.precompile import compile_kernels; compile_kernels(2)")
 
 
 @pytest.fixture(scope="session")
